@@ -1,0 +1,3 @@
+from gpsg_viz.cli import main
+
+main()
