@@ -1,0 +1,46 @@
+"""Log readers: each format produces the same `Log`, chosen by content unless forced."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from gpsg_viz.errors import LogFormatError
+from gpsg_viz.logs import native
+from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log, parse_axis
+
+Reader = Callable[[Path], Log]
+SNIFF_BYTES = 64 * 1024
+
+# name -> (sniff(head bytes) -> bool, reader)
+FORMATS: dict[str, tuple[Callable[[bytes], bool], Reader]] = {
+    native.FORMAT_NAME: (native.sniff, native.read_native),
+}
+
+__all__ = ["FORMATS", "AccelSamples", "Diagnostic", "Fixes", "Log", "parse_axis", "read_log"]
+
+
+def read_log(path: Path | str, format: str | None = None) -> Log:
+    """Read any supported log; the format is detected from the content unless named."""
+    path = Path(path)
+    if not path.exists():
+        raise LogFormatError("no such file", path)
+    if path.is_dir():
+        raise LogFormatError("is a directory, not a log file", path)
+    try:
+        with path.open("rb") as handle:
+            head = handle.read(SNIFF_BYTES)
+    except OSError as exc:
+        raise LogFormatError(f"cannot read: {exc.strerror}", path) from None
+    if not head:
+        raise LogFormatError("the file is empty", path)
+    if format is not None:
+        if format not in FORMATS:
+            known = ", ".join(sorted(FORMATS))
+            raise LogFormatError(f"unknown format {format!r} (known: {known})", path)
+        return FORMATS[format][1](path)
+    for sniff, reader in FORMATS.values():
+        if sniff(head):
+            return reader(path)
+    known = ", ".join(sorted(FORMATS))
+    raise LogFormatError(f"not a log of any known format ({known})", path)

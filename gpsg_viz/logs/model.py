@@ -1,0 +1,80 @@
+"""The one in-memory shape every log reader produces, whatever the input format."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """A line the reader skipped or doubted, with where and why."""
+
+    line: int
+    reason: str
+    severity: str = "warning"
+
+
+@dataclass(frozen=True)
+class Fixes:
+    """GPS fixes, one per epoch. Missing values are NaN; `valid` is the receiver's own status."""
+
+    time_s: np.ndarray  # seconds since the first fix
+    valid: np.ndarray  # bool
+    speed_kmh: np.ndarray
+    course_deg: np.ndarray
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    line: np.ndarray  # 1-based line number of each fix in the input
+
+    def __len__(self) -> int:
+        return int(self.time_s.shape[0])
+
+
+@dataclass(frozen=True)
+class AccelSamples:
+    """Raw accelerometer samples in sensor counts, each tagged with the epoch it belongs to.
+
+    `epoch` is the index of the fix that closes the sample's epoch (METHOD.md section 9);
+    samples after the last fix carry `epoch == len(fixes)` and belong to no epoch.
+    """
+
+    counts: np.ndarray  # (n, 3) float64, sensor axes x, y, z
+    time_s: np.ndarray  # (n,) seconds on the fixes' timeline
+    epoch: np.ndarray  # (n,) int64
+    tick_ms: np.ndarray | None = None  # device tick, when the log carries it
+
+    def __len__(self) -> int:
+        return int(self.counts.shape[0])
+
+
+@dataclass(frozen=True)
+class Log:
+    """A device log: fixes, samples, metadata and what the reader had to skip."""
+
+    path: str
+    format: str
+    fixes: Fixes
+    accel: AccelSamples
+    counts_per_g: float = 64.0
+    forward_axis: str = "+x"
+    metadata: dict[str, str] = field(default_factory=dict)
+    diagnostics: tuple[Diagnostic, ...] = ()
+    lines_read: int = 0
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.fixes.time_s[-1]) if len(self.fixes) else 0.0
+
+
+def parse_axis(spec: str) -> tuple[int, float]:
+    """`+x`, `-y`, `z` -> (axis index, sign). Raises ValueError on anything else."""
+    text = spec.strip().lower()
+    sign = -1.0 if text.startswith("-") else 1.0
+    name = text.lstrip("+-")
+    if name not in AXES or len(text) - len(name) > 1:
+        raise ValueError(f"forward axis {spec!r} is not one of +x, -x, +y, -y, +z, -z")
+    return AXES.index(name), sign

@@ -1,0 +1,196 @@
+"""The thesis's speed-correction methods, each an estimator with the same interface.
+
+Parameters are fixed at construction; `run(inputs, plan)` is pure and returns a
+`Trace`: the speed at every epoch and one `Event` per decision, carrying the
+numbers that made it fire, so a recording can show why.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gpsg_viz.config import MethodSpec
+from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.predict import Reference, ad_counter, virtual_sog
+
+
+@dataclass(frozen=True)
+class Event:
+    """One decision of a method at one epoch, with its evidence."""
+
+    epoch: int
+    time_s: float
+    kind: str  # "correction" (GPS replaced the speed) or "prediction" (virtual SOG did)
+    rules: tuple[str, ...]  # "VD", "AD", "LS"
+    speed_before_kmh: float
+    speed_after_kmh: float
+    gps_kmh: float = math.nan
+    threshold_kmh: float = math.nan
+    accel_step_counts: float = math.nan  # |a[k] - a[k-1]|, for AD
+    reference_epoch: int = -1
+    reference_distance_counts: float = math.nan
+    offset_kmh: float = math.nan  # v_mode[r] - v_gps[r]
+
+    @property
+    def difference_kmh(self) -> float:
+        return self.speed_before_kmh - self.gps_kmh
+
+    def describe(self) -> str:
+        """A line for the event log, with the numbers that made the decision."""
+        head = f"epoch {self.epoch} (t={self.time_s:.1f} s) "
+        if self.kind == "prediction":
+            return head + (
+                f"{'+'.join(self.rules)} predicted point: reference epoch {self.reference_epoch} "
+                f"(window distance {self.reference_distance_counts:.2f} counts), "
+                f"offset v(r)-gps(r) = {self.offset_kmh:+.2f} km/h, "
+                f"virtual SOG = {self.speed_before_kmh:.2f} - ({self.offset_kmh:+.2f}) "
+                f"= {self.speed_after_kmh:.2f} km/h"
+            )
+        parts = []
+        if "VD" in self.rules:
+            parts.append(
+                f"VD |v-gps| = |{self.speed_before_kmh:.2f}-{self.gps_kmh:.2f}| = "
+                f"{abs(self.difference_kmh):.2f} > {self.threshold_kmh:g} km/h"
+            )
+        if "AD" in self.rules:
+            parts.append(f"AD steady run complete (|da| = {self.accel_step_counts:.2f} counts)")
+        return head + "; ".join(parts) + f" -> v := gps {self.gps_kmh:.2f} km/h"
+
+
+@dataclass(frozen=True)
+class Trace:
+    """A method's speed per epoch (NaN before the start) and its decisions."""
+
+    method: str
+    speed_kmh: np.ndarray
+    events: tuple[Event, ...] = field(default=())
+
+    @property
+    def corrections(self) -> list[int]:
+        return [e.epoch for e in self.events if e.kind == "correction"]
+
+    @property
+    def predicted(self) -> list[int]:
+        return [e.epoch for e in self.events if e.kind == "prediction"]
+
+
+class SpeedMethod:
+    """Integrates the forward acceleration; subclasses decide when to reset the speed."""
+
+    def __init__(self, spec: MethodSpec):
+        self.spec = spec
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def uses_prediction(self) -> bool:
+        return False
+
+    def run(self, inputs: EpochInputs, plan: dict[int, Reference] | None = None) -> Trace:
+        """Step over the used epochs: v[k] = v[k-1] + step[k], then maybe reset."""
+        n, s = inputs.n, inputs.start
+        gps = inputs.gps_seen_kmh
+        step = inputs.speed_step_kmh
+        speed = np.full(n, np.nan)
+        before = np.full(n, np.nan)  # the integrated value before any reset at k
+        speed[s] = before[s] = gps[s] if np.isfinite(gps[s]) else 0.0
+        self._begin(inputs)
+        events: list[Event] = []
+        for k in range(s + 1, n):
+            before[k] = speed[k - 1] + step[k]
+            event = self._decide(k, before, inputs, plan or {})
+            speed[k] = before[k] if event is None else event.speed_after_kmh
+            if event is not None:
+                events.append(event)
+        return Trace(self.name, speed, tuple(events))
+
+    def _begin(self, inputs: EpochInputs) -> None:
+        """Per-run precomputation (e.g. the AD counter)."""
+
+    def _decide(
+        self, k: int, before: np.ndarray, inputs: EpochInputs, plan: dict[int, Reference]
+    ) -> Event | None:
+        return None
+
+
+class SensorOnly(SpeedMethod):
+    """The bias-corrected integration with no GPS correction at all (`sensor`)."""
+
+
+class VelocityDifference(SpeedMethod):
+    """VD(T): reset to GPS when |v - gps| > T km/h; AD adds the steady-acceleration rule."""
+
+    @property
+    def uses_prediction(self) -> bool:
+        return True
+
+    def _begin(self, inputs: EpochInputs) -> None:
+        self._ad = None
+        if self.spec.kind == "ad":
+            self._ad = ad_counter(
+                inputs.accel_counts,
+                inputs.start,
+                self.spec.ad_steady_counts,
+                self.spec.ad_run_length,
+            )
+
+    def ad_fires(self, inputs: EpochInputs) -> np.ndarray | None:
+        """Epochs where the AD rule fires, from accelerations alone (None for plain VD)."""
+        self._begin(inputs)
+        return None if self._ad is None else self._ad.fires
+
+    def _decide(
+        self, k: int, before: np.ndarray, inputs: EpochInputs, plan: dict[int, Reference]
+    ) -> Event | None:
+        gps = inputs.gps_seen_kmh
+        t = float(inputs.time_s[k])
+        if np.isfinite(gps[k]):
+            rules = []
+            if abs(before[k] - gps[k]) > self.spec.threshold_kmh:
+                rules.append("VD")
+            if self._ad is not None and self._ad.fires[k]:
+                rules.append("AD")
+            if not rules:
+                return None
+            return Event(
+                k,
+                t,
+                "correction",
+                tuple(rules),
+                float(before[k]),
+                float(gps[k]),
+                gps_kmh=float(gps[k]),
+                threshold_kmh=self.spec.threshold_kmh,
+                accel_step_counts=float(abs(inputs.accel_counts[k] - inputs.accel_counts[k - 1])),
+            )
+        reference = plan.get(k)
+        if reference is None:
+            return None
+        r = reference.reference
+        offset = float(before[r] - gps[r])
+        value = virtual_sog(float(before[k]), float(before[r]), float(gps[r]))
+        return Event(
+            k,
+            t,
+            "prediction",
+            tuple(o.upper() for o in reference.origins),
+            float(before[k]),
+            value,
+            reference_epoch=r,
+            reference_distance_counts=reference.distance_counts,
+            offset_kmh=offset,
+        )
+
+
+def make_method(spec: MethodSpec) -> SpeedMethod:
+    """The estimator for a method spec."""
+    if spec.kind == "sensor":
+        return SensorOnly(spec)
+    if spec.kind in ("vd", "ad"):
+        return VelocityDifference(spec)
+    raise ValueError(f"unknown method kind {spec.kind!r}")

@@ -1,0 +1,92 @@
+"""From a `Log` to the per-epoch inputs every method steps over (METHOD.md section 9)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gpsg_viz.logs.model import Log, parse_axis
+
+GRAVITY_MS2 = 9.81  # the thesis's value: acceleration = counts * 9.81 / counts_per_g
+KMH_PER_MS = 3.6
+
+
+@dataclass(frozen=True)
+class EpochInputs:
+    """What the methods see at each epoch k (the k-th fix).
+
+    `gps_kmh` is the GPS speed after lag compensation, NaN where there is none;
+    `outage` marks epochs where it is withheld from the methods (but still scored).
+    """
+
+    time_s: np.ndarray
+    accel_counts: np.ndarray  # mean forward counts of the epoch's samples (bias not removed)
+    gps_kmh: np.ndarray
+    outage: np.ndarray  # bool
+    start: int  # first used epoch s
+    bias_counts: float
+    counts_per_g: float
+
+    @property
+    def n(self) -> int:
+        return int(self.time_s.shape[0])
+
+    @property
+    def gps_seen_kmh(self) -> np.ndarray:
+        """The GPS speed as the methods see it: NaN inside outages."""
+        return np.where(self.outage, np.nan, self.gps_kmh)
+
+    @property
+    def speed_step_kmh(self) -> np.ndarray:
+        """Integration step per epoch, km/h: (a[k] - b) * g / counts_per_g * dt, 0 at k <= s."""
+        dt_s = np.diff(self.time_s, prepend=self.time_s[0])
+        accel_ms2 = (self.accel_counts - self.bias_counts) * GRAVITY_MS2 / self.counts_per_g
+        step = np.nan_to_num(accel_ms2 * dt_s) * KMH_PER_MS
+        step[: self.start + 1] = 0.0
+        return step
+
+
+def forward_counts(log: Log, axis: str | None = None) -> np.ndarray:
+    """Every raw sample projected on the forward axis, in counts."""
+    index, sign = parse_axis(axis or log.forward_axis)
+    return sign * log.accel.counts[:, index]
+
+
+def epoch_means(values: np.ndarray, epoch: np.ndarray, n_epochs: int) -> np.ndarray:
+    """Mean of the samples of each epoch; NaN for an epoch with none. Samples past the end drop."""
+    inside = epoch < n_epochs
+    sums = np.bincount(epoch[inside], weights=values[inside], minlength=n_epochs)
+    counts = np.bincount(epoch[inside], minlength=n_epochs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
+
+
+def shift_gps(time_s: np.ndarray, speed_kmh: np.ndarray, lag_s: float) -> np.ndarray:
+    """GPS speed used at t_k is the one reported at t_k + lag (METHOD.md section 9).
+
+    Between two fixes the speed is interpolated linearly; where either neighbour
+    is missing, or the shifted time falls outside the log, the result is NaN.
+    """
+    if lag_s == 0:
+        return speed_kmh.copy()
+    target = time_s + lag_s
+    right = np.searchsorted(time_s, target, side="left")
+    right = np.clip(right, 0, time_s.size - 1)
+    exact = np.isclose(time_s[right], target)
+    left = np.where(exact, right, np.clip(right - 1, 0, time_s.size - 1))
+    t_left, t_right = time_s[left], time_s[right]
+    span = np.where(t_right > t_left, t_right - t_left, 1.0)
+    weight = np.where(exact, 0.0, (target - t_left) / span)
+    shifted = speed_kmh[left] * (1 - weight) + speed_kmh[right] * weight
+    outside = (target < time_s[0] - 1e-9) | (target > time_s[-1] + 1e-9)
+    return np.where(outside, np.nan, shifted)
+
+
+def outage_mask(time_s: np.ndarray, outages: tuple) -> np.ndarray:
+    """True at epochs inside any outage (START <= t <= END, no END = to the end)."""
+    mask = np.zeros(time_s.shape, dtype=bool)
+    for outage in outages:
+        end_s = np.inf if outage.end_s is None else outage.end_s
+        mask |= (time_s >= outage.start_s) & (time_s <= end_s)
+    return mask

@@ -1,0 +1,174 @@
+"""Predicted correction points and virtual SOG for GPS outages (METHOD.md section 7).
+
+7a. On the uncorrected integrated speed, a set of points grows one epoch at a
+time and a least-squares line is fitted to it after each addition, giving a
+slope m_k and its difference d_k = m_k - m_(k-1). Inside a linear piece of the
+speed curve d stays near 0; where the trend turns, |d| jumps. The size of that
+jump shrinks as the set grows (adding one point to n moves the slope by about
+1/n^2 of the point's departure), so the rule compares the departure itself:
+
+    r_k = v_k - (m_(k-1) t_k + c_(k-1))      the new point against the set's line
+        = d_k * n * Sxx_k / ((n - 1) (t_k - mean t_(k-1)))
+
+    epoch k is a *turn* when the set holds at least `min_points` points
+    before k and |r_k| >= `min_departure_kmh`; the set then restarts at k.
+
+7b. For each predicted point p, the reference epoch r is the nearest neighbour
+of p's acceleration window (a[p-w..p+w], Euclidean distance in counts) among
+earlier epochs with GPS; a point found by the AD rule only takes references
+where the AD rule fired too. virtual_sog[p] = v_mode[p] - (v_mode[r] - v_gps[r]).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gpsg_viz.config import PredictorParams
+
+
+@dataclass(frozen=True)
+class LsTrace:
+    """Slope of the growing least-squares fit, its differences, departures, and the turns found."""
+
+    slope_kmh_s: np.ndarray  # NaN where the set has fewer than 2 points
+    slope_diff_kmh_s: np.ndarray  # NaN where the set has fewer than 3 points
+    departure_kmh: np.ndarray  # r_k; NaN where the set had fewer than 2 points before k
+    set_start: np.ndarray  # first epoch of the growing set at each epoch
+    turns: tuple[int, ...]
+
+
+def ls_turns(
+    time_s: np.ndarray, speed_kmh: np.ndarray, start: int, params: PredictorParams
+) -> LsTrace:
+    """Grow the set from `start`, fit a line after each point, declare turns (module docstring)."""
+    n = time_s.size
+    slope = np.full(n, np.nan)
+    slope_diff = np.full(n, np.nan)
+    departure = np.full(n, np.nan)
+    set_start = np.full(n, -1, dtype=np.int64)
+    turns: list[int] = []
+    first = start
+    sums = np.zeros(5)  # count, sum x, sum y, sum xx, sum xy with x relative to the set's start
+    fit: tuple[float, float] | None = None  # (slope, intercept) of the set before k
+    for k in range(start, n):
+        if not np.isfinite(speed_kmh[k]):
+            continue
+        x, y = time_s[k] - time_s[first], speed_kmh[k]
+        set_start[k] = first
+        before = int(sums[0])
+        if fit is not None:
+            departure[k] = y - (fit[0] * x + fit[1])
+        sums += (1.0, x, y, x * x, x * y)
+        count, sx, sy, sxx, sxy = sums
+        sxx_centred = sxx - sx * sx / count
+        if count < 2 or sxx_centred <= 0:
+            continue
+        slope[k] = (sxy - sx * sy / count) / sxx_centred  # METHOD.md eq. 4
+        if fit is not None:
+            slope_diff[k] = slope[k] - fit[0]
+        fit = (slope[k], (sy - slope[k] * sx) / count)
+        if before >= params.min_points and abs(departure[k]) >= params.min_departure_kmh:
+            turns.append(k)
+            first = k
+            sums = np.array([1.0, 0.0, y, 0.0, 0.0])
+            fit = None
+    return LsTrace(slope, slope_diff, departure, set_start, tuple(turns))
+
+
+@dataclass(frozen=True)
+class AdCounter:
+    """The AD rule's steady-acceleration counter and the epochs where it reached its run length."""
+
+    count: np.ndarray  # counter value after each epoch (0 before the start)
+    fires: np.ndarray  # bool
+
+
+def ad_counter(
+    accel_counts: np.ndarray, start: int, steady_counts: float = 1.0, run_length: int = 3
+) -> AdCounter:
+    """METHOD.md section 6/9: c += 1 while |a[k] - a[k-1]| <= steady, else 0; fire and reset at run.
+
+    It works on accelerations alone, so it runs through outages too.
+    """
+    n = accel_counts.size
+    count = np.zeros(n, dtype=np.int64)
+    fires = np.zeros(n, dtype=bool)
+    c = 0
+    for k in range(start + 1, n):
+        step = accel_counts[k] - accel_counts[k - 1]
+        c = c + 1 if np.isfinite(step) and abs(step) <= steady_counts else 0
+        if c == run_length:
+            fires[k] = True
+            c = 0
+        count[k] = c
+    return AdCounter(count, fires)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Why a predicted point p takes its virtual SOG from reference epoch r."""
+
+    point: int
+    reference: int
+    origins: tuple[str, ...]  # "ls" and/or "ad": which rule predicted the point
+    distance_counts: float  # distance between the two acceleration windows
+
+
+def virtual_sog(mode_at_point_kmh: float, mode_at_ref_kmh: float, gps_at_ref_kmh: float) -> float:
+    """The thesis's eq.: v_mode[p] - (v_mode[r] - v_gps[r]), in km/h."""
+    return mode_at_point_kmh - (mode_at_ref_kmh - gps_at_ref_kmh)
+
+
+def nearest_reference(
+    accel_counts: np.ndarray, point: int, candidates: np.ndarray, half_window: int
+) -> tuple[int, float] | None:
+    """The candidate whose acceleration window is closest to the point's (ties: the latest)."""
+    offsets = np.arange(-half_window, half_window + 1)
+    n = accel_counts.size
+    if point - half_window < 0 or point + half_window >= n:
+        offsets = offsets[(point + offsets >= 0) & (point + offsets < n)]
+    valid = candidates[(candidates + offsets.min() >= 0) & (candidates + offsets.max() < n)]
+    if valid.size == 0:
+        return None
+    target = accel_counts[point + offsets]
+    windows = accel_counts[valid[:, None] + offsets[None, :]]
+    distance = np.sqrt(np.nansum((windows - target[None, :]) ** 2, axis=1))
+    distance = np.where(np.all(np.isfinite(windows), axis=1), distance, np.inf)
+    if not np.isfinite(distance).any():
+        return None
+    best = np.lexsort((-valid, distance))[0]
+    return int(valid[best]), float(distance[best])
+
+
+def plan_predictions(
+    accel_counts: np.ndarray,
+    gps_seen_kmh: np.ndarray,
+    outage: np.ndarray,
+    start: int,
+    ls_points: tuple[int, ...],
+    ad_fires: np.ndarray | None,
+    params: PredictorParams,
+) -> dict[int, Reference]:
+    """Reference epochs for every predicted point inside an outage, before any method runs."""
+    origins: dict[int, list[str]] = {}
+    for p in ls_points:
+        if outage[p] and p > start:
+            origins.setdefault(p, []).append("ls")
+    if ad_fires is not None:
+        for p in np.flatnonzero(ad_fires & outage):
+            if p > start:
+                origins.setdefault(int(p), []).append("ad")
+    known = np.isfinite(gps_seen_kmh) & ~outage
+    known[: start + 1] = False
+    plan: dict[int, Reference] = {}
+    for p in sorted(origins):
+        pool = known.copy()
+        pool[p:] = False
+        if origins[p] == ["ad"] and ad_fires is not None and np.any(pool & ad_fires):
+            pool &= ad_fires
+        found = nearest_reference(accel_counts, p, np.flatnonzero(pool), params.ref_half_window)
+        if found is not None:
+            plan[p] = Reference(p, found[0], tuple(origins[p]), found[1])
+    return plan

@@ -1,0 +1,231 @@
+"""Map a `Replay` to Rerun entities and write the .rrd (columns in bulk, atomically)."""
+
+from __future__ import annotations
+
+import hashlib
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from gpsg_viz import __version__
+from gpsg_viz.atomic import atomic_output
+from gpsg_viz.errors import GpsgError
+from gpsg_viz.logs.model import AXES, Log
+from gpsg_viz.method.replay import Replay
+from gpsg_viz.record import styles
+from gpsg_viz.record.blueprint import replay_blueprint
+from gpsg_viz.report import markdown_table
+
+APP_ID = "gpsg-viz"
+BLOCK_ROWS = 100_000  # Rerun writes fastest in columns of about this many rows
+
+
+def recording_id(sha256: str, config_json: str) -> str:
+    """Same input and options -> same recording id (content-identical recordings)."""
+    digest = hashlib.sha256(f"{sha256}\n{config_json}".encode()).digest()
+    return str(uuid.UUID(bytes=digest[:16]))
+
+
+class _Writer:
+    """Thin helpers over one RecordingStream: per-epoch columns, raw columns, styles."""
+
+    def __init__(self, rec: rr.RecordingStream, time_s: np.ndarray):
+        self.rec = rec
+        self.time_s = time_s
+        self.epoch = np.arange(time_s.size)
+
+    def _indexes(self, rows: np.ndarray) -> list[rr.TimeColumn]:
+        return [
+            rr.TimeColumn("epoch", sequence=self.epoch[rows]),
+            rr.TimeColumn("time", duration=self.time_s[rows]),
+        ]
+
+    def epoch_series(self, path: str, values: np.ndarray) -> None:
+        """One scalar per epoch where the value exists (NaN epochs are left out, not drawn as 0)."""
+        rows = np.flatnonzero(np.isfinite(values))
+        if rows.size:
+            self.rec.send_columns(
+                path, indexes=self._indexes(rows), columns=rr.Scalars.columns(scalars=values[rows])
+            )
+
+    def epoch_text(self, path: str, rows: list[int], texts: list[str], levels: list[str]) -> None:
+        if rows:
+            index = np.asarray(rows)
+            self.rec.send_columns(
+                path,
+                indexes=self._indexes(index),
+                columns=rr.TextLog.columns(text=texts, level=levels),
+            )
+
+    def line(self, path: str, name: str | list[str], color, width: float = 1.5) -> None:
+        names = name if isinstance(name, list) else [name]
+        colors = color if isinstance(color, list) else [color]
+        self.rec.log(
+            path,
+            rr.SeriesLines(names=names, colors=colors, widths=[width] * len(names)),
+            static=True,
+        )
+
+    def points(self, path: str, name: str, color, marker: str, size: float = 6.0) -> None:
+        self.rec.log(
+            path,
+            rr.SeriesPoints(names=[name], colors=[color], markers=[marker], marker_sizes=[size]),
+            static=True,
+        )
+
+
+def _blocks(n: int) -> Iterator[slice]:
+    for begin in range(0, n, BLOCK_ROWS):
+        yield slice(begin, min(n, begin + BLOCK_ROWS))
+
+
+def record_log(w: _Writer, log: Log, replay: Replay) -> None:
+    """Raw samples (every sample, `time` only), GPS speed, outage flag and the map track."""
+    w.line("accel/raw", [f"raw {a} (counts)" for a in AXES], list(styles.AXES), 1.0)
+    for block in _blocks(len(log.accel)):
+        w.rec.send_columns(
+            "accel/raw",
+            indexes=[rr.TimeColumn("time", duration=log.accel.time_s[block])],
+            columns=rr.Scalars.columns(scalars=log.accel.counts[block]).partition(
+                [3] * (block.stop - block.start)
+            ),
+        )
+    inputs = replay.inputs
+    w.line("speed/gps", "GPS", styles.GPS, 2.5)
+    w.epoch_series("speed/gps", inputs.gps_seen_kmh)
+    w.line("speed/gps_withheld", "GPS (withheld)", styles.GPS_WITHHELD, 2.5)
+    w.epoch_series("speed/gps_withheld", np.where(inputs.outage, inputs.gps_kmh, np.nan))
+    w.line("outage", "GPS withheld (1 = yes)", styles.OUTAGE, 2.0)
+    w.epoch_series("outage", inputs.outage.astype(np.float64))
+
+    fixes = log.fixes
+    located = np.flatnonzero(np.isfinite(fixes.lat_deg) & np.isfinite(fixes.lon_deg))
+    if located.size:
+        lat_lon = np.column_stack([fixes.lat_deg[located], fixes.lon_deg[located]])
+        w.rec.log(
+            "map/gps/track",
+            rr.GeoLineStrings(
+                lat_lon=[lat_lon], colors=[styles.GPS_WITHHELD], radii=[rr.Radius.ui_points(2.0)]
+            ),
+            static=True,
+        )
+        w.rec.send_columns(
+            "map/gps",
+            indexes=w._indexes(located),
+            columns=rr.GeoPoints.columns(
+                positions=lat_lon,
+                colors=[styles.GPS] * located.size,
+                radii=[rr.Radius.ui_points(6.0)] * located.size,
+            ),
+        )
+
+
+def record_method(w: _Writer, replay: Replay) -> None:
+    """Forward acceleration, AD counter, LS traces, and each method's speed, markers, events."""
+    inputs = replay.inputs
+    used = np.arange(inputs.n) >= inputs.start
+    w.line("accel/forward", "forward - bias, epoch mean (counts)", styles.FORWARD, 2.0)
+    w.epoch_series(
+        "accel/forward", np.where(used, inputs.accel_counts - inputs.bias_counts, np.nan)
+    )
+    w.line("ad/count", "AD steady counter", styles.AD_COUNT, 1.0)
+    w.epoch_series("ad/count", np.where(used, replay.ad_count.astype(np.float64), np.nan))
+
+    ls = replay.ls
+    w.line("ls/slope", "LS slope m_k", styles.SLOPE, 1.5)
+    w.epoch_series("ls/slope", ls.slope_kmh_s)
+    w.line("ls/slope_diff", "slope difference d_k", styles.SLOPE_DIFF, 1.5)
+    w.epoch_series("ls/slope_diff", ls.slope_diff_kmh_s)
+    w.line("ls/departure", "departure r_k (km/h)", styles.DEPARTURE, 1.5)
+    w.epoch_series("ls/departure", ls.departure_kmh)
+    limit = replay.config.predictor.min_departure_kmh
+    w.line(
+        "ls/threshold",
+        ["+turn threshold (km/h)", "-turn threshold (km/h)"],
+        [styles.THRESHOLD] * 2,
+        1.0,
+    )
+    rows = np.flatnonzero(used)
+    if rows.size:
+        w.rec.send_columns(
+            "ls/threshold",
+            indexes=w._indexes(rows),
+            columns=rr.Scalars.columns(scalars=np.tile([limit, -limit], rows.size)).partition(
+                [2] * rows.size
+            ),
+        )
+    w.points("ls/predicted", "predicted correction point", styles.TURN, "diamond", 8.0)
+    turns = np.zeros(inputs.n, dtype=bool)
+    turns[list(ls.turns)] = True
+    w.epoch_series("ls/predicted", np.where(turns, ls.departure_kmh, np.nan))
+
+    for name, result in replay.methods.items():
+        trace = result.trace
+        color = styles.method_color(name)
+        w.line(f"speed/{name}", styles.method_label(name), color, 1.5)
+        w.epoch_series(f"speed/{name}", trace.speed_kmh)
+        corrected = np.full(inputs.n, np.nan)
+        predicted = np.full(inputs.n, np.nan)
+        for event in trace.events:
+            target = corrected if event.kind == "correction" else predicted
+            target[event.epoch] = event.speed_after_kmh
+        if np.isfinite(corrected).any():
+            w.points(f"speed/{name}/corrections", f"{name} correction", color, "circle", 5.0)
+            w.epoch_series(f"speed/{name}/corrections", corrected)
+        if np.isfinite(predicted).any():
+            w.points(f"speed/{name}/predicted", f"{name} virtual SOG", color, "diamond", 9.0)
+            w.epoch_series(f"speed/{name}/predicted", predicted)
+        w.epoch_text(
+            f"events/{name}",
+            [e.epoch for e in trace.events],
+            [f"[{name}] {e.describe()}" for e in trace.events],
+            ["WARN" if e.kind == "prediction" else "INFO" for e in trace.events],
+        )
+
+
+def record_documents(w: _Writer, log: Log, replay: Replay) -> None:
+    """The metrics table and what the reader skipped, as static documents."""
+    w.rec.log(
+        "metrics", rr.TextDocument(markdown_table(replay), media_type="text/markdown"), static=True
+    )
+    lines = [f"{len(log.diagnostics)} lines skipped of {log.lines_read} read"]
+    lines += [f"- line {d.line}: {d.reason}" for d in log.diagnostics[:50]]
+    lines += [f"- {warning}" for warning in replay.warnings]
+    w.rec.log(
+        "diagnostics", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True
+    )
+
+
+def save_recording(out: Path | str, log: Log, replay: Replay, sha256: str, input_name: str) -> Path:
+    """Write the replay as an .rrd at `out`; a failure leaves any existing `out` untouched."""
+    config_json = replay.config.to_json()
+    with atomic_output(out) as temporary:
+        rec = rr.RecordingStream(
+            APP_ID, recording_id=recording_id(sha256, config_json), send_properties=False
+        )
+        if not rec.is_enabled():
+            raise GpsgError("Rerun logging is disabled (is RERUN=off set?): nothing would be saved")
+        rec.set_log_time_enabled(False)  # no wall clock in the data: same input, same content
+        rec.set_log_tick_enabled(False)
+        rec.save(temporary, default_blueprint=replay_blueprint(float(replay.inputs.time_s[-1])))
+        rec.send_property(
+            "tool",
+            rr.AnyValues(
+                name=APP_ID,
+                version=__version__,
+                input_name=input_name,
+                input_sha256=sha256,
+                input_format=log.format,
+                config=config_json,
+            ),
+        )
+        writer = _Writer(rec, replay.inputs.time_s)
+        record_log(writer, log, replay)
+        record_method(writer, replay)
+        record_documents(writer, log, replay)
+        rec.flush()
+        rec.disconnect()
+    return Path(out)
