@@ -15,7 +15,8 @@ fading out do not end up in the picture. ``--direct`` uses the viewer's own
 painted, so a recording larger than a few MB comes out with empty plots.
 
 The viewer process is always ended by its PID, also on error, timeout or Ctrl-C.
-Exit code 0 on success, 1 (with a message on stderr) on failure.
+Exit code 0 on success; 1 on failure, with the reason (and the viewer's last log lines
+when the viewer is at fault) on stderr; 2 for bad arguments; 130 when interrupted.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+BACKTRACE_LINE = re.compile(r"^\s*(\d+: |at )")
 STABLE_FRAMES = 3  # identical captures in a row that count as "settled"
 MIN_CAPTURE_INTERVAL_S = 0.5
 
@@ -137,7 +139,13 @@ class Viewer:
         self.log.flush()
         text = Path(self.log.name).read_text(errors="replace")
         text = re.sub(r"\x1b\[[0-9;]*m", "", text)  # drop colour codes
-        return "\n".join(text.splitlines()[-lines:])
+        kept = [ln for ln in text.splitlines() if ln.strip() and not BACKTRACE_LINE.match(ln)]
+        tail = "\n".join(kept[-lines:])
+        if "No graphics adapter" in text:
+            tail += (
+                "\nhint: no Vulkan device; install Mesa's: apt-get install -y mesa-vulkan-drivers"
+            )
+        return tail
 
     def close(self) -> None:
         """Stop the viewer and remove its log."""
@@ -164,9 +172,10 @@ def check_png(path: Path) -> None:
 
 def shoot_direct(rrd: Path, out: Path, size: tuple[int, int], timeout: float) -> None:
     """Use the viewer's own ``--screenshot-to`` (may capture before the data has loaded)."""
-    out.unlink(missing_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp.png")
+    tmp.unlink(missing_ok=True)
     viewer = Viewer(
-        [*headless_args(free_port(), size), "--screenshot-to", str(out), str(rrd)], timeout
+        [*headless_args(free_port(), size), "--screenshot-to", str(tmp), str(rrd)], timeout
     )
     try:
         try:
@@ -181,9 +190,11 @@ def shoot_direct(rrd: Path, out: Path, size: tuple[int, int], timeout: float) ->
             raise ScreenshotError(
                 f"viewer exited with code {code}\nviewer log:\n{viewer.log_tail()}"
             )
-        check_png(out)
+        check_png(tmp)
+        tmp.replace(out)
     finally:
         viewer.close()
+        tmp.unlink(missing_ok=True)
 
 
 def connect(viewer: Viewer, url: str) -> Any:
@@ -230,25 +241,24 @@ def seek(client: Any, recording: Any, timeline_name: str | None, time_s: float |
     timeline = pick_timeline(recording, timeline_name, time_s is not None)
     if timeline.start is None or timeline.end is None:
         raise ScreenshotError(f"timeline {timeline.name!r} holds no data")
+    origin = timeline.start if timeline.time_type == "timestamp" else 0
     if time_s is None:
-        nanos = timeline.end
-    elif timeline.time_type == "duration":
-        nanos = round(time_s * 1e9)
-    else:  # timestamp: seconds after the first sample
-        nanos = timeline.start + round(time_s * 1e9)
-    if not timeline.start <= nanos <= timeline.end:
-        print(
-            f"warning: {time_s} s lies outside timeline {timeline.name!r} "
-            f"({timeline.start / 1e9:g}..{timeline.end / 1e9:g} s)",
-            file=sys.stderr,
-        )
+        value = timeline.end
+    else:
+        value = origin + round(time_s * 1e9)
+        if not timeline.start <= value <= timeline.end:
+            print(
+                f"warning: {time_s:g} s lies outside timeline {timeline.name!r} "
+                f"({(timeline.start - origin) / 1e9:g}..{(timeline.end - origin) / 1e9:g} s)",
+                file=sys.stderr,
+            )
     kind: dict[str, Any]
     if timeline.time_type == "sequence":
-        kind = {"sequence": int(nanos)}
+        kind = {"sequence": int(value)}
     elif timeline.time_type == "duration":
-        kind = {"duration": np.timedelta64(int(nanos), "ns")}
+        kind = {"duration": np.timedelta64(int(value), "ns")}
     else:
-        kind = {"timestamp": np.datetime64(int(nanos), "ns")}
+        kind = {"timestamp": np.datetime64(int(value), "ns")}
     client.set_time(timeline.name, play_state="paused", recording=recording.store_id, **kind)
 
 
@@ -348,6 +358,9 @@ def main(argv: list[str] | None = None) -> int:
     except ScreenshotError as error:
         print(f"screenshot failed: {error}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("screenshot: interrupted", file=sys.stderr)
+        return 130
     print(f"wrote {out} in {time.monotonic() - started:.1f} s")
     return 0
 

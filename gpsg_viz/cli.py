@@ -92,7 +92,9 @@ def _global(
 
 @app.command()
 def replay(
-    log: Annotated[Path, typer.Argument(help="Device log to replay (native format).")],
+    log: Annotated[
+        Path, typer.Argument(metavar="LOG", help="Device log to replay (native format).")
+    ],
     save: Annotated[
         Path | None, typer.Option("--save", help="Write the Rerun recording here (.rrd).")
     ] = None,
@@ -239,7 +241,10 @@ def _print_table(header: list[str], rows: list[list[str]]) -> None:
 
 @app.command()
 def simulate(
-    out: Annotated[Path, typer.Argument(help="Where to write the synthetic log (native format).")],
+    out: Annotated[
+        Path,
+        typer.Argument(metavar="OUT", help="Where to write the synthetic log (native format)."),
+    ],
     seed: Annotated[int, typer.Option("--seed", help="Random seed; same seed, same log.")] = 2009,
     duration: Annotated[
         float, typer.Option("--duration", min=1.0, help="Seconds of log; the drive repeats.")

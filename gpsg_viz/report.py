@@ -64,7 +64,7 @@ def summary_rows(replay: Replay) -> tuple[list[str], list[list[str]]]:
     has_outage = bool(replay.inputs.outage.any())
     header = ["method", "corrections", "predicted"]
     if has_outage:
-        header += ["outage RMSE", "max |err|", "end |err|", "RMSE no pred."]
+        header += ["outage RMSE", "max abs", "end abs", "RMSE w/o pred."]
     rows = []
     for name, result in replay.methods.items():
         row = [name, str(len(result.trace.corrections)), str(len(result.trace.predicted))]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.blueprint.encodings import TextLogColumn, TimelineColumn
 
 
 def whole_run(duration_s: float) -> rrb.TimeAxis:
@@ -16,9 +17,16 @@ def whole_run(duration_s: float) -> rrb.TimeAxis:
     )
 
 
-def replay_blueprint(duration_s: float) -> rrb.Blueprint:
-    """Speed, acceleration and the LS detector on the left; map, events, metrics on the right."""
+def speed_axis(low_kmh: float, high_kmh: float) -> rrb.ScalarAxis:
+    """Headroom above the fastest speed, so the legend (top left) covers no data."""
+    span = max(high_kmh - low_kmh, 10.0)
+    return rrb.ScalarAxis(range=(low_kmh - 0.05 * span, high_kmh + 1.0 * span))
+
+
+def replay_blueprint(duration_s: float, speed_range_kmh: tuple[float, float]) -> rrb.Blueprint:
+    """Speed, acceleration and the LS detector on the left; map, decisions, metrics on the right."""
     axis = whole_run(duration_s)
+    legend = rrb.PlotLegend(corner="LeftTop")
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -26,35 +34,55 @@ def replay_blueprint(duration_s: float) -> rrb.Blueprint:
                     name="Speed (km/h)",
                     origin="/speed",
                     axis_x=axis,
-                    plot_legend=rrb.PlotLegend(corner="LeftTop"),
+                    axis_y=speed_axis(*speed_range_kmh),
+                    plot_legend=legend,
                 ),
                 rrb.TimeSeriesView(
-                    name="Forward acceleration (counts) and AD counter",
-                    origin="/accel",
+                    name="Acceleration (counts) and AD counter",
+                    origin="/",
                     contents=["/accel/**", "/ad/**"],
                     axis_x=axis,
-                    plot_legend=rrb.PlotLegend(corner="LeftTop"),
+                    plot_legend=legend,
                 ),
                 rrb.TimeSeriesView(
-                    name="Least-squares turn detector (km/h/s)",
+                    name="Least-squares turn detector",
                     origin="/ls",
                     axis_x=axis,
-                    plot_legend=rrb.PlotLegend(corner="LeftTop"),
+                    plot_legend=legend,
                 ),
-                rrb.TimeSeriesView(name="GPS withheld", origin="/outage", axis_x=axis),
-                row_shares=[5, 3, 3, 1],
+                rrb.TimeSeriesView(
+                    name="GPS withheld",
+                    origin="/outage",
+                    axis_x=axis,
+                    plot_legend=rrb.PlotLegend(visible=False),
+                ),
+                row_shares=[9, 4, 4, 1.2],
             ),
             rrb.Vertical(
-                rrb.MapView(name="Track", origin="/map", zoom=15.0),
-                rrb.TextLogView(name="Decisions", origin="/events"),
+                rrb.MapView(name="Track", origin="/map", zoom=16.0),
+                rrb.TextLogView(
+                    name="Decisions",
+                    origin="/events",
+                    columns=rrb.TextLogColumns(
+                        timeline_columns=[
+                            TimelineColumn("epoch"),
+                            TimelineColumn("time", visible=False),
+                        ],
+                        text_log_columns=[
+                            TextLogColumn("LogLevel"),
+                            TextLogColumn("EntityPath", visible=False),
+                            TextLogColumn("Body"),
+                        ],
+                    ),
+                ),
                 rrb.Tabs(
                     rrb.TextDocumentView(name="Metrics", origin="/metrics"),
                     rrb.TextDocumentView(name="Diagnostics", origin="/diagnostics"),
                 ),
-                row_shares=[3, 4, 2],
+                row_shares=[3, 5, 3],
             ),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline="time", expanded=True),
+        rrb.TimePanel(timeline="time", state="collapsed"),
         collapse_panels=True,
     )

@@ -84,7 +84,16 @@ def _blocks(n: int) -> Iterator[slice]:
 
 def record_log(w: _Writer, log: Log, replay: Replay) -> None:
     """Raw samples (every sample, `time` only), GPS speed, outage flag and the map track."""
-    w.line("accel/raw", [f"raw {a} (counts)" for a in AXES], list(styles.AXES), 1.0)
+    w.rec.log(
+        "accel/raw",
+        rr.SeriesLines(
+            names=[f"raw {a}" for a in AXES],
+            colors=list(styles.AXES),
+            widths=[1.0] * 3,
+            visible_series=[True, True, False],  # z carries gravity: off until asked for
+        ),
+        static=True,
+    )
     for block in _blocks(len(log.accel)):
         w.rec.send_columns(
             "accel/raw",
@@ -127,7 +136,7 @@ def record_method(w: _Writer, replay: Replay) -> None:
     """Forward acceleration, AD counter, LS traces, and each method's speed, markers, events."""
     inputs = replay.inputs
     used = np.arange(inputs.n) >= inputs.start
-    w.line("accel/forward", "forward - bias, epoch mean (counts)", styles.FORWARD, 2.0)
+    w.line("accel/forward", "forward - bias (epoch mean)", styles.FORWARD, 2.0)
     w.epoch_series(
         "accel/forward", np.where(used, inputs.accel_counts - inputs.bias_counts, np.nan)
     )
@@ -135,16 +144,16 @@ def record_method(w: _Writer, replay: Replay) -> None:
     w.epoch_series("ad/count", np.where(used, replay.ad_count.astype(np.float64), np.nan))
 
     ls = replay.ls
-    w.line("ls/slope", "LS slope m_k", styles.SLOPE, 1.5)
+    w.line("ls/slope", "slope m_k, km/h/s", styles.SLOPE, 1.5)
     w.epoch_series("ls/slope", ls.slope_kmh_s)
-    w.line("ls/slope_diff", "slope difference d_k", styles.SLOPE_DIFF, 1.5)
+    w.line("ls/slope_diff", "slope diff d_k, km/h/s", styles.SLOPE_DIFF, 1.5)
     w.epoch_series("ls/slope_diff", ls.slope_diff_kmh_s)
-    w.line("ls/departure", "departure r_k (km/h)", styles.DEPARTURE, 1.5)
+    w.line("ls/departure", "departure r_k, km/h", styles.DEPARTURE, 1.5)
     w.epoch_series("ls/departure", ls.departure_kmh)
     limit = replay.config.predictor.min_departure_kmh
     w.line(
         "ls/threshold",
-        ["+turn threshold (km/h)", "-turn threshold (km/h)"],
+        ["turn threshold, km/h", "-turn threshold, km/h"],
         [styles.THRESHOLD] * 2,
         1.0,
     )
@@ -157,7 +166,7 @@ def record_method(w: _Writer, replay: Replay) -> None:
                 [2] * rows.size
             ),
         )
-    w.points("ls/predicted", "predicted correction point", styles.TURN, "diamond", 8.0)
+    w.points("ls/predicted", "turn (predicted point)", styles.TURN, "diamond", 8.0)
     turns = np.zeros(inputs.n, dtype=bool)
     turns[list(ls.turns)] = True
     w.epoch_series("ls/predicted", np.where(turns, ls.departure_kmh, np.nan))
@@ -173,10 +182,10 @@ def record_method(w: _Writer, replay: Replay) -> None:
             target = corrected if event.kind == "correction" else predicted
             target[event.epoch] = event.speed_after_kmh
         if np.isfinite(corrected).any():
-            w.points(f"speed/{name}/corrections", f"{name} correction", color, "circle", 5.0)
+            w.points(f"speed/{name}/corrections", f"{name} correction", color, "circle", 4.0)
             w.epoch_series(f"speed/{name}/corrections", corrected)
         if np.isfinite(predicted).any():
-            w.points(f"speed/{name}/predicted", f"{name} virtual SOG", color, "diamond", 9.0)
+            w.points(f"speed/{name}/predicted", f"{name} virtual SOG", color, "diamond", 8.0)
             w.epoch_series(f"speed/{name}/predicted", predicted)
         w.epoch_text(
             f"events/{name}",
@@ -199,6 +208,13 @@ def record_documents(w: _Writer, log: Log, replay: Replay) -> None:
     )
 
 
+def _extent(replay: Replay) -> tuple[float, tuple[float, float]]:
+    """The log's duration and the range of every speed shown, for the blueprint's axes."""
+    speeds = [replay.inputs.gps_kmh] + [r.trace.speed_kmh for r in replay.methods.values()]
+    finite = np.concatenate([s[np.isfinite(s)] for s in speeds] + [np.zeros(1)])
+    return float(replay.inputs.time_s[-1]), (float(finite.min()), float(finite.max()))
+
+
 def save_recording(out: Path | str, log: Log, replay: Replay, sha256: str, input_name: str) -> Path:
     """Write the replay as an .rrd at `out`; a failure leaves any existing `out` untouched."""
     config_json = replay.config.to_json()
@@ -210,7 +226,7 @@ def save_recording(out: Path | str, log: Log, replay: Replay, sha256: str, input
             raise GpsgError("Rerun logging is disabled (is RERUN=off set?): nothing would be saved")
         rec.set_log_time_enabled(False)  # no wall clock in the data: same input, same content
         rec.set_log_tick_enabled(False)
-        rec.save(temporary, default_blueprint=replay_blueprint(float(replay.inputs.time_s[-1])))
+        rec.save(temporary, default_blueprint=replay_blueprint(*_extent(replay)))
         rec.send_property(
             "tool",
             rr.AnyValues(

@@ -46,11 +46,9 @@ def method_color(name: str) -> Rgb:
 def method_label(name: str) -> str:
     """A legend label that says what the method is."""
     if name == "sensor":
-        return "sensor (no correction)"
+        return "sensor (uncorrected)"
     if name.startswith("vd"):
-        return f"VD T={name[2:].replace('_', '.')} km/h"
-    if name == "ad":
-        return "AD (VD T=9 + steady accel)"
+        return f"{name} (VD, T={name[2:].replace('_', '.')} km/h)"
     if name.startswith("ad"):
-        return f"AD (VD T={name[2:].replace('_', '.')} + steady accel)"
+        return f"{name} (AD on VD, T={name[2:].replace('_', '.') or '9'} km/h)"
     return name

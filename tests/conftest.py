@@ -1,0 +1,44 @@
+"""Shared fixtures: the shipped sample, replayed once per session through the real CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from gpsg_viz.cli import app
+
+ROOT = Path(__file__).resolve().parent.parent
+SAMPLE = ROOT / "recordings" / "thesis_drive.log"
+SHARED = ROOT.parent / "shared"
+
+os.environ.setdefault("CI", "1")  # keeps the rerun CLI from writing analytics under HOME
+
+
+def run_cli(*args: str):
+    """Invoke `gpsg-viz` in-process; returns the click Result (exit_code, stdout, stderr)."""
+    return CliRunner().invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="session")
+def sample_replay(tmp_path_factory) -> dict:
+    """The sample replayed with the thesis's outage from 74 s: paths of the .rrd and metrics."""
+    folder = tmp_path_factory.mktemp("sample")
+    log = folder / SAMPLE.name
+    shutil.copy(SAMPLE, log)
+    rrd, metrics = folder / "out.rrd", folder / "metrics.json"
+    result = run_cli("replay", log, "--save", rrd, "--outage", "74", "--metrics-json", metrics)
+    assert result.exit_code == 0, result.output
+    return {"log": log, "rrd": rrd, "metrics": json.loads(metrics.read_text()), "output": result}
+
+
+def rerun_cli() -> list[str]:
+    """The `rerun` command installed with rerun-sdk (for rrd verify / compare)."""
+    exe = shutil.which("rerun", path=str(Path(os.sys.executable).parent)) or shutil.which("rerun")
+    if exe is None:
+        pytest.skip("the rerun command-line tool is not installed")
+    return [exe]

@@ -1,0 +1,137 @@
+"""The command line as users and their scripts see it: exit codes, messages, outputs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import SAMPLE, run_cli
+
+from gpsg_viz.logs.sentences import gacc_sentence
+
+RMC = "$GPRMC,080000.00,A,2447.0000,N,12100.0000,E,0.00,90.0,010309,,,A*53"
+
+
+def gpsg(*args, cwd=None) -> subprocess.CompletedProcess:
+    """The installed entry point in a real process: what a user's shell sees."""
+    return subprocess.run(
+        [sys.executable, "-m", "gpsg_viz", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=cwd,
+    )
+
+
+def test_replay_prints_a_table_per_method(sample_replay):
+    out = sample_replay["output"].stdout
+    for name in ("sensor", "vd1", "vd5", "vd9", "ad"):
+        assert any(line.split()[0] == name for line in out.splitlines() if line.strip())
+    assert "outage RMSE" in out
+
+
+def test_metrics_json_has_the_documented_keys(sample_replay):
+    doc = sample_replay["metrics"]
+    assert set(doc) >= {"tool", "input", "epochs", "bias_counts", "gps_lag_s", "methods"}
+    assert doc["tool"]["version"] and doc["input"]["format"] == "native"
+    assert len(doc["input"]["sha256"]) == 64
+    assert doc["epochs"] == 126 and doc["gps_lag_s"] == 0
+    assert set(doc["methods"]) == {"sensor", "vd1", "vd5", "vd9", "ad"}
+    for name, block in doc["methods"].items():
+        assert all(isinstance(e, int) for e in block["corrections"] + block["predicted"])
+        outage = block["outage"]
+        assert set(outage) >= {"rmse_kmh", "max_abs_kmh", "end_abs_kmh", "rmse_kmh_no_prediction"}
+        assert outage["max_abs_kmh"] >= outage["rmse_kmh"] >= 0
+        if name == "sensor":
+            assert block["predicted"] == [] and block["corrections"] == []
+    # corrections happen only where GPS is seen: before the outage at 74 s
+    assert max(doc["methods"]["vd1"]["corrections"]) < 74
+
+
+def test_simulate_reproduces_the_shipped_sample(tmp_path):
+    out = tmp_path / "drive.log"
+    assert run_cli("simulate", out, "--seed", "2009").exit_code == 0
+    assert out.read_bytes() == SAMPLE.read_bytes()
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--method", "xx"], "vd:T"),
+        (["--method", "vd:0"], "must be greater"),
+        (["--outage", "80:70"], "START < END"),
+        (["--bias", "lots"], "auto"),
+        (["--forward", "+w"], "forward axis"),
+        (["--start", "-1"], "0 or more"),
+    ],
+)
+def test_bad_options_are_usage_errors(args, needle):
+    done = gpsg("replay", SAMPLE, *args)
+    assert done.returncode == 2
+    assert needle in done.stderr and "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(
+    "content, needle",
+    [
+        (b"", "empty"),
+        (b"hello world\nthis is not a log\n", "not a log of any known format"),
+        (RMC.encode() + b"\n", "no $PGACC"),
+        (gacc_sentence(1, 2, 64).encode() + b"\n", "no RMC"),
+    ],
+)
+def test_unusable_logs_fail_with_one_line(tmp_path, content, needle):
+    log = tmp_path / "bad.log"
+    log.write_bytes(content)
+    done = gpsg("replay", log)
+    assert done.returncode == 1
+    assert needle in done.stderr and str(log) in done.stderr
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
+
+
+def test_missing_file_and_directory(tmp_path):
+    for path, needle in [(tmp_path / "nope.log", "no such file"), (tmp_path, "directory")]:
+        done = gpsg("replay", path)
+        assert done.returncode == 1 and needle in done.stderr and "Traceback" not in done.stderr
+
+
+def test_options_outside_the_log_are_refused():
+    for args, needle in [(["--outage", "500"], "after the log ends"), (["--start", "999"], "past")]:
+        done = gpsg("replay", SAMPLE, *args)
+        assert done.returncode == 1 and needle in done.stderr
+
+
+def test_corrupt_lines_are_counted_with_line_numbers(tmp_path):
+    lines = SAMPLE.read_bytes().splitlines(keepends=True)
+    lines[20] = lines[20].replace(b"*", b"0*", 1)  # breaks the checksum
+    lines.insert(40, b"\xff\xfe garbage\n")
+    log = tmp_path / "corrupt.log"
+    log.write_bytes(b"".join(lines))
+    out = tmp_path / "out.json"
+    done = gpsg("replay", log, "--metrics-json", out)
+    assert done.returncode == 0, done.stderr
+    assert "2 of" in done.stderr and "line 21: bad checksum" in done.stderr
+    assert "line 41: non-ASCII" in done.stderr
+    assert json.loads(out.read_text())["epochs"] == 125  # the corrupted fix is skipped
+
+
+def test_failed_run_leaves_existing_output_untouched(tmp_path):
+    out = tmp_path / "out.rrd"
+    out.write_bytes(b"earlier recording")
+    bad = tmp_path / "bad.log"
+    bad.write_text("not a log\n")
+    assert gpsg("replay", bad, "--save", out).returncode == 1
+    assert out.read_bytes() == b"earlier recording"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.log", "out.rrd"]
+
+
+def test_output_in_a_missing_folder_is_refused(tmp_path):
+    done = gpsg("replay", SAMPLE, "--save", tmp_path / "no" / "such" / "out.rrd")
+    assert done.returncode == 1 and "does not exist" in done.stderr
+
+
+def test_help_has_examples():
+    done = gpsg("replay", "--help")
+    assert done.returncode == 0 and "gpsg-viz replay recordings/thesis_drive.log" in done.stdout

@@ -1,0 +1,150 @@
+"""The recording is a contract: entity paths, values and properties read back from the .rrd."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+
+import numpy as np
+import pytest
+import rrd
+from conftest import SAMPLE, rerun_cli, run_cli
+
+from gpsg_viz.config import ReplayConfig, parse_outage
+from gpsg_viz.logs import read_log
+from gpsg_viz.method.replay import replay
+
+REQUIRED = {
+    "/accel/raw",
+    "/accel/forward",
+    "/speed/gps",
+    "/speed/gps_withheld",
+    "/speed/sensor",
+    "/ls/slope",
+    "/ls/slope_diff",
+    "/ls/predicted",
+    "/outage",
+    "/map/gps",
+    "/metrics",
+}
+METHODS = ("vd1", "vd5", "vd9", "ad")
+
+
+@pytest.fixture(scope="module")
+def expected():
+    """The same replay computed in-process, to compare the recording's values with."""
+    return replay(read_log(SAMPLE), ReplayConfig(outages=(parse_outage("74"),)))
+
+
+def test_every_contract_entity_is_present(sample_replay):
+    found = rrd.entities(sample_replay["rrd"])
+    missing = REQUIRED - found
+    assert not missing
+    for name in METHODS:
+        assert {f"/speed/{name}", f"/speed/{name}/corrections", f"/events/{name}"} <= found
+    # every method that predicts in the outage has its predicted markers
+    assert {f"/speed/{name}/predicted" for name in METHODS} <= found
+
+
+def test_gps_speed_is_split_at_the_outage_and_matches_the_log(sample_replay):
+    log = read_log(SAMPLE)
+    seen_epochs, seen = rrd.scalars(sample_replay["rrd"], "/speed/gps")
+    withheld_epochs, withheld = rrd.scalars(sample_replay["rrd"], "/speed/gps_withheld")
+    t = log.fixes.time_s
+    assert np.all(t[seen_epochs] < 74) and np.all(t[withheld_epochs] >= 74)
+    assert len(seen_epochs) + len(withheld_epochs) == len(log.fixes)
+    np.testing.assert_allclose(seen, log.fixes.speed_kmh[seen_epochs])
+    np.testing.assert_allclose(withheld, log.fixes.speed_kmh[withheld_epochs])
+    outage_epochs, flag = rrd.scalars(sample_replay["rrd"], "/outage")
+    np.testing.assert_array_equal(flag, (t[outage_epochs] >= 74).astype(float))
+
+
+def test_method_speeds_equal_the_replay(sample_replay, expected):
+    for name in ("sensor", *METHODS):
+        epochs, values = rrd.scalars(sample_replay["rrd"], f"/speed/{name}")
+        speed = expected.methods[name].trace.speed_kmh
+        np.testing.assert_array_equal(epochs, np.flatnonzero(np.isfinite(speed)))
+        np.testing.assert_allclose(values, speed[epochs])
+        assert epochs[0] == expected.inputs.start  # nothing before --start
+
+
+def test_correction_and_prediction_markers_match_metrics(sample_replay, expected):
+    methods = sample_replay["metrics"]["methods"]
+    for name in METHODS:
+        epochs, values = rrd.scalars(sample_replay["rrd"], f"/speed/{name}/corrections")
+        assert epochs.tolist() == methods[name]["corrections"]
+        gps = expected.inputs.gps_kmh
+        np.testing.assert_allclose(values, gps[epochs])  # a correction sets v := gps
+        epochs, values = rrd.scalars(sample_replay["rrd"], f"/speed/{name}/predicted")
+        assert epochs.tolist() == methods[name]["predicted"]
+        assert all(expected.inputs.outage[e] for e in epochs)
+        virtual = {e.epoch: e.speed_after_kmh for e in expected.methods[name].trace.events}
+        np.testing.assert_allclose(values, [virtual[e] for e in epochs])
+
+
+def test_event_lines_carry_the_numbers(sample_replay, expected):
+    lines = rrd.texts(sample_replay["rrd"], "/events/vd9", "TextLog:text")
+    events = expected.methods["vd9"].trace.events
+    assert len(lines) == len(events)
+    for line, event in zip(lines, events, strict=True):
+        assert f"epoch {event.epoch} " in line
+        if event.kind == "correction":
+            assert f"{event.gps_kmh:.2f}" in line and "> 9 km/h" in line
+        else:
+            assert f"reference epoch {event.reference_epoch} " in line
+            assert f"{event.speed_after_kmh:.2f} km/h" in line
+
+
+def test_raw_samples_are_all_there_on_the_time_timeline(sample_replay):
+    log = read_log(SAMPLE)
+    times_ns, values = rrd.scalars(sample_replay["rrd"], "/accel/raw", timeline="time")
+    assert values.shape == (len(log.accel), 3)
+    np.testing.assert_array_equal(values, log.accel.counts)
+    np.testing.assert_allclose(times_ns / 1e9, log.accel.time_s, atol=1e-6)
+
+
+def test_ls_traces_and_predicted_points(sample_replay, expected):
+    epochs, slope = rrd.scalars(sample_replay["rrd"], "/ls/slope")
+    np.testing.assert_allclose(slope, expected.ls.slope_kmh_s[epochs])
+    epochs, _ = rrd.scalars(sample_replay["rrd"], "/ls/predicted")
+    assert tuple(epochs.tolist()) == expected.ls.turns
+
+
+def test_metrics_table_and_properties(sample_replay):
+    table = rrd.texts(sample_replay["rrd"], "/metrics", "TextDocument:text", static=True)[0]
+    for name in ("sensor", *METHODS):
+        assert f"| {name} |" in table
+    props = rrd.property_values(sample_replay["rrd"])
+    assert props["input_sha256"] == hashlib.sha256(SAMPLE.read_bytes()).hexdigest()
+    assert props["input_name"] == SAMPLE.name
+    config = json.loads(props["config"])
+    assert config["methods"] == ["sensor", *METHODS]
+    assert config["outages"] == [{"start_s": 74.0, "end_s": None}]
+    from gpsg_viz import __version__
+
+    assert props["version"] == __version__
+
+
+def test_rerun_verifies_the_file(sample_replay):
+    done = subprocess.run(
+        [*rerun_cli(), "rrd", "verify", str(sample_replay["rrd"])],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+
+
+def test_same_input_same_content(sample_replay, tmp_path):
+    again = tmp_path / "again.rrd"
+    result = run_cli("replay", sample_replay["log"], "--save", again, "--outage", "74", "-q")
+    assert result.exit_code == 0
+    compare = [*rerun_cli(), "rrd", "compare", "--unordered", str(sample_replay["rrd"]), str(again)]
+    done = subprocess.run(compare, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    # and a different configuration really is different content
+    other = tmp_path / "other.rrd"
+    assert run_cli("replay", sample_replay["log"], "--save", other, "-q").exit_code == 0
+    compare[-1] = str(other)
+    assert subprocess.run(compare, capture_output=True, timeout=120).returncode != 0
