@@ -67,6 +67,7 @@ class Trace:
     method: str
     speed_kmh: np.ndarray
     events: tuple[Event, ...] = field(default=())
+    extras: dict[str, np.ndarray] = field(default_factory=dict)  # e.g. a filter's bias estimate
 
     @property
     def corrections(self) -> list[int]:
