@@ -72,6 +72,8 @@ def parse_outage(text: str) -> Outage:
         raise ValueError(
             f"outage {text!r}: expected START[:END] in seconds, e.g. 74 or 74:104"
         ) from None
+    if not math.isfinite(start) or (end is not None and not math.isfinite(end)):
+        raise ValueError(f"outage {text!r}: START and END must be finite seconds")
     if start < 0 or (end is not None and end <= start):
         raise ValueError(f"outage {text!r}: need 0 <= START < END")
     return Outage(start, end)

@@ -303,11 +303,6 @@ def test_shift_gps_missing_neighbour_is_missing():
     np.testing.assert_allclose(shifted, [NAN, NAN, 35, NAN])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="shift_gps: t_k + L landing 1 ulp past a fix is treated as between that fix and "
-    "the next, so a missing next fix turns a reported speed into NaN",
-)
 def test_shift_gps_fix_at_shifted_time_is_used_despite_float_round_off():
     # 10 Hz fixes: t_2 + 0.1 = 0.30000000000000004, the fix at t_3 = 0.3 reported 4;
     # METHOD 9: the GPS speed used at t_2 is the one reported at t_2 + L, i.e. 4
@@ -397,10 +392,6 @@ def test_parse_outage_rejects(text):
         parse_outage(text)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="parse_outage accepts 'nan' (no finiteness check); the outage then covers nothing",
-)
 def test_parse_outage_rejects_nan():
     with pytest.raises(ValueError):
         parse_outage("nan")

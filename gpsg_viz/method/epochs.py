@@ -71,14 +71,16 @@ def shift_gps(time_s: np.ndarray, speed_kmh: np.ndarray, lag_s: float) -> np.nda
     if lag_s == 0:
         return speed_kmh.copy()
     target = time_s + lag_s
-    right = np.searchsorted(time_s, target, side="left")
-    right = np.clip(right, 0, time_s.size - 1)
-    exact = np.isclose(time_s[right], target)
-    left = np.where(exact, right, np.clip(right - 1, 0, time_s.size - 1))
+    right = np.clip(np.searchsorted(time_s, target, side="left"), 0, time_s.size - 1)
+    left = np.clip(right - 1, 0, time_s.size - 1)
+    # a target within rounding of a fix takes that fix's speed alone (no 0-weight NaN neighbour)
+    on_right = np.isclose(time_s[right], target, rtol=0.0, atol=1e-6)
+    on_left = np.isclose(time_s[left], target, rtol=0.0, atol=1e-6)
     t_left, t_right = time_s[left], time_s[right]
     span = np.where(t_right > t_left, t_right - t_left, 1.0)
-    weight = np.where(exact, 0.0, (target - t_left) / span)
+    weight = np.clip((target - t_left) / span, 0.0, 1.0)
     shifted = speed_kmh[left] * (1 - weight) + speed_kmh[right] * weight
+    shifted = np.where(on_left, speed_kmh[left], np.where(on_right, speed_kmh[right], shifted))
     outside = (target < time_s[0] - 1e-9) | (target > time_s[-1] + 1e-9)
     return np.where(outside, np.nan, shifted)
 
