@@ -56,6 +56,15 @@ def _user_errors() -> Iterator[None]:
     except KeyboardInterrupt:
         typer.echo("gpsg-viz: interrupted; no output was changed", err=True)
         raise typer.Exit(130) from None
+    except Exception as exc:  # a bug of ours: still one line, the traceback behind --debug
+        if _state["debug"]:
+            traceback.print_exc()
+        typer.echo(
+            f"gpsg-viz: internal error: {type(exc).__name__}: {exc} "
+            "(run with --debug for the traceback, and please report it)",
+            err=True,
+        )
+        raise typer.Exit(1) from None
 
 
 def _file_sha256(path: Path) -> str:
@@ -114,8 +123,13 @@ def replay(
         str, typer.Option("--bias", help="Static bias in counts, or 'auto' (stationary mean).")
     ] = "auto",
     gps_lag: Annotated[
-        str, typer.Option("--gps-lag", help="Seconds GPS speed lags the accelerometer.")
-    ] = "0",
+        str,
+        typer.Option(
+            "--gps-lag",
+            help="Seconds GPS speed lags the accelerometer, or 'auto' to estimate it "
+            "(0 = the thesis's own processing).",
+        ),
+    ] = "auto",
     outage: Annotated[
         list[str] | None,
         typer.Option(
@@ -179,10 +193,8 @@ def replay(
     if start < 0:
         raise typer.BadParameter("must be 0 or more seconds", param_hint="--start")
     lag = _parse_number_or_auto(gps_lag, "--gps-lag")
-    if lag is None:
-        raise typer.BadParameter(
-            "'auto' lag estimation is not available yet", param_hint="--gps-lag"
-        )
+    if lag is not None and not 0 <= lag <= 60:
+        raise typer.BadParameter("must be 'auto' or 0 to 60 seconds", param_hint="--gps-lag")
     config = ReplayConfig(
         methods=methods,
         start_s=start,
@@ -230,7 +242,11 @@ def _run_replay(
         header, rows = summary_rows(result)
         _print_table(header, rows)
         tail = f"saved {save}" if save is not None else "no recording saved (use --save OUT.rrd)"
-        _say(f"{len(log.fixes)} epochs, bias {result.bias.counts:+.3f} counts; {tail}")
+        how = "estimated" if result.lag is not None else "given"
+        _say(
+            f"{len(log.fixes)} epochs, bias {result.bias.counts:+.3f} counts, "
+            f"GPS lag {result.gps_lag_s:.2f} s ({how}); {tail}"
+        )
 
 
 def _print_table(header: list[str], rows: list[list[str]]) -> None:

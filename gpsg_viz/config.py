@@ -9,21 +9,22 @@ from dataclasses import asdict, dataclass, field
 
 DEFAULT_METHODS = ("vd:1", "vd:5", "vd:9", "ad")
 _METHOD_RE = re.compile(r"^(?P<kind>vd|ad)(?::(?P<threshold>[0-9]*\.?[0-9]+))?$")
+ALL_METHODS = (*DEFAULT_METHODS, "kf")
 
 
 @dataclass(frozen=True)
 class MethodSpec:
     """A correction method and its parameters, named as it appears in the recording (`vd9`)."""
 
-    kind: str  # "sensor", "vd" or "ad"
+    kind: str  # "sensor", "vd", "ad" or "kf"
     threshold_kmh: float = math.inf
     ad_steady_counts: float = 1.0
     ad_run_length: int = 3
 
     @property
     def name(self) -> str:
-        if self.kind == "sensor":
-            return "sensor"
+        if self.kind in ("sensor", "kf"):
+            return self.kind
         if self.kind == "ad":
             return "ad" if self.threshold_kmh == 9.0 else f"ad{_number(self.threshold_kmh)}"
         return f"vd{_number(self.threshold_kmh)}"
@@ -37,10 +38,12 @@ SENSOR = MethodSpec(kind="sensor")
 
 
 def parse_method(text: str) -> MethodSpec:
-    """`vd:9` -> VD with T = 9 km/h; `ad` -> AD on top of VD(9); `ad:T` -> AD on VD(T)."""
+    """`vd:9` -> VD with T = 9 km/h; `ad` -> AD on top of VD(9); `ad:T` -> AD on VD(T); `kf`."""
+    if text.strip().lower() == "kf":
+        return MethodSpec(kind="kf")
     match = _METHOD_RE.match(text.strip().lower())
     if not match:
-        raise ValueError(f"method {text!r}: expected vd:T (T in km/h, e.g. vd:9) or ad")
+        raise ValueError(f"method {text!r}: expected vd:T (T in km/h, e.g. vd:9), ad or kf")
     kind = match.group("kind")
     threshold = match.group("threshold")
     if kind == "vd" and threshold is None:
@@ -97,7 +100,7 @@ class ReplayConfig:
     )
     start_s: float = 7.0
     bias_counts: float | None = None  # None: estimate from the leading stationary window
-    gps_lag_s: float = 0.0
+    gps_lag_s: float | None = 0.0  # None: estimate it from the log (`--gps-lag auto`)
     outages: tuple[Outage, ...] = ()
     predict: bool = True
     forward_axis: str | None = None  # None: the log's own metadata

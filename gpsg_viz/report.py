@@ -7,6 +7,7 @@ import math
 from gpsg_viz import __version__
 from gpsg_viz.method.metrics import OutageError
 from gpsg_viz.method.replay import MethodResult, Replay
+from gpsg_viz.method.scoring import OutageScore, ScoreSummary, summarise
 
 
 def _number(value: float) -> float | None:
@@ -33,6 +34,55 @@ def outage_json(result: MethodResult) -> dict | None:
     return block
 
 
+def _marks(values: dict[int, float]) -> dict[str, float | None]:
+    return {f"{mark}s": _number(value) for mark, value in sorted(values.items())}
+
+
+def score_json(score: OutageScore) -> dict:
+    """One outage of one method: where it was and how far the method went wrong."""
+    return {
+        "start_s": _number(score.start_s),
+        "duration_s": _number(score.duration_s),
+        "start_epoch": score.start_epoch,
+        "end_epoch": score.end_epoch,
+        "rmse_kmh": _number(score.rmse_kmh),
+        "max_abs_kmh": _number(score.max_abs_kmh),
+        "end_abs_kmh": _number(score.end_abs_kmh),
+        "speed_error_at_kmh": _marks(score.speed_error_at_kmh),
+        "drift_m": _number(score.drift_m) if score.drift_m is not None else None,
+        "drift_at_m": _marks(score.drift_at_m),
+    }
+
+
+def summary_json(summary: ScoreSummary | None) -> dict | None:
+    """Mean and worst over all outages of one method."""
+    if summary is None:
+        return None
+    return {
+        "outages": summary.outages,
+        "mean_speed_error_at_kmh": _marks(summary.mean_speed_error_at_kmh),
+        "worst_speed_error_at_kmh": _marks(summary.worst_speed_error_at_kmh),
+        "mean_rmse_kmh": _number(summary.mean_rmse_kmh),
+        "worst_rmse_kmh": _number(summary.worst_rmse_kmh),
+        "mean_drift_at_m": _marks(summary.mean_drift_at_m),
+        "worst_drift_at_m": _marks(summary.worst_drift_at_m),
+    }
+
+
+def lag_json(replay: Replay) -> dict:
+    """How the applied lag was chosen: given, or estimated with its confidence."""
+    if replay.lag is None:
+        return {"mode": "given", "lag_s": _number(replay.gps_lag_s)}
+    return {
+        "mode": "auto",
+        "lag_s": _number(replay.gps_lag_s),
+        "estimate_s": _number(replay.lag.lag_s),
+        "confidence": _number(replay.lag.confidence),
+        "reliable": replay.lag.reliable,
+        "reason": replay.lag.reason,
+    }
+
+
 def metrics_document(replay: Replay, input_path: str, sha256: str, log_format: str) -> dict:
     """The `--metrics-json` document (keys are an interface: scripts read them)."""
     return {
@@ -41,7 +91,8 @@ def metrics_document(replay: Replay, input_path: str, sha256: str, log_format: s
         "epochs": replay.inputs.n,
         "start_epoch": replay.inputs.start,
         "bias_counts": _number(replay.bias.counts),
-        "gps_lag_s": _number(replay.config.gps_lag_s),
+        "gps_lag_s": _number(replay.gps_lag_s),
+        "gps_lag": lag_json(replay),
         "config": replay.config.to_dict(),
         "warnings": list(replay.warnings),
         "methods": {
@@ -49,6 +100,9 @@ def metrics_document(replay: Replay, input_path: str, sha256: str, log_format: s
                 "corrections": result.trace.corrections,
                 "predicted": result.trace.predicted,
                 "outage": outage_json(result),
+                "outages": [score_json(score) for score in result.scores],
+                "outages_no_prediction": [score_json(s) for s in result.scores_no_prediction],
+                "summary": summary_json(summarise(list(result.scores))),
             }
             for name, result in replay.methods.items()
         },
@@ -59,12 +113,18 @@ def _cell(error: OutageError | None, field: str) -> str:
     return "-" if error is None else f"{getattr(error, field):.2f}"
 
 
+def _mark_cell(summary: ScoreSummary | None, field: str, mark: int) -> str:
+    value = None if summary is None else getattr(summary, field).get(mark)
+    return "-" if value is None or not math.isfinite(value) else f"{value:.2f}"
+
+
 def summary_rows(replay: Replay) -> tuple[list[str], list[list[str]]]:
     """Header and rows of the per-method summary, shared by the terminal and the recording."""
     has_outage = bool(replay.inputs.outage.any())
     header = ["method", "corrections", "predicted"]
     if has_outage:
         header += ["outage RMSE", "max abs", "end abs", "RMSE w/o pred."]
+        header += ["err@10s", "err@30s", "drift@30s m"]
     rows = []
     for name, result in replay.methods.items():
         row = [name, str(len(result.trace.corrections)), str(len(result.trace.predicted))]
@@ -74,6 +134,12 @@ def summary_rows(replay: Replay) -> tuple[list[str], list[list[str]]]:
                 _cell(result.outage, "max_abs_kmh"),
                 _cell(result.outage, "end_abs_kmh"),
                 _cell(result.outage_no_prediction, "rmse_kmh"),
+            ]
+            summary = summarise(list(result.scores))
+            row += [
+                _mark_cell(summary, "mean_speed_error_at_kmh", 10),
+                _mark_cell(summary, "mean_speed_error_at_kmh", 30),
+                _mark_cell(summary, "mean_drift_at_m", 30),
             ]
         rows.append(row)
     return header, rows
@@ -85,7 +151,8 @@ def markdown_table(replay: Replay) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     notes = [
-        f"bias {replay.bias.counts:+.3f} counts, GPS lag {replay.config.gps_lag_s:g} s, "
+        f"bias {replay.bias.counts:+.3f} counts, GPS lag {replay.gps_lag_s:.2f} s"
+        f"{' (estimated)' if replay.lag is not None else ''}, "
         f"start epoch {replay.inputs.start}",
     ]
     if replay.inputs.outage.any():

@@ -34,11 +34,11 @@ def scalars(path: Path, entity: str, timeline: str = "epoch") -> tuple[np.ndarra
         times.extend(
             np.asarray(raw.cast(pa.int64()) if pa.types.is_duration(raw.type) else raw).tolist()
         )
-    order = np.argsort(times, kind="stable")
-    stacked = np.array(values)[order]
+    order = np.argsort(np.asarray(times, dtype=np.int64), kind="stable")
+    stacked = np.array(values, dtype=np.float64)[order]
     if stacked.ndim == 2 and stacked.shape[1] == 1:
         stacked = stacked[:, 0]
-    return np.asarray(times)[order], stacked
+    return np.asarray(times, dtype=np.int64)[order], stacked
 
 
 def texts(path: Path, entity: str, component: str, static: bool = False) -> list[str]:

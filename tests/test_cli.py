@@ -37,7 +37,10 @@ def test_metrics_json_has_the_documented_keys(sample_replay):
     assert set(doc) >= {"tool", "input", "epochs", "bias_counts", "gps_lag_s", "methods"}
     assert doc["tool"]["version"] and doc["input"]["format"] == "native"
     assert len(doc["input"]["sha256"]) == 64
-    assert doc["epochs"] == 126 and doc["gps_lag_s"] == 0
+    assert doc["epochs"] == 126
+    # the default --gps-lag auto finds the simulator's 5 s lag from the GPS before the outage
+    assert doc["gps_lag"]["mode"] == "auto" and doc["gps_lag"]["reliable"]
+    assert abs(doc["gps_lag_s"] - 5.0) < 0.5
     assert set(doc["methods"]) == {"sensor", "vd1", "vd5", "vd9", "ad"}
     for name, block in doc["methods"].items():
         assert all(isinstance(e, int) for e in block["corrections"] + block["predicted"])

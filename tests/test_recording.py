@@ -34,7 +34,7 @@ METHODS = ("vd1", "vd5", "vd9", "ad")
 @pytest.fixture(scope="module")
 def expected():
     """The same replay computed in-process, to compare the recording's values with."""
-    return replay(read_log(SAMPLE), ReplayConfig(outages=(parse_outage("74"),)))
+    return replay(read_log(SAMPLE), ReplayConfig(outages=(parse_outage("74"),), gps_lag_s=None))
 
 
 def test_every_contract_entity_is_present(sample_replay):
@@ -47,15 +47,24 @@ def test_every_contract_entity_is_present(sample_replay):
     assert {f"/speed/{name}/predicted" for name in METHODS} <= found
 
 
-def test_gps_speed_is_split_at_the_outage_and_matches_the_log(sample_replay):
+def test_gps_speed_is_split_at_the_outage_and_matches_the_log(sample_replay, expected):
     log = read_log(SAMPLE)
     seen_epochs, seen = rrd.scalars(sample_replay["rrd"], "/speed/gps")
     withheld_epochs, withheld = rrd.scalars(sample_replay["rrd"], "/speed/gps_withheld")
     t = log.fixes.time_s
     assert np.all(t[seen_epochs] < 74) and np.all(t[withheld_epochs] >= 74)
-    assert len(seen_epochs) + len(withheld_epochs) == len(log.fixes)
-    np.testing.assert_allclose(seen, log.fixes.speed_kmh[seen_epochs])
-    np.testing.assert_allclose(withheld, log.fixes.speed_kmh[withheld_epochs])
+    # the GPS speed as the methods compare it: the reported speed shifted by the lag
+    lag_s = sample_replay["metrics"]["gps_lag_s"]
+    shifted = np.interp(t + lag_s, t, log.fixes.speed_kmh, right=np.nan)
+    np.testing.assert_array_equal(
+        np.concatenate([seen_epochs, withheld_epochs]), np.flatnonzero(np.isfinite(shifted))
+    )
+    np.testing.assert_allclose(seen, shifted[seen_epochs], atol=1e-3)
+    np.testing.assert_allclose(withheld, shifted[withheld_epochs], atol=1e-3)
+    # and as reported, so the lag is visible
+    reported_epochs, reported = rrd.scalars(sample_replay["rrd"], "/speed/gps_reported")
+    np.testing.assert_array_equal(reported_epochs, np.arange(len(log.fixes)))
+    np.testing.assert_allclose(reported, log.fixes.speed_kmh)
     outage_epochs, flag = rrd.scalars(sample_replay["rrd"], "/outage")
     np.testing.assert_array_equal(flag, (t[outage_epochs] >= 74).astype(float))
 

@@ -41,6 +41,16 @@ class Event:
     def describe(self) -> str:
         """A line for the event log, with the numbers that made the decision."""
         head = f"epoch {self.epoch} (t={self.time_s:.1f} s) "
+        if self.kind == "gated":
+            return head + (
+                f"KF gated: |gps-v| = |{self.gps_kmh:.2f}-{self.speed_before_kmh:.2f}| = "
+                f"{abs(self.difference_kmh):.2f} > {self.threshold_kmh:.2f} km/h -> GPS rejected, "
+                f"v stays {self.speed_after_kmh:.2f} km/h"
+            )
+        if self.kind == "gate_override":
+            return head + (
+                f"KF gate override after repeated rejections -> v := gps {self.gps_kmh:.2f} km/h"
+            )
         if self.kind == "prediction":
             return head + (
                 f"{'+'.join(self.rules)} predicted point: reference epoch {self.reference_epoch} "
@@ -194,4 +204,8 @@ def make_method(spec: MethodSpec) -> SpeedMethod:
         return SensorOnly(spec)
     if spec.kind in ("vd", "ad"):
         return VelocityDifference(spec)
+    if spec.kind == "kf":
+        from gpsg_viz.method.kalman import KalmanSpeed
+
+        return KalmanSpeed(spec)
     raise ValueError(f"unknown method kind {spec.kind!r}")

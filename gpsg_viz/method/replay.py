@@ -16,14 +16,18 @@ from gpsg_viz.logs.model import Log
 from gpsg_viz.method.bias import BiasEstimate, stationary_bias
 from gpsg_viz.method.corrections import Trace, VelocityDifference, make_method
 from gpsg_viz.method.epochs import (
+    GRAVITY_MS2,
     EpochInputs,
     epoch_means,
     forward_counts,
     outage_mask,
     shift_gps,
 )
+from gpsg_viz.method.lag import LagEstimate, estimate_gps_lag
 from gpsg_viz.method.metrics import OutageError, outage_error
+from gpsg_viz.method.position import DeadReckoning, dead_reckon
 from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns, plan_predictions
+from gpsg_viz.method.scoring import OutageScore, score_outages
 
 
 @dataclass(frozen=True)
@@ -35,6 +39,9 @@ class MethodResult:
     outage: OutageError | None
     outage_no_prediction: OutageError | None
     trace_no_prediction: Trace | None = None
+    position: DeadReckoning | None = None  # dead-reckoned through outages (None: no outage)
+    scores: tuple[OutageScore, ...] = ()  # one per outage, with prediction
+    scores_no_prediction: tuple[OutageScore, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -45,13 +52,34 @@ class Replay:
     inputs: EpochInputs
     forward_counts: np.ndarray  # every raw sample projected on the forward axis
     bias: BiasEstimate
+    gps_lag_s: float  # the lag applied (estimated when the config says auto)
+    lag: LagEstimate | None  # the estimate, when one was asked for
     ls: LsTrace
     ad_count: np.ndarray
     methods: dict[str, MethodResult]
     warnings: tuple[str, ...] = field(default=())
 
 
-def prepare_inputs(log: Log, config: ReplayConfig) -> tuple[EpochInputs, np.ndarray, BiasEstimate]:
+@dataclass(frozen=True)
+class Prepared:
+    """The per-epoch inputs and how their calibration was chosen."""
+
+    inputs: EpochInputs
+    samples: np.ndarray  # forward counts of every raw sample
+    bias: BiasEstimate
+    gps_lag_s: float
+    lag: LagEstimate | None
+
+
+def estimate_lag(log: Log, samples_counts: np.ndarray, outage: np.ndarray) -> LagEstimate:
+    """The GPS lag from the fixes the methods may see (never the withheld ones)."""
+    fixes = log.fixes
+    gps = np.where(fixes.valid & ~outage, fixes.speed_kmh, np.nan)
+    accel_ms2 = samples_counts * GRAVITY_MS2 / log.counts_per_g
+    return estimate_gps_lag(fixes.time_s, gps, log.accel.time_s, accel_ms2)
+
+
+def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
     """Epoch means, lag-shifted GPS, outage mask, start epoch and bias (METHOD.md section 9)."""
     time_s = log.fixes.time_s
     if config.start_s > log.duration_s:
@@ -68,10 +96,10 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> tuple[EpochInputs, np.ndar
             )
     samples = forward_counts(log, config.forward_axis)
     accel = epoch_means(samples, log.accel.epoch, len(log.fixes))
-    gps = shift_gps(
-        time_s, np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan), config.gps_lag_s
-    )
     outage = outage_mask(time_s, config.outages)
+    lag = estimate_lag(log, samples, outage) if config.gps_lag_s is None else None
+    lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s)
+    gps = shift_gps(time_s, np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan), lag_s)
     start = int(np.searchsorted(time_s, config.start_s - 1e-9))
     if config.bias_counts is None:
         bias = stationary_bias(
@@ -84,13 +112,69 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> tuple[EpochInputs, np.ndar
     else:
         bias = BiasEstimate(float(config.bias_counts), start, start - 1)
     inputs = EpochInputs(time_s, accel, gps, outage, start, bias.counts, log.counts_per_g)
-    return inputs, samples, bias
+    return Prepared(inputs, samples, bias, lag_s, lag)
+
+
+@dataclass(frozen=True)
+class FixTrack:
+    """GPS position and course per epoch after the same lag shift as the speed.
+
+    GPS reports position as late as speed; dead reckoning starts from, and is
+    scored against, where the car was at t_k, not where the receiver said so later.
+    """
+
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    course_deg: np.ndarray
+
+    @classmethod
+    def shifted(cls, log: Log, lag_s: float) -> FixTrack:
+        fixes, t = log.fixes, log.fixes.time_s
+        heading = np.radians(fixes.course_deg)  # shift the unit vector: 359 and 1 average to 0
+        east = shift_gps(t, np.sin(heading), lag_s)
+        north = shift_gps(t, np.cos(heading), lag_s)
+        course = np.degrees(np.arctan2(east, north)) % 360.0
+        return cls(shift_gps(t, fixes.lat_deg, lag_s), shift_gps(t, fixes.lon_deg, lag_s), course)
+
+
+def _score(
+    track: FixTrack, inputs: EpochInputs, trace: Trace, bare: Trace, plan: dict[int, Reference]
+) -> MethodResult:
+    """Speed errors against the withheld GPS, and position by dead reckoning through outages."""
+    if not inputs.outage.any():
+        return MethodResult(trace, plan, None, None)
+
+    def position(speed_kmh: np.ndarray) -> DeadReckoning:
+        return dead_reckon(
+            inputs.time_s, speed_kmh, track.course_deg, track.lat_deg, track.lon_deg, inputs.outage
+        )
+
+    def scores(speed_kmh: np.ndarray, drift: DeadReckoning) -> tuple[OutageScore, ...]:
+        return tuple(
+            score_outages(inputs.time_s, speed_kmh, inputs.gps_kmh, inputs.outage, drift.error_m)
+        )
+
+    dead = position(trace.speed_kmh)
+    dead_bare = dead if bare is trace else position(bare.speed_kmh)
+    return MethodResult(
+        trace=trace,
+        plan=plan,
+        outage=outage_error(trace.speed_kmh, inputs.gps_kmh, inputs.outage),
+        outage_no_prediction=outage_error(bare.speed_kmh, inputs.gps_kmh, inputs.outage),
+        trace_no_prediction=bare if trace is not bare else None,
+        position=dead,
+        scores=scores(trace.speed_kmh, dead),
+        scores_no_prediction=scores(bare.speed_kmh, dead_bare),
+    )
 
 
 def replay(log: Log, config: ReplayConfig) -> Replay:
     """Run every configured method over the log, with and without outage prediction."""
-    inputs, samples, bias = prepare_inputs(log, config)
+    prepared = prepare_inputs(log, config)
+    inputs, bias = prepared.inputs, prepared.bias
     warnings = [bias.warning] if bias.warning else []
+    if prepared.lag is not None and not prepared.lag.reliable:
+        warnings.append(f"GPS lag cannot be estimated ({prepared.lag.reason}): 0 s used")
     empty = int(np.sum(~np.isfinite(inputs.accel_counts[inputs.start + 1 :])))
     if empty:
         warnings.append(f"{empty} used epochs have no accelerometer sample: speed held there")
@@ -101,6 +185,7 @@ def replay(log: Log, config: ReplayConfig) -> Replay:
     counter = ad_counter(inputs.accel_counts, inputs.start)
     has_outage = bool(inputs.outage.any())
 
+    track = FixTrack.shifted(log, prepared.gps_lag_s)
     results: dict[str, MethodResult] = {}
     for spec in config.all_methods:
         method = make_method(spec)
@@ -117,18 +202,14 @@ def replay(log: Log, config: ReplayConfig) -> Replay:
             )
         bare = method.run(inputs)
         predicted = method.run(inputs, plan) if plan and config.predict else bare
-        results[spec.name] = MethodResult(
-            trace=predicted,
-            plan=plan,
-            outage=outage_error(predicted.speed_kmh, inputs.gps_kmh, inputs.outage),
-            outage_no_prediction=outage_error(bare.speed_kmh, inputs.gps_kmh, inputs.outage),
-            trace_no_prediction=bare if predicted is not bare else None,
-        )
+        results[spec.name] = _score(track, inputs, predicted, bare, plan)
     return Replay(
         config=config,
         inputs=inputs,
-        forward_counts=samples,
+        forward_counts=prepared.samples,
         bias=bias,
+        gps_lag_s=prepared.gps_lag_s,
+        lag=prepared.lag,
         ls=ls,
         ad_count=counter.count,
         methods=results,

@@ -77,6 +77,18 @@ def replay_blueprint(duration_s: float, speed_range_kmh: tuple[float, float]) ->
                 ),
                 rrb.Tabs(
                     rrb.TextDocumentView(name="Metrics", origin="/metrics"),
+                    rrb.TimeSeriesView(
+                        name="Position error (m)",
+                        origin="/position_error",
+                        axis_x=axis,
+                        plot_legend=legend,
+                    ),
+                    rrb.TimeSeriesView(
+                        name="Kalman filter state", origin="/kf", axis_x=axis, plot_legend=legend
+                    ),
+                    rrb.BarChartView(
+                        name="GPS lag: correlation per lag (s)", origin="/calibration"
+                    ),
                     rrb.TextDocumentView(name="Diagnostics", origin="/diagnostics"),
                 ),
                 row_shares=[3, 5, 3],

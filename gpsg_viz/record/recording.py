@@ -20,6 +20,12 @@ from gpsg_viz.record.blueprint import replay_blueprint
 from gpsg_viz.report import markdown_table
 
 APP_ID = "gpsg-viz"
+# a method's internal series (Trace.extras) -> entity name under /<method>/ and legend label
+EXTRA_SERIES = {
+    "bias_counts": ("bias", "bias estimate, counts"),
+    "speed_var_kmh2": ("speed_var", "speed variance, (km/h)^2"),
+    "innovation_kmh": ("innovation", "GPS innovation, km/h"),
+}
 BLOCK_ROWS = 100_000  # Rerun writes fastest in columns of about this many rows
 
 
@@ -103,10 +109,18 @@ def record_log(w: _Writer, log: Log, replay: Replay) -> None:
             ),
         )
     inputs = replay.inputs
-    w.line("speed/gps", "GPS", styles.GPS, 2.5)
+    w.line("speed/gps", "GPS (lag-compensated)" if replay.gps_lag_s else "GPS", styles.GPS, 2.5)
     w.epoch_series("speed/gps", inputs.gps_seen_kmh)
     w.line("speed/gps_withheld", "GPS (withheld)", styles.GPS_WITHHELD, 2.5)
     w.epoch_series("speed/gps_withheld", np.where(inputs.outage, inputs.gps_kmh, np.nan))
+    if replay.gps_lag_s != 0:
+        w.line(
+            "speed/gps_reported",
+            f"GPS as reported ({replay.gps_lag_s:.2f} s late)",
+            styles.GPS_REPORTED,
+            1.0,
+        )
+        w.epoch_series("speed/gps_reported", np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan))
     w.line("outage", "GPS withheld (1 = yes)", styles.OUTAGE, 2.0)
     w.epoch_series("outage", inputs.outage.astype(np.float64))
 
@@ -181,18 +195,70 @@ def record_method(w: _Writer, replay: Replay) -> None:
         for event in trace.events:
             target = corrected if event.kind == "correction" else predicted
             target[event.epoch] = event.speed_after_kmh
-        if np.isfinite(corrected).any():
-            w.points(f"speed/{name}/corrections", f"{name} correction", color, "circle", 4.0)
-            w.epoch_series(f"speed/{name}/corrections", corrected)
-        if np.isfinite(predicted).any():
+        # styles always, so each method's marker entities exist even when none fired
+        w.points(f"speed/{name}/corrections", f"{name} correction", color, "circle", 4.0)
+        w.epoch_series(f"speed/{name}/corrections", corrected)
+        if trace.events or result.plan:
             w.points(f"speed/{name}/predicted", f"{name} virtual SOG", color, "diamond", 8.0)
             w.epoch_series(f"speed/{name}/predicted", predicted)
+        for key, values in trace.extras.items():
+            entity, label = EXTRA_SERIES.get(key, (key, key))
+            w.line(f"{name}/{entity}", f"{name} {label}", color, 1.5)
+            w.epoch_series(f"{name}/{entity}", values)
         w.epoch_text(
             f"events/{name}",
             [e.epoch for e in trace.events],
             [f"[{name}] {e.describe()}" for e in trace.events],
             ["WARN" if e.kind == "prediction" else "INFO" for e in trace.events],
         )
+
+
+def record_calibration(w: _Writer, replay: Replay) -> None:
+    """The GPS lag estimate: its correlation curve over candidate lags, and the lag applied."""
+    lag = replay.lag
+    if lag is not None:
+        w.rec.log(
+            "calibration/lag",
+            rr.BarChart(lag.correlation, abscissa=lag.lags_s, color=styles.SLOPE),
+            static=True,
+        )
+    w.rec.log(
+        "calibration/lag/chosen",
+        rr.AnyValues(
+            lag_s=replay.gps_lag_s,
+            mode="given" if lag is None else "auto",
+            estimate_s=float("nan") if lag is None else lag.lag_s,
+            confidence=float("nan") if lag is None else lag.confidence,
+            reliable=lag is None or lag.reliable,
+        ),
+        static=True,
+    )
+
+
+def record_dead_reckoning(w: _Writer, replay: Replay) -> None:
+    """Each method's dead-reckoned position through outages, beside /map/gps."""
+    for name, result in replay.methods.items():
+        position = result.position
+        if position is None:
+            continue
+        rows = np.flatnonzero(
+            replay.inputs.outage & np.isfinite(position.lat_deg) & np.isfinite(position.lon_deg)
+        )
+        if not rows.size:
+            continue
+        lat_lon = np.column_stack([position.lat_deg[rows], position.lon_deg[rows]])
+        color = styles.method_color(name)
+        w.rec.send_columns(
+            f"map/dead_reckoning/{name}",
+            indexes=w._indexes(rows),
+            columns=rr.GeoPoints.columns(
+                positions=lat_lon,
+                colors=[color] * rows.size,
+                radii=[rr.Radius.ui_points(4.0)] * rows.size,
+            ),
+        )
+        w.epoch_series(f"position_error/{name}", position.error_m)
+        w.line(f"position_error/{name}", f"{name} position error, m", color, 1.5)
 
 
 def record_documents(w: _Writer, log: Log, replay: Replay) -> None:
@@ -241,6 +307,8 @@ def save_recording(out: Path | str, log: Log, replay: Replay, sha256: str, input
         writer = _Writer(rec, replay.inputs.time_s)
         record_log(writer, log, replay)
         record_method(writer, replay)
+        record_calibration(writer, replay)
+        record_dead_reckoning(writer, replay)
         record_documents(writer, log, replay)
         rec.flush()
         rec.disconnect()

@@ -7,6 +7,7 @@ import zlib
 Rgb = tuple[int, int, int]
 
 GPS: Rgb = (235, 235, 235)
+GPS_REPORTED: Rgb = (110, 110, 150)
 GPS_WITHHELD: Rgb = (130, 130, 130)
 OUTAGE: Rgb = (200, 60, 60)
 AXES: tuple[Rgb, Rgb, Rgb] = ((230, 80, 80), (90, 190, 90), (90, 140, 240))

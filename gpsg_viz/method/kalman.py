@@ -1,0 +1,218 @@
+"""A Kalman filter fusing the accelerometer and GPS speed (METHOD.md section 8, `kf`).
+
+The thesis's future work names weighting GPS against the sensor with a filter;
+this is the standard peer of its VD/AD rules, on the same epochs and metrics.
+
+State x = [v, b]: speed in m/s and the forward accelerometer bias in counts.
+At each used epoch k > s, with dt = t_k - t_(k-1) and c = 9.81 / counts_per_g:
+
+    predict   v <- v + (a[k] - b) * c * dt          b <- b
+              F = [[1, -c*dt], [0, 1]],  u = a[k] enters through B = [c*dt, 0]
+              Q = diag((c * dt * accel_noise)^2, bias_walk^2 * dt)
+    update    z = gps[k] / 3.6,  H = [1, 0],  R = (gps_noise / 3.6)^2
+              y = z - v,  S = P[0,0] + R,  K = P H^T / S
+              x <- x + K y,  P <- (I - K H) P (I - K H)^T + K R K^T   (Joseph form)
+
+A measurement is skipped where the GPS speed is NaN (no fix, or inside an
+outage, where the filter only predicts and the speed variance grows), and
+rejected by the innovation gate when |y| > gate_sigma * sqrt(S): a glitch then
+does not yank the speed, and the rejection is an event (kind "gated"). At most
+`gate_max_run` GPS speeds in a row are rejected; at the next one the speed
+restarts from GPS (v := gps, var(v) := R, no speed/bias covariance; the bias
+estimate and its variance are kept: a gross disagreement says nothing about the
+bias), kind "gate_override". So a filter that has lost track (say, GPS lag left
+uncompensated, where GPS trails the accelerometer by ~5 s, or a start from rest
+that was wrong) cannot lock itself out of GPS, nor learn a false bias. An epoch
+without accelerometer samples (a[k] NaN) has no input: the speed is held, as in
+the other methods, and only the process noise is added. The filter does not
+use the thesis's predicted points (section 7): `plan` is accepted and ignored.
+
+Why numpy and not filterpy: a 2-state filter is a dozen lines of 2x2 algebra,
+written here so every step can be checked by hand against the tests. filterpy
+would add a dependency that also pulls in scipy and matplotlib. (It was long
+unmaintained: 1.4.5, whose files are dated 2018-10-10, stayed the last release
+for years; the index this project uses now also offers a 2.0.0 wheel with files
+dated 2026-10-26, so "unmaintained since 2018" no longer holds as such.)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gpsg_viz.config import MethodSpec
+from gpsg_viz.method.corrections import Event, SpeedMethod, Trace
+from gpsg_viz.method.epochs import GRAVITY_MS2, KMH_PER_MS, EpochInputs
+from gpsg_viz.method.predict import Reference
+
+
+@dataclass(frozen=True)
+class KalmanParams:
+    """Noise model of the speed/bias filter; defaults suit 1 g = 64 counts with 1 Hz GPS.
+
+    - `accel_noise_counts`: sigma of an epoch's mean forward counts about the true
+      acceleration plus bias; 1 count = 0.153 m/s^2 = 0.55 km/h per 1 s step. The
+      MMA7455L's 8-bit step and engine vibration give about one count per sample;
+      the rest is the rectangle rule's error while the acceleration changes (a
+      1.4 m/s^2 ramp within one epoch is ~5 counts off for that step). 2 counts.
+    - `bias_walk_counts_per_sqrt_s`: random walk of the bias (vibration, tilt, road
+      grade: the thesis's dynamic bias). 0.02 counts/sqrt(s) lets it move ~0.2
+      counts in 100 s and ~0.85 counts in 30 min, yet keeps the estimate steady
+      enough to carry an outage (every 0.1 count of bias error is 0.055 km/h/s of
+      drift, 2.8 km/h after 50 s of outage). Larger values make the estimate at the
+      outage's start noisier; smaller ones stop it following a real change.
+    - `gps_noise_kmh`: sigma of the GPS speed. SiRF Star III specifies 0.1 m/s
+      (0.36 km/h); RMC's 0.1-knot resolution is 0.19 km/h. 0.5 km/h covers both.
+    - `initial_speed_sigma_kmh`: sigma of v at the start epoch, which is set to the
+      GPS speed there (one GPS measurement). `initial_speed_unknown_sigma_kmh` is
+      used instead when there is no GPS speed at the start and v starts at 0
+      (the car is assumed to stand, as in the other methods, but not trusted).
+    - `initial_bias_sigma_counts`: sigma of the starting bias (inputs.bias_counts,
+      the stationary estimate): the thesis finds the dynamic bias dominates, so
+      one count, the size of the gear-change step in the data, 0.14 -> ~0.6.
+    - `gate_sigma`: reject a GPS speed whose innovation exceeds this many sigma
+      of S (math.inf: never gate). 5 sigma: a real GPS speed almost never trips it.
+    - `gate_max_run`: at most this many GPS speeds in a row are rejected (epochs
+      without GPS do not break the run); at the next the speed restarts from GPS
+      (0: never gate). 3 s of glitch is rejected; a longer disagreement means the
+      filter, not GPS, is wrong.
+    """
+
+    accel_noise_counts: float = 2.0
+    bias_walk_counts_per_sqrt_s: float = 0.02
+    gps_noise_kmh: float = 0.5
+    initial_speed_sigma_kmh: float = 0.5
+    initial_speed_unknown_sigma_kmh: float = 30.0
+    initial_bias_sigma_counts: float = 1.0
+    gate_sigma: float = 5.0
+    gate_max_run: int = 3
+
+    def __post_init__(self) -> None:
+        if not (self.gps_noise_kmh > 0 and math.isfinite(self.gps_noise_kmh)):
+            raise ValueError(f"gps_noise_kmh must be a finite number > 0, got {self.gps_noise_kmh}")
+        for name in (
+            "accel_noise_counts",
+            "bias_walk_counts_per_sqrt_s",
+            "initial_speed_sigma_kmh",
+            "initial_speed_unknown_sigma_kmh",
+            "initial_bias_sigma_counts",
+        ):
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value}")
+        if not isinstance(self.gate_max_run, int) or self.gate_max_run < 0:
+            raise ValueError(f"gate_max_run must be an integer >= 0, got {self.gate_max_run}")
+        if not self.gate_sigma > 0:
+            raise ValueError(f"gate_sigma must be > 0 (math.inf: no gate), got {self.gate_sigma}")
+
+
+class KalmanSpeed(SpeedMethod):
+    """Speed and accelerometer bias by a linear Kalman filter (accelerometer in, GPS speed out)."""
+
+    def __init__(self, spec: MethodSpec, params: KalmanParams = KalmanParams()):
+        super().__init__(spec)
+        self.params = params
+
+    def run(self, inputs: EpochInputs, plan: dict[int, Reference] | None = None) -> Trace:
+        """Filter over the used epochs; NaN before the start. `plan` is ignored."""
+        del plan  # the filter does not use the thesis's predicted correction points
+        p = self.params
+        n, s = inputs.n, inputs.start
+        speed = np.full(n, np.nan)  # km/h, posterior
+        bias = np.full(n, np.nan)  # counts, posterior
+        speed_var = np.full(n, np.nan)  # (km/h)^2, posterior
+        innovation = np.full(n, np.nan)  # km/h, where a GPS speed was applied
+        events: list[Event] = []
+        if s >= n:
+            return self._trace(speed, events, bias, speed_var, innovation)
+
+        c = GRAVITY_MS2 / inputs.counts_per_g  # m/s^2 per count
+        gps = inputs.gps_seen_kmh / KMH_PER_MS  # m/s, NaN inside outages
+        accel = inputs.accel_counts
+        time_s = inputs.time_s
+        r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
+        h = np.array([1.0, 0.0])
+
+        have_gps = bool(np.isfinite(gps[s]))
+        sigma_v0 = p.initial_speed_sigma_kmh if have_gps else p.initial_speed_unknown_sigma_kmh
+        x = np.array([gps[s] if have_gps else 0.0, inputs.bias_counts])
+        cov = np.diag([(sigma_v0 / KMH_PER_MS) ** 2, p.initial_bias_sigma_counts**2])
+        self._record(s, x, cov, speed, bias, speed_var)
+        gated_run = 0  # GPS speeds rejected in a row
+
+        for k in range(s + 1, n):
+            dt = float(time_s[k] - time_s[k - 1])
+            # predict: v += (a - b) * c * dt; without a sample there is no input
+            if np.isfinite(accel[k]):
+                f = np.array([[1.0, -c * dt], [0.0, 1.0]])
+                x = f @ x + np.array([c * dt, 0.0]) * accel[k]
+            else:
+                f = np.eye(2)
+                x = f @ x
+            q_speed = (c * dt * p.accel_noise_counts) ** 2  # (m/s)^2 from the accel noise
+            q_bias = p.bias_walk_counts_per_sqrt_s**2 * dt  # counts^2 from the random walk
+            q = np.diag([q_speed, q_bias])
+            cov = f @ cov @ f.T + q
+
+            # update with the GPS speed, unless missing (outage) or gated
+            if np.isfinite(gps[k]):
+                y = float(gps[k] - h @ x)
+                s_var = float(h @ cov @ h + r)
+                gate = p.gate_sigma * math.sqrt(s_var)
+                outside = abs(y) > gate and p.gate_max_run > 0
+                prior_kmh = float(x[0] * KMH_PER_MS)
+                kind = None
+                if outside and gated_run < p.gate_max_run:
+                    gated_run += 1
+                    kind = "gated"  # rejected: the speed stays the prediction
+                elif outside:
+                    # too long a disagreement: restart the speed from GPS, like a VD
+                    # reset; it says nothing about the bias, which keeps its estimate
+                    gated_run = 0
+                    kind = "gate_override"
+                    x = np.array([gps[k], x[1]])
+                    cov = np.diag([r, cov[1, 1]])
+                    innovation[k] = y * KMH_PER_MS
+                else:
+                    gated_run = 0
+                    gain = cov @ h / s_var
+                    x = x + gain * y
+                    i_kh = np.eye(2) - np.outer(gain, h)
+                    cov = i_kh @ cov @ i_kh.T + np.outer(gain, gain) * r
+                    innovation[k] = y * KMH_PER_MS
+                if kind is not None:
+                    events.append(
+                        Event(
+                            k,
+                            float(time_s[k]),
+                            kind,
+                            ("KF",),
+                            prior_kmh,
+                            float(x[0] * KMH_PER_MS),
+                            gps_kmh=float(gps[k] * KMH_PER_MS),
+                            threshold_kmh=gate * KMH_PER_MS,
+                        )
+                    )
+            self._record(k, x, cov, speed, bias, speed_var)
+
+        return self._trace(speed, events, bias, speed_var, innovation)
+
+    @staticmethod
+    def _record(k, x, cov, speed, bias, speed_var) -> None:
+        speed[k] = x[0] * KMH_PER_MS
+        bias[k] = x[1]
+        speed_var[k] = cov[0, 0] * KMH_PER_MS**2
+
+    def _trace(self, speed, events, bias, speed_var, innovation) -> Trace:
+        return Trace(
+            method=self.name,
+            speed_kmh=speed,
+            events=tuple(events),
+            extras={
+                "bias_counts": bias,
+                "speed_var_kmh2": speed_var,
+                "innovation_kmh": innovation,
+            },
+        )

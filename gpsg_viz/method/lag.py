@@ -1,0 +1,248 @@
+"""GPS lag estimate: how many seconds the GPS speed trails the accelerometer (METHOD.md 3, 9).
+
+GPS reports the speed the car had L seconds earlier: gps(t) = v(t - L). So the
+speed change between two consecutive fixes equals the forward acceleration
+integrated over the same interval shifted back by L:
+
+    gps(t_k) - gps(t_(k-1)) = integral of a over (t_(k-1) - L, t_k - L]
+
+For every candidate L the estimator predicts each fix interval's mean
+acceleration from the running integral of the raw samples, and scores it with
+the Pearson correlation against the observed (gps(t_k) - gps(t_(k-1))) / dt.
+
+Why this form rather than the alternatives:
+
+- Differentiating the GPS speed and resampling it onto a fine grid would
+  interpolate 1 Hz fixes, which blurs and can bias the sub-second lag. Here GPS
+  is used only at its own fix times; the sub-second resolution comes from the
+  accelerometer's integral, evaluated at any shifted time (exact for any rate,
+  trapezoidal between samples, so a 1 Hz point sample is not moved by half a
+  second).
+- Comparing GPS speed with the integrated acceleration turns every bias into
+  a ramp (the gear change alone adds ~13 m/s over the thesis drive) that must be
+  detrended per window. Per interval, a constant bias only adds the same
+  constant to every predicted mean acceleration, which the correlation's mean
+  removal cancels exactly; a bias step (gear change) stays a small step.
+
+Cost: one cumulative sum over the samples, one resampling of that integral onto
+a step_s grid, then two np.interp calls over the fixes per candidate lag: a day at
+125 Hz (10.8 M samples) takes about a second.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+KMH_PER_MS = 3.6
+MIN_MOTION_KMH = 5.0  # GPS speed must span at least this much (max - min) to show motion
+MIN_PAIRS = 10  # fix intervals needed to correlate at all
+MAX_PAIR_GAP_S = 5.0  # consecutive valid fixes further apart than this are not compared
+DEFAULT_MIN_CONFIDENCE = 0.4  # sim ~0.97, real phone drives 0.56-0.71, mismatched data < 0.3
+_SAMPLE_BLOCK = 1 << 20  # samples per integration block: bounds temporaries to ~10 MB
+LOBE_RISE_TOL = 0.02  # a rise smaller than this on the peak's flanks is a wiggle, not a rival
+
+
+@dataclass(frozen=True)
+class LagEstimate:
+    """The GPS lag and the evidence for it.
+
+    `confidence` is the peak correlation minus the best correlation outside the
+    peak's lobe (the lobe runs from the peak down to the first valley on each
+    side, ignoring wiggles under LOBE_RISE_TOL), clipped to 0..1; with no
+    candidate outside the lobe it is the peak correlation itself. It is high
+    only when the best lag both explains the GPS speed changes well and has no
+    distinct rival in the search range.
+    """
+
+    lag_s: float  # the lag to apply (0.0 when it cannot tell)
+    confidence: float  # 0..1, see the class docstring
+    reliable: bool
+    reason: str | None  # why not reliable, None when reliable
+    lags_s: np.ndarray  # candidate lags searched, s
+    correlation: np.ndarray  # Pearson correlation at each candidate (0 where undefined)
+
+
+def candidate_lags(max_lag_s: float, step_s: float) -> np.ndarray:
+    """0, step_s, 2 step_s, ... up to max_lag_s (inclusive when it falls on the grid)."""
+    if not (np.isfinite(step_s) and step_s > 0):
+        raise ValueError(f"step_s must be > 0, got {step_s}")
+    if not (np.isfinite(max_lag_s) and max_lag_s >= 0):
+        raise ValueError(f"max_lag_s must be >= 0, got {max_lag_s}")
+    n = int(np.floor(max_lag_s / step_s + 1e-9)) + 1
+    return np.arange(n, dtype=np.float64) * step_s
+
+
+def _accel_integral_grid(
+    sample_time_s: np.ndarray, accel_ms2: np.ndarray, step_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Running integral (m/s) of the mean-removed acceleration, resampled on a step_s grid.
+
+    Trapezoidal between samples, so a point sample is not moved in time. The
+    integral is smooth, so linear interpolation on a grid as fine as the lag step
+    loses nothing that matters. Built in blocks of samples: a day at 125 Hz needs
+    only the grid (~7 MB), not full-length temporaries. Returns (grid, integral).
+    """
+    t0, t1 = float(sample_time_s[0]), float(sample_time_s[-1])
+    grid = t0 + np.arange(int(np.floor((t1 - t0) / step_s)) + 1) * step_s
+    if grid[-1] < t1:
+        grid = np.append(grid, t1)
+    out = np.empty_like(grid)
+    mean_ms2 = float(accel_ms2.mean())
+    carry_ms = 0.0
+    n = sample_time_s.size
+    for lo in range(0, n - 1, _SAMPLE_BLOCK):
+        hi = min(lo + _SAMPLE_BLOCK, n - 1)  # samples lo..hi, both ends included
+        seg_t = sample_time_s[lo : hi + 1]
+        seg_a = accel_ms2[lo : hi + 1] - mean_ms2
+        seg_int = np.empty(seg_t.size)
+        seg_int[0] = carry_ms
+        np.cumsum((seg_a[1:] + seg_a[:-1]) * 0.5 * np.diff(seg_t), out=seg_int[1:])
+        seg_int[1:] += carry_ms
+        carry_ms = float(seg_int[-1])
+        g_lo, g_hi = np.searchsorted(grid, [seg_t[0], seg_t[-1]], side="left")
+        g_hi += int(g_hi < grid.size and grid[g_hi] == seg_t[-1])
+        out[g_lo:g_hi] = np.interp(grid[g_lo:g_hi], seg_t, seg_int)
+    return grid, out
+
+
+def _correlation_curve(
+    observed: np.ndarray,
+    start_s: np.ndarray,
+    end_s: np.ndarray,
+    lags_s: np.ndarray,
+    grid_s: np.ndarray,
+    integral: np.ndarray,
+) -> np.ndarray:
+    """Pearson correlation of the observed interval accelerations with each lag's prediction.
+
+    One candidate at a time, so memory stays O(fixes). 0 where undefined.
+    """
+    x = observed - observed.mean()
+    xx = float(x @ x)
+    gap_s = end_s - start_s
+    rho = np.zeros(lags_s.size)
+    for j, lag in enumerate(lags_s):
+        y = np.interp(end_s - lag, grid_s, integral) - np.interp(start_s - lag, grid_s, integral)
+        y /= gap_s
+        y -= y.mean()
+        den = np.sqrt(xx * float(y @ y))
+        if den > 0:
+            rho[j] = float(x @ y) / den
+    return np.clip(rho, -1.0, 1.0)
+
+
+def _peak(lags_s: np.ndarray, rho: np.ndarray) -> tuple[int, float]:
+    """Index of the best candidate and the parabola-refined lag through it and its neighbours."""
+    i = int(np.argmax(rho))
+    if 0 < i < rho.size - 1:
+        left, mid, right = rho[i - 1], rho[i], rho[i + 1]
+        curv = left - 2 * mid + right
+        if curv < 0:
+            shift = float(np.clip(0.5 * (left - right) / curv, -0.5, 0.5))
+            step = lags_s[1] - lags_s[0]
+            return i, float(lags_s[i] + shift * step)
+    return i, float(lags_s[i])
+
+
+def _confidence(rho: np.ndarray, peak: int) -> float:
+    """Peak minus the best value outside the peak's lobe (see LagEstimate), clipped to 0..1.
+
+    The lobe is walked outward from the peak while the curve stays within
+    LOBE_RISE_TOL of its lowest value so far: a 1 Hz log's curve has flat,
+    slightly wavy shoulders that must not count as rival peaks.
+    """
+    edges = []
+    for direction in (-1, 1):
+        j, lowest = peak, rho[peak]
+        while 0 <= j + direction < rho.size and rho[j + direction] <= lowest + LOBE_RISE_TOL:
+            j += direction
+            lowest = min(lowest, rho[j])
+        edges.append(j)
+    outside = np.concatenate([rho[: edges[0]], rho[edges[1] + 1 :]])
+    rival = max(float(outside.max()), 0.0) if outside.size else 0.0
+    return float(np.clip(rho[peak] - rival, 0.0, 1.0))
+
+
+def estimate_gps_lag(
+    fix_time_s: np.ndarray,
+    gps_kmh: np.ndarray,
+    sample_time_s: np.ndarray,
+    forward_accel_ms2: np.ndarray,
+    max_lag_s: float = 10.0,
+    step_s: float = 0.1,
+    min_confidence: float = DEFAULT_MIN_CONFIDENCE,
+) -> LagEstimate:
+    """Estimate how late GPS speed reports what the accelerometer shows (lag >= 0, seconds).
+
+    fix_time_s/gps_kmh: one entry per fix, NaN speed where there is no GPS.
+    sample_time_s/forward_accel_ms2: every raw sample on the same timeline, bias
+    included (a constant bias cannot move the estimate). Candidates run from 0 to
+    max_lag_s in step_s; the best one is refined by a parabola through its
+    neighbours. Unreliable (lag 0.0 with a reason) when the GPS speed barely
+    varies, too few fix intervals overlap the samples, the best lag sits on the
+    search limit, or the confidence is below min_confidence.
+    """
+    lags = candidate_lags(max_lag_s, step_s)
+    flat = np.zeros_like(lags)
+
+    def unreliable(reason: str, rho: np.ndarray = flat, confidence: float = 0.0) -> LagEstimate:
+        return LagEstimate(0.0, confidence, False, reason, lags, rho)
+
+    fix_t = np.asarray(fix_time_s, dtype=np.float64)
+    gps = np.asarray(gps_kmh, dtype=np.float64)
+    t = np.asarray(sample_time_s, dtype=np.float64)
+    a = np.asarray(forward_accel_ms2, dtype=np.float64)
+    if fix_t.shape != gps.shape or t.shape != a.shape:
+        raise ValueError("fix_time_s/gps_kmh and sample_time_s/forward_accel_ms2 must pair up")
+
+    ok = np.isfinite(t) & np.isfinite(a)
+    if not ok.all():
+        t, a = t[ok], a[ok]
+    if t.size < 2:
+        return unreliable("too few accelerometer samples")
+    if np.any(np.diff(t) < 0):
+        order = np.argsort(t, kind="stable")
+        t, a = t[order], a[order]
+
+    good = np.isfinite(fix_t) & np.isfinite(gps)
+    fix_t, gps = fix_t[good], gps[good] / KMH_PER_MS
+    if fix_t.size < 2 or np.ptp(gps) * KMH_PER_MS < MIN_MOTION_KMH:
+        return unreliable(
+            f"no motion in the log (GPS speed varies by less than {MIN_MOTION_KMH:g} km/h)"
+        )
+
+    # consecutive fixes whose shifted interval lies inside the samples for every candidate
+    start, end = fix_t[:-1], fix_t[1:]
+    gap = end - start
+    keep = (gap > 0) & (gap <= MAX_PAIR_GAP_S)
+    keep &= (start - lags[-1] >= t[0] - 1e-9) & (end <= t[-1] + 1e-9)
+    if np.count_nonzero(keep) < MIN_PAIRS:
+        return unreliable(
+            f"too few GPS fix intervals overlap the accelerometer "
+            f"(need {MIN_PAIRS}, {max_lag_s:g} s lag search)"
+        )
+    start, end, gap = start[keep], end[keep], gap[keep]
+    observed = (gps[1:] - gps[:-1])[keep] / gap
+    if not np.ptp(observed) > 0:
+        return unreliable("no motion in the log (GPS speed never changes between fixes)")
+
+    grid, integral = _accel_integral_grid(t, a, step_s)
+    rho = _correlation_curve(observed, start, end, lags, grid, integral)
+
+    peak, lag_s = _peak(lags, rho)
+    confidence = _confidence(rho, peak)
+    if not rho[peak] > 0:
+        return unreliable("GPS speed changes do not follow the accelerometer", rho, confidence)
+    if confidence < min_confidence:
+        return unreliable(
+            f"no clear correlation peak (confidence {confidence:.2f} < {min_confidence:g})",
+            rho,
+            confidence,
+        )
+    if peak == lags.size - 1 and lags.size > 1:
+        return unreliable(
+            f"best lag at the search limit {max_lag_s:g} s: the lag may be larger", rho, confidence
+        )
+    return LagEstimate(float(np.clip(lag_s, 0.0, lags[-1])), confidence, True, None, lags, rho)

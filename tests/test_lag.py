@@ -1,0 +1,138 @@
+"""GPS lag estimator (gpsg_viz.method.lag) against the simulator's known lag."""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gpsg_viz.logs import read_log
+from gpsg_viz.method import lag as lag_module
+from gpsg_viz.method.lag import LagEstimate, estimate_gps_lag
+from gpsg_viz.simulate import DriveParams, SimulatedDrive, simulate_drive
+
+G = 9.81
+SEEDS = range(5)
+SAMPLE = Path(__file__).resolve().parent.parent / "recordings" / "thesis_drive.log"
+
+
+@cache
+def _drive(seed: int, gps_lag_s: float, accel_hz: int) -> SimulatedDrive:
+    return simulate_drive(DriveParams(seed=seed, gps_lag_s=gps_lag_s, accel_hz=accel_hz))
+
+
+def _inputs(drive: SimulatedDrive) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(fix times, GPS km/h, sample times, forward m/s^2) as the replay hands them over."""
+    forward_ms2 = drive.accel_counts[:, 0] * G / 64
+    return drive.epoch_time_s, drive.gps_speed_kmh, drive.accel_time_s, forward_ms2
+
+
+def _estimate(seed: int, gps_lag_s: float, accel_hz: int, **kwargs) -> LagEstimate:
+    return estimate_gps_lag(*_inputs(_drive(seed, gps_lag_s, accel_hz)), **kwargs)
+
+
+@pytest.mark.parametrize("accel_hz", [1, 25, 125])
+@pytest.mark.parametrize("gps_lag_s", [0.0, 2.0, 5.0, 8.0])
+def test_recovers_simulated_lag(accel_hz: int, gps_lag_s: float) -> None:
+    for seed in SEEDS:
+        est = _estimate(seed, gps_lag_s, accel_hz)
+        assert est.reliable, (seed, est.reason)
+        assert est.reason is None
+        assert abs(est.lag_s - gps_lag_s) <= 0.5, (seed, est.lag_s)
+        assert est.confidence > 0.9, (seed, est.confidence)
+
+
+@pytest.mark.parametrize("gps_lag_s", [0.5, 3.4, 6.7])
+def test_sub_second_lag_at_125_hz(gps_lag_s: float) -> None:
+    errors_s = [_estimate(seed, gps_lag_s, 125).lag_s - gps_lag_s for seed in SEEDS]
+    assert np.max(np.abs(errors_s)) <= 0.3, errors_s
+
+
+@pytest.mark.parametrize("bias_ms2", [0.5, -1.3])
+def test_constant_bias_does_not_move_the_estimate(bias_ms2: float) -> None:
+    for accel_hz in (1, 125):
+        fix_t, gps, t, accel = _inputs(_drive(3, 5.0, accel_hz))
+        plain = estimate_gps_lag(fix_t, gps, t, accel)
+        biased = estimate_gps_lag(fix_t, gps, t, accel + bias_ms2)
+        assert biased.reliable == plain.reliable
+        assert abs(biased.lag_s - plain.lag_s) <= 0.1
+        np.testing.assert_allclose(biased.correlation, plain.correlation, atol=1e-9)
+
+
+def test_no_motion_is_unreliable() -> None:
+    rng = np.random.default_rng(1)
+    fix_t = np.arange(126.0)
+    t = np.arange(1, 126 * 125 + 1) / 125 - 1
+    accel = rng.normal(0.05, 0.15, t.size)  # bias plus noise, the car never moves
+    est = estimate_gps_lag(fix_t, np.zeros_like(fix_t), t, accel)
+    assert not est.reliable
+    assert est.lag_s == 0.0
+    assert est.confidence == 0.0
+    assert "motion" in est.reason
+    assert est.lags_s.shape == est.correlation.shape
+
+
+def test_gps_moving_but_accelerometer_silent_is_unreliable() -> None:
+    fix_t, gps, t, _ = _inputs(_drive(1, 5.0, 125))
+    noise = np.random.default_rng(2).normal(0.0, 0.15, t.size)
+    est = estimate_gps_lag(fix_t, gps, t, noise)
+    assert not est.reliable
+    assert est.lag_s == 0.0
+    assert est.confidence < 0.3
+    assert est.reason
+
+
+def test_lag_beyond_the_search_is_flagged() -> None:
+    est = _estimate(1, 12.0, 25)
+    assert not est.reliable
+    assert est.lag_s == 0.0
+    assert "limit" in est.reason
+
+
+@pytest.mark.parametrize("accel_hz", [1, 125])
+def test_curve_shape_and_peak(accel_hz: int) -> None:
+    est = _estimate(4, 5.0, accel_hz, max_lag_s=9.0, step_s=0.25)
+    assert est.lags_s.shape == est.correlation.shape == (37,)
+    assert est.lags_s[0] == 0.0 and est.lags_s[-1] == pytest.approx(9.0)
+    assert np.all(np.abs(est.correlation) <= 1.0)
+    best = est.lags_s[np.argmax(est.correlation)]
+    assert abs(best - est.lag_s) <= 0.25 / 2 + 1e-9
+    assert abs(est.lag_s - 5.0) <= 0.5
+
+
+def test_missing_fixes_and_unsorted_samples() -> None:
+    fix_t, gps, t, accel = _inputs(_drive(2, 5.0, 25))
+    gps = gps.copy()
+    gps[::7] = np.nan  # scattered dropouts
+    gps[70:78] = np.nan  # a short outage
+    order = np.random.default_rng(3).permutation(t.size)
+    est = estimate_gps_lag(fix_t, gps, t[order], accel[order])
+    assert est.reliable, est.reason
+    assert abs(est.lag_s - 5.0) <= 0.5
+
+
+def test_blocked_integration_matches_one_block(monkeypatch: pytest.MonkeyPatch) -> None:
+    inputs = _inputs(_drive(0, 3.4, 125))
+    whole = estimate_gps_lag(*inputs)
+    monkeypatch.setattr(lag_module, "_SAMPLE_BLOCK", 1000)
+    blocked = estimate_gps_lag(*inputs)
+    np.testing.assert_allclose(blocked.correlation, whole.correlation, atol=1e-9)
+    assert blocked.lag_s == pytest.approx(whole.lag_s, abs=1e-9)
+
+
+def test_shipped_sample_log_reads_about_five_seconds() -> None:
+    log = read_log(SAMPLE)
+    forward_ms2 = log.accel.counts[:, 0] * G / log.counts_per_g
+    est = estimate_gps_lag(log.fixes.time_s, log.fixes.speed_kmh, log.accel.time_s, forward_ms2)
+    assert est.reliable, est.reason
+    assert abs(est.lag_s - 5.0) <= 0.5
+
+
+def test_bad_search_grid_is_rejected() -> None:
+    fix_t, gps, t, accel = _inputs(_drive(0, 5.0, 1))
+    with pytest.raises(ValueError):
+        estimate_gps_lag(fix_t, gps, t, accel, step_s=0.0)
+    with pytest.raises(ValueError):
+        estimate_gps_lag(fix_t, gps, t, accel, max_lag_s=-1.0)
