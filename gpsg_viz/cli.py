@@ -17,13 +17,14 @@ import typer
 from gpsg_viz import __version__
 from gpsg_viz.atomic import atomic_output
 from gpsg_viz.config import (
+    ALL_METHODS,
     DEFAULT_METHODS,
     PredictorParams,
     ReplayConfig,
     parse_method,
     parse_outage,
 )
-from gpsg_viz.errors import GpsgError
+from gpsg_viz.errors import ConfigError, GpsgError
 from gpsg_viz.logs import FORMATS, read_log
 from gpsg_viz.logs.model import parse_axis
 
@@ -99,86 +100,75 @@ def _global(
         raise typer.Exit(0)
 
 
-@app.command()
-def replay(
-    log: Annotated[
-        Path, typer.Argument(metavar="LOG", help="Device log to replay (native format).")
-    ],
-    save: Annotated[
-        Path | None, typer.Option("--save", help="Write the Rerun recording here (.rrd).")
-    ] = None,
-    method: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--method",
-            help="Correction method, repeatable: vd:T (velocity difference, T km/h) or ad "
-            "(acceleration difference on VD T=9). The uncorrected 'sensor' is always included. "
-            f"Default: {' '.join(DEFAULT_METHODS)}.",
-        ),
-    ] = None,
-    start: Annotated[
-        float, typer.Option("--start", help="Seconds from the log start where the method begins.")
-    ] = 7.0,
-    bias: Annotated[
-        str, typer.Option("--bias", help="Static bias in counts, or 'auto' (stationary mean).")
-    ] = "auto",
-    gps_lag: Annotated[
-        str,
-        typer.Option(
-            "--gps-lag",
-            help="Seconds GPS speed lags the accelerometer, or 'auto' to estimate it "
-            "(0 = the thesis's own processing).",
-        ),
-    ] = "auto",
-    outage: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--outage",
-            help="Withhold GPS from START[:END] seconds (no END = to the end); repeatable.",
-        ),
-    ] = None,
-    no_predict: Annotated[
-        bool, typer.Option("--no-predict", help="No LS prediction or virtual SOG in outages.")
-    ] = False,
-    metrics_json: Annotated[
-        Path | None, typer.Option("--metrics-json", help="Write the metrics as JSON here.")
-    ] = None,
-    log_format: Annotated[
-        str | None,
-        typer.Option("--format", help=f"Force the input format ({', '.join(FORMATS)})."),
-    ] = None,
-    forward: Annotated[
-        str | None,
-        typer.Option("--forward", help="Forward axis with sign (+x, -y, ...); default: the log's."),
-    ] = None,
-    ls_min_points: Annotated[
-        int, typer.Option("--ls-min-points", min=3, help="LS turn detector: points before a turn.")
-    ] = PredictorParams.min_points,
-    ls_min_departure: Annotated[
-        float,
-        typer.Option(
-            "--ls-min-departure",
-            min=0.0,
-            help="LS turn detector: km/h a new point must leave the fitted line.",
-        ),
-    ] = PredictorParams.min_departure_kmh,
-    ref_half_window: Annotated[
-        int,
-        typer.Option("--ref-half-window", min=0, help="Reference choice: compare a[p-w..p+w]."),
-    ] = PredictorParams.ref_half_window,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
-) -> None:
-    """Replay LOG through every method and save the recording.
+# Options shared by `replay` and `compare` (their names are an interface: scripts use them).
+MethodOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--method",
+        help="Correction method, repeatable: vd:T (velocity difference, T km/h), ad "
+        "(acceleration difference on VD T=9) or kf (Kalman filter). The uncorrected "
+        "'sensor' is always included.",
+    ),
+]
+StartOption = Annotated[
+    float, typer.Option("--start", help="Seconds from the log start where the method begins.")
+]
+BiasOption = Annotated[
+    str, typer.Option("--bias", help="Static bias in counts, or 'auto' (stationary mean).")
+]
+LagOption = Annotated[
+    str,
+    typer.Option(
+        "--gps-lag",
+        help="Seconds GPS speed lags the accelerometer, or 'auto' to estimate it "
+        "(0 = the thesis's own processing).",
+    ),
+]
+OutageOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--outage", help="Withhold GPS from START[:END] seconds (no END = to the end); repeatable."
+    ),
+]
+EveryOption = Annotated[
+    float | None,
+    typer.Option(
+        "--outage-every",
+        min=0.0,
+        help="Sweep: an outage every this many seconds, each replayed alone and scored "
+        "(with --outage-length).",
+    ),
+]
+LengthOption = Annotated[
+    float | None, typer.Option("--outage-length", min=0.0, help="Sweep: each outage's length, s.")
+]
+NoPredictOption = Annotated[
+    bool, typer.Option("--no-predict", help="No LS prediction or virtual SOG in outages.")
+]
+FormatOption = Annotated[
+    str | None, typer.Option("--format", help=f"Force the input format ({', '.join(FORMATS)}).")
+]
+ForwardOption = Annotated[
+    str | None,
+    typer.Option("--forward", help="Forward axis with sign (+x, -y, ...); default: the log's."),
+]
+QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 
-    Examples:
 
-      gpsg-viz replay recordings/thesis_drive.log --save drive.rrd
-
-      gpsg-viz replay drive.log --outage 74 --method vd:9 --method ad --metrics-json m.json
-    """
-    _state["quiet"] = quiet
+def _build_config(
+    method: list[str] | None,
+    default_methods: tuple[str, ...],
+    start: float,
+    bias: str,
+    gps_lag: str,
+    outage: list[str] | None,
+    no_predict: bool,
+    forward: str | None,
+    predictor: PredictorParams | None = None,
+) -> ReplayConfig:
+    """Options -> one ReplayConfig; any option that cannot be used is a usage error (exit 2)."""
     try:
-        methods = tuple(parse_method(m) for m in (method or DEFAULT_METHODS))
+        methods = tuple(parse_method(m) for m in (method or default_methods))
     except ValueError as exc:
         raise typer.BadParameter(str(exc), param_hint="--method") from None
     try:
@@ -195,7 +185,7 @@ def replay(
     lag = _parse_number_or_auto(gps_lag, "--gps-lag")
     if lag is not None and not 0 <= lag <= 60:
         raise typer.BadParameter("must be 'auto' or 0 to 60 seconds", param_hint="--gps-lag")
-    config = ReplayConfig(
+    return ReplayConfig(
         methods=methods,
         start_s=start,
         bias_counts=_parse_number_or_auto(bias, "--bias"),
@@ -203,44 +193,138 @@ def replay(
         outages=outages,
         predict=not no_predict,
         forward_axis=forward,
-        predictor=PredictorParams(ls_min_points, ls_min_departure, ref_half_window),
+        predictor=predictor or PredictorParams(),
     )
-    with _user_errors():
-        _run_replay(log, config, save, metrics_json, log_format)
 
 
-def _run_replay(
-    path: Path,
-    config: ReplayConfig,
-    save: Path | None,
-    metrics_json: Path | None,
-    log_format: str | None,
+def _sweep_option(every: float | None, length: float | None) -> tuple[float, float] | None:
+    if (every is None) != (length is None):
+        raise typer.BadParameter(
+            "give both --outage-every and --outage-length, or neither", param_hint="--outage-every"
+        )
+    if every is None or length is None:
+        return None
+    if every <= 0 or length <= 0:
+        raise typer.BadParameter("both must be more than 0 seconds", param_hint="--outage-every")
+    return every, length
+
+
+@app.command()
+def replay(
+    log: Annotated[Path, typer.Argument(metavar="LOG", help="Device log to replay.")],
+    save: Annotated[
+        Path | None, typer.Option("--save", help="Write the Rerun recording here (.rrd).")
+    ] = None,
+    method: MethodOption = None,
+    start: StartOption = 7.0,
+    bias: BiasOption = "auto",
+    gps_lag: LagOption = "auto",
+    outage: OutageOption = None,
+    outage_every: EveryOption = None,
+    outage_length: LengthOption = None,
+    no_predict: NoPredictOption = False,
+    metrics_json: Annotated[
+        Path | None, typer.Option("--metrics-json", help="Write the metrics as JSON here.")
+    ] = None,
+    log_format: FormatOption = None,
+    forward: ForwardOption = None,
+    ls_min_points: Annotated[
+        int, typer.Option("--ls-min-points", min=3, help="LS turn detector: points before a turn.")
+    ] = PredictorParams.min_points,
+    ls_min_departure: Annotated[
+        float,
+        typer.Option(
+            "--ls-min-departure",
+            min=0.0,
+            help="LS turn detector: km/h a new point must leave the fitted line.",
+        ),
+    ] = PredictorParams.min_departure_kmh,
+    ref_half_window: Annotated[
+        int,
+        typer.Option("--ref-half-window", min=0, help="Reference choice: compare a[p-w..p+w]."),
+    ] = PredictorParams.ref_half_window,
+    quiet: QuietOption = False,
 ) -> None:
-    from gpsg_viz.method.replay import replay as run_replay
-    from gpsg_viz.report import metrics_document, summary_rows
+    """Replay LOG through every method and save the recording.
 
+    Default methods: vd:1 vd:5 vd:9 ad (plus the uncorrected sensor).
+
+    Examples:
+
+      gpsg-viz replay recordings/thesis_drive.log --save drive.rrd
+
+      gpsg-viz replay drive.log --outage 74 --method vd:9 --method ad --metrics-json m.json
+
+      gpsg-viz replay drive.log --outage-every 10 --outage-length 30 --method kf
+    """
+    _state["quiet"] = quiet
+    predictor = PredictorParams(ls_min_points, ls_min_departure, ref_half_window)
+    config = _build_config(
+        method, DEFAULT_METHODS, start, bias, gps_lag, outage, no_predict, forward, predictor
+    )
+    swept = _sweep_option(outage_every, outage_length)
+    with _user_errors():
+        _run_replay(log, config, swept, save, metrics_json, log_format)
+
+
+def _read(path: Path, log_format: str | None):
+    """Read a log and say what was skipped (first five, with line numbers)."""
     log = read_log(path, log_format)
-    sha256 = _file_sha256(path)
     if log.diagnostics:
         _say(f"{path}: {len(log.diagnostics)} of {log.lines_read} lines skipped:")
         for diagnostic in log.diagnostics[:5]:
             _say(f"  line {diagnostic.line}: {diagnostic.reason}")
         if len(log.diagnostics) > 5:
             _say(f"  ... and {len(log.diagnostics) - 5} more (listed under /diagnostics)")
+    return log
+
+
+def _replay_and_sweep(log, config: ReplayConfig, swept: tuple[float, float] | None):
+    from gpsg_viz.method.replay import replay as run_replay
+    from gpsg_viz.method.sweep import sweep, sweep_windows
+
     result = run_replay(log, config)
     for warning in result.warnings:
-        _say(f"{path}: warning: {warning}")
+        _say(f"{log.path}: warning: {warning}")
+    sweep_result = None
+    if swept is not None:
+        windows = sweep_windows(log, config, *swept)
+        if not windows:
+            raise ConfigError(
+                f"no {swept[1]:g} s outage fits in the log after --start "
+                f"({log.duration_s:g} s long)",
+                log.path,
+            )
+        sweep_result = sweep(log, config, windows)
+    return result, sweep_result
+
+
+def _run_replay(
+    path: Path,
+    config: ReplayConfig,
+    swept: tuple[float, float] | None,
+    save: Path | None,
+    metrics_json: Path | None,
+    log_format: str | None,
+) -> None:
+    from gpsg_viz.report import metrics_document, summary_rows, sweep_rows, text_table
+
+    log = _read(path, log_format)
+    sha256 = _file_sha256(path)
+    result, sweep_result = _replay_and_sweep(log, config, swept)
     if save is not None:
         from gpsg_viz.record import save_recording
 
-        save_recording(save, log, result, sha256, path.name)
+        save_recording(save, log, result, sha256, path.name, sweep_result)
     if metrics_json is not None:
-        document = metrics_document(result, str(path), sha256, log.format)
+        document = metrics_document(result, str(path), sha256, log.format, sweep_result)
         with atomic_output(metrics_json) as temporary:
             temporary.write_text(json.dumps(document, indent=2) + "\n")
     if not _state["quiet"]:
-        header, rows = summary_rows(result)
-        _print_table(header, rows)
+        typer.echo(text_table(*summary_rows(result)))
+        if sweep_result is not None:
+            typer.echo(f"\noutage sweep: {len(sweep_result.windows)} windows of {swept[1]:g} s")
+            typer.echo(text_table(*sweep_rows(sweep_result)))
         tail = f"saved {save}" if save is not None else "no recording saved (use --save OUT.rrd)"
         how = "estimated" if result.lag is not None else "given"
         _say(
@@ -249,10 +333,60 @@ def _run_replay(
         )
 
 
-def _print_table(header: list[str], rows: list[list[str]]) -> None:
-    widths = [max(len(str(c)) for c in column) for column in zip(header, *rows, strict=True)]
-    for row in [header, *rows]:
-        typer.echo("  ".join(str(c).rjust(w) for c, w in zip(row, widths, strict=True)))
+@app.command()
+def compare(
+    logs: Annotated[list[Path], typer.Argument(metavar="LOG...", help="Logs to replay.")],
+    method: MethodOption = None,
+    start: StartOption = 7.0,
+    bias: BiasOption = "auto",
+    gps_lag: LagOption = "auto",
+    outage: OutageOption = None,
+    outage_every: EveryOption = None,
+    outage_length: LengthOption = None,
+    no_predict: NoPredictOption = False,
+    log_format: FormatOption = None,
+    forward: ForwardOption = None,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print one metrics document per log as a JSON list.")
+    ] = False,
+) -> None:
+    """Replay each LOG with every method and print the scores; no recording is written.
+
+    Default methods: vd:1 vd:5 vd:9 ad kf (plus the uncorrected sensor). For regression
+    checks in scripts.
+
+    Examples:
+
+      gpsg-viz compare recordings/thesis_drive.log --outage-every 10 --outage-length 30
+
+      gpsg-viz compare a.log b.log --outage 60:90 --json > scores.json
+    """
+    from gpsg_viz.report import metrics_document, summary_rows, sweep_rows, text_table
+
+    _state["quiet"] = as_json or _state["quiet"]
+    config = _build_config(method, ALL_METHODS, start, bias, gps_lag, outage, no_predict, forward)
+    swept = _sweep_option(outage_every, outage_length)
+    if not outage and swept is None:
+        _say("no --outage or --outage-every given: nothing will be scored against withheld GPS")
+    documents = []
+    with _user_errors():
+        for path in logs:
+            log = _read(path, log_format)
+            result, sweep_result = _replay_and_sweep(log, config, swept)
+            if as_json:
+                sha256 = _file_sha256(path)
+                documents.append(
+                    metrics_document(result, str(path), sha256, log.format, sweep_result)
+                )
+                continue
+            typer.echo(f"== {path} ({len(log.fixes)} epochs, GPS lag {result.gps_lag_s:.2f} s)")
+            typer.echo(text_table(*summary_rows(result)))
+            if sweep_result is not None:
+                typer.echo(f"outage sweep: {len(sweep_result.windows)} windows")
+                typer.echo(text_table(*sweep_rows(sweep_result)))
+            typer.echo("")
+    if as_json:
+        typer.echo(json.dumps(documents, indent=2))
 
 
 @app.command()

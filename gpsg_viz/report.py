@@ -8,6 +8,7 @@ from gpsg_viz import __version__
 from gpsg_viz.method.metrics import OutageError
 from gpsg_viz.method.replay import MethodResult, Replay
 from gpsg_viz.method.scoring import OutageScore, ScoreSummary, summarise
+from gpsg_viz.method.sweep import SweepResult
 
 
 def _number(value: float) -> float | None:
@@ -83,9 +84,11 @@ def lag_json(replay: Replay) -> dict:
     }
 
 
-def metrics_document(replay: Replay, input_path: str, sha256: str, log_format: str) -> dict:
+def metrics_document(
+    replay: Replay, input_path: str, sha256: str, log_format: str, swept: SweepResult | None = None
+) -> dict:
     """The `--metrics-json` document (keys are an interface: scripts read them)."""
-    return {
+    document = {
         "tool": {"name": "gpsg-viz", "version": __version__},
         "input": {"path": input_path, "sha256": sha256, "format": log_format},
         "epochs": replay.inputs.n,
@@ -107,6 +110,9 @@ def metrics_document(replay: Replay, input_path: str, sha256: str, log_format: s
             for name, result in replay.methods.items()
         },
     }
+    if swept is not None:
+        document["sweep"] = sweep_json(swept)
+    return document
 
 
 def _cell(error: OutageError | None, field: str) -> str:
@@ -145,11 +151,14 @@ def summary_rows(replay: Replay) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
-def markdown_table(replay: Replay) -> str:
+def markdown_table(replay: Replay, swept: SweepResult | None = None) -> str:
     """The /metrics document: the summary table, errors in km/h against the withheld GPS."""
-    header, rows = summary_rows(replay)
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    tables = [markdown(*summary_rows(replay))]
+    if swept is not None:
+        tables.append(
+            f"**Outage sweep**: {len(swept.windows)} windows, each replayed alone; "
+            "speed errors in km/h, drift in m\n\n" + markdown(*sweep_rows(swept))
+        )
     notes = [
         f"bias {replay.bias.counts:+.3f} counts, GPS lag {replay.gps_lag_s:.2f} s"
         f"{' (estimated)' if replay.lag is not None else ''}, "
@@ -157,4 +166,74 @@ def markdown_table(replay: Replay) -> str:
     ]
     if replay.inputs.outage.any():
         notes.append("errors in km/h against the withheld GPS speed, over the outage epochs")
-    return "\n".join(lines) + "\n\n" + "\n\n".join(notes) + "\n"
+    return "\n\n".join(tables + notes) + "\n"
+
+
+def sweep_json(result: SweepResult) -> dict:
+    """The `sweep` block of the metrics: windows, and per method the summary and each outage."""
+    return {
+        "windows_s": [[_number(s), _number(e)] for s, e in result.windows],
+        "methods": {
+            name: {
+                "summary": summary_json(method.summary),
+                "summary_no_prediction": summary_json(method.summary_no_prediction),
+                "outages": [score_json(score) for score in method.scores],
+            }
+            for name, method in result.methods.items()
+        },
+    }
+
+
+def _at(values: dict[int, float], mark: int) -> str:
+    value = values.get(mark)
+    return "-" if value is None or not math.isfinite(value) else f"{value:.2f}"
+
+
+def sweep_rows(result: SweepResult) -> tuple[list[str], list[list[str]]]:
+    """Per method over all swept outages: mean and worst speed error at 10 s and 30 s, drift."""
+    header = [
+        "method",
+        "outages",
+        "mean@10s",
+        "worst@10s",
+        "mean@30s",
+        "worst@30s",
+        "drift@30s m",
+        "worst drift m",
+        "mean@30s w/o pred.",
+    ]
+    rows = []
+    for name, method in result.methods.items():
+        summary, bare = method.summary, method.summary_no_prediction
+        if summary is None:
+            rows.append([name, "0", *["-"] * (len(header) - 2)])
+            continue
+        rows.append(
+            [
+                name,
+                str(summary.outages),
+                _at(summary.mean_speed_error_at_kmh, 10),
+                _at(summary.worst_speed_error_at_kmh, 10),
+                _at(summary.mean_speed_error_at_kmh, 30),
+                _at(summary.worst_speed_error_at_kmh, 30),
+                _at(summary.mean_drift_at_m, 30),
+                _at(summary.worst_drift_at_m, 30),
+                "-" if bare is None else _at(bare.mean_speed_error_at_kmh, 30),
+            ]
+        )
+    return header, rows
+
+
+def markdown(header: list[str], rows: list[list[str]]) -> str:
+    """A markdown table (for the recording's documents)."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
+
+
+def text_table(header: list[str], rows: list[list[str]]) -> str:
+    """A right-aligned plain-text table for the terminal."""
+    widths = [max(len(str(c)) for c in column) for column in zip(header, *rows, strict=True)]
+    return "\n".join(
+        "  ".join(str(c).rjust(w) for c, w in zip(row, widths, strict=True))
+        for row in [header, *rows]
+    )

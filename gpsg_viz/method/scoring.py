@@ -176,7 +176,11 @@ def summarise(scores: list[OutageScore]) -> ScoreSummary | None:
 
 
 def sweep_outages(
-    duration_s: float, every_s: float, length_s: float, first_s: float | None = None
+    duration_s: float,
+    every_s: float,
+    length_s: float,
+    first_s: float | None = None,
+    allow_overlap: bool = False,
 ) -> list[tuple[float, float]]:
     """(start, end) outages of `length_s`, one every `every_s`, that fit inside the log.
 
@@ -185,10 +189,11 @@ def sweep_outages(
     period of GPS (bias window, start, first corrections) before it loses the GPS.
     Outages run while start + length <= duration_s.
 
-    Raises ValueError unless every_s > length_s: overlapping or touching windows
-    (touching ones share their end epoch, `outage_mask` being inclusive) would merge
-    into one outage in a single mask. In one mask, windows also merge when less than
-    an epoch of GPS separates them; replaying each window alone avoids that.
+    Raises ValueError unless every_s > length_s or `allow_overlap`: overlapping or
+    touching windows (touching ones share their end epoch, `outage_mask` being
+    inclusive) would merge into one outage in a single mask. In one mask, windows
+    also merge when less than an epoch of GPS separates them; a caller that replays
+    each window alone (`gpsg_viz.method.sweep`) may allow overlap.
     """
     start0_s = every_s if first_s is None else first_s
     values = {"duration_s": duration_s, "every_s": every_s, "length_s": length_s}
@@ -197,7 +202,9 @@ def sweep_outages(
         raise ValueError(f"sweep_outages: non-finite argument in {values}")
     if length_s <= 0 or start0_s < 0:
         raise ValueError(f"sweep_outages: need length_s > 0 and first_s >= 0, got {values}")
-    if every_s <= length_s:
+    if every_s <= 0:
+        raise ValueError(f"sweep_outages: need every_s > 0, got {values}")
+    if every_s <= length_s and not allow_overlap:
         raise ValueError(
             f"outages every {every_s:g} s of {length_s:g} s would overlap or touch and merge "
             "into one; need every_s > length_s"

@@ -15,6 +15,7 @@ from gpsg_viz.atomic import atomic_output
 from gpsg_viz.errors import GpsgError
 from gpsg_viz.logs.model import AXES, Log
 from gpsg_viz.method.replay import Replay
+from gpsg_viz.method.sweep import SweepResult
 from gpsg_viz.record import styles
 from gpsg_viz.record.blueprint import replay_blueprint
 from gpsg_viz.report import markdown_table
@@ -261,10 +262,12 @@ def record_dead_reckoning(w: _Writer, replay: Replay) -> None:
         w.line(f"position_error/{name}", f"{name} position error, m", color, 1.5)
 
 
-def record_documents(w: _Writer, log: Log, replay: Replay) -> None:
+def record_documents(w: _Writer, log: Log, replay: Replay, swept: SweepResult | None) -> None:
     """The metrics table and what the reader skipped, as static documents."""
     w.rec.log(
-        "metrics", rr.TextDocument(markdown_table(replay), media_type="text/markdown"), static=True
+        "metrics",
+        rr.TextDocument(markdown_table(replay, swept), media_type="text/markdown"),
+        static=True,
     )
     lines = [f"{len(log.diagnostics)} lines skipped of {log.lines_read} read"]
     lines += [f"- line {d.line}: {d.reason}" for d in log.diagnostics[:50]]
@@ -281,7 +284,14 @@ def _extent(replay: Replay) -> tuple[float, tuple[float, float]]:
     return float(replay.inputs.time_s[-1]), (float(finite.min()), float(finite.max()))
 
 
-def save_recording(out: Path | str, log: Log, replay: Replay, sha256: str, input_name: str) -> Path:
+def save_recording(
+    out: Path | str,
+    log: Log,
+    replay: Replay,
+    sha256: str,
+    input_name: str,
+    swept: SweepResult | None = None,
+) -> Path:
     """Write the replay as an .rrd at `out`; a failure leaves any existing `out` untouched."""
     config_json = replay.config.to_json()
     with atomic_output(out) as temporary:
@@ -309,7 +319,7 @@ def save_recording(out: Path | str, log: Log, replay: Replay, sha256: str, input
         record_method(writer, replay)
         record_calibration(writer, replay)
         record_dead_reckoning(writer, replay)
-        record_documents(writer, log, replay)
+        record_documents(writer, log, replay, swept)
         rec.flush()
         rec.disconnect()
     return Path(out)

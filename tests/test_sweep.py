@@ -1,0 +1,94 @@
+"""Outage sweeps and `gpsg-viz compare`: each window replayed alone, scored, summarised."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import SAMPLE, run_cli
+
+from gpsg_viz.config import Outage, ReplayConfig
+from gpsg_viz.logs import read_log
+from gpsg_viz.method.replay import replay
+from gpsg_viz.method.sweep import sweep, sweep_windows
+
+
+@pytest.fixture(scope="module")
+def sample_log():
+    return read_log(SAMPLE)
+
+
+def test_windows_start_one_period_after_the_method_and_fit_the_log(sample_log):
+    config = ReplayConfig(start_s=7.0)
+    windows = sweep_windows(sample_log, config, every_s=10.0, length_s=30.0)
+    # 17, 27, ... while start + 30 <= 125 s: the last one starts at 87
+    assert windows == [(17.0 + 10 * i, 47.0 + 10 * i) for i in range(8)]
+
+
+def test_each_window_is_scored_as_if_replayed_alone(sample_log):
+    config = ReplayConfig(gps_lag_s=5.0)
+    windows = [(40.0, 70.0), (50.0, 80.0)]  # overlapping: only possible one at a time
+    result = sweep(sample_log, config, windows)
+    for index, (start_s, end_s) in enumerate(windows):
+        alone = replay(sample_log, ReplayConfig(gps_lag_s=5.0, outages=(Outage(start_s, end_s),)))
+        for name, method in result.methods.items():
+            expected = alone.methods[name].scores[0]
+            assert method.scores[index] == expected
+            assert method.scores_no_prediction[index] == alone.methods[name].scores_no_prediction[0]
+    summary = result.methods["vd9"].summary
+    errors_30 = [s.speed_error_at_kmh[30] for s in result.methods["vd9"].scores]
+    assert summary.outages == 2
+    assert summary.mean_speed_error_at_kmh[30] == pytest.approx(np.mean(errors_30))
+    assert summary.worst_speed_error_at_kmh[30] == pytest.approx(max(errors_30))
+
+
+def test_replay_with_a_sweep_reports_it_in_json_and_table(tmp_path):
+    metrics = tmp_path / "m.json"
+    result = run_cli(
+        "replay",
+        SAMPLE,
+        "--outage-every",
+        "20",
+        "--outage-length",
+        "30",
+        "--metrics-json",
+        metrics,
+        "--method",
+        "vd:9",
+        "--method",
+        "kf",
+    )
+    assert result.exit_code == 0, result.output
+    # first one period after --start (7 + 20 = 27 s), then every 20 s while it fits in 125 s
+    assert "outage sweep: 4 windows of 30 s" in result.stdout
+    doc = json.loads(metrics.read_text())
+    windows = doc["sweep"]["windows_s"]
+    assert windows == [[27.0, 57.0], [47.0, 77.0], [67.0, 97.0], [87.0, 117.0]]
+    kf = doc["sweep"]["methods"]["kf"]
+    assert kf["summary"]["outages"] == len(windows) == len(kf["outages"])
+    assert set(kf["summary"]["mean_speed_error_at_kmh"]) == {"10s", "30s"}
+    assert kf["summary"]["worst_drift_at_m"]["30s"] >= kf["summary"]["mean_drift_at_m"]["30s"]
+
+
+def test_sweep_options_must_come_together():
+    result = run_cli("replay", SAMPLE, "--outage-every", "10")
+    assert result.exit_code == 2 and "--outage-length" in result.output
+
+
+def test_a_sweep_that_does_not_fit_is_refused():
+    result = run_cli("replay", SAMPLE, "--outage-every", "10", "--outage-length", "500")
+    assert result.exit_code == 1 and "no 500 s outage fits" in result.output
+
+
+def test_compare_prints_every_method_and_json_documents(tmp_path):
+    result = run_cli("compare", SAMPLE, SAMPLE, "--outage", "74:104")
+    assert result.exit_code == 0, result.output
+    assert result.stdout.count(f"== {SAMPLE}") == 2
+    for name in ("sensor", "vd1", "vd5", "vd9", "ad", "kf"):
+        assert any(line.split()[:1] == [name] for line in result.stdout.splitlines())
+    as_json = run_cli("compare", SAMPLE, "--outage", "74:104", "--json")
+    documents = json.loads(as_json.stdout)
+    assert len(documents) == 1 and set(documents[0]["methods"]) >= {"kf", "vd9"}
+    outage = documents[0]["methods"]["kf"]["outages"][0]
+    assert outage["start_epoch"] == 74 and outage["end_epoch"] == 104
