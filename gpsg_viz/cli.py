@@ -106,7 +106,8 @@ MethodOption = Annotated[
     typer.Option(
         "--method",
         help="Correction method, repeatable: vd:T (velocity difference, T km/h), ad "
-        "(acceleration difference on VD T=9) or kf (Kalman filter). The uncorrected "
+        "(acceleration difference on VD T=9), kf (Kalman filter) or hold (last GPS speed held "
+        "through outages: the baseline). The uncorrected "
         "'sensor' is always included.",
     ),
 ]
@@ -352,7 +353,7 @@ def compare(
 ) -> None:
     """Replay each LOG with every method and print the scores; no recording is written.
 
-    Default methods: vd:1 vd:5 vd:9 ad kf (plus the uncorrected sensor). For regression
+    Default methods: vd:1 vd:5 vd:9 ad kf hold (plus the uncorrected sensor). For regression
     checks in scripts.
 
     Examples:
@@ -361,7 +362,14 @@ def compare(
 
       gpsg-viz compare a.log b.log --outage 60:90 --json > scores.json
     """
-    from gpsg_viz.report import metrics_document, summary_rows, sweep_rows, text_table
+    from gpsg_viz.report import (
+        metrics_document,
+        ranking,
+        ranking_line,
+        summary_rows,
+        sweep_rows,
+        text_table,
+    )
 
     _state["quiet"] = as_json or _state["quiet"]
     config = _build_config(method, ALL_METHODS, start, bias, gps_lag, outage, no_predict, forward)
@@ -373,17 +381,19 @@ def compare(
         for path in logs:
             log = _read(path, log_format)
             result, sweep_result = _replay_and_sweep(log, config, swept)
+            ranked = ranking(result, sweep_result)
             if as_json:
                 sha256 = _file_sha256(path)
-                documents.append(
-                    metrics_document(result, str(path), sha256, log.format, sweep_result)
-                )
+                document = metrics_document(result, str(path), sha256, log.format, sweep_result)
+                document["ranking"] = ranked
+                documents.append(document)
                 continue
             typer.echo(f"== {path} ({len(log.fixes)} epochs, GPS lag {result.gps_lag_s:.2f} s)")
             typer.echo(text_table(*summary_rows(result)))
             if sweep_result is not None:
                 typer.echo(f"outage sweep: {len(sweep_result.windows)} windows")
                 typer.echo(text_table(*sweep_rows(sweep_result)))
+            typer.echo(ranking_line(ranked))
             typer.echo("")
     if as_json:
         typer.echo(json.dumps(documents, indent=2))

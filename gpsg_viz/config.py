@@ -9,21 +9,21 @@ from dataclasses import asdict, dataclass, field
 
 DEFAULT_METHODS = ("vd:1", "vd:5", "vd:9", "ad")
 _METHOD_RE = re.compile(r"^(?P<kind>vd|ad)(?::(?P<threshold>[0-9]*\.?[0-9]+))?$")
-ALL_METHODS = (*DEFAULT_METHODS, "kf")
+ALL_METHODS = (*DEFAULT_METHODS, "kf", "hold")
 
 
 @dataclass(frozen=True)
 class MethodSpec:
     """A correction method and its parameters, named as it appears in the recording (`vd9`)."""
 
-    kind: str  # "sensor", "vd", "ad" or "kf"
+    kind: str  # "sensor", "vd", "ad", "kf" or "hold"
     threshold_kmh: float = math.inf
     ad_steady_counts: float = 1.0
     ad_run_length: int = 3
 
     @property
     def name(self) -> str:
-        if self.kind in ("sensor", "kf"):
+        if self.kind in ("sensor", "kf", "hold"):
             return self.kind
         if self.kind == "ad":
             return "ad" if self.threshold_kmh == 9.0 else f"ad{_number(self.threshold_kmh)}"
@@ -38,12 +38,12 @@ SENSOR = MethodSpec(kind="sensor")
 
 
 def parse_method(text: str) -> MethodSpec:
-    """`vd:9` -> VD with T = 9 km/h; `ad` -> AD on top of VD(9); `ad:T` -> AD on VD(T); `kf`."""
-    if text.strip().lower() == "kf":
-        return MethodSpec(kind="kf")
+    """`vd:9` -> VD with T = 9 km/h; `ad` -> AD on VD(9); `ad:T` -> AD on VD(T); `kf`; `hold`."""
+    if text.strip().lower() in ("kf", "hold"):
+        return MethodSpec(kind=text.strip().lower())
     match = _METHOD_RE.match(text.strip().lower())
     if not match:
-        raise ValueError(f"method {text!r}: expected vd:T (T in km/h, e.g. vd:9), ad or kf")
+        raise ValueError(f"method {text!r}: expected vd:T (T in km/h, e.g. vd:9), ad, kf or hold")
     kind = match.group("kind")
     threshold = match.group("threshold")
     if kind == "vd" and threshold is None:

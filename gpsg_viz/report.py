@@ -237,3 +237,42 @@ def text_table(header: list[str], rows: list[list[str]]) -> str:
         "  ".join(str(c).rjust(w) for c, w in zip(row, widths, strict=True))
         for row in [header, *rows]
     )
+
+
+def ranking(replay: Replay, swept: SweepResult | None = None, mark_s: int = 30) -> list[dict]:
+    """Methods from best to worst by mean speed error `mark_s` s into the outages.
+
+    Ties (to 0.01 km/h) are broken by the mean position drift at the same mark.
+    The sweep's scores are used when there is one, else the replay's own outages.
+    Methods without a score at the mark are left out.
+    """
+    if swept is not None:
+        summaries = {name: method.summary for name, method in swept.methods.items()}
+    else:
+        summaries = {name: summarise(list(r.scores)) for name, r in replay.methods.items()}
+    entries = []
+    for name, summary in summaries.items():
+        error = None if summary is None else summary.mean_speed_error_at_kmh.get(mark_s)
+        if error is None or not math.isfinite(error):
+            continue
+        drift = summary.mean_drift_at_m.get(mark_s, math.inf)
+        entries.append(
+            {"method": name, "speed_error_kmh": _number(error), "drift_m": _number(drift)}
+        )
+    entries.sort(key=lambda e: (round(e["speed_error_kmh"], 2), e["drift_m"] or math.inf))
+    return entries
+
+
+def ranking_line(entries: list[dict], mark_s: int = 30) -> str:
+    """`best: kf (1.87 km/h at 30 s, 25.3 m); hold 2.10 km/h is the baseline`."""
+    if not entries:
+        return f"no method has a score {mark_s} s into an outage"
+    best = entries[0]
+    line = (
+        f"best at {mark_s} s into the outages: {best['method']} "
+        f"({best['speed_error_kmh']:.2f} km/h, drift {best['drift_m']:.1f} m)"
+    )
+    hold = next((e for e in entries if e["method"] == "hold"), None)
+    if hold is not None and hold is not best:
+        line += f"; baseline hold: {hold['speed_error_kmh']:.2f} km/h, {hold['drift_m']:.1f} m"
+    return line

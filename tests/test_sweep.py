@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import SAMPLE, run_cli
 
-from gpsg_viz.config import Outage, ReplayConfig
+from gpsg_viz.config import Outage, ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
 from gpsg_viz.method.replay import replay
 from gpsg_viz.method.sweep import sweep, sweep_windows
@@ -92,3 +92,33 @@ def test_compare_prints_every_method_and_json_documents(tmp_path):
     assert len(documents) == 1 and set(documents[0]["methods"]) >= {"kf", "vd9"}
     outage = documents[0]["methods"]["kf"]["outages"][0]
     assert outage["start_epoch"] == 74 and outage["end_epoch"] == 104
+
+
+def test_hold_keeps_the_last_gps_speed_through_the_outage(sample_log):
+    assert "hold" not in replay(sample_log, ReplayConfig()).methods  # not a default method
+    config = ReplayConfig(
+        methods=(parse_method("hold"),), gps_lag_s=5.0, outages=(Outage(40.0, 60.0),)
+    )
+    result = replay(sample_log, config)
+    inputs, speed = result.inputs, result.methods["hold"].trace.speed_kmh
+    inside = np.flatnonzero(inputs.outage)
+    last_seen = inside[0] - 1
+    assert np.all(speed[inside] == inputs.gps_kmh[last_seen])
+    outside = np.flatnonzero(~inputs.outage)
+    outside = outside[outside >= inputs.start]
+    np.testing.assert_array_equal(speed[outside], inputs.gps_kmh[outside])
+    assert result.methods["hold"].trace.events == ()
+
+
+def test_compare_ranks_methods_with_hold_as_the_baseline():
+    result = run_cli("compare", SAMPLE, "--outage-every", "10", "--outage-length", "30", "--json")
+    ranked = json.loads(result.stdout)[0]["ranking"]
+    names = [entry["method"] for entry in ranked]
+    assert set(names) == {"sensor", "vd1", "vd5", "vd9", "ad", "kf", "hold"}
+    errors = [entry["speed_error_kmh"] for entry in ranked]
+    assert errors == sorted(errors)
+    summary = json.loads(result.stdout)[0]["sweep"]["methods"][names[0]]["summary"]
+    assert summary["mean_speed_error_at_kmh"]["30s"] == errors[0]
+    text = run_cli("compare", SAMPLE, "--outage-every", "10", "--outage-length", "30")
+    assert f"best at 30 s into the outages: {names[0]} " in text.stdout
+    assert "baseline hold:" in text.stdout

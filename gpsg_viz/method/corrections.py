@@ -198,10 +198,30 @@ class VelocityDifference(SpeedMethod):
         )
 
 
+class HoldLastGps(SpeedMethod):
+    """`hold`: the last GPS speed held through each outage, no accelerometer at all.
+
+    The baseline every accelerometer method must beat to be worth its cost: on
+    real roads grade leaks gravity into the forward axis, and holding can win.
+    """
+
+    def run(self, inputs: EpochInputs, plan: dict[int, Reference] | None = None) -> Trace:
+        gps = inputs.gps_seen_kmh
+        speed = np.full(inputs.n, np.nan)
+        last = gps[inputs.start] if np.isfinite(gps[inputs.start]) else 0.0
+        for k in range(inputs.start, inputs.n):
+            if np.isfinite(gps[k]):
+                last = gps[k]
+            speed[k] = last
+        return Trace(self.name, speed)
+
+
 def make_method(spec: MethodSpec) -> SpeedMethod:
     """The estimator for a method spec."""
     if spec.kind == "sensor":
         return SensorOnly(spec)
+    if spec.kind == "hold":
+        return HoldLastGps(spec)
     if spec.kind in ("vd", "ad"):
         return VelocityDifference(spec)
     if spec.kind == "kf":

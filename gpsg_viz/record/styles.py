@@ -48,6 +48,10 @@ def method_label(name: str) -> str:
     """A legend label that says what the method is."""
     if name == "sensor":
         return "sensor (uncorrected)"
+    if name == "hold":
+        return "hold (last GPS speed)"
+    if name == "kf":
+        return "kf (Kalman filter)"
     if name.startswith("vd"):
         return f"{name} (VD, T={name[2:].replace('_', '.')} km/h)"
     if name.startswith("ad"):
