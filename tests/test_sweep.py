@@ -104,9 +104,12 @@ def test_hold_keeps_the_last_gps_speed_through_the_outage(sample_log):
     inside = np.flatnonzero(inputs.outage)
     last_seen = inside[0] - 1
     assert np.all(speed[inside] == inputs.gps_kmh[last_seen])
-    outside = np.flatnonzero(~inputs.outage)
-    outside = outside[outside >= inputs.start]
-    np.testing.assert_array_equal(speed[outside], inputs.gps_kmh[outside])
+    seen = np.flatnonzero(~inputs.outage & np.isfinite(inputs.gps_kmh))
+    seen = seen[seen >= inputs.start]
+    np.testing.assert_array_equal(speed[seen], inputs.gps_kmh[seen])
+    # where the lag-shifted GPS runs out at the end of the log, the last value is held too
+    tail = np.flatnonzero(~np.isfinite(inputs.gps_kmh))
+    assert tail.size and np.all(speed[tail] == inputs.gps_kmh[tail[0] - 1])
     assert result.methods["hold"].trace.events == ()
 
 
