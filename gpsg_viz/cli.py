@@ -400,6 +400,30 @@ def compare(
 
 
 @app.command()
+def info(
+    log: Annotated[Path, typer.Argument(metavar="LOG", help="Device log to describe.")],
+    log_format: FormatOption = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Describe LOG: format, duration, fixes and samples, rates, GPS gaps, skipped lines.
+
+    Examples:
+
+      gpsg-viz info recordings/thesis_drive.log
+
+      gpsg-viz info drive.csv --json | jq .gps_gaps
+    """
+    from gpsg_viz.logs.summary import log_summary, summary_lines
+
+    with _user_errors():
+        summary = log_summary(read_log(log, log_format))
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        typer.echo("\n".join(summary_lines(summary)))
+
+
+@app.command()
 def simulate(
     out: Annotated[
         Path,

@@ -1,0 +1,94 @@
+"""What `gpsg-viz info` says about a log: format, extent, rates, gaps, what was skipped."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from gpsg_viz.logs.model import Log
+from gpsg_viz.method.metrics import outage_intervals
+
+
+def _rate_hz(time_s: np.ndarray) -> float | None:
+    steps = np.diff(time_s)
+    steps = steps[steps > 0]
+    return None if steps.size == 0 else round(float(1.0 / np.median(steps)), 3)
+
+
+def log_summary(log: Log, first_diagnostics: int = 5) -> dict:
+    """A JSON-ready description of the log; the same dict backs the table and `--json`."""
+    fixes, accel = log.fixes, log.accel
+    gaps = [
+        {
+            "start_s": round(float(fixes.time_s[a]), 3),
+            "end_s": round(float(fixes.time_s[b]), 3),
+            "epochs": int(b - a + 1),
+        }
+        for a, b in outage_intervals(~fixes.valid)
+    ]
+    reasons = Counter(d.reason.split(" (")[0] for d in log.diagnostics)
+    valid_speed = fixes.speed_kmh[fixes.valid & np.isfinite(fixes.speed_kmh)]
+    return {
+        "path": log.path,
+        "format": log.format,
+        "duration_s": round(log.duration_s, 3),
+        "fixes": len(fixes),
+        "valid_fixes": int(fixes.valid.sum()),
+        "gps_rate_hz": _rate_hz(fixes.time_s),
+        "samples": len(accel),
+        "accel_rate_hz": _rate_hz(accel.time_s),
+        "samples_per_epoch": round(len(accel) / max(len(fixes), 1), 2),
+        "speed_kmh": {
+            "min": round(float(valid_speed.min()), 2) if valid_speed.size else None,
+            "max": round(float(valid_speed.max()), 2) if valid_speed.size else None,
+        },
+        "gps_gaps": gaps,
+        "lines_read": log.lines_read,
+        "lines_skipped": len(log.diagnostics),
+        "skipped_by_reason": dict(reasons.most_common()),
+        "first_skipped": [
+            {"line": d.line, "reason": d.reason} for d in log.diagnostics[:first_diagnostics]
+        ],
+        "counts_per_g": log.counts_per_g,
+        "forward_axis": log.forward_axis,
+        "metadata": dict(log.metadata),
+    }
+
+
+def summary_lines(summary: dict) -> list[str]:
+    """The same summary as aligned `key  value` lines for a terminal."""
+    speed = summary["speed_kmh"]
+    rows = [
+        ("file", summary["path"]),
+        ("format", summary["format"]),
+        ("duration", f"{summary['duration_s']:g} s"),
+        (
+            "GPS fixes",
+            f"{summary['fixes']} ({summary['valid_fixes']} valid), {summary['gps_rate_hz']} Hz",
+        ),
+        (
+            "accelerometer",
+            f"{summary['samples']} samples, {summary['accel_rate_hz']} Hz, "
+            f"{summary['samples_per_epoch']} per epoch",
+        ),
+        ("GPS speed", f"{speed['min']} to {speed['max']} km/h"),
+        (
+            "GPS gaps",
+            f"{len(summary['gps_gaps'])}"
+            + "".join(
+                f"\n    {g['start_s']:g}-{g['end_s']:g} s ({g['epochs']} epochs without a fix)"
+                for g in summary["gps_gaps"][:10]
+            ),
+        ),
+        ("lines", f"{summary['lines_read']} read, {summary['lines_skipped']} skipped"),
+    ]
+    rows += [(f"  {reason}", str(count)) for reason, count in summary["skipped_by_reason"].items()]
+    rows += [(f"  line {d['line']}", d["reason"]) for d in summary["first_skipped"]]
+    rows += [
+        ("counts per g", f"{summary['counts_per_g']:g}"),
+        ("forward axis", summary["forward_axis"]),
+    ]
+    rows += [(f"meta {key}", value) for key, value in summary["metadata"].items()]
+    width = max(len(key) for key, _ in rows)
+    return [f"{key.ljust(width)}  {value}" for key, value in rows]
