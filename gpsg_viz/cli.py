@@ -26,7 +26,7 @@ from gpsg_viz.config import (
 )
 from gpsg_viz.errors import ConfigError, GpsgError
 from gpsg_viz.logs import FORMATS, read_log
-from gpsg_viz.logs.model import parse_axis
+from gpsg_viz.method.orientation import parse_forward
 
 app = typer.Typer(
     name="gpsg-viz",
@@ -151,7 +151,11 @@ FormatOption = Annotated[
 ]
 ForwardOption = Annotated[
     str | None,
-    typer.Option("--forward", help="Forward axis with sign (+x, -y, ...); default: the log's."),
+    typer.Option(
+        "--forward",
+        help="Forward axis: +x, -y, ..., a vector '0.1,-1,0', or 'auto' to estimate it from "
+        "the GPS speed changes (phones); default: the log's.",
+    ),
 ]
 QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 
@@ -178,7 +182,7 @@ def _build_config(
         raise typer.BadParameter(str(exc), param_hint="--outage") from None
     if forward is not None:
         try:
-            parse_axis(forward)
+            parse_forward(forward)
         except ValueError as exc:
             raise typer.BadParameter(str(exc), param_hint="--forward") from None
     if start < 0:

@@ -70,6 +70,24 @@ def summary_json(summary: ScoreSummary | None) -> dict | None:
     }
 
 
+def forward_json(replay: Replay) -> dict:
+    """The forward axis used, and for `auto` how well it explains the GPS speed changes."""
+    from gpsg_viz.method.orientation import axis_label
+
+    block = {
+        "mode": "given" if replay.forward is None else "auto",
+        "label": axis_label(replay.forward_vector),
+        "vector": [round(float(c), 4) for c in replay.forward_vector],
+    }
+    if replay.forward is not None:
+        block |= {
+            "correlation": _number(replay.forward.correlation),
+            "reliable": replay.forward.reliable,
+            "reason": replay.forward.reason,
+        }
+    return block
+
+
 def lag_json(replay: Replay) -> dict:
     """How the applied lag was chosen: given, or estimated with its confidence."""
     if replay.lag is None:
@@ -96,6 +114,7 @@ def metrics_document(
         "bias_counts": _number(replay.bias.counts),
         "gps_lag_s": _number(replay.gps_lag_s),
         "gps_lag": lag_json(replay),
+        "forward": forward_json(replay),
         "config": replay.config.to_dict(),
         "warnings": list(replay.warnings),
         "methods": {
@@ -159,7 +178,10 @@ def markdown_table(replay: Replay, swept: SweepResult | None = None) -> str:
             f"**Outage sweep**: {len(swept.windows)} windows, each replayed alone; "
             "speed errors in km/h, drift in m\n\n" + markdown(*sweep_rows(swept))
         )
+    forward = forward_json(replay)
+    fit = f", r = {forward['correlation']:.2f}" if forward.get("correlation") is not None else ""
     notes = [
+        f"forward axis {forward['label']} ({forward['mode']}{fit}), "
         f"bias {replay.bias.counts:+.3f} counts, GPS lag {replay.gps_lag_s:.2f} s"
         f"{' (estimated)' if replay.lag is not None else ''}, "
         f"start epoch {replay.inputs.start}",

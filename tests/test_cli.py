@@ -66,7 +66,7 @@ def test_simulate_reproduces_the_shipped_sample(tmp_path):
         (["--method", "vd:0"], "must be greater"),
         (["--outage", "80:70"], "START < END"),
         (["--bias", "lots"], "auto"),
-        (["--forward", "+w"], "forward axis"),
+        (["--forward", "+w"], "expected auto, an axis"),
         (["--start", "-1"], "0 or more"),
     ],
 )

@@ -6,8 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.logs.model import Log, parse_axis
-
 GRAVITY_MS2 = 9.81  # the thesis's value: acceleration = counts * 9.81 / counts_per_g
 KMH_PER_MS = 3.6
 
@@ -45,12 +43,6 @@ class EpochInputs:
         step = np.nan_to_num(accel_ms2 * dt_s) * KMH_PER_MS
         step[: self.start + 1] = 0.0
         return step
-
-
-def forward_counts(log: Log, axis: str | None = None) -> np.ndarray:
-    """Every raw sample projected on the forward axis, in counts."""
-    index, sign = parse_axis(axis or log.forward_axis)
-    return sign * log.accel.counts[:, index]
 
 
 def epoch_means(values: np.ndarray, epoch: np.ndarray, n_epochs: int) -> np.ndarray:

@@ -15,16 +15,16 @@ from gpsg_viz.errors import ConfigError
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.bias import BiasEstimate, stationary_bias
 from gpsg_viz.method.corrections import Trace, VelocityDifference, make_method
-from gpsg_viz.method.epochs import (
-    GRAVITY_MS2,
-    EpochInputs,
-    epoch_means,
-    forward_counts,
-    outage_mask,
-    shift_gps,
-)
+from gpsg_viz.method.epochs import GRAVITY_MS2, EpochInputs, epoch_means, outage_mask, shift_gps
 from gpsg_viz.method.lag import LagEstimate, estimate_gps_lag
 from gpsg_viz.method.metrics import OutageError, outage_error
+from gpsg_viz.method.orientation import (
+    ForwardAxis,
+    estimate_forward_and_lag,
+    estimate_forward_axis,
+    parse_forward,
+    project,
+)
 from gpsg_viz.method.position import DeadReckoning, dead_reckon
 from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns, plan_predictions
 from gpsg_viz.method.scoring import OutageScore, score_outages
@@ -54,6 +54,8 @@ class Replay:
     bias: BiasEstimate
     gps_lag_s: float  # the lag applied (estimated when the config says auto)
     lag: LagEstimate | None  # the estimate, when one was asked for
+    forward_vector: np.ndarray  # the forward axis used, unit vector in the sensor frame
+    forward: ForwardAxis | None  # the estimate, for `--forward auto`
     ls: LsTrace
     ad_count: np.ndarray
     methods: dict[str, MethodResult]
@@ -69,6 +71,8 @@ class Prepared:
     bias: BiasEstimate
     gps_lag_s: float
     lag: LagEstimate | None
+    forward_vector: np.ndarray  # unit vector in the sensor frame
+    forward: ForwardAxis | None  # the estimate, for `--forward auto`
 
 
 def estimate_lag(log: Log, samples_counts: np.ndarray, outage: np.ndarray) -> LagEstimate:
@@ -94,10 +98,12 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
                 f"({log.duration_s:g} s)",
                 log.path,
             )
-    samples = forward_counts(log, config.forward_axis)
-    accel = epoch_means(samples, log.accel.epoch, len(log.fixes))
     outage = outage_mask(time_s, config.outages)
-    lag = estimate_lag(log, samples, outage) if config.gps_lag_s is None else None
+    vector, forward, lag = choose_forward(log, config, outage)
+    samples = project(log.accel.counts, vector)
+    accel = epoch_means(samples, log.accel.epoch, len(log.fixes))
+    if config.gps_lag_s is None and lag is None:
+        lag = estimate_lag(log, samples, outage)
     lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s)
     gps = shift_gps(time_s, np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan), lag_s)
     start = int(np.searchsorted(time_s, config.start_s - 1e-9))
@@ -112,7 +118,32 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
     else:
         bias = BiasEstimate(float(config.bias_counts), start, start - 1)
     inputs = EpochInputs(time_s, accel, gps, outage, start, bias.counts, log.counts_per_g)
-    return Prepared(inputs, samples, bias, lag_s, lag)
+    return Prepared(inputs, samples, bias, lag_s, lag, vector, forward)
+
+
+def choose_forward(
+    log: Log, config: ReplayConfig, outage: np.ndarray
+) -> tuple[np.ndarray, ForwardAxis | None, LagEstimate | None]:
+    """The forward unit vector: given (option or log metadata), or estimated for `auto`.
+
+    With the lag also `auto`, both are estimated together (each needs the other).
+    An estimate that is not reliable falls back to the log's own axis; the caller warns.
+    """
+    spec = config.forward_axis or log.forward_axis
+    given = parse_forward(spec)
+    if given is not None:
+        return given, None, None
+    fixes = log.fixes
+    gps = np.where(fixes.valid & ~outage, fixes.speed_kmh, np.nan)
+    args = (fixes.time_s, gps, log.accel.time_s, log.accel.counts, log.counts_per_g)
+    if config.gps_lag_s is None:
+        forward, lag = estimate_forward_and_lag(*args)
+    else:
+        forward, lag = estimate_forward_axis(*args, gps_lag_s=config.gps_lag_s), None
+    if forward.reliable:
+        return forward.vector, forward, lag
+    fallback = log.forward_axis if log.forward_axis != "auto" else "+x"
+    return parse_forward(fallback), forward, None
 
 
 @dataclass(frozen=True)
@@ -173,6 +204,11 @@ def replay(log: Log, config: ReplayConfig) -> Replay:
     prepared = prepare_inputs(log, config)
     inputs, bias = prepared.inputs, prepared.bias
     warnings = [bias.warning] if bias.warning else []
+    if prepared.forward is not None and not prepared.forward.reliable:
+        warnings.append(
+            f"forward axis cannot be estimated ({prepared.forward.reason}): "
+            f"the log's {log.forward_axis} used"
+        )
     if prepared.lag is not None and not prepared.lag.reliable:
         warnings.append(f"GPS lag cannot be estimated ({prepared.lag.reason}): 0 s used")
     empty = int(np.sum(~np.isfinite(inputs.accel_counts[inputs.start + 1 :])))
@@ -210,6 +246,8 @@ def replay(log: Log, config: ReplayConfig) -> Replay:
         bias=bias,
         gps_lag_s=prepared.gps_lag_s,
         lag=prepared.lag,
+        forward_vector=prepared.forward_vector,
+        forward=prepared.forward,
         ls=ls,
         ad_count=counter.count,
         methods=results,

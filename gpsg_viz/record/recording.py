@@ -18,7 +18,7 @@ from gpsg_viz.method.replay import Replay
 from gpsg_viz.method.sweep import SweepResult
 from gpsg_viz.record import styles
 from gpsg_viz.record.blueprint import replay_blueprint
-from gpsg_viz.report import markdown_table
+from gpsg_viz.report import forward_json, lag_json, markdown_table
 
 APP_ID = "gpsg-viz"
 # a method's internal series (Trace.extras) -> entity name under /<method>/ and legend label
@@ -215,7 +215,11 @@ def record_method(w: _Writer, replay: Replay) -> None:
 
 
 def record_calibration(w: _Writer, replay: Replay) -> None:
-    """The GPS lag estimate: its correlation curve over candidate lags, and the lag applied."""
+    """How the GPS lag and the forward axis were chosen, with the lag's correlation curve.
+
+    Fields that do not apply are left out rather than logged as NaN, which would
+    make two identical recordings compare unequal.
+    """
     lag = replay.lag
     if lag is not None:
         w.rec.log(
@@ -225,13 +229,14 @@ def record_calibration(w: _Writer, replay: Replay) -> None:
         )
     w.rec.log(
         "calibration/lag/chosen",
-        rr.AnyValues(
-            lag_s=replay.gps_lag_s,
-            mode="given" if lag is None else "auto",
-            estimate_s=float("nan") if lag is None else lag.lag_s,
-            confidence=float("nan") if lag is None else lag.confidence,
-            reliable=lag is None or lag.reliable,
-        ),
+        rr.AnyValues(**{k: v for k, v in lag_json(replay).items() if v is not None}),
+        static=True,
+    )
+    forward = forward_json(replay)
+    forward["vector"] = ",".join(f"{c:.4f}" for c in forward["vector"])
+    w.rec.log(
+        "calibration/forward",
+        rr.AnyValues(**{k: v for k, v in forward.items() if v is not None}),
         static=True,
     )
 
