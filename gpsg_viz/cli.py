@@ -57,6 +57,8 @@ def _user_errors() -> Iterator[None]:
     except KeyboardInterrupt:
         typer.echo("gpsg-viz: interrupted; no output was changed", err=True)
         raise typer.Exit(130) from None
+    except (typer.TyperException, typer.Exit, typer.Abort):
+        raise  # usage errors (exit 2) and deliberate exits pass through
     except Exception as exc:  # a bug of ours: still one line, the traceback behind --debug
         if _state["debug"]:
             traceback.print_exc()
@@ -446,18 +448,35 @@ def simulate(
     truth: Annotated[
         Path | None, typer.Option("--truth", help="Also write the true speed per epoch as CSV.")
     ] = None,
+    grade: Annotated[
+        str,
+        typer.Option(
+            "--grade",
+            help="Road grade: flat, hills, steady (+2 %), descent (-2 %), or a CSV of "
+            "distance_m,grade_percent. Graded roads add GGA sentences with altitude.",
+        ),
+    ] = "flat",
 ) -> None:
     """Write a seeded synthetic drive like the thesis's (stand, accelerate, cruise, brake, twice).
 
     Example:
 
       gpsg-viz simulate drive.log --seed 7 --accel-hz 125 --truth drive_truth.csv
+
+      gpsg-viz simulate hilly.log --grade hills --duration 600
     """
     from gpsg_viz.logs.native_write import write_native_log, write_truth_csv
     from gpsg_viz.simulate import DriveParams, simulate_drive
 
     with _user_errors():
-        params = DriveParams(seed=seed, duration_s=duration, accel_hz=accel_hz, gps_lag_s=gps_lag)
+        try:
+            params = DriveParams(
+                seed=seed, duration_s=duration, accel_hz=accel_hz, gps_lag_s=gps_lag, grade=grade
+            )
+        except GpsgError:
+            raise
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc), param_hint="--grade") from None
         drive = simulate_drive(params)
         for target in [out] + ([truth] if truth else []):
             if not (target.parent if str(target.parent) else Path(".")).is_dir():

@@ -7,13 +7,32 @@ The motion is described by a piecewise-linear acceleration (trapezoids: ramp up,
 hold, ease off), so speed is piecewise ~linear like the thesis curves and every
 quantity is evaluated in closed form at any time, vectorised, for logs of any
 length. The 125 s cycle repeats back to back for longer drives.
+
+The road can climb and fall (`DriveParams.grade`, see `grade_profile`): the
+driver holds the same speeds uphill, the accelerometer feels the slope, and the
+GPS reports altitude. Sign convention (an accelerometer measures specific force,
+the reaction to gravity plus the kinematic acceleration): with the sensor's x
+axis pointing forward along a road of pitch theta (uphill > 0),
+
+    x = a_along_road + g * sin(theta)      z = g * cos(theta)
+
+so a car standing on an uphill slope reads +g sin(theta) forward: the road's
+reaction holding it (normal force plus braking friction) points straight up,
+and the forward axis, tilted nose-up by theta, sees +g sin(theta) of it. On a
+downhill slope the reading is negative; on the flat z reads +1 g.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
+
+from gpsg_viz.errors import GpsgError
 
 G_MPS2 = 9.81  # the thesis's g: counts * 9.81 / 64
 EARTH_RADIUS_M = 6_371_000.0
@@ -33,9 +52,262 @@ _PHASES: tuple[tuple[float, float, float, float, float], ...] = (
 )
 
 
+class GradeProfileError(GpsgError, ValueError):
+    """A grade profile that cannot be used: unknown name, unreadable or malformed CSV."""
+
+
+GRADE_CSV_HEADER = ("distance_m", "grade_percent")
+MAX_GRADE_PERCENT = 100.0  # 45 degrees: steeper is no road
+
+
+class GradeProfile:
+    """Road grade along the road, piecewise linear in distance, and the altitude it builds.
+
+    Knots (distance_m, grade_percent) with grade_percent = 100 * tan(pitch), the
+    road engineer's rise over run. Between knots the grade is linear in distance;
+    before the first knot the first value holds, beyond the last the last value
+    holds. With `period_m` the table covers [0, period_m] and repeats (the first
+    and last knots are then at 0 and period_m).
+
+    Altitude is the exact integral of sin(pitch) over distance along the road
+    (closed form per linear piece), so it does not drift over day-long drives.
+    """
+
+    __slots__ = (
+        "_cum_rise",
+        "_p",
+        "_period_rise",
+        "distance_m",
+        "grade_percent",
+        "name",
+        "period_m",
+    )
+
+    def __init__(
+        self,
+        name: str,
+        distance_m: np.ndarray,
+        grade_percent: np.ndarray,
+        period_m: float | None = None,
+    ) -> None:
+        d = np.array(distance_m, dtype=np.float64)
+        g = np.array(grade_percent, dtype=np.float64)
+        if d.ndim != 1 or d.shape != g.shape or len(d) == 0:
+            raise ValueError("a grade profile needs matching 1-D distance and grade arrays")
+        if np.any(np.diff(d) <= 0):
+            raise ValueError("grade profile distances must increase strictly")
+        if period_m is not None and (d[0] != 0.0 or d[-1] != period_m):
+            raise ValueError("a periodic grade profile's knots must span [0, period_m]")
+        d.flags.writeable = False
+        g.flags.writeable = False
+        self.name = name
+        self.distance_m = d
+        self.grade_percent = g
+        self.period_m = period_m
+        self._p = g / 100.0  # tan(pitch)
+        # rise over each linear piece: integral of p / sqrt(1 + p^2) ds
+        self._cum_rise = np.concatenate([[0.0], np.cumsum(_piece_rise(np.diff(d), self._p))])
+        self._period_rise = float(self._cum_rise[-1]) if period_m is not None else 0.0
+
+    def __repr__(self) -> str:
+        period = f", period {self.period_m:g} m" if self.period_m is not None else ""
+        return f"GradeProfile({self.name!r}, {len(self.distance_m)} knots{period})"
+
+    @property
+    def is_flat(self) -> bool:
+        return bool(np.all(self.grade_percent == 0.0))
+
+    def _wrap(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(whole periods, distance within the table) for distances s along the road."""
+        if self.period_m is None:
+            return np.zeros_like(s), s
+        n = np.floor(s / self.period_m)
+        return n, s - n * self.period_m
+
+    def grade_percent_at(self, distance_m: np.ndarray) -> np.ndarray:
+        """Grade (%, uphill > 0) at distances along the road."""
+        s = np.asarray(distance_m, dtype=np.float64)
+        _, local = self._wrap(s)
+        return np.interp(local, self.distance_m, self.grade_percent)
+
+    def grade_rad(self, distance_m: np.ndarray) -> np.ndarray:
+        """Road pitch (rad, uphill > 0) at distances along the road."""
+        return np.arctan(self.grade_percent_at(distance_m) / 100.0)
+
+    def _rise_from_first_knot(self, local: np.ndarray) -> np.ndarray:
+        d, p = self.distance_m, self._p
+        inside = np.clip(local, d[0], d[-1])
+        seg = np.clip(np.searchsorted(d, inside, side="right") - 1, 0, max(len(d) - 2, 0))
+        p_at = np.interp(inside, d, p)
+        rise = self._cum_rise[seg] + _piece_rise(inside - d[seg], p[seg], p_at)
+        # outside the table the end values hold: a straight slope
+        below, above = np.minimum(local - d[0], 0.0), np.maximum(local - d[-1], 0.0)
+        return rise + below * _sin_of_tan(p[0]) + above * _sin_of_tan(p[-1])
+
+    def rise_m(self, distance_m: np.ndarray) -> np.ndarray:
+        """Altitude gained (m) from distance 0 to distances along the road."""
+        s = np.asarray(distance_m, dtype=np.float64)
+        n, local = self._wrap(s)
+        zero = self._rise_from_first_knot(np.zeros(1))[0]
+        return n * self._period_rise + self._rise_from_first_knot(local) - zero
+
+
+def _sin_of_tan(p: np.ndarray | float) -> np.ndarray:
+    return np.asarray(p) / np.sqrt(1.0 + np.square(p))
+
+
+def _piece_rise(ds: np.ndarray, p_a: np.ndarray, p_b: np.ndarray | None = None) -> np.ndarray:
+    """Integral of sin(atan p) over ds of road where p runs linearly from p_a to p_b.
+
+    With k = dp/ds it is (sqrt(1+p_b^2) - sqrt(1+p_a^2)) / k, rewritten without
+    the division so it holds for k = 0 and does not cancel for small k.
+    """
+    if p_b is None:  # knot to knot: p_a is the whole knot series
+        p_a, p_b = p_a[:-1], p_a[1:]
+    return ds * (p_a + p_b) / (np.sqrt(1.0 + p_a**2) + np.sqrt(1.0 + p_b**2))
+
+
+HILLS_WAVELENGTHS_M = (400.0, 300.0)  # rolling hills: 2 % and 1 % sines, repeating every 1200 m
+HILLS_AMPLITUDES_PERCENT = (2.0, 1.0)
+HILLS_PERIOD_M = 1200.0
+HILLS_KNOT_SPACING_M = 5.0
+
+
+@functools.cache
+def _named_profile(name: str) -> GradeProfile:
+    if name == "flat":
+        return GradeProfile("flat", [0.0], [0.0])
+    if name == "steady":
+        return GradeProfile("steady", [0.0], [2.0])
+    if name == "descent":
+        return GradeProfile("descent", [0.0], [-2.0])
+    if name == "hills":
+        n_knots = round(HILLS_PERIOD_M / HILLS_KNOT_SPACING_M) + 1
+        s = np.linspace(0.0, HILLS_PERIOD_M, n_knots)
+        g = sum(
+            a * np.sin(2 * np.pi * s / w)
+            for a, w in zip(HILLS_AMPLITUDES_PERCENT, HILLS_WAVELENGTHS_M, strict=True)
+        )
+        g[-1] = g[0] = 0.0  # exact zeros at the period's ends, so the table repeats seamlessly
+        return GradeProfile("hills", s, np.round(g, 12), period_m=HILLS_PERIOD_M)
+    raise KeyError(name)
+
+
+GRADE_PROFILES = ("flat", "hills", "steady", "descent")
+
+
+def load_grade_csv(path: str | os.PathLike[str]) -> GradeProfile:
+    """Read a CSV of `distance_m,grade_percent` rows (header required) as a GradeProfile.
+
+    Distances in metres along the road, strictly increasing; grades in percent
+    (100 * tan(pitch), uphill > 0), finite, at most 100 % either way. Blank lines
+    and lines starting with `#` are skipped. Raises GradeProfileError (a
+    ValueError) naming the file and line of the first problem.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        raise GradeProfileError("grade profile is not a UTF-8 text CSV", path) from None
+    except OSError as exc:
+        raise GradeProfileError(f"cannot read the grade profile: {exc.strerror}", path) from None
+    header_seen = False
+    dist: list[float] = []
+    grade: list[float] = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        cells = [c.strip() for c in line.split(",")]
+        if not header_seen:
+            if tuple(c.lower() for c in cells) != GRADE_CSV_HEADER:
+                raise GradeProfileError(
+                    f"grade profile must start with the header {','.join(GRADE_CSV_HEADER)!r}, "
+                    f"got {line!r}",
+                    path,
+                    lineno,
+                )
+            header_seen = True
+            continue
+        if len(cells) != 2:
+            raise GradeProfileError(
+                f"expected 2 values (distance_m,grade_percent), got {len(cells)}: {line!r}",
+                path,
+                lineno,
+            )
+        try:
+            d, g = float(cells[0]), float(cells[1])
+        except ValueError:
+            raise GradeProfileError(f"not a number: {line!r}", path, lineno) from None
+        if not (math.isfinite(d) and math.isfinite(g)):
+            raise GradeProfileError(f"values must be finite: {line!r}", path, lineno)
+        if dist and d <= dist[-1]:
+            raise GradeProfileError(
+                f"distance_m must increase strictly: {d:g} after {dist[-1]:g}", path, lineno
+            )
+        if abs(g) > MAX_GRADE_PERCENT:
+            raise GradeProfileError(
+                f"grade {g:g} % is steeper than {MAX_GRADE_PERCENT:g} % (45 degrees)", path, lineno
+            )
+        dist.append(d)
+        grade.append(g)
+    if not header_seen:
+        raise GradeProfileError(
+            f"grade profile is empty: expected the header {','.join(GRADE_CSV_HEADER)!r} "
+            "and at least one row",
+            path,
+        )
+    if not dist:
+        raise GradeProfileError("grade profile has a header but no rows", path)
+    return GradeProfile(str(path), dist, grade)
+
+
+def grade_profile(spec: str | os.PathLike[str]) -> GradeProfile:
+    """The grade profile a `DriveParams.grade` names: a named profile or a CSV path.
+
+    Named profiles (grade_percent = 100 * tan(pitch), uphill > 0):
+
+    - "flat": 0 % everywhere (the thesis's road; logs stay byte-identical).
+    - "hills": rolling hills, 2 % * sin(2 pi s / 400 m) + 1 % * sin(2 pi s / 300 m)
+      at distance s along the road, within +-2.93 %, repeating every 1200 m
+      (tabulated every 5 m and linear between). Starts level at s = 0, so the
+      standing start and the static bias are unaffected; the grade changes
+      along the road and within any 30 s outage at cruise, and the car stops on
+      slopes later in the cycle. The altitude stays between the start and
+      3.3 m above it.
+    - "steady": a constant +2 % climb from the start (the car also stands on it),
+      for testing a grade estimate on a steady slope: forward counts at rest are
+      offset by 64 * sin(atan 0.02) = 1.28, altitude rises 0.019996 m per metre.
+    - "descent": a constant -2 % (the mirror of "steady").
+
+    Constant slopes run on for the whole drive (an hour of "steady" climbs ~490 m).
+
+    Anything else is read as a CSV path (`load_grade_csv`); an unknown name
+    that is not a file raises GradeProfileError (a ValueError).
+    """
+    text = os.fspath(spec)
+    if text in GRADE_PROFILES:
+        return _named_profile(text)
+    path = Path(text)
+    if not path.is_file():
+        raise GradeProfileError(
+            f"unknown grade profile {text!r}: give one of {', '.join(GRADE_PROFILES)}, "
+            "or the path of a CSV file of distance_m,grade_percent"
+            + (" (this path is a directory)" if path.is_dir() else "")
+        )
+    return load_grade_csv(path)
+
+
 @dataclass(frozen=True)
 class DriveParams:
-    """Everything that shapes a simulated drive; same params (seed included) give the same log."""
+    """Everything that shapes a simulated drive; same params (seed included) give the same log.
+
+    `grade` names the road's grade profile or a CSV of it (see `grade_profile`);
+    a CSV is read when the params are made, so a bad file fails here, with a
+    GradeProfileError (a ValueError). `gga` chooses whether the log carries a
+    GGA sentence (altitude) after every RMC: None = only when `grade` is not
+    "flat", so flat logs keep the thesis's RMC-only form byte for byte.
+    """
 
     seed: int = 2009
     duration_s: float = 125.0
@@ -54,8 +326,23 @@ class DriveParams:
     start_lon_deg: float = 121.0
     course_deg: float = 90.0  # the road runs east
     start_utc: str = "2009-03-01T08:00:00"  # first GPS fix
+    grade: str = "flat"  # named grade profile or CSV path: see grade_profile()
+    start_alt_m: float = 100.0  # true altitude (m above MSL) at the start
+    gps_alt_noise_m: float = 1.5  # GPS vertical noise sigma, only while moving
+    gga: bool | None = None  # write GGA (altitude) sentences; None = when grade != "flat"
+    profile: GradeProfile = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.grade, str | os.PathLike):
+            raise ValueError(f"grade must be a profile name or a CSV path, got {self.grade!r}")
+        object.__setattr__(self, "grade", os.fspath(self.grade))
+        object.__setattr__(self, "profile", grade_profile(self.grade))
+        if self.gga is not None and not isinstance(self.gga, bool):
+            raise ValueError(f"gga must be True, False or None (auto), got {self.gga!r}")
+        if not (math.isfinite(self.gps_alt_noise_m) and self.gps_alt_noise_m >= 0):
+            raise ValueError(f"gps_alt_noise_m must be >= 0, got {self.gps_alt_noise_m}")
+        if not math.isfinite(self.start_alt_m):
+            raise ValueError(f"start_alt_m must be finite, got {self.start_alt_m}")
         if int(self.accel_hz) != self.accel_hz or self.accel_hz < 1:
             raise ValueError(f"accel_hz must be a positive integer, got {self.accel_hz}")
         if self.duration_s < 0:
@@ -69,6 +356,11 @@ class DriveParams:
     def n_epochs(self) -> int:
         """GPS fixes at t = 0, 1, ..., floor(duration_s)."""
         return int(np.floor(self.duration_s)) + 1
+
+    @property
+    def writes_gga(self) -> bool:
+        """Whether the native log carries a GGA sentence after each RMC."""
+        return self.gga if self.gga is not None else self.grade != "flat"
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,6 +381,9 @@ class SimulatedDrive:
     gps_lat_deg: np.ndarray  # (n_epochs,)
     gps_lon_deg: np.ndarray  # (n_epochs,)
     course_deg: np.ndarray  # (n_epochs,)
+    true_grade_rad: np.ndarray  # (n_epochs,) road pitch under the car, uphill > 0
+    true_alt_m: np.ndarray  # (n_epochs,) altitude above MSL
+    gps_alt_m: np.ndarray  # (n_epochs,) delayed like the other GPS values, noisy while moving
     accel_counts: np.ndarray  # (n_samples, 3) int16, x forward, y lateral, z up
     accel_tick_ms: np.ndarray  # (n_samples,) int64 device tick, 1000 at t = 0
     samples_per_epoch: int
@@ -160,13 +455,21 @@ def true_motion(t_s: np.ndarray, params: DriveParams) -> tuple[np.ndarray, np.nd
 
 
 def road_grade_rad(east_m: np.ndarray, params: DriveParams) -> np.ndarray:
-    """Road pitch (rad, uphill > 0) along the road: flat for now.
+    """Road pitch (rad, uphill > 0) at distances travelled along the road (params.grade).
 
-    The hook hills will use: the accelerometer model already feeds it into the
-    forward (g sin) and vertical (g cos) axes.
+    The accelerometer model feeds it into the forward (+g sin) and vertical
+    (g cos) axes; see the module docstring for the sign convention.
     """
-    del params
-    return np.zeros_like(np.asarray(east_m, dtype=np.float64))
+    return params.profile.grade_rad(east_m)
+
+
+def true_altitude_m(east_m: np.ndarray, params: DriveParams) -> np.ndarray:
+    """Altitude (m) at distances travelled: start_alt_m + integral of sin(pitch) over distance.
+
+    The simulator treats distance along the road as distance east (the road's
+    horizontal projection, shorter by 1 - cos(pitch) < 0.05 % at 3 %, is ignored).
+    """
+    return params.start_alt_m + params.profile.rise_m(east_m)
 
 
 def accel_bias_counts(t_s: np.ndarray, params: DriveParams) -> np.ndarray:
@@ -187,7 +490,9 @@ _SAMPLE_BLOCK = 1 << 20  # samples per generation block: bounds float temporarie
 def simulate_drive(params: DriveParams) -> SimulatedDrive:
     """Simulate the drive: 1 Hz truth and GPS fixes, accel_hz accelerometer samples per epoch."""
     ss = np.random.SeedSequence(params.seed)
-    gps_rng, accel_rng = (np.random.default_rng(s) for s in ss.spawn(2))
+    # a third stream for altitude: the first two (and so flat logs) are unchanged by it,
+    # and a drive with hills has the same speed and accelerometer noise as the flat one
+    gps_rng, accel_rng, alt_rng = (np.random.default_rng(s) for s in ss.spawn(3))
 
     n_ep = params.n_epochs
     epoch_t = np.arange(n_ep, dtype=np.float64)
@@ -198,6 +503,9 @@ def simulate_drive(params: DriveParams) -> SimulatedDrive:
     gps_v = lag_v + gps_rng.normal(0.0, params.gps_speed_noise_kmh / KMH_PER_MPS, n_ep)
     gps_v = np.where(moving, np.maximum(gps_v, 0.0), 0.0)
     gps_x = lag_x + np.where(moving, gps_rng.normal(0.0, params.gps_position_noise_m, n_ep), 0.0)
+    true_alt = true_altitude_m(true_x, params)
+    alt_noise = alt_rng.normal(0.0, params.gps_alt_noise_m, n_ep)
+    gps_alt = true_altitude_m(lag_x, params) + np.where(moving, alt_noise, 0.0)
 
     hz = int(params.accel_hz)
     n_s = n_ep * hz
@@ -237,6 +545,9 @@ def simulate_drive(params: DriveParams) -> SimulatedDrive:
         gps_lat_deg=lat.copy(),
         gps_lon_deg=_east_to_lon_deg(gps_x, params),
         course_deg=np.full(n_ep, params.course_deg),
+        true_grade_rad=road_grade_rad(true_x, params),
+        true_alt_m=true_alt,
+        gps_alt_m=gps_alt,
         accel_counts=counts,
         accel_tick_ms=tick,
         samples_per_epoch=hz,

@@ -14,15 +14,19 @@ from gpsg_viz.errors import GpsgError
 from gpsg_viz.logs import native_write
 from gpsg_viz.logs.native_write import nmea_checksum, write_native_log, write_truth_csv
 from gpsg_viz.simulate import (
+    GRADE_PROFILES,
     DriveParams,
+    GradeProfileError,
     SimulatedDrive,
     accel_bias_counts,
     road_grade_rad,
     simulate_drive,
+    true_altitude_m,
     true_motion,
 )
 
 G = 9.81
+SHIPPED_LOG = Path(__file__).resolve().parent.parent / "recordings" / "thesis_drive.log"
 
 
 @pytest.fixture(scope="module")
@@ -253,3 +257,215 @@ def test_params_are_validated() -> None:
         DriveParams(accel_hz=0)
     with pytest.raises(ValueError):
         DriveParams(duration_s=-1)
+    with pytest.raises(ValueError, match="gps_alt_noise_m"):
+        DriveParams(gps_alt_noise_m=-1)
+    with pytest.raises(ValueError, match="gga"):
+        DriveParams(gga=1)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"unknown grade profile 'alps'.*flat, hills"):
+        DriveParams(grade="alps")
+
+
+# --- road grade, altitude and GGA ------------------------------------------------------------
+
+
+def _sentences(path: Path, talker: str) -> list:
+    return [
+        pynmea2.parse(ln, check=True)
+        for ln in path.read_text(encoding="ascii").splitlines()
+        if ln.startswith(talker)
+    ]
+
+
+def test_flat_default_is_byte_identical_to_the_shipped_sample(tmp_path: Path) -> None:
+    params = DriveParams(seed=2009)
+    assert params.grade == "flat" and not params.writes_gga
+    log = _write(tmp_path, params).read_bytes()
+    assert log == SHIPPED_LOG.read_bytes()
+    assert b"GGA" not in log and b"grade" not in log
+
+
+def test_flat_logs_have_no_gga_unless_asked(tmp_path: Path) -> None:
+    flat = _write(tmp_path, DriveParams(seed=4, accel_hz=3), "flat.log").read_text()
+    assert "GGA" not in flat
+    asked = _write(tmp_path, DriveParams(seed=4, accel_hz=3, gga=True), "gga.log").read_text()
+    # forcing GGA on adds exactly the GGA lines: everything else is byte for byte the same
+    assert [ln for ln in asked.splitlines() if not ln.startswith("$GPGGA")] == flat.splitlines()
+    assert asked.count("$GPGGA") == 126
+    hills_off = _write(tmp_path, DriveParams(seed=4, grade="hills", gga=False), "off.log")
+    assert "GGA" not in hills_off.read_text()
+
+
+def test_sign_convention_steady_climb_offsets_the_forward_axis_at_rest() -> None:
+    """Standing on a +2 % slope the forward axis reads +g sin(atan 0.02) = +1.28 counts."""
+    offset = 64 * np.sin(np.arctan(0.02))
+    assert abs(offset - 1.28) < 0.001
+    for grade, sign in (("steady", +1), ("descent", -1)):
+        params = DriveParams(seed=7, accel_hz=125, duration_s=18, grade=grade)
+        drive = simulate_drive(params)
+        t, x = drive.accel_time_s, drive.accel_counts[:, 0]
+        assert np.all(drive.true_speed_mps == 0)  # standing the whole time
+        neutral = x[t < params.gear_change_s].mean() - params.static_bias_counts
+        in_gear = x[t >= params.gear_change_s].mean() - params.drive_bias_counts
+        assert abs(neutral - sign * offset) < 0.06
+        assert abs(in_gear - sign * offset) < 0.06
+        z = drive.accel_counts[:, 2].mean()
+        assert abs(z - 64 * np.cos(np.arctan(0.02))) < 0.05
+        np.testing.assert_allclose(drive.true_grade_rad, sign * np.arctan(0.02))
+
+
+def test_grade_leaves_speed_and_noise_alone(drive_1hz) -> None:
+    """The driver holds the same speeds uphill; hills change only what gravity touches."""
+    params, flat = drive_1hz
+    hills = simulate_drive(dataclasses.replace(params, grade="hills"))
+    for name in ("true_speed_mps", "gps_speed_mps", "true_east_m", "gps_east_m", "gps_lon_deg"):
+        np.testing.assert_array_equal(getattr(hills, name), getattr(flat, name))
+    np.testing.assert_array_equal(hills.accel_counts[:, 1], flat.accel_counts[:, 1])
+    assert np.any(hills.accel_counts[:, 0] != flat.accel_counts[:, 0])
+
+
+def test_steady_altitude_rises_by_two_percent_of_the_distance() -> None:
+    params = DriveParams(seed=5, grade="steady", duration_s=250)
+    drive = simulate_drive(params)
+    climb = drive.true_alt_m - params.start_alt_m
+    np.testing.assert_allclose(climb, 0.02 * drive.true_east_m, rtol=2e-4, atol=1e-9)
+    np.testing.assert_allclose(climb, np.sin(np.arctan(0.02)) * drive.true_east_m, rtol=1e-12)
+    assert drive.true_alt_m[0] == params.start_alt_m
+    # GPS altitude: the true one 5 s late, exact at rest, ~1.5 m noise while moving
+    lag = int(params.gps_lag_s)
+    late = np.concatenate([np.full(lag, params.start_alt_m), drive.true_alt_m[:-lag]])
+    err = drive.gps_alt_m - late
+    moving = np.concatenate([np.zeros(lag), drive.true_speed_mps[:-lag]]) > 0
+    assert np.all(err[~moving] == 0)
+    assert 1.0 < err[moving].std() < 2.0
+    descent = simulate_drive(dataclasses.replace(params, grade="descent"))
+    np.testing.assert_allclose(descent.true_alt_m - params.start_alt_m, -climb, rtol=1e-12)
+
+
+def test_hills_grade_varies_and_altitude_integrates_it() -> None:
+    params = DriveParams(grade="hills")
+    s = np.linspace(0.0, 5000.0, 500_001)
+    grade_pct = 100 * np.tan(road_grade_rad(s, params))
+    assert 2.5 < grade_pct.max() <= 3.0 and -3.0 <= grade_pct.min() < -2.5
+    assert grade_pct[0] == 0.0  # starts level
+    np.testing.assert_allclose(grade_pct[s >= 1200][:1000], grade_pct[:1000], atol=1e-9)
+    # altitude is the integral of sin(pitch) over distance (trapezoid on a 1 cm grid)
+    sin_p = np.sin(road_grade_rad(s, params))
+    numeric = np.concatenate([[0.0], np.cumsum((sin_p[1:] + sin_p[:-1]) / 2 * np.diff(s))])
+    np.testing.assert_allclose(true_altitude_m(s, params) - 100.0, numeric, atol=1e-6)
+    # within a 30 s outage at cruise the grade really changes
+    drive = simulate_drive(DriveParams(seed=3, grade="hills", duration_s=250))
+    for start_s in (30, 155):  # the first cruise of each cycle: 30 s of driving
+        cruise = slice(start_s, start_s + 30)
+        assert drive.true_speed_kmh[cruise].min() > 30
+        assert np.ptp(100 * np.tan(drive.true_grade_rad[cruise])) > 3.0
+    assert np.ptp(drive.true_alt_m) > 1.0
+
+
+def test_gga_sentences_parse_and_carry_the_gps_altitude(tmp_path: Path) -> None:
+    params = DriveParams(seed=8, grade="hills", accel_hz=2)
+    assert params.writes_gga
+    drive = simulate_drive(params)
+    path = tmp_path / "hills.log"
+    write_native_log(path, drive, params)
+    text = path.read_text(encoding="ascii")
+    assert "# grade: hills\n" in text and "# start_alt_m: 100.0\n" in text
+    body = [ln for ln in text.splitlines() if not ln.startswith("#")]
+    kinds = "".join({"$GPRMC": "R", "$GPGGA": "G"}.get(ln[:6], "a") for ln in body)
+    assert kinds == "aaRG" * 126  # each fix's GGA right after its RMC
+    rmc, gga = _sentences(path, "$GPRMC"), _sentences(path, "$GPGGA")
+    assert len(gga) == len(rmc) == 126
+    assert all(isinstance(m, pynmea2.types.talker.GGA) for m in gga)
+    assert [m.timestamp for m in gga] == [m.timestamp for m in rmc]
+    assert [(m.lat, m.lon) for m in gga] == [(m.lat, m.lon) for m in rmc]
+    assert {(m.gps_qual, m.num_sats, m.horizontal_dil, m.altitude_units) for m in gga} == {
+        (1, "08", "0.9", "M")
+    }
+    alt = np.array([m.altitude for m in gga])
+    np.testing.assert_allclose(alt, drive.gps_alt_m, atol=0.05 + 1e-9)
+    assert alt[0] == 100.0
+
+
+def _write_csv(path: Path, text: str) -> Path:
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_csv_profile_round_trips(tmp_path: Path) -> None:
+    path = _write_csv(
+        tmp_path / "road.csv",
+        "# a hand-made road\ndistance_m,grade_percent\n0,0\n100,4\n\n300,-2\n500,-2\n",
+    )
+    params = DriveParams(grade=str(path), duration_s=60)
+    s = np.array([0.0, 50.0, 100.0, 200.0, 300.0, 400.0, 500.0, 1000.0])
+    expected_pct = np.array([0.0, 2.0, 4.0, 1.0, -2.0, -2.0, -2.0, -2.0])  # last value holds
+    np.testing.assert_allclose(100 * np.tan(road_grade_rad(s, params)), expected_pct, atol=1e-12)
+    # the closed-form altitude: ~0.02 * 100 / 2 up the ramp, then past the crest downhill
+    alt = true_altitude_m(s, params)
+    assert abs(alt[2] - 102.0) < 0.001
+    assert abs((alt[-1] - alt[-2]) / 500 + 0.02) < 1e-4
+    # the hills table written out as a CSV gives the same road as the named profile
+    hills = DriveParams(grade="hills").profile
+    rows = "".join(
+        f"{d!r},{g!r}\n"
+        for d, g in zip(hills.distance_m.tolist(), hills.grade_percent.tolist(), strict=True)
+    )
+    csv = _write_csv(tmp_path / "hills.csv", "distance_m,grade_percent\n" + rows)
+    named, loaded = DriveParams(grade="hills"), DriveParams(grade=csv)  # a Path is fine too
+    assert loaded.grade == str(csv) and loaded.writes_gga
+    inside = np.linspace(0.0, 1200.0, 2401)
+    np.testing.assert_array_equal(road_grade_rad(inside, loaded), road_grade_rad(inside, named))
+    np.testing.assert_allclose(
+        true_altitude_m(inside, loaded), true_altitude_m(inside, named), atol=1e-9
+    )
+    a = simulate_drive(dataclasses.replace(named, duration_s=90))
+    b = simulate_drive(dataclasses.replace(loaded, duration_s=90))  # 90 s stays inside 1200 m
+    np.testing.assert_array_equal(a.accel_counts, b.accel_counts)
+    np.testing.assert_allclose(a.gps_alt_m, b.gps_alt_m, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("", "empty"),
+        ("0,1\n100,2\n", "header 'distance_m,grade_percent'"),
+        ("distance,grade\n0,1\n", "header"),
+        ("distance_m,grade_percent\n", "no rows"),
+        ("distance_m,grade_percent\n0,1\n100\n", "expected 2 values"),
+        ("distance_m,grade_percent\n0,1,2\n", "expected 2 values"),
+        ("distance_m,grade_percent\n0,steep\n", "not a number"),
+        ("distance_m,grade_percent\n0,nan\n", "finite"),
+        ("distance_m,grade_percent\n0,1\n100,2\n100,3\n", "increase strictly"),
+        ("distance_m,grade_percent\n0,1\n50,2\n20,3\n", "increase strictly"),
+        ("distance_m,grade_percent\n0,150\n", "steeper than 100 %"),
+    ],
+)
+def test_bad_csv_profile_raises_value_error(tmp_path: Path, text: str, message: str) -> None:
+    path = _write_csv(tmp_path / "bad.csv", text)
+    with pytest.raises(ValueError, match=message) as info:
+        DriveParams(grade=str(path))
+    assert str(path) in str(info.value)  # names the file (and line) for the CLI's one-liner
+    assert isinstance(info.value, GradeProfileError) and isinstance(info.value, GpsgError)
+
+
+def test_bad_csv_names_the_line_and_missing_files_are_reported(tmp_path: Path) -> None:
+    path = _write_csv(tmp_path / "bad.csv", "distance_m,grade_percent\n0,1\n10,x\n")
+    with pytest.raises(ValueError, match=r"bad\.csv:3: not a number"):
+        DriveParams(grade=str(path))
+    with pytest.raises(ValueError, match="unknown grade profile"):
+        DriveParams(grade=str(tmp_path / "missing.csv"))
+    (tmp_path / "latin1.csv").write_bytes(b"distance_m,grade_percent\n0,1 \xb0\n")
+    with pytest.raises(ValueError, match="UTF-8"):
+        DriveParams(grade=str(tmp_path / "latin1.csv"))
+    assert set(GRADE_PROFILES) == {"flat", "hills", "steady", "descent"}
+
+
+def test_truth_csv_gains_altitude_columns_on_a_graded_road(tmp_path: Path) -> None:
+    params = DriveParams(seed=2, grade="steady", duration_s=40)
+    drive = simulate_drive(params)
+    path = tmp_path / "truth.csv"
+    write_truth_csv(path, drive)
+    lines = path.read_text().splitlines()
+    assert lines[0] == "epoch,time_s,true_speed_kmh,gps_speed_kmh,true_alt_m,grade_percent"
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    np.testing.assert_allclose(data[:, 4], drive.true_alt_m, atol=5e-4)
+    np.testing.assert_allclose(data[:, 5], 2.0, atol=1e-9)

@@ -2,8 +2,11 @@
 
 Day-long 125 Hz logs have ~10 M accelerometer lines, so `$PGACC` lines are built
 as a byte matrix in numpy (digits, NMEA checksum, then padding squeezed out) in
-blocks, never one Python call per line. Files appear atomically (gpsg_viz.atomic:
-a temporary file in the same folder, renamed over the target).
+blocks, never one Python call per line. Each fix is an RMC sentence, followed
+by a GGA sentence (same fix, same UTC time, altitude) when `params.writes_gga`:
+by default only on a road with a grade, so flat logs keep their RMC-only bytes. Files
+appear atomically (gpsg_viz.atomic: a temporary file in the same folder,
+renamed over the target).
 """
 
 from __future__ import annotations
@@ -94,28 +97,61 @@ def _fmt_ddmm(deg: np.ndarray, deg_digits: int) -> list[str]:
     return [f"{a:0{deg_digits}d}{b:02d}.{c:04d}" for a, b, c in zip(d, mi, mf, strict=True)]
 
 
-def _rmc_lines(drive: SimulatedDrive, params: DriveParams, lo: int, hi: int) -> list[bytes]:
-    """`$GPRMC` sentences for epochs lo..hi-1 (time and date roll over past midnight)."""
+def _fix_fields(
+    drive: SimulatedDrive, params: DriveParams, lo: int, hi: int
+) -> tuple[np.ndarray, np.ndarray, list[str], list[str], list[str]]:
+    """Per fix lo..hi-1: (ISO UTC second, time in centiseconds, `ddmm.mmmm,N`,
+    `dddmm.mmmm,E`, `ddmmyy`), shared by RMC and GGA so both name the same fix.
+    """
     t_cs = np.rint(drive.epoch_time_s[lo:hi] * 100).astype(np.int64)
     stamp = np.datetime64(params.start_utc, "s") + (t_cs // 100).astype("timedelta64[s]")
     iso = np.datetime_as_string(stamp, unit="s")  # YYYY-MM-DDTHH:MM:SS
     lat = drive.gps_lat_deg[lo:hi]
     lon = drive.gps_lon_deg[lo:hi]
-    lat_s, lon_s = _fmt_ddmm(lat, 2), _fmt_ddmm(lon, 3)
-    knots = drive.gps_speed_mps[lo:hi] * KMH_PER_MPS / KMH_PER_KNOT
-    bodies = [
-        f"GPRMC,{s[11:13]}{s[14:16]}{s[17:19]}.{cs % 100:02d},A,{la},{'N' if y >= 0 else 'S'},"
-        f"{lo_},{'E' if x >= 0 else 'W'},{kn:.2f},{co:.1f},{s[8:10]}{s[5:7]}{s[2:4]},,,A".encode()
-        for s, cs, la, y, lo_, x, kn, co in zip(
-            iso, t_cs, lat_s, lat, lon_s, lon, knots, drive.course_deg[lo:hi], strict=True
-        )
-    ]
+    lat_s = [f"{v},{'N' if y >= 0 else 'S'}" for v, y in zip(_fmt_ddmm(lat, 2), lat, strict=True)]
+    lon_s = [f"{v},{'E' if x >= 0 else 'W'}" for v, x in zip(_fmt_ddmm(lon, 3), lon, strict=True)]
+    return iso, t_cs, lat_s, lon_s, [f"{s[8:10]}{s[5:7]}{s[2:4]}" for s in iso]
+
+
+def _utc(iso: str, cs: int) -> str:
+    return f"{iso[11:13]}{iso[14:16]}{iso[17:19]}.{cs % 100:02d}"
+
+
+def _checksummed(bodies: list[bytes]) -> list[bytes]:
+    """`$body*hh\n` for each sentence body, the checksums XOR-reduced in one numpy call."""
     if not bodies:
         return []
     buf = np.frombuffer(b"".join(bodies), dtype=np.uint8)
     starts = np.concatenate([[0], np.cumsum([len(b) for b in bodies[:-1]])])
     checksums = np.bitwise_xor.reduceat(buf, starts)
     return [b"$%s*%02X\n" % (b, int(c)) for b, c in zip(bodies, checksums, strict=True)]
+
+
+def _rmc_lines(drive: SimulatedDrive, params: DriveParams, lo: int, hi: int) -> list[bytes]:
+    """`$GPRMC` sentences for epochs lo..hi-1 (time and date roll over past midnight)."""
+    iso, t_cs, lat_s, lon_s, dates = _fix_fields(drive, params, lo, hi)
+    knots = drive.gps_speed_mps[lo:hi] * KMH_PER_MPS / KMH_PER_KNOT
+    bodies = [
+        f"GPRMC,{_utc(s, cs)},A,{la},{lo_},{kn:.2f},{co:.1f},{date},,,A".encode()
+        for s, cs, la, lo_, kn, co, date in zip(
+            iso, t_cs, lat_s, lon_s, knots, drive.course_deg[lo:hi], dates, strict=True
+        )
+    ]
+    return _checksummed(bodies)
+
+
+def _gga_lines(drive: SimulatedDrive, params: DriveParams, lo: int, hi: int) -> list[bytes]:
+    """`$GPGGA` sentences for epochs lo..hi-1: fix quality 1 (GPS), 8 satellites, HDOP 0.9,
+    altitude above MSL in metres to 0.1 m, geoid separation 0.0 m, no DGPS fields.
+    """
+    iso, t_cs, lat_s, lon_s, _ = _fix_fields(drive, params, lo, hi)
+    bodies = [
+        f"GPGGA,{_utc(s, cs)},{la},{lo_},1,08,0.9,{alt:.1f},M,0.0,M,,".encode()
+        for s, cs, la, lo_, alt in zip(
+            iso, t_cs, lat_s, lon_s, drive.gps_alt_m[lo:hi].tolist(), strict=True
+        )
+    ]
+    return _checksummed(bodies)
 
 
 def _header(params: DriveParams) -> bytes:
@@ -128,13 +164,18 @@ def _header(params: DriveParams) -> bytes:
         "seed": params.seed,
         "gps_lag_s": params.gps_lag_s,
     }
+    if params.grade != "flat":  # flat headers stay as they were
+        meta["grade"] = params.grade.replace("\n", " ").replace("\r", " ")
+        meta["start_alt_m"] = params.start_alt_m
     return "".join(f"# {k}: {v}\n" for k, v in meta.items()).encode()
 
 
 def write_native_log(
     path: str | os.PathLike[str], drive: SimulatedDrive, params: DriveParams
 ) -> None:
-    """Write `drive` as a gpsg-native/1 log: header, then per epoch its samples, then its RMC."""
+    """Write `drive` as a gpsg-native/1 log: header, then per epoch its samples, then its RMC
+    (and its GGA when `params.writes_gga`).
+    """
     hz = drive.samples_per_epoch
     n_ep = len(drive.epoch_time_s)
     if len(drive.accel_tick_ms) != n_ep * hz:
@@ -152,22 +193,43 @@ def write_native_log(
             view = memoryview(acc)
             pieces: list[bytes | memoryview] = []
             start = 0
-            for end, rmc in zip(ends, _rmc_lines(drive, params, lo, hi), strict=True):
+            rmc = _rmc_lines(drive, params, lo, hi)
+            fixes = (
+                [r + g for r, g in zip(rmc, _gga_lines(drive, params, lo, hi), strict=True)]
+                if params.writes_gga
+                else rmc
+            )
+            for end, fix in zip(ends, fixes, strict=True):
                 pieces.append(view[start:end])
-                pieces.append(rmc)
+                pieces.append(fix)
                 start = end
             f.write(b"".join(pieces))
 
 
-def write_truth_csv(path: str | os.PathLike[str], drive: SimulatedDrive) -> None:
-    """Per-epoch truth beside the log, so methods can be scored against the real speed."""
+def write_truth_csv(
+    path: str | os.PathLike[str], drive: SimulatedDrive, *, altitude: bool | None = None
+) -> None:
+    """Per-epoch truth beside the log, so methods can be scored against the real speed.
+
+    With `altitude` (None = when the road has any grade) two columns follow:
+    true_alt_m and grade_percent (100 * tan(pitch)) under the car at the fix.
+    """
+    if altitude is None:
+        altitude = bool(np.any(drive.true_grade_rad != 0))
     rows = zip(
         drive.epoch_time_s.tolist(),
         drive.true_speed_kmh.tolist(),
         drive.gps_speed_kmh.tolist(),
         strict=True,
     )
-    lines = ["epoch,time_s,true_speed_kmh,gps_speed_kmh\n"]
-    lines += [f"{k},{t:.2f},{v:.3f},{g:.3f}\n" for k, (t, v, g) in enumerate(rows)]
+    lines = [f"{k},{t:.2f},{v:.3f},{g:.3f}" for k, (t, v, g) in enumerate(rows)]
+    header = "epoch,time_s,true_speed_kmh,gps_speed_kmh"
+    if altitude:
+        header += ",true_alt_m,grade_percent"
+        extra = zip(
+            drive.true_alt_m.tolist(), (100 * np.tan(drive.true_grade_rad)).tolist(), strict=True
+        )
+        lines = [f"{ln},{a:.3f},{g:.4f}" for ln, (a, g) in zip(lines, extra, strict=True)]
+    lines = [header, *lines, ""]
     with _atomic_open(path) as f:
-        f.write("".join(lines).encode())
+        f.write("\n".join(lines).encode())
