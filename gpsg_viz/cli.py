@@ -159,6 +159,10 @@ ForwardOption = Annotated[
         "the GPS speed changes (phones); default: the log's.",
     ),
 ]
+NoGradeOption = Annotated[
+    bool,
+    typer.Option("--no-grade", help="Do not compensate road grade (estimated from GPS altitude)."),
+]
 QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 
 
@@ -171,6 +175,7 @@ def _build_config(
     outage: list[str] | None,
     no_predict: bool,
     forward: str | None,
+    no_grade: bool = False,
     predictor: PredictorParams | None = None,
 ) -> ReplayConfig:
     """Options -> one ReplayConfig; any option that cannot be used is a usage error (exit 2)."""
@@ -199,6 +204,7 @@ def _build_config(
         gps_lag_s=lag,
         outages=outages,
         predict=not no_predict,
+        grade=not no_grade,
         forward_axis=forward,
         predictor=predictor or PredictorParams(),
     )
@@ -230,6 +236,7 @@ def replay(
     outage_every: EveryOption = None,
     outage_length: LengthOption = None,
     no_predict: NoPredictOption = False,
+    no_grade: NoGradeOption = False,
     metrics_json: Annotated[
         Path | None, typer.Option("--metrics-json", help="Write the metrics as JSON here.")
     ] = None,
@@ -267,7 +274,16 @@ def replay(
     _state["quiet"] = quiet
     predictor = PredictorParams(ls_min_points, ls_min_departure, ref_half_window)
     config = _build_config(
-        method, DEFAULT_METHODS, start, bias, gps_lag, outage, no_predict, forward, predictor
+        method,
+        DEFAULT_METHODS,
+        start,
+        bias,
+        gps_lag,
+        outage,
+        no_predict,
+        forward,
+        no_grade,
+        predictor,
     )
     swept = _sweep_option(outage_every, outage_length)
     with _user_errors():
@@ -351,6 +367,7 @@ def compare(
     outage_every: EveryOption = None,
     outage_length: LengthOption = None,
     no_predict: NoPredictOption = False,
+    no_grade: NoGradeOption = False,
     log_format: FormatOption = None,
     forward: ForwardOption = None,
     as_json: Annotated[
@@ -378,7 +395,9 @@ def compare(
     )
 
     _state["quiet"] = as_json or _state["quiet"]
-    config = _build_config(method, ALL_METHODS, start, bias, gps_lag, outage, no_predict, forward)
+    config = _build_config(
+        method, ALL_METHODS, start, bias, gps_lag, outage, no_predict, forward, no_grade
+    )
     swept = _sweep_option(outage_every, outage_length)
     if not outage and swept is None:
         _say("no --outage or --outage-every given: nothing will be scored against withheld GPS")

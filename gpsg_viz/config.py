@@ -103,6 +103,7 @@ class ReplayConfig:
     gps_lag_s: float | None = 0.0  # None: estimate it from the log (`--gps-lag auto`)
     outages: tuple[Outage, ...] = ()
     predict: bool = True
+    grade: bool = True  # compensate road grade from GPS altitude, where the log has altitude
     forward_axis: str | None = None  # None: the log's own metadata
     predictor: PredictorParams = field(default_factory=PredictorParams)
     stationary_max_kmh: float = 0.5  # GPS speed at or below this counts as standing

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from gpsg_viz import __version__
 from gpsg_viz.method.metrics import OutageError
 from gpsg_viz.method.replay import MethodResult, Replay
@@ -88,6 +90,20 @@ def forward_json(replay: Replay) -> dict:
     return block
 
 
+def grade_json(replay: Replay) -> dict:
+    """Whether road grade was compensated, and its range over the log."""
+    grade = replay.grade
+    if grade is None or not np.isfinite(grade.grade).any():
+        return {"compensated": False}
+    values = grade.grade[np.isfinite(grade.grade)] * 100.0
+    return {
+        "compensated": True,
+        "min_percent": _number(float(values.min())),
+        "max_percent": _number(float(values.max())),
+        "mean_abs_percent": _number(float(np.mean(np.abs(values)))),
+    }
+
+
 def lag_json(replay: Replay) -> dict:
     """How the applied lag was chosen: given, or estimated with its confidence."""
     if replay.lag is None:
@@ -115,6 +131,7 @@ def metrics_document(
         "gps_lag_s": _number(replay.gps_lag_s),
         "gps_lag": lag_json(replay),
         "forward": forward_json(replay),
+        "grade": grade_json(replay),
         "config": replay.config.to_dict(),
         "warnings": list(replay.warnings),
         "methods": {

@@ -29,6 +29,7 @@ class Fixes:
     lat_deg: np.ndarray
     lon_deg: np.ndarray
     line: np.ndarray  # 1-based line number of each fix in the input
+    alt_m: np.ndarray | None = None  # altitude above mean sea level (GGA, phone logs); NaN gaps
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])

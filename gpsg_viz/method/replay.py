@@ -16,6 +16,7 @@ from gpsg_viz.logs.model import Log
 from gpsg_viz.method.bias import BiasEstimate, stationary_bias
 from gpsg_viz.method.corrections import Trace, VelocityDifference, make_method
 from gpsg_viz.method.epochs import GRAVITY_MS2, EpochInputs, epoch_means, outage_mask, shift_gps
+from gpsg_viz.method.grade import GradeEstimate, estimate_grade, grade_correction_counts
 from gpsg_viz.method.lag import LagEstimate, estimate_gps_lag
 from gpsg_viz.method.metrics import OutageError, outage_error
 from gpsg_viz.method.orientation import (
@@ -56,6 +57,7 @@ class Replay:
     lag: LagEstimate | None  # the estimate, when one was asked for
     forward_vector: np.ndarray  # the forward axis used, unit vector in the sensor frame
     forward: ForwardAxis | None  # the estimate, for `--forward auto`
+    grade: GradeEstimate | None  # the road grade compensated (None: no altitude or --no-grade)
     ls: LsTrace
     ad_count: np.ndarray
     methods: dict[str, MethodResult]
@@ -73,6 +75,7 @@ class Prepared:
     lag: LagEstimate | None
     forward_vector: np.ndarray  # unit vector in the sensor frame
     forward: ForwardAxis | None  # the estimate, for `--forward auto`
+    grade: GradeEstimate | None  # road grade, when the log has altitude and it is wanted
 
 
 def estimate_lag(log: Log, samples_counts: np.ndarray, outage: np.ndarray) -> LagEstimate:
@@ -106,6 +109,9 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
         lag = estimate_lag(log, samples, outage)
     lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s)
     gps = shift_gps(time_s, np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan), lag_s)
+    grade = road_grade(log, gps, outage, lag_s) if config.grade else None
+    if grade is not None:
+        accel = accel - grade_counts(grade, log.counts_per_g)
     start = int(np.searchsorted(time_s, config.start_s - 1e-9))
     if config.bias_counts is None:
         bias = stationary_bias(
@@ -118,7 +124,32 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
     else:
         bias = BiasEstimate(float(config.bias_counts), start, start - 1)
     inputs = EpochInputs(time_s, accel, gps, outage, start, bias.counts, log.counts_per_g)
-    return Prepared(inputs, samples, bias, lag_s, lag, vector, forward)
+    return Prepared(inputs, samples, bias, lag_s, lag, vector, forward, grade)
+
+
+def road_grade(
+    log: Log, gps_kmh: np.ndarray, outage: np.ndarray, lag_s: float
+) -> GradeEstimate | None:
+    """Grade from the GPS altitude the methods may see (None: the log has no altitude)."""
+    alt = log.fixes.alt_m
+    if alt is None or not np.isfinite(alt).any():
+        return None
+    alt_seen = np.where(outage, np.nan, shift_gps(log.fixes.time_s, alt, lag_s))
+    return estimate_grade(log.fixes.time_s, np.where(outage, np.nan, gps_kmh), alt_seen)
+
+
+def grade_counts(grade: GradeEstimate, counts_per_g: float) -> np.ndarray:
+    """Counts that gravity adds to the forward axis on the estimated grade, per epoch.
+
+    Before the first estimate (the car has not yet travelled a window) the first
+    estimate stands in: the stationary bias window sits on that same slope, and
+    leaving it uncorrected there would count the slope twice once it is known.
+    """
+    known = np.flatnonzero(np.isfinite(grade.grade))
+    values = grade.grade.copy()
+    if known.size:
+        values[: known[0]] = values[known[0]]
+    return grade_correction_counts(values, counts_per_g)
 
 
 def choose_forward(
@@ -248,6 +279,7 @@ def replay(log: Log, config: ReplayConfig) -> Replay:
         lag=prepared.lag,
         forward_vector=prepared.forward_vector,
         forward=prepared.forward,
+        grade=prepared.grade,
         ls=ls,
         ad_count=counter.count,
         methods=results,

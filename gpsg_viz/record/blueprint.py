@@ -86,6 +86,12 @@ def replay_blueprint(duration_s: float, speed_range_kmh: tuple[float, float]) ->
                     rrb.TimeSeriesView(
                         name="Kalman filter state", origin="/kf", axis_x=axis, plot_legend=legend
                     ),
+                    rrb.TimeSeriesView(
+                        name="Road grade (%)",
+                        origin="/calibration/grade",
+                        axis_x=axis,
+                        plot_legend=legend,
+                    ),
                     rrb.BarChartView(
                         name="GPS lag: correlation per lag (s)", origin="/calibration"
                     ),

@@ -232,6 +232,31 @@ def record_calibration(w: _Writer, replay: Replay) -> None:
         rr.AnyValues(**{k: v for k, v in lag_json(replay).items() if v is not None}),
         static=True,
     )
+    if replay.grade is not None:
+        grade = replay.grade
+        w.line(
+            "calibration/grade",
+            ["grade, %", "grade - 1 sigma, %", "grade + 1 sigma, %"],
+            [styles.SLOPE, styles.THRESHOLD, styles.THRESHOLD],
+            1.5,
+        )
+        rows = np.flatnonzero(np.isfinite(grade.grade))
+        if rows.size:
+            band = (
+                np.column_stack(
+                    [
+                        grade.grade[rows],
+                        grade.grade[rows] - grade.sigma[rows],
+                        grade.grade[rows] + grade.sigma[rows],
+                    ]
+                )
+                * 100.0
+            )
+            w.rec.send_columns(
+                "calibration/grade",
+                indexes=w._indexes(rows),
+                columns=rr.Scalars.columns(scalars=band).partition([3] * rows.size),
+            )
     forward = forward_json(replay)
     forward["vector"] = ",".join(f"{c:.4f}" for c in forward["vector"])
     w.rec.log(
