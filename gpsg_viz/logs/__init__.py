@@ -6,15 +6,18 @@ from collections.abc import Callable
 from pathlib import Path
 
 from gpsg_viz.errors import LogFormatError
-from gpsg_viz.logs import native
+from gpsg_viz.logs import csv_export, gnsslogger, native
 from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log, parse_axis
 
 Reader = Callable[[Path], Log]
 SNIFF_BYTES = 64 * 1024
 
-# name -> (sniff(head bytes) -> bool, reader)
+# name -> (sniff(head bytes) -> bool, reader), in the order detection tries them:
+# GnssLogger logs carry NMEA rows, so they are told apart before the native format.
 FORMATS: dict[str, tuple[Callable[[bytes], bool], Reader]] = {
+    gnsslogger.FORMAT_NAME: (gnsslogger.sniff, gnsslogger.read_gnsslogger),
     native.FORMAT_NAME: (native.sniff, native.read_native),
+    csv_export.FORMAT_NAME: (csv_export.sniff, csv_export.read_csv),
 }
 
 __all__ = ["FORMATS", "AccelSamples", "Diagnostic", "Fixes", "Log", "parse_axis", "read_log"]

@@ -1,0 +1,435 @@
+"""Reader for Android GnssLogger text logs (Google's GnssLogger app, Smartphone Decimeter data).
+
+The log is comma-separated rows led by their row type (`Fix`, `Raw`,
+`UncalAccel`, `NMEA`, ...), and `#` comment lines; a comment `# <Type>,<col>,...`
+names the columns of that row type. Columns are always found through these
+header lines (case-insensitively), never by position, so both the old names
+(`Fix,Provider,Latitude,Longitude,Altitude,Speed,Accuracy,(UTC)TimeInMs`) and
+the new ones (`LatitudeDegrees`, `SpeedMps`, `BearingDegrees`,
+`UnixTimeMillis`, `elapsedRealtimeNanos`, ...) work.
+
+- `Fix` rows of the chosen provider (`provider`, default GPS; FLP/fused and
+  NLP/network selectable) are the epochs: speed m/s, bearing, lat/lon. Fixes
+  of other providers are skipped silently and counted in the metadata. A fix
+  without a speed is an invalid fix.
+- `UncalAccel` rows (sensor minus its bias columns, m/s^2) give the samples;
+  without them, `Accel` rows. `accel="uncal"`/`"accel"` forces one.
+- Time: `elapsedRealtimeNanos` when every fix and sample has it (one
+  monotonic clock for GNSS and sensors), else UTC milliseconds
+  (`UnixTimeMillis`/`(UTC)TimeInMs` of fixes, `utcTimeMillis` of sensors);
+  `time_base="elapsed"`/`"utc"` forces one.
+- `NMEA,<sentence>,<timestamp>` rows (the sentence has commas of its own) are
+  split at the first and the last comma only, counted, and not parsed.
+  Every other row type (Raw, Status, Gyro, Mag, OrientationDeg, ...) is
+  counted and ignored.
+
+Bad rows of the types used become Diagnostics with their line numbers.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+import re
+from array import array
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from gpsg_viz.errors import ConfigError, LogFormatError
+from gpsg_viz.logs.model import Diagnostic, Log
+from gpsg_viz.logs.timeline import (
+    G_MS2,
+    FixColumns,
+    build_log,
+    check_counts_per_g,
+    iter_lines,
+    parse_optional,
+)
+
+FORMAT_NAME = "gnsslogger"
+ROW_TYPES = (
+    "Raw", "Fix", "Nav", "NMEA", "Status", "Agc", "UncalAccel", "Accel", "UncalGyro", "Gyro",
+    "UncalMag", "Mag", "OrientationDeg", "GameRotationVector", "RotationVector", "Pressure",
+)  # fmt: skip
+MPS_TO_KMH = 3.6
+PROVIDERS = {"gps": ("gps",), "flp": ("flp", "fused"), "nlp": ("nlp", "network")}
+PROVIDERS["fused"], PROVIDERS["network"] = PROVIDERS["flp"], PROVIDERS["nlp"]
+
+# role -> header names (lower case, without spaces), new app versions first
+_FIX_COLUMNS = {
+    "provider": ("provider",),
+    "lat": ("latitudedegrees", "latitude"),
+    "lon": ("longitudedegrees", "longitude"),
+    "speed": ("speedmps", "speed"),
+    "course": ("bearingdegrees", "bearing"),
+    "alt": ("altitudemeters", "altitude"),
+    "utc_ms": ("unixtimemillis", "(utc)timeinms", "utctimeinms", "utctimemillis", "timeinms"),
+    "elapsed_ns": ("elapsedrealtimenanos",),
+}
+_SENSOR_TIME = {
+    "utc_ms": ("utctimemillis", "unixtimemillis"),
+    "elapsed_ns": ("elapsedrealtimenanos",),
+}
+_ACCEL_COLUMNS = {
+    "UncalAccel": {
+        **_SENSOR_TIME,
+        **{f"a{a}": (f"uncalaccel{a}mps2", f"uncalaccel{a}") for a in "xyz"},
+        **{f"b{a}": (f"bias{a}mps2", f"bias{a}") for a in "xyz"},
+    },
+    "Accel": {**_SENSOR_TIME, **{f"a{a}": (f"accel{a}mps2", f"accel{a}") for a in "xyz"}},
+}
+_REQUIRED = {
+    "Fix": ("provider", "lat", "lon", "speed"),
+    "UncalAccel": ("ax", "ay", "az"),
+    "Accel": ("ax", "ay", "az"),
+}
+_HEADER_RE = re.compile(r"^#\s*([A-Za-z][A-Za-z0-9]*)\s*,(.*)$")
+_TYPE_RE = re.compile(r"[A-Za-z][A-Za-z0-9]*")
+_SNIFF_RE = re.compile(
+    rb"^#[ \t]*(?:" + "|".join(ROW_TYPES).encode() + rb")[ \t]*,|^#[ \t]*Header Description[ \t]*:",
+    re.MULTILINE,
+)
+_VERSION_RE = re.compile(
+    r"Version:\s*(?P<version>\S+)(?:\s+Platform:\s*(?P<platform>\S+))?"
+    r"(?:\s+Manufacturer:\s*(?P<maker>\S+))?(?:\s+Model:\s*(?P<model>.+?))?\s*$"
+)
+
+
+def sniff(head: bytes) -> bool:
+    """True when a comment line names a GnssLogger row type's columns (`# Fix,Provider,...`)."""
+    return _SNIFF_RE.search(head) is not None
+
+
+class _Layout:
+    """Where one row type's columns are, from its `#` header line."""
+
+    def __init__(self, row_type: str, names: list[str], wanted: dict[str, tuple[str, ...]]):
+        keys = [name.strip().lower().replace(" ", "") for name in names]
+        self.names = [name.strip() for name in names]
+        self.n_fields = len(names) + 1  # with the row type
+        self.index: dict[str, int] = {}
+        for role, candidates in wanted.items():
+            for candidate in candidates:
+                if candidate in keys:
+                    self.index[role] = keys.index(candidate) + 1
+                    break
+        self.missing = [r for r in _REQUIRED[row_type] if r not in self.index]
+        if not {"utc_ms", "elapsed_ns"} & set(self.index):
+            clock = "UnixTimeMillis" if row_type == "Fix" else "utcTimeMillis"
+            self.missing.append(f"{clock} or elapsedRealtimeNanos")
+        self.needed = max(self.index.values(), default=0) + 1
+
+    def name(self, role: str) -> str:
+        return self.names[self.index[role] - 1]
+
+
+def read_gnsslogger(
+    path: Path,
+    *,
+    counts_per_g: float = 64.0,
+    provider: str = "GPS",
+    accel: str = "auto",
+    time_base: str = "auto",
+) -> Log:
+    """Read a GnssLogger log into a `Log` (see the module docstring for the rules)."""
+    path = Path(path)
+    counts_per_g = check_counts_per_g(counts_per_g)
+    if not isinstance(provider, str) or not provider.strip():
+        raise ConfigError(f"provider must be a name like GPS, FLP or NLP, not {provider!r}")
+    if accel not in ("auto", "uncal", "accel"):
+        raise ConfigError(f"accel must be auto, uncal or accel, not {accel!r}")
+    if time_base not in ("auto", "elapsed", "utc"):
+        raise ConfigError(f"time_base must be auto, elapsed or utc, not {time_base!r}")
+    state = _State(provider.strip())
+    try:
+        handle = path.open("rb")
+    except OSError as exc:
+        raise LogFormatError(f"cannot read: {exc.strerror}", path) from None
+    with handle:
+        for line_no, raw in iter_lines(handle):
+            state.line(line_no, raw)
+    return state.finish(path, counts_per_g, accel, time_base)
+
+
+class _Samples:
+    """Accelerometer rows of one type: times (NaN when missing), m/s^2 values, lines."""
+
+    def __init__(self) -> None:
+        self.utc_ms = array("d")
+        self.elapsed_ns = array("d")
+        self.values = array("d")
+        self.line = array("q")
+
+    def __len__(self) -> int:
+        return len(self.line)
+
+
+class _State:
+    def __init__(self, provider: str):
+        self.provider = provider
+        self.accepted = PROVIDERS.get(provider.lower(), (provider.lower(),))
+        self.layouts: dict[str, _Layout] = {}
+        self.diagnostics: list[Diagnostic] = []
+        self.metadata: dict[str, str] = {"source": "Android GnssLogger"}
+        self.row_types: Counter[str] = Counter()
+        self.providers: Counter[str] = Counter()
+        self.other_field_count: Counter[str] = Counter()
+        self.nmea_bad = 0
+        self.lines = 0
+        # fixes of the chosen provider, times kept on both clocks until one is chosen
+        self.fix_utc_ms: list[float] = []
+        self.fix_elapsed_ns: list[float] = []
+        self.fix_values: list[tuple[float | None, ...]] = []  # speed, course, lat, lon, alt
+        self.fix_line: list[int] = []
+        self.samples = {"UncalAccel": _Samples(), "Accel": _Samples()}
+
+    def line(self, line_no: int, raw: bytes | None) -> None:
+        self.lines = line_no
+        if raw is None:
+            self.diagnostics.append(Diagnostic(line_no, "line is too long"))
+            return
+        text = raw.decode("utf-8", errors="replace").strip()
+        if not text:
+            return
+        if text.startswith("#"):
+            self._comment(text)
+            return
+        row_type, _, rest = text.partition(",")
+        row_type = row_type.strip()
+        if not _TYPE_RE.fullmatch(row_type) or not rest:
+            self.diagnostics.append(Diagnostic(line_no, "not a GnssLogger row (no row type)"))
+            return
+        self.row_types[row_type] += 1
+        if row_type == "NMEA":
+            sentence, _, stamp = rest.rpartition(",")  # the sentence has commas of its own
+            if not sentence.startswith("$") or not stamp.strip().isdigit():
+                self.nmea_bad += 1
+            return
+        if row_type == "Fix":
+            reason = self._fix(rest, line_no)
+        elif row_type in self.samples:
+            reason = self._sample(row_type, rest, line_no)
+        else:
+            return  # Raw, Status, Gyro, ...: counted, not used
+        if reason is not None:
+            self.diagnostics.append(Diagnostic(line_no, reason))
+
+    def _comment(self, text: str) -> None:
+        match = _HEADER_RE.match(text)
+        if match:
+            row_type = match.group(1)
+            if row_type in _REQUIRED:  # the row types read; others need no layout
+                wanted = _FIX_COLUMNS if row_type == "Fix" else _ACCEL_COLUMNS[row_type]
+                self.layouts[row_type] = _Layout(row_type, match.group(2).split(","), wanted)
+            return
+        version = _VERSION_RE.search(text)
+        if version and "app" not in self.metadata:
+            parts = [f"GnssLogger {version.group('version')}"]
+            if version.group("platform"):
+                parts.append(f"Android {version.group('platform')}")
+            device = " ".join(g for g in (version.group("maker"), version.group("model")) if g)
+            if device:
+                parts.append(device)
+            self.metadata["app"] = ", ".join(parts)
+
+    def _fields(self, row_type: str, rest: str) -> tuple[_Layout | None, list[str], str | None]:
+        layout = self.layouts.get(row_type)
+        if layout is None:
+            return None, [], f"{row_type} row before any '# {row_type},...' header line"
+        if layout.missing:
+            missing = ", ".join(layout.missing)
+            return None, [], f"{row_type} header line lacks needed columns ({missing})"
+        fields = [row_type, *rest.split(",")]
+        if len(fields) < layout.needed:
+            n = len(fields)
+            return (
+                None,
+                [],
+                f"{row_type} row has too few fields ({n}, its header has {layout.n_fields})",
+            )
+        if len(fields) != layout.n_fields:
+            self.other_field_count[row_type] += 1
+        return layout, fields, None
+
+    def _fix(self, rest: str, line_no: int) -> str | None:
+        layout, fields, reason = self._fields("Fix", rest)
+        if layout is None:
+            return reason
+        name = fields[layout.index["provider"]].strip()
+        self.providers[name] += 1
+        if name.lower() not in self.accepted:
+            return None
+        values: dict[str, float | None] = {}
+        for role in ("utc_ms", "elapsed_ns", "speed", "course", "lat", "lon", "alt"):
+            if role not in layout.index:
+                values[role] = None
+                continue
+            text = fields[layout.index[role]].strip()
+            value, bad = parse_optional(text)
+            if bad:
+                return f"Fix {role.split('_')[0]} is not a number ({layout.name(role)!r}: {text!r})"
+            values[role] = value
+        if values["utc_ms"] is None and values["elapsed_ns"] is None:
+            return "Fix row has no time"
+        self.fix_utc_ms.append(math.nan if values["utc_ms"] is None else values["utc_ms"])
+        self.fix_elapsed_ns.append(
+            math.nan if values["elapsed_ns"] is None else values["elapsed_ns"]
+        )
+        self.fix_values.append(
+            (values["speed"], values["course"], values["lat"], values["lon"], values["alt"])
+        )
+        self.fix_line.append(line_no)
+        return None
+
+    def _sample(self, row_type: str, rest: str, line_no: int) -> str | None:
+        layout, fields, reason = self._fields(row_type, rest)
+        if layout is None:
+            return reason
+        times: list[float] = []
+        for role in ("utc_ms", "elapsed_ns"):
+            value, bad = (None, False)
+            if role in layout.index:
+                text = fields[layout.index[role]].strip()
+                value, bad = parse_optional(text)
+                if bad:
+                    return f"{row_type} time is not a number ({layout.name(role)!r}: {text!r})"
+            times.append(math.nan if value is None else value)
+        if all(math.isnan(t) for t in times):
+            return f"{row_type} row has no time"
+        values = []
+        for a in "xyz":
+            text = fields[layout.index[f"a{a}"]].strip()
+            value, _ = parse_optional(text)
+            if value is None:
+                return f"{row_type} value is not a number ({layout.name(f'a{a}')!r}: {text!r})"
+            if f"b{a}" in layout.index:
+                bias_text = fields[layout.index[f"b{a}"]].strip()
+                bias, bad = parse_optional(bias_text)
+                if bad:
+                    name = layout.name(f"b{a}")
+                    return f"{row_type} bias is not a number ({name!r}: {bias_text!r})"
+                value -= bias or 0.0
+            values.append(value)
+        samples = self.samples[row_type]
+        samples.utc_ms.append(times[0])
+        samples.elapsed_ns.append(times[1])
+        samples.values.extend(values)
+        samples.line.append(line_no)
+        return None
+
+    def finish(self, path: Path, counts_per_g: float, accel: str, time_base: str) -> Log:
+        if self.lines == 0:
+            raise LogFormatError("the file is empty", path)
+        if not self.fix_line:
+            raise LogFormatError(self._no_fix_message(), path)
+        kind = self._accel_kind(accel, path)
+        samples = self.samples[kind]
+        fix_utc = np.asarray(self.fix_utc_ms, dtype=np.float64)
+        fix_elapsed = np.asarray(self.fix_elapsed_ns, dtype=np.float64)
+        s_utc = np.frombuffer(samples.utc_ms, dtype=np.float64)
+        s_elapsed = np.frombuffer(samples.elapsed_ns, dtype=np.float64)
+        has_elapsed = bool(np.all(np.isfinite(fix_elapsed)) and np.all(np.isfinite(s_elapsed)))
+        if time_base == "auto":
+            time_base = "elapsed" if has_elapsed else "utc"
+        if time_base == "elapsed":
+            fix_time, sample_time, scale = fix_elapsed, s_elapsed, 1e-9
+            self.metadata["time_base"] = "elapsedRealtimeNanos (one clock for fixes and sensors)"
+        else:
+            fix_time, sample_time, scale = fix_utc, s_utc, 1e-3
+            self.metadata["time_base"] = "UTC milliseconds (fix time and sensor wall clock)"
+        fix_ok, sample_ok = np.isfinite(fix_time), np.isfinite(sample_time)
+        for line in np.asarray(self.fix_line)[~fix_ok].tolist():
+            self.diagnostics.append(Diagnostic(line, f"Fix row has no {time_base} time"))
+        for line in np.frombuffer(samples.line, dtype=np.int64)[~sample_ok].tolist():
+            self.diagnostics.append(Diagnostic(line, f"{kind} row has no {time_base} time"))
+        fixes = FixColumns.empty()
+        for ok, t, (speed, course, lat, lon, alt), line in zip(
+            fix_ok.tolist(), fix_time.tolist(), self.fix_values, self.fix_line, strict=True
+        ):
+            if ok:
+                kmh = None if speed is None else speed * MPS_TO_KMH
+                fixes.add(t, kmh, course, lat, lon, line, alt)
+        if not len(fixes):
+            raise LogFormatError(f"no Fix row with a {time_base} time", path)
+        values = np.frombuffer(samples.values, dtype=np.float64).reshape(-1, 3)[sample_ok]
+        self._describe(kind, fix_utc, time_base)
+        return build_log(
+            path=path,
+            format_name=FORMAT_NAME,
+            fixes=fixes,
+            sample_time=sample_time[sample_ok],
+            counts=values / G_MS2 * counts_per_g,
+            diagnostics=self.diagnostics,
+            metadata=self.metadata,
+            counts_per_g=counts_per_g,
+            lines_read=self.lines,
+            time_scale=scale,
+        )
+
+    def _no_fix_message(self) -> str:
+        if self.providers:
+            found = ", ".join(f"{name} {n}" for name, n in self.providers.most_common())
+            return (
+                f"no Fix rows of provider {self.provider!r} (providers in the log: {found}); "
+                "choose one with the provider option"
+            )
+        if self.row_types["Fix"]:
+            return "no usable Fix row (see the first diagnostics): GPS is required"
+        return "no Fix rows in the log: GPS is required"
+
+    def _accel_kind(self, accel: str, path: Path) -> str:
+        uncal, plain = self.samples["UncalAccel"], self.samples["Accel"]
+        if accel == "uncal" or (accel == "auto" and len(uncal)):
+            if not len(uncal):
+                raise LogFormatError("no usable UncalAccel row (accel=uncal)", path)
+            return "UncalAccel"
+        if not len(plain):
+            if accel == "accel":
+                raise LogFormatError("no usable Accel row (accel=accel)", path)
+            raise LogFormatError(
+                "no UncalAccel or Accel rows: accelerometer samples are required", path
+            )
+        return "Accel"
+
+    def _describe(self, kind: str, fix_utc: np.ndarray, time_base: str) -> None:
+        md = self.metadata
+        chosen = sum(n for name, n in self.providers.items() if name.lower() in self.accepted)
+        others = [
+            f"{name} {n}"
+            for name, n in self.providers.most_common()
+            if name.lower() not in self.accepted
+        ]
+        md["provider"] = f"{self.provider} ({chosen} Fix rows)"
+        if others:
+            md["providers_skipped"] = ", ".join(others)
+        layout = self.layouts[kind]
+        if kind == "UncalAccel":
+            has_bias = all(f"b{a}" in layout.index for a in "xyz")
+            md["accel_source"] = "UncalAccel minus bias" if has_bias else "UncalAccel (no bias)"
+        else:
+            md["accel_source"] = "Accel"
+        md["accel_unit"] = "m/s^2"
+        fix_layout = self.layouts["Fix"]
+        md["columns"] = "; ".join(
+            f"{row_type}: "
+            + ", ".join(f"{role}={lay.name(role)!r}" for role in lay.index if role != "provider")
+            for row_type, lay in (("Fix", fix_layout), (kind, layout))
+        )
+        md["row_types"] = ", ".join(f"{t} {n}" for t, n in self.row_types.most_common())
+        ignored = {t: n for t, n in self.row_types.items() if t not in ("Fix", kind)}
+        if ignored:
+            md["rows_ignored"] = ", ".join(f"{t} {n}" for t, n in sorted(ignored.items()))
+        if self.row_types["NMEA"]:
+            md["nmea_rows"] = f"{self.row_types['NMEA']} (not parsed)" + (
+                f", {self.nmea_bad} without a $sentence,timestamp shape" if self.nmea_bad else ""
+            )
+        if self.other_field_count:
+            md["rows_with_other_field_count"] = ", ".join(
+                f"{t} {n}" for t, n in sorted(self.other_field_count.items())
+            )
+        finite = fix_utc[np.isfinite(fix_utc)]
+        if finite.size:
+            start = dt.datetime(1970, 1, 1) + dt.timedelta(milliseconds=float(finite.min()))
+            md["start_time"] = start.isoformat(timespec="milliseconds") + "Z"

@@ -1,0 +1,295 @@
+"""The GnssLogger reader, on the synthetic log of tests/data (make_gnsslogger_sample.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gpsg_viz.errors import ConfigError, LogFormatError
+from gpsg_viz.logs import csv_export, gnsslogger
+from gpsg_viz.logs.gnsslogger import read_gnsslogger
+
+DATA = Path(__file__).resolve().parent / "data"
+SAMPLE = DATA / "gnsslogger_sample.txt"
+CSV_EXCERPT = DATA / "iphone_trip2_excerpt.csv"
+# the generator of the sample: its motion profile and constants are what the tests check
+_SPEC = importlib.util.spec_from_file_location(
+    "make_gnsslogger_sample", DATA / "make_gnsslogger_sample.py"
+)
+spec = importlib.util.module_from_spec(_SPEC)
+_SPEC.loader.exec_module(spec)
+
+NATIVE = (
+    "# format: gpsg-native/1\n"
+    "$PGACC,0,0,64,1000*55\n"
+    "$GPRMC,080000.00,A,2446.8000,N,12100.0000,E,0.00,90.0,010309,,,A*5A\n"
+    "$PGACC,0,0,64,2000*56\n"
+)
+
+
+@pytest.fixture(scope="module")
+def log():
+    return read_gnsslogger(SAMPLE)
+
+
+@pytest.fixture(scope="module")
+def lines() -> list[bytes]:
+    return SAMPLE.read_bytes().split(b"\n")
+
+
+def line_of(lines: list[bytes], text: str | bytes) -> int:
+    """1-based number of the one line equal to `text`."""
+    wanted = text.encode() if isinstance(text, str) else text
+    hits = [i + 1 for i, line in enumerate(lines) if line == wanted]
+    assert len(hits) == 1
+    return hits[0]
+
+
+def write(tmp_path: Path, text: str | bytes, name: str = "gnss_log.txt") -> Path:
+    path = tmp_path / name
+    path.write_bytes(text.encode() if isinstance(text, str) else text)
+    return path
+
+
+def test_sample_is_current(tmp_path, monkeypatch):
+    """The committed log is what the generator writes."""
+    monkeypatch.setattr(spec, "OUT", tmp_path / "again.txt")
+    spec.main()
+    assert (tmp_path / "again.txt").read_bytes() == SAMPLE.read_bytes()
+
+
+def test_gps_fixes_become_epochs_with_the_outage_filled(log, lines):
+    fixes = log.fixes
+    assert fixes.time_s.tolist() == [float(s) for s in range(17)]
+    real = [s in spec.GPS_SECONDS for s in range(17)]
+    assert fixes.valid.tolist() == real  # 7 and 8 s: inserted for the outage
+    assert (fixes.line[~fixes.valid] == 0).all()
+    assert np.isnan(fixes.speed_kmh[~fixes.valid]).all()
+    expected = [round(spec.speed_at(s), 2) * 3.6 for s in spec.GPS_SECONDS]
+    np.testing.assert_allclose(fixes.speed_kmh[fixes.valid], expected)
+    for second, line in zip(spec.GPS_SECONDS, fixes.line[fixes.valid].tolist(), strict=True):
+        assert lines[line - 1].decode() == spec.fix_row("GPS", float(second), 3.0)
+    # bearing only while moving; lat/lon as written
+    moving = fixes.valid & (fixes.speed_kmh > 0.3)
+    assert (fixes.course_deg[moving] == 90.0).all()
+    assert np.isnan(fixes.course_deg[fixes.valid & ~moving]).all()
+    assert fixes.lat_deg[0] == spec.LAT0 and fixes.lon_deg[-1] > spec.LON0
+    assert log.metadata["gps_gaps"] == "1 gap, 3 s, 2 invalid fixes inserted"
+    assert log.metadata["fixes_in_log"] == "15"
+
+
+def test_samples_are_uncal_minus_bias_in_counts(log, lines):
+    accel = log.accel
+    assert len(accel) == 851  # the 50 Hz grid -0.5..16.5 s (the three bad rows are extra)
+    assert log.counts_per_g == 64.0 and log.forward_axis == "+x"
+    # parse the UncalAccel rows independently: the columns are fixed in this file
+    rows = [line.split(b",") for line in lines if line.startswith(b"UncalAccel,")]
+    good = [r for r in rows if len(r) == 9 and all(c[-1:].isdigit() for c in r[1:])]
+    assert len(rows) - len(good) == 3  # too short, NaN, non-UTF-8
+    values = np.array([[float(r[3 + i]) - float(r[6 + i]) for i in range(3)] for r in good])
+    np.testing.assert_allclose(accel.counts, values / 9.81 * 64.0)
+    elapsed = np.array([int(r[2]) for r in good])
+    np.testing.assert_allclose(accel.time_s, (elapsed - spec.E0_NS) / 1e9, atol=1e-12)
+    assert log.metadata["accel_source"] == "UncalAccel minus bias"
+    assert log.metadata["time_base"].startswith("elapsedRealtimeNanos")
+    assert float(log.metadata["sample_rate_hz"]) == pytest.approx(50.0)
+
+
+def test_epochs_follow_the_rule_and_match_the_speed_changes(log):
+    fix_t, t, epoch = log.fixes.time_s, log.accel.time_s, log.accel.epoch
+    n = len(log.fixes)
+    for ti, k in zip(t.tolist(), epoch.tolist(), strict=True):
+        if k == 0:
+            assert ti <= fix_t[0]
+        elif k == n:
+            assert ti > fix_t[-1]
+        else:
+            assert fix_t[k - 1] < ti <= fix_t[k]
+    # by hand: the sample exactly on a fix closes that fix's epoch; the next opens the next
+    on_fix = {round(x, 6): k for x, k in zip(t.tolist(), epoch.tolist(), strict=True)}
+    assert on_fix[0.0] == 0 and on_fix[0.02] == 1
+    assert on_fix[3.0] == 3 and on_fix[3.02] == 4
+    assert on_fix[7.5] == 8  # inside the outage: an inserted epoch
+    assert on_fix[-0.5] == 0 and on_fix[16.5] == n
+    # the mean forward acceleration of each epoch integrates to the GPS speed change
+    dv = []
+    for k in range(1, n):
+        mean_counts = log.accel.counts[epoch == k, 0].mean()
+        dv.append(mean_counts * 9.81 / 64.0 * (fix_t[k] - fix_t[k - 1]))
+    truth = np.diff([spec.speed_at(float(s)) for s in range(17)])
+    np.testing.assert_allclose(dv, truth, atol=0.1)
+
+
+def test_malformed_rows_have_diagnostics_with_line_numbers(log, lines):
+    reasons = {d.line: d.reason for d in log.diagnostics}
+    bad = spec.MALFORMED
+    assert reasons.pop(line_of(lines, bad["bad_speed"])) == (
+        "Fix speed is not a number ('SpeedMps': 'abc')"
+    )
+    assert reasons.pop(line_of(lines, bad["short_uncal"])) == (
+        "UncalAccel row has too few fields (4, its header has 9)"
+    )
+    assert reasons.pop(line_of(lines, bad["nan_uncal"])) == (
+        "UncalAccel value is not a number ('UncalAccelXMps2': 'NaN')"
+    )
+    assert reasons.pop(line_of(lines, spec.NON_UTF8)).startswith(
+        "UncalAccel value is not a number ('UncalAccelXMps2'"
+    )
+    assert reasons.pop(line_of(lines, bad["garbage"])) == "not a GnssLogger row (no row type)"
+    duplicate = spec.fix_row("GPS", float(spec.DUPLICATE_FIX_SECOND), 3.0).encode()
+    first, second = [i + 1 for i, line in enumerate(lines) if line == duplicate]
+    assert reasons.pop(second) == f"fix at the same time as an earlier fix: dropped (line {first})"
+    assert reasons == {}  # nothing else: NMEA, Raw, Status, other providers are silent
+
+
+def test_metadata_counts_what_was_skipped(log):
+    md = log.metadata
+    assert md["app"] == "GnssLogger v3.0.6.0, Android 13, Google Pixel 7"
+    assert md["provider"] == "GPS (17 Fix rows)"
+    assert md["providers_skipped"] == "FLP 17, NLP 5"
+    assert md["nmea_rows"] == "30 (not parsed)"
+    assert md["rows_ignored"] == "Accel 171, NMEA 30, OrientationDeg 17, Raw 34, Status 17"
+    assert md["start_time"] == "2023-11-14T22:13:20.000Z"
+    assert "speed='SpeedMps'" in md["columns"] and "bx='BiasXMps2'" in md["columns"]
+    assert log.lines_read == len(SAMPLE.read_bytes().split(b"\n")) - 1
+
+
+def test_options_provider_accel_and_time_base():
+    flp = read_gnsslogger(SAMPLE, provider="fused")  # alias of FLP
+    assert len(flp.fixes) == 17 and flp.fixes.valid.all()
+    assert flp.metadata["providers_skipped"] == "GPS 17, NLP 5"
+    nlp = read_gnsslogger(SAMPLE, provider="NLP")  # every 4 s
+    assert nlp.fixes.time_s.tolist() == [0.0, 4.0, 8.0, 12.0, 16.0]
+    with pytest.raises(LogFormatError, match=r"providers in the log: GPS 17, FLP 17, NLP 5"):
+        read_gnsslogger(SAMPLE, provider="galileo-only")
+    plain = read_gnsslogger(SAMPLE, accel="accel")
+    assert len(plain.accel) == 171 and plain.metadata["accel_source"] == "Accel"
+    assert plain.accel.counts[:, 2] == pytest.approx(64.0)
+    utc = read_gnsslogger(SAMPLE, time_base="utc")
+    assert utc.metadata["time_base"].startswith("UTC")
+    # sensor wall clock runs 2 ms behind: the sample written "on" fix 3 now falls in epoch 3
+    # still (2.998 s), the next one (3.018 s) in epoch 4
+    t = utc.accel.time_s
+    k = int(np.argmin(np.abs(t - 2.998)))
+    assert t[k] == pytest.approx(2.998) and utc.accel.epoch[k] == 3
+    for bad in ({"accel": "gyro"}, {"time_base": "gps"}, {"provider": ""}, {"counts_per_g": -1}):
+        with pytest.raises(ConfigError):
+            read_gnsslogger(SAMPLE, **bad)
+
+
+OLD_HEADER = """# Header Description:
+# Version: v2.0.0.1 Platform: 10 Manufacturer: Google Model: Pixel 4
+# Fix,Provider,Latitude,Longitude,Altitude,Speed,Accuracy,(UTC)TimeInMs
+# UncalAccel,elapsedRealtimeNanos,BiasXMps2,BiasYMps2,BiasZMps2,\
+UncalAccelZMps2,UncalAccelYMps2,UncalAccelXMps2,utcTimeMillis
+# Accel,utcTimeMillis,elapsedRealtimeNanos,AccelXMps2,AccelYMps2,AccelZMps2
+"""
+
+
+def test_old_column_names_and_any_column_order(tmp_path):
+    rows = [
+        "Fix,gps,37.0,-122.0,5.0,2.5,3.0,1000000001000",
+        "UncalAccel,7000000000,0.5,0.25,0.125,10.0,2.0,1.5,1000000001000",
+        "NMEA,$GPGSA,A,3,01,02,03,,,,,,,,,,1.0,0.8,0.6*3C,1000000001500",
+        "UncalAccel,7500000000,0.5,0.25,0.125,10.0,2.0,2.5,1000000001500",
+        "Fix,network,37.1,-122.1,5.0,,30.0,1000000001700",
+        "Fix,gps,37.0,-122.0,5.0,3.0,3.0,1000000002000",
+        "Raw,these,fields,are,never,looked,at",
+    ]
+    log = read_gnsslogger(write(tmp_path, OLD_HEADER + "\n".join(rows) + "\n"))
+    assert log.fixes.time_s.tolist() == [0.0, 1.0]
+    assert log.fixes.speed_kmh.tolist() == [9.0, 10.8]
+    assert np.isnan(log.fixes.course_deg).all()  # the old app writes no bearing
+    # no elapsedRealtimeNanos on the fixes: UTC milliseconds for all
+    assert log.metadata["time_base"].startswith("UTC")
+    assert log.accel.time_s.tolist() == [0.0, 0.5]
+    assert log.accel.epoch.tolist() == [0, 1]
+    np.testing.assert_allclose(
+        log.accel.counts, np.array([[1.0, 1.75, 9.875], [2.0, 1.75, 9.875]]) / 9.81 * 64
+    )
+    assert log.metadata["providers_skipped"] == "network 1"
+    assert log.metadata["nmea_rows"] == "1 (not parsed)"
+    assert log.metadata["app"] == "GnssLogger v2.0.0.1, Android 10, Google Pixel 4"
+    assert log.diagnostics == ()
+
+
+def test_rows_without_their_header_line(tmp_path):
+    text = (
+        "# Accel,utcTimeMillis,elapsedRealtimeNanos,AccelXMps2,AccelYMps2,AccelZMps2\n"
+        "Fix,GPS,37.0,-122.0,5.0,2.5,3.0,,1000000001000\n"
+        "Accel,1000000001000,5,0,0,9.81\n"
+    )
+    with pytest.raises(LogFormatError, match="no usable Fix row"):
+        read_gnsslogger(write(tmp_path, text))
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"", "the file is empty"),
+        (b"#\n# Header Description:\n#\n", "no Fix rows in the log"),
+        (
+            b"# Fix,Provider,LatitudeDegrees,LongitudeDegrees,SpeedMps,UnixTimeMillis\n"
+            b"Fix,GPS,37,-122,1.0,1000\nFix,GPS,37,-122,1.0,2000\n",
+            "no UncalAccel or Accel rows",
+        ),
+        (
+            b"# Accel,utcTimeMillis,elapsedRealtimeNanos,AccelXMps2,AccelYMps2,AccelZMps2\n"
+            b"Accel,1000,5,0,0,9.81\n",
+            "no Fix rows in the log",
+        ),
+        (
+            b"# Fix,Provider,LatitudeDegrees\nFix,GPS,37\n"
+            b"# Accel,utcTimeMillis,AccelXMps2,AccelYMps2,AccelZMps2\nAccel,1000,0,0,9.81\n",
+            "no usable Fix row",
+        ),
+        (bytes(range(256)) * 8, "no Fix rows in the log"),
+        (NATIVE.encode(), "no Fix rows in the log"),
+    ],
+)
+def test_unusable_files_raise_log_format_error(tmp_path, content, message):
+    with pytest.raises(LogFormatError, match=message):
+        read_gnsslogger(write(tmp_path, content))
+
+
+def test_csv_export_is_not_a_gnsslogger_log():
+    with pytest.raises(LogFormatError):
+        read_gnsslogger(CSV_EXCERPT)
+
+
+def test_no_exception_escapes_on_damaged_files(tmp_path):
+    """Random damage: the reader returns a Log or raises LogFormatError, nothing else."""
+    original = SAMPLE.read_bytes()[:40000]
+    rng = random.Random(5)
+    for trial in range(40):
+        data = bytearray(original)
+        for _ in range(rng.randint(1, 40)):
+            at = rng.randrange(len(data))
+            choice = rng.random()
+            if choice < 0.4:
+                data[at] = rng.randrange(256)
+            elif choice < 0.7:
+                del data[at : at + rng.randint(1, 300)]
+            else:
+                data[at:at] = rng.choice([b",", b"\n", b"NaN", b"\x00", b"#", b"-1", b"\xc3"])
+        try:
+            log = read_gnsslogger(write(tmp_path, bytes(data), f"damaged{trial}.txt"))
+        except LogFormatError:
+            continue
+        assert len(log.fixes) and len(log.accel)
+        assert all(d.line >= 1 for d in log.diagnostics)
+
+
+def test_sniffers_claim_only_their_own_format():
+    head = SAMPLE.read_bytes()[:65536]
+    assert gnsslogger.sniff(head)
+    assert not csv_export.sniff(head)
+    assert not gnsslogger.sniff(NATIVE.encode())
+    assert not gnsslogger.sniff(CSV_EXCERPT.read_bytes()[:65536])
+    assert not gnsslogger.sniff(b"")
+    assert gnsslogger.sniff(OLD_HEADER.encode())
+    assert gnsslogger.sniff(b"# \r\n# Header Description:\r\n")
