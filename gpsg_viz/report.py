@@ -294,11 +294,20 @@ def ranking(replay: Replay, swept: SweepResult | None = None, mark_s: int = 30) 
         error = None if summary is None else summary.mean_speed_error_at_kmh.get(mark_s)
         if error is None or not math.isfinite(error):
             continue
-        drift = summary.mean_drift_at_m.get(mark_s, math.inf)
+        drift = summary.mean_drift_at_m.get(mark_s)
         entries.append(
-            {"method": name, "speed_error_kmh": _number(error), "drift_m": _number(drift)}
+            {
+                "method": name,
+                "speed_error_kmh": _number(error),
+                "drift_m": None if drift is None else _number(drift),
+            }
         )
-    entries.sort(key=lambda e: (round(e["speed_error_kmh"], 2), e["drift_m"] or math.inf))
+    entries.sort(
+        key=lambda e: (
+            round(e["speed_error_kmh"], 2),
+            math.inf if e["drift_m"] is None else e["drift_m"],
+        )
+    )
     return entries
 
 
@@ -306,12 +315,15 @@ def ranking_line(entries: list[dict], mark_s: int = 30) -> str:
     """`best: kf (1.87 km/h at 30 s, 25.3 m); hold 2.10 km/h is the baseline`."""
     if not entries:
         return f"no method has a score {mark_s} s into an outage"
+
+    def describe(entry: dict) -> str:
+        drift = entry["drift_m"]
+        where = "" if drift is None else f", drift {drift:.1f} m"
+        return f"{entry['speed_error_kmh']:.2f} km/h{where}"
+
     best = entries[0]
-    line = (
-        f"best at {mark_s} s into the outages: {best['method']} "
-        f"({best['speed_error_kmh']:.2f} km/h, drift {best['drift_m']:.1f} m)"
-    )
+    line = f"best at {mark_s} s into the outages: {best['method']} ({describe(best)})"
     hold = next((e for e in entries if e["method"] == "hold"), None)
     if hold is not None and hold is not best:
-        line += f"; baseline hold: {hold['speed_error_kmh']:.2f} km/h, {hold['drift_m']:.1f} m"
+        line += f"; baseline hold: {describe(hold)}"
     return line

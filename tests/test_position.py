@@ -176,3 +176,17 @@ def test_no_fix_at_all_and_bad_shapes():
     assert np.all(np.isnan(dr.east_m)) and np.all(np.isnan(dr.lat_deg))
     with pytest.raises(ValueError, match="one length"):
         dead_reckon(np.arange(5.0), np.ones(4), nan, nan, nan, np.zeros(n, bool))
+
+
+def test_course_from_the_track_when_the_log_has_none():
+    from gpsg_viz.method.position import to_lat_lon, track_course_deg
+
+    # north 10 m, then east 10 m, then a 1 m jitter (ignored), then south-west
+    east = np.array([0.0, 0.0, 10.0, 10.5, 0.5])
+    north = np.array([0.0, 10.0, 10.0, 10.0, 0.0])
+    lat, lon = to_lat_lon(east, north, 24.0, 121.0)
+    course = track_course_deg(lat, lon)
+    assert np.isnan(course[0])
+    np.testing.assert_allclose(course[1:4], [0.0, 90.0, 90.0], atol=1e-6)
+    # from (10, 10) to (0.5, 0): atan2(-9.5, -10) -> 223.53 degrees
+    assert course[4] == pytest.approx(np.degrees(np.arctan2(-9.5, -10.0)) % 360, abs=1e-3)

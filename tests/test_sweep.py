@@ -22,8 +22,21 @@ def sample_log():
 def test_windows_start_one_period_after_the_method_and_fit_the_log(sample_log):
     config = ReplayConfig(start_s=7.0)
     windows = sweep_windows(sample_log, config, every_s=10.0, length_s=30.0)
-    # 17, 27, ... while start + 30 <= 125 s: the last one starts at 87
-    assert windows == [(17.0 + 10 * i, 47.0 + 10 * i) for i in range(8)]
+    # 17, 27, ... while start + 30 <= 125 s: the last one starts at 87; each starts on a fix
+    expected = [(17.0 + 10 * i, 47.0 + 10 * i) for i in range(8)]
+    assert windows == [pytest.approx(w, abs=1e-5) for w in expected]
+
+
+def test_windows_start_on_a_fix_so_the_30_s_mark_exists(sample_log):
+    import dataclasses
+
+    # fixes at x.95 s, as phones log them: a window asked for at 17 s starts on the 17.95 s fix
+    fixes = dataclasses.replace(sample_log.fixes, time_s=sample_log.fixes.time_s + 0.95)
+    shifted = dataclasses.replace(sample_log, fixes=fixes)
+    windows = sweep_windows(shifted, ReplayConfig(start_s=7.0), every_s=10.0, length_s=30.0)
+    assert windows[0] == pytest.approx((17.95, 47.95), abs=1e-5)
+    result = sweep(shifted, ReplayConfig(gps_lag_s=5.0), windows)
+    assert all(30 in score.speed_error_at_kmh for score in result.methods["vd9"].scores)
 
 
 def test_each_window_is_scored_as_if_replayed_alone(sample_log):

@@ -132,3 +132,32 @@ def dead_reckon(
     else:
         east_m, north_m = np.full(time.shape, np.nan), np.full(time.shape, np.nan)
     return DeadReckoning(out_lat, out_lon, east_m, north_m, error_m)
+
+
+def track_course_deg(
+    lat_deg: np.ndarray, lon_deg: np.ndarray, min_step_m: float = 2.0
+) -> np.ndarray:
+    """Course over ground from successive fixes, for logs that give positions but no course.
+
+    The bearing from fix k-1 to fix k where the car moved at least `min_step_m`
+    (shorter steps are GPS noise at a standstill: the previous course holds);
+    NaN until the first such step.
+    """
+    lat = np.asarray(lat_deg, dtype=float)
+    lon = np.asarray(lon_deg, dtype=float)
+    course = np.full(lat.shape, np.nan)
+    last = np.nan
+    previous: int | None = None
+    for k in range(lat.size):
+        if not (np.isfinite(lat[k]) and np.isfinite(lon[k])):
+            course[k] = last
+            continue
+        if previous is not None:
+            east, north = local_east_north_m(lat[k], lon[k], lat[previous], lon[previous])
+            if np.hypot(east, north) >= min_step_m:
+                last = float(np.degrees(np.arctan2(east, north)) % 360.0)
+                previous = k
+        else:
+            previous = k
+        course[k] = last
+    return course

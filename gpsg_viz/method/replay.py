@@ -26,7 +26,7 @@ from gpsg_viz.method.orientation import (
     parse_forward,
     project,
 )
-from gpsg_viz.method.position import DeadReckoning, dead_reckon
+from gpsg_viz.method.position import DeadReckoning, dead_reckon, track_course_deg
 from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns, plan_predictions
 from gpsg_viz.method.scoring import OutageScore, score_outages
 
@@ -192,7 +192,10 @@ class FixTrack:
     @classmethod
     def shifted(cls, log: Log, lag_s: float) -> FixTrack:
         fixes, t = log.fixes, log.fixes.time_s
-        heading = np.radians(fixes.course_deg)  # shift the unit vector: 359 and 1 average to 0
+        course = fixes.course_deg
+        if not np.isfinite(course).any():  # e.g. phone exports: derive it from the track
+            course = np.where(fixes.valid, track_course_deg(fixes.lat_deg, fixes.lon_deg), np.nan)
+        heading = np.radians(course)  # shift the unit vector: 359 and 1 average to 0
         east = shift_gps(t, np.sin(heading), lag_s)
         north = shift_gps(t, np.cos(heading), lag_s)
         course = np.degrees(np.arctan2(east, north)) % 360.0

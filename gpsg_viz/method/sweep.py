@@ -10,6 +10,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+import numpy as np
+
 from gpsg_viz.config import Outage, ReplayConfig
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.replay import replay
@@ -41,10 +43,22 @@ class SweepResult:
 def sweep_windows(
     log: Log, config: ReplayConfig, every_s: float, length_s: float
 ) -> list[tuple[float, float]]:
-    """Windows of `length_s` every `every_s`, the first one period after the method's start."""
-    return sweep_outages(
+    """Windows of `length_s` every `every_s`, the first one period after the method's start.
+
+    Each window starts on a fix, so that "30 s into the outage" exists in a 30 s
+    outage even when the fixes do not fall on whole seconds (phones log them at
+    x.95 s); windows that no longer fit after that shift are dropped.
+    """
+    time_s = log.fixes.time_s
+    windows = []
+    for start_s, _ in sweep_outages(
         log.duration_s, every_s, length_s, first_s=config.start_s + every_s, allow_overlap=True
-    )
+    ):
+        first = int(np.searchsorted(time_s, start_s - 1e-9))
+        if first < time_s.size and time_s[first] + length_s <= time_s[-1] + 1e-9:
+            fix_s = float(time_s[first])
+            windows.append((fix_s, fix_s + length_s + 1e-6))
+    return windows
 
 
 def sweep(log: Log, config: ReplayConfig, windows: list[tuple[float, float]]) -> SweepResult:
