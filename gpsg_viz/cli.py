@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import os
 import signal
 import sys
 import traceback
@@ -15,7 +16,7 @@ from typing import Annotated
 import typer
 
 from gpsg_viz import __version__
-from gpsg_viz.atomic import atomic_output
+from gpsg_viz.atomic import atomic_output, check_output
 from gpsg_viz.config import (
     ALL_METHODS,
     DEFAULT_METHODS,
@@ -36,7 +37,10 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-_state = {"debug": False, "quiet": False}
+_state = {"debug": False, "quiet": False, "interrupted": False, "told": False}
+
+
+_notes: list[str] = []  # notices held back until the run succeeds (a refusal is one line)
 
 
 def _say(message: str) -> None:
@@ -44,22 +48,38 @@ def _say(message: str) -> None:
         typer.echo(message, err=True)
 
 
+def _note(message: str) -> None:
+    """A notice (skipped lines, warnings) shown once the run succeeded, never before an error."""
+    _notes.append(message)
+
+
+def _flush_notes() -> None:
+    while _notes:
+        _say(_notes.pop(0))
+
+
 @contextlib.contextmanager
 def _user_errors() -> Iterator[None]:
     """Turn the errors a user can act on into one line and exit 1; no traceback unless --debug."""
+    _notes.clear()
     try:
         yield
     except GpsgError as exc:
+        _notes.clear()
         if _state["debug"]:
             traceback.print_exc()
         typer.echo(f"gpsg-viz: error: {exc}", err=True)
         raise typer.Exit(1) from None
     except KeyboardInterrupt:
-        typer.echo("gpsg-viz: interrupted; no output was changed", err=True)
-        raise typer.Exit(130) from None
+        _notes.clear()
+        typer.echo(_INTERRUPTED_LINE, err=True)
+        _state["told"] = True
+        raise typer.Exit(INTERRUPTED_EXIT) from None
     except (typer.TyperException, typer.Exit, typer.Abort):
+        _notes.clear()
         raise  # usage errors (exit 2) and deliberate exits pass through
     except Exception as exc:  # a bug of ours: still one line, the traceback behind --debug
+        _notes.clear()
         if _state["debug"]:
             traceback.print_exc()
         typer.echo(
@@ -68,6 +88,7 @@ def _user_errors() -> Iterator[None]:
             err=True,
         )
         raise typer.Exit(1) from None
+    _flush_notes()
 
 
 def _file_sha256(path: Path) -> str:
@@ -293,12 +314,13 @@ def replay(
 def _read(path: Path, log_format: str | None):
     """Read a log and say what was skipped (first five, with line numbers)."""
     log = read_log(path, log_format)
+    _check_interrupted()  # a Ctrl-C swallowed while reading must not pass as a skipped line
     if log.diagnostics:
-        _say(f"{path}: {len(log.diagnostics)} of {log.lines_read} lines skipped:")
+        _note(f"{path}: {len(log.diagnostics)} of {log.lines_read} lines skipped:")
         for diagnostic in log.diagnostics[:5]:
-            _say(f"  line {diagnostic.line}: {diagnostic.reason}")
+            _note(f"  line {diagnostic.line}: {diagnostic.reason}")
         if len(log.diagnostics) > 5:
-            _say(f"  ... and {len(log.diagnostics) - 5} more (listed under /diagnostics)")
+            _note(f"  ... and {len(log.diagnostics) - 5} more (listed under /diagnostics)")
     return log
 
 
@@ -308,7 +330,7 @@ def _replay_and_sweep(log, config: ReplayConfig, swept: tuple[float, float] | No
 
     result = run_replay(log, config)
     for warning in result.warnings:
-        _say(f"{log.path}: warning: {warning}")
+        _note(f"{log.path}: warning: {warning}")
     sweep_result = None
     if swept is not None:
         windows = sweep_windows(log, config, *swept)
@@ -332,9 +354,13 @@ def _run_replay(
 ) -> None:
     from gpsg_viz.report import metrics_document, summary_rows, sweep_rows, text_table
 
+    for target in (save, metrics_json):  # before the work: a second output failing late
+        if target is not None:  # would leave the first one written
+            check_output(target)
     log = _read(path, log_format)
     sha256 = _file_sha256(path)
     result, sweep_result = _replay_and_sweep(log, config, swept)
+    _check_interrupted()
     if save is not None:
         from gpsg_viz.record import save_recording
 
@@ -343,6 +369,7 @@ def _run_replay(
         document = metrics_document(result, str(path), sha256, log.format, sweep_result)
         with atomic_output(metrics_json) as temporary:
             temporary.write_text(json.dumps(document, indent=2) + "\n")
+    _flush_notes()
     if not _state["quiet"]:
         typer.echo(text_table(*summary_rows(result)))
         if sweep_result is not None:
@@ -399,13 +426,16 @@ def compare(
         method, ALL_METHODS, start, bias, gps_lag, outage, no_predict, forward, no_grade
     )
     swept = _sweep_option(outage_every, outage_length)
-    if not outage and swept is None:
-        _say("no --outage or --outage-every given: nothing will be scored against withheld GPS")
     documents = []
     with _user_errors():
+        if not outage and swept is None:
+            _note(
+                "no --outage or --outage-every given: nothing will be scored against withheld GPS"
+            )
         for path in logs:
             log = _read(path, log_format)
             result, sweep_result = _replay_and_sweep(log, config, swept)
+            _flush_notes()
             ranked = ranking(result, sweep_result)
             if as_json:
                 sha256 = _file_sha256(path)
@@ -507,14 +537,51 @@ def simulate(
 
 
 def _terminate(signum: int, _frame: object) -> None:
-    """SIGTERM behaves like Ctrl-C, so temporary outputs are removed on the way out."""
+    """SIGINT and SIGTERM: KeyboardInterrupt, so temporary outputs are removed on the way out.
+
+    The flag stays set even when a library swallows the KeyboardInterrupt
+    (pynmea2 converts fields under a bare `except:`), and `_check_interrupted`
+    raises it again before any output is written.
+    """
+    _state["interrupted"] = True
     raise KeyboardInterrupt
 
 
+def _check_interrupted() -> None:
+    if _state["interrupted"]:
+        raise KeyboardInterrupt
+
+
+INTERRUPTED_EXIT = 130
+_INTERRUPTED_LINE = "gpsg-viz: interrupted; no output was changed"
+
+
+def _exit_interrupted() -> None:
+    """Say it once and exit 130 at once.
+
+    os._exit, not sys.exit: a KeyboardInterrupt that once passed through C code
+    evaluating Python (imports of numpy, pydantic) makes CPython end the
+    process with SIGINT after a clean sys.exit, whatever signal it was.
+    Temporary outputs are already removed on the way here.
+    """
+    for signum in (signal.SIGINT, signal.SIGTERM):  # exiting anyway: a second one waits
+        signal.signal(signum, signal.SIG_IGN)
+    if not _state["told"]:
+        typer.echo(_INTERRUPTED_LINE, err=True)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(INTERRUPTED_EXIT)
+
+
 def main() -> None:
-    signal.signal(signal.SIGTERM, _terminate)
-    try:
+    try:  # the handlers too: a signal can come while they are installed
+        signal.signal(signal.SIGINT, _terminate)
+        signal.signal(signal.SIGTERM, _terminate)
         app()
     except KeyboardInterrupt:
-        typer.echo("gpsg-viz: interrupted; no output was changed", err=True)
-        sys.exit(130)
+        _exit_interrupted()
+    except SystemExit as exc:
+        if exc.code == INTERRUPTED_EXIT:  # ours, or typer's when the signal came while parsing
+            _exit_interrupted()
+        raise

@@ -8,7 +8,7 @@ import re
 from dataclasses import asdict, dataclass, field
 
 DEFAULT_METHODS = ("vd:1", "vd:5", "vd:9", "ad")
-_METHOD_RE = re.compile(r"^(?P<kind>vd|ad)(?::(?P<threshold>[0-9]*\.?[0-9]+))?$")
+_METHOD_RE = re.compile(r"^(?P<kind>vd|ad)(?::(?P<threshold>[-+]?[0-9]*\.?[0-9]+))?$")
 ALL_METHODS = (*DEFAULT_METHODS, "kf", "hold")
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from pathlib import Path
 
@@ -23,8 +24,16 @@ FORMATS: dict[str, tuple[Callable[[bytes], bool], Reader]] = {
 __all__ = ["FORMATS", "AccelSamples", "Diagnostic", "Fixes", "Log", "parse_axis", "read_log"]
 
 
-def read_log(path: Path | str, format: str | None = None) -> Log:
-    """Read any supported log; the format is detected from the content unless named."""
+def read_log(
+    path: Path | str,
+    format: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Log:
+    """Read any supported log; the format is detected from the content unless named.
+
+    `progress(bytes_done, bytes_total)` is passed to readers that report progress
+    (the native reader, after every block); others ignore it.
+    """
     path = Path(path)
     if not path.exists():
         raise LogFormatError("no such file", path)
@@ -41,9 +50,15 @@ def read_log(path: Path | str, format: str | None = None) -> Log:
         if format not in FORMATS:
             known = ", ".join(sorted(FORMATS))
             raise LogFormatError(f"unknown format {format!r} (known: {known})", path)
-        return FORMATS[format][1](path)
+        return _run(FORMATS[format][1], path, progress)
     for sniff, reader in FORMATS.values():
         if sniff(head):
-            return reader(path)
+            return _run(reader, path, progress)
     known = ", ".join(sorted(FORMATS))
     raise LogFormatError(f"not a log of any known format ({known})", path)
+
+
+def _run(reader: Reader, path: Path, progress: Callable[[int, int], None] | None) -> Log:
+    if progress is not None and "progress" in inspect.signature(reader).parameters:
+        return reader(path, progress=progress)
+    return reader(path)

@@ -52,6 +52,7 @@ from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.model import Diagnostic, Log
 from gpsg_viz.logs.timeline import (
     G_MS2,
+    MAX_ACCEL,
     SPEED_TO_KMH,
     FixColumns,
     build_log,
@@ -573,6 +574,7 @@ class _Rows:
         self.needed = max(found.values()) + 1
         # gathered
         self.t = array("d")
+        self.t_line = array("q")  # line of each sample
         self.acc = array("d")
         self.fixes = FixColumns.empty()
         self.fix_row: list[int] = []  # index of the used row each fix came from
@@ -624,6 +626,8 @@ class _Rows:
                 number = parse_number(value)
                 if number is None:
                     return f"accelerometer value is not a number ({self.header[i]!r}: {value!r})"
+                if abs(number) > MAX_ACCEL:
+                    return f"accelerometer value is out of range ({self.header[i]!r}: {value!r})"
                 accel.append(number)
         gps_text = tuple(fields[i].strip() for i in self.fix_idx)
         gps: dict[str, float | None] | None = None
@@ -643,6 +647,7 @@ class _Rows:
         # the row is good: use it whole
         if accel is not None:
             self.t.append(time)
+            self.t_line.append(line_no)
             self.acc.extend(accel)
         if gps is None:
             self.blank_since_fix = True
@@ -724,6 +729,7 @@ class _Rows:
             format_name=FORMAT_NAME,
             fixes=self.fixes,
             sample_time=np.frombuffer(self.t, dtype=np.float64),
+            sample_line=np.frombuffer(self.t_line, dtype=np.int64),
             counts=acc * factor,
             diagnostics=self.diagnostics,
             metadata=metadata,

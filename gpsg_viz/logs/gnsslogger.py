@@ -41,6 +41,7 @@ from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.model import Diagnostic, Log
 from gpsg_viz.logs.timeline import (
     G_MS2,
+    MAX_ACCEL,
     FixColumns,
     build_log,
     check_counts_per_g,
@@ -311,6 +312,9 @@ class _State:
                     name = layout.name(f"b{a}")
                     return f"{row_type} bias is not a number ({name!r}: {bias_text!r})"
                 value -= bias or 0.0
+            if not abs(value) <= MAX_ACCEL:
+                name = layout.name(f"a{a}")
+                return f"{row_type} value is out of range ({name!r}: {text!r})"
             values.append(value)
         samples = self.samples[row_type]
         samples.utc_ms.append(times[0])
@@ -360,6 +364,7 @@ class _State:
             format_name=FORMAT_NAME,
             fixes=fixes,
             sample_time=sample_time[sample_ok],
+            sample_line=np.frombuffer(samples.line, dtype=np.int64)[sample_ok],
             counts=values / G_MS2 * counts_per_g,
             diagnostics=self.diagnostics,
             metadata=self.metadata,

@@ -1,16 +1,28 @@
 """Reader for the native log format (recordings/README.md): NMEA RMC fixes and `$PGACC` samples.
 
-The reader streams the file line by line; bad lines become counted diagnostics
-with their line numbers, never exceptions, so one corrupt byte does not lose a drive.
+Day-long 125 Hz logs have ~10 M `$PGACC` lines, so the file is read in binary
+blocks of a few MB, and per block numpy finds the line ends, verifies the
+checksums and takes the integer fields of every plain `$PGACC` line at once.
+Every other line (RMC fixes, comments, garbage, and any `$PGACC` line that is
+not exactly `$PGACC,` + 3 or 4 integers + a correct `*hh`) goes through the
+per-line path: pynmea2 with the declarative GACC class (sentences.py), which
+stays the format's specification; the block path returns what it would. Bad
+lines become counted diagnostics with their line numbers, never exceptions, so
+one corrupt byte does not lose a drive. Memory stays bounded: one block of text
+at a time, samples kept as compact numpy blocks until the end.
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import math
+import os
 import re
-from collections.abc import Iterator
+from collections import deque
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 import pynmea2
@@ -22,6 +34,32 @@ from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log, parse_axis
 FORMAT_NAME = "native"
 KNOTS_TO_KMH = 1.852
 MAX_LINE_BYTES = 4096
+BLOCK_BYTES = 256 << 10  # bytes read per block: ~10k lines of 125 Hz log (cache-sized)
+FAST_MAX_LINE = 80  # longest `$PGACC` line text (without line end) the block path takes
+_PREFIX = b"$PGACC,"
+_FAST_MIN_LINE = len(_PREFIX) + len("0,0,0*00")
+_WORKERS = max(1, min(2, os.cpu_count() or 1))  # threads for the blocks' numpy part
+_AHEAD = 4  # blocks parsed ahead of the one being taken in order
+_MIN_SAMPLE_LINE = len("$PGACC,0,0,0*00")  # the shortest line that is a sample
+_MAX_RESERVE = 1 << 26  # rows reserved up front at most (2.7 GB of address space, not memory)
+_PENDING_FLUSH = 1 << 16  # per-line samples gathered before they become a numpy block
+_NL, _CR, _COMMA, _STAR, _MINUS, _ZERO = b"\n\r,*-0"
+_HEX_VALUE = np.full(256, 255, dtype=np.uint8)
+_HEX_VALUE[np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8)] = np.arange(16)
+_HEX_VALUE[np.frombuffer(b"abcdef", dtype=np.uint8)] = np.arange(10, 16)
+# SWAR (eight ASCII bytes in one uint64) constants, little-endian: first byte lowest
+_SWAR_DIGITS = 8
+_LOW7 = np.uint64((1 << 56) - 1)
+_PREFIX_WORD = np.uint64(int.from_bytes(_PREFIX, "little"))
+_ASCII_ZEROS = np.uint64(0x3030303030303030)
+_DIGIT_CARRY = np.uint64(0x7676767676767676)  # + a byte > 9 sets its high bit
+_HIGH_BITS = np.uint64(0x8080808080808080)
+_DROP_BITS = np.array([8 * (8 - w) if w else 63 for w in range(9)], dtype=np.uint64)
+_SWAR_MASK = np.uint64(0x000000FF000000FF)
+_SWAR_MUL1 = np.uint64(100 + (1_000_000 << 32))
+_SWAR_MUL2 = np.uint64(1 + (10_000 << 32))
+_INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
+_NMEA_GETATTR = pynmea2.NMEASentence.__getattr__
 _METADATA_RE = re.compile(r"^#\s*([A-Za-z_][\w.-]*)\s*:\s*(.*?)\s*$")
 
 
@@ -42,29 +80,42 @@ class _FixBuilder:
         self.lon_deg: list[float] = []
         self.line: list[int] = []
         self._last_date: dt.date | None = None
+        self._dates: dict[str, object] = {}  # raw ddmmyy -> msg.datestamp (strptime is slow)
 
     def add(self, msg: pynmea2.RMC, line_no: int) -> str | None:
         """Add one RMC sentence; return a reason when it cannot be placed in time."""
-        time_of_day = msg.timestamp
+        time_of_day = _field(msg, "timestamp")
         if not isinstance(time_of_day, dt.time):
             return "RMC without a valid UTC time"
-        date = msg.datestamp if isinstance(msg.datestamp, dt.date) else None
+        time_of_day = time_of_day.replace(tzinfo=None)  # UTC; naive, like self.utc
+        raw_date = msg.data[8] if len(msg.data) > 8 else ""
+        datestamp = self._dates.get(raw_date, self._dates)
+        if datestamp is self._dates:  # not seen yet
+            if len(self._dates) > 1000:
+                self._dates.clear()
+            datestamp = self._dates[raw_date] = _field(msg, "datestamp")
+        date = datestamp if isinstance(datestamp, dt.date) else None
         if date is None:
             date = self._last_date or dt.date(2000, 1, 1)
             if self.utc and time_of_day < self.utc[-1].time():
                 date += dt.timedelta(days=1)  # midnight rollover without a date field
         self._last_date = date
-        utc = dt.datetime.combine(date, time_of_day.replace(tzinfo=None))
+        utc = dt.datetime.combine(date, time_of_day)
         if self.utc and utc <= self.utc[-1]:
             return f"fix at {utc.isoformat()} does not come after the previous fix"
-        valid = msg.status == "A" and getattr(msg, "mode_indicator", None) != "N"
-        speed_knots = _as_float(msg.spd_over_grnd)
+        valid = _field(msg, "status") == "A" and _field(msg, "mode_indicator", None) != "N"
         self.utc.append(utc)
         self.valid.append(valid)
-        self.speed_kmh.append(speed_knots * KNOTS_TO_KMH if valid else math.nan)
-        self.course_deg.append(_as_float(msg.true_course) if valid else math.nan)
-        self.lat_deg.append(_coordinate(msg, "latitude") if valid else math.nan)
-        self.lon_deg.append(_coordinate(msg, "longitude") if valid else math.nan)
+        if valid:
+            self.speed_kmh.append(_as_float(_field(msg, "spd_over_grnd")) * KNOTS_TO_KMH)
+            self.course_deg.append(_as_float(_field(msg, "true_course")))
+            self.lat_deg.append(_coordinate(msg, "lat", "lat_dir", "N", "S"))
+            self.lon_deg.append(_coordinate(msg, "lon", "lon_dir", "E", "W"))
+        else:
+            self.speed_kmh.append(math.nan)
+            self.course_deg.append(math.nan)
+            self.lat_deg.append(math.nan)
+            self.lon_deg.append(math.nan)
         self.line.append(line_no)
         return None
 
@@ -88,100 +139,460 @@ def _as_float(value: object) -> float:
     return math.nan
 
 
-def _coordinate(msg: pynmea2.RMC, name: str) -> float:
+_MISSING = object()
+
+
+def _field(msg: pynmea2.NMEASentence, name: str, default: object = _MISSING) -> object:
+    """`getattr(msg, name[, default])` for a declared field, as pynmea2 types it.
+
+    Calls pynmea2's own `__getattr__` directly: the plain `msg.name` first
+    fails the normal attribute lookup (raising and catching an AttributeError)
+    before pynmea2 answers, which costs more than the answer at 86 400 fixes a day.
+    """
     try:
-        return float(getattr(msg, name))
+        return _NMEA_GETATTR(msg, name)
+    except AttributeError:
+        if default is _MISSING:
+            raise
+        return default
+
+
+def _coordinate(msg: pynmea2.RMC, value: str, hemisphere: str, plus: str, minus: str) -> float:
+    """pynmea2's `LatLonFix.latitude` / `.longitude` as a float, NaN where it is not a number."""
+    try:
+        degrees = pynmea2.nmea_utils.dm_to_sd(_field(msg, value))
     except (ValueError, TypeError):
         return math.nan
+    side = _field(msg, hemisphere)
+    return float(+degrees if side == plus else -degrees if side == minus else 0.0)
 
 
-def _lines(path: Path) -> Iterator[tuple[int, bytes]]:
-    """Yield (1-based line number, raw bytes) without trusting the file's encoding."""
+def read_native(
+    path: Path,
+    progress: Callable[[int, int], None] | None = None,
+    *,
+    block_bytes: int = BLOCK_BYTES,
+    fast: bool = True,
+) -> Log:
+    """Read a native log into a `Log`, skipping (and counting) lines it cannot use.
+
+    `progress(bytes_done, bytes_total)` is called after every block. `fast=False`
+    reads line by line through pynmea2 alone: the reference the block reader
+    must match exactly (same `Log`, same diagnostics), kept for tests.
+    """
     with path.open("rb") as handle:
-        yield from enumerate(handle, start=1)
+        total = os.fstat(handle.fileno()).st_size
+        state = _State(total)
+        if fast:
+            _read_blocks(handle, state, max(1, int(block_bytes)), progress, total)
+        else:
+            for raw in handle:
+                state.line(raw)
+            if progress is not None:
+                progress(total, total)
+    return state.finish(path)
 
 
-def read_native(path: Path) -> Log:
-    """Read a native log into a `Log`, skipping (and counting) lines it cannot use."""
-    fixes = _FixBuilder()
-    counts: list[tuple[int, int, int]] = []
-    ticks: list[int | None] = []
-    sample_epoch: list[int] = []
-    metadata: dict[str, str] = {}
-    diagnostics: list[Diagnostic] = []
-    line_no = 0
+class _State:
+    """What the reader has gathered so far: fixes, metadata, diagnostics, sample blocks."""
 
-    for line_no, raw in _lines(path):
-        if len(raw) > MAX_LINE_BYTES:
-            diagnostics.append(Diagnostic(line_no, f"line of {len(raw)} bytes is too long"))
-            continue
-        if b"\x00" in raw:
-            diagnostics.append(Diagnostic(line_no, "NUL bytes in line"))
-            continue
-        try:
-            text = raw.decode("ascii").strip()
-        except UnicodeDecodeError:
-            diagnostics.append(Diagnostic(line_no, "non-ASCII bytes in line"))
-            continue
-        if not text:
-            continue
-        if text.startswith("#"):
-            match = _METADATA_RE.match(text)
-            if match:
-                metadata[match.group(1).lower()] = match.group(2)
-            continue
-        if not text.startswith("$"):
-            diagnostics.append(Diagnostic(line_no, "not an NMEA sentence or comment"))
-            continue
-        try:
-            msg = pynmea2.parse(text, check=True)
-        except pynmea2.ChecksumError as exc:
-            diagnostics.append(Diagnostic(line_no, _checksum_reason(exc, text)))
-            continue
-        except pynmea2.SentenceTypeError:
-            continue  # a well-formed sentence we do not use (GSV, GSA, ...)
-        except (pynmea2.ParseError, ValueError) as exc:
-            diagnostics.append(Diagnostic(line_no, f"unparsable sentence ({exc.args[0]})"))
-            continue
-        if isinstance(msg, sentences.GACC):
-            reason = _add_sample(msg, counts, ticks)
-            if reason:
-                diagnostics.append(Diagnostic(line_no, reason))
+    def __init__(self, file_bytes: int) -> None:
+        self.fixes = _FixBuilder()
+        self.metadata: dict[str, str] = {}
+        self.diagnostics: list[Diagnostic] = []
+        self.line_no = 0  # lines seen so far (1-based number of the last one)
+        # The samples, in arrays filled in place. A sample line takes at least 15 bytes,
+        # so the file's size bounds their number: reserved, not touched, so memory is
+        # only what the samples fill; grown (`ndarray.resize`: realloc) past _MAX_RESERVE
+        # and shrunk to fit at the end.
+        capacity = min(file_bytes // _MIN_SAMPLE_LINE + 1, _MAX_RESERVE)
+        self.counts = np.empty((capacity, 3), dtype=np.float64)
+        self.ticks = np.empty(capacity, dtype=np.int64)
+        self.epochs = np.empty(capacity, dtype=np.int64)
+        self.n_samples = 0
+        self.missing_ticks = 0
+        # samples of the per-line path not yet flushed into a block
+        self._pending: list[tuple[int, int, int, int | None]] = []
+        self._pending_epoch: list[int] = []
+
+    def line(self, raw: bytes) -> None:
+        """One line through the per-line path (pynmea2), in file order."""
+        self.line_no += 1
+        sample = _parse_line(raw, self.line_no, self.fixes, self.metadata, self.diagnostics)
+        if sample is not None:
+            self._pending.append(sample)
+            self._pending_epoch.append(len(self.fixes.utc))
+            if len(self._pending) >= _PENDING_FLUSH:
+                self._flush_pending()
+
+    def overlong(self, length: int) -> None:
+        """A line too long to keep, of which only the length was counted."""
+        self.line_no += 1
+        self.diagnostics.append(Diagnostic(self.line_no, f"line of {length} bytes is too long"))
+
+    def _flush_pending(self) -> None:
+        if not self._pending:
+            return
+        counts = np.array([s[:3] for s in self._pending], dtype=np.float64)
+        tick = np.array([0 if s[3] is None else s[3] for s in self._pending], dtype=np.int64)
+        self.missing_ticks += sum(s[3] is None for s in self._pending)
+        self._add(counts, tick, np.array(self._pending_epoch, dtype=np.int64))
+        self._pending.clear()
+        self._pending_epoch.clear()
+
+    def _add(self, counts: np.ndarray, tick: np.ndarray, epoch: np.ndarray) -> None:
+        lo, hi = self.n_samples, self.n_samples + counts.shape[0]
+        if hi > self.ticks.shape[0]:
+            self._resize(max(hi, 2 * self.ticks.shape[0]))
+        self.counts[lo:hi] = counts
+        self.ticks[lo:hi] = tick
+        self.epochs[lo:hi] = epoch
+        self.n_samples = hi
+
+    def _resize(self, rows: int) -> None:
+        """Grow or shrink the sample arrays in place (no copy where realloc can move pages)."""
+        self.counts.resize((rows, 3), refcheck=False)
+        self.ticks.resize(rows, refcheck=False)
+        self.epochs.resize(rows, refcheck=False)
+
+    def block(self, data: bytes, prepared: _Prepared) -> None:
+        """Every line of a block of whole lines, in order, its `$PGACC` lines already parsed."""
+        self._flush_pending()
+        starts, newline, fast, counts, tick, has_tick = prepared
+
+        first_line = self.line_no + 1
+        fixes_before = len(self.fixes.utc)
+        fix_rows: list[int] = []
+        slow_rows: list[int] = []
+        slow_samples: list[tuple[int, int, int, int | None]] = []
+        slow = np.ones(newline.size, dtype=bool)
+        slow[fast] = False
+        slow &= newline > starts  # a bare "\\n" is an empty line: counted, nothing to read
+        slow_at = np.flatnonzero(slow)
+        for row, begin, stop in zip(
+            slow_at.tolist(), starts[slow_at].tolist(), newline[slow_at].tolist(), strict=True
+        ):
+            n_fixes = len(self.fixes.utc)
+            sample = _parse_line(
+                data[begin : stop + 1],
+                first_line + row,
+                self.fixes,
+                self.metadata,
+                self.diagnostics,
+            )
+            if sample is not None:
+                slow_rows.append(row)
+                slow_samples.append(sample)
+            elif len(self.fixes.utc) > n_fixes:
+                fix_rows.append(row)
+        self.line_no += newline.size
+
+        rows = fast
+        if slow_samples:
+            rows = np.concatenate([fast, np.array(slow_rows, dtype=fast.dtype)])
+            extra = np.array([s[:3] for s in slow_samples], dtype=np.float64)
+            counts = np.concatenate([counts, extra])
+            extra_tick = [0 if s[3] is None else s[3] for s in slow_samples]
+            tick = np.concatenate([tick, np.array(extra_tick, dtype=np.int64)])
+            has_tick = np.concatenate([has_tick, [s[3] is not None for s in slow_samples]])
+            order = np.argsort(rows, kind="stable")
+            rows, counts, tick, has_tick = rows[order], counts[order], tick[order], has_tick[order]
+        epoch = fixes_before + np.searchsorted(np.array(fix_rows, dtype=np.int64), rows)
+        self.missing_ticks += int(has_tick.size - np.count_nonzero(has_tick))
+        self._add(counts, tick, epoch)
+
+    def finish(self, path: Path) -> Log:
+        self._flush_pending()
+        if self.line_no == 0:
+            raise LogFormatError("the file is empty", path)
+        fix_arrays = self.fixes.build()
+        if len(fix_arrays) == 0:
+            raise LogFormatError("no RMC fix in the log: GPS is required", path)
+        if self.n_samples == 0:
+            raise LogFormatError("no $PGACC accelerometer sample in the log", path)
+        counts_per_g, forward_axis = _device_metadata(self.metadata, path)
+        self._resize(self.n_samples)
+        counts, epoch, tick = self.counts, self.epochs, self.ticks
+        if self.missing_ticks:
+            tick = None
+        accel = AccelSamples(
+            counts=counts,
+            time_s=sample_times(fix_arrays.time_s, epoch, tick),
+            epoch=epoch,
+            tick_ms=tick,
+        )
+        return Log(
+            path=str(path),
+            format=FORMAT_NAME,
+            fixes=fix_arrays,
+            accel=accel,
+            counts_per_g=counts_per_g,
+            forward_axis=forward_axis,
+            metadata=self.metadata,
+            diagnostics=tuple(self.diagnostics),
+            lines_read=self.line_no,
+        )
+
+
+def _read_blocks(
+    handle: BinaryIO,
+    state: _State,
+    block_bytes: int,
+    progress: Callable[[int, int], None] | None,
+    total: int,
+) -> None:
+    """Feed the file to `state` in file order, block by block.
+
+    The vectorised part of each block (`_prepare`, numpy, which releases the
+    GIL) runs on worker threads a few blocks ahead, while this thread takes the
+    per-line lines (pynmea2, Python) of the blocks before, in order.
+    """
+    ahead: deque[tuple[str, object, Future[_Prepared] | None]] = deque()
+    with ThreadPoolExecutor(max_workers=_WORKERS) as pool:
+        for kind, item in _pieces(handle, block_bytes):
+            job = None
+            if kind == "block":
+                data, n_bytes = item
+                job = pool.submit(_prepare, data, n_bytes)
+                item = data
+            ahead.append((kind, item, job))
+            while len(ahead) > _AHEAD or (ahead and ahead[0][2] is None):
+                _apply(state, *ahead.popleft(), progress, total)
+        while ahead:
+            _apply(state, *ahead.popleft(), progress, total)
+
+
+def _apply(
+    state: _State,
+    kind: str,
+    item: object,
+    job: Future[_Prepared] | None,
+    progress: Callable[[int, int], None] | None,
+    total: int,
+) -> None:
+    if kind == "block":
+        assert job is not None
+        state.block(item, job.result())
+    elif kind == "overlong":
+        state.overlong(item)
+    elif kind == "line":
+        state.line(item)
+    elif kind == "done" and progress is not None:
+        progress(item, total)
+
+
+def _pieces(handle: BinaryIO, block_bytes: int) -> Iterator[tuple[str, object]]:
+    """The file as ("block", (data, n_bytes)) of whole lines, ("overlong", length),
+    ("line", raw) for a last line without its end, and ("done", bytes read so far).
+
+    A line never splits across blocks. A line longer than MAX_LINE_BYTES is only
+    measured, never held, so a file without line ends cannot fill the memory.
+    """
+    carry = b""  # the start of a line that continues in the next chunk
+    skipping = -1  # bytes so far of an over-long line being skipped; -1: none
+    done = 0
+    while chunk := handle.read(block_bytes):
+        done += len(chunk)
+        if skipping >= 0:
+            cut = chunk.find(b"\n")
+            if cut < 0:
+                skipping += len(chunk)
+                chunk = b""
             else:
-                sample_epoch.append(len(fixes.utc))
-        elif isinstance(msg, pynmea2.RMC):
-            reason = fixes.add(msg, line_no)
-            if reason:
-                diagnostics.append(Diagnostic(line_no, reason))
+                yield "overlong", skipping + cut + 1
+                skipping = -1
+                chunk = chunk[cut + 1 :]
+        if chunk:
+            data = carry + chunk if carry else chunk
+            last = data.rfind(b"\n")
+            if last >= 0:
+                yield "block", (data, last + 1)
+            carry = data[last + 1 :]
+            if len(carry) > MAX_LINE_BYTES:
+                skipping, carry = len(carry), b""
+        yield "done", done
+    if skipping >= 0:
+        yield "overlong", skipping
+    elif carry:
+        yield "line", carry  # the last line, cut short of its line end
 
-    if line_no == 0:
-        raise LogFormatError("the file is empty", path)
-    fix_arrays = fixes.build()
-    if len(fix_arrays) == 0:
-        raise LogFormatError("no RMC fix in the log: GPS is required", path)
-    if not counts:
-        raise LogFormatError("no $PGACC accelerometer sample in the log", path)
 
-    counts_per_g, forward_axis = _device_metadata(metadata, path)
-    epoch = np.array(sample_epoch, dtype=np.int64)
-    tick = None if any(t is None for t in ticks) else np.array(ticks, dtype=np.int64)
-    accel = AccelSamples(
-        counts=np.array(counts, dtype=np.float64),
-        time_s=sample_times(fix_arrays.time_s, epoch, tick),
-        epoch=epoch,
-        tick_ms=tick,
-    )
-    return Log(
-        path=str(path),
-        format=FORMAT_NAME,
-        fixes=fix_arrays,
-        accel=accel,
-        counts_per_g=counts_per_g,
-        forward_axis=forward_axis,
-        metadata=metadata,
-        diagnostics=tuple(diagnostics),
-        lines_read=line_no,
-    )
+_Prepared = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _prepare(data: bytes, n_bytes: int) -> _Prepared:
+    """A block's line starts and ends, and its plain `$PGACC` lines parsed (thread-safe)."""
+    buf = np.frombuffer(data, dtype=np.uint8, count=n_bytes)
+    newline = np.flatnonzero(buf == _NL)
+    starts = np.empty_like(newline)
+    starts[:1] = 0
+    starts[1:] = newline[:-1] + 1
+    return (starts, newline, *_fast_pgacc(buf, starts, newline))
+
+
+def _fast_pgacc(
+    buf: np.ndarray, starts: np.ndarray, newline: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The `$PGACC` lines of a block that need no per-line parse, parsed at once.
+
+    A line qualifies when it is exactly `$PGACC,` + three or four fields of
+    `-?[0-9]{1,16}` + `*hh` with the right checksum, then `\\n` or `\\r\\n`: then
+    pynmea2 + GACC would return just these integers, and so does this. Returns
+    (rows of those lines in the block, counts (m, 3) float64, tick (m,) int64,
+    whether the line had a tick (m,) bool).
+
+    Every step works on the whole block: the line's fixed parts are checked
+    through 8-byte words, the checksum is one `reduceat`, and every field
+    (the bytes between two separators `,` or `*`) of the block is parsed in one
+    go; a line then takes its fields from its own run of separators.
+    """
+    none = np.zeros(0, dtype=np.int64)
+    empty = none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool)
+    if buf.size < _FAST_MIN_LINE + 1:
+        return empty
+    words = _words(buf)
+    last_word = words.size - 1
+    end = newline - ((newline > starts) & (buf[np.maximum(newline - 1, 0)] == _CR))
+    length = end - starts  # text without "\\r\\n"
+    ok = (length >= _FAST_MIN_LINE) & (length <= FAST_MAX_LINE)
+    ok &= (words[np.minimum(starts, last_word)] & _LOW7) == _PREFIX_WORD
+    tail = words[np.clip(end - 8, 0, last_word)] >> np.uint64(40)  # "*", then 2 hex digits
+    ok &= (tail & np.uint64(0xFF)) == _STAR
+    hex_hi = _HEX_VALUE[((tail >> np.uint64(8)) & np.uint64(0xFF)).astype(np.uint8)]
+    hex_lo = _HEX_VALUE[(tail >> np.uint64(16)).astype(np.uint8)]
+    ok &= (hex_hi | hex_lo) < 16
+    # checksum: XOR of the bytes between "$" and "*", one reduceat over the block
+    bounds = np.empty(2 * starts.size, dtype=np.int64)
+    bounds[0::2] = np.minimum(starts + 1, buf.size - 1)  # (an empty last line: no "$")
+    bounds[1::2] = np.maximum(end - 3, 0)
+    xor = np.bitwise_xor.reduceat(buf, bounds)[0::2]
+    ok &= xor == ((hex_hi << np.uint8(4)) | hex_lo)
+
+    # separators: a qualifying line has one "*" (its checksum's) and 3 or 4 commas
+    # (the prefix's, then one after each field but the last); the first is the
+    # prefix's comma, the last the "*" (only hex digits follow it)
+    comma = buf == _COMMA
+    star = buf == _STAR
+    sep = np.flatnonzero(comma | star)
+    if sep.size < 4:
+        return empty
+    first = np.searchsorted(sep, starts)  # index in `sep` of the line's first separator
+    n_sep = np.diff(first, append=sep.size)
+    with_tick = n_sep == 5
+    ok &= with_tick | (n_sep == 4)
+    # stars per line (uint8 wraps, but only on lines far longer than FAST_MAX_LINE)
+    ok &= np.add.reduceat(star.view(np.uint8), starts, dtype=np.uint8) == 1
+    # every field of the block (from one separator to the next), as integers at once
+    value, is_int = _parse_fields(buf, words, sep)
+    top = value.size - 1
+    f0, f1, f2, f3 = (np.minimum(first + k, top) for k in range(4))
+    ok &= is_int[f0] & is_int[f1] & is_int[f2] & (is_int[f3] | ~with_tick)
+    rows = np.flatnonzero(ok)
+    first = first[rows]
+    with_tick = with_tick[rows]
+    counts = np.empty((rows.size, 3), dtype=np.float64)
+    for axis in range(3):
+        counts[:, axis] = value[first + axis]
+    tick = np.where(with_tick, value[np.minimum(first + 3, top)], 0)
+    return rows, counts, tick, with_tick
+
+
+def _words(buf: np.ndarray) -> np.ndarray:
+    """words[i] = the 8 bytes buf[i : i+8] as one little-endian uint64 (a view, no copy)."""
+    return np.ndarray(shape=(buf.size - 7,), dtype="<u8", buffer=buf, strides=(1,))
+
+
+def _parse_fields(
+    buf: np.ndarray, words: np.ndarray, sep: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each field buf[sep[i]+1 : sep[i+1]] as `-?[0-9]{1,16}`: (values int64, field was one).
+
+    Eight digits at a time in one uint64 (SWAR): the 8 bytes that end the
+    field are checked to be digits and combined with three multiplications.
+    """
+    stop = sep[1:]
+    width = np.diff(sep) - 1
+    minus = np.flatnonzero(buf == _MINUS)  # few: a "-" counts only as a field's first byte
+    field = np.searchsorted(sep, minus) - 1
+    inside = (field >= 0) & (field < width.size)
+    field, minus = field[inside], minus[inside]
+    negative = field[minus == sep[field] + 1]
+    width[negative] -= 1
+    ok = (width >= 1) & (width <= 2 * _SWAR_DIGITS)
+    value, low_ok = _eight_digits(words[np.maximum(stop - 8, 0)], np.minimum(width, 8))
+    ok &= low_ok
+    long = np.flatnonzero(ok & (width > 8))
+    if long.size:  # rare: more than eight digits
+        high, high_ok = _eight_digits(words[np.maximum(stop[long] - 16, 0)], width[long] - 8)
+        value[long] += high * 10**8
+        ok[long] &= high_ok
+    value[negative] *= -1
+    return value, ok
+
+
+def _eight_digits(word: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The last `width` (0..8) bytes of each word as a number, and whether all are digits."""
+    digits = word ^ _ASCII_ZEROS  # "0".."9" -> 0..9, byte by byte (no borrow, unlike "-")
+    drop = _DROP_BITS[width]  # the bytes before the field: the word's low ones
+    digits >>= drop
+    digits <<= drop
+    ok = ((digits | (digits + _DIGIT_CARRY)) & _HIGH_BITS) == 0  # every byte <= 9
+    digits = digits * np.uint64(10) + (digits >> np.uint64(8))
+    digits = (
+        (digits & _SWAR_MASK) * _SWAR_MUL1 + ((digits >> np.uint64(16)) & _SWAR_MASK) * _SWAR_MUL2
+    ) >> np.uint64(32)
+    return digits.astype(np.int64), ok
+
+
+def _parse_line(
+    raw: bytes,
+    line_no: int,
+    fixes: _FixBuilder,
+    metadata: dict[str, str],
+    diagnostics: list[Diagnostic],
+) -> tuple[int, int, int, int | None] | None:
+    """One line by pynmea2: a fix, metadata or a diagnostic is recorded; a sample is returned."""
+    if len(raw) > MAX_LINE_BYTES:
+        diagnostics.append(Diagnostic(line_no, f"line of {len(raw)} bytes is too long"))
+        return None
+    if b"\x00" in raw:
+        diagnostics.append(Diagnostic(line_no, "NUL bytes in line"))
+        return None
+    try:
+        text = raw.decode("ascii").strip()
+    except UnicodeDecodeError:
+        diagnostics.append(Diagnostic(line_no, "non-ASCII bytes in line"))
+        return None
+    if not text:
+        return None
+    if text.startswith("#"):
+        match = _METADATA_RE.match(text)
+        if match:
+            metadata[match.group(1).lower()] = match.group(2)
+        return None
+    if not text.startswith("$"):
+        diagnostics.append(Diagnostic(line_no, "not an NMEA sentence or comment"))
+        return None
+    try:
+        msg = pynmea2.parse(text, check=True)
+    except pynmea2.ChecksumError as exc:
+        diagnostics.append(Diagnostic(line_no, _checksum_reason(exc, text)))
+        return None
+    except pynmea2.SentenceTypeError:
+        return None  # a well-formed sentence we do not use (GSV, GSA, ...)
+    except (pynmea2.ParseError, ValueError) as exc:
+        diagnostics.append(Diagnostic(line_no, f"unparsable sentence ({exc.args[0]})"))
+        return None
+    if isinstance(msg, sentences.GACC):
+        sample, reason = _sample(msg)
+        if reason:
+            diagnostics.append(Diagnostic(line_no, reason))
+        return sample
+    if isinstance(msg, pynmea2.RMC):
+        reason = fixes.add(msg, line_no)
+        if reason:
+            diagnostics.append(Diagnostic(line_no, reason))
+    return None
 
 
 def _checksum_reason(exc: pynmea2.ChecksumError, text: str) -> str:
@@ -190,16 +601,21 @@ def _checksum_reason(exc: pynmea2.ChecksumError, text: str) -> str:
     return f"bad checksum ({exc.args[0]})"
 
 
-def _add_sample(msg: sentences.GACC, counts: list, ticks: list) -> str | None:
+def _sample(msg: sentences.GACC) -> tuple[tuple[int, int, int, int | None] | None, str | None]:
+    """(x, y, z, tick or None) of a GACC sentence, or the reason it cannot be used."""
     values = (msg.x_counts, msg.y_counts, msg.z_counts)
     if len(msg.data) < 4 or not all(isinstance(v, int) for v in values):
-        return "$PGACC needs three integer counts"
+        return None, "$PGACC needs three integer counts"
     tick = msg.tick_ms if len(msg.data) > 4 else None
     if tick is not None and not isinstance(tick, int):
-        return "$PGACC tick is not an integer"
-    counts.append(values)
-    ticks.append(tick)
-    return None
+        return None, "$PGACC tick is not an integer"
+    if tick is not None and not _INT64_MIN <= tick <= _INT64_MAX:
+        tick = None  # no int64 tick: the log's samples are then spread over their epochs
+    try:
+        [float(v) for v in values]
+    except OverflowError:
+        return None, "$PGACC counts are out of range"
+    return (*values, tick), None
 
 
 def _device_metadata(metadata: dict[str, str], path: Path) -> tuple[float, str]:

@@ -30,8 +30,16 @@ from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log
 
 G_MS2 = 9.81  # m/s^2 per g, as in METHOD.md's integration rule
+# no accelerometer in a car reads 100 g: a larger value (in g or in m/s^2) is corrupt
+MAX_ACCEL = 100 * G_MS2
 GAP_FACTOR = 1.5  # a fix interval above this x the median is a GPS gap
 MAX_GAP_FIXES = 1_000_000  # invalid fixes inserted at most (guards against absurd times)
+# ... and at most this many per fix of the log, or MIN_GAP_BUDGET if more: one corrupt
+# date must not turn a 15 s log into 250k epochs (minutes of replay, a 60 MB recording)
+GAP_BUDGET_PER_FIX = 10
+MIN_GAP_BUDGET = 3600  # an hour of 1 Hz fixes
+MAX_OUTSIDE_S = 3600.0  # a sample further than this before the first fix or after the last
+# is corrupt (a flipped digit of its time): dropped with a diagnostic
 MAX_LINE_BYTES = 64 * 1024  # a longer line is measured and skipped, never held
 SPEED_TO_KMH = {"m/s": 3.6, "km/h": 1.0, "knots": 1.852, "mph": 1.609344}
 
@@ -130,7 +138,7 @@ class GapReport:
     n_gaps: int
     gap_s: float  # total time between the fixes around the gaps
     inserted: int  # invalid fixes inserted
-    unfilled: int  # gaps too long to fill (MAX_GAP_FIXES)
+    unfilled: int  # gaps too long to fill (beyond the budget of fill_gaps)
     median_interval_s: float
 
     def describe(self) -> str:
@@ -157,7 +165,9 @@ def fill_gaps(fixes: Fixes, factor: float = GAP_FACTOR) -> tuple[Fixes, GapRepor
     A gap of length d with median interval m gets round(d / m) - 1 fixes spaced
     evenly (d / round(d / m) apart, within 25 % of m), so the epochs around the
     outage stay at the log's own rate. Inserted fixes have valid False, NaN
-    speed/course/position and line 0 (no line of the input).
+    speed/course/position and line 0 (no line of the input). At most
+    max(MIN_GAP_BUDGET, GAP_BUDGET_PER_FIX x fixes) are inserted in all (never more
+    than MAX_GAP_FIXES); a gap beyond what is left, in time order, stays unfilled.
     """
     t = fixes.time_s
     if t.size < 3:
@@ -168,7 +178,7 @@ def fill_gaps(fixes: Fixes, factor: float = GAP_FACTOR) -> tuple[Fixes, GapRepor
     if not gaps.size:
         return fixes, GapReport(0, 0.0, 0, 0, median)
     counts = np.zeros(t.size, dtype=np.int64)  # invalid fixes inserted after fix i
-    budget = MAX_GAP_FIXES
+    budget = min(MAX_GAP_FIXES, max(MIN_GAP_BUDGET, GAP_BUDGET_PER_FIX * t.size))
     unfilled = 0
     for i in gaps.tolist():
         n = max(1, round(interval[i] / median)) - 1
@@ -230,6 +240,7 @@ def build_log(
     lines_read: int,
     time_scale: float = 1.0,
     fill: bool = True,
+    sample_line: np.ndarray | None = None,
 ) -> Log:
     """Sort, de-duplicate and gap-fill the fixes, place the samples, and make the `Log`.
 
@@ -237,8 +248,9 @@ def build_log(
     units of `time_scale` seconds (e.g. 1e-3 for milliseconds): the origin is
     subtracted in those units, exactly for integer times, and epochs are
     assigned there, before the conversion to seconds. `counts` (n, 3) are
-    already in sensor counts. Raises LogFormatError when no fix or no sample
-    is left.
+    already in sensor counts; `sample_line` (n,) their line numbers, for the
+    diagnostics of samples more than MAX_OUTSIDE_S outside the fixes, which are
+    dropped. Raises LogFormatError when no fix or no sample is left.
     """
     if not len(fixes):
         raise LogFormatError("no GPS fix in the log: GPS is required", path)
@@ -265,6 +277,18 @@ def build_log(
             )
     order, fix_time, line = order[keep], fix_time[keep], line[keep]
     t0 = float(fix_time[0])
+    sample_time, counts = _drop_far_samples(
+        np.asarray(sample_time, dtype=np.float64),
+        np.asarray(counts, dtype=np.float64).reshape(-1, 3),
+        sample_line,
+        (t0, float(fix_time[-1])),
+        float(time_scale),
+        diagnostics,
+    )
+    if not sample_time.size:
+        raise LogFormatError(
+            f"no accelerometer sample within {MAX_OUTSIDE_S:g} s of the GPS fixes", path
+        )
 
     def pick(values: list, dtype: type) -> np.ndarray:
         return np.asarray(values, dtype=dtype)[order]
@@ -331,6 +355,28 @@ def build_log(
         diagnostics=tuple(diagnostics),
         lines_read=lines_read,
     )
+
+
+def _drop_far_samples(
+    sample_time: np.ndarray,
+    counts: np.ndarray,
+    sample_line: np.ndarray | None,
+    fix_span: tuple[float, float],
+    time_scale: float,
+    diagnostics: list[Diagnostic],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The samples within MAX_OUTSIDE_S of the fixes (times in the input's units)."""
+    margin = MAX_OUTSIDE_S / time_scale
+    first, last = fix_span
+    far = ~((sample_time >= first - margin) & (sample_time <= last + margin))
+    if not far.any():
+        return sample_time, counts
+    lines = np.zeros(sample_time.size, dtype=np.int64) if sample_line is None else sample_line
+    for i in np.flatnonzero(far).tolist():
+        side = "before the first" if sample_time[i] < first else "after the last"
+        offset = abs(sample_time[i] - (first if sample_time[i] < first else last)) * time_scale
+        diagnostics.append(Diagnostic(int(lines[i]), f"sample {offset:.3g} s {side} fix: dropped"))
+    return sample_time[~far], counts[~far]
 
 
 def check_counts_per_g(counts_per_g: float) -> float:

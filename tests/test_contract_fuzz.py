@@ -1,0 +1,609 @@
+"""The bad-input contract, property-tested: mutated logs through `gpsg-viz replay --save OUT`.
+
+Every run of a well-formed command on any bytes must:
+- exit 0 (replayed) or 1 (refused), never 2 and never anything else;
+- print no Python traceback and no "internal error" (the net for bugs of ours);
+- on exit 1 print exactly one line on stderr, naming the log (or OUT);
+- on exit 1 leave an earlier OUT byte for byte as it was, and no `.OUT.*.tmp` beside it;
+- on exit 0 replace OUT with a readable .rrd, and leave no temporary file;
+- never modify the input.
+
+The inputs are the shipped recordings/thesis_drive.log, a short 125 Hz simulated
+native log, the iPhone CSV excerpt and the GnssLogger sample, each mutated by one
+to three faults: a cut at a random byte, byte flips, inserted garbage (random
+bytes, NUL bytes, non-UTF-8 bytes, a line of about 1 MB), swapped, duplicated or
+deleted lines, CRLF or mixed line ends, a number of a line made extreme (1e308,
+nan, -1, an int64 overflow, ...; NMEA checksums made right half the time), or
+the whole file emptied (faults after it then build a file from nothing).
+
+Sized for the default suite (about FUZZ_DEFAULT_EXAMPLES runs per source); set
+GPSG_FUZZ_EXAMPLES=N for N examples per source. GPSG_FUZZ_STATS=PATH writes the
+counts of generated faults and outcomes as JSON (hypothesis's own counts are in
+`pytest --hypothesis-show-statistics`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import warnings
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT, SAMPLE, rerun_cli, run_cli
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+from rerun.chunk import RrdReader
+
+DATA = ROOT / "tests" / "data"
+EARLIER_OUT = b"an earlier recording, not to be touched\n"
+FUZZ_DEFAULT_EXAMPLES = 80
+FUZZ_EXAMPLES = int(os.environ.get("GPSG_FUZZ_EXAMPLES") or FUZZ_DEFAULT_EXAMPLES)
+SOURCES = ("thesis", "sim125", "csv", "gnsslogger")
+KINDS = (
+    "cut",
+    "flip",
+    "garbage",
+    "nul",
+    "non_utf8",
+    "huge_line",
+    "swap",
+    "duplicate",
+    "delete",
+    "crlf",
+    "number",
+    "empty",
+)
+NON_UTF8 = (
+    b"\xff\xfe",
+    b"\xc3\x28",  # a lead byte without its continuation
+    b"\xed\xa0\x80",  # an encoded surrogate
+    b"\x80\x81\xbf",  # lone continuation bytes
+    b"caf\xe9",  # latin-1
+    "Füße, 東京".encode("utf-16"),  # NUL bytes and a BOM too
+    b"\xf8\x88\x80\x80\x80",  # a 5-byte form
+    b"\xe2\x82",  # cut mid-character
+)
+SET_BYTES = b'\n\r,*$-.09eE:;\t" #'  # bytes that mean something to one of the formats
+EXTREMES = (  # what a field's number becomes under the "number" fault
+    b"0", b"-1", b"-0", b"1e308", b"-1e308", b"1e999", b"nan", b"inf", b"-inf", b"1e-320",
+    b"99999999999999999999", b"-9223372036854775809", b"4294967296", b"32768", b"-32769",
+    b"0.000001", b"", b"1_0", b"0x10", b" 7 ", b"\xd9\xa3",  # Arabic-Indic digit three
+)  # fmt: skip
+_NUMBER = re.compile(rb"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
+
+
+def _with_checksum(line: bytes) -> bytes:
+    """An NMEA line `$...*hh` with its checksum made right again (so the line is read)."""
+    star = line.rfind(b"*")
+    if not line.startswith(b"$") or star < 0:
+        return line
+    checksum = 0
+    for byte in line[1:star]:
+        checksum ^= byte
+    return line[:star] + b"*%02X" % checksum + line[star + 3 :]
+
+
+GENERATED: Counter[str] = Counter()  # "source kind" -> examples that applied the fault
+OUTCOMES: Counter[str] = Counter()  # "source exit N" -> runs
+
+
+@pytest.fixture(scope="session")
+def fuzz_sources(tmp_path_factory) -> dict[str, bytes]:
+    """The valid logs the mutations start from; the 125 Hz native log is simulated once."""
+    from gpsg_viz.logs.native_write import write_native_log
+    from gpsg_viz.simulate import DriveParams, simulate_drive
+
+    params = DriveParams(seed=11, duration_s=40.0, accel_hz=125)
+    sim = tmp_path_factory.mktemp("fuzz_sources") / "sim125.log"
+    write_native_log(sim, simulate_drive(params), params)
+    return {
+        "thesis": SAMPLE.read_bytes(),
+        "sim125": sim.read_bytes(),
+        "csv": (DATA / "iphone_trip2_excerpt.csv").read_bytes(),
+        "gnsslogger": (DATA / "gnsslogger_sample.txt").read_bytes(),
+    }
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _fuzz_stats():
+    yield
+    target = os.environ.get("GPSG_FUZZ_STATS")
+    if target and (GENERATED or OUTCOMES):
+        document = {"faults": dict(sorted(GENERATED.items())), "outcomes": dict(OUTCOMES)}
+        Path(target).write_text(json.dumps(document, indent=2) + "\n")
+
+
+# ---- the mutations ---------------------------------------------------------------------------
+
+
+def _line_start(data: bytes, at: int) -> int:
+    """The start of the line at or after byte `at`."""
+    if at == 0:
+        return 0
+    cut = data.find(b"\n", at - 1)
+    return len(data) if cut < 0 else cut + 1
+
+
+def _insert(draw, data: bytes, blob: bytes) -> bytes:
+    at = draw(st.integers(0, len(data)))
+    if draw(st.booleans()):  # as a line of its own, else mid-line
+        at = _line_start(data, at)
+        blob += b"\n"
+    return data[:at] + blob + data[at:]
+
+
+def _apply(draw, kind: str, data: bytes) -> bytes:
+    if kind == "empty":
+        return b""
+    if kind == "cut":
+        return data[: draw(st.integers(0, len(data)))]
+    if kind == "flip":
+        out = bytearray(data)
+        for _ in range(draw(st.integers(1, 12))):
+            if not out:
+                break
+            at = draw(st.integers(0, len(out) - 1))
+            if draw(st.booleans()):
+                out[at] ^= draw(st.integers(1, 255))
+            else:
+                out[at] = draw(st.sampled_from(SET_BYTES))
+        return bytes(out)
+    if kind == "garbage":
+        return _insert(draw, data, draw(st.binary(min_size=1, max_size=80)))
+    if kind == "nul":
+        n = draw(st.integers(1, 64))
+        blob = draw(st.sampled_from([b"\x00" * n, b"$PGACC,1,2\x00,3*00", b"Fix,gps\x00,1,2"]))
+        return _insert(draw, data, blob)
+    if kind == "non_utf8":
+        return _insert(draw, data, draw(st.sampled_from(NON_UTF8)))
+    if kind == "huge_line":
+        size = draw(st.sampled_from([1 << 20, (1 << 20) + 1, 1_000_000, 999_983]))
+        fill = draw(st.sampled_from([b"A", b",", b"0", b"\xff", b"\x00", b"7,"]))
+        head = draw(st.sampled_from([b"", b"$PGACC,", b"$GPRMC,", b"Fix,gps,", b"# "]))
+        blob = (head + fill * size)[:size]
+        at = _line_start(data, draw(st.integers(0, len(data))))
+        end = draw(st.sampled_from([b"\n", b"\r\n", b""]))  # b"": the next line joins it
+        return data[:at] + blob + end + data[at:]
+    if kind == "crlf":
+        how = draw(st.sampled_from(["all", "some", "cr"]))
+        if how == "all":
+            return data.replace(b"\n", b"\r\n")
+        if how == "cr":  # old Mac line ends: the whole file is one line
+            return data.replace(b"\n", b"\r")
+        lines = data.split(b"\n")
+        picked = set(draw(st.lists(st.integers(0, max(0, len(lines) - 1)), max_size=20)))
+        return b"\n".join(line + b"\r" if i in picked else line for i, line in enumerate(lines))
+    lines = data.splitlines(keepends=True)
+    if kind == "number":  # one number of one line becomes an extreme value
+        if not lines:
+            return data
+        i = draw(st.integers(0, len(lines) - 1))
+        numbers = list(_NUMBER.finditer(lines[i]))
+        if not numbers:
+            return data
+        m = numbers[draw(st.integers(0, len(numbers) - 1))]
+        line = lines[i][: m.start()] + draw(st.sampled_from(EXTREMES)) + lines[i][m.end() :]
+        lines[i] = _with_checksum(line) if draw(st.booleans()) else line
+        return b"".join(lines)
+    if len(lines) < 2:
+        return data
+    i = draw(st.integers(0, len(lines) - 1))
+    j = draw(st.integers(0, len(lines) - 1))
+    if kind == "swap":
+        lines[i], lines[j] = lines[j], lines[i]
+    elif kind == "duplicate":
+        lines.insert(j, lines[i] * draw(st.integers(1, 3)))
+    elif kind == "delete":
+        del lines[i : i + draw(st.integers(1, 40))]
+    else:
+        raise AssertionError(kind)
+    return b"".join(lines)
+
+
+@st.composite
+def mutated(draw, data: bytes) -> tuple[tuple[str, ...], bytes]:
+    """(the faults applied, in order; the mutated bytes) of one valid log."""
+    kinds = draw(st.lists(st.sampled_from(KINDS), min_size=1, max_size=3))
+    for kind in kinds:
+        data = _apply(draw, kind, data)
+    return tuple(kinds), data
+
+
+# ---- the contract ----------------------------------------------------------------------------
+
+
+def check_contract(
+    code: int,
+    stdout: str,
+    stderr: str,
+    log: Path,
+    out: Path,
+    log_bytes: bytes,
+    warned: tuple[str, ...] = (),
+) -> None:
+    """Assert the contract of one `replay LOG --save OUT` run (OUT held EARLIER_OUT before).
+
+    `warned`: Python warnings the run raised in-process; a real process prints them on
+    stderr, so a refusal must have none.
+    """
+    assert code in (0, 1), f"exit {code} (only 0 or 1 for a well-formed command)\n{stderr}"
+    for text in (stdout, stderr):
+        assert "Traceback" not in text, text
+    assert "internal error" not in stderr, f"a bug reached the internal-error net: {stderr}"
+    assert log.read_bytes() == log_bytes, "the input was modified"
+    left = sorted(p.name for p in out.parent.iterdir())
+    assert left == sorted([log.name, out.name]), f"stray files beside OUT: {left}"
+    if code == 1:
+        lines = stderr.strip().splitlines()
+        assert len(lines) == 1, f"a refusal must be one line, got {len(lines)}:\n{stderr}"
+        assert not warned, f"a refusal printed warnings too (in a real process): {warned}"
+        assert lines[0].startswith("gpsg-viz: error: "), lines[0]
+        assert str(log) in lines[0] or str(out) in lines[0], f"names no file: {lines[0]}"
+        assert out.read_bytes() == EARLIER_OUT, "a failed run changed the earlier OUT"
+    else:
+        assert out.read_bytes() != EARLIER_OUT, "exit 0 but OUT was not replaced"
+        assert RrdReader(str(out)).recordings(), "exit 0 but OUT holds no recording"
+
+
+def _prepare(folder: Path, name: str, content: bytes) -> tuple[Path, Path]:
+    log, out = folder / name, folder / "out.rrd"
+    log.write_bytes(content)
+    out.write_bytes(EARLIER_OUT)
+    return log, out
+
+
+_SUFFIX = {"thesis": ".log", "sim125": ".log", "csv": ".csv", "gnsslogger": ".txt"}
+
+
+@pytest.mark.parametrize("source", SOURCES)
+@settings(
+    max_examples=FUZZ_EXAMPLES,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+@given(data=st.data())
+def test_mutated_logs_hold_the_contract(source, fuzz_sources, tmp_path_factory, data):
+    kinds, content = data.draw(mutated(fuzz_sources[source]), label="faults, bytes")
+    for kind in dict.fromkeys(kinds):
+        GENERATED[f"{source} {kind}"] += 1
+        event(f"fault: {kind}")
+    folder = Path(tempfile.mkdtemp(dir=tmp_path_factory.getbasetemp()))
+    try:
+        log, out = _prepare(folder, f"{source}{_SUFFIX[source]}", content)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = run_cli("replay", log, "--save", out)
+        warned = tuple(sorted({f"{w.category.__name__}: {w.message}" for w in caught}))
+        OUTCOMES[f"{source} exit {result.exit_code}"] += 1
+        event(f"exit {result.exit_code}")
+        for warning in warned:
+            OUTCOMES[f"{source} {warning}"] += 1
+            event(warning)
+        check_contract(result.exit_code, result.stdout, result.stderr, log, out, content, warned)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _seeded_cases(fuzz_sources: dict[str, bytes]) -> list[tuple[str, str, bytes]]:
+    """One mutated input per fault kind, sources in turn, seeded: (source, kind, bytes)."""
+    rng = random.Random(2009)
+    cases = []
+    for number, kind in enumerate(KINDS):
+        source = SOURCES[number % len(SOURCES)]
+        data = fuzz_sources[source]
+        lines = data.splitlines(keepends=True)
+        i, j = rng.randrange(len(lines)), rng.randrange(len(lines))
+        at = rng.randrange(len(data))
+        line_at = _line_start(data, at)
+        if kind == "cut":
+            data = data[:at]
+        elif kind == "flip":
+            data = bytes(b ^ 0x41 if rng.random() < 0.002 else b for b in data)
+        elif kind == "garbage":
+            data = data[:at] + rng.randbytes(40) + data[at:]
+        elif kind == "nul":
+            data = data[:line_at] + b"\x00" * 8 + b"\n" + data[line_at:]
+        elif kind == "non_utf8":
+            data = data[:at] + b"\xff\xfe\xc3\x28" + data[at:]
+        elif kind == "huge_line":
+            data = data[:line_at] + b"$PGACC," + b"7," * 500_000 + b"\n" + data[line_at:]
+        elif kind == "swap":
+            lines[i], lines[j] = lines[j], lines[i]
+            data = b"".join(lines)
+        elif kind == "duplicate":
+            lines.insert(j, lines[i])
+            data = b"".join(lines)
+        elif kind == "delete":
+            del lines[i : i + 5]
+            data = b"".join(lines)
+        elif kind == "crlf":
+            data = data.replace(b"\n", b"\r\n")
+        elif kind == "number":
+            line = lines[i]
+            numbers = list(_NUMBER.finditer(line))
+            if numbers:
+                m = numbers[rng.randrange(len(numbers))]
+                lines[i] = _with_checksum(line[: m.start()] + b"1e308" + line[m.end() :])
+            data = b"".join(lines)
+        elif kind == "empty":
+            data = b""
+        cases.append((source, kind, data))
+    return cases
+
+
+def test_a_sample_in_real_processes_with_rrd_verify(fuzz_sources, tmp_path):
+    """A seeded sample run as a shell runs it (python -m gpsg_viz); each .rrd passes rrd verify."""
+    runs = []
+    for number, (source, kind, content) in enumerate(_seeded_cases(fuzz_sources)):
+        folder = tmp_path / f"{number:02d}_{kind}"
+        folder.mkdir()
+        log, out = _prepare(folder, f"{source}{_SUFFIX[source]}", content)
+        command = [sys.executable, "-m", "gpsg_viz", "replay", str(log), "--save", str(out)]
+        process = subprocess.Popen(
+            command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=folder
+        )
+        runs.append((process, log, out, content))
+    saved = []
+    for process, log, out, content in runs:
+        stdout, stderr = process.communicate(timeout=120)
+        check_contract(process.returncode, stdout, stderr, log, out, content)
+        if process.returncode == 0:
+            saved.append(out)
+    assert saved, "no mutated input of the sample replayed: the sample tests nothing"
+    verify = subprocess.run(
+        [*rerun_cli(), "rrd", "verify", *map(str, saved)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert verify.returncode == 0, verify.stderr
+
+
+# ---- refusals of the issue that tests/test_cli.py does not cover (or not with the contract) ----
+
+
+def _refused(args: list, named: Path | None, out: Path, needle: str, code: int = 1) -> None:
+    """`replay ARGS --save OUT` with an earlier OUT: the exit code; for exit 1 one line naming
+    `named` (default OUT); the message; OUT and its folder untouched."""
+    folder_before = sorted(p.name for p in out.parent.iterdir()) if out.parent.is_dir() else None
+    earlier = out.read_bytes() if out.is_file() else None
+    result = run_cli("replay", *args, "--save", out)
+    assert result.exit_code == code, result.stderr
+    assert "Traceback" not in result.stderr + result.stdout
+    flat = " ".join(re.sub("[│╭╮╰╯─]", " ", result.stderr).split())  # rich boxes wrap lines
+    assert needle in flat, result.stderr
+    if code == 1:
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("gpsg-viz: error: "), result.stderr
+        assert str(named if named is not None else out) in lines[0], lines[0]
+    if earlier is not None:
+        assert out.read_bytes() == earlier
+    if folder_before is not None:
+        assert sorted(p.name for p in out.parent.iterdir()) == folder_before
+
+
+@pytest.fixture
+def earlier_out(tmp_path) -> Path:
+    out = tmp_path / "out.rrd"
+    out.write_bytes(EARLIER_OUT)
+    return out
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root reads a chmod 000 file anyway")
+def test_unreadable_file_is_refused(tmp_path, earlier_out):
+    log = tmp_path / "locked.log"
+    log.write_bytes(SAMPLE.read_bytes())
+    log.chmod(0)
+    try:
+        _refused([log], log, earlier_out, "cannot read: Permission denied")
+    finally:
+        log.chmod(0o644)
+
+
+def test_path_that_cannot_be_opened_is_refused(tmp_path, earlier_out):
+    """Unreadable even as root: a Unix socket exists but cannot be opened for reading."""
+    import socket
+
+    log = tmp_path / "socket.log"
+    with socket.socket(socket.AF_UNIX) as server:
+        server.bind(str(log))
+        _refused([log], log, earlier_out, "cannot read")
+
+
+def test_directory_and_missing_path_are_one_line(tmp_path, earlier_out):
+    folder = tmp_path / "a_folder.log"
+    folder.mkdir()
+    _refused([folder], folder, earlier_out, "is a directory")
+    missing = tmp_path / "missing.log"
+    _refused([missing], missing, earlier_out, "no such file")
+
+
+CSV_NO_FIX = b"time,ax,ay,az,speed\n0,0,0,1,\n0.5,0,0,1,\n1,0,0,1,\n"
+CSV_NO_SAMPLE = b"time,ax,ay,az,speed\n0,,,,1\n1,,,,2\n2,,,,3\n"
+
+
+def _gnss_without(*row_types: bytes) -> bytes:
+    lines = (DATA / "gnsslogger_sample.txt").read_bytes().splitlines(keepends=True)
+    return b"".join(line for line in lines if not line.startswith(row_types))
+
+
+@pytest.mark.parametrize(
+    "name, content, needle",
+    [
+        ("nofix.csv", CSV_NO_FIX, "no GPS fix"),
+        ("nosample.csv", CSV_NO_SAMPLE, "no accelerometer sample"),
+        ("nofix.txt", (b"Fix,",), "no Fix rows"),
+        ("nosample.txt", (b"UncalAccel,", b"Accel,"), "no UncalAccel or Accel rows"),
+    ],
+)
+def test_csv_and_gnsslogger_without_fix_or_sample(tmp_path, earlier_out, name, content, needle):
+    log = tmp_path / name
+    log.write_bytes(content if isinstance(content, bytes) else _gnss_without(*content))
+    _refused([log], log, earlier_out, needle)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes in a chmod 555 folder anyway")
+def test_output_in_a_read_only_folder(tmp_path):
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    out = folder / "out.rrd"
+    out.write_bytes(EARLIER_OUT)
+    folder.chmod(0o555)
+    try:
+        _refused([SAMPLE], None, out, "cannot write in")
+    finally:
+        folder.chmod(0o755)
+
+
+def test_output_in_a_read_only_place_even_as_root():
+    """/proc takes no new files, whoever asks; the refusal comes before the log is read."""
+    out = Path("/proc") / "gpsg-viz-out.rrd"
+    result = run_cli("replay", SAMPLE, "--save", out)
+    assert result.exit_code == 1 and "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"gpsg-viz: error: {out}: cannot write in '/proc'"), lines[0]
+    assert not out.exists()
+
+
+def test_output_beside_a_file_or_onto_a_directory(tmp_path, earlier_out):
+    log = tmp_path / "drive.log"
+    log.write_bytes(SAMPLE.read_bytes())
+    _refused([log], None, log / "out.rrd", "is not a folder")
+    assert log.read_bytes() == SAMPLE.read_bytes()
+    _refused([log], None, tmp_path, "is a directory")
+
+
+def test_a_second_output_that_cannot_be_written_leaves_the_first(tmp_path, earlier_out):
+    """--metrics-json in a missing folder: refused before work, so OUT is not replaced."""
+    missing = tmp_path / "no" / "m.json"
+    _refused([SAMPLE, "--metrics-json", missing], missing, earlier_out, "does not exist")
+
+
+@pytest.mark.parametrize(
+    "source, args, needle",
+    [
+        ("csv", ["--outage", "100"], "after the log ends"),
+        ("gnsslogger", ["--outage", "60:90"], "after the log ends"),
+        ("csv", ["--start", "15"], "past the end"),
+        ("gnsslogger", ["--start", "100"], "past the end"),
+    ],
+)
+def test_options_outside_csv_and_gnsslogger_logs(tmp_path, earlier_out, source, args, needle):
+    name = {"csv": "iphone_trip2_excerpt.csv", "gnsslogger": "gnsslogger_sample.txt"}[source]
+    log = tmp_path / name
+    log.write_bytes((DATA / name).read_bytes())
+    _refused([log, *args], log, earlier_out, needle)
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--method", "vd:-1"], "greater than 0"),
+        (["--method", "ad:-3"], "greater than 0"),
+        (["--ls-min-departure", "-1"], "--ls-min-departure"),
+        (["--ls-min-points", "0"], "--ls-min-points"),
+        (["--ref-half-window", "-1"], "--ref-half-window"),
+        (["--outage-every", "10", "--outage-length", "-5"], "--outage-length"),
+        (["--outage-every", "-10", "--outage-length", "5"], "--outage-every"),
+        (["--gps-lag", "-1"], "0 to 60"),
+        (["--outage", "-5"], "0 <= START"),
+        (["--outage", "nan"], "finite"),
+    ],
+)
+def test_negative_thresholds_are_usage_errors(earlier_out, args, needle):
+    _refused([SAMPLE, *args], None, earlier_out, needle, code=2)
+
+
+# ---- inputs the fuzzing found, kept as regressions ----------------------------------------------
+
+
+def _nmea(body: str) -> bytes:
+    return _with_checksum(f"${body}*00\n".encode())
+
+
+def _rmc(second: int, date: str = "010309", speed: str = "0.00") -> bytes:
+    return _nmea(f"GPRMC,0800{second:02d}.00,A,2446.8000,N,12100.0000,E,{speed},90.0,{date},,,A")
+
+
+def _native(n: int = 10, moving: bool = False) -> bytes:
+    """n fixes 1 s apart, one $PGACC sample before each; GPS speed 0, or 0..19 knots."""
+    return b"".join(
+        _nmea(f"PGACC,0,0,64,{1000 * i}") + _rmc(i, speed=f"{i % 20 if moving else 0}.00")
+        for i in range(n)
+    )
+
+
+def _csv_with_last_fix_days_later() -> bytes:
+    """The excerpt with one digit of the last GPS row's date changed: 24 -> 27 May."""
+    lines = (DATA / "iphone_trip2_excerpt.csv").read_bytes().split(b"\n")
+    lines[392] = lines[392].replace(b"24-May-2019", b"27-May-2019", 1)
+    return b"\n".join(lines)
+
+
+REGRESSIONS = {
+    # native: an RMC without a date after one with a date (TypeError: naive vs aware time)
+    "rmc_without_date": _native() + _rmc(10, date=""),
+    # native: a $PGACC tick beyond int64 (OverflowError building the tick array)
+    "tick_beyond_int64": _native() + _nmea("PGACC,0,0,64,99999999999999999999") + _rmc(10),
+    # a refusal after skipped lines printed them first: 3 lines on stderr, not 1
+    "skipped_lines_then_refused": SAMPLE.read_bytes()[:400] + b"$\n",
+    # csv: accelerometer 1e308 g made infinite counts
+    "csv_accel_1e308": (DATA / "iphone_trip2_excerpt.csv")
+    .read_bytes()
+    .replace(b" 0.0110, 0.0135,-1.0334", b" 1e308, 0.0135,-1.0334", 1),
+    # csv: one date digit made 257k invalid fixes: a 3-minute replay, a 63 MB recording
+    "csv_fix_three_days_later": _csv_with_last_fix_days_later(),
+    # native: the last sample's tick 9e18 ms: the GPS-lag grid asks for 639 PiB (MemoryError)
+    "native_last_tick_9e18": _native(30, moving=True)
+    + _nmea("PGACC,0,0,64,9000000000000000000")
+    + _rmc(30),
+}
+KNOWN_BUGS = {  # found here, in files this suite's author may not edit: reported, not hidden
+    "native_last_tick_9e18": "native.sample_times trusts any monotonic tick; "
+    "method/lag.py _accel_integral_grid allocates the whole sample span",
+}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=KNOWN_BUGS[name]))
+        if name in KNOWN_BUGS
+        else name
+        for name in sorted(REGRESSIONS)
+    ],
+)
+def test_found_inputs_hold_the_contract(name, tmp_path):
+    content = REGRESSIONS[name]
+    log, out = _prepare(tmp_path, f"{name}.csv" if "csv" in name else f"{name}.log", content)
+    start = "7" if name == "skipped_lines_then_refused" else "0"  # 7: past this one's end
+    result = run_cli("replay", log, "--save", out, "--start", start)
+    check_contract(result.exit_code, result.stdout, result.stderr, log, out, content)
+    if name == "skipped_lines_then_refused":
+        assert result.exit_code == 1 and "past the end" in result.stderr
+
+
+def test_absurd_csv_values_are_skipped_with_a_reason(tmp_path):
+    from gpsg_viz.logs import read_log
+
+    log = tmp_path / "accel.csv"
+    log.write_bytes(REGRESSIONS["csv_accel_1e308"])
+    read = read_log(log)
+    assert np.isfinite(read.accel.counts).all()
+    assert [d.reason for d in read.diagnostics if "out of range" in d.reason] == [
+        "accelerometer value is out of range ('accelX(g)': '1e308')"
+    ]
+    log.write_bytes(REGRESSIONS["csv_fix_three_days_later"])
+    read = read_log(log)
+    assert len(read.fixes) < 100  # the 3-day gap is not filled with 257k invalid fixes
+    assert "too long to fill" in read.metadata["gps_gaps"]
