@@ -4,17 +4,31 @@ import os
 import signal
 import sys
 
+_interrupted = False
+
 
 def _interrupt(_signum: int, _frame: object) -> None:
+    global _interrupted
+    _interrupted = True  # kept: the import system may swallow the KeyboardInterrupt
     raise KeyboardInterrupt
+
+
+def _unraisable(hook_args) -> None:
+    """A KeyboardInterrupt swallowed in a callback (import locks) is no traceback to show."""
+    if not issubclass(hook_args.exc_type, KeyboardInterrupt):
+        sys.__unraisablehook__(hook_args)
 
 
 def run() -> None:
     """Import the CLI (about half a second: numpy, typer) and run it, interruptible throughout."""
-    signal.signal(signal.SIGTERM, _interrupt)  # main() installs its own handlers once imported
+    signal.signal(signal.SIGINT, _interrupt)  # main() installs its own handlers once imported
+    signal.signal(signal.SIGTERM, _interrupt)
+    sys.unraisablehook = _unraisable
     try:
         from gpsg_viz.cli import main
 
+        if _interrupted:
+            raise KeyboardInterrupt
         main()
     except KeyboardInterrupt:  # while importing, or before main() is ready for it
         sys.stderr.write("gpsg-viz: interrupted; no output was changed\n")

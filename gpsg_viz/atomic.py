@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -19,6 +20,20 @@ def _folder(target: Path) -> Path:
     if target.is_dir():
         raise GpsgError("is a directory, cannot write a file there", target)
     return folder
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM wait (POSIX) while a temporary file is made and its name kept,
+    so Ctrl-C cannot fall between the two and leave the file behind."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _temporary(target: Path, folder: Path) -> Path:
@@ -37,7 +52,14 @@ def check_output(target: Path | str) -> None:
     place is found out even when permissions say nothing (root, /proc).
     """
     target = Path(target)
-    _temporary(target, _folder(target)).unlink(missing_ok=True)
+    folder = _folder(target)
+    temporary = None
+    try:
+        with _signals_held():
+            temporary = _temporary(target, folder)
+    finally:
+        if temporary is not None:
+            temporary.unlink(missing_ok=True)
 
 
 @contextlib.contextmanager
@@ -48,11 +70,15 @@ def atomic_output(target: Path | str) -> Iterator[Path]:
     file is removed and `target` is untouched.
     """
     target = Path(target)
-    temporary = _temporary(target, _folder(target))
+    folder = _folder(target)
+    temporary = None
     try:
+        with _signals_held():  # a signal waiting here is raised inside this try
+            temporary = _temporary(target, folder)
         yield temporary
         os.chmod(temporary, 0o644)
         os.replace(temporary, target)
     except BaseException:
-        temporary.unlink(missing_ok=True)
+        if temporary is not None:
+            temporary.unlink(missing_ok=True)
         raise

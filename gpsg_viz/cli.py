@@ -38,9 +38,14 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 _state = {"debug": False, "quiet": False, "interrupted": False, "told": False}
-
-
 _notes: list[str] = []  # notices held back until the run succeeds (a refusal is one line)
+_written: list[Path] = []  # outputs already renamed into place in this run
+
+
+def _interrupted_line() -> str:
+    if _written:  # the signal came after an output was complete: say so
+        return f"gpsg-viz: interrupted; already written: {', '.join(map(str, _written))}"
+    return "gpsg-viz: interrupted; no output was changed"
 
 
 def _say(message: str) -> None:
@@ -62,6 +67,7 @@ def _flush_notes() -> None:
 def _user_errors() -> Iterator[None]:
     """Turn the errors a user can act on into one line and exit 1; no traceback unless --debug."""
     _notes.clear()
+    _written.clear()
     try:
         yield
     except GpsgError as exc:
@@ -72,7 +78,7 @@ def _user_errors() -> Iterator[None]:
         raise typer.Exit(1) from None
     except KeyboardInterrupt:
         _notes.clear()
-        typer.echo(_INTERRUPTED_LINE, err=True)
+        typer.echo(_interrupted_line(), err=True)
         _state["told"] = True
         raise typer.Exit(INTERRUPTED_EXIT) from None
     except (typer.TyperException, typer.Exit, typer.Abort):
@@ -110,17 +116,25 @@ def _parse_number_or_auto(value: str, option: str) -> float | None:
         ) from None
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"gpsg-viz {__version__}")
+        raise typer.Exit(0)
+
+
 @app.callback()
 def _global(
     debug: Annotated[
         bool, typer.Option("--debug", help="Show Python tracebacks on errors.")
     ] = False,
-    version: Annotated[bool, typer.Option("--version", help="Print the version and exit.")] = False,
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
 ) -> None:
     _state["debug"] = debug
-    if version:
-        typer.echo(f"gpsg-viz {__version__}")
-        raise typer.Exit(0)
 
 
 # Options shared by `replay` and `compare` (their names are an interface: scripts use them).
@@ -365,10 +379,12 @@ def _run_replay(
         from gpsg_viz.record import save_recording
 
         save_recording(save, log, result, sha256, path.name, sweep_result)
+        _written.append(save)
     if metrics_json is not None:
         document = metrics_document(result, str(path), sha256, log.format, sweep_result)
         with atomic_output(metrics_json) as temporary:
             temporary.write_text(json.dumps(document, indent=2) + "\n")
+        _written.append(metrics_json)
     _flush_notes()
     if not _state["quiet"]:
         typer.echo(text_table(*summary_rows(result)))
@@ -553,7 +569,11 @@ def _check_interrupted() -> None:
 
 
 INTERRUPTED_EXIT = 130
-_INTERRUPTED_LINE = "gpsg-viz: interrupted; no output was changed"
+
+
+def _ignore_signals() -> None:
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)
 
 
 def _exit_interrupted() -> None:
@@ -564,10 +584,9 @@ def _exit_interrupted() -> None:
     process with SIGINT after a clean sys.exit, whatever signal it was.
     Temporary outputs are already removed on the way here.
     """
-    for signum in (signal.SIGINT, signal.SIGTERM):  # exiting anyway: a second one waits
-        signal.signal(signum, signal.SIG_IGN)
+    _ignore_signals()  # exiting anyway: a second signal must not interrupt the exit
     if not _state["told"]:
-        typer.echo(_INTERRUPTED_LINE, err=True)
+        typer.echo(_interrupted_line(), err=True)
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
             stream.flush()
@@ -584,4 +603,5 @@ def main() -> None:
     except SystemExit as exc:
         if exc.code == INTERRUPTED_EXIT:  # ours, or typer's when the signal came while parsing
             _exit_interrupted()
+        _ignore_signals()  # the run is over: a signal now would only hide its exit status
         raise

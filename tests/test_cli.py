@@ -138,3 +138,10 @@ def test_output_in_a_missing_folder_is_refused(tmp_path):
 def test_help_has_examples():
     done = gpsg("replay", "--help")
     assert done.returncode == 0 and "gpsg-viz replay recordings/thesis_drive.log" in done.stdout
+
+
+def test_version():
+    from gpsg_viz import __version__
+
+    done = gpsg("--version")
+    assert done.returncode == 0 and done.stdout.strip() == f"gpsg-viz {__version__}"
