@@ -17,9 +17,10 @@ Only the project's own tools are used. Per size it:
 5. baseline (b), ``send_columns`` of the same arrays alone: a prep process (not
    timed) saves the parsed raw counts and sample times with ``np.save``; a second
    process loads them and sends them, as the recorder does (``accel/raw``, blocks
-   of ``BLOCK_ROWS`` rows, ``time`` timeline), to an .rrd, then flushes. (b) is the
-   time from the first ``send_columns`` to the end of the flush, inside that
-   process (its start-up, imports and loading are left out: a strict baseline);
+   of ``BLOCK_ROWS`` rows, ``time`` timeline), to an .rrd, flushing every 10
+   blocks (faster than one flush at the end, and it bounds the sink's queue). (b)
+   is the time from the first ``send_columns`` to the end of the last flush, inside
+   that process (its start-up, imports and loading are left out: a strict baseline);
 6. deletes the log, the .rrd and the arrays unless ``--keep``.
 
 It prints a markdown table: sizes, times, peak memory, the ratio replay / (a + b),
@@ -59,19 +60,22 @@ import json, sys, time
 import numpy as np
 import rerun as rr
 from gpsg_viz.record.recording import BLOCK_ROWS
+FLUSH_EVERY = 10
 counts, time_s = np.load(sys.argv[1]), np.load(sys.argv[2])
 rec = rr.RecordingStream("gpsg-viz-bench", recording_id="bench-send-columns", send_properties=False)
 rec.set_log_time_enabled(False)
 rec.set_log_tick_enabled(False)
 rec.save(sys.argv[3])
 t0 = time.perf_counter()
-for lo in range(0, time_s.size, BLOCK_ROWS):
+for block, lo in enumerate(range(0, time_s.size, BLOCK_ROWS)):
     hi = min(lo + BLOCK_ROWS, time_s.size)
     rec.send_columns(
         "accel/raw",
         indexes=[rr.TimeColumn("time", duration=time_s[lo:hi])],
         columns=rr.Scalars.columns(scalars=counts[lo:hi]).partition([3] * (hi - lo)),
     )
+    if block % FLUSH_EVERY == FLUSH_EVERY - 1:
+        rec.flush()  # faster, and bounds the sink's queue
 rec.flush()
 rec.disconnect()
 print(json.dumps({"send_s": time.perf_counter() - t0}))
@@ -318,7 +322,8 @@ def main(argv: list[str] | None = None) -> int:
         print("\n" + linear_fit(rows))
     print(
         "\n(a) = `for line in open(LOG, 'rb'): pass` in a fresh process; (b) = send_columns of "
-        "the raw counts and times in blocks of 100k rows, flush included, inside its process "
+        "the raw counts and times in blocks of 100k rows, flushed every 10 blocks, inside its "
+        "process "
         "(whole process: "
         + ", ".join(f"{r.hours:g} h {r.send_b_process_s:.1f} s" for r in rows)
         + "). Load average at each replay: "

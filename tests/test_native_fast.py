@@ -14,6 +14,7 @@ import itertools
 import re
 
 import numpy as np
+import pynmea2
 import pytest
 import rrd
 from conftest import run_cli
@@ -87,8 +88,12 @@ def faulty(clean: bytes, crlf: bool = False, cut_last: bool = True) -> bytes:
 
 
 @pytest.mark.parametrize("crlf", [False, True], ids=["lf", "crlf"])
-@pytest.mark.parametrize("block_bytes", [native.BLOCK_BYTES, 4096, 333, 61])
-def test_block_reader_equals_the_per_line_reader(tmp_path, clean_log, crlf, block_bytes):
+@pytest.mark.parametrize("block_bytes", [native.BLOCK_BYTES, 4096, 97])
+@pytest.mark.parametrize("workers", [1, 2])
+def test_block_reader_equals_the_per_line_reader(
+    tmp_path, monkeypatch, clean_log, crlf, block_bytes, workers
+):
+    monkeypatch.setattr(native, "_WORKERS", workers)  # threads or not, the same Log
     path = tmp_path / "faulty.log"
     path.write_bytes(faulty(clean_log, crlf=crlf))
     reference = native.read_native(path, fast=False)
@@ -219,3 +224,14 @@ def test_random_lines_read_the_same_either_way(tmp_path_factory, lines, end, blo
             native.read_native(path, block_bytes=block_bytes)
         return
     assert_same_log(native.read_native(path, block_bytes=block_bytes), reference)
+
+
+_RMC_VALUES = ["", "A", "V", "N", "1.5", "x", "080000.00", "2447.0", "0", "311299"]
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.sampled_from(_RMC_VALUES), max_size=13))
+def test_rmc_fields_are_typed_as_pynmea2_types_them(fields):
+    msg = pynmea2.parse(nmea("GPRMC," + ",".join(fields)).decode(), check=True)
+    names = (*native._RMC_FIELDS, "datestamp")
+    assert native._declared(msg, names) == [getattr(msg, name) for name in names]

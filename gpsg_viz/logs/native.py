@@ -1,24 +1,26 @@
 """Reader for the native log format (recordings/README.md): NMEA RMC fixes and `$PGACC` samples.
 
-Day-long 125 Hz logs have ~10 M `$PGACC` lines, so the file is read in binary
-blocks of a few MB, and per block numpy finds the line ends, verifies the
-checksums and takes the integer fields of every plain `$PGACC` line at once.
-Every other line (RMC fixes, comments, garbage, and any `$PGACC` line that is
-not exactly `$PGACC,` + 3 or 4 integers + a correct `*hh`) goes through the
-per-line path: pynmea2 with the declarative GACC class (sentences.py), which
-stays the format's specification; the block path returns what it would. Bad
-lines become counted diagnostics with their line numbers, never exceptions, so
-one corrupt byte does not lose a drive. Memory stays bounded: one block of text
-at a time, samples kept as compact numpy blocks until the end.
+Day-long 125 Hz logs have ~11 M `$PGACC` lines, so the file is read in binary
+blocks (BLOCK_BYTES, sized for the CPU cache), and per block numpy finds the
+line ends, verifies the checksums and takes the integer fields of every plain
+`$PGACC` line at once. Every other line (RMC fixes, comments, garbage, and any
+`$PGACC` line that is not exactly `$PGACC,` + 3 or 4 integers + a correct `*hh`)
+goes through the per-line path: pynmea2 with the declarative GACC class
+(sentences.py), which stays the format's specification; the block path returns
+what it would for its lines, and `read_native(path, fast=False)` (per line
+only) is kept as the reference it is tested against. Bad lines become counted
+diagnostics with their 1-based line numbers, never exceptions, so one corrupt
+byte does not lose a drive. Memory stays bounded: one block of text at a time;
+the samples go straight into their final arrays.
 """
 
 from __future__ import annotations
 
 import datetime as dt
+import itertools
 import math
 import os
 import re
-from collections import deque
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
@@ -38,11 +40,12 @@ BLOCK_BYTES = 256 << 10  # bytes read per block: ~10k lines of 125 Hz log (cache
 FAST_MAX_LINE = 80  # longest `$PGACC` line text (without line end) the block path takes
 _PREFIX = b"$PGACC,"
 _FAST_MIN_LINE = len(_PREFIX) + len("0,0,0*00")
-_WORKERS = max(1, min(2, os.cpu_count() or 1))  # threads for the blocks' numpy part
-_AHEAD = 4  # blocks parsed ahead of the one being taken in order
+_WORKERS = min(2, os.cpu_count() or 1)  # threads for the blocks' numpy part
+_WINDOW = 32  # blocks (8 MB of text) parsed ahead on them
 _MIN_SAMPLE_LINE = len("$PGACC,0,0,0*00")  # the shortest line that is a sample
 _MAX_RESERVE = 1 << 26  # rows reserved up front at most (2.7 GB of address space, not memory)
-_PENDING_FLUSH = 1 << 16  # per-line samples gathered before they become a numpy block
+_PENDING_FLUSH = 1 << 16  # per-line samples gathered before they join the arrays
+_TIME_CHUNK = 1 << 20  # samples placed on the timeline at a time
 _NL, _CR, _COMMA, _STAR, _MINUS, _ZERO = b"\n\r,*-0"
 _HEX_VALUE = np.full(256, 255, dtype=np.uint8)
 _HEX_VALUE[np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8)] = np.arange(16)
@@ -59,7 +62,6 @@ _SWAR_MASK = np.uint64(0x000000FF000000FF)
 _SWAR_MUL1 = np.uint64(100 + (1_000_000 << 32))
 _SWAR_MUL2 = np.uint64(1 + (10_000 << 32))
 _INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
-_NMEA_GETATTR = pynmea2.NMEASentence.__getattr__
 _METADATA_RE = re.compile(r"^#\s*([A-Za-z_][\w.-]*)\s*:\s*(.*?)\s*$")
 
 
@@ -84,7 +86,9 @@ class _FixBuilder:
 
     def add(self, msg: pynmea2.RMC, line_no: int) -> str | None:
         """Add one RMC sentence; return a reason when it cannot be placed in time."""
-        time_of_day = _field(msg, "timestamp")
+        time_of_day, status, mode, lat, lat_side, lon, lon_side, knots, course = _declared(
+            msg, _RMC_FIELDS
+        )
         if not isinstance(time_of_day, dt.time):
             return "RMC without a valid UTC time"
         time_of_day = time_of_day.replace(tzinfo=None)  # UTC; naive, like self.utc
@@ -93,7 +97,7 @@ class _FixBuilder:
         if datestamp is self._dates:  # not seen yet
             if len(self._dates) > 1000:
                 self._dates.clear()
-            datestamp = self._dates[raw_date] = _field(msg, "datestamp")
+            datestamp = self._dates[raw_date] = _declared(msg, ("datestamp",))[0]
         date = datestamp if isinstance(datestamp, dt.date) else None
         if date is None:
             date = self._last_date or dt.date(2000, 1, 1)
@@ -103,14 +107,14 @@ class _FixBuilder:
         utc = dt.datetime.combine(date, time_of_day)
         if self.utc and utc <= self.utc[-1]:
             return f"fix at {utc.isoformat()} does not come after the previous fix"
-        valid = _field(msg, "status") == "A" and _field(msg, "mode_indicator", None) != "N"
+        valid = status == "A" and mode != "N"
         self.utc.append(utc)
         self.valid.append(valid)
         if valid:
-            self.speed_kmh.append(_as_float(_field(msg, "spd_over_grnd")) * KNOTS_TO_KMH)
-            self.course_deg.append(_as_float(_field(msg, "true_course")))
-            self.lat_deg.append(_coordinate(msg, "lat", "lat_dir", "N", "S"))
-            self.lon_deg.append(_coordinate(msg, "lon", "lon_dir", "E", "W"))
+            self.speed_kmh.append(_as_float(knots) * KNOTS_TO_KMH)
+            self.course_deg.append(_as_float(course))
+            self.lat_deg.append(_coordinate(lat, lat_side, "N", "S"))
+            self.lon_deg.append(_coordinate(lon, lon_side, "E", "W"))
         else:
             self.speed_kmh.append(math.nan)
             self.course_deg.append(math.nan)
@@ -139,31 +143,53 @@ def _as_float(value: object) -> float:
     return math.nan
 
 
-_MISSING = object()
+# RMC fields the fixes use, in the order `_FixBuilder.add` unpacks them
+_RMC_FIELDS = (
+    "timestamp",
+    "status",
+    "mode_indicator",
+    "lat",
+    "lat_dir",
+    "lon",
+    "lon_dir",
+    "spd_over_grnd",
+    "true_course",
+)
 
 
-def _field(msg: pynmea2.NMEASentence, name: str, default: object = _MISSING) -> object:
-    """`getattr(msg, name[, default])` for a declared field, as pynmea2 types it.
+def _declared(msg: pynmea2.NMEASentence, names: tuple[str, ...]) -> list[object]:
+    """`msg.<name>` for each declared field name, typed exactly as pynmea2 types it.
 
-    Calls pynmea2's own `__getattr__` directly: the plain `msg.name` first
-    fails the normal attribute lookup (raising and catching an AttributeError)
-    before pynmea2 answers, which costs more than the answer at 86 400 fixes a day.
+    The body of pynmea2's `NMEASentence.__getattr__` (1.19, pinned), once for
+    several fields: a plain `msg.name` first fails the normal attribute lookup
+    (raising and catching an AttributeError) before pynmea2 answers, which at
+    86 400 fixes a day costs more than the answer.
     """
-    try:
-        return _NMEA_GETATTR(msg, name)
-    except AttributeError:
-        if default is _MISSING:
-            raise
-        return default
+    cls = type(msg)
+    data = msg.data
+    values: list[object] = []
+    for name in names:
+        index = cls.name_to_idx[name]
+        field = cls.fields[index]
+        value: object = data[index] if index < len(data) else ""
+        if len(field) >= 3:
+            if value == "":
+                value = None
+            else:
+                try:  # noqa: SIM105 (suppress() is slower, and this runs per fix)
+                    value = field[2](value)
+                except Exception:
+                    pass  # pynmea2 then returns the text as it is
+        values.append(value)
+    return values
 
 
-def _coordinate(msg: pynmea2.RMC, value: str, hemisphere: str, plus: str, minus: str) -> float:
+def _coordinate(value: object, side: object, plus: str, minus: str) -> float:
     """pynmea2's `LatLonFix.latitude` / `.longitude` as a float, NaN where it is not a number."""
     try:
-        degrees = pynmea2.nmea_utils.dm_to_sd(_field(msg, value))
+        degrees = pynmea2.nmea_utils.dm_to_sd(value)
     except (ValueError, TypeError):
         return math.nan
-    side = _field(msg, hemisphere)
     return float(+degrees if side == plus else -degrees if side == minus else 0.0)
 
 
@@ -194,7 +220,10 @@ def read_native(
 
 
 class _State:
-    """What the reader has gathered so far: fixes, metadata, diagnostics, sample blocks."""
+    """What the reader has gathered so far, in file order: fixes, samples, metadata, diagnostics.
+
+    A sample's epoch is the number of fixes accepted before it (METHOD.md section 9).
+    """
 
     def __init__(self, file_bytes: int) -> None:
         self.fixes = _FixBuilder()
@@ -211,7 +240,7 @@ class _State:
         self.epochs = np.empty(capacity, dtype=np.int64)
         self.n_samples = 0
         self.missing_ticks = 0
-        # samples of the per-line path not yet flushed into a block
+        # samples of the per-line path not yet in the arrays, with their epochs
         self._pending: list[tuple[int, int, int, int | None]] = []
         self._pending_epoch: list[int] = []
 
@@ -341,25 +370,37 @@ def _read_blocks(
     progress: Callable[[int, int], None] | None,
     total: int,
 ) -> None:
-    """Feed the file to `state` in file order, block by block.
+    """Feed the file to `state` in file order: blocks of whole lines, and the odd line.
 
-    The vectorised part of each block (`_prepare`, numpy, which releases the
-    GIL) runs on worker threads a few blocks ahead, while this thread takes the
-    per-line lines (pynmea2, Python) of the blocks before, in order.
+    With two or more CPUs, the numpy part of the blocks (`_prepare`) runs on
+    worker threads a window ahead: numpy releases the GIL, so the next window is
+    parsed while this thread takes the current one's per-line lines (pynmea2) in order.
     """
-    ahead: deque[tuple[str, object, Future[_Prepared] | None]] = deque()
-    with ThreadPoolExecutor(max_workers=_WORKERS) as pool:
-        for kind, item in _pieces(handle, block_bytes):
-            job = None
-            if kind == "block":
-                data, n_bytes = item
-                job = pool.submit(_prepare, data, n_bytes)
-                item = data
-            ahead.append((kind, item, job))
-            while len(ahead) > _AHEAD or (ahead and ahead[0][2] is None):
-                _apply(state, *ahead.popleft(), progress, total)
-        while ahead:
-            _apply(state, *ahead.popleft(), progress, total)
+    pieces = _pieces(handle, block_bytes)
+    if _WORKERS < 2:
+        for kind, item in pieces:
+            _apply(state, kind, item, None, progress, total)
+        return
+    pool = ThreadPoolExecutor(_WORKERS, thread_name_prefix="gpsg-native")
+    try:
+        window = _submit(pool, pieces)
+        while window:
+            following = _submit(pool, pieces)
+            for kind, item, job in window:
+                _apply(state, kind, item, job, progress, total)
+            window = following
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _submit(
+    pool: ThreadPoolExecutor, pieces: Iterator[tuple[str, object]]
+) -> list[tuple[str, object, Future[_Prepared] | None]]:
+    """The next _WINDOW pieces, each block's numpy part submitted to the pool."""
+    window = []
+    for kind, item in itertools.islice(pieces, _WINDOW):
+        window.append((kind, item, pool.submit(_prepare, *item) if kind == "block" else None))
+    return window
 
 
 def _apply(
@@ -371,13 +412,13 @@ def _apply(
     total: int,
 ) -> None:
     if kind == "block":
-        assert job is not None
-        state.block(item, job.result())
+        data, n_bytes = item
+        state.block(data, _prepare(data, n_bytes) if job is None else job.result())
     elif kind == "overlong":
         state.overlong(item)
     elif kind == "line":
         state.line(item)
-    elif kind == "done" and progress is not None:
+    elif progress is not None:  # "done"
         progress(item, total)
 
 
@@ -421,7 +462,7 @@ _Prepared = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np
 
 
 def _prepare(data: bytes, n_bytes: int) -> _Prepared:
-    """A block's line starts and ends, and its plain `$PGACC` lines parsed (thread-safe)."""
+    """A block's line starts and ends, and its plain `$PGACC` lines parsed (any thread)."""
     buf = np.frombuffer(data, dtype=np.uint8, count=n_bytes)
     newline = np.flatnonzero(buf == _NL)
     starts = np.empty_like(newline)
@@ -511,22 +552,18 @@ def _parse_fields(
     field are checked to be digits and combined with three multiplications.
     """
     stop = sep[1:]
-    width = np.diff(sep) - 1
-    minus = np.flatnonzero(buf == _MINUS)  # few: a "-" counts only as a field's first byte
-    field = np.searchsorted(sep, minus) - 1
-    inside = (field >= 0) & (field < width.size)
-    field, minus = field[inside], minus[inside]
-    negative = field[minus == sep[field] + 1]
-    width[negative] -= 1
+    negative = buf[sep[:-1] + 1] == _MINUS  # a "-" counts only as a field's first byte
+    width = np.diff(sep) - 1 - negative
     ok = (width >= 1) & (width <= 2 * _SWAR_DIGITS)
-    value, low_ok = _eight_digits(words[np.maximum(stop - 8, 0)], np.minimum(width, 8))
+    # (a negative index only comes from a field at the block's start too short for any line)
+    value, low_ok = _eight_digits(words[stop - 8], np.minimum(width, 8))
     ok &= low_ok
     long = np.flatnonzero(ok & (width > 8))
     if long.size:  # rare: more than eight digits
         high, high_ok = _eight_digits(words[np.maximum(stop[long] - 16, 0)], width[long] - 8)
         value[long] += high * 10**8
         ok[long] &= high_ok
-    value[negative] *= -1
+    np.negative(value, out=value, where=negative)
     return value, ok
 
 
@@ -645,21 +682,29 @@ def sample_times(
     ticks (or with ticks that run backwards), the samples of epoch k are spread
     evenly over (t_(k-1), t_k].
     """
-    n_fixes = fix_time_s.shape[0]
-    if tick_ms is not None and tick_ms.size and np.all(np.diff(tick_ms) >= 0):
-        last_of_epoch = np.flatnonzero(np.diff(epoch, append=epoch[-1] + 1) != 0)
+    n_fixes, n = fix_time_s.shape[0], epoch.shape[0]
+    # (temporaries of at most one bool per sample, or _TIME_CHUNK samples: day-long logs)
+    last_of_epoch = np.append(np.flatnonzero(epoch[1:] != epoch[:-1]), n - 1)
+    if tick_ms is not None and tick_ms.size and np.all(tick_ms[1:] >= tick_ms[:-1]):
         inside = epoch[last_of_epoch] < n_fixes
         if np.any(inside):
             idx = last_of_epoch[inside]
             offset_s = np.median(fix_time_s[epoch[idx]] - tick_ms[idx] / 1000.0)
-            return tick_ms / 1000.0 + offset_s
+            time_s = np.divide(tick_ms, 1000.0)
+            time_s += offset_s
+            return time_s
     period_s = float(np.median(np.diff(fix_time_s))) if n_fixes > 1 else 1.0
     ends = np.append(fix_time_s, fix_time_s[-1] + period_s)
     starts = np.concatenate(([fix_time_s[0] - period_s], ends[:-1]))
     # position of each sample within its epoch, and the epoch's sample count
-    change = np.flatnonzero(np.diff(epoch, prepend=-1) != 0)
-    group_start = np.repeat(change, np.diff(np.append(change, epoch.size)))
-    position = np.arange(epoch.size) - group_start
-    group_size = np.diff(np.append(change, epoch.size))
-    size = np.repeat(group_size, group_size)
-    return starts[epoch] + (position + 1) / size * (ends[epoch] - starts[epoch])
+    first_of_group = np.concatenate(([0], last_of_epoch[:-1] + 1))
+    group_end = last_of_epoch + 1
+    time_s = np.empty(n, dtype=np.float64)
+    for lo in range(0, n, _TIME_CHUNK):
+        i = np.arange(lo, min(n, lo + _TIME_CHUNK))
+        group = np.searchsorted(first_of_group, i, side="right") - 1
+        position = i - first_of_group[group]
+        size = group_end[group] - first_of_group[group]
+        k = epoch[i]
+        time_s[i] = starts[k] + (position + 1) / size * (ends[k] - starts[k])
+    return time_s
