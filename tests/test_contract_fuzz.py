@@ -568,10 +568,7 @@ REGRESSIONS = {
     + _nmea("PGACC,0,0,64,9000000000000000000")
     + _rmc(30),
 }
-KNOWN_BUGS = {  # found here, in files this suite's author may not edit: reported, not hidden
-    "native_last_tick_9e18": "native.sample_times trusts any monotonic tick; "
-    "method/lag.py _accel_integral_grid allocates the whole sample span",
-}
+KNOWN_BUGS: dict[str, str] = {}  # inputs found to break the contract and not yet fixed
 
 
 @pytest.mark.parametrize(

@@ -34,6 +34,9 @@ from gpsg_viz.logs import sentences
 from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log, parse_axis
 
 FORMAT_NAME = "native"
+MAX_SPEED_KMH = 500.0  # a "valid" fix faster than this is a receiver glitch
+MAX_JUMP_SLACK_M = 1000.0  # position jump allowed on top of MAX_SPEED_KMH * dt
+MAX_TICK_OUTSIDE_S = 3600.0  # device ticks placing samples further outside the fixes are broken
 KNOTS_TO_KMH = 1.852
 MAX_LINE_BYTES = 4096
 BLOCK_BYTES = 256 << 10  # bytes read per block: ~10k lines of 125 Hz log (cache-sized)
@@ -81,6 +84,8 @@ class _FixBuilder:
         self.lat_deg: list[float] = []
         self.lon_deg: list[float] = []
         self.line: list[int] = []
+        self.alt_m: list[float] = []
+        self._gga_alt: dict[dt.time, float] = {}  # altitude by UTC time, GGA seen before its RMC
         self._last_date: dt.date | None = None
         self._dates: dict[str, object] = {}  # raw ddmmyy -> msg.datestamp (strptime is slow)
 
@@ -108,20 +113,57 @@ class _FixBuilder:
         if self.utc and utc <= self.utc[-1]:
             return f"fix at {utc.isoformat()} does not come after the previous fix"
         valid = status == "A" and mode != "N"
+        speed_kmh = _as_float(knots) * KNOTS_TO_KMH
+        lat_deg = _coordinate(lat, lat_side, "N", "S")
+        lon_deg = _coordinate(lon, lon_side, "E", "W")
+        reason = self._implausible(utc, speed_kmh, lat_deg, lon_deg) if valid else None
+        valid = valid and reason is None
+        course_deg = _as_float(course)
         self.utc.append(utc)
         self.valid.append(valid)
-        if valid:
-            self.speed_kmh.append(_as_float(knots) * KNOTS_TO_KMH)
-            self.course_deg.append(_as_float(course))
-            self.lat_deg.append(_coordinate(lat, lat_side, "N", "S"))
-            self.lon_deg.append(_coordinate(lon, lon_side, "E", "W"))
-        else:
-            self.speed_kmh.append(math.nan)
-            self.course_deg.append(math.nan)
-            self.lat_deg.append(math.nan)
-            self.lon_deg.append(math.nan)
+        self.speed_kmh.append(speed_kmh if valid else math.nan)
+        self.course_deg.append(course_deg if valid and 0 <= course_deg <= 360 else math.nan)
+        self.lat_deg.append(lat_deg if valid else math.nan)
+        self.lon_deg.append(lon_deg if valid else math.nan)
+        self.alt_m.append(self._gga_alt.pop(time_of_day, math.nan) if valid else math.nan)
+        if len(self._gga_alt) > 16:  # GGA sentences without their RMC: do not let them pile up
+            self._gga_alt.clear()
         self.line.append(line_no)
+        return reason
+
+    def _implausible(
+        self, utc: dt.datetime, speed_kmh: float, lat_deg: float, lon_deg: float
+    ) -> str | None:
+        """Why a fix the receiver calls valid cannot be (it is kept as an epoch without GPS)."""
+        if not (math.isfinite(speed_kmh) and 0 <= speed_kmh <= MAX_SPEED_KMH):
+            return (
+                f"RMC speed {speed_kmh:g} km/h is not within 0-{MAX_SPEED_KMH:g}: taken as no fix"
+            )
+        if not (math.isfinite(lat_deg) and math.isfinite(lon_deg)):
+            return None  # a speed without a position is still a speed
+        previous = next((k for k in range(len(self.valid) - 1, -1, -1) if self.valid[k]), None)
+        if previous is None or not math.isfinite(self.lat_deg[previous]):
+            return None
+        dt_s = (utc - self.utc[previous]).total_seconds()
+        north_m = (lat_deg - self.lat_deg[previous]) * 111_195.0
+        east_m = (lon_deg - self.lon_deg[previous]) * 111_195.0 * math.cos(math.radians(lat_deg))
+        jump_m = math.hypot(north_m, east_m)
+        if jump_m > MAX_SPEED_KMH / 3.6 * dt_s + MAX_JUMP_SLACK_M:
+            return f"position jumps {jump_m / 1000:.1f} km in {dt_s:g} s: taken as no fix"
         return None
+
+    def add_altitude(self, msg: pynmea2.GGA) -> None:
+        """GGA altitude for the fix of the same UTC time (the GGA may come before its RMC)."""
+        time_of_day, quality, altitude = _declared(msg, ("timestamp", "gps_qual", "altitude"))
+        altitude = _as_float(altitude)
+        if not isinstance(time_of_day, dt.time) or not quality or not math.isfinite(altitude):
+            return
+        time_of_day = time_of_day.replace(tzinfo=None)
+        if self.utc and self.utc[-1].time() == time_of_day:
+            if self.valid[-1]:
+                self.alt_m[-1] = altitude
+        else:
+            self._gga_alt[time_of_day] = altitude
 
     def build(self) -> Fixes:
         t0 = self.utc[0] if self.utc else None
@@ -134,6 +176,9 @@ class _FixBuilder:
             lat_deg=np.array(self.lat_deg, dtype=np.float64),
             lon_deg=np.array(self.lon_deg, dtype=np.float64),
             line=np.array(self.line, dtype=np.int64),
+            alt_m=np.array(self.alt_m, dtype=np.float64)
+            if any(math.isfinite(a) for a in self.alt_m)
+            else None,
         )
 
 
@@ -629,6 +674,8 @@ def _parse_line(
         reason = fixes.add(msg, line_no)
         if reason:
             diagnostics.append(Diagnostic(line_no, reason))
+    elif isinstance(msg, pynmea2.GGA):
+        fixes.add_altitude(msg)
     return None
 
 
@@ -658,7 +705,7 @@ def _sample(msg: sentences.GACC) -> tuple[tuple[int, int, int, int | None] | Non
 def _device_metadata(metadata: dict[str, str], path: Path) -> tuple[float, str]:
     try:
         counts_per_g = float(metadata.get("counts_per_g", "64"))
-        if not counts_per_g > 0:
+        if not (counts_per_g > 0 and math.isfinite(counts_per_g)):
             raise ValueError
     except ValueError:
         raise LogFormatError(
@@ -692,7 +739,12 @@ def sample_times(
             offset_s = np.median(fix_time_s[epoch[idx]] - tick_ms[idx] / 1000.0)
             time_s = np.divide(tick_ms, 1000.0)
             time_s += offset_s
-            return time_s
+            span_s = fix_time_s[-1] - fix_time_s[0]
+            if time_s[0] >= fix_time_s[0] - MAX_TICK_OUTSIDE_S and (
+                time_s[-1] <= fix_time_s[0] + span_s + MAX_TICK_OUTSIDE_S
+            ):
+                return time_s
+            # ticks that reach hours beyond the fixes are a broken clock: place by position
     period_s = float(np.median(np.diff(fix_time_s))) if n_fixes > 1 else 1.0
     ends = np.append(fix_time_s, fix_time_s[-1] + period_s)
     starts = np.concatenate(([fix_time_s[0] - period_s], ends[:-1]))

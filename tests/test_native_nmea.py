@@ -1,0 +1,130 @@
+"""NMEA beyond the basics in the native reader: GGA altitude, implausible fixes, broken ticks."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pynmea2
+import pytest
+from conftest import SAMPLE, run_cli
+
+from gpsg_viz.config import Outage, ReplayConfig
+from gpsg_viz.logs import read_log
+from gpsg_viz.logs.native_write import write_native_log
+from gpsg_viz.method.replay import replay
+from gpsg_viz.simulate import DriveParams, simulate_drive
+
+
+def sentence(body: str) -> str:
+    return f"${body}*{pynmea2.NMEASentence.checksum(body):02X}"
+
+
+def with_line(index: int, body: str) -> str:
+    lines = SAMPLE.read_text().splitlines()
+    fix_lines = [i for i, line in enumerate(lines) if line.startswith("$GPRMC")]
+    lines[fix_lines[index]] = sentence(body)
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize(
+    "field, value, reason",
+    [
+        ("speed", "600.0", "not within 0-500"),  # 600 knots = 1111 km/h
+        ("speed", "-3.0", "not within 0-500"),
+        ("speed", "nan", "not within 0-500"),
+        ("lat", "4447.0000", "position jumps"),  # 20 degrees north in one second
+    ],
+)
+def test_implausible_fixes_become_epochs_without_gps(tmp_path, field, value, reason):
+    lat, speed = "2446.8000", "0.00"
+    if field == "speed":
+        speed = value
+    else:
+        lat = value
+    log_path = tmp_path / "glitch.log"
+    log_path.write_text(
+        with_line(40, f"GPRMC,080040.00,A,{lat},N,12100.0000,E,{speed},90.0,010309,,,A")
+    )
+    log = read_log(log_path)
+    assert len(log.fixes) == 126 and not log.fixes.valid[40]
+    assert np.isnan(log.fixes.speed_kmh[40]) and log.fixes.valid[39] and log.fixes.valid[41]
+    assert any(reason in d.reason for d in log.diagnostics)
+
+
+def test_gga_altitude_joins_its_fix_before_or_after(tmp_path):
+    lines = SAMPLE.read_text().splitlines()
+    out = []
+    for line in lines:
+        if line.startswith("$GPRMC,080010"):  # GGA before its RMC
+            out.append(
+                sentence("GPGGA,080010.00,2446.8000,N,12100.0000,E,1,08,0.9,123.4,M,0.0,M,,")
+            )
+        out.append(line)
+        if line.startswith("$GPRMC,080020"):  # GGA after its RMC
+            out.append(
+                sentence("GPGGA,080020.00,2446.8000,N,12100.0000,E,1,08,0.9,130.0,M,0.0,M,,")
+            )
+        if line.startswith("$GPRMC,080030"):  # fix quality 0: no altitude
+            out.append(
+                sentence("GPGGA,080030.00,2446.8000,N,12100.0000,E,0,00,0.0,999.0,M,0.0,M,,")
+            )
+    path = tmp_path / "gga.log"
+    path.write_text("\n".join(out) + "\n")
+    alt = read_log(path).fixes.alt_m
+    assert alt[10] == pytest.approx(123.4) and alt[20] == pytest.approx(130.0)
+    assert np.isnan(alt[30]) and np.isnan(alt[0])
+    assert read_log(SAMPLE).fixes.alt_m is None  # a log without GGA has no altitude
+
+
+def test_ticks_that_run_into_the_future_fall_back_to_positions(tmp_path):
+    lines = SAMPLE.read_text().splitlines()
+    last = max(i for i, line in enumerate(lines) if line.startswith("$PGACC"))
+    lines[last] = sentence("PGACC,0,0,64,9000000000000000000")
+    path = tmp_path / "tick.log"
+    path.write_text("\n".join(lines) + "\n")
+    log = read_log(path)
+    assert log.accel.time_s.max() <= log.fixes.time_s[-1] + 1.0
+
+
+def test_counts_per_g_must_be_finite(tmp_path):
+    path = tmp_path / "inf.log"
+    path.write_text(SAMPLE.read_text().replace("# counts_per_g: 64", "# counts_per_g: inf"))
+    result = run_cli("replay", path)
+    assert result.exit_code == 1 and "counts_per_g" in result.output
+
+
+@pytest.fixture(scope="module")
+def steady_climb(tmp_path_factory):
+    """A 125 Hz drive up a steady 2 % slope with GGA altitude, as the simulator writes it."""
+    path = tmp_path_factory.mktemp("grade") / "steady.log"
+    params = DriveParams(seed=3, grade="steady", duration_s=375.0, accel_hz=25)
+    write_native_log(path, simulate_drive(params), params)
+    return read_log(path)
+
+
+def test_grade_is_estimated_within_half_a_percent_on_a_steady_slope(steady_climb):
+    result = replay(steady_climb, ReplayConfig(gps_lag_s=5.0))
+    grade = result.grade.grade
+    moved = np.isfinite(grade) & (result.grade.distance_m > 600.0)  # after one 500 m window
+    assert moved.sum() > 50
+    assert np.all(np.abs(grade[moved] - 0.02) < 0.005)
+
+
+def test_grade_compensation_cuts_the_kalman_filter_outage_error(steady_climb, tmp_path):
+    from gpsg_viz.config import parse_method
+
+    errors = {}
+    for grade in (True, False):
+        config = ReplayConfig(
+            methods=(parse_method("kf"),),
+            gps_lag_s=5.0,
+            grade=grade,
+            outages=(Outage(300.0, 330.0),),
+        )
+        errors[grade] = replay(steady_climb, config).methods["kf"].outage.rmse_kmh
+    assert errors[True] < errors[False]
+    metrics = tmp_path / "m.json"
+    path = steady_climb.path
+    assert run_cli("replay", path, "--outage", "300:330", "--metrics-json", metrics).exit_code == 0
+    assert json.loads(metrics.read_text())["grade"]["compensated"] is True
