@@ -9,7 +9,7 @@ import os
 import signal
 import sys
 import traceback
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Annotated
 
@@ -325,9 +325,35 @@ def replay(
         _run_replay(log, config, swept, save, metrics_json, log_format)
 
 
+@contextlib.contextmanager
+def _reading_progress(path: Path) -> Iterator[Callable[[int, int], None] | None]:
+    """A progress bar on stderr while a log is read; none when quiet or not on a terminal."""
+    if _state["quiet"] or not sys.stderr.isatty():
+        yield None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, DownloadColumn, Progress, TimeRemainingColumn
+
+    with Progress(
+        f"reading {path.name}",
+        BarColumn(),
+        DownloadColumn(),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    ) as bar:
+        task = bar.add_task("read", total=None)
+
+        def advance(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        yield advance
+
+
 def _read(path: Path, log_format: str | None):
     """Read a log and say what was skipped (first five, with line numbers)."""
-    log = read_log(path, log_format)
+    with _reading_progress(path) as progress:
+        log = read_log(path, log_format, progress=progress)
     _check_interrupted()  # a Ctrl-C swallowed while reading must not pass as a skipped line
     if log.diagnostics:
         _note(f"{path}: {len(log.diagnostics)} of {log.lines_read} lines skipped:")
