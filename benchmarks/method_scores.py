@@ -20,6 +20,7 @@ import numpy as np
 from gpsg_viz.config import ALL_METHODS, ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
 from gpsg_viz.logs.native_write import write_native_log
+from gpsg_viz.method.replay import replay
 from gpsg_viz.method.sweep import sweep, sweep_windows
 from gpsg_viz.report import ranking, text_table
 from gpsg_viz.simulate import DriveParams, simulate_drive
@@ -41,18 +42,20 @@ def main() -> None:
     parser.add_argument("--length", type=float, default=30.0)
     parser.add_argument("--gps-lag", default="auto", help="'auto' or seconds")
     parser.add_argument("--grade", default="flat", help="simulator grade profile")
+    parser.add_argument("--no-grade", action="store_true", help="replay without compensation")
+    parser.add_argument("--duration", type=float, default=125.0, help="simulated seconds")
     args = parser.parse_args()
 
     lag = None if args.gps_lag == "auto" else float(args.gps_lag)
-    config = ReplayConfig(methods=tuple(parse_method(m) for m in ALL_METHODS), gps_lag_s=lag)
+    config = ReplayConfig(
+        methods=tuple(parse_method(m) for m in ALL_METHODS), gps_lag_s=lag, grade=not args.no_grade
+    )
     values: dict[str, dict[str, list[float]]] = {}
     wins: Counter[str] = Counter()
     with tempfile.TemporaryDirectory() as folder:
         for seed in range(1, args.seeds + 1):
             path = Path(folder) / f"seed{seed}.log"
-            params = DriveParams(seed=seed)
-            if args.grade != "flat":
-                params = DriveParams(seed=seed, grade=args.grade)
+            params = DriveParams(seed=seed, grade=args.grade, duration_s=args.duration)
             write_native_log(path, simulate_drive(params), params)
             log = read_log(path)
             result = sweep(log, config, sweep_windows(log, config, args.every, args.length))
@@ -61,8 +64,6 @@ def main() -> None:
                 for label, field, mark in FIELDS:
                     value = getattr(summary, field).get(mark, np.nan)
                     values.setdefault(name, {}).setdefault(label, []).append(value)
-            from gpsg_viz.method.replay import replay
-
             best = ranking(replay(log, config), result)
             wins[best[0]["method"]] += 1
     header = ["method", *[label for label, _, _ in FIELDS], "ranked first"]
@@ -72,7 +73,8 @@ def main() -> None:
     ]
     print(
         f"{args.seeds} seeds, {args.length:g} s outages every {args.every:g} s, "
-        f"GPS lag {args.gps_lag}, grade {args.grade}; means over seeds"
+        f"GPS lag {args.gps_lag}, road {args.grade}, "
+        f"{'no ' if args.no_grade else ''}grade compensation, {args.duration:g} s; means over seeds"
     )
     print(text_table(header, rows))
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -111,20 +112,25 @@ def test_grade_is_estimated_within_half_a_percent_on_a_steady_slope(steady_climb
     assert np.all(np.abs(grade[moved] - 0.02) < 0.005)
 
 
-def test_grade_compensation_cuts_the_kalman_filter_outage_error(steady_climb, tmp_path):
+def test_grade_compensation_cuts_the_kalman_filter_outage_error(tmp_path):
+    """A flat start, then a 3 % climb: the bias measured at rest knows nothing of the climb."""
     from gpsg_viz.config import parse_method
 
+    profile = SAMPLE.parent / "grade_ramp.csv"
+    path = tmp_path / "ramp.log"
+    params = DriveParams(seed=4, grade=str(profile), duration_s=1000.0)
+    write_native_log(path, simulate_drive(params), params)
+    log = read_log(path)
+    config = ReplayConfig(methods=(parse_method("kf"),), gps_lag_s=5.0)
+    windows = [(s, s + 30.0) for s in range(300, 700, 40)]  # on the climb
     errors = {}
     for grade in (True, False):
-        config = ReplayConfig(
-            methods=(parse_method("kf"),),
-            gps_lag_s=5.0,
-            grade=grade,
-            outages=(Outage(300.0, 330.0),),
-        )
-        errors[grade] = replay(steady_climb, config).methods["kf"].outage.rmse_kmh
-    assert errors[True] < errors[False]
+        runs = [
+            replay(log, dataclasses.replace(config, grade=grade, outages=(Outage(*w),)))
+            for w in windows
+        ]
+        errors[grade] = np.mean([run.methods["kf"].outage.rmse_kmh for run in runs])
+    assert errors[True] < 0.8 * errors[False]
     metrics = tmp_path / "m.json"
-    path = steady_climb.path
     assert run_cli("replay", path, "--outage", "300:330", "--metrics-json", metrics).exit_code == 0
     assert json.loads(metrics.read_text())["grade"]["compensated"] is True

@@ -30,6 +30,9 @@ from gpsg_viz.method.position import DeadReckoning, dead_reckon, track_course_de
 from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns, plan_predictions
 from gpsg_viz.method.scoring import OutageScore, score_outages
 
+MAX_GRADE_SIGMA = 0.005  # a grade estimate is applied only when known to 0.5 % (1 sigma)
+BACKFILL_MAX_M = 600.0  # the first confident grade stands for the start if it comes this soon
+
 
 @dataclass(frozen=True)
 class MethodResult:
@@ -141,14 +144,17 @@ def road_grade(
 def grade_counts(grade: GradeEstimate, counts_per_g: float) -> np.ndarray:
     """Counts that gravity adds to the forward axis on the estimated grade, per epoch.
 
-    Before the first estimate (the car has not yet travelled a window) the first
-    estimate stands in: the stationary bias window sits on that same slope, and
-    leaving it uncorrected there would count the slope twice once it is known.
+    Only estimates known to better than MAX_GRADE_SIGMA are applied (a wrong
+    grade costs more than none: the integrator carries it through every outage).
+    The epochs before the first such estimate take it too when it comes within
+    BACKFILL_MAX_M of travel: the stationary bias is measured on that slope, and
+    leaving the start uncorrected would count the slope twice once it is known.
     """
-    known = np.flatnonzero(np.isfinite(grade.grade))
-    values = grade.grade.copy()
-    if known.size:
-        values[: known[0]] = values[known[0]]
+    confident = np.isfinite(grade.grade) & (grade.sigma <= MAX_GRADE_SIGMA)
+    values = np.where(confident, grade.grade, 0.0)
+    first = np.flatnonzero(confident)
+    if first.size and grade.distance_m[first[0]] <= BACKFILL_MAX_M:
+        values[: first[0]] = values[first[0]]
     return grade_correction_counts(values, counts_per_g)
 
 
