@@ -25,6 +25,7 @@ from gpsg_viz.method.sweep import sweep, sweep_windows
 from gpsg_viz.report import ranking, text_table
 from gpsg_viz.simulate import DriveParams, simulate_drive
 
+NO_PREDICTION = "mean@30s w/o pred."
 FIELDS = (
     ("mean@10s", "mean_speed_error_at_kmh", 10),
     ("worst@10s", "worst_speed_error_at_kmh", 10),
@@ -64,11 +65,14 @@ def main() -> None:
                 for label, field, mark in FIELDS:
                     value = getattr(summary, field).get(mark, np.nan)
                     values.setdefault(name, {}).setdefault(label, []).append(value)
+                bare = method.summary_no_prediction.mean_speed_error_at_kmh.get(30, np.nan)
+                values[name].setdefault(NO_PREDICTION, []).append(bare)
             best = ranking(replay(log, config), result)
             wins[best[0]["method"]] += 1
-    header = ["method", *[label for label, _, _ in FIELDS], "ranked first"]
+    labels = [label for label, _, _ in FIELDS] + [NO_PREDICTION]
+    header = ["method", *labels, "ranked first"]
     rows = [
-        [name, *[f"{np.nanmean(v[label]):.2f}" for label, _, _ in FIELDS], str(wins[name])]
+        [name, *[f"{np.nanmean(v[label]):.2f}" for label in labels], str(wins[name])]
         for name, v in values.items()
     ]
     print(
