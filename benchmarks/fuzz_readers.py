@@ -40,7 +40,6 @@ import json
 import math
 import os
 import random
-import re
 import sys
 import tempfile
 import time
@@ -52,53 +51,12 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # the fault vocabulary the suite uses
+
+from faults import EXTREMES, KINDS, NON_UTF8, NUMBER, SET_BYTES, with_checksum  # noqa: E402
 
 from gpsg_viz.errors import GpsgError  # noqa: E402
 from gpsg_viz.logs import read_log  # noqa: E402
-
-KINDS = (
-    "cut",
-    "flip",
-    "garbage",
-    "nul",
-    "non_utf8",
-    "huge_line",
-    "swap",
-    "duplicate",
-    "delete",
-    "crlf",
-    "number",
-    "empty",
-)
-NON_UTF8 = (
-    b"\xff\xfe",
-    b"\xc3\x28",
-    b"\xed\xa0\x80",
-    b"\x80\x81\xbf",
-    b"caf\xe9",
-    "Füße, 東京".encode("utf-16"),
-    b"\xf8\x88\x80\x80\x80",
-    b"\xe2\x82",
-)
-SET_BYTES = b'\n\r,*$-.09eE:;\t" #'
-EXTREMES = (  # what a field's number becomes under the "number" fault
-    b"0", b"-1", b"-0", b"1e308", b"-1e308", b"1e999", b"nan", b"inf", b"-inf", b"1e-320",
-    b"99999999999999999999", b"-9223372036854775809", b"4294967296", b"32768", b"-32769",
-    b"0.000001", b"", b"1_0", b"0x10", b" 7 ", b"\xd9\xa3",  # Arabic-Indic digit three
-)  # fmt: skip
-_NUMBER = re.compile(rb"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
-
-
-def _with_checksum(line: bytes) -> bytes:
-    """An NMEA line `$...*hh` with its checksum made right again (so the line is read)."""
-    star = line.rfind(b"*")
-    if not line.startswith(b"$") or star < 0:
-        return line
-    checksum = 0
-    for byte in line[1:star]:
-        checksum ^= byte
-    return line[:star] + b"*%02X" % checksum + line[star + 3 :]
-
 
 SUFFIX = {"thesis": ".log", "sim125": ".log", "csv": ".csv", "gnsslogger": ".txt"}
 
@@ -179,12 +137,12 @@ def apply(rng: random.Random, kind: str, data: bytes) -> bytes:
         if not lines:
             return data
         i = rng.randrange(len(lines))
-        numbers = list(_NUMBER.finditer(lines[i]))
+        numbers = list(NUMBER.finditer(lines[i]))
         if not numbers:
             return data
         m = rng.choice(numbers)
         line = lines[i][: m.start()] + rng.choice(EXTREMES) + lines[i][m.end() :]
-        lines[i] = _with_checksum(line) if rng.random() < 0.5 else line
+        lines[i] = with_checksum(line) if rng.random() < 0.5 else line
         return b"".join(lines)
     if len(lines) < 2:
         return data

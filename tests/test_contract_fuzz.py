@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import ROOT, SAMPLE, rerun_cli, run_cli
+from faults import EXTREMES, KINDS, NON_UTF8, NUMBER, SET_BYTES, with_checksum
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from rerun.chunk import RrdReader
@@ -48,48 +49,6 @@ EARLIER_OUT = b"an earlier recording, not to be touched\n"
 FUZZ_DEFAULT_EXAMPLES = 80
 FUZZ_EXAMPLES = int(os.environ.get("GPSG_FUZZ_EXAMPLES") or FUZZ_DEFAULT_EXAMPLES)
 SOURCES = ("thesis", "sim125", "csv", "gnsslogger")
-KINDS = (
-    "cut",
-    "flip",
-    "garbage",
-    "nul",
-    "non_utf8",
-    "huge_line",
-    "swap",
-    "duplicate",
-    "delete",
-    "crlf",
-    "number",
-    "empty",
-)
-NON_UTF8 = (
-    b"\xff\xfe",
-    b"\xc3\x28",  # a lead byte without its continuation
-    b"\xed\xa0\x80",  # an encoded surrogate
-    b"\x80\x81\xbf",  # lone continuation bytes
-    b"caf\xe9",  # latin-1
-    "Füße, 東京".encode("utf-16"),  # NUL bytes and a BOM too
-    b"\xf8\x88\x80\x80\x80",  # a 5-byte form
-    b"\xe2\x82",  # cut mid-character
-)
-SET_BYTES = b'\n\r,*$-.09eE:;\t" #'  # bytes that mean something to one of the formats
-EXTREMES = (  # what a field's number becomes under the "number" fault
-    b"0", b"-1", b"-0", b"1e308", b"-1e308", b"1e999", b"nan", b"inf", b"-inf", b"1e-320",
-    b"99999999999999999999", b"-9223372036854775809", b"4294967296", b"32768", b"-32769",
-    b"0.000001", b"", b"1_0", b"0x10", b" 7 ", b"\xd9\xa3",  # Arabic-Indic digit three
-)  # fmt: skip
-_NUMBER = re.compile(rb"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
-
-
-def _with_checksum(line: bytes) -> bytes:
-    """An NMEA line `$...*hh` with its checksum made right again (so the line is read)."""
-    star = line.rfind(b"*")
-    if not line.startswith(b"$") or star < 0:
-        return line
-    checksum = 0
-    for byte in line[1:star]:
-        checksum ^= byte
-    return line[:star] + b"*%02X" % checksum + line[star + 3 :]
 
 
 GENERATED: Counter[str] = Counter()  # "source kind" -> examples that applied the fault
@@ -187,12 +146,12 @@ def _apply(draw, kind: str, data: bytes) -> bytes:
         if not lines:
             return data
         i = draw(st.integers(0, len(lines) - 1))
-        numbers = list(_NUMBER.finditer(lines[i]))
+        numbers = list(NUMBER.finditer(lines[i]))
         if not numbers:
             return data
         m = numbers[draw(st.integers(0, len(numbers) - 1))]
         line = lines[i][: m.start()] + draw(st.sampled_from(EXTREMES)) + lines[i][m.end() :]
-        lines[i] = _with_checksum(line) if draw(st.booleans()) else line
+        lines[i] = with_checksum(line) if draw(st.booleans()) else line
         return b"".join(lines)
     if len(lines) < 2:
         return data
@@ -329,10 +288,10 @@ def _seeded_cases(fuzz_sources: dict[str, bytes]) -> list[tuple[str, str, bytes]
             data = data.replace(b"\n", b"\r\n")
         elif kind == "number":
             line = lines[i]
-            numbers = list(_NUMBER.finditer(line))
+            numbers = list(NUMBER.finditer(line))
             if numbers:
                 m = numbers[rng.randrange(len(numbers))]
-                lines[i] = _with_checksum(line[: m.start()] + b"1e308" + line[m.end() :])
+                lines[i] = with_checksum(line[: m.start()] + b"1e308" + line[m.end() :])
             data = b"".join(lines)
         elif kind == "empty":
             data = b""
@@ -528,7 +487,7 @@ def test_negative_thresholds_are_usage_errors(earlier_out, args, needle):
 
 
 def _nmea(body: str) -> bytes:
-    return _with_checksum(f"${body}*00\n".encode())
+    return with_checksum(f"${body}*00\n".encode())
 
 
 def _rmc(second: int, date: str = "010309", speed: str = "0.00") -> bytes:
