@@ -229,7 +229,7 @@ def say(message: str) -> None:
 def table(rows: list[Row]) -> str:
     header = [
         "log",
-        "sample lines",
+        "lines",
         "file MB",
         "simulate s",
         "replay s",
@@ -326,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
         "process "
         "(whole process: "
         + ", ".join(f"{r.hours:g} h {r.send_b_process_s:.1f} s" for r in rows)
-        + "). Load average at each replay: "
+        + "). 1-minute load average before each replay (this script's own work included): "
         + ", ".join(f"{r.hours:g} h {r.load:.2f}" for r in rows)
         + f"; {os.cpu_count()} CPUs."
     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -16,6 +17,7 @@ class EpochInputs:
 
     `gps_kmh` is the GPS speed after lag compensation, NaN where there is none;
     `outage` marks epochs where it is withheld from the methods (but still scored).
+    The derived arrays are computed once (methods read them at every epoch).
     """
 
     time_s: np.ndarray
@@ -30,12 +32,12 @@ class EpochInputs:
     def n(self) -> int:
         return int(self.time_s.shape[0])
 
-    @property
+    @cached_property
     def gps_seen_kmh(self) -> np.ndarray:
         """The GPS speed as the methods see it: NaN inside outages."""
         return np.where(self.outage, np.nan, self.gps_kmh)
 
-    @property
+    @cached_property
     def speed_step_kmh(self) -> np.ndarray:
         """Integration step per epoch, km/h: (a[k] - b) * g / counts_per_g * dt, 0 at k <= s."""
         dt_s = np.diff(self.time_s, prepend=self.time_s[0])
