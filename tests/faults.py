@@ -50,3 +50,18 @@ def with_checksum(line: bytes) -> bytes:
     for byte in line[1:star]:
         checksum ^= byte
     return line[:star] + b"*%02X" % checksum + line[star + 3 :]
+
+
+def damage(original: bytes, rng, inserts: tuple[bytes, ...], max_cut: int = 200) -> bytes:
+    """1-40 random byte flips, cuts of up to `max_cut` bytes, and insertions from `inserts`."""
+    data = bytearray(original)
+    for _ in range(rng.randint(1, 40)):
+        at = rng.randrange(len(data))
+        choice = rng.random()
+        if choice < 0.4:
+            data[at] = rng.randrange(256)
+        elif choice < 0.7:
+            del data[at : at + rng.randint(1, max_cut)]
+        else:
+            data[at:at] = rng.choice(inserts)
+    return bytes(data)

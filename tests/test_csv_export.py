@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from faults import damage
 
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs import csv_export, gnsslogger
@@ -355,16 +356,9 @@ def test_no_exception_escapes_on_damaged_files(tmp_path):
     original = EXCERPT.read_bytes()[:20000]
     rng = random.Random(11)
     for trial in range(40):
-        data = bytearray(original)
-        for _ in range(rng.randint(1, 40)):
-            at = rng.randrange(len(data))
-            choice = rng.random()
-            if choice < 0.4:
-                data[at] = rng.randrange(256)
-            elif choice < 0.7:
-                del data[at : at + rng.randint(1, 200)]
-            else:
-                data[at:at] = rng.choice([b",", b"\n", b"nan", b"\x00", b'"', b"-1", b"\xc3"])
+        data = bytearray(
+            damage(original, rng, (b",", b"\n", b"nan", b"\x00", b'"', b"-1", b"\xc3"), max_cut=200)
+        )
         path = write(tmp_path, bytes(data), f"damaged{trial}.csv")
         try:
             log = read_csv(path)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from faults import damage
 
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs import csv_export, gnsslogger
@@ -266,16 +267,9 @@ def test_no_exception_escapes_on_damaged_files(tmp_path):
     original = SAMPLE.read_bytes()[:40000]
     rng = random.Random(5)
     for trial in range(40):
-        data = bytearray(original)
-        for _ in range(rng.randint(1, 40)):
-            at = rng.randrange(len(data))
-            choice = rng.random()
-            if choice < 0.4:
-                data[at] = rng.randrange(256)
-            elif choice < 0.7:
-                del data[at : at + rng.randint(1, 300)]
-            else:
-                data[at:at] = rng.choice([b",", b"\n", b"NaN", b"\x00", b"#", b"-1", b"\xc3"])
+        data = bytearray(
+            damage(original, rng, (b",", b"\n", b"NaN", b"\x00", b"#", b"-1", b"\xc3"), max_cut=300)
+        )
         try:
             log = read_gnsslogger(write(tmp_path, bytes(data), f"damaged{trial}.txt"))
         except LogFormatError:
