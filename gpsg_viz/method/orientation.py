@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.logs.model import AXES
+from gpsg_viz.logs.model import AXES, parse_axis
 from gpsg_viz.method.lag import (
     MAX_PAIR_GAP_S,
     MIN_MOTION_KMH,
@@ -116,12 +116,13 @@ def parse_forward(spec: str) -> np.ndarray | None:
     text = spec.strip().lower()
     if text == "auto":
         return None
-    name = text.lstrip("+-")
-    if name in AXES:
-        if len(text) - len(name) > 1:
-            raise ValueError(f"forward {spec!r}: {_FORWARD_HELP}")
+    if text.lstrip("+-") in AXES:
+        try:
+            index, sign = parse_axis(text)  # the axis grammar the log metadata uses too
+        except ValueError:
+            raise ValueError(f"forward {spec!r}: {_FORWARD_HELP}") from None
         vector = np.zeros(3)
-        vector[AXES.index(name)] = -1.0 if text.startswith("-") else 1.0
+        vector[index] = sign
         return vector
     body = text.removeprefix("(").removesuffix(")")
     parts = [p.strip() for p in body.split(",")]
