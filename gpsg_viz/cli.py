@@ -198,6 +198,23 @@ NoGradeOption = Annotated[
     bool,
     typer.Option("--no-grade", help="Do not compensate road grade (estimated from GPS altitude)."),
 ]
+ColumnsOption = Annotated[
+    str | None,
+    typer.Option(
+        "--columns",
+        help="CSV: map roles to header names, e.g. 'speed=GPS Speed,ax=AccX'. Roles: time, "
+        "ax, ay, az, speed, course, lat, lon, alt.",
+    ),
+]
+SpeedUnitOption = Annotated[
+    str | None, typer.Option("--speed-unit", help="CSV: GPS speed unit (m/s, km/h, knots, mph).")
+]
+AccelUnitOption = Annotated[
+    str | None, typer.Option("--accel-unit", help="CSV: accelerometer unit (g, m/s^2).")
+]
+ProviderOption = Annotated[
+    str | None, typer.Option("--provider", help="GnssLogger: fix provider (GPS, FLP, NLP).")
+]
 QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 
 
@@ -276,6 +293,10 @@ def replay(
         Path | None, typer.Option("--metrics-json", help="Write the metrics as JSON here.")
     ] = None,
     log_format: FormatOption = None,
+    columns: ColumnsOption = None,
+    speed_unit: SpeedUnitOption = None,
+    accel_unit: AccelUnitOption = None,
+    provider: ProviderOption = None,
     forward: ForwardOption = None,
     ls_min_points: Annotated[
         int, typer.Option("--ls-min-points", min=3, help="LS turn detector: points before a turn.")
@@ -307,6 +328,7 @@ def replay(
       gpsg-viz replay drive.log --outage-every 10 --outage-length 30 --method kf
     """
     _state["quiet"] = quiet
+    options = _reader_options(columns, speed_unit, accel_unit, provider)
     predictor = PredictorParams(ls_min_points, ls_min_departure, ref_half_window)
     config = _build_config(
         method,
@@ -322,7 +344,7 @@ def replay(
     )
     swept = _sweep_option(outage_every, outage_length)
     with _user_errors():
-        _run_replay(log, config, swept, save, metrics_json, log_format)
+        _run_replay(log, config, swept, save, metrics_json, log_format, options)
 
 
 @contextlib.contextmanager
@@ -350,10 +372,32 @@ def _reading_progress(path: Path) -> Iterator[Callable[[int, int], None] | None]
         yield advance
 
 
-def _read(path: Path, log_format: str | None):
+def _reader_options(
+    columns: str | None, speed_unit: str | None, accel_unit: str | None, provider: str | None
+) -> dict[str, object]:
+    """The readers' keywords from the CLI options (each reader takes the ones it knows)."""
+    mapping = None
+    if columns:
+        mapping = {}
+        for item in columns.split(","):
+            role, sep, name = item.partition("=")
+            if not sep or not role.strip() or not name.strip():
+                raise typer.BadParameter(
+                    f"expected ROLE=HEADER[,ROLE=HEADER...], got {item!r}", param_hint="--columns"
+                )
+            mapping[role.strip().lower()] = name.strip()
+    return {
+        "columns": mapping,
+        "speed_unit": speed_unit,
+        "accel_unit": accel_unit,
+        "provider": provider,
+    }
+
+
+def _read(path: Path, log_format: str | None, options: dict[str, object]):
     """Read a log and say what was skipped (first five, with line numbers)."""
     with _reading_progress(path) as progress:
-        log = read_log(path, log_format, progress=progress)
+        log = read_log(path, log_format, progress=progress, options=options)
     _check_interrupted()  # a Ctrl-C swallowed while reading must not pass as a skipped line
     if log.diagnostics:
         _note(f"{path}: {len(log.diagnostics)} of {log.lines_read} lines skipped:")
@@ -391,13 +435,14 @@ def _run_replay(
     save: Path | None,
     metrics_json: Path | None,
     log_format: str | None,
+    options: dict[str, object],
 ) -> None:
     from gpsg_viz.report import metrics_document, summary_rows, sweep_rows, text_table
 
     for target in (save, metrics_json):  # before the work: a second output failing late
         if target is not None:  # would leave the first one written
             check_output(target)
-    log = _read(path, log_format)
+    log = _read(path, log_format, options)
     sha256 = _file_sha256(path)
     result, sweep_result = _replay_and_sweep(log, config, swept)
     _check_interrupted()
@@ -438,6 +483,10 @@ def compare(
     no_predict: NoPredictOption = False,
     no_grade: NoGradeOption = False,
     log_format: FormatOption = None,
+    columns: ColumnsOption = None,
+    speed_unit: SpeedUnitOption = None,
+    accel_unit: AccelUnitOption = None,
+    provider: ProviderOption = None,
     forward: ForwardOption = None,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print one metrics document per log as a JSON list.")
@@ -464,6 +513,7 @@ def compare(
     )
 
     _state["quiet"] = as_json or _state["quiet"]
+    options = _reader_options(columns, speed_unit, accel_unit, provider)
     config = _build_config(
         method, ALL_METHODS, start, bias, gps_lag, outage, no_predict, forward, no_grade
     )
@@ -475,7 +525,7 @@ def compare(
                 "no --outage or --outage-every given: nothing will be scored against withheld GPS"
             )
         for path in logs:
-            log = _read(path, log_format)
+            log = _read(path, log_format, options)
             result, sweep_result = _replay_and_sweep(log, config, swept)
             _flush_notes()
             ranked = ranking(result, sweep_result)
@@ -500,6 +550,10 @@ def compare(
 def info(
     log: Annotated[Path, typer.Argument(metavar="LOG", help="Device log to describe.")],
     log_format: FormatOption = None,
+    columns: ColumnsOption = None,
+    speed_unit: SpeedUnitOption = None,
+    accel_unit: AccelUnitOption = None,
+    provider: ProviderOption = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Describe LOG: format, duration, fixes and samples, rates, GPS gaps, skipped lines.
@@ -512,8 +566,9 @@ def info(
     """
     from gpsg_viz.logs.summary import log_summary, summary_lines
 
+    options = _reader_options(columns, speed_unit, accel_unit, provider)
     with _user_errors():
-        summary = log_summary(read_log(log, log_format))
+        summary = log_summary(read_log(log, log_format, options=options))
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
     else:

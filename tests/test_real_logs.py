@@ -45,3 +45,32 @@ def test_csv_excerpt_replays_with_an_outage(tmp_path):
         assert method["outage"] is not None  # the withheld phone GPS is the reference
     _, raw = rrd.scalars(out, "/accel/raw", timeline="time")
     assert raw.shape == (400, 3)  # every row of the excerpt carries one sample
+
+
+def test_csv_columns_and_units_from_the_command_line(tmp_path):
+    # the excerpt with its speed column renamed and given in km/h: found only by the options
+    lines = EXCERPT.read_text().splitlines()
+    header = lines[0].split(",")
+    speed = header.index("Speed(m/s)")
+    header[speed] = "v"
+    rows = [header] + [line.split(",") for line in lines[1:]]
+    for row in rows[1:]:
+        row[speed] = f"{float(row[speed]) * 3.6:.4f}"
+    renamed = tmp_path / "renamed.csv"
+    renamed.write_text("\n".join(",".join(row) for row in rows) + "\n")
+    refused = run_cli("info", renamed, "--json")
+    assert refused.exit_code == 1 and "speed" in refused.output
+    mapped = run_cli("info", renamed, "--json", "--columns", "speed=v", "--speed-unit", "km/h")
+    assert mapped.exit_code == 0, mapped.output
+    original = json.loads(run_cli("info", EXCERPT, "--json").stdout)
+    assert json.loads(mapped.stdout)["speed_kmh"] == original["speed_kmh"]
+    bad = run_cli("info", renamed, "--columns", "speed")
+    assert bad.exit_code == 2 and "ROLE=HEADER" in bad.output
+
+
+def test_gnsslogger_provider_from_the_command_line():
+    sample = Path(__file__).parent / "data" / "gnsslogger_sample.txt"
+    gps = json.loads(run_cli("info", sample, "--json").stdout)
+    fused = json.loads(run_cli("info", sample, "--json", "--provider", "FLP").stdout)
+    assert gps["format"] == fused["format"] == "gnsslogger"
+    assert gps["fixes"] != fused["fixes"] or gps["metadata"] != fused["metadata"]

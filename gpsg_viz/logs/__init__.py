@@ -28,11 +28,14 @@ def read_log(
     path: Path | str,
     format: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    options: dict[str, object] | None = None,
 ) -> Log:
     """Read any supported log; the format is detected from the content unless named.
 
     `progress(bytes_done, bytes_total)` is passed to readers that report progress
-    (the native reader, after every block); others ignore it.
+    (the native reader, after every block); others ignore it. `options` are
+    reader keywords (`columns`, `speed_unit`, `provider`, ...): each reader takes
+    the ones it knows, so one set of options serves whatever format is detected.
     """
     path = Path(path)
     if not path.exists():
@@ -50,15 +53,22 @@ def read_log(
         if format not in FORMATS:
             known = ", ".join(sorted(FORMATS))
             raise LogFormatError(f"unknown format {format!r} (known: {known})", path)
-        return _run(FORMATS[format][1], path, progress)
+        return _run(FORMATS[format][1], path, progress, options or {})
     for sniff, reader in FORMATS.values():
         if sniff(head):
-            return _run(reader, path, progress)
+            return _run(reader, path, progress, options or {})
     known = ", ".join(sorted(FORMATS))
     raise LogFormatError(f"not a log of any known format ({known})", path)
 
 
-def _run(reader: Reader, path: Path, progress: Callable[[int, int], None] | None) -> Log:
-    if progress is not None and "progress" in inspect.signature(reader).parameters:
-        return reader(path, progress=progress)
-    return reader(path)
+def _run(
+    reader: Reader,
+    path: Path,
+    progress: Callable[[int, int], None] | None,
+    options: dict[str, object],
+) -> Log:
+    accepted = inspect.signature(reader).parameters
+    keywords = {k: v for k, v in options.items() if k in accepted and v is not None}
+    if progress is not None and "progress" in accepted:
+        keywords["progress"] = progress
+    return reader(path, **keywords)
