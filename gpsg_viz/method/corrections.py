@@ -103,29 +103,43 @@ class SpeedMethod:
         return False
 
     def run(self, inputs: EpochInputs, plan: dict[int, Reference] | None = None) -> Trace:
-        """Step over the used epochs: v[k] = v[k-1] + step[k], then maybe reset."""
+        """Step over the used epochs: v[k] = v[k-1] + step[k], then maybe reset.
+
+        The loop runs on Python floats (lists), not numpy scalars: it is the one
+        per-epoch loop of every method, 86 400 epochs for a day at 1 Hz, and
+        indexing numpy arrays one element at a time costs several times more.
+        """
         n, s = inputs.n, inputs.start
-        gps = inputs.gps_seen_kmh
-        step = inputs.speed_step_kmh
-        speed = np.full(n, np.nan)
-        before = np.full(n, np.nan)  # the integrated value before any reset at k
-        speed[s] = before[s] = gps[s] if np.isfinite(gps[s]) else 0.0
+        gps = inputs.gps_seen_kmh.tolist()
+        step = inputs.speed_step_kmh.tolist()
+        speed = [math.nan] * n
+        before = [math.nan] * n  # the integrated value before any reset at k
+        speed[s] = before[s] = gps[s] if math.isfinite(gps[s]) else 0.0
         self._begin(inputs)
+        plan = plan or {}
         events: list[Event] = []
         for k in range(s + 1, n):
             before[k] = speed[k - 1] + step[k]
-            event = self._decide(k, before, inputs, plan or {})
-            speed[k] = before[k] if event is None else event.speed_after_kmh
-            if event is not None:
+            event = self._decide(k, before, gps, inputs, plan)
+            if event is None:
+                speed[k] = before[k]
+            else:
+                speed[k] = event.speed_after_kmh
                 events.append(event)
-        return Trace(self.name, speed, tuple(events))
+        return Trace(self.name, np.array(speed, dtype=np.float64), tuple(events))
 
     def _begin(self, inputs: EpochInputs) -> None:
         """Per-run precomputation (e.g. the AD counter)."""
 
     def _decide(
-        self, k: int, before: np.ndarray, inputs: EpochInputs, plan: dict[int, Reference]
+        self,
+        k: int,
+        before: list[float],
+        gps: list[float],
+        inputs: EpochInputs,
+        plan: dict[int, Reference],
     ) -> Event | None:
+        """The method's decision at epoch k, from the speeds before any reset and the GPS seen."""
         return None
 
 
@@ -142,6 +156,7 @@ class VelocityDifference(SpeedMethod):
 
     def _begin(self, inputs: EpochInputs) -> None:
         self._ad = None
+        self._ad_fires: list[bool] = []
         if self.spec.kind == "ad":
             self._ad = ad_counter(
                 inputs.accel_counts,
@@ -149,6 +164,7 @@ class VelocityDifference(SpeedMethod):
                 self.spec.ad_steady_counts,
                 self.spec.ad_run_length,
             )
+            self._ad_fires = self._ad.fires.tolist()
 
     def ad_fires(self, inputs: EpochInputs) -> np.ndarray | None:
         """Epochs where the AD rule fires, from accelerations alone (None for plain VD)."""
@@ -156,26 +172,27 @@ class VelocityDifference(SpeedMethod):
         return None if self._ad is None else self._ad.fires
 
     def _decide(
-        self, k: int, before: np.ndarray, inputs: EpochInputs, plan: dict[int, Reference]
+        self,
+        k: int,
+        before: list[float],
+        gps: list[float],
+        inputs: EpochInputs,
+        plan: dict[int, Reference],
     ) -> Event | None:
-        gps = inputs.gps_seen_kmh
-        t = float(inputs.time_s[k])
-        if np.isfinite(gps[k]):
-            rules = []
-            if abs(before[k] - gps[k]) > self.spec.threshold_kmh:
-                rules.append("VD")
-            if self._ad is not None and self._ad.fires[k]:
-                rules.append("AD")
-            if not rules:
+        gps_k = gps[k]
+        if math.isfinite(gps_k):
+            vd = abs(before[k] - gps_k) > self.spec.threshold_kmh
+            ad = bool(self._ad_fires) and self._ad_fires[k]
+            if not (vd or ad):
                 return None
             return Event(
                 k,
-                t,
+                float(inputs.time_s[k]),
                 "correction",
-                tuple(rules),
-                float(before[k]),
-                float(gps[k]),
-                gps_kmh=float(gps[k]),
+                ("VD", "AD") if vd and ad else ("VD",) if vd else ("AD",),
+                before[k],
+                gps_k,
+                gps_kmh=gps_k,
                 threshold_kmh=self.spec.threshold_kmh,
                 accel_step_counts=float(abs(inputs.accel_counts[k] - inputs.accel_counts[k - 1])),
             )
@@ -183,14 +200,14 @@ class VelocityDifference(SpeedMethod):
         if reference is None:
             return None
         r = reference.reference
-        offset = float(before[r] - gps[r])
-        value = virtual_sog(float(before[k]), float(before[r]), float(gps[r]))
+        offset = before[r] - gps[r]
+        value = virtual_sog(before[k], before[r], gps[r])
         return Event(
             k,
-            t,
+            float(inputs.time_s[k]),
             "prediction",
             tuple(o.upper() for o in reference.origins),
-            float(before[k]),
+            before[k],
             value,
             reference_epoch=r,
             reference_distance_counts=reference.distance_counts,

@@ -21,6 +21,7 @@ where the AD rule fired too. virtual_sog[p] = v_mode[p] - (v_mode[r] - v_gps[r])
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,24 +45,29 @@ def ls_turns(
 ) -> LsTrace:
     """Grow the set from `start`, fit a line after each point, declare turns (module docstring)."""
     n = time_s.size
-    slope = np.full(n, np.nan)
-    slope_diff = np.full(n, np.nan)
-    departure = np.full(n, np.nan)
-    set_start = np.full(n, -1, dtype=np.int64)
+    nan = math.nan
+    slope, slope_diff, departure = [nan] * n, [nan] * n, [nan] * n
+    set_start = [-1] * n
+    times, speeds = time_s.tolist(), speed_kmh.tolist()  # Python floats: a per-epoch loop
     turns: list[int] = []
     first = start
-    sums = np.zeros(5)  # count, sum x, sum y, sum xx, sum xy with x relative to the set's start
+    # count, sum x, sum y, sum xx, sum xy with x relative to the set's start
+    count = sx = sy = sxx = sxy = 0.0
     fit: tuple[float, float] | None = None  # (slope, intercept) of the set before k
     for k in range(start, n):
-        if not np.isfinite(speed_kmh[k]):
+        y = speeds[k]
+        if not math.isfinite(y):
             continue
-        x, y = time_s[k] - time_s[first], speed_kmh[k]
+        x = times[k] - times[first]
         set_start[k] = first
-        before = int(sums[0])
+        before = int(count)
         if fit is not None:
             departure[k] = y - (fit[0] * x + fit[1])
-        sums += (1.0, x, y, x * x, x * y)
-        count, sx, sy, sxx, sxy = sums
+        count += 1.0
+        sx += x
+        sy += y
+        sxx += x * x
+        sxy += x * y
         sxx_centred = sxx - sx * sx / count
         if count < 2 or sxx_centred <= 0:
             continue
@@ -72,9 +78,15 @@ def ls_turns(
         if before >= params.min_points and abs(departure[k]) >= params.min_departure_kmh:
             turns.append(k)
             first = k
-            sums = np.array([1.0, 0.0, y, 0.0, 0.0])
+            count, sx, sy, sxx, sxy = 1.0, 0.0, y, 0.0, 0.0
             fit = None
-    return LsTrace(slope, slope_diff, departure, set_start, tuple(turns))
+    return LsTrace(
+        np.array(slope),
+        np.array(slope_diff),
+        np.array(departure),
+        np.array(set_start, dtype=np.int64),
+        tuple(turns),
+    )
 
 
 @dataclass(frozen=True)
@@ -93,17 +105,18 @@ def ad_counter(
     It works on accelerations alone, so it runs through outages too.
     """
     n = accel_counts.size
-    count = np.zeros(n, dtype=np.int64)
-    fires = np.zeros(n, dtype=bool)
+    count = [0] * n
+    fires = [False] * n
+    accel = accel_counts.tolist()  # Python floats: a per-epoch loop
     c = 0
     for k in range(start + 1, n):
-        step = accel_counts[k] - accel_counts[k - 1]
-        c = c + 1 if np.isfinite(step) and abs(step) <= steady_counts else 0
+        step = accel[k] - accel[k - 1]
+        c = c + 1 if math.isfinite(step) and abs(step) <= steady_counts else 0
         if c == run_length:
             fires[k] = True
             c = 0
         count[k] = c
-    return AdCounter(count, fires)
+    return AdCounter(np.array(count, dtype=np.int64), np.array(fires, dtype=bool))
 
 
 @dataclass(frozen=True)
