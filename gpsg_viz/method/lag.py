@@ -25,8 +25,10 @@ Why this form rather than the alternatives:
   removal cancels exactly; a bias step (gear change) stays a small step.
 
 Cost: one cumulative sum over the samples, one resampling of that integral onto
-a step_s grid, then two np.interp calls over the fixes per candidate lag: a day at
-125 Hz (10.8 M samples) takes about a second.
+a step_s grid, then per candidate lag two gathers from that grid: the candidates
+lie on the grid, so a shifted fix time falls between the same two grid points
+for every candidate, moved by a whole number of steps. A day at 125 Hz (10.8 M
+samples, 86 400 fixes, 101 candidates) takes about 0.3 s.
 """
 
 from __future__ import annotations
@@ -76,18 +78,17 @@ def candidate_lags(max_lag_s: float, step_s: float) -> np.ndarray:
 
 def _accel_integral_grid(
     sample_time_s: np.ndarray, accel_ms2: np.ndarray, step_s: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Running integral (m/s) of the mean-removed acceleration, resampled on a step_s grid.
+) -> tuple[float, np.ndarray]:
+    """Running integral (m/s) of the mean-removed acceleration at t0 + i * step_s.
 
     Trapezoidal between samples, so a point sample is not moved in time. The
     integral is smooth, so linear interpolation on a grid as fine as the lag step
-    loses nothing that matters. Built in blocks of samples: a day at 125 Hz needs
-    only the grid (~7 MB), not full-length temporaries. Returns (grid, integral).
+    loses nothing that matters. The grid reaches the first point at or past the
+    last sample (held there). Built in blocks of samples: a day at 125 Hz needs
+    only the grid (~7 MB), not full-length temporaries. Returns (t0, integral).
     """
     t0, t1 = float(sample_time_s[0]), float(sample_time_s[-1])
-    grid = t0 + np.arange(int(np.floor((t1 - t0) / step_s)) + 1) * step_s
-    if grid[-1] < t1:
-        grid = np.append(grid, t1)
+    grid = t0 + np.arange(int(np.ceil((t1 - t0) / step_s - 1e-9)) + 1) * step_s
     out = np.empty_like(grid)
     mean_ms2 = float(accel_ms2.mean())
     carry_ms = 0.0
@@ -104,7 +105,8 @@ def _accel_integral_grid(
         g_lo, g_hi = np.searchsorted(grid, [seg_t[0], seg_t[-1]], side="left")
         g_hi += int(g_hi < grid.size and grid[g_hi] == seg_t[-1])
         out[g_lo:g_hi] = np.interp(grid[g_lo:g_hi], seg_t, seg_int)
-    return grid, out
+    out[np.searchsorted(grid, t1, side="right") :] = carry_ms  # past the last sample
+    return t0, out
 
 
 def _correlation_curve(
@@ -112,19 +114,40 @@ def _correlation_curve(
     start_s: np.ndarray,
     end_s: np.ndarray,
     lags_s: np.ndarray,
-    grid_s: np.ndarray,
+    grid_t0_s: float,
+    step_s: float,
     integral: np.ndarray,
 ) -> np.ndarray:
     """Pearson correlation of the observed interval accelerations with each lag's prediction.
 
-    One candidate at a time, so memory stays O(fixes). 0 where undefined.
+    `integral` is sampled at grid_t0_s + i * step_s and the lags are whole steps,
+    so each shifted time is the unshifted one's grid cell moved by the lag's
+    steps, with the same position inside the cell: linear interpolation by
+    index, no search. One candidate at a time, so memory stays O(fixes).
+    0 where undefined.
     """
+    shifts = np.rint(lags_s / step_s).astype(np.int64)
+    if not np.allclose(shifts * step_s, lags_s, rtol=0.0, atol=1e-9):
+        raise ValueError("candidate lags must be whole multiples of step_s")
+    # one copy of the first value in front: a time a rounding error before t0 holds it
+    value = np.concatenate((integral[:1], integral))
+    rise = np.diff(value, append=value[-1])  # to the next grid point
+
+    def cell(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        position = (time_s - grid_t0_s) / step_s
+        index = np.floor(position)
+        return index.astype(np.int64) + 1, position - index
+
+    end_cell, end_frac = cell(end_s)
+    start_cell, start_frac = cell(start_s)
     x = observed - observed.mean()
     xx = float(x @ x)
     gap_s = end_s - start_s
     rho = np.zeros(lags_s.size)
-    for j, lag in enumerate(lags_s):
-        y = np.interp(end_s - lag, grid_s, integral) - np.interp(start_s - lag, grid_s, integral)
+    for j, shift in enumerate(shifts.tolist()):
+        e = np.maximum(end_cell - shift, 0)
+        b = np.maximum(start_cell - shift, 0)
+        y = value[e] + end_frac * rise[e] - value[b] - start_frac * rise[b]
         y /= gap_s
         y -= y.mean()
         den = np.sqrt(xx * float(y @ y))
@@ -228,8 +251,8 @@ def estimate_gps_lag(
     if not np.ptp(observed) > 0:
         return unreliable("no motion in the log (GPS speed never changes between fixes)")
 
-    grid, integral = _accel_integral_grid(t, a, step_s)
-    rho = _correlation_curve(observed, start, end, lags, grid, integral)
+    grid_t0, integral = _accel_integral_grid(t, a, step_s)
+    rho = _correlation_curve(observed, start, end, lags, grid_t0, step_s, integral)
 
     peak, lag_s = _peak(lags, rho)
     confidence = _confidence(rho, peak)
