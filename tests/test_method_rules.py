@@ -9,7 +9,7 @@ import pytest
 
 from gpsg_viz.config import SENSOR, Outage, parse_method, parse_outage
 from gpsg_viz.method.bias import stationary_bias
-from gpsg_viz.method.corrections import make_method
+from gpsg_viz.method.corrections import SpeedMethod, make_method
 from gpsg_viz.method.epochs import EpochInputs, outage_mask, shift_gps
 from gpsg_viz.method.metrics import outage_error, outage_intervals
 from gpsg_viz.method.predict import ad_counter
@@ -83,6 +83,20 @@ def test_speed_starts_at_zero_without_gps_at_start():
     speed = make_method(SENSOR).run(inputs).speed_kmh
     assert speed[1] == 0.0
     assert speed[2] == pytest.approx(1.103625, abs=1e-12)
+
+
+def test_sensor_accumulate_equals_the_stepping_loop_bit_for_bit():
+    # SensorOnly sums in one accumulate; the generic loop adds step by step: same floats
+    rng = np.random.default_rng(7)
+    accel = rng.normal(0.0, 9.0, 500)
+    accel[[40, 41, 300]] = NAN  # epochs without samples: step 0, speed held
+    gps = np.where(rng.random(500) < 0.5, rng.uniform(0, 90, 500), NAN)
+    inputs = make_inputs(accel, gps, times=np.cumsum(rng.uniform(0.5, 1.5, 500)), start=3)
+    fast = make_method(SENSOR).run(inputs).speed_kmh
+    stepped = SpeedMethod(SENSOR).run(inputs).speed_kmh
+    assert np.isnan(fast[:3]).all() and np.isnan(stepped[:3]).all()
+    assert np.array_equal(fast[3:], stepped[3:])
+    assert fast[3] == gps[3] if np.isfinite(gps[3]) else fast[3] == 0.0
 
 
 # --- VD(T): strictly greater (METHOD 5, 9) ------------------------------------------------

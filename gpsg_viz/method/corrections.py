@@ -146,6 +146,16 @@ class SpeedMethod:
 class SensorOnly(SpeedMethod):
     """The bias-corrected integration with no GPS correction at all (`sensor`)."""
 
+    def run(self, inputs: EpochInputs, plan: dict[int, Reference] | None = None) -> Trace:
+        """The same sums as the stepping loop, in one accumulate (sequential, so bit-identical)."""
+        s = inputs.start
+        gps_s = inputs.gps_seen_kmh[s]
+        speed = np.full(inputs.n, np.nan)
+        speed[s:] = inputs.speed_step_kmh[s:]
+        speed[s] = gps_s if np.isfinite(gps_s) else 0.0
+        np.add.accumulate(speed[s:], out=speed[s:])
+        return Trace(self.name, speed)
+
 
 class VelocityDifference(SpeedMethod):
     """VD(T): reset to GPS when |v - gps| > T km/h; AD adds the steady-acceleration rule."""

@@ -49,9 +49,11 @@ class EpochInputs:
 
 def epoch_means(values: np.ndarray, epoch: np.ndarray, n_epochs: int) -> np.ndarray:
     """Mean of the samples of each epoch; NaN for an epoch with none. Samples past the end drop."""
-    inside = epoch < n_epochs
-    sums = np.bincount(epoch[inside], weights=values[inside], minlength=n_epochs)
-    counts = np.bincount(epoch[inside], minlength=n_epochs)
+    if epoch.size and epoch.max() >= n_epochs:  # (copies of every sample: only when needed)
+        inside = epoch < n_epochs
+        epoch, values = epoch[inside], values[inside]
+    sums = np.bincount(epoch, weights=values, minlength=n_epochs)
+    counts = np.bincount(epoch, minlength=n_epochs)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
 

@@ -276,7 +276,7 @@ def replay(log: Log, config: ReplayConfig) -> Replay:
                 method.ad_fires(inputs),
                 config.predictor,
             )
-        bare = method.run(inputs)
+        bare = sensor if spec == config.all_methods[0] else method.run(inputs)
         predicted = method.run(inputs, plan) if plan and config.predict else bare
         results[spec.name] = _score(track, inputs, predicted, bare, plan)
     return Replay(
