@@ -11,16 +11,19 @@ Only the project's own tools are used. Per size it:
    and peak resident memory of that process (``os.wait4``'s rusage, the figure
    ``/usr/bin/time -v`` prints as "Maximum resident set size");
 3. times the same replay again with timers around its stages (read, hash, method,
-   record: the real CLI with its functions wrapped), unless ``--no-stages``;
+   record: the real CLI with its functions wrapped), unless ``--no-stages``. The
+   hash runs on a thread during the read, and Rerun encodes the raw samples on
+   its threads while the method runs, so the stages overlap: "other" is the
+   total less import, read, method and record;
 4. baseline (a), reading the file's lines alone: a process that runs
    ``for line in open(LOG, "rb"): pass`` (binary line iteration, no parsing);
 5. baseline (b), ``send_columns`` of the same arrays alone: a prep process (not
    timed) saves the parsed raw counts and sample times with ``np.save``; a second
-   process loads them and sends them, as the recorder does (``accel/raw``, blocks
-   of ``BLOCK_ROWS`` rows, ``time`` timeline), to an .rrd, flushing every 10
-   blocks (faster than one flush at the end, and it bounds the sink's queue). (b)
-   is the time from the first ``send_columns`` to the end of the last flush, inside
-   that process (its start-up, imports and loading are left out: a strict baseline);
+   process loads them and sends them with the recorder's own ``record_samples``
+   (``accel/raw``, columns of ``BLOCK_ROWS`` rows, ``time`` timeline) to an .rrd,
+   then flushes. (b) is the time from the first ``send_columns`` to the end of
+   the flush, inside that process (its start-up, imports and loading are left
+   out: a strict baseline);
 6. deletes the log, the .rrd and the arrays unless ``--keep``.
 
 It prints a markdown table: sizes, times, peak memory, the ratio replay / (a + b),
@@ -59,23 +62,16 @@ BASELINE_SEND = """
 import json, sys, time
 import numpy as np
 import rerun as rr
-from gpsg_viz.record.recording import BLOCK_ROWS
-FLUSH_EVERY = 10
+from gpsg_viz.logs.model import AccelSamples
+from gpsg_viz.record.recording import record_samples
 counts, time_s = np.load(sys.argv[1]), np.load(sys.argv[2])
 rec = rr.RecordingStream("gpsg-viz-bench", recording_id="bench-send-columns", send_properties=False)
 rec.set_log_time_enabled(False)
 rec.set_log_tick_enabled(False)
 rec.save(sys.argv[3])
+accel = AccelSamples(counts=counts, time_s=time_s, epoch=np.zeros(time_s.size, dtype=np.int64))
 t0 = time.perf_counter()
-for block, lo in enumerate(range(0, time_s.size, BLOCK_ROWS)):
-    hi = min(lo + BLOCK_ROWS, time_s.size)
-    rec.send_columns(
-        "accel/raw",
-        indexes=[rr.TimeColumn("time", duration=time_s[lo:hi])],
-        columns=rr.Scalars.columns(scalars=counts[lo:hi]).partition([3] * (hi - lo)),
-    )
-    if block % FLUSH_EVERY == FLUSH_EVERY - 1:
-        rec.flush()  # faster, and bounds the sink's queue
+record_samples(rec, accel)
 rec.flush()
 rec.disconnect()
 print(json.dumps({"send_s": time.perf_counter() - t0}))
@@ -102,11 +98,14 @@ def timed(owner, name, stage):
 t_start = time.perf_counter()
 import gpsg_viz.cli as cli
 import gpsg_viz.method.replay as method_replay
-import gpsg_viz.record as record
+import gpsg_viz.record.recording as recording
+import rerun as rr
 timed(cli, "read_log", "read")
 timed(cli, "_file_sha256", "hash")
 timed(method_replay, "replay", "method")
-timed(record, "save_recording", "record")
+timed(recording.Recording, "record_samples", "record")
+timed(recording.Recording, "record_replay", "record")
+timed(rr.RecordingStream, "flush", "record")
 spent["import"] = time.perf_counter() - t_start
 sys.argv = ["gpsg-viz", *sys.argv[1:]]
 try:
@@ -272,7 +271,8 @@ def stage_table(rows: list[Row]) -> str:
         if not r.stages:
             continue
         total = r.stages.get("total", 0.0)
-        other = total - sum(r.stages.get(n, 0.0) for n in names)
+        # the hash runs on its own thread during the read: not on the replay's path
+        other = total - sum(r.stages.get(n, 0.0) for n in names if n != "hash")
         cells = [f"{r.hours:g} h", *[f"{r.stages.get(n, 0.0):.2f}" for n in names]]
         lines.append("| " + " | ".join([*cells, f"{other:.2f}", f"{total:.2f}"]) + " |")
     return "\n".join(lines)
@@ -322,7 +322,8 @@ def main(argv: list[str] | None = None) -> int:
         print("\n" + linear_fit(rows))
     print(
         "\n(a) = `for line in open(LOG, 'rb'): pass` in a fresh process; (b) = send_columns of "
-        "the raw counts and times in blocks of 100k rows, flushed every 10 blocks, inside its "
+        "the raw counts and times in columns of 100k rows by the recorder's record_samples, "
+        "then a flush, inside its "
         "process "
         "(whole process: "
         + ", ".join(f"{r.hours:g} h {r.send_b_process_s:.1f} s" for r in rows)

@@ -8,10 +8,11 @@ import json
 import os
 import signal
 import sys
+import threading
 import traceback
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -28,6 +29,9 @@ from gpsg_viz.config import (
 from gpsg_viz.errors import ConfigError, GpsgError
 from gpsg_viz.logs import FORMATS, read_log
 from gpsg_viz.method.orientation import parse_forward
+
+if TYPE_CHECKING:
+    from gpsg_viz.record import Recording
 
 app = typer.Typer(
     name="gpsg-viz",
@@ -103,6 +107,30 @@ def _file_sha256(path: Path) -> str:
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def _sha256_in_background(path: Path) -> Callable[[], str]:
+    """Start hashing `path` on a thread (hashlib runs without the GIL, so it overlaps the
+    read); the returned function waits for the hex digest. A daemon thread: an error or
+    an interrupt elsewhere does not wait for it."""
+    found: dict[str, object] = {}
+
+    def work() -> None:
+        try:
+            found["hex"] = _file_sha256(path)
+        except OSError as exc:
+            found["error"] = exc
+
+    thread = threading.Thread(target=work, name="gpsg-sha256", daemon=True)
+    thread.start()
+
+    def result() -> str:
+        thread.join()
+        if "error" in found:
+            raise GpsgError(f"cannot read the file: {found['error'].strerror}", path)
+        return str(found["hex"])
+
+    return result
 
 
 def _parse_number_or_auto(value: str, option: str) -> float | None:
@@ -428,6 +456,20 @@ def _replay_and_sweep(log, config: ReplayConfig, swept: tuple[float, float] | No
     return result, sweep_result
 
 
+@contextlib.contextmanager
+def _recording(
+    save: Path | None, log, config: ReplayConfig, sha256: str, input_name: str
+) -> Iterator[Recording | None]:
+    """The .rrd being written for `--save`, or None without it."""
+    if save is None:
+        yield None
+        return
+    from gpsg_viz.record import open_recording
+
+    with open_recording(save, log, config.to_json(), sha256, input_name) as recording:
+        yield recording
+
+
 def _run_replay(
     path: Path,
     config: ReplayConfig,
@@ -442,14 +484,17 @@ def _run_replay(
     for target in (save, metrics_json):  # before the work: a second output failing late
         if target is not None:  # would leave the first one written
             check_output(target)
+    pending_sha256 = _sha256_in_background(path)  # overlaps the read
     log = _read(path, log_format, options)
-    sha256 = _file_sha256(path)
-    result, sweep_result = _replay_and_sweep(log, config, swept)
-    _check_interrupted()
+    sha256 = pending_sha256()
+    with _recording(save, log, config, sha256, path.name) as recording:
+        if recording is not None:
+            recording.record_samples()  # Rerun writes them while the method runs
+        result, sweep_result = _replay_and_sweep(log, config, swept)
+        _check_interrupted()
+        if recording is not None:
+            recording.record_replay(result, sweep_result)
     if save is not None:
-        from gpsg_viz.record import save_recording
-
-        save_recording(save, log, result, sha256, path.name, sweep_result)
         _written.append(save)
     if metrics_json is not None:
         document = metrics_document(result, str(path), sha256, log.format, sweep_result)

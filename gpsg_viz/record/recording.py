@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import uuid
 from collections.abc import Iterator
@@ -13,7 +14,7 @@ import rerun as rr
 from gpsg_viz import __version__
 from gpsg_viz.atomic import atomic_output
 from gpsg_viz.errors import GpsgError
-from gpsg_viz.logs.model import AXES, Log
+from gpsg_viz.logs.model import AXES, AccelSamples, Log
 from gpsg_viz.method.replay import Replay
 from gpsg_viz.method.sweep import SweepResult
 from gpsg_viz.record import styles
@@ -84,14 +85,24 @@ class _Writer:
         )
 
 
+def _rows_of(values: np.ndarray) -> rr.ComponentColumnList:
+    """Scalars columns with one row of `values.shape[1]` series per time.
+
+    The row lengths go to `partition` as a numpy array: a list of 100k ints
+    costs Rerun ~3 ms to convert per block, the array ~0.3 ms.
+    """
+    rows, width = values.shape
+    return rr.Scalars.columns(scalars=values).partition(np.full(rows, width, dtype=np.int32))
+
+
 def _blocks(n: int) -> Iterator[slice]:
     for begin in range(0, n, BLOCK_ROWS):
         yield slice(begin, min(n, begin + BLOCK_ROWS))
 
 
-def record_log(w: _Writer, log: Log, replay: Replay) -> None:
-    """Raw samples (every sample, `time` only), GPS speed, outage flag and the map track."""
-    w.rec.log(
+def record_samples(rec: rr.RecordingStream, accel: AccelSamples) -> None:
+    """Every raw sample, on the `time` timeline only, in columns of BLOCK_ROWS rows."""
+    rec.log(
         "accel/raw",
         rr.SeriesLines(
             names=[f"raw {a}" for a in AXES],
@@ -101,14 +112,16 @@ def record_log(w: _Writer, log: Log, replay: Replay) -> None:
         ),
         static=True,
     )
-    for block in _blocks(len(log.accel)):
-        w.rec.send_columns(
+    for block in _blocks(len(accel)):
+        rec.send_columns(
             "accel/raw",
-            indexes=[rr.TimeColumn("time", duration=log.accel.time_s[block])],
-            columns=rr.Scalars.columns(scalars=log.accel.counts[block]).partition(
-                [3] * (block.stop - block.start)
-            ),
+            indexes=[rr.TimeColumn("time", duration=accel.time_s[block])],
+            columns=_rows_of(accel.counts[block]),
         )
+
+
+def record_log(w: _Writer, log: Log, replay: Replay) -> None:
+    """GPS speed (as used, withheld, as reported), outage flag and the map track."""
     inputs = replay.inputs
     w.line("speed/gps", "GPS (lag-compensated)" if replay.gps_lag_s else "GPS", styles.GPS, 2.5)
     w.epoch_series("speed/gps", inputs.gps_seen_kmh)
@@ -177,9 +190,7 @@ def record_method(w: _Writer, replay: Replay) -> None:
         w.rec.send_columns(
             "ls/threshold",
             indexes=w._indexes(rows),
-            columns=rr.Scalars.columns(scalars=np.tile([limit, -limit], rows.size)).partition(
-                [2] * rows.size
-            ),
+            columns=_rows_of(np.tile([limit, -limit], (rows.size, 1))),
         )
     w.points("ls/predicted", "turn (predicted point)", styles.TURN, "diamond", 8.0)
     turns = np.zeros(inputs.n, dtype=bool)
@@ -255,7 +266,7 @@ def record_calibration(w: _Writer, replay: Replay) -> None:
             w.rec.send_columns(
                 "calibration/grade",
                 indexes=w._indexes(rows),
-                columns=rr.Scalars.columns(scalars=band).partition([3] * rows.size),
+                columns=_rows_of(band),
             )
     forward = forward_json(replay)
     forward["vector"] = ",".join(f"{c:.4f}" for c in forward["vector"])
@@ -314,16 +325,43 @@ def _extent(replay: Replay) -> tuple[float, tuple[float, float]]:
     return float(replay.inputs.time_s[-1]), (float(finite.min()), float(finite.max()))
 
 
-def save_recording(
-    out: Path | str,
-    log: Log,
-    replay: Replay,
-    sha256: str,
-    input_name: str,
-    swept: SweepResult | None = None,
-) -> Path:
-    """Write the replay as an .rrd at `out`; a failure leaves any existing `out` untouched."""
-    config_json = replay.config.to_json()
+class Recording:
+    """One .rrd being written: the raw samples first, then a replay of them.
+
+    The raw samples are most of a recording (10.8 M rows for a day at 125 Hz)
+    and need only the log, so they are sent before the method runs: Rerun
+    encodes and writes them on its own threads meanwhile. The blueprint, whose
+    axes need the replay's speeds, comes last (the viewer applies it on load).
+    """
+
+    def __init__(self, rec: rr.RecordingStream, log: Log):
+        self.rec = rec
+        self.log = log
+        self.complete = False
+
+    def record_samples(self) -> None:
+        record_samples(self.rec, self.log.accel)
+
+    def record_replay(self, replay: Replay, swept: SweepResult | None = None) -> None:
+        """Everything derived from the replay, and the blueprint; then the file is complete."""
+        writer = _Writer(self.rec, replay.inputs.time_s)
+        record_log(writer, self.log, replay)
+        record_method(writer, replay)
+        record_calibration(writer, replay)
+        record_dead_reckoning(writer, replay)
+        record_documents(writer, self.log, replay, swept)
+        self.rec.send_blueprint(
+            replay_blueprint(*_extent(replay)), make_active=False, make_default=True
+        )
+        self.complete = True
+
+
+@contextlib.contextmanager
+def open_recording(
+    out: Path | str, log: Log, config_json: str, sha256: str, input_name: str
+) -> Iterator[Recording]:
+    """A `Recording` written to a temporary file, renamed over `out` once the block has
+    called `record_replay` and Rerun has flushed: a failure leaves any `out` untouched."""
     with atomic_output(out) as temporary:
         rec = rr.RecordingStream(
             APP_ID, recording_id=recording_id(sha256, config_json), send_properties=False
@@ -332,7 +370,7 @@ def save_recording(
             raise GpsgError("Rerun logging is disabled (is RERUN=off set?): nothing would be saved")
         rec.set_log_time_enabled(False)  # no wall clock in the data: same input, same content
         rec.set_log_tick_enabled(False)
-        rec.save(temporary, default_blueprint=replay_blueprint(*_extent(replay)))
+        rec.save(temporary)
         rec.send_property(
             "tool",
             rr.AnyValues(
@@ -344,12 +382,24 @@ def save_recording(
                 config=config_json,
             ),
         )
-        writer = _Writer(rec, replay.inputs.time_s)
-        record_log(writer, log, replay)
-        record_method(writer, replay)
-        record_calibration(writer, replay)
-        record_dead_reckoning(writer, replay)
-        record_documents(writer, log, replay, swept)
+        recording = Recording(rec, log)
+        yield recording
+        if not recording.complete:
+            raise RuntimeError("open_recording: the block ended without record_replay")
         rec.flush()
         rec.disconnect()
+
+
+def save_recording(
+    out: Path | str,
+    log: Log,
+    replay: Replay,
+    sha256: str,
+    input_name: str,
+    swept: SweepResult | None = None,
+) -> Path:
+    """Write the replay as an .rrd at `out`; a failure leaves any existing `out` untouched."""
+    with open_recording(out, log, replay.config.to_json(), sha256, input_name) as recording:
+        recording.record_samples()
+        recording.record_replay(replay, swept)
     return Path(out)
