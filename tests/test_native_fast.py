@@ -174,7 +174,11 @@ def test_progress_reports_bytes_up_to_the_total(tmp_path, clean_log):
     path.write_bytes(clean_log)
     seen: list[tuple[int, int]] = []
     read_log(path, progress=lambda done, total: seen.append((done, total)))
-    assert len(seen) > 1 and seen[-1] == (len(clean_log), len(clean_log))
+    assert seen[-1] == (len(clean_log), len(clean_log))
+    seen.clear()  # in smaller blocks than the default 4 MB: one report per block
+    native.read_native(path, lambda done, total: seen.append((done, total)), block_bytes=1 << 16)
+    assert len(seen) == -(-len(clean_log) // (1 << 16))
+    assert seen[-1] == (len(clean_log), len(clean_log))
     assert all(a[0] < b[0] for a, b in itertools.pairwise(seen))
 
 
@@ -233,5 +237,6 @@ _RMC_VALUES = ["", "A", "V", "N", "1.5", "x", "080000.00", "2447.0", "0", "31129
 @given(st.lists(st.sampled_from(_RMC_VALUES), max_size=13))
 def test_rmc_fields_are_typed_as_pynmea2_types_them(fields):
     msg = pynmea2.parse(nmea("GPRMC," + ",".join(fields)).decode(), check=True)
-    names = (*native._RMC_FIELDS, "datestamp")
-    assert native._declared(msg, names) == [getattr(msg, name) for name in names]
+    names = ("timestamp", "status", "lat", "spd_over_grnd", "true_course", "datestamp")
+    plan = native._field_plan(pynmea2.RMC, names)
+    assert native._typed(msg.data, plan) == [getattr(msg, name) for name in names]

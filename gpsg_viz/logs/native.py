@@ -1,7 +1,7 @@
 """Reader for the native log format (recordings/README.md): NMEA RMC fixes and `$PGACC` samples.
 
 Day-long 125 Hz logs have ~11 M `$PGACC` lines, so the file is read in binary
-blocks (BLOCK_BYTES, sized for the CPU cache), and per block numpy finds the
+blocks (BLOCK_BYTES), and per block numpy finds the
 line ends, verifies the checksums and takes the integer fields of every plain
 `$PGACC` line at once. Every other line (RMC fixes, comments, garbage, and any
 `$PGACC` line that is not exactly `$PGACC,` + 3 or 4 integers + a correct `*hh`)
@@ -21,6 +21,7 @@ import itertools
 import math
 import os
 import re
+import sys
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
@@ -39,12 +40,13 @@ MAX_JUMP_SLACK_M = 1000.0  # position jump allowed on top of MAX_SPEED_KMH * dt
 MAX_TICK_OUTSIDE_S = 3600.0  # device ticks placing samples further outside the fixes are broken
 KNOTS_TO_KMH = 1.852
 MAX_LINE_BYTES = 4096
-BLOCK_BYTES = 256 << 10  # bytes read per block: ~10k lines of 125 Hz log (cache-sized)
+BLOCK_BYTES = 4 << 20  # bytes read per block: ~160k lines of 125 Hz log (see _read_blocks)
 FAST_MAX_LINE = 80  # longest `$PGACC` line text (without line end) the block path takes
 _PREFIX = b"$PGACC,"
 _FAST_MIN_LINE = len(_PREFIX) + len("0,0,0*00")
 _WORKERS = min(2, os.cpu_count() or 1)  # threads for the blocks' numpy part
-_WINDOW = 32  # blocks (8 MB of text) parsed ahead on them
+_WINDOW = 4  # blocks (16 MB of text) parsed ahead on them
+_SWITCH_INTERVAL_S = 1e-4  # GIL hand-over while reading (Python's default: 5 ms)
 _MIN_SAMPLE_LINE = len("$PGACC,0,0,0*00")  # the shortest line that is a sample
 _MAX_RESERVE = 1 << 26  # rows reserved up front at most (2.7 GB of address space, not memory)
 _PENDING_FLUSH = 1 << 16  # per-line samples gathered before they join the arrays
@@ -88,21 +90,21 @@ class _FixBuilder:
         self._gga_alt: dict[dt.time, float] = {}  # altitude by UTC time, GGA seen before its RMC
         self._last_date: dt.date | None = None
         self._dates: dict[str, object] = {}  # raw ddmmyy -> msg.datestamp (strptime is slow)
+        self._last_valid: int | None = None  # index of the last valid fix
 
     def add(self, msg: pynmea2.RMC, line_no: int) -> str | None:
         """Add one RMC sentence; return a reason when it cannot be placed in time."""
-        time_of_day, status, mode, lat, lat_side, lon, lon_side, knots, course = _declared(
-            msg, _RMC_FIELDS
+        time_of_day, status, mode, lat, lat_side, lon, lon_side, knots, course, raw_date = _typed(
+            msg.data, _RMC_PLAN
         )
         if not isinstance(time_of_day, dt.time):
             return "RMC without a valid UTC time"
         time_of_day = time_of_day.replace(tzinfo=None)  # UTC; naive, like self.utc
-        raw_date = msg.data[8] if len(msg.data) > 8 else ""
         datestamp = self._dates.get(raw_date, self._dates)
         if datestamp is self._dates:  # not seen yet
             if len(self._dates) > 1000:
                 self._dates.clear()
-            datestamp = self._dates[raw_date] = _declared(msg, ("datestamp",))[0]
+            datestamp = self._dates[raw_date] = _typed(msg.data, _DATE_PLAN)[0]
         date = datestamp if isinstance(datestamp, dt.date) else None
         if date is None:
             date = self._last_date or dt.date(2000, 1, 1)
@@ -114,21 +116,28 @@ class _FixBuilder:
             return f"fix at {utc.isoformat()} does not come after the previous fix"
         valid = status == "A" and mode != "N"
         speed_kmh = _as_float(knots) * KNOTS_TO_KMH
-        lat_deg = _coordinate(lat, lat_side, "N", "S")
-        lon_deg = _coordinate(lon, lon_side, "E", "W")
-        reason = self._implausible(utc, speed_kmh, lat_deg, lon_deg) if valid else None
-        valid = valid and reason is None
-        course_deg = _as_float(course)
+        reason = None
+        if valid:
+            lat_deg = _coordinate(lat, lat_side, "N", "S")
+            lon_deg = _coordinate(lon, lon_side, "E", "W")
+            reason = self._implausible(utc, speed_kmh, lat_deg, lon_deg)
+            valid = reason is None
         self.utc.append(utc)
         self.valid.append(valid)
-        self.speed_kmh.append(speed_kmh if valid else math.nan)
-        self.course_deg.append(course_deg if valid and 0 <= course_deg <= 360 else math.nan)
-        self.lat_deg.append(lat_deg if valid else math.nan)
-        self.lon_deg.append(lon_deg if valid else math.nan)
-        self.alt_m.append(self._gga_alt.pop(time_of_day, math.nan) if valid else math.nan)
+        self.line.append(line_no)
+        if valid:
+            self._last_valid = len(self.valid) - 1
+            course_deg = _as_float(course)
+            self.speed_kmh.append(speed_kmh)
+            self.course_deg.append(course_deg if 0 <= course_deg <= 360 else math.nan)
+            self.lat_deg.append(lat_deg)
+            self.lon_deg.append(lon_deg)
+            self.alt_m.append(self._gga_alt.pop(time_of_day, math.nan))
+        else:
+            for column in (self.speed_kmh, self.course_deg, self.lat_deg, self.lon_deg, self.alt_m):
+                column.append(math.nan)
         if len(self._gga_alt) > 16:  # GGA sentences without their RMC: do not let them pile up
             self._gga_alt.clear()
-        self.line.append(line_no)
         return reason
 
     def _implausible(
@@ -141,7 +150,7 @@ class _FixBuilder:
             )
         if not (math.isfinite(lat_deg) and math.isfinite(lon_deg)):
             return None  # a speed without a position is still a speed
-        previous = next((k for k in range(len(self.valid) - 1, -1, -1) if self.valid[k]), None)
+        previous = self._last_valid
         if previous is None or not math.isfinite(self.lat_deg[previous]):
             return None
         dt_s = (utc - self.utc[previous]).total_seconds()
@@ -154,7 +163,7 @@ class _FixBuilder:
 
     def add_altitude(self, msg: pynmea2.GGA) -> None:
         """GGA altitude for the fix of the same UTC time (the GGA may come before its RMC)."""
-        time_of_day, quality, altitude = _declared(msg, ("timestamp", "gps_qual", "altitude"))
+        time_of_day, quality, altitude = _typed(msg.data, _GGA_PLAN)
         altitude = _as_float(altitude)
         if not isinstance(time_of_day, dt.time) or not quality or not math.isfinite(altitude):
             return
@@ -188,8 +197,44 @@ def _as_float(value: object) -> float:
     return math.nan
 
 
-# RMC fields the fixes use, in the order `_FixBuilder.add` unpacks them
-_RMC_FIELDS = (
+def _field_plan(cls: type[pynmea2.NMEASentence], names: tuple[str, ...]) -> tuple:
+    """(index in `msg.data`, pynmea2's converter or None) for each declared field name."""
+    plan = []
+    for name in names:
+        index = cls.name_to_idx[name]
+        field = cls.fields[index]
+        plan.append((index, field[2] if len(field) >= 3 else None))
+    return tuple(plan)
+
+
+def _typed(data: list[str], plan: tuple) -> list[object]:
+    """`msg.<name>` for each field of `plan`, typed exactly as pynmea2 types it.
+
+    The body of pynmea2's `NMEASentence.__getattr__` (1.19, pinned), with the
+    field table looked up once at import (`_field_plan`): a plain `msg.name`
+    first fails the normal attribute lookup (raising and catching an
+    AttributeError) before pynmea2 answers, which at 86 400 fixes a day costs
+    more than the answer.
+    """
+    size = len(data)
+    values: list[object] = []
+    for index, convert in plan:
+        value: object = data[index] if index < size else ""
+        if convert is not None:
+            if value == "":
+                value = None
+            else:
+                try:  # noqa: SIM105 (suppress() is slower, and this runs per fix)
+                    value = convert(value)
+                except Exception:
+                    pass  # pynmea2 then returns the text as it is
+        values.append(value)
+    return values
+
+
+# RMC fields the fixes use, in the order `_FixBuilder.add` unpacks them; the date
+# last and untyped (its raw text keys a cache: strptime is slow), then typed alone
+_RMC_NAMES = (
     "timestamp",
     "status",
     "mode_indicator",
@@ -200,33 +245,9 @@ _RMC_FIELDS = (
     "spd_over_grnd",
     "true_course",
 )
-
-
-def _declared(msg: pynmea2.NMEASentence, names: tuple[str, ...]) -> list[object]:
-    """`msg.<name>` for each declared field name, typed exactly as pynmea2 types it.
-
-    The body of pynmea2's `NMEASentence.__getattr__` (1.19, pinned), once for
-    several fields: a plain `msg.name` first fails the normal attribute lookup
-    (raising and catching an AttributeError) before pynmea2 answers, which at
-    86 400 fixes a day costs more than the answer.
-    """
-    cls = type(msg)
-    data = msg.data
-    values: list[object] = []
-    for name in names:
-        index = cls.name_to_idx[name]
-        field = cls.fields[index]
-        value: object = data[index] if index < len(data) else ""
-        if len(field) >= 3:
-            if value == "":
-                value = None
-            else:
-                try:  # noqa: SIM105 (suppress() is slower, and this runs per fix)
-                    value = field[2](value)
-                except Exception:
-                    pass  # pynmea2 then returns the text as it is
-        values.append(value)
-    return values
+_RMC_PLAN = (*_field_plan(pynmea2.RMC, _RMC_NAMES), (pynmea2.RMC.name_to_idx["datestamp"], None))
+_DATE_PLAN = _field_plan(pynmea2.RMC, ("datestamp",))
+_GGA_PLAN = _field_plan(pynmea2.GGA, ("timestamp", "gps_qual", "altitude"))
 
 
 def _coordinate(value: object, side: object, plus: str, minus: str) -> float:
@@ -420,6 +441,11 @@ def _read_blocks(
     With two or more CPUs, the numpy part of the blocks (`_prepare`) runs on
     worker threads a window ahead: numpy releases the GIL, so the next window is
     parsed while this thread takes the current one's per-line lines (pynmea2) in order.
+    Each numpy call still takes the GIL to start, and this thread holds it while it
+    runs pynmea2, so the workers would wait up to the 5 ms switch interval per
+    call: while reading, the interval is 0.1 ms, and blocks are large (4 MB:
+    fewer calls per byte). Measured on a day at 125 Hz, 2 CPUs: 5.1 s with
+    256 KB blocks and 5 ms, 4.0 s with 4 MB and 0.1 ms.
     """
     pieces = _pieces(handle, block_bytes)
     if _WORKERS < 2:
@@ -427,6 +453,8 @@ def _read_blocks(
             _apply(state, kind, item, None, progress, total)
         return
     pool = ThreadPoolExecutor(_WORKERS, thread_name_prefix="gpsg-native")
+    switch_interval_s = sys.getswitchinterval()
+    sys.setswitchinterval(min(switch_interval_s, _SWITCH_INTERVAL_S))
     try:
         window = _submit(pool, pieces)
         while window:
@@ -436,6 +464,7 @@ def _read_blocks(
             window = following
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+        sys.setswitchinterval(switch_interval_s)
 
 
 def _submit(
