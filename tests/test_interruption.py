@@ -5,7 +5,10 @@
 midway (about a second in, or at 60 % of what an uninterrupted replay takes here
 if that is less: while the log is read or replayed) or once the temporary
 `.out.rrd.*.tmp` has data in it (the recording is being written). The four runs
-go in parallel; with the calibrating replay the test takes 3-15 s, so it is in
+go in parallel; a run the signal reached only after it had finished (exit 0, OUT
+the complete new recording: a loaded machine can get there between the check
+and the kill) is run again alone, at most twice. With the calibrating replay
+the test takes 3-15 s, so it is in
 the default suite (GPSG_SKIP_SLOW=1 leaves it out). Where one replay takes over
 MAX_REPLAY_S (the test would pass 15 s) it skips itself unless GPSG_SLOW_TESTS=1.
 """
@@ -95,6 +98,39 @@ def _live(folder: Path) -> list[Path]:
     return found
 
 
+def _run_case(big_log: Path, folder: Path, signum: int, when: str, midway: float):
+    process, out, started = _start(big_log, folder)
+    hit = _signal_when(process, folder, started, when, signum, midway)
+    stdout, stderr = process.communicate(timeout=120)
+    return process.returncode, hit, stdout, stderr, out
+
+
+def _check_case(name: str, result, folder: Path, when: str) -> None:
+    code, hit, stdout, stderr, out = result
+    assert hit == when, (
+        f"{name}: the replay ended (exit {code}) before the signal; use a longer log\n{stderr}"
+    )
+    assert code == INTERRUPTED_EXIT, f"{name}: exit {code}\n{stderr}"
+    assert "Traceback" not in stderr + stdout, f"{name}:\n{stderr}"
+    assert stderr.strip().splitlines()[-1:] == ["gpsg-viz: interrupted; no output was changed"], (
+        f"{name}:\n{stderr}"
+    )
+    assert out.read_bytes() == EARLIER_OUT, f"{name}: the earlier OUT was changed"
+    assert sorted(p.name for p in folder.iterdir()) == ["out.rrd"], f"{name}: stray files"
+
+
+def _too_late(result, folder: Path) -> bool:
+    """The signal was sent, but the run had already finished its work (exit 0): on a
+    loaded machine the process can reach its end between the check and the kill. Then
+    OUT must be the complete new recording, and nothing else left behind."""
+    code, hit, _, stderr, out = result
+    if code != 0 or hit == "finished first":
+        return False
+    assert out.read_bytes()[:4] == b"RRF2" and out.read_bytes() != EARLIER_OUT, stderr
+    assert sorted(p.name for p in folder.iterdir()) == ["out.rrd"], "stray files"
+    return True
+
+
 def test_sigint_and_sigterm_leave_out_intact(big_log, tmp_path):
     big_log, replay_s = big_log
     if replay_s > MAX_REPLAY_S and not os.environ.get("GPSG_SLOW_TESTS"):
@@ -105,27 +141,20 @@ def test_sigint_and_sigterm_leave_out_intact(big_log, tmp_path):
         for signum in (signal.SIGINT, signal.SIGTERM)
         for when in ("midway", "while writing OUT")
     ]
-    runs = []
-    for number, (signum, when) in enumerate(cases):
-        folder = tmp_path / f"run{number}_{signal.Signals(signum).name}"
-        process, out, started = _start(big_log, folder)
-        runs.append((process, out, folder, started, when, signum, midway))
-    with ThreadPoolExecutor(len(runs)) as pool:  # each run waits for its own moment
-        hits = list(pool.map(lambda run: _signal_when(run[0], *run[2:]), runs))
-    for (process, out, folder, _, when, signum, _), hit in zip(runs, hits, strict=True):
+    folders = [tmp_path / f"run{n}_{signal.Signals(s).name}" for n, (s, _) in enumerate(cases)]
+    with ThreadPoolExecutor(len(cases)) as pool:  # the four runs at once, each signalled alone
+        results = list(
+            pool.map(
+                lambda case: _run_case(big_log, case[1], case[0][0], case[0][1], midway),
+                zip(cases, folders, strict=True),
+            )
+        )
+    for (signum, when), folder, result in zip(cases, folders, results, strict=True):
         name = f"{signal.Signals(signum).name} {when}"
-        stdout, stderr = process.communicate(timeout=120)
-        assert hit == when, (
-            f"{name}: the replay ended (exit {process.returncode}) before the signal; "
-            f"use a longer log\n{stderr}"
-        )
-        assert process.returncode == INTERRUPTED_EXIT, (
-            f"{name}: exit {process.returncode}\n{stderr}"
-        )
-        assert "Traceback" not in stderr + stdout, f"{name}:\n{stderr}"
-        assert stderr.strip().splitlines()[-1:] == [
-            "gpsg-viz: interrupted; no output was changed"
-        ], f"{name}:\n{stderr}"
-        assert out.read_bytes() == EARLIER_OUT, f"{name}: the earlier OUT was changed"
-        assert sorted(p.name for p in folder.iterdir()) == ["out.rrd"], f"{name}: stray files"
+        for attempt in range(2):  # a signal that came too late: once more, alone
+            if not _too_late(result, folder):
+                break
+            folder = folder.with_name(f"{folder.name}_again{attempt}")
+            result = _run_case(big_log, folder, signum, when, midway)
+        _check_case(name, result, folder, when)
     assert big_log.stat().st_size > 7_000_000  # the input is untouched (and was long enough)
