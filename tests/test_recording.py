@@ -145,6 +145,22 @@ def test_rerun_verifies_the_file(sample_replay):
     assert done.returncode == 0, done.stderr
 
 
+def test_the_layout_is_the_files_default_blueprint(sample_replay):
+    # sent after the data (its axes need the replay's speeds): still the default on load
+    done = subprocess.run(
+        [*rerun_cli(), "rrd", "print", "-vvv", str(sample_replay["rrd"])],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    activations = [line for line in done.stdout.splitlines() if "BlueprintActivation" in line]
+    assert activations and all('"gpsg-viz"' in line for line in activations)
+    assert all("make_default: true" in line for line in activations)
+    for view in ("Speed (km/h)", "Least-squares turn detector", "Track"):
+        assert view in done.stdout
+
+
 def test_same_input_same_content(sample_replay, tmp_path):
     again = tmp_path / "again.rrd"
     result = run_cli("replay", sample_replay["log"], "--save", again, "--outage", "74", "-q")
