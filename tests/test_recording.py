@@ -173,3 +173,36 @@ def test_same_input_same_content(sample_replay, tmp_path):
     assert run_cli("replay", sample_replay["log"], "--save", other, "-q").exit_code == 0
     compare[-1] = str(other)
     assert subprocess.run(compare, capture_output=True, timeout=120).returncode != 0
+
+
+def _left_unfinished(rec) -> None:
+    rec.record_samples()  # and no record_replay
+
+
+def _failing_method(rec) -> None:
+    rec.record_samples()
+    raise ValueError("method failed")
+
+
+@pytest.mark.parametrize(
+    ("body", "error", "message"),
+    [
+        (_left_unfinished, RuntimeError, "without record_replay"),
+        (_failing_method, ValueError, "method failed"),
+    ],
+)
+def test_a_recording_without_its_replay_is_not_saved(tmp_path, body, error, message):
+    # the raw samples go out first; without the replay after them OUT keeps its bytes
+    from gpsg_viz.record import open_recording
+
+    out = tmp_path / "out.rrd"
+    out.write_bytes(b"earlier")
+    log = read_log(SAMPLE)
+    config_json = ReplayConfig().to_json()
+    with (
+        pytest.raises(error, match=message),
+        open_recording(out, log, config_json, "0" * 64, SAMPLE.name) as recording,
+    ):
+        body(recording)
+    assert out.read_bytes() == b"earlier"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]
