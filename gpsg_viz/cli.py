@@ -112,7 +112,10 @@ def _file_sha256(path: Path) -> str:
 def _sha256_in_background(path: Path) -> Callable[[], str]:
     """Start hashing `path` on a thread (hashlib runs without the GIL, so it overlaps the
     read); the returned function waits for the hex digest. A daemon thread: an error or
-    an interrupt elsewhere does not wait for it."""
+    an interrupt elsewhere does not wait for it. Only a regular file: the reader refuses
+    anything else, and a pipe must not be opened twice."""
+    if not path.is_file():
+        return lambda: _file_sha256(path)
     found: dict[str, object] = {}
 
     def work() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -98,6 +99,16 @@ def test_missing_file_and_directory(tmp_path):
     for path, needle in [(tmp_path / "nope.log", "no such file"), (tmp_path, "directory")]:
         done = gpsg("replay", path)
         assert done.returncode == 1 and needle in done.stderr and "Traceback" not in done.stderr
+
+
+def test_a_pipe_is_refused_at_once(tmp_path):
+    # a FIFO with no writer: opening it would block, and it could be read only once
+    fifo = tmp_path / "drive.log"
+    os.mkfifo(fifo)
+    done = gpsg("replay", fifo, "--save", tmp_path / "out.rrd")
+    assert done.returncode == 1 and "is not a regular file" in done.stderr
+    assert str(fifo) in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["drive.log"]
 
 
 def test_options_outside_the_log_are_refused():

@@ -368,14 +368,19 @@ def test_unreadable_file_is_refused(tmp_path, earlier_out):
         log.chmod(0o644)
 
 
-def test_path_that_cannot_be_opened_is_refused(tmp_path, earlier_out):
-    """Unreadable even as root: a Unix socket exists but cannot be opened for reading."""
+def test_socket_is_refused(tmp_path, earlier_out):
+    """A Unix socket exists but is no file to read."""
     import socket
 
     log = tmp_path / "socket.log"
     with socket.socket(socket.AF_UNIX) as server:
         server.bind(str(log))
-        _refused([log], log, earlier_out, "cannot read")
+        _refused([log], log, earlier_out, "is not a regular file")
+
+
+def test_device_is_refused(earlier_out):
+    # /dev/zero never ends: read as a native log it would never finish
+    _refused([Path("/dev/zero"), "--format", "native"], Path("/dev/zero"), earlier_out, "regular")
 
 
 def test_directory_and_missing_path_are_one_line(tmp_path, earlier_out):

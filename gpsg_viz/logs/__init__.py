@@ -42,6 +42,11 @@ def read_log(
         raise LogFormatError("no such file", path)
     if path.is_dir():
         raise LogFormatError("is a directory, not a log file", path)
+    if not path.is_file():  # read twice (format sniff, hash) and sized for progress
+        raise LogFormatError(
+            "is not a regular file (a pipe, socket or device): save the log to a file first",
+            path,
+        )
     try:
         with path.open("rb") as handle:
             head = handle.read(SNIFF_BYTES)
