@@ -225,7 +225,7 @@ def estimate_gps_lag(
         t, a = t[ok], a[ok]
     if t.size < 2:
         return unreliable("too few accelerometer samples")
-    if np.any(np.diff(t) < 0):
+    if np.any(t[1:] < t[:-1]):  # (no full-length float temporary)
         order = np.argsort(t, kind="stable")
         t, a = t[order], a[order]
 

@@ -54,7 +54,6 @@ class Replay:
 
     config: ReplayConfig
     inputs: EpochInputs
-    forward_counts: np.ndarray  # every raw sample projected on the forward axis
     bias: BiasEstimate
     gps_lag_s: float  # the lag applied (estimated when the config says auto)
     lag: LagEstimate | None  # the estimate, when one was asked for
@@ -72,7 +71,6 @@ class Prepared:
     """The per-epoch inputs and how their calibration was chosen."""
 
     inputs: EpochInputs
-    samples: np.ndarray  # forward counts of every raw sample
     bias: BiasEstimate
     gps_lag_s: float
     lag: LagEstimate | None
@@ -81,11 +79,10 @@ class Prepared:
     grade: GradeEstimate | None  # road grade, when the log has altitude and it is wanted
 
 
-def estimate_lag(log: Log, samples_counts: np.ndarray, outage: np.ndarray) -> LagEstimate:
+def estimate_lag(log: Log, accel_ms2: np.ndarray, outage: np.ndarray) -> LagEstimate:
     """The GPS lag from the fixes the methods may see (never the withheld ones)."""
     fixes = log.fixes
     gps = np.where(fixes.valid & ~outage, fixes.speed_kmh, np.nan)
-    accel_ms2 = samples_counts * GRAVITY_MS2 / log.counts_per_g
     return estimate_gps_lag(fixes.time_s, gps, log.accel.time_s, accel_ms2)
 
 
@@ -106,10 +103,13 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
             )
     outage = outage_mask(time_s, config.outages)
     vector, forward, lag = choose_forward(log, config, outage)
-    samples = project(log.accel.counts, vector)
+    samples = project(log.accel.counts, vector)  # forward counts of every raw sample
     accel = epoch_means(samples, log.accel.epoch, len(log.fixes))
     if config.gps_lag_s is None and lag is None:
+        samples *= GRAVITY_MS2  # to m/s^2 in place (a day is 10.8 M samples; `project`
+        samples /= log.counts_per_g  # returns a new array)
         lag = estimate_lag(log, samples, outage)
+    del samples
     lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s)
     gps = shift_gps(time_s, np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan), lag_s)
     grade = road_grade(log, gps, outage, lag_s) if config.grade else None
@@ -127,7 +127,7 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
     else:
         bias = BiasEstimate(float(config.bias_counts), start, start - 1)
     inputs = EpochInputs(time_s, accel, gps, outage, start, bias.counts, log.counts_per_g)
-    return Prepared(inputs, samples, bias, lag_s, lag, vector, forward, grade)
+    return Prepared(inputs, bias, lag_s, lag, vector, forward, grade)
 
 
 def road_grade(
@@ -282,7 +282,6 @@ def replay(log: Log, config: ReplayConfig) -> Replay:
     return Replay(
         config=config,
         inputs=inputs,
-        forward_counts=prepared.samples,
         bias=bias,
         gps_lag_s=prepared.gps_lag_s,
         lag=prepared.lag,
