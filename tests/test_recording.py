@@ -206,3 +206,26 @@ def test_a_recording_without_its_replay_is_not_saved(tmp_path, body, error, mess
         body(recording)
     assert out.read_bytes() == b"earlier"
     assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]
+
+
+def test_an_error_while_sending_the_samples_reaches_the_caller(tmp_path, monkeypatch):
+    # the samples go out on a thread; its failure must not pass as a complete recording
+    from gpsg_viz.record import open_recording
+    from gpsg_viz.record import recording as recording_module
+
+    def broken(*_args):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(recording_module, "record_samples", broken)
+    out = tmp_path / "out.rrd"
+    out.write_bytes(b"earlier")
+    log = read_log(SAMPLE)
+    result = replay(log, ReplayConfig())
+    with (
+        pytest.raises(OSError, match="No space left"),
+        open_recording(out, log, result.config.to_json(), "0" * 64, SAMPLE.name) as recording,
+    ):
+        recording.record_samples()
+        recording.record_replay(result)
+    assert out.read_bytes() == b"earlier"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import threading
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -29,6 +30,7 @@ EXTRA_SERIES = {
     "innovation_kmh": ("innovation", "GPS innovation, km/h"),
 }
 BLOCK_ROWS = 100_000  # Rerun writes fastest in columns of about this many rows
+SAMPLE_FLUSH_BLOCKS = 20  # raw-sample columns (2 M rows) Rerun may hold before writing them
 
 
 def recording_id(sha256: str, config_json: str) -> str:
@@ -100,8 +102,14 @@ def _blocks(n: int) -> Iterator[slice]:
         yield slice(begin, min(n, begin + BLOCK_ROWS))
 
 
-def record_samples(rec: rr.RecordingStream, accel: AccelSamples) -> None:
-    """Every raw sample, on the `time` timeline only, in columns of BLOCK_ROWS rows."""
+def record_samples(
+    rec: rr.RecordingStream, accel: AccelSamples, flush_every: int | None = None
+) -> None:
+    """Every raw sample, on the `time` timeline only, in columns of BLOCK_ROWS rows.
+
+    With `flush_every`, waits for Rerun to write what it has every that many
+    columns, so that it never holds more than those in memory.
+    """
     rec.log(
         "accel/raw",
         rr.SeriesLines(
@@ -112,12 +120,14 @@ def record_samples(rec: rr.RecordingStream, accel: AccelSamples) -> None:
         ),
         static=True,
     )
-    for block in _blocks(len(accel)):
+    for number, block in enumerate(_blocks(len(accel)), start=1):
         rec.send_columns(
             "accel/raw",
             indexes=[rr.TimeColumn("time", duration=accel.time_s[block])],
             columns=_rows_of(accel.counts[block]),
         )
+        if flush_every and number % flush_every == 0:
+            rec.flush()
 
 
 def record_log(w: _Writer, log: Log, replay: Replay) -> None:
@@ -329,21 +339,44 @@ class Recording:
     """One .rrd being written: the raw samples first, then a replay of them.
 
     The raw samples are most of a recording (10.8 M rows for a day at 125 Hz)
-    and need only the log, so they are sent before the method runs: Rerun
-    encodes and writes them on its own threads meanwhile. The blueprint, whose
-    axes need the replay's speeds, comes last (the viewer applies it on load).
+    and need only the log, so they are sent before the method runs, from a
+    thread: Rerun encodes and writes them meanwhile, and the thread waits for
+    it every SAMPLE_FLUSH_BLOCKS columns, so Rerun never holds more than those
+    (a day's samples queued at once took ~400 MB. Measured on a day, against
+    sending them all first: every 20 columns, 200 MB less at the peak and as
+    fast; every 10, 300 MB less and 0.3 s slower). The blueprint, whose axes
+    need the replay's speeds, comes last (the viewer applies it on load).
     """
 
     def __init__(self, rec: rr.RecordingStream, log: Log):
         self.rec = rec
         self.log = log
         self.complete = False
+        self._sender: threading.Thread | None = None
+        self._sender_error: BaseException | None = None
 
     def record_samples(self) -> None:
-        record_samples(self.rec, self.log.accel)
+        """Start sending the raw samples; `record_replay` waits for them."""
+
+        def send() -> None:
+            try:
+                record_samples(self.rec, self.log.accel, SAMPLE_FLUSH_BLOCKS)
+            except BaseException as exc:  # handed to the thread that waits for it
+                self._sender_error = exc
+
+        self._sender = threading.Thread(target=send, name="gpsg-rrd-samples", daemon=True)
+        self._sender.start()
+
+    def _samples_sent(self) -> None:
+        if self._sender is not None:
+            self._sender.join()
+            self._sender = None
+        if self._sender_error is not None:
+            raise self._sender_error
 
     def record_replay(self, replay: Replay, swept: SweepResult | None = None) -> None:
         """Everything derived from the replay, and the blueprint; then the file is complete."""
+        self._samples_sent()
         writer = _Writer(self.rec, replay.inputs.time_s)
         record_log(writer, self.log, replay)
         record_method(writer, replay)
