@@ -12,9 +12,10 @@ Only the project's own tools are used. Per size it:
    ``/usr/bin/time -v`` prints as "Maximum resident set size");
 3. times the same replay again with timers around its stages (read, hash, method,
    record: the real CLI with its functions wrapped), unless ``--no-stages``. The
-   hash runs on a thread during the read, and Rerun encodes the raw samples on
-   its threads while the method runs, so the stages overlap: "other" is the
-   total less import, read, method and record;
+   hash runs on a thread during the read, and the raw samples are sent from a
+   thread while the method runs: "record" is the main thread's time in the
+   recorder (waiting for that thread included), "hash" the hashing thread's,
+   and "other" the total less import, read, method and record;
 4. baseline (a), reading the file's lines alone: a process that runs
    ``for line in open(LOG, "rb"): pass`` (binary line iteration, no parsing);
 5. baseline (b), ``send_columns`` of the same arrays alone: a prep process (not
@@ -79,15 +80,19 @@ print(json.dumps({"send_s": time.perf_counter() - t0}))
 
 # The real CLI, with timers around the functions it calls for each stage.
 STAGES = """
-import json, sys, time
+import json, sys, threading, time
 from collections import defaultdict
 spent = defaultdict(float)
 
-def timed(owner, name, stage):
+def timed(owner, name, stage, any_thread=False):
+    # add each call's time to `stage`: calls on the main thread only, unless any_thread
+    # (work on other threads overlaps the main thread's)
     original = getattr(owner, name, None)
     if original is None:
         return
     def wrapper(*args, **kwargs):
+        if not any_thread and threading.current_thread() is not threading.main_thread():
+            return original(*args, **kwargs)
         t0 = time.perf_counter()
         try:
             return original(*args, **kwargs)
@@ -101,7 +106,7 @@ import gpsg_viz.method.replay as method_replay
 import gpsg_viz.record.recording as recording
 import rerun as rr
 timed(cli, "read_log", "read")
-timed(cli, "_file_sha256", "hash")
+timed(cli, "_file_sha256", "hash", any_thread=True)
 timed(method_replay, "replay", "method")
 timed(recording.Recording, "record_samples", "record")
 timed(recording.Recording, "record_replay", "record")
