@@ -439,23 +439,31 @@ def _read(path: Path, log_format: str | None, options: dict[str, object]):
     return log
 
 
-def _replay_and_sweep(log, config: ReplayConfig, swept: tuple[float, float] | None):
+def _windows(log, config: ReplayConfig, swept: tuple[float, float] | None) -> list | None:
+    """Check the configuration against the log before any work; the sweep's outage windows."""
+    from gpsg_viz.method.replay import check_config
+    from gpsg_viz.method.sweep import sweep_windows
+
+    check_config(log, config)
+    if swept is None:
+        return None
+    windows = sweep_windows(log, config, *swept)
+    if not windows:
+        raise ConfigError(
+            f"no {swept[1]:g} s outage fits in the log after --start ({log.duration_s:g} s long)",
+            log.path,
+        )
+    return windows
+
+
+def _replay_and_sweep(log, config: ReplayConfig, windows: list | None):
     from gpsg_viz.method.replay import replay as run_replay
-    from gpsg_viz.method.sweep import sweep, sweep_windows
+    from gpsg_viz.method.sweep import sweep
 
     result = run_replay(log, config)
     for warning in result.warnings:
         _note(f"{log.path}: warning: {warning}")
-    sweep_result = None
-    if swept is not None:
-        windows = sweep_windows(log, config, *swept)
-        if not windows:
-            raise ConfigError(
-                f"no {swept[1]:g} s outage fits in the log after --start "
-                f"({log.duration_s:g} s long)",
-                log.path,
-            )
-        sweep_result = sweep(log, config, windows)
+    sweep_result = sweep(log, config, windows) if windows is not None else None
     return result, sweep_result
 
 
@@ -490,10 +498,11 @@ def _run_replay(
     pending_sha256 = _sha256_in_background(path)  # overlaps the read
     log = _read(path, log_format, options)
     sha256 = pending_sha256()
+    windows = _windows(log, config, swept)
     with _recording(save, log, config, sha256, path.name) as recording:
         if recording is not None:
             recording.record_samples()  # Rerun writes them while the method runs
-        result, sweep_result = _replay_and_sweep(log, config, swept)
+        result, sweep_result = _replay_and_sweep(log, config, windows)
         _check_interrupted()
         if recording is not None:
             recording.record_replay(result, sweep_result)
@@ -574,7 +583,7 @@ def compare(
             )
         for path in logs:
             log = _read(path, log_format, options)
-            result, sweep_result = _replay_and_sweep(log, config, swept)
+            result, sweep_result = _replay_and_sweep(log, config, _windows(log, config, swept))
             _flush_notes()
             ranked = ranking(result, sweep_result)
             if as_json:

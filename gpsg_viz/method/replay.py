@@ -86,9 +86,8 @@ def estimate_lag(log: Log, accel_ms2: np.ndarray, outage: np.ndarray) -> LagEsti
     return estimate_gps_lag(fixes.time_s, gps, log.accel.time_s, accel_ms2)
 
 
-def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
-    """Epoch means, lag-shifted GPS, outage mask, start epoch and bias (METHOD.md section 9)."""
-    time_s = log.fixes.time_s
+def check_config(log: Log, config: ReplayConfig) -> None:
+    """Raise the ConfigError a replay of `log` with `config` would, before any work."""
     if config.start_s > log.duration_s:
         raise ConfigError(
             f"--start {config.start_s:g} s is past the end of the log ({log.duration_s:g} s)",
@@ -101,6 +100,12 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
                 f"({log.duration_s:g} s)",
                 log.path,
             )
+
+
+def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
+    """Epoch means, lag-shifted GPS, outage mask, start epoch and bias (METHOD.md section 9)."""
+    check_config(log, config)
+    time_s = log.fixes.time_s
     outage = outage_mask(time_s, config.outages)
     vector, forward, lag = choose_forward(log, config, outage)
     samples = project(log.accel.counts, vector)  # forward counts of every raw sample
