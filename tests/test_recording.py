@@ -229,3 +229,15 @@ def test_an_error_while_sending_the_samples_reaches_the_caller(tmp_path, monkeyp
         recording.record_replay(result)
     assert out.read_bytes() == b"earlier"
     assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]
+
+
+def test_record_replay_alone_still_writes_every_raw_sample(tmp_path):
+    from gpsg_viz.record import open_recording
+
+    out = tmp_path / "out.rrd"
+    log = read_log(SAMPLE)
+    result = replay(log, ReplayConfig())
+    with open_recording(out, log, result.config.to_json(), "0" * 64, SAMPLE.name) as recording:
+        recording.record_replay(result)  # no record_samples() first
+    _, counts = rrd.scalars(out, "accel/raw", timeline="time")
+    np.testing.assert_array_equal(counts, log.accel.counts)

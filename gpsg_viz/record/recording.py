@@ -357,6 +357,8 @@ class Recording:
 
     def record_samples(self) -> None:
         """Start sending the raw samples; `record_replay` waits for them."""
+        if self._sender is not None:
+            return  # already on their way
 
         def send() -> None:
             try:
@@ -368,9 +370,10 @@ class Recording:
         self._sender.start()
 
     def _samples_sent(self) -> None:
-        if self._sender is not None:
-            self._sender.join()
-            self._sender = None
+        """Wait for the samples (sent here and now if `record_samples` was not called)."""
+        if self._sender is None:
+            self.record_samples()
+        self._sender.join()
         if self._sender_error is not None:
             raise self._sender_error
 
