@@ -113,13 +113,19 @@ def test_missing_fixes_and_unsorted_samples() -> None:
     assert abs(est.lag_s - 5.0) <= 0.5
 
 
-def test_blocked_integration_matches_one_block(monkeypatch: pytest.MonkeyPatch) -> None:
-    inputs = _inputs(_drive(0, 3.4, 125))
-    whole = estimate_gps_lag(*inputs)
-    monkeypatch.setattr(lag_module, "_SAMPLE_BLOCK", 1000)
-    blocked = estimate_gps_lag(*inputs)
+@pytest.mark.parametrize("rows", [1000, 1, 2, 4093])
+def test_samples_in_blocks_give_the_estimate_of_one_block(rows: int) -> None:
+    # a long log's samples come from disk in blocks; the trapezoid bridges their seams
+    fix_t, gps, t, accel = _inputs(_drive(0, 3.4, 125))
+    whole = estimate_gps_lag(fix_t, gps, t, accel)
+
+    grid = lag_module.IntegralGrid(0.1)
+    for lo in range(0, t.size, rows):
+        grid.add(t[lo : lo + rows], accel[lo : lo + rows])
+    blocked = lag_module.estimate_gps_lag_from_grid(fix_t, gps, grid)
     np.testing.assert_allclose(blocked.correlation, whole.correlation, atol=1e-9)
     assert blocked.lag_s == pytest.approx(whole.lag_s, abs=1e-9)
+    assert blocked.confidence == pytest.approx(whole.confidence, abs=1e-9)
 
 
 def test_shipped_sample_log_reads_about_five_seconds() -> None:
@@ -136,3 +142,17 @@ def test_bad_search_grid_is_rejected() -> None:
         estimate_gps_lag(fix_t, gps, t, accel, step_s=0.0)
     with pytest.raises(ValueError):
         estimate_gps_lag(fix_t, gps, t, accel, max_lag_s=-1.0)
+
+
+def test_integral_grid_by_hand() -> None:
+    # a = t at t = 0..4 s, mean 2: the trapezoids of (a - 2) are -1.5, -0.5, 0.5, 1.5
+    grid = lag_module.IntegralGrid(0.5)
+    grid.add(np.array([0.0, 1.0]), np.array([0.0, 1.0]))
+    grid.add(np.array([2.0, 3.0, 4.0]), np.array([2.0, 3.0, 4.0]))
+    assert (grid.n, grid.t0_s, grid.t1_s, grid.mean_ms2) == (5, 0.0, 4.0, 2.0)
+    centred = grid.centred()
+    assert centred.size == 9  # 0, 0.5, ..., 4.0
+    np.testing.assert_allclose(centred[[0, 2, 4, 6, 8]], [0.0, -1.5, -2.0, -1.5, 0.0])
+    # between samples, linear in the running integral of a, less the mean's ramp:
+    # at 0.5 s the trapezoid to (0.5, 0.5) holds half of the first interval's 0.5
+    assert centred[1] == pytest.approx(0.25 - 2.0 * 0.5)

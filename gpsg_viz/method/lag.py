@@ -33,6 +33,7 @@ samples, 86 400 fixes, 101 candidates) takes about 0.3 s.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,8 +42,8 @@ KMH_PER_MS = 3.6
 MIN_MOTION_KMH = 5.0  # GPS speed must span at least this much (max - min) to show motion
 MIN_PAIRS = 10  # fix intervals needed to correlate at all
 MAX_PAIR_GAP_S = 5.0  # consecutive valid fixes further apart than this are not compared
+LAG_STEP_S = 0.1  # resolution of the lag search and of the integral grid
 DEFAULT_MIN_CONFIDENCE = 0.4  # sim ~0.97, real phone drives 0.56-0.71, mismatched data < 0.3
-_SAMPLE_BLOCK = 1 << 20  # samples per integration block: bounds temporaries to ~10 MB
 LOBE_RISE_TOL = 0.02  # a rise smaller than this on the peak's flanks is a wiggle, not a rival
 
 
@@ -76,37 +77,70 @@ def candidate_lags(max_lag_s: float, step_s: float) -> np.ndarray:
     return np.arange(n, dtype=np.float64) * step_s
 
 
-def _accel_integral_grid(
-    sample_time_s: np.ndarray, accel_ms2: np.ndarray, step_s: float
-) -> tuple[float, np.ndarray]:
-    """Running integral (m/s) of the mean-removed acceleration at t0 + i * step_s.
+class IntegralGrid:
+    """Running integral (m/s) of the forward acceleration on a step_s grid, fed block by block.
 
     Trapezoidal between samples, so a point sample is not moved in time. The
     integral is smooth, so linear interpolation on a grid as fine as the lag step
-    loses nothing that matters. The grid reaches the first point at or past the
-    last sample (held there). Built in blocks of samples: a day at 125 Hz needs
-    only the grid (~7 MB), not full-length temporaries. Returns (t0, integral).
+    loses nothing that matters. `add` takes the samples in time order, in blocks
+    of any size (a long log's come from disk), so a day at 125 Hz needs only the
+    grid (~7 MB). The raw integral is kept; `centred` removes the mean
+    acceleration afterwards (the integral is linear in it), so one pass is enough.
     """
-    t0, t1 = float(sample_time_s[0]), float(sample_time_s[-1])
-    grid = t0 + np.arange(int(np.ceil((t1 - t0) / step_s - 1e-9)) + 1) * step_s
-    out = np.empty_like(grid)
-    mean_ms2 = float(accel_ms2.mean())
-    carry_ms = 0.0
-    n = sample_time_s.size
-    for lo in range(0, n - 1, _SAMPLE_BLOCK):
-        hi = min(lo + _SAMPLE_BLOCK, n - 1)  # samples lo..hi, both ends included
-        seg_t = sample_time_s[lo : hi + 1]
-        seg_a = accel_ms2[lo : hi + 1] - mean_ms2
-        seg_int = np.empty(seg_t.size)
-        seg_int[0] = carry_ms
-        np.cumsum((seg_a[1:] + seg_a[:-1]) * 0.5 * np.diff(seg_t), out=seg_int[1:])
-        seg_int[1:] += carry_ms
-        carry_ms = float(seg_int[-1])
-        g_lo, g_hi = np.searchsorted(grid, [seg_t[0], seg_t[-1]], side="left")
-        g_hi += int(g_hi < grid.size and grid[g_hi] == seg_t[-1])
-        out[g_lo:g_hi] = np.interp(grid[g_lo:g_hi], seg_t, seg_int)
-    out[np.searchsorted(grid, t1, side="right") :] = carry_ms  # past the last sample
-    return t0, out
+
+    def __init__(self, step_s: float):
+        if not (math.isfinite(step_s) and step_s > 0):
+            raise ValueError(f"step_s must be > 0, got {step_s}")
+        self.step_s = step_s
+        self.n = 0
+        self.t0_s = self.t1_s = math.nan
+        self._total_ms2 = 0.0
+        self._carry_ms = 0.0  # integral up to the last sample so far
+        self._last: tuple[float, float] | None = None  # the last sample so far
+        self._values: list[np.ndarray] = []  # integral at the grid points filled so far
+        self._filled = 0  # grid points filled
+
+    def add(self, time_s: np.ndarray, accel_ms2: np.ndarray) -> None:
+        """The next samples (finite, in time order)."""
+        if time_s.size == 0:
+            return
+        if self.n == 0:
+            self.t0_s = float(time_s[0])
+        self.n += time_s.size
+        self._total_ms2 += float(accel_ms2.sum())
+        if self._last is not None:
+            time_s = np.concatenate(([self._last[0]], time_s))
+            accel_ms2 = np.concatenate(([self._last[1]], accel_ms2))
+        self._last = (float(time_s[-1]), float(accel_ms2[-1]))
+        self.t1_s = self._last[0]
+        if time_s.size < 2:
+            return
+        integral = np.empty(time_s.size)
+        integral[0] = self._carry_ms
+        np.cumsum((accel_ms2[1:] + accel_ms2[:-1]) * 0.5 * np.diff(time_s), out=integral[1:])
+        integral[1:] += self._carry_ms
+        self._carry_ms = float(integral[-1])
+        # the grid points from the first unfilled one up to this block's last sample
+        last = int(np.floor((self.t1_s - self.t0_s) / self.step_s + 1e-9))
+        points = self.t0_s + np.arange(self._filled, last + 1) * self.step_s
+        points = points[points <= self.t1_s]
+        self._values.append(np.interp(points, time_s, integral))
+        self._filled += points.size
+
+    @property
+    def mean_ms2(self) -> float:
+        return self._total_ms2 / self.n if self.n else math.nan
+
+    def centred(self) -> np.ndarray:
+        """The integral of (a - mean a) at t0 + i * step_s, up to the first point at or
+        past the last sample (held there)."""
+        size = int(np.ceil((self.t1_s - self.t0_s) / self.step_s - 1e-9)) + 1
+        out = np.full(size, self._carry_ms)
+        filled = np.concatenate(self._values) if self._values else np.zeros(0)
+        out[: filled.size] = filled
+        grid_s = np.minimum(self.t0_s + np.arange(size) * self.step_s, self.t1_s)
+        out -= self.mean_ms2 * (grid_s - self.t0_s)
+        return out
 
 
 def _correlation_curve(
@@ -194,7 +228,7 @@ def estimate_gps_lag(
     sample_time_s: np.ndarray,
     forward_accel_ms2: np.ndarray,
     max_lag_s: float = 10.0,
-    step_s: float = 0.1,
+    step_s: float = LAG_STEP_S,
     min_confidence: float = DEFAULT_MIN_CONFIDENCE,
 ) -> LagEstimate:
     """Estimate how late GPS speed reports what the accelerometer shows (lag >= 0, seconds).
@@ -207,6 +241,31 @@ def estimate_gps_lag(
     varies, too few fix intervals overlap the samples, the best lag sits on the
     search limit, or the confidence is below min_confidence.
     """
+    candidate_lags(max_lag_s, step_s)  # (raises on a bad search grid)
+    t = np.asarray(sample_time_s, dtype=np.float64)
+    a = np.asarray(forward_accel_ms2, dtype=np.float64)
+    if t.shape != a.shape:
+        raise ValueError("sample_time_s and forward_accel_ms2 must pair up")
+    ok = np.isfinite(t) & np.isfinite(a)
+    if not ok.all():
+        t, a = t[ok], a[ok]
+    if np.any(t[1:] < t[:-1]):  # (no full-length float temporary)
+        order = np.argsort(t, kind="stable")
+        t, a = t[order], a[order]
+    grid = IntegralGrid(step_s)
+    grid.add(t, a)
+    return estimate_gps_lag_from_grid(fix_time_s, gps_kmh, grid, max_lag_s, min_confidence)
+
+
+def estimate_gps_lag_from_grid(
+    fix_time_s: np.ndarray,
+    gps_kmh: np.ndarray,
+    grid: IntegralGrid,
+    max_lag_s: float = 10.0,
+    min_confidence: float = DEFAULT_MIN_CONFIDENCE,
+) -> LagEstimate:
+    """`estimate_gps_lag` from the samples' `IntegralGrid` (built block by block)."""
+    step_s = grid.step_s
     lags = candidate_lags(max_lag_s, step_s)
     flat = np.zeros_like(lags)
 
@@ -215,19 +274,12 @@ def estimate_gps_lag(
 
     fix_t = np.asarray(fix_time_s, dtype=np.float64)
     gps = np.asarray(gps_kmh, dtype=np.float64)
-    t = np.asarray(sample_time_s, dtype=np.float64)
-    a = np.asarray(forward_accel_ms2, dtype=np.float64)
-    if fix_t.shape != gps.shape or t.shape != a.shape:
-        raise ValueError("fix_time_s/gps_kmh and sample_time_s/forward_accel_ms2 must pair up")
+    if fix_t.shape != gps.shape:
+        raise ValueError("fix_time_s and gps_kmh must pair up")
 
-    ok = np.isfinite(t) & np.isfinite(a)
-    if not ok.all():
-        t, a = t[ok], a[ok]
-    if t.size < 2:
+    if grid.n < 2:
         return unreliable("too few accelerometer samples")
-    if np.any(t[1:] < t[:-1]):  # (no full-length float temporary)
-        order = np.argsort(t, kind="stable")
-        t, a = t[order], a[order]
+    first_s, last_s = grid.t0_s, grid.t1_s
 
     good = np.isfinite(fix_t) & np.isfinite(gps)
     fix_t, gps = fix_t[good], gps[good] / KMH_PER_MS
@@ -240,7 +292,7 @@ def estimate_gps_lag(
     start, end = fix_t[:-1], fix_t[1:]
     gap = end - start
     keep = (gap > 0) & (gap <= MAX_PAIR_GAP_S)
-    keep &= (start - lags[-1] >= t[0] - 1e-9) & (end <= t[-1] + 1e-9)
+    keep &= (start - lags[-1] >= first_s - 1e-9) & (end <= last_s + 1e-9)
     if np.count_nonzero(keep) < MIN_PAIRS:
         return unreliable(
             f"too few GPS fix intervals overlap the accelerometer "
@@ -251,8 +303,7 @@ def estimate_gps_lag(
     if not np.ptp(observed) > 0:
         return unreliable("no motion in the log (GPS speed never changes between fixes)")
 
-    grid_t0, integral = _accel_integral_grid(t, a, step_s)
-    rho = _correlation_curve(observed, start, end, lags, grid_t0, step_s, integral)
+    rho = _correlation_curve(observed, start, end, lags, first_s, step_s, grid.centred())
 
     peak, lag_s = _peak(lags, rho)
     confidence = _confidence(rho, peak)
