@@ -36,6 +36,8 @@ def assert_same_log(a, b) -> None:
     """Field by field, arrays by dtype, shape and value."""
     for f in dataclasses.fields(a):
         x, y = getattr(a, f.name), getattr(b, f.name)
+        if hasattr(x, "in_memory"):  # samples kept on disk: compare what they read back as
+            x, y = x.in_memory(), y.in_memory()
         if dataclasses.is_dataclass(x):
             assert_same_log(x, y)
         elif isinstance(x, np.ndarray) or isinstance(y, np.ndarray):

@@ -1,7 +1,8 @@
-"""The one in-memory shape every log reader produces, whatever the input format."""
+"""The one shape every log reader produces, whatever the input format."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,6 +36,19 @@ class Fixes:
         return int(self.time_s.shape[0])
 
 
+SAMPLE_BLOCK_ROWS = 1 << 20  # samples handled at a time by the method and the recorder
+
+
+@dataclass(frozen=True)
+class SampleBlock:
+    """Consecutive samples `start`, `start + 1`, ... (see AccelSamples)."""
+
+    start: int
+    counts: np.ndarray  # (m, 3) float64
+    time_s: np.ndarray  # (m,)
+    epoch: np.ndarray  # (m,) int64
+
+
 @dataclass(frozen=True)
 class AccelSamples:
     """Raw accelerometer samples in sensor counts, each tagged with the epoch it belongs to.
@@ -51,6 +65,12 @@ class AccelSamples:
     def __len__(self) -> int:
         return int(self.counts.shape[0])
 
+    def blocks(self, rows: int = SAMPLE_BLOCK_ROWS) -> Iterator[SampleBlock]:
+        """The samples in order, `rows` at a time (long logs keep them on disk: spill.py)."""
+        for lo in range(0, len(self), rows):
+            hi = min(len(self), lo + rows)
+            yield SampleBlock(lo, self.counts[lo:hi], self.time_s[lo:hi], self.epoch[lo:hi])
+
 
 @dataclass(frozen=True)
 class Log:
@@ -59,7 +79,7 @@ class Log:
     path: str
     format: str
     fixes: Fixes
-    accel: AccelSamples
+    accel: AccelSamples  # or SpilledSamples (spill.py), which behaves the same
     counts_per_g: float = 64.0
     forward_axis: str = "+x"
     metadata: dict[str, str] = field(default_factory=dict)

@@ -10,8 +10,9 @@ goes through the per-line path: pynmea2 with the declarative GACC class
 what it would for its lines, and `read_native(path, fast=False)` (per line
 only) is kept as the reference it is tested against. Bad lines become counted
 diagnostics with their 1-based line numbers, never exceptions, so one corrupt
-byte does not lose a drive. Memory stays bounded: one block of text at a time;
-the samples go straight into their final arrays.
+byte does not lose a drive. Memory stays bounded: one block of text at a time,
+and the samples go to a temporary file as they are parsed (spill.py), so what
+the reader keeps grows with the fixes, not with the samples.
 """
 
 from __future__ import annotations
@@ -32,12 +33,12 @@ import pynmea2
 
 from gpsg_viz.errors import LogFormatError
 from gpsg_viz.logs import sentences
-from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log, parse_axis
+from gpsg_viz.logs.model import Diagnostic, Fixes, Log, parse_axis
+from gpsg_viz.logs.spill import SampleSpill
 
 FORMAT_NAME = "native"
 MAX_SPEED_KMH = 500.0  # a "valid" fix faster than this is a receiver glitch
 MAX_JUMP_SLACK_M = 1000.0  # position jump allowed on top of MAX_SPEED_KMH * dt
-MAX_TICK_OUTSIDE_S = 3600.0  # device ticks placing samples further outside the fixes are broken
 KNOTS_TO_KMH = 1.852
 MAX_LINE_BYTES = 4096
 BLOCK_BYTES = 4 << 20  # bytes read per block: ~160k lines of 125 Hz log (see _read_blocks)
@@ -47,10 +48,7 @@ _FAST_MIN_LINE = len(_PREFIX) + len("0,0,0*00")
 _WORKERS = min(2, os.cpu_count() or 1)  # threads for the blocks' numpy part
 _WINDOW = 4  # blocks (16 MB of text) parsed ahead on them
 _SWITCH_INTERVAL_S = 1e-4  # GIL hand-over while reading (Python's default: 5 ms)
-_MIN_SAMPLE_LINE = len("$PGACC,0,0,0*00")  # the shortest line that is a sample
-_MAX_RESERVE = 1 << 26  # rows reserved up front at most (2.7 GB of address space, not memory)
 _PENDING_FLUSH = 1 << 16  # per-line samples gathered before they join the arrays
-_TIME_CHUNK = 1 << 20  # samples placed on the timeline at a time
 _NL, _CR, _COMMA, _STAR, _MINUS, _ZERO = b"\n\r,*-0"
 _HEX_VALUE = np.full(256, 255, dtype=np.uint8)
 _HEX_VALUE[np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8)] = np.arange(16)
@@ -274,15 +272,19 @@ def read_native(
     """
     with path.open("rb") as handle:
         total = os.fstat(handle.fileno()).st_size
-        state = _State(total)
-        if fast:
-            _read_blocks(handle, state, max(1, int(block_bytes)), progress, total)
-        else:
-            for raw in handle:
-                state.line(raw)
-            if progress is not None:
-                progress(total, total)
-    return state.finish(path)
+        state = _State()
+        try:
+            if fast:
+                _read_blocks(handle, state, max(1, int(block_bytes)), progress, total)
+            else:
+                for raw in handle:
+                    state.line(raw)
+                if progress is not None:
+                    progress(total, total)
+            return state.finish(path)
+        except BaseException:
+            state.spill.close()
+            raise
 
 
 class _State:
@@ -291,22 +293,13 @@ class _State:
     A sample's epoch is the number of fixes accepted before it (METHOD.md section 9).
     """
 
-    def __init__(self, file_bytes: int) -> None:
+    def __init__(self) -> None:
         self.fixes = _FixBuilder()
         self.metadata: dict[str, str] = {}
         self.diagnostics: list[Diagnostic] = []
         self.line_no = 0  # lines seen so far (1-based number of the last one)
-        # The samples, in arrays filled in place. A sample line takes at least 15 bytes,
-        # so the file's size bounds their number: reserved, not touched, so memory is
-        # only what the samples fill; grown (`ndarray.resize`: realloc) past _MAX_RESERVE
-        # and shrunk to fit at the end.
-        capacity = min(file_bytes // _MIN_SAMPLE_LINE + 1, _MAX_RESERVE)
-        self.counts = np.empty((capacity, 3), dtype=np.float64)
-        self.ticks = np.empty(capacity, dtype=np.int64)
-        self.epochs = np.empty(capacity, dtype=np.int64)
-        self.n_samples = 0
-        self.missing_ticks = 0
-        # samples of the per-line path not yet in the arrays, with their epochs
+        self.spill = SampleSpill()  # the samples, on disk (spill.py)
+        # samples of the per-line path not yet spilled, with their epochs
         self._pending: list[tuple[int, int, int, int | None]] = []
         self._pending_epoch: list[int] = []
 
@@ -330,25 +323,10 @@ class _State:
             return
         counts = np.array([s[:3] for s in self._pending], dtype=np.float64)
         tick = np.array([0 if s[3] is None else s[3] for s in self._pending], dtype=np.int64)
-        self.missing_ticks += sum(s[3] is None for s in self._pending)
-        self._add(counts, tick, np.array(self._pending_epoch, dtype=np.int64))
+        missing = sum(s[3] is None for s in self._pending)
+        self.spill.append(counts, tick, np.array(self._pending_epoch, dtype=np.int64), missing)
         self._pending.clear()
         self._pending_epoch.clear()
-
-    def _add(self, counts: np.ndarray, tick: np.ndarray, epoch: np.ndarray) -> None:
-        lo, hi = self.n_samples, self.n_samples + counts.shape[0]
-        if hi > self.ticks.shape[0]:
-            self._resize(max(hi, 2 * self.ticks.shape[0]))
-        self.counts[lo:hi] = counts
-        self.ticks[lo:hi] = tick
-        self.epochs[lo:hi] = epoch
-        self.n_samples = hi
-
-    def _resize(self, rows: int) -> None:
-        """Grow or shrink the sample arrays in place (no copy where realloc can move pages)."""
-        self.counts.resize((rows, 3), refcheck=False)
-        self.ticks.resize(rows, refcheck=False)
-        self.epochs.resize(rows, refcheck=False)
 
     def block(self, data: bytes, prepared: _Prepared) -> None:
         """Every line of a block of whole lines, in order, its `$PGACC` lines already parsed."""
@@ -393,8 +371,7 @@ class _State:
             order = np.argsort(rows, kind="stable")
             rows, counts, tick, has_tick = rows[order], counts[order], tick[order], has_tick[order]
         epoch = fixes_before + np.searchsorted(np.array(fix_rows, dtype=np.int64), rows)
-        self.missing_ticks += int(has_tick.size - np.count_nonzero(has_tick))
-        self._add(counts, tick, epoch)
+        self.spill.append(counts, tick, epoch, int(has_tick.size - np.count_nonzero(has_tick)))
 
     def finish(self, path: Path) -> Log:
         self._flush_pending()
@@ -403,19 +380,10 @@ class _State:
         fix_arrays = self.fixes.build()
         if len(fix_arrays) == 0:
             raise LogFormatError("no RMC fix in the log: GPS is required", path)
-        if self.n_samples == 0:
+        if self.spill.n == 0:
             raise LogFormatError("no $PGACC accelerometer sample in the log", path)
         counts_per_g, forward_axis = _device_metadata(self.metadata, path)
-        self._resize(self.n_samples)
-        counts, epoch, tick = self.counts, self.epochs, self.ticks
-        if self.missing_ticks:
-            tick = None
-        accel = AccelSamples(
-            counts=counts,
-            time_s=sample_times(fix_arrays.time_s, epoch, tick),
-            epoch=epoch,
-            tick_ms=tick,
-        )
+        accel = self.spill.samples(fix_arrays.time_s)
         return Log(
             path=str(path),
             format=FORMAT_NAME,
@@ -746,46 +714,3 @@ def _device_metadata(metadata: dict[str, str], path: Path) -> tuple[float, str]:
     except ValueError as exc:
         raise LogFormatError(f"metadata {exc}", path) from None
     return counts_per_g, forward_axis
-
-
-def sample_times(
-    fix_time_s: np.ndarray, epoch: np.ndarray, tick_ms: np.ndarray | None
-) -> np.ndarray:
-    """Place every sample on the fixes' timeline.
-
-    With device ticks, the tick clock is shifted so that the last sample of each
-    epoch lands on its fix (median over epochs, robust to a late sample). Without
-    ticks (or with ticks that run backwards), the samples of epoch k are spread
-    evenly over (t_(k-1), t_k].
-    """
-    n_fixes, n = fix_time_s.shape[0], epoch.shape[0]
-    # (temporaries of at most one bool per sample, or _TIME_CHUNK samples: day-long logs)
-    last_of_epoch = np.append(np.flatnonzero(epoch[1:] != epoch[:-1]), n - 1)
-    if tick_ms is not None and tick_ms.size and np.all(tick_ms[1:] >= tick_ms[:-1]):
-        inside = epoch[last_of_epoch] < n_fixes
-        if np.any(inside):
-            idx = last_of_epoch[inside]
-            offset_s = np.median(fix_time_s[epoch[idx]] - tick_ms[idx] / 1000.0)
-            time_s = np.divide(tick_ms, 1000.0)
-            time_s += offset_s
-            span_s = fix_time_s[-1] - fix_time_s[0]
-            if time_s[0] >= fix_time_s[0] - MAX_TICK_OUTSIDE_S and (
-                time_s[-1] <= fix_time_s[0] + span_s + MAX_TICK_OUTSIDE_S
-            ):
-                return time_s
-            # ticks that reach hours beyond the fixes are a broken clock: place by position
-    period_s = float(np.median(np.diff(fix_time_s))) if n_fixes > 1 else 1.0
-    ends = np.append(fix_time_s, fix_time_s[-1] + period_s)
-    starts = np.concatenate(([fix_time_s[0] - period_s], ends[:-1]))
-    # position of each sample within its epoch, and the epoch's sample count
-    first_of_group = np.concatenate(([0], last_of_epoch[:-1] + 1))
-    group_end = last_of_epoch + 1
-    time_s = np.empty(n, dtype=np.float64)
-    for lo in range(0, n, _TIME_CHUNK):
-        i = np.arange(lo, min(n, lo + _TIME_CHUNK))
-        group = np.searchsorted(first_of_group, i, side="right") - 1
-        position = i - first_of_group[group]
-        size = group_end[group] - first_of_group[group]
-        k = epoch[i]
-        time_s[i] = starts[k] + (position + 1) / size * (ends[k] - starts[k])
-    return time_s

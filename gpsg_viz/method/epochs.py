@@ -47,15 +47,29 @@ class EpochInputs:
         return step
 
 
-def epoch_means(values: np.ndarray, epoch: np.ndarray, n_epochs: int) -> np.ndarray:
-    """Mean of the samples of each epoch; NaN for an epoch with none. Samples past the end drop."""
+def epoch_sums(
+    values: np.ndarray, epoch: np.ndarray, n_epochs: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sum and number of the samples of each epoch. Samples past the end drop.
+
+    Sums of consecutive blocks of samples add up: a long log goes block by block.
+    """
     if epoch.size and epoch.max() >= n_epochs:  # (copies of every sample: only when needed)
         inside = epoch < n_epochs
         epoch, values = epoch[inside], values[inside]
     sums = np.bincount(epoch, weights=values, minlength=n_epochs)
-    counts = np.bincount(epoch, minlength=n_epochs)
+    return sums, np.bincount(epoch, minlength=n_epochs)
+
+
+def means_of(sums: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Per-epoch mean from `epoch_sums`; NaN for an epoch with no sample."""
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
+
+
+def epoch_means(values: np.ndarray, epoch: np.ndarray, n_epochs: int) -> np.ndarray:
+    """Mean of the samples of each epoch; NaN for an epoch with none. Samples past the end drop."""
+    return means_of(*epoch_sums(values, epoch, n_epochs))
 
 
 def shift_gps(time_s: np.ndarray, speed_kmh: np.ndarray, lag_s: float) -> np.ndarray:

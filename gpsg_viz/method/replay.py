@@ -15,9 +15,21 @@ from gpsg_viz.errors import ConfigError
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.bias import BiasEstimate, stationary_bias
 from gpsg_viz.method.corrections import Trace, VelocityDifference, make_method
-from gpsg_viz.method.epochs import GRAVITY_MS2, EpochInputs, epoch_means, outage_mask, shift_gps
+from gpsg_viz.method.epochs import (
+    GRAVITY_MS2,
+    EpochInputs,
+    epoch_sums,
+    means_of,
+    outage_mask,
+    shift_gps,
+)
 from gpsg_viz.method.grade import GradeEstimate, estimate_grade, grade_correction_counts
-from gpsg_viz.method.lag import LagEstimate, estimate_gps_lag
+from gpsg_viz.method.lag import (
+    LAG_STEP_S,
+    IntegralGrid,
+    LagEstimate,
+    estimate_gps_lag_from_grid,
+)
 from gpsg_viz.method.metrics import OutageError, outage_error
 from gpsg_viz.method.orientation import (
     ForwardAxis,
@@ -79,11 +91,33 @@ class Prepared:
     grade: GradeEstimate | None  # road grade, when the log has altitude and it is wanted
 
 
-def estimate_lag(log: Log, accel_ms2: np.ndarray, outage: np.ndarray) -> LagEstimate:
+def forward_pass(
+    log: Log, vector: np.ndarray, lag_grid: bool
+) -> tuple[np.ndarray, IntegralGrid | None]:
+    """One pass over the raw samples, block by block (a long log keeps them on disk):
+    the mean forward counts of each epoch (NaN for none) and, for the lag estimate,
+    the integral of the forward acceleration."""
+    n_epochs = len(log.fixes)
+    sums, counts = np.zeros(n_epochs), np.zeros(n_epochs, dtype=np.int64)
+    grid = IntegralGrid(LAG_STEP_S) if lag_grid else None
+    to_ms2 = GRAVITY_MS2 / log.counts_per_g
+    for block in log.accel.blocks():
+        forward = project(block.counts, vector)
+        block_sums, block_counts = epoch_sums(forward, block.epoch, n_epochs)
+        sums += block_sums
+        counts += block_counts
+        if grid is not None:
+            forward *= to_ms2
+            ok = np.isfinite(block.time_s) & np.isfinite(forward)
+            grid.add(*((block.time_s, forward) if ok.all() else (block.time_s[ok], forward[ok])))
+    return means_of(sums, counts), grid
+
+
+def estimate_lag(log: Log, grid: IntegralGrid, outage: np.ndarray) -> LagEstimate:
     """The GPS lag from the fixes the methods may see (never the withheld ones)."""
     fixes = log.fixes
     gps = np.where(fixes.valid & ~outage, fixes.speed_kmh, np.nan)
-    return estimate_gps_lag(fixes.time_s, gps, log.accel.time_s, accel_ms2)
+    return estimate_gps_lag_from_grid(fixes.time_s, gps, grid)
 
 
 def check_config(log: Log, config: ReplayConfig) -> None:
@@ -108,13 +142,9 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
     time_s = log.fixes.time_s
     outage = outage_mask(time_s, config.outages)
     vector, forward, lag = choose_forward(log, config, outage)
-    samples = project(log.accel.counts, vector)  # forward counts of every raw sample
-    accel = epoch_means(samples, log.accel.epoch, len(log.fixes))
-    if config.gps_lag_s is None and lag is None:
-        samples *= GRAVITY_MS2  # to m/s^2 in place (a day is 10.8 M samples; `project`
-        samples /= log.counts_per_g  # returns a new array)
-        lag = estimate_lag(log, samples, outage)
-    del samples
+    accel, grid = forward_pass(log, vector, lag_grid=config.gps_lag_s is None and lag is None)
+    if grid is not None:
+        lag = estimate_lag(log, grid, outage)
     lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s)
     gps = shift_gps(time_s, np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan), lag_s)
     grade = road_grade(log, gps, outage, lag_s) if config.grade else None

@@ -97,11 +97,6 @@ def _rows_of(values: np.ndarray) -> rr.ComponentColumnList:
     return rr.Scalars.columns(scalars=values).partition(np.full(rows, width, dtype=np.int32))
 
 
-def _blocks(n: int) -> Iterator[slice]:
-    for begin in range(0, n, BLOCK_ROWS):
-        yield slice(begin, min(n, begin + BLOCK_ROWS))
-
-
 def record_samples(
     rec: rr.RecordingStream, accel: AccelSamples, flush_every: int | None = None
 ) -> None:
@@ -120,11 +115,11 @@ def record_samples(
         ),
         static=True,
     )
-    for number, block in enumerate(_blocks(len(accel)), start=1):
+    for number, block in enumerate(accel.blocks(BLOCK_ROWS), start=1):
         rec.send_columns(
             "accel/raw",
-            indexes=[rr.TimeColumn("time", duration=accel.time_s[block])],
-            columns=_rows_of(accel.counts[block]),
+            indexes=[rr.TimeColumn("time", duration=block.time_s)],
+            columns=_rows_of(block.counts),
         )
         if flush_every and number % flush_every == 0:
             rec.flush()

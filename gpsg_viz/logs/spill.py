@@ -1,0 +1,243 @@
+"""Raw samples kept on disk, not in memory: a day at 125 Hz is 10.8 M of them.
+
+The native reader appends each block of parsed samples to a `SampleSpill`, an
+unlinked temporary file in the temporary folder (`$TMPDIR`; gone with the
+process, whatever way it ends), and keeps only what places the samples in
+time: one entry per epoch. `SpilledSamples` reads them back in blocks, with
+their times, for the method and the recording; its array attributes
+(`counts`, `time_s`, ...) read the whole file, for tests and small logs.
+Memory then grows with the epochs (1 Hz), not with the samples.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import weakref
+from collections.abc import Iterator
+
+import numpy as np
+
+from gpsg_viz.errors import GpsgError
+from gpsg_viz.logs.model import SAMPLE_BLOCK_ROWS, AccelSamples, SampleBlock
+
+MAX_TICK_OUTSIDE_S = 3600.0  # device ticks placing samples further outside the fixes are broken
+_BYTES_PER_SAMPLE = 40  # counts 3 x float64, tick int64, epoch int64
+
+
+class SampleClock:
+    """Where each sample sits on the fixes' timeline (METHOD.md section 9).
+
+    With device ticks, the tick clock is shifted so that the last sample of each
+    epoch lands on its fix (median over epochs, robust to a late sample). Without
+    ticks (or with ticks that run backwards, or that reach hours beyond the
+    fixes: a broken clock), the samples of epoch k are spread evenly over
+    (t_(k-1), t_k]. Built from one entry per run of samples of the same epoch.
+    """
+
+    def __init__(
+        self,
+        fix_time_s: np.ndarray,
+        run_epoch: np.ndarray,
+        run_first: np.ndarray,
+        run_size: np.ndarray,
+        run_last_tick: np.ndarray | None,
+        tick_range: tuple[int, int] | None,
+    ):
+        n_fixes = fix_time_s.shape[0]
+        self.offset_s: float | None = None
+        if run_last_tick is not None and tick_range is not None and run_epoch.size:
+            inside = run_epoch < n_fixes
+            if np.any(inside):
+                offset_s = np.median(fix_time_s[run_epoch[inside]] - run_last_tick[inside] / 1000.0)
+                first_s = tick_range[0] / 1000.0 + offset_s
+                last_s = tick_range[1] / 1000.0 + offset_s
+                span_s = fix_time_s[-1] - fix_time_s[0]
+                if first_s >= fix_time_s[0] - MAX_TICK_OUTSIDE_S and (
+                    last_s <= fix_time_s[0] + span_s + MAX_TICK_OUTSIDE_S
+                ):
+                    self.offset_s = offset_s
+        period_s = float(np.median(np.diff(fix_time_s))) if n_fixes > 1 else 1.0
+        self._ends = np.append(fix_time_s, fix_time_s[-1] + period_s)
+        self._starts = np.concatenate(([fix_time_s[0] - period_s], self._ends[:-1]))
+        self._run_first = run_first
+        self._run_size = run_size
+
+    @property
+    def uses_ticks(self) -> bool:
+        return self.offset_s is not None
+
+    def times(self, start: int, epoch: np.ndarray, tick: np.ndarray | None) -> np.ndarray:
+        """Times of the samples start, start+1, ... with these epochs and ticks."""
+        if self.offset_s is not None and tick is not None:
+            time_s = np.divide(tick, 1000.0)
+            time_s += self.offset_s
+            return time_s
+        index = np.arange(start, start + epoch.shape[0])
+        run = np.searchsorted(self._run_first, index, side="right") - 1
+        position = index - self._run_first[run]
+        starts, ends = self._starts[epoch], self._ends[epoch]
+        return starts + (position + 1) / self._run_size[run] * (ends - starts)
+
+
+class SampleSpill:
+    """Samples appended in file order to an unlinked temporary file, and their epoch runs."""
+
+    def __init__(self) -> None:
+        try:
+            # closed when the samples are garbage-collected; unlinked from the start
+            self._file = tempfile.TemporaryFile(prefix="gpsg-viz-samples-")  # noqa: SIM115
+        except OSError as exc:
+            raise GpsgError(
+                f"cannot make a temporary file for the samples: {exc.strerror}"
+            ) from None
+        self.n = 0
+        self.missing_ticks = 0
+        self._chunks: list[tuple[int, int]] = []  # (first sample, samples) of each chunk
+        self._run_epoch: list[np.ndarray] = []  # per block: epoch of each run starting there
+        self._run_first: list[np.ndarray] = []  # ... and the index of its first sample
+        self._closed_tick: list[np.ndarray] = []  # last tick of each run, once it has ended
+        self._open_tick: int | None = None  # last tick so far of the run still going on
+        self._last_epoch = -1
+        self._tick_range: list[int] = []  # first and last tick
+        self._ticks_rise = True
+
+    def append(self, counts: np.ndarray, tick: np.ndarray, epoch: np.ndarray, missing: int) -> None:
+        """The next samples in file order (`missing` of them had no tick: theirs are 0)."""
+        m = counts.shape[0]
+        if m == 0:
+            return
+        parts = (
+            np.ascontiguousarray(counts, dtype=np.float64),
+            np.ascontiguousarray(tick, dtype=np.int64),
+            np.ascontiguousarray(epoch, dtype=np.int64),
+        )
+        try:
+            for part in parts:  # one chunk: its counts, then its ticks, then its epochs
+                self._file.write(part.data)
+            self._chunks.append((self.n, m))
+        except OSError as exc:
+            raise GpsgError(
+                f"cannot write the samples to the temporary folder: {exc.strerror}"
+            ) from None
+        self.missing_ticks += missing
+        starts = np.flatnonzero(np.diff(epoch, prepend=self._last_epoch) != 0)  # runs begun here
+        if starts.size:
+            closed = tick[starts[1:] - 1]  # runs begun and ended in this block
+            if self._open_tick is not None:  # the run going on ends before starts[0]
+                going_on = tick[starts[0] - 1] if starts[0] > 0 else self._open_tick
+                closed = np.concatenate(([going_on], closed))
+            self._closed_tick.append(closed)
+            self._run_epoch.append(epoch[starts])
+            self._run_first.append(self.n + starts)
+        self._open_tick = int(tick[-1])
+        rises = bool(np.all(tick[1:] >= tick[:-1]))
+        if not self._tick_range:
+            self._tick_range = [int(tick[0]), int(tick[-1])]
+        elif tick[0] < self._tick_range[1]:
+            rises = False
+        self._ticks_rise = self._ticks_rise and rises
+        self._tick_range[1] = int(tick[-1])
+        self._last_epoch = int(epoch[-1])
+        self.n += m
+
+    def close(self) -> None:
+        """Drop the file (for a read that failed: no samples will be made of it)."""
+        self._file.close()
+
+    def samples(self, fix_time_s: np.ndarray) -> SpilledSamples:
+        """The samples written so far, placed on the fixes' timeline."""
+        try:
+            self._file.flush()
+        except OSError as exc:
+            raise GpsgError(
+                f"cannot write the samples to the temporary folder: {exc.strerror}"
+            ) from None
+        run_epoch = _joined(self._run_epoch)
+        run_first = _joined(self._run_first)
+        run_size = np.diff(np.append(run_first, self.n))
+        has_ticks = self.missing_ticks == 0 and self.n > 0
+        last_tick = None
+        if has_ticks and self._ticks_rise:
+            last_tick = _joined([*self._closed_tick, np.array([self._open_tick])])
+        clock = SampleClock(
+            fix_time_s,
+            run_epoch,
+            run_first,
+            run_size,
+            last_tick,
+            tuple(self._tick_range) if last_tick is not None else None,
+        )
+        return SpilledSamples(self._file, self._chunks, clock, has_ticks=has_ticks)
+
+
+def _joined(parts: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+
+
+class SpilledSamples:
+    """Raw samples on disk, read back in blocks (see the module docstring).
+
+    Quacks like `AccelSamples`; pickles as one (the arrays then travel in full).
+    """
+
+    def __init__(self, file, chunks: list[tuple[int, int]], clock: SampleClock, has_ticks: bool):
+        self._file = file
+        self._chunks = chunks
+        self._n = sum(m for _, m in chunks)
+        self.clock = clock
+        self._has_ticks = has_ticks
+        weakref.finalize(self, file.close)  # the file goes with the samples
+
+    def __len__(self) -> int:
+        return self._n
+
+    def _chunk(self, first: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(counts, tick, epoch) of the chunk that starts at sample `first` (read-only views)."""
+        size = m * _BYTES_PER_SAMPLE
+        data = os.pread(self._file.fileno(), size, first * _BYTES_PER_SAMPLE)
+        if len(data) != size:
+            raise GpsgError("the temporary file of the samples was cut short")
+        counts = np.frombuffer(data, dtype=np.float64, count=3 * m).reshape(m, 3)
+        tick = np.frombuffer(data, dtype=np.int64, count=m, offset=24 * m)
+        epoch = np.frombuffer(data, dtype=np.int64, count=m, offset=32 * m)
+        return counts, tick, epoch
+
+    def blocks(self, rows: int = SAMPLE_BLOCK_ROWS) -> Iterator[SampleBlock]:
+        """The samples in file (= time) order, at most `rows` at a time, with their times."""
+        for first, m in self._chunks:
+            counts, tick, epoch = self._chunk(first, m)
+            time_s = self.clock.times(first, epoch, tick if self._has_ticks else None)
+            for lo in range(0, m, rows):
+                hi = min(m, lo + rows)
+                yield SampleBlock(first + lo, counts[lo:hi], time_s[lo:hi], epoch[lo:hi])
+
+    def _column(self, name: str) -> np.ndarray:
+        if self._n == 0:
+            return np.zeros((0, 3) if name == "counts" else 0)
+        return np.concatenate([getattr(block, name) for block in self.blocks()])
+
+    @property
+    def counts(self) -> np.ndarray:
+        return self._column("counts")
+
+    @property
+    def time_s(self) -> np.ndarray:
+        return self._column("time_s")
+
+    @property
+    def epoch(self) -> np.ndarray:
+        return self._column("epoch")
+
+    @property
+    def tick_ms(self) -> np.ndarray | None:
+        if not self._has_ticks:
+            return None
+        return np.concatenate([self._chunk(first, m)[1] for first, m in self._chunks])
+
+    def in_memory(self) -> AccelSamples:
+        return AccelSamples(self.counts, self.time_s, self.epoch, self.tick_ms)
+
+    def __reduce__(self):
+        samples = self.in_memory()
+        return (AccelSamples, (samples.counts, samples.time_s, samples.epoch, samples.tick_ms))
