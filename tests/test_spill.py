@@ -88,3 +88,24 @@ def test_the_file_has_no_name_left_behind():
     samples = spilled([12])
     assert not list(folder.glob("gpsg-viz-samples-*"))
     assert len(samples) == 12
+
+
+def test_a_full_temporary_folder_is_one_clear_error(tmp_path, monkeypatch):
+    from conftest import SAMPLE, run_cli
+
+    import gpsg_viz.logs.spill as spill_module
+
+    class FullFile:
+        def write(self, _data):
+            raise OSError(28, "No space left on device")
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(spill_module.tempfile, "TemporaryFile", lambda **_: FullFile())
+    out = tmp_path / "out.rrd"
+    result = run_cli("replay", SAMPLE, "--save", out)
+    assert result.exit_code == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "No space left on device" in lines[0] and "TMPDIR" in lines[0]
+    assert not out.exists()

@@ -88,9 +88,7 @@ class SampleSpill:
             # closed when the samples are garbage-collected; unlinked from the start
             self._file = tempfile.TemporaryFile(prefix="gpsg-viz-samples-")  # noqa: SIM115
         except OSError as exc:
-            raise GpsgError(
-                f"cannot make a temporary file for the samples: {exc.strerror}"
-            ) from None
+            raise _no_room(exc) from None
         self.n = 0
         self.missing_ticks = 0
         self._chunks: list[tuple[int, int]] = []  # (first sample, samples) of each chunk
@@ -117,9 +115,7 @@ class SampleSpill:
                 self._file.write(part.data)
             self._chunks.append((self.n, m))
         except OSError as exc:
-            raise GpsgError(
-                f"cannot write the samples to the temporary folder: {exc.strerror}"
-            ) from None
+            raise _no_room(exc) from None
         self.missing_ticks += missing
         starts = np.flatnonzero(np.diff(epoch, prepend=self._last_epoch) != 0)  # runs begun here
         if starts.size:
@@ -150,9 +146,7 @@ class SampleSpill:
         try:
             self._file.flush()
         except OSError as exc:
-            raise GpsgError(
-                f"cannot write the samples to the temporary folder: {exc.strerror}"
-            ) from None
+            raise _no_room(exc) from None
         run_epoch = _joined(self._run_epoch)
         run_first = _joined(self._run_first)
         run_size = np.diff(np.append(run_first, self.n))
@@ -169,6 +163,14 @@ class SampleSpill:
             tuple(self._tick_range) if last_tick is not None else None,
         )
         return SpilledSamples(self._file, self._chunks, clock, has_ticks=has_ticks)
+
+
+def _no_room(exc: OSError) -> GpsgError:
+    folder = tempfile.gettempdir()
+    return GpsgError(
+        f"cannot keep the samples in the temporary folder {folder!r} ({exc.strerror}); "
+        "set TMPDIR to a folder with room (40 bytes a sample)"
+    )
 
 
 def _joined(parts: list[np.ndarray]) -> np.ndarray:
