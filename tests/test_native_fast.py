@@ -232,6 +232,42 @@ def test_random_lines_read_the_same_either_way(tmp_path_factory, lines, end, blo
     assert_same_log(native.read_native(path, block_bytes=block_bytes), reference)
 
 
+_RMC = "GPRMC,080000.00,A,2447.0000,N,12100.0000,E,1.0,90.0,010309,,,A"
+
+
+def _rmc_variants() -> list[bytes]:
+    """Sentences around what the block pass vouches for (a right `*hh`, one `*`, a `$` first)."""
+    good = nmea(_RMC)
+    body, checksum = good[:-3], good[-2:]
+    wrong = b"%02X" % (int(checksum, 16) ^ 1)
+    return [
+        good,
+        body + b"*" + checksum.lower(),  # pynmea2 takes lowercase hex too
+        b" " + good,  # leading space: pynmea2 strips it; the block pass leaves it to pynmea2
+        good + b" ",
+        body + b"*" + wrong,  # bad checksum: pynmea2's own message
+        body.replace(b",A,", b",A*1,", 1) + b"*" + checksum,  # a second "*"
+        nmea(_RMC.replace("080000.00", "080001.00")).replace(b"$", b"$$", 1),
+        b"$*2A",  # XOR of nothing would be 00; a 4-byte line is never vouched for
+        b"$X*58",
+        body,  # no checksum at all
+        b"$GPRMC*" + checksum,
+    ]
+
+
+@pytest.mark.parametrize("end", [b"\n", b"\r\n"])
+@pytest.mark.parametrize("block_bytes", [native.BLOCK_BYTES, 64, 7])
+def test_sentences_the_block_pass_checks_read_as_pynmea2_reads_them(tmp_path, end, block_bytes):
+    lines = [gacc_sentence(0, 0, 64, 0).encode()]
+    for n, variant in enumerate(_rmc_variants()):
+        lines += [variant, gacc_sentence(n, 0, 64, 10 * n + 5).encode()]
+    path = tmp_path / "rmc.log"
+    path.write_bytes(end.join(lines) + end)
+    reference = native.read_native(path, fast=False)
+    assert len(reference.diagnostics) >= 6  # the damaged variants are reasons, not fixes
+    assert_same_log(native.read_native(path, block_bytes=block_bytes), reference)
+
+
 _RMC_VALUES = ["", "A", "V", "N", "1.5", "x", "080000.00", "2447.0", "0", "311299"]
 
 

@@ -49,7 +49,8 @@ _WORKERS = min(2, os.cpu_count() or 1)  # threads for the blocks' numpy part
 _WINDOW = 4  # blocks (16 MB of text) parsed ahead on them
 _SWITCH_INTERVAL_S = 1e-4  # GIL hand-over while reading (Python's default: 5 ms)
 _PENDING_FLUSH = 1 << 16  # per-line samples gathered before they join the arrays
-_NL, _CR, _COMMA, _STAR, _MINUS, _ZERO = b"\n\r,*-0"
+_NL, _CR, _COMMA, _STAR, _MINUS, _ZERO, _DOLLAR = b"\n\r,*-0$"
+_SEALED_MAX_LINE = 255  # longest line whose checksum the block pass vouches for
 _HEX_VALUE = np.full(256, 255, dtype=np.uint8)
 _HEX_VALUE[np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8)] = np.arange(16)
 _HEX_VALUE[np.frombuffer(b"abcdef", dtype=np.uint8)] = np.arange(10, 16)
@@ -331,7 +332,7 @@ class _State:
     def block(self, data: bytes, prepared: _Prepared) -> None:
         """Every line of a block of whole lines, in order, its `$PGACC` lines already parsed."""
         self._flush_pending()
-        starts, newline, fast, counts, tick, has_tick = prepared
+        starts, newline, fast, counts, tick, has_tick, sealed = prepared
 
         first_line = self.line_no + 1
         fixes_before = len(self.fixes.utc)
@@ -342,8 +343,12 @@ class _State:
         slow[fast] = False
         slow &= newline > starts  # a bare "\\n" is an empty line: counted, nothing to read
         slow_at = np.flatnonzero(slow)
-        for row, begin, stop in zip(
-            slow_at.tolist(), starts[slow_at].tolist(), newline[slow_at].tolist(), strict=True
+        for row, begin, stop, checked in zip(
+            slow_at.tolist(),
+            starts[slow_at].tolist(),
+            newline[slow_at].tolist(),
+            sealed[slow_at].tolist(),
+            strict=True,
         ):
             n_fixes = len(self.fixes.utc)
             sample = _parse_line(
@@ -352,6 +357,7 @@ class _State:
                 self.fixes,
                 self.metadata,
                 self.diagnostics,
+                checked,
             )
             if sample is not None:
                 slow_rows.append(row)
@@ -500,7 +506,9 @@ def _pieces(handle: BinaryIO, block_bytes: int) -> Iterator[tuple[str, object]]:
         yield "line", carry  # the last line, cut short of its line end
 
 
-_Prepared = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+_Prepared = tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
+]
 
 
 def _prepare(data: bytes, n_bytes: int) -> _Prepared:
@@ -515,14 +523,15 @@ def _prepare(data: bytes, n_bytes: int) -> _Prepared:
 
 def _fast_pgacc(
     buf: np.ndarray, starts: np.ndarray, newline: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The `$PGACC` lines of a block that need no per-line parse, parsed at once.
 
     A line qualifies when it is exactly `$PGACC,` + three or four fields of
     `-?[0-9]{1,16}` + `*hh` with the right checksum, then `\\n` or `\\r\\n`: then
     pynmea2 + GACC would return just these integers, and so does this. Returns
     (rows of those lines in the block, counts (m, 3) float64, tick (m,) int64,
-    whether the line had a tick (m,) bool).
+    whether the line had a tick (m,) bool, and for every line of the block whether
+    it is a sentence whose checksum is verified here: "sealed").
 
     Every step works on the whole block: the line's fixed parts are checked
     through 8-byte words, the checksum is one `reduceat`, and every field
@@ -530,9 +539,8 @@ def _fast_pgacc(
     go; a line then takes its fields from its own run of separators.
     """
     none = np.zeros(0, dtype=np.int64)
-    empty = none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool)
     if buf.size < _FAST_MIN_LINE + 1:
-        return empty
+        return none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool), np.zeros(starts.size, bool)
     words = _words(buf)
     last_word = words.size - 1
     end = newline - ((newline > starts) & (buf[np.maximum(newline - 1, 0)] == _CR))
@@ -540,31 +548,33 @@ def _fast_pgacc(
     ok = (length >= _FAST_MIN_LINE) & (length <= FAST_MAX_LINE)
     ok &= (words[np.minimum(starts, last_word)] & _LOW7) == _PREFIX_WORD
     tail = words[np.clip(end - 8, 0, last_word)] >> np.uint64(40)  # "*", then 2 hex digits
-    ok &= (tail & np.uint64(0xFF)) == _STAR
     hex_hi = _HEX_VALUE[((tail >> np.uint64(8)) & np.uint64(0xFF)).astype(np.uint8)]
     hex_lo = _HEX_VALUE[(tail >> np.uint64(16)).astype(np.uint8)]
-    ok &= (hex_hi | hex_lo) < 16
     # checksum: XOR of the bytes between "$" and "*", one reduceat over the block
     bounds = np.empty(2 * starts.size, dtype=np.int64)
     bounds[0::2] = np.minimum(starts + 1, buf.size - 1)  # (an empty last line: no "$")
     bounds[1::2] = np.maximum(end - 3, 0)
     xor = np.bitwise_xor.reduceat(buf, bounds)[0::2]
-    ok &= xor == ((hex_hi << np.uint8(4)) | hex_lo)
+    star = buf == _STAR
+    # stars per line (uint8 wraps, but only on lines far longer than _SEALED_MAX_LINE)
+    one_star = np.add.reduceat(star.view(np.uint8), starts, dtype=np.uint8) == 1
+    # any sentence "$...*hh" whose checksum is right, with no other "*": pynmea2 need
+    # not check it again (see _parse_line)
+    sealed = (tail & np.uint64(0xFF)) == _STAR
+    sealed &= ((hex_hi | hex_lo) < 16) & (xor == ((hex_hi << np.uint8(4)) | hex_lo)) & one_star
+    sealed &= (length >= 5) & (length <= _SEALED_MAX_LINE) & (buf[starts] == _DOLLAR)
+    ok &= sealed
 
     # separators: a qualifying line has one "*" (its checksum's) and 3 or 4 commas
     # (the prefix's, then one after each field but the last); the first is the
     # prefix's comma, the last the "*" (only hex digits follow it)
-    comma = buf == _COMMA
-    star = buf == _STAR
-    sep = np.flatnonzero(comma | star)
+    sep = np.flatnonzero((buf == _COMMA) | star)
     if sep.size < 4:
-        return empty
+        return none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool), sealed
     first = np.searchsorted(sep, starts)  # index in `sep` of the line's first separator
     n_sep = np.diff(first, append=sep.size)
     with_tick = n_sep == 5
     ok &= with_tick | (n_sep == 4)
-    # stars per line (uint8 wraps, but only on lines far longer than FAST_MAX_LINE)
-    ok &= np.add.reduceat(star.view(np.uint8), starts, dtype=np.uint8) == 1
     # every field of the block (from one separator to the next), as integers at once
     value, is_int = _parse_fields(buf, words, sep)
     top = value.size - 1
@@ -577,7 +587,7 @@ def _fast_pgacc(
     for axis in range(3):
         counts[:, axis] = value[first + axis]
     tick = np.where(with_tick, value[np.minimum(first + 3, top)], 0)
-    return rows, counts, tick, with_tick
+    return rows, counts, tick, with_tick, sealed
 
 
 def _words(buf: np.ndarray) -> np.ndarray:
@@ -629,8 +639,14 @@ def _parse_line(
     fixes: _FixBuilder,
     metadata: dict[str, str],
     diagnostics: list[Diagnostic],
+    sealed: bool = False,
 ) -> tuple[int, int, int, int | None] | None:
-    """One line by pynmea2: a fix, metadata or a diagnostic is recorded; a sample is returned."""
+    """One line by pynmea2: a fix, metadata or a diagnostic is recorded; a sample is returned.
+
+    `sealed`: the block pass found the line to be `$...*hh` with its checksum right
+    and no other `*`, so pynmea2 gets it without the `*hh` and does not check it
+    again (its checksum is ~2.5 us of its ~6 us a sentence); the result is the same.
+    """
     if len(raw) > MAX_LINE_BYTES:
         diagnostics.append(Diagnostic(line_no, f"line of {len(raw)} bytes is too long"))
         return None
@@ -653,7 +669,7 @@ def _parse_line(
         diagnostics.append(Diagnostic(line_no, "not an NMEA sentence or comment"))
         return None
     try:
-        msg = pynmea2.parse(text, check=True)
+        msg = _parse_sentence(text, sealed)
     except pynmea2.ChecksumError as exc:
         diagnostics.append(Diagnostic(line_no, _checksum_reason(exc, text)))
         return None
@@ -674,6 +690,21 @@ def _parse_line(
     elif isinstance(msg, pynmea2.GGA):
         fixes.add_altitude(msg)
     return None
+
+
+def _parse_sentence(text: str, sealed: bool) -> pynmea2.NMEASentence:
+    """pynmea2.parse(text, check=True); a sealed sentence goes without its `*hh`.
+
+    A sentence pynmea2 cannot parse is asked again whole: its error quotes the line.
+    """
+    if sealed:
+        try:
+            return pynmea2.parse(text[:-3], check=False)
+        except pynmea2.SentenceTypeError:
+            raise
+        except (pynmea2.ParseError, ValueError):
+            pass
+    return pynmea2.parse(text, check=True)
 
 
 def _checksum_reason(exc: pynmea2.ChecksumError, text: str) -> str:
