@@ -156,3 +156,12 @@ def test_integral_grid_by_hand() -> None:
     # between samples, linear in the running integral of a, less the mean's ramp:
     # at 0.5 s the trapezoid to (0.5, 0.5) holds half of the first interval's 0.5
     assert centred[1] == pytest.approx(0.25 - 2.0 * 0.5)
+
+
+def test_integral_grid_refuses_samples_out_of_time_order() -> None:
+    grid = lag_module.IntegralGrid(0.1)
+    grid.add(np.array([0.0, 1.0]), np.zeros(2))
+    with pytest.raises(ValueError, match="time order"):
+        grid.add(np.array([0.5, 2.0]), np.zeros(2))
+    with pytest.raises(ValueError, match="time order"):
+        lag_module.IntegralGrid(0.1).add(np.array([0.0, 2.0, 1.0]), np.zeros(3))

@@ -104,6 +104,8 @@ class IntegralGrid:
         """The next samples (finite, in time order)."""
         if time_s.size == 0:
             return
+        if (self.n and time_s[0] < self.t1_s) or np.any(time_s[1:] < time_s[:-1]):
+            raise ValueError("IntegralGrid: samples must come in time order")
         if self.n == 0:
             self.t0_s = float(time_s[0])
         self.n += time_s.size
