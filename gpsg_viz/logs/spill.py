@@ -214,31 +214,35 @@ class SpilledSamples:
                 hi = min(m, lo + rows)
                 yield SampleBlock(first + lo, counts[lo:hi], time_s[lo:hi], epoch[lo:hi])
 
-    def _column(self, name: str) -> np.ndarray:
-        if self._n == 0:
-            return np.zeros((0, 3) if name == "counts" else 0)
-        return np.concatenate([getattr(block, name) for block in self.blocks()])
+    def in_memory(self) -> AccelSamples:
+        """All samples as arrays, in one pass over the file (tests, small logs, pickling)."""
+        columns: list[list[np.ndarray]] = [[], [], [], []]
+        for first, m in self._chunks:
+            counts, tick, epoch = self._chunk(first, m)
+            time_s = self.clock.times(first, epoch, tick if self._has_ticks else None)
+            for column, part in zip(columns, (counts, time_s, epoch, tick), strict=True):
+                column.append(part)
+        if not self._chunks:
+            return AccelSamples(np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=np.int64))
+        counts, time_s, epoch, tick = (np.concatenate(column) for column in columns)
+        return AccelSamples(counts, time_s, epoch, tick if self._has_ticks else None)
 
+    # the array attributes of AccelSamples, each read from the whole file
     @property
     def counts(self) -> np.ndarray:
-        return self._column("counts")
+        return self.in_memory().counts
 
     @property
     def time_s(self) -> np.ndarray:
-        return self._column("time_s")
+        return self.in_memory().time_s
 
     @property
     def epoch(self) -> np.ndarray:
-        return self._column("epoch")
+        return self.in_memory().epoch
 
     @property
     def tick_ms(self) -> np.ndarray | None:
-        if not self._has_ticks:
-            return None
-        return np.concatenate([self._chunk(first, m)[1] for first, m in self._chunks])
-
-    def in_memory(self) -> AccelSamples:
-        return AccelSamples(self.counts, self.time_s, self.epoch, self.tick_ms)
+        return self.in_memory().tick_ms
 
     def __reduce__(self):
         samples = self.in_memory()

@@ -67,11 +67,6 @@ def means_of(sums: np.ndarray, counts: np.ndarray) -> np.ndarray:
         return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
 
 
-def epoch_means(values: np.ndarray, epoch: np.ndarray, n_epochs: int) -> np.ndarray:
-    """Mean of the samples of each epoch; NaN for an epoch with none. Samples past the end drop."""
-    return means_of(*epoch_sums(values, epoch, n_epochs))
-
-
 def shift_gps(time_s: np.ndarray, speed_kmh: np.ndarray, lag_s: float) -> np.ndarray:
     """GPS speed used at t_k is the one reported at t_k + lag (METHOD.md section 9).
 
