@@ -80,7 +80,8 @@ print(json.dumps({"send_s": time.perf_counter() - t0}))
 
 # The real CLI, with timers around the functions it calls for each stage.
 STAGES = """
-import json, sys, threading, time
+import json, os, sys, threading, time
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the gpsg-viz command sets it
 from collections import defaultdict
 spent = defaultdict(float)
 

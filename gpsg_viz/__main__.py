@@ -24,6 +24,10 @@ def run() -> None:
     signal.signal(signal.SIGINT, _interrupt)  # main() installs its own handlers once imported
     signal.signal(signal.SIGTERM, _interrupt)
     sys.unraisablehook = _unraisable
+    # numpy's OpenBLAS would start a thread per CPU for each `@` on a block of samples;
+    # they spin between calls, against the reader's workers and Rerun's encoder (a day
+    # at 125 Hz, 2 CPUs: 1.3 CPU-s more, 0.5 s slower). A value already set is kept.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
         from gpsg_viz.cli import main
 

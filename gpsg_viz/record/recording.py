@@ -15,6 +15,7 @@ import rerun as rr
 from gpsg_viz import __version__
 from gpsg_viz.atomic import atomic_output
 from gpsg_viz.errors import GpsgError
+from gpsg_viz.handover import short_switch_interval
 from gpsg_viz.logs.model import AXES, AccelSamples, Log
 from gpsg_viz.method.replay import Replay
 from gpsg_viz.method.sweep import SweepResult
@@ -357,7 +358,8 @@ class Recording:
 
         def send() -> None:
             try:
-                record_samples(self.rec, self.log.accel, SAMPLE_FLUSH_BLOCKS)
+                with short_switch_interval():  # its Rerun calls wait less for the GIL
+                    record_samples(self.rec, self.log.accel, SAMPLE_FLUSH_BLOCKS)
             except BaseException as exc:  # handed to the thread that waits for it
                 self._sender_error = exc
 
