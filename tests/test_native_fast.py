@@ -129,6 +129,51 @@ def test_every_sample_and_epoch_survive_a_clean_log(tmp_path, clean_log):
     assert log.accel.counts.dtype == np.float64 and not log.diagnostics
 
 
+def _sample_lines(data: bytes) -> tuple[list[int], list[list[int]]]:
+    """Rows of the `$PGACC` lines of `data` and their fields as int(), by hand."""
+    rows, values = [], []
+    for row, line in enumerate(data.split(b"\n")[:-1]):
+        if line.startswith(b"$PGACC,"):
+            rows.append(row)
+            values.append([int(v) for v in line[7 : line.index(b"*")].split(b",")])
+    return rows, values
+
+
+def test_the_block_pass_takes_every_plain_sample_line(clean_log):
+    # not merely the same result as the per-line path: the lines are the block pass's
+    size = clean_log.rfind(b"\n") + 1
+    _, _, rows, counts, tick, with_tick, sealed = native._prepare(clean_log, size)
+    expected_rows, values = _sample_lines(clean_log[:size])
+    np.testing.assert_array_equal(rows, expected_rows)
+    np.testing.assert_array_equal(counts, [v[:3] for v in values])
+    np.testing.assert_array_equal(tick, [v[3] for v in values])
+    assert counts.dtype == np.float64 and with_tick.all() and sealed[rows].all()
+
+
+def test_lines_pyarrow_refuses_go_alone_to_the_per_line_path(tmp_path):
+    lines = [gacc_sentence(i % 7 - 3, -i, 64, 1000 + 8 * i).encode() for i in range(3000)]
+    lines[1234] = nmea("PGACC,+5,0,64,99")  # int() takes "+5", pyarrow refuses the batch
+    lines[2000] = nmea("PGACC,0x1f,0,64,99")  # pyarrow takes hex, int() does not
+    lines[2001] = nmea("PGACC,1,2,3")  # no tick: read by the 3-field batch
+    lines[2500] = nmea("PGACC, 7,0,64,\t99")  # blanks around a number: both take them
+    lines.append(nmea("GPRMC,080000.00,A,2447.0000,N,12100.0000,E,1.0,90.0,010309,,,A"))
+    data = b"\n".join(lines) + b"\n"
+    _, _, rows, counts, _, with_tick, _ = native._prepare(data, len(data))
+    left = set(range(3000)) - set(rows.tolist())
+    # the halving leaves each refused line to the per-line path with at most a few neighbours
+    assert {1234, 2000} <= left and len(left) <= 2 * native._CSV_ALONE
+    assert all(min(abs(row - 1234), abs(row - 2000)) < native._CSV_ALONE for row in left)
+    assert not with_tick[rows == 2001].any() and counts[rows == 2500].tolist() == [[7, 0, 64]]
+    path = tmp_path / "refused.log"
+    path.write_bytes(data)
+    log = native.read_native(path)
+    assert_same_log(log, native.read_native(path, fast=False))
+    assert [(d.line, d.reason) for d in log.diagnostics] == [
+        (2001, "$PGACC needs three integer counts")
+    ]
+    assert log.accel.counts[1234].tolist() == [5, 0, 64]
+
+
 def test_lines_across_blocks_of_one_byte(tmp_path):
     body = [b"# counts_per_g: 64", gacc_sentence(1, -2, 64, 5).encode()]
     body += [nmea("GPRMC,080000.00,A,2447.0000,N,12100.0000,E,1.0,90.0,010309,,,A")]
@@ -196,6 +241,7 @@ def test_smoke_replay_of_minutes_at_125_hz(tmp_path):
 
 
 _TOKENS = [b"$PGACC,", b"$GPRMC,", b"1", b"-", b"+", b"0", b"9", b",", b"*", b" ", b"\r", b"a"]
+_TOKENS += [b"x", b"X", b"\t", b"_"]  # forms pyarrow and int() might read differently
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -1,8 +1,8 @@
 """Reader for the native log format (recordings/README.md): NMEA RMC fixes and `$PGACC` samples.
 
 Day-long 125 Hz logs have ~11 M `$PGACC` lines, so the file is read in binary
-blocks (BLOCK_BYTES), and per block numpy finds the
-line ends, verifies the checksums and takes the integer fields of every plain
+blocks (BLOCK_BYTES), and per block numpy finds the line ends and verifies the
+checksums, and pyarrow's CSV reader takes the integer fields of every plain
 `$PGACC` line at once. Every other line (RMC fixes, comments, garbage, and any
 `$PGACC` line that is not exactly `$PGACC,` + 3 or 4 integers + a correct `*hh`)
 goes through the per-line path: pynmea2 with the declarative GACC class
@@ -22,16 +22,18 @@ import itertools
 import math
 import os
 import re
-import sys
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pa_csv
 import pynmea2
 
 from gpsg_viz.errors import LogFormatError
+from gpsg_viz.handover import short_switch_interval
 from gpsg_viz.logs import sentences
 from gpsg_viz.logs.model import Diagnostic, Fixes, Log, parse_axis
 from gpsg_viz.logs.spill import SampleSpill
@@ -45,26 +47,17 @@ BLOCK_BYTES = 4 << 20  # bytes read per block: ~160k lines of 125 Hz log (see _r
 FAST_MAX_LINE = 80  # longest `$PGACC` line text (without line end) the block path takes
 _PREFIX = b"$PGACC,"
 _FAST_MIN_LINE = len(_PREFIX) + len("0,0,0*00")
-_WORKERS = min(2, os.cpu_count() or 1)  # threads for the blocks' numpy part
+_WORKERS = min(2, os.cpu_count() or 1)  # threads for the blocks' vectorised part
 _WINDOW = 4  # blocks (16 MB of text) parsed ahead on them
-_SWITCH_INTERVAL_S = 1e-4  # GIL hand-over while reading (Python's default: 5 ms)
 _PENDING_FLUSH = 1 << 16  # per-line samples gathered before they join the arrays
-_NL, _CR, _COMMA, _STAR, _MINUS, _ZERO, _DOLLAR = b"\n\r,*-0$"
+_NL, _CR, _COMMA, _STAR, _DOLLAR = b"\n\r,*$"
 _SEALED_MAX_LINE = 255  # longest line whose checksum the block pass vouches for
 _HEX_VALUE = np.full(256, 255, dtype=np.uint8)
 _HEX_VALUE[np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8)] = np.arange(16)
 _HEX_VALUE[np.frombuffer(b"abcdef", dtype=np.uint8)] = np.arange(10, 16)
-# SWAR (eight ASCII bytes in one uint64) constants, little-endian: first byte lowest
-_SWAR_DIGITS = 8
+# a line's first 8 bytes as one little-endian uint64 (first byte lowest): "$PGACC," + any
 _LOW7 = np.uint64((1 << 56) - 1)
 _PREFIX_WORD = np.uint64(int.from_bytes(_PREFIX, "little"))
-_ASCII_ZEROS = np.uint64(0x3030303030303030)
-_DIGIT_CARRY = np.uint64(0x7676767676767676)  # + a byte > 9 sets its high bit
-_HIGH_BITS = np.uint64(0x8080808080808080)
-_DROP_BITS = np.array([8 * (8 - w) if w else 63 for w in range(9)], dtype=np.uint64)
-_SWAR_MASK = np.uint64(0x000000FF000000FF)
-_SWAR_MUL1 = np.uint64(100 + (1_000_000 << 32))
-_SWAR_MUL2 = np.uint64(1 + (10_000 << 32))
 _INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
 _METADATA_RE = re.compile(r"^#\s*([A-Za-z_][\w.-]*)\s*:\s*(.*?)\s*$")
 
@@ -412,8 +405,8 @@ def _read_blocks(
 ) -> None:
     """Feed the file to `state` in file order: blocks of whole lines, and the odd line.
 
-    With two or more CPUs, the numpy part of the blocks (`_prepare`) runs on
-    worker threads a window ahead: numpy releases the GIL, so the next window is
+    With two or more CPUs, the vectorised part of the blocks (`_prepare`) runs on
+    worker threads a window ahead: numpy and pyarrow release the GIL, so the next window is
     parsed while this thread takes the current one's per-line lines (pynmea2) in order.
     Each numpy call still takes the GIL to start, and this thread holds it while it
     runs pynmea2, so the workers would wait up to the 5 ms switch interval per
@@ -427,18 +420,16 @@ def _read_blocks(
             _apply(state, kind, item, None, progress, total)
         return
     pool = ThreadPoolExecutor(_WORKERS, thread_name_prefix="gpsg-native")
-    switch_interval_s = sys.getswitchinterval()
-    sys.setswitchinterval(min(switch_interval_s, _SWITCH_INTERVAL_S))
     try:
-        window = _submit(pool, pieces)
-        while window:
-            following = _submit(pool, pieces)
-            for kind, item, job in window:
-                _apply(state, kind, item, job, progress, total)
-            window = following
+        with short_switch_interval():
+            window = _submit(pool, pieces)
+            while window:
+                following = _submit(pool, pieces)
+                for kind, item, job in window:
+                    _apply(state, kind, item, job, progress, total)
+                window = following
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
-        sys.setswitchinterval(switch_interval_s)
 
 
 def _submit(
@@ -518,25 +509,23 @@ def _prepare(data: bytes, n_bytes: int) -> _Prepared:
     starts = np.empty_like(newline)
     starts[:1] = 0
     starts[1:] = newline[:-1] + 1
-    return (starts, newline, *_fast_pgacc(buf, starts, newline))
+    return (starts, newline, *_fast_pgacc(data, buf, starts, newline))
 
 
 def _fast_pgacc(
-    buf: np.ndarray, starts: np.ndarray, newline: np.ndarray
+    data: bytes, buf: np.ndarray, starts: np.ndarray, newline: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The `$PGACC` lines of a block that need no per-line parse, parsed at once.
 
-    A line qualifies when it is exactly `$PGACC,` + three or four fields of
-    `-?[0-9]{1,16}` + `*hh` with the right checksum, then `\\n` or `\\r\\n`: then
-    pynmea2 + GACC would return just these integers, and so does this. Returns
-    (rows of those lines in the block, counts (m, 3) float64, tick (m,) int64,
-    whether the line had a tick (m,) bool, and for every line of the block whether
-    it is a sentence whose checksum is verified here: "sealed").
+    A line qualifies when it is `$PGACC,` + three or four fields + `*hh` with the
+    right checksum, then `\\n` or `\\r\\n`, and pyarrow's CSV reader takes each
+    field as an int64 the way Python's int() would. Returns (rows of those lines
+    in the block, counts (m, 3) float64, tick (m,) int64, whether the line had a
+    tick (m,) bool, and for every line of the block whether it is a sentence
+    whose checksum is verified here: "sealed").
 
-    Every step works on the whole block: the line's fixed parts are checked
-    through 8-byte words, the checksum is one `reduceat`, and every field
-    (the bytes between two separators `,` or `*`) of the block is parsed in one
-    go; a line then takes its fields from its own run of separators.
+    numpy checks the line's fixed parts through 8-byte words and its checksum in
+    one `reduceat` over the block; the fields are pyarrow's (`_csv_fields`).
     """
     none = np.zeros(0, dtype=np.int64)
     if buf.size < _FAST_MIN_LINE + 1:
@@ -556,81 +545,115 @@ def _fast_pgacc(
     bounds[1::2] = np.maximum(end - 3, 0)
     xor = np.bitwise_xor.reduceat(buf, bounds)[0::2]
     star = buf == _STAR
-    # stars per line (uint8 wraps, but only on lines far longer than _SEALED_MAX_LINE)
+    # stars and commas per line (uint8 wraps, but only on lines far longer than any taken)
     one_star = np.add.reduceat(star.view(np.uint8), starts, dtype=np.uint8) == 1
+    commas = np.add.reduceat((buf == _COMMA).view(np.uint8), starts, dtype=np.uint8)
     # any sentence "$...*hh" whose checksum is right, with no other "*": pynmea2 need
     # not check it again (see _parse_line)
     sealed = (tail & np.uint64(0xFF)) == _STAR
     sealed &= ((hex_hi | hex_lo) < 16) & (xor == ((hex_hi << np.uint8(4)) | hex_lo)) & one_star
     sealed &= (length >= 5) & (length <= _SEALED_MAX_LINE) & (buf[starts] == _DOLLAR)
     ok &= sealed
+    ok &= ~_lines_with(data, buf, newline, _HEX_X)  # pyarrow reads "0x1f" as 31; int() refuses it
 
-    # separators: a qualifying line has one "*" (its checksum's) and 3 or 4 commas
-    # (the prefix's, then one after each field but the last); the first is the
-    # prefix's comma, the last the "*" (only hex digits follow it)
-    sep = np.flatnonzero((buf == _COMMA) | star)
-    if sep.size < 4:
+    # the lines as CSV rows "$PGACC,x,y,z[,tick],hh": their "*" (the only one) made a comma
+    text = buf.copy()
+    text[end[ok] - 3] = _COMMA
+    view = memoryview(text)
+    parts = []
+    for n_fields in (4, 3):  # with a tick, without
+        rows = np.flatnonzero(ok & (commas == n_fields))
+        if rows.size:
+            rows, counts, tick = _csv_fields(view, starts, newline, rows, n_fields)
+            parts.append((rows, counts, tick, np.full(rows.size, n_fields == 4)))
+    if not parts:
         return none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool), sealed
-    first = np.searchsorted(sep, starts)  # index in `sep` of the line's first separator
-    n_sep = np.diff(first, append=sep.size)
-    with_tick = n_sep == 5
-    ok &= with_tick | (n_sep == 4)
-    # every field of the block (from one separator to the next), as integers at once
-    value, is_int = _parse_fields(buf, words, sep)
-    top = value.size - 1
-    f0, f1, f2, f3 = (np.minimum(first + k, top) for k in range(4))
-    ok &= is_int[f0] & is_int[f1] & is_int[f2] & (is_int[f3] | ~with_tick)
-    rows = np.flatnonzero(ok)
-    first = first[rows]
-    with_tick = with_tick[rows]
-    counts = np.empty((rows.size, 3), dtype=np.float64)
-    for axis in range(3):
-        counts[:, axis] = value[first + axis]
-    tick = np.where(with_tick, value[np.minimum(first + 3, top)], 0)
+    rows, counts, tick, with_tick = (np.concatenate(column) for column in zip(*parts, strict=True))
+    if len(parts) > 1:  # both kinds in one block: back into file order
+        order = np.argsort(rows, kind="stable")
+        rows, counts, tick, with_tick = rows[order], counts[order], tick[order], with_tick[order]
     return rows, counts, tick, with_tick, sealed
+
+
+def _lines_with(
+    data: bytes, buf: np.ndarray, newline: np.ndarray, byte_values: bytes
+) -> np.ndarray:
+    """For each line of `buf` (the start of `data`), whether it holds any of these bytes.
+
+    Cheap when the block holds none: a byte search, no pass of numpy.
+    """
+    found = np.zeros(newline.size, dtype=bool)
+    if all(data.find(b, 0, buf.size) < 0 for b in byte_values):
+        return found
+    hit = np.zeros(buf.size, dtype=bool)
+    for b in byte_values:
+        hit |= buf == b
+    found[np.searchsorted(newline, np.flatnonzero(hit))] = True
+    return found
+
+
+def _csv_fields(
+    text: memoryview, starts: np.ndarray, newline: np.ndarray, rows: np.ndarray, n_fields: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The integer fields of the CSV lines `rows` of `text` (`n_fields` a line), by pyarrow.
+
+    Returns (the rows it read, their counts (m, 3) float64, their ticks (m,) int64,
+    0 without). pyarrow refuses a whole batch for one field that is no int64 (or a
+    stray "\r"); the batch is then halved until the refused lines are alone, and
+    those are left out: the per-line path gives them their diagnostics.
+    """
+    breaks = np.flatnonzero(np.diff(rows) != 1)  # runs of consecutive lines: one slice each
+    firsts = starts[rows[np.concatenate(([0], breaks + 1))]].tolist()
+    stops = (newline[rows[np.concatenate((breaks, [rows.size - 1]))]] + 1).tolist()
+    lines = b"".join(map(text.__getitem__, map(slice, firsts, stops)))
+    read_options, convert_options = _CSV_OPTIONS[n_fields]
+    try:
+        table = pa_csv.read_csv(
+            pa.py_buffer(lines),
+            read_options=read_options,
+            parse_options=_CSV_PARSE,
+            convert_options=convert_options,
+        )
+        if table.num_rows != rows.size:
+            raise pa.ArrowInvalid("a line read as more than one row")
+    except pa.ArrowInvalid:
+        if rows.size <= _CSV_ALONE:
+            return rows[:0], np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+        halves = np.split(rows, [rows.size // 2])
+        low, high = (_csv_fields(text, starts, newline, half, n_fields) for half in halves)
+        return tuple(np.concatenate(pair) for pair in zip(low, high, strict=True))
+    counts = np.empty((rows.size, 3))
+    for axis in range(3):
+        counts[:, axis] = table.column(axis).to_numpy()  # int64 -> float64, as float(int)
+    tick = table.column(3).to_numpy() if n_fields == 4 else np.zeros(rows.size, dtype=np.int64)
+    return rows, counts, tick
+
+
+def _csv_options(n_fields: int) -> tuple[pa_csv.ReadOptions, pa_csv.ConvertOptions]:
+    names = ["name", *(f"field{i}" for i in range(n_fields)), "checksum"]
+    fields = names[1:-1]
+    return (
+        pa_csv.ReadOptions(column_names=names, use_threads=False, block_size=1 << 30),
+        pa_csv.ConvertOptions(
+            column_types=dict.fromkeys(fields, pa.int64()),
+            include_columns=fields,
+            null_values=[],  # an empty field is no number
+            strings_can_be_null=False,
+        ),
+    )
+
+
+_CSV_OPTIONS = {n: _csv_options(n) for n in (3, 4)}
+_CSV_PARSE = pa_csv.ParseOptions(
+    delimiter=",", quote_char=False, double_quote=False, escape_char=False, ignore_empty_lines=False
+)
+_CSV_ALONE = 64  # lines a refused batch is split down to before they go to the per-line path
+_HEX_X = b"xX"
 
 
 def _words(buf: np.ndarray) -> np.ndarray:
     """words[i] = the 8 bytes buf[i : i+8] as one little-endian uint64 (a view, no copy)."""
     return np.ndarray(shape=(buf.size - 7,), dtype="<u8", buffer=buf, strides=(1,))
-
-
-def _parse_fields(
-    buf: np.ndarray, words: np.ndarray, sep: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Each field buf[sep[i]+1 : sep[i+1]] as `-?[0-9]{1,16}`: (values int64, field was one).
-
-    Eight digits at a time in one uint64 (SWAR): the 8 bytes that end the
-    field are checked to be digits and combined with three multiplications.
-    """
-    stop = sep[1:]
-    negative = buf[sep[:-1] + 1] == _MINUS  # a "-" counts only as a field's first byte
-    width = np.diff(sep) - 1 - negative
-    ok = (width >= 1) & (width <= 2 * _SWAR_DIGITS)
-    # (a negative index only comes from a field at the block's start too short for any line)
-    value, low_ok = _eight_digits(words[stop - 8], np.minimum(width, 8))
-    ok &= low_ok
-    long = np.flatnonzero(ok & (width > 8))
-    if long.size:  # rare: more than eight digits
-        high, high_ok = _eight_digits(words[np.maximum(stop[long] - 16, 0)], width[long] - 8)
-        value[long] += high * 10**8
-        ok[long] &= high_ok
-    np.negative(value, out=value, where=negative)
-    return value, ok
-
-
-def _eight_digits(word: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The last `width` (0..8) bytes of each word as a number, and whether all are digits."""
-    digits = word ^ _ASCII_ZEROS  # "0".."9" -> 0..9, byte by byte (no borrow, unlike "-")
-    drop = _DROP_BITS[width]  # the bytes before the field: the word's low ones
-    digits >>= drop
-    digits <<= drop
-    ok = ((digits | (digits + _DIGIT_CARRY)) & _HIGH_BITS) == 0  # every byte <= 9
-    digits = digits * np.uint64(10) + (digits >> np.uint64(8))
-    digits = (
-        (digits & _SWAR_MASK) * _SWAR_MUL1 + ((digits >> np.uint64(16)) & _SWAR_MASK) * _SWAR_MUL2
-    ) >> np.uint64(32)
-    return digits.astype(np.int64), ok
 
 
 def _parse_line(
