@@ -51,7 +51,6 @@ _WORKERS = min(2, os.cpu_count() or 1)  # threads for the blocks' vectorised par
 _WINDOW = 4  # blocks (16 MB of text) parsed ahead on them
 _PENDING_FLUSH = 1 << 16  # per-line samples gathered before they join the arrays
 _NL, _CR, _COMMA, _STAR, _DOLLAR = b"\n\r,*$"
-_SEALED_MAX_LINE = 255  # longest line whose checksum the block pass vouches for
 _HEX_VALUE = np.full(256, 255, dtype=np.uint8)
 _HEX_VALUE[np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8)] = np.arange(16)
 _HEX_VALUE[np.frombuffer(b"abcdef", dtype=np.uint8)] = np.arange(10, 16)
@@ -522,7 +521,8 @@ def _fast_pgacc(
     field as an int64 the way Python's int() would. Returns (rows of those lines
     in the block, counts (m, 3) float64, tick (m,) int64, whether the line had a
     tick (m,) bool, and for every line of the block whether it is a sentence
-    whose checksum is verified here: "sealed").
+    `$...*hh` whose checksum is verified here: "sealed". A second `*` is left to
+    the per-line path to see: in a field, pyarrow refuses the number).
 
     numpy checks the line's fixed parts through 8-byte words and its checksum in
     one `reduceat` over the block; the fields are pyarrow's (`_csv_fields`).
@@ -544,19 +544,17 @@ def _fast_pgacc(
     bounds[0::2] = np.minimum(starts + 1, buf.size - 1)  # (an empty last line: no "$")
     bounds[1::2] = np.maximum(end - 3, 0)
     xor = np.bitwise_xor.reduceat(buf, bounds)[0::2]
-    star = buf == _STAR
-    # stars and commas per line (uint8 wraps, but only on lines far longer than any taken)
-    one_star = np.add.reduceat(star.view(np.uint8), starts, dtype=np.uint8) == 1
+    # commas per line (uint8 wraps, but only on lines far longer than any taken)
     commas = np.add.reduceat((buf == _COMMA).view(np.uint8), starts, dtype=np.uint8)
-    # any sentence "$...*hh" whose checksum is right, with no other "*": pynmea2 need
-    # not check it again (see _parse_line)
+    # any sentence "$...*hh" whose checksum is right: pynmea2 need not check it again
+    # (see _parse_sentence)
     sealed = (tail & np.uint64(0xFF)) == _STAR
-    sealed &= ((hex_hi | hex_lo) < 16) & (xor == ((hex_hi << np.uint8(4)) | hex_lo)) & one_star
-    sealed &= (length >= 5) & (length <= _SEALED_MAX_LINE) & (buf[starts] == _DOLLAR)
+    sealed &= ((hex_hi | hex_lo) < 16) & (xor == ((hex_hi << np.uint8(4)) | hex_lo))
+    sealed &= (length >= 5) & (buf[starts] == _DOLLAR)
     ok &= sealed
     ok &= ~_lines_with(data, buf, newline, _HEX_X)  # pyarrow reads "0x1f" as 31; int() refuses it
 
-    # the lines as CSV rows "$PGACC,x,y,z[,tick],hh": their "*" (the only one) made a comma
+    # the lines as CSV rows "$PGACC,x,y,z[,tick],hh": their checksum's "*" made a comma
     text = buf.copy()
     text[end[ok] - 3] = _COMMA
     view = memoryview(text)
@@ -666,9 +664,8 @@ def _parse_line(
 ) -> tuple[int, int, int, int | None] | None:
     """One line by pynmea2: a fix, metadata or a diagnostic is recorded; a sample is returned.
 
-    `sealed`: the block pass found the line to be `$...*hh` with its checksum right
-    and no other `*`, so pynmea2 gets it without the `*hh` and does not check it
-    again (its checksum is ~2.5 us of its ~6 us a sentence); the result is the same.
+    `sealed`: the block pass found the line to be `$...*hh` with its checksum right,
+    so pynmea2 may get it without the `*hh` (see `_parse_sentence`).
     """
     if len(raw) > MAX_LINE_BYTES:
         diagnostics.append(Diagnostic(line_no, f"line of {len(raw)} bytes is too long"))
@@ -718,9 +715,12 @@ def _parse_line(
 def _parse_sentence(text: str, sealed: bool) -> pynmea2.NMEASentence:
     """pynmea2.parse(text, check=True); a sealed sentence goes without its `*hh`.
 
-    A sentence pynmea2 cannot parse is asked again whole: its error quotes the line.
+    pynmea2 then does not check the checksum again (~2.5 us of its ~6 us a
+    sentence), and the result is the same, provided that the `*` of the checksum
+    is the only one: "$A,b*12*34" fails whole, but "$A,b*12" would parse. A
+    sentence pynmea2 cannot parse is asked again whole: its error quotes the line.
     """
-    if sealed:
+    if sealed and text.count("*") == 1:
         try:
             return pynmea2.parse(text[:-3], check=False)
         except pynmea2.SentenceTypeError:
