@@ -518,11 +518,11 @@ def _fast_pgacc(
 
     A line qualifies when it is `$PGACC,` + three or four fields + `*hh` with the
     right checksum, then `\\n` or `\\r\\n`, and pyarrow's CSV reader takes each
-    field as an int64 the way Python's int() would. Returns (rows of those lines
-    in the block, counts (m, 3) float64, tick (m,) int64, whether the line had a
-    tick (m,) bool, and for every line of the block whether it is a sentence
-    `$...*hh` whose checksum is verified here: "sealed". A second `*` is left to
-    the per-line path to see: in a field, pyarrow refuses the number).
+    field as an int64 the way Python's int() would (a second `*` would sit in a
+    field, whose number pyarrow then refuses). Returns the rows of those lines in
+    the block, their counts (m, 3) float64, ticks (m,) int64 and whether each had
+    a tick (m,) bool; and for every line of the block whether it is a sentence
+    `$...*hh` whose checksum is verified here ("sealed").
 
     numpy checks the line's fixed parts through 8-byte words and its checksum in
     one `reduceat` over the block; the fields are pyarrow's (`_csv_fields`).
@@ -597,7 +597,7 @@ def _csv_fields(
 
     Returns (the rows it read, their counts (m, 3) float64, their ticks (m,) int64,
     0 without). pyarrow refuses a whole batch for one field that is no int64 (or a
-    stray "\r"); the batch is then halved until the refused lines are alone, and
+    stray "\\r"); the batch is then halved until the refused lines are alone, and
     those are left out: the per-line path gives them their diagnostics.
     """
     breaks = np.flatnonzero(np.diff(rows) != 1)  # runs of consecutive lines: one slice each
@@ -628,6 +628,10 @@ def _csv_fields(
 
 
 def _csv_options(n_fields: int) -> tuple[pa_csv.ReadOptions, pa_csv.ConvertOptions]:
+    """Rows "$PGACC,f0,...,hh": only the fields are converted, as int64 or an error.
+
+    One thread (the reader's workers are the threads) and one chunk per batch.
+    """
     names = ["name", *(f"field{i}" for i in range(n_fields)), "checksum"]
     fields = names[1:-1]
     return (
