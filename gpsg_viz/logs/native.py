@@ -314,9 +314,8 @@ class _State:
     def _flush_pending(self) -> None:
         if not self._pending:
             return
-        counts = np.array([s[:3] for s in self._pending], dtype=np.float64)
-        tick = np.array([0 if s[3] is None else s[3] for s in self._pending], dtype=np.int64)
-        missing = sum(s[3] is None for s in self._pending)
+        counts, tick, has_tick = _sample_arrays(self._pending)
+        missing = int(has_tick.size - np.count_nonzero(has_tick))
         self.spill.append(counts, tick, np.array(self._pending_epoch, dtype=np.int64), missing)
         self._pending.clear()
         self._pending_epoch.clear()
@@ -360,14 +359,9 @@ class _State:
 
         rows = fast
         if slow_samples:
-            rows = np.concatenate([fast, np.array(slow_rows, dtype=fast.dtype)])
-            extra = np.array([s[:3] for s in slow_samples], dtype=np.float64)
-            counts = np.concatenate([counts, extra])
-            extra_tick = [0 if s[3] is None else s[3] for s in slow_samples]
-            tick = np.concatenate([tick, np.array(extra_tick, dtype=np.int64)])
-            has_tick = np.concatenate([has_tick, [s[3] is not None for s in slow_samples]])
-            order = np.argsort(rows, kind="stable")
-            rows, counts, tick, has_tick = rows[order], counts[order], tick[order], has_tick[order]
+            fast_part = (fast, counts, tick, has_tick)
+            slow_part = (np.array(slow_rows, dtype=fast.dtype), *_sample_arrays(slow_samples))
+            rows, counts, tick, has_tick = _in_row_order([fast_part, slow_part])
         epoch = fixes_before + np.searchsorted(np.array(fix_rows, dtype=np.int64), rows)
         self.spill.append(counts, tick, epoch, int(has_tick.size - np.count_nonzero(has_tick)))
 
@@ -566,11 +560,29 @@ def _fast_pgacc(
             parts.append((rows, counts, tick, np.full(rows.size, n_fields == 4)))
     if not parts:
         return none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool), sealed
-    rows, counts, tick, with_tick = (np.concatenate(column) for column in zip(*parts, strict=True))
-    if len(parts) > 1:  # both kinds in one block: back into file order
+    return (*_in_row_order(parts), sealed)  # both kinds in one block: in file order again
+
+
+def _sample_arrays(
+    samples: list[tuple[int, int, int, int | None]],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-line samples (x, y, z, tick or None) as counts (m, 3) float64, tick (m,) int64
+    (0 for none) and whether each had a tick (m,) bool."""
+    counts = np.array([s[:3] for s in samples], dtype=np.float64).reshape(-1, 3)
+    tick = np.array([0 if s[3] is None else s[3] for s in samples], dtype=np.int64)
+    has_tick = np.array([s[3] is not None for s in samples], dtype=bool)
+    return counts, tick, has_tick
+
+
+def _in_row_order(
+    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(rows, counts, tick, has_tick) of several sets of a block's samples, joined by row."""
+    rows, counts, tick, has_tick = (np.concatenate(column) for column in zip(*parts, strict=True))
+    if len(parts) > 1:
         order = np.argsort(rows, kind="stable")
-        rows, counts, tick, with_tick = rows[order], counts[order], tick[order], with_tick[order]
-    return rows, counts, tick, with_tick, sealed
+        rows, counts, tick, has_tick = rows[order], counts[order], tick[order], has_tick[order]
+    return rows, counts, tick, has_tick
 
 
 def _lines_with(
