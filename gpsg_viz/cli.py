@@ -41,6 +41,7 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+HASH_READ_BYTES = 8 << 20  # read size of the input's hash (see _file_sha256)
 _state = {"debug": False, "quiet": False, "interrupted": False, "told": False}
 _notes: list[str] = []  # notices held back until the run succeeds (a refusal is one line)
 _written: list[Path] = []  # outputs already renamed into place in this run
@@ -102,8 +103,21 @@ def _user_errors() -> Iterator[None]:
 
 
 def _file_sha256(path: Path) -> str:
-    with path.open("rb") as handle:
-        return hashlib.file_digest(handle, "sha256").hexdigest()
+    """The file's SHA-256, read in HASH_READ_BYTES pieces.
+
+    The reads and hashlib run without the GIL, but the thread takes it back
+    between pieces, and a main thread busy in Python (importing Rerun, running
+    pynmea2) makes it wait up to the switch interval each time: with
+    `hashlib.file_digest`'s 256 KB pieces, a day at 125 Hz took 0.75 s to hash
+    instead of 0.3 s.
+    """
+    digest = hashlib.sha256()
+    buffer = bytearray(HASH_READ_BYTES)
+    view = memoryview(buffer)
+    with path.open("rb", buffering=0) as handle:
+        while size := handle.readinto(buffer):
+            digest.update(view[:size])
+    return digest.hexdigest()
 
 
 def _sha256_in_background(path: Path) -> Callable[[], str]:
@@ -492,7 +506,11 @@ def _run_replay(
     for target in (save, metrics_json):  # before the work: a second output failing late
         if target is not None:  # would leave the first one written
             check_output(target)
-    pending_sha256 = _sha256_in_background(path)  # overlaps the read
+    pending_sha256 = _sha256_in_background(path)
+    if save is not None:
+        # Rerun's import (~0.3 s, one CPU) while the input is hashed, rather than
+        # after the read, whose workers already keep both CPUs busy
+        import gpsg_viz.record  # noqa: F401
     log = _read(path, log_format, options)
     sha256 = pending_sha256()
     windows = _windows(log, config, swept)

@@ -176,3 +176,16 @@ def test_the_command_runs_openblas_on_one_thread_unless_told(preset, expected):
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().splitlines()[-1] == expected
+
+
+def test_the_input_hash_spans_every_read_piece(tmp_path, monkeypatch):
+    import hashlib
+
+    import gpsg_viz.cli as cli
+
+    data = bytes(range(256)) * 40 + b"tail"  # not a whole number of pieces
+    path = tmp_path / "input.log"
+    path.write_bytes(data)
+    monkeypatch.setattr(cli, "HASH_READ_BYTES", 1000)
+    assert cli._file_sha256(path) == hashlib.sha256(data).hexdigest()
+    assert cli._sha256_in_background(path)() == hashlib.sha256(data).hexdigest()
