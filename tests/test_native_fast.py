@@ -150,6 +150,29 @@ def test_the_block_pass_takes_every_plain_sample_line(clean_log):
     assert counts.dtype == np.float64 and with_tick.all() and sealed[rows].all()
 
 
+@pytest.mark.parametrize(
+    "ticks",
+    [
+        [True] * 500,  # one batch, as many fields as the first line
+        [False] * 500,
+        [False] + [True] * 499,  # the first line's count fails the batch: lines split by count
+        [i % 3 == 0 for i in range(500)],
+    ],
+    ids=["all-ticks", "no-ticks", "first-without", "mixed"],
+)
+def test_the_block_pass_reads_lines_with_and_without_ticks(ticks):
+    lines = [
+        gacc_sentence(i % 5 - 2, -i, 64, 8 * i if tick else None).encode()
+        for i, tick in enumerate(ticks)
+    ]
+    data = b"\n".join(lines) + b"\n"
+    _, _, rows, counts, tick, with_tick, _ = native._prepare(data, len(data))
+    np.testing.assert_array_equal(rows, np.arange(len(ticks)))
+    np.testing.assert_array_equal(with_tick, ticks)
+    np.testing.assert_array_equal(tick, [8 * i if t else 0 for i, t in enumerate(ticks)])
+    np.testing.assert_array_equal(counts[:, 1], -np.arange(len(ticks)))
+
+
 def test_lines_pyarrow_refuses_go_alone_to_the_per_line_path(tmp_path):
     lines = [gacc_sentence(i % 7 - 3, -i, 64, 1000 + 8 * i).encode() for i in range(3000)]
     lines[1234] = nmea("PGACC,+5,0,64,99")  # int() takes "+5", pyarrow refuses the batch

@@ -519,7 +519,10 @@ def _fast_pgacc(
     `$...*hh` whose checksum is verified here ("sealed").
 
     numpy checks the line's fixed parts through 8-byte words and its checksum in
-    one `reduceat` over the block; the fields are pyarrow's (`_csv_fields`).
+    one `reduceat` over the block; the fields are pyarrow's. All the lines go to
+    pyarrow as one batch with as many fields as the first has; only when it
+    refuses them are the commas of every line counted, and the lines read in a
+    batch per count (`_csv_fields`). Counting them first cost ~10% of the pass.
     """
     none = np.zeros(0, dtype=np.int64)
     if buf.size < _FAST_MIN_LINE + 1:
@@ -538,8 +541,6 @@ def _fast_pgacc(
     bounds[0::2] = np.minimum(starts + 1, buf.size - 1)  # (an empty last line: no "$")
     bounds[1::2] = np.maximum(end - 3, 0)
     xor = np.bitwise_xor.reduceat(buf, bounds)[0::2]
-    # commas per line (uint8 wraps, but only on lines far longer than any taken)
-    commas = np.add.reduceat((buf == _COMMA).view(np.uint8), starts, dtype=np.uint8)
     # any sentence "$...*hh" whose checksum is right: pynmea2 need not check it again
     # (see _parse_sentence)
     sealed = (tail & np.uint64(0xFF)) == _STAR
@@ -547,17 +548,28 @@ def _fast_pgacc(
     sealed &= (length >= 5) & (buf[starts] == _DOLLAR)
     ok &= sealed
     ok &= ~_lines_with(data, buf, newline, _HEX_X)  # pyarrow reads "0x1f" as 31; int() refuses it
+    rows = np.flatnonzero(ok)
+    if not rows.size:
+        return none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool), sealed
 
     # the lines as CSV rows "$PGACC,x,y,z[,tick],hh": their checksum's "*" made a comma
     text = buf.copy()
-    text[end[ok] - 3] = _COMMA
+    text[end[rows] - 3] = _COMMA
     view = memoryview(text)
+    # as many fields as the first line has, tried on all at once: in a log they rarely differ
+    n_fields = data.count(b",", int(starts[rows[0]]), int(end[rows[0]]))
+    if n_fields in _CSV_OPTIONS:
+        whole = _csv_table(view, starts, newline, rows, n_fields)
+        if whole is not None:
+            return (rows, *_csv_columns(whole, n_fields), np.full(rows.size, n_fields == 4), sealed)
+    # commas per line (uint8 wraps, but only on lines far longer than any taken)
+    commas = np.add.reduceat((buf == _COMMA).view(np.uint8), starts, dtype=np.uint8)
     parts = []
     for n_fields in (4, 3):  # with a tick, without
-        rows = np.flatnonzero(ok & (commas == n_fields))
-        if rows.size:
-            rows, counts, tick = _csv_fields(view, starts, newline, rows, n_fields)
-            parts.append((rows, counts, tick, np.full(rows.size, n_fields == 4)))
+        these = rows[commas[rows] == n_fields]
+        if these.size:
+            these, counts, tick = _csv_fields(view, starts, newline, these, n_fields)
+            parts.append((these, counts, tick, np.full(these.size, n_fields == 4)))
     if not parts:
         return none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool), sealed
     return (*_in_row_order(parts), sealed)  # both kinds in one block: in file order again
@@ -612,6 +624,20 @@ def _csv_fields(
     stray "\\r"); the batch is then halved until the refused lines are alone, and
     those are left out: the per-line path gives them their diagnostics.
     """
+    table = _csv_table(text, starts, newline, rows, n_fields)
+    if table is not None:
+        return rows, *_csv_columns(table, n_fields)
+    if rows.size <= _CSV_ALONE:
+        return rows[:0], np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    halves = np.split(rows, [rows.size // 2])
+    low, high = (_csv_fields(text, starts, newline, half, n_fields) for half in halves)
+    return tuple(np.concatenate(pair) for pair in zip(low, high, strict=True))
+
+
+def _csv_table(
+    text: memoryview, starts: np.ndarray, newline: np.ndarray, rows: np.ndarray, n_fields: int
+) -> pa.Table | None:
+    """pyarrow's table of the CSV lines `rows` of `text`, or None where it refuses any."""
     breaks = np.flatnonzero(np.diff(rows) != 1)  # runs of consecutive lines: one slice each
     firsts = starts[rows[np.concatenate(([0], breaks + 1))]].tolist()
     stops = (newline[rows[np.concatenate((breaks, [rows.size - 1]))]] + 1).tolist()
@@ -624,19 +650,18 @@ def _csv_fields(
             parse_options=_CSV_PARSE,
             convert_options=convert_options,
         )
-        if table.num_rows != rows.size:
-            raise pa.ArrowInvalid("a line read as more than one row")
     except pa.ArrowInvalid:
-        if rows.size <= _CSV_ALONE:
-            return rows[:0], np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-        halves = np.split(rows, [rows.size // 2])
-        low, high = (_csv_fields(text, starts, newline, half, n_fields) for half in halves)
-        return tuple(np.concatenate(pair) for pair in zip(low, high, strict=True))
-    counts = np.empty((rows.size, 3))
+        return None
+    return table if table.num_rows == rows.size else None  # else a line read as two rows
+
+
+def _csv_columns(table: pa.Table, n_fields: int) -> tuple[np.ndarray, np.ndarray]:
+    """Counts (m, 3) float64 and ticks (m,) int64 (0 without) of a table of `_csv_table`."""
+    counts = np.empty((table.num_rows, 3))
     for axis in range(3):
         counts[:, axis] = table.column(axis).to_numpy()  # int64 -> float64, as float(int)
-    tick = table.column(3).to_numpy() if n_fields == 4 else np.zeros(rows.size, dtype=np.int64)
-    return rows, counts, tick
+    tick = table.column(3).to_numpy() if n_fields == 4 else np.zeros(table.num_rows, np.int64)
+    return counts, tick
 
 
 def _csv_options(n_fields: int) -> tuple[pa_csv.ReadOptions, pa_csv.ConvertOptions]:
