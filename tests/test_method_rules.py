@@ -9,7 +9,7 @@ import pytest
 
 from gpsg_viz.config import SENSOR, Outage, parse_method, parse_outage
 from gpsg_viz.method.bias import stationary_bias
-from gpsg_viz.method.corrections import SpeedMethod, make_method
+from gpsg_viz.method.corrections import Event, SpeedMethod, make_method
 from gpsg_viz.method.epochs import EpochInputs, outage_mask, shift_gps
 from gpsg_viz.method.metrics import outage_error, outage_intervals
 from gpsg_viz.method.predict import ad_counter
@@ -409,3 +409,51 @@ def test_parse_outage_rejects(text):
 def test_parse_outage_rejects_nan():
     with pytest.raises(ValueError):
         parse_outage("nan")
+
+
+@pytest.mark.parametrize(
+    ("event", "text"),
+    [
+        (
+            Event(7, 7.0, "correction", ("VD",), 23.456, 20.0, gps_kmh=20.0, threshold_kmh=1.0),
+            "epoch 7 (t=7.0 s) VD |v-gps| = |23.46-20.00| = 3.46 > 1 km/h -> v := gps 20.00 km/h",
+        ),
+        (
+            Event(8, 8.25, "correction", ("AD",), 20.1, 20.0, gps_kmh=20.0, accel_step_counts=0.5),
+            "epoch 8 (t=8.2 s) AD steady run complete (|da| = 0.50 counts) -> v := gps 20.00 km/h",
+        ),
+        (
+            Event(9, 9.0, "correction", ("VD", "AD"), 15.0, 20.0, 20.0, 2.5, 0.25),
+            "epoch 9 (t=9.0 s) VD |v-gps| = |15.00-20.00| = 5.00 > 2.5 km/h; "
+            "AD steady run complete (|da| = 0.25 counts) -> v := gps 20.00 km/h",
+        ),
+        (
+            Event(10, 10.0, "gated", ("KF",), 30.0, 30.0, gps_kmh=50.0, threshold_kmh=12.345),
+            "epoch 10 (t=10.0 s) KF gated: |gps-v| = |50.00-30.00| = 20.00 > 12.35 km/h "
+            "-> GPS rejected, v stays 30.00 km/h",
+        ),
+        (
+            Event(11, 11.0, "gate_override", ("KF",), 30.0, 50.0, gps_kmh=50.0),
+            "epoch 11 (t=11.0 s) KF gate override after repeated rejections -> v := gps 50.00 km/h",
+        ),
+        (
+            Event(
+                80,
+                80.0,
+                "prediction",
+                ("LS", "AD"),
+                40.0,
+                37.5,
+                reference_epoch=60,
+                reference_distance_counts=1.234,
+                offset_kmh=2.5,
+            ),
+            "epoch 80 (t=80.0 s) LS+AD predicted point: reference epoch 60 (window distance "
+            "1.23 counts), offset v(r)-gps(r) = +2.50 km/h, virtual SOG = 40.00 - (+2.50) "
+            "= 37.50 km/h",
+        ),
+    ],
+    ids=["vd", "ad", "vd+ad", "gated", "gate-override", "prediction"],
+)
+def test_each_kind_of_event_describes_its_numbers(event, text):
+    assert event.describe() == text

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -17,9 +18,13 @@ from gpsg_viz.method.epochs import EpochInputs
 from gpsg_viz.method.predict import Reference, ad_counter, virtual_sog
 
 
-@dataclass(frozen=True)
-class Event:
-    """One decision of a method at one epoch, with its evidence."""
+class Event(NamedTuple):
+    """One decision of a method at one epoch, with its evidence.
+
+    A NamedTuple rather than a frozen dataclass: a day at 1 Hz makes ~100k of
+    them, and a frozen dataclass takes ~2 us to build (one `object.__setattr__`
+    per field), this ~0.6 us.
+    """
 
     epoch: int
     time_s: float
@@ -39,35 +44,41 @@ class Event:
         return self.speed_before_kmh - self.gps_kmh
 
     def describe(self) -> str:
-        """A line for the event log, with the numbers that made the decision."""
-        head = f"epoch {self.epoch} (t={self.time_s:.1f} s) "
-        if self.kind == "gated":
-            return head + (
-                f"KF gated: |gps-v| = |{self.gps_kmh:.2f}-{self.speed_before_kmh:.2f}| = "
-                f"{abs(self.difference_kmh):.2f} > {self.threshold_kmh:.2f} km/h -> GPS rejected, "
-                f"v stays {self.speed_after_kmh:.2f} km/h"
-            )
-        if self.kind == "gate_override":
-            return head + (
-                f"KF gate override after repeated rejections -> v := gps {self.gps_kmh:.2f} km/h"
-            )
-        if self.kind == "prediction":
-            return head + (
-                f"{'+'.join(self.rules)} predicted point: reference epoch {self.reference_epoch} "
-                f"(window distance {self.reference_distance_counts:.2f} counts), "
-                f"offset v(r)-gps(r) = {self.offset_kmh:+.2f} km/h, "
-                f"virtual SOG = {self.speed_before_kmh:.2f} - ({self.offset_kmh:+.2f}) "
-                f"= {self.speed_after_kmh:.2f} km/h"
-            )
-        parts = []
-        if "VD" in self.rules:
-            parts.append(
-                f"VD |v-gps| = |{self.speed_before_kmh:.2f}-{self.gps_kmh:.2f}| = "
-                f"{abs(self.difference_kmh):.2f} > {self.threshold_kmh:g} km/h"
-            )
-        if "AD" in self.rules:
-            parts.append(f"AD steady run complete (|da| = {self.accel_step_counts:.2f} counts)")
-        return head + "; ".join(parts) + f" -> v := gps {self.gps_kmh:.2f} km/h"
+        """A line for the event log, with the numbers that made the decision.
+
+        One %-template per kind of decision: the recording describes every event
+        (~100k a day), and one `%` of a tuple is ~1.5x faster than an f-string.
+        """
+        epoch, t, kind, rules, before, after, gps, threshold, step, ref, distance, offset = self
+        if kind == "correction":
+            if rules == ("VD",):
+                return _VD_TEXT % (epoch, t, before, gps, abs(before - gps), threshold, gps)
+            if rules == ("AD",):
+                return _AD_TEXT % (epoch, t, step, gps)
+            return _VD_AD_TEXT % (epoch, t, before, gps, abs(before - gps), threshold, step, gps)
+        if kind == "gated":
+            return _GATED_TEXT % (epoch, t, gps, before, abs(before - gps), threshold, after)
+        if kind == "gate_override":
+            return _OVERRIDE_TEXT % (epoch, t, gps)
+        rule = "+".join(rules)  # a prediction
+        return _PREDICTION_TEXT % (epoch, t, rule, ref, distance, offset, before, offset, after)
+
+
+_HEAD = "epoch %d (t=%.1f s) "
+_VD = "VD |v-gps| = |%.2f-%.2f| = %.2f > %g km/h"
+_AD = "AD steady run complete (|da| = %.2f counts)"
+_TO_GPS = " -> v := gps %.2f km/h"
+_VD_TEXT = _HEAD + _VD + _TO_GPS
+_AD_TEXT = _HEAD + _AD + _TO_GPS
+_VD_AD_TEXT = _HEAD + _VD + "; " + _AD + _TO_GPS
+_GATED_TEXT = (
+    _HEAD + "KF gated: |gps-v| = |%.2f-%.2f| = %.2f > %.2f km/h -> GPS rejected, v stays %.2f km/h"
+)
+_OVERRIDE_TEXT = _HEAD + "KF gate override after repeated rejections" + _TO_GPS
+_PREDICTION_TEXT = _HEAD + (
+    "%s predicted point: reference epoch %d (window distance %.2f counts), "
+    "offset v(r)-gps(r) = %+.2f km/h, virtual SOG = %.2f - (%+.2f) = %.2f km/h"
+)
 
 
 @dataclass(frozen=True)
@@ -165,6 +176,9 @@ class VelocityDifference(SpeedMethod):
         return True
 
     def _begin(self, inputs: EpochInputs) -> None:
+        # Python floats for the events' numbers: indexing numpy arrays per event costs more
+        self._time_s: list[float] = inputs.time_s.tolist()
+        self._accel_counts: list[float] = inputs.accel_counts.tolist()
         self._ad = None
         self._ad_fires: list[bool] = []
         if self.spec.kind == "ad":
@@ -195,16 +209,17 @@ class VelocityDifference(SpeedMethod):
             ad = bool(self._ad_fires) and self._ad_fires[k]
             if not (vd or ad):
                 return None
+            accel = self._accel_counts
             return Event(
                 k,
-                float(inputs.time_s[k]),
+                self._time_s[k],
                 "correction",
                 ("VD", "AD") if vd and ad else ("VD",) if vd else ("AD",),
                 before[k],
                 gps_k,
                 gps_kmh=gps_k,
                 threshold_kmh=self.spec.threshold_kmh,
-                accel_step_counts=float(abs(inputs.accel_counts[k] - inputs.accel_counts[k - 1])),
+                accel_step_counts=abs(accel[k] - accel[k - 1]),
             )
         reference = plan.get(k)
         if reference is None:
@@ -214,7 +229,7 @@ class VelocityDifference(SpeedMethod):
         value = virtual_sog(before[k], before[r], gps[r])
         return Event(
             k,
-            float(inputs.time_s[k]),
+            self._time_s[k],
             "prediction",
             tuple(o.upper() for o in reference.origins),
             before[k],
