@@ -17,8 +17,8 @@ the reader keeps grows with the fixes, not with the samples.
 
 from __future__ import annotations
 
+import collections
 import datetime as dt
-import itertools
 import math
 import os
 import re
@@ -48,7 +48,7 @@ FAST_MAX_LINE = 80  # longest `$PGACC` line text (without line end) the block pa
 _PREFIX = b"$PGACC,"
 _FAST_MIN_LINE = len(_PREFIX) + len("0,0,0*00")
 _WORKERS = min(2, os.cpu_count() or 1)  # threads for the blocks' vectorised part
-_WINDOW = 4  # blocks (16 MB of text) parsed ahead on them
+_AHEAD = 8  # pieces queued for the workers: ~4 blocks (16 MB of text) and their progress marks
 _PENDING_FLUSH = 1 << 16  # per-line samples gathered before they join the arrays
 _NL, _CR, _COMMA, _STAR, _DOLLAR = b"\n\r,*$"
 _HEX_VALUE = np.full(256, 255, dtype=np.uint8)
@@ -399,8 +399,12 @@ def _read_blocks(
     """Feed the file to `state` in file order: blocks of whole lines, and the odd line.
 
     With two or more CPUs, the vectorised part of the blocks (`_prepare`) runs on
-    worker threads a window ahead: numpy and pyarrow release the GIL, so the next window is
-    parsed while this thread takes the current one's per-line lines (pynmea2) in order.
+    worker threads, _AHEAD pieces ahead: numpy and pyarrow release the GIL, so the
+    next blocks are parsed while this thread takes the per-line lines (pynmea2) of
+    the current one, in order. Each block taken lets the next one be queued (a
+    window of blocks taken whole left the workers idle at its end: the read of a
+    day was 0.1 s slower).
+
     Each numpy call still takes the GIL to start, and this thread holds it while it
     runs pynmea2, so the workers would wait up to the 5 ms switch interval per
     call: while reading, the interval is 0.1 ms, and blocks are large (4 MB:
@@ -415,24 +419,17 @@ def _read_blocks(
     pool = ThreadPoolExecutor(_WORKERS, thread_name_prefix="gpsg-native")
     try:
         with short_switch_interval():
-            window = _submit(pool, pieces)
-            while window:
-                following = _submit(pool, pieces)
-                for kind, item, job in window:
-                    _apply(state, kind, item, job, progress, total)
-                window = following
+            ahead: collections.deque[tuple[str, object, Future[_Prepared] | None]]
+            ahead = collections.deque()
+            for kind, item in pieces:
+                job = pool.submit(_prepare, *item) if kind == "block" else None
+                ahead.append((kind, item, job))
+                if len(ahead) > _AHEAD:
+                    _apply(state, *ahead.popleft(), progress, total)
+            while ahead:
+                _apply(state, *ahead.popleft(), progress, total)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _submit(
-    pool: ThreadPoolExecutor, pieces: Iterator[tuple[str, object]]
-) -> list[tuple[str, object, Future[_Prepared] | None]]:
-    """The next _WINDOW pieces, each block's numpy part submitted to the pool."""
-    window = []
-    for kind, item in itertools.islice(pieces, _WINDOW):
-        window.append((kind, item, pool.submit(_prepare, *item) if kind == "block" else None))
-    return window
 
 
 def _apply(
