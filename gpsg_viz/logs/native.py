@@ -533,11 +533,12 @@ def _fast_pgacc(
     tail = words[np.clip(end - 8, 0, last_word)] >> np.uint64(40)  # "*", then 2 hex digits
     hex_hi = _HEX_VALUE[((tail >> np.uint64(8)) & np.uint64(0xFF)).astype(np.uint8)]
     hex_lo = _HEX_VALUE[(tail >> np.uint64(16)).astype(np.uint8)]
-    # checksum: XOR of the bytes between "$" and "*", one reduceat over the block
-    bounds = np.empty(2 * starts.size, dtype=np.int64)
-    bounds[0::2] = np.minimum(starts + 1, buf.size - 1)  # (an empty last line: no "$")
-    bounds[1::2] = np.maximum(end - 3, 0)
-    xor = np.bitwise_xor.reduceat(buf, bounds)[0::2]
+    # checksum: XOR of the bytes between "$" and "*". One reduceat over whole lines, line
+    # ends included, then the bytes around those taken out again: "$", "*hh", "\r\n"
+    xor = np.bitwise_xor.reduceat(buf, starts)
+    xor ^= (tail ^ (tail >> np.uint64(8)) ^ (tail >> np.uint64(16))).astype(np.uint8)
+    xor ^= (end < newline).view(np.uint8) * np.uint8(_CR)
+    xor ^= np.uint8(_DOLLAR ^ _NL)
     # any sentence "$...*hh" whose checksum is right: pynmea2 need not check it again
     # (see _parse_sentence)
     sealed = (tail & np.uint64(0xFF)) == _STAR
