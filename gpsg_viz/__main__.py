@@ -38,6 +38,27 @@ def run() -> None:
         sys.stderr.write("gpsg-viz: interrupted; no output was changed\n")
         sys.stderr.flush()
         os._exit(130)  # not sys.exit: see gpsg_viz.cli._exit_interrupted
+    except SystemExit as exc:  # how main() ends, whatever the outcome
+        _exit_at_once(exc.code)
+
+
+def _exit_at_once(code: object) -> None:
+    """Exit with `code` without the interpreter's teardown, which has nothing left to do.
+
+    By now every output is closed and renamed into place, the samples' temporary
+    file is unlinked and Rerun's stream is flushed and disconnected; the teardown
+    would only collect and free every object left (0.1 s after a day-long
+    replay). Where stdout or stderr cannot be flushed (a closed pipe), or the code
+    is a message, Python's own exit handles it as it always has.
+    """
+    if code is not None and not isinstance(code, int):
+        raise SystemExit(code)
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BaseException:
+        raise SystemExit(code) from None
+    os._exit(code or 0)
 
 
 if __name__ == "__main__":

@@ -164,10 +164,10 @@ def test_the_command_runs_openblas_on_one_thread_unless_told(preset, expected):
     env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
     if preset is not None:
         env["OPENBLAS_NUM_THREADS"] = preset
-    probe = (
-        "import atexit, os, sys\n"
-        "atexit.register(lambda: print(os.environ.get('OPENBLAS_NUM_THREADS')))\n"
-        "sys.argv = ['gpsg-viz', '--help']\n"
+    probe = (  # the command's main() replaced by one that prints what it would see
+        "import os\n"
+        "import gpsg_viz.cli\n"
+        "gpsg_viz.cli.main = lambda: print(os.environ.get('OPENBLAS_NUM_THREADS'))\n"
         "from gpsg_viz.__main__ import run\n"
         "run()\n"
     )
