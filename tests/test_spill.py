@@ -41,6 +41,21 @@ def test_samples_come_back_whatever_the_pieces(pieces):
     np.testing.assert_array_equal(samples.time_s, spilled([12]).time_s)
 
 
+def test_counts_that_are_no_int32_come_back_bit_for_bit():
+    # int32 counts are kept as such; a chunk with any other value keeps float64
+    odd = COUNTS + 0.0  # (-0.0 + 0.0 is 0.0: row 0's -0.0 would make its chunk float64)
+    odd[7] = [0.5, -0.0, 2.0**31]  # a fraction, a negative zero, one beyond int32
+    odd[9] = [np.nan, np.inf, -(2.0**31)]
+    spill = SampleSpill()
+    for lo, hi in ((0, 5), (5, 8), (8, 12)):  # int32, float64, float64
+        spill.append(odd[lo:hi], TICK[lo:hi], EPOCH[lo:hi], 0)
+    samples = spill.samples(FIX_TIME_S)
+    assert [chunk.compact for chunk in spill._chunks] == [True, False, False]
+    assert samples.counts.dtype == np.float64
+    np.testing.assert_array_equal(samples.counts.view(np.int64), odd.view(np.int64))
+    np.testing.assert_array_equal(samples.epoch, EPOCH)
+
+
 def test_ticks_put_each_epochs_last_sample_on_its_fix():
     # last ticks of epochs 1, 2, 3: 2000, 3000, 4010 -> fix - tick/1000 = -1, -1, -1.01;
     # epoch 0 (fix 0 at 0 s, last tick 1000) -> -1: the median offset is -1 s

@@ -15,6 +15,7 @@ import os
 import tempfile
 import weakref
 from collections.abc import Iterator
+from typing import NamedTuple
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from gpsg_viz.errors import GpsgError
 from gpsg_viz.logs.model import SAMPLE_BLOCK_ROWS, AccelSamples, SampleBlock
 
 MAX_TICK_OUTSIDE_S = 3600.0  # device ticks placing samples further outside the fixes are broken
-_BYTES_PER_SAMPLE = 40  # counts 3 x float64, tick int64, epoch int64
+_TICK_BYTES = 8  # int64 a sample; then the counts: 3 x int32 where they are such, else float64
 
 
 class SampleClock:
@@ -81,7 +82,14 @@ class SampleClock:
 
 
 class SampleSpill:
-    """Samples appended in file order to an unlinked temporary file, and their epoch runs."""
+    """Samples appended in file order to an unlinked temporary file, and their epoch runs.
+
+    A chunk holds its ticks (int64), then its counts: as int32 when every count
+    of the chunk is one (a native log's are), else as float64. Epochs are not
+    written: the runs of equal epochs, kept in memory, give them back. A day at
+    125 Hz is 216 MB on disk instead of 432 MB, written once and read twice
+    (by the method, then by the recording).
+    """
 
     def __init__(self) -> None:
         try:
@@ -91,7 +99,8 @@ class SampleSpill:
             raise _no_room(exc) from None
         self.n = 0
         self.missing_ticks = 0
-        self._chunks: list[tuple[int, int]] = []  # (first sample, samples) of each chunk
+        self._chunks: list[_Chunk] = []
+        self._bytes = 0  # written so far
         self._run_epoch: list[np.ndarray] = []  # per block: epoch of each run starting there
         self._run_first: list[np.ndarray] = []  # ... and the index of its first sample
         self._closed_tick: list[np.ndarray] = []  # last tick of each run, once it has ended
@@ -105,17 +114,24 @@ class SampleSpill:
         m = counts.shape[0]
         if m == 0:
             return
+        counts = np.ascontiguousarray(counts, dtype=np.float64)
+        with np.errstate(invalid="ignore"):  # NaN, fractions, beyond int32: caught below
+            whole = counts.astype(np.int32)
+        # int32 only where it gives the same float64 back, bit for bit (-0.0 too)
+        compact = bool(
+            np.array_equal(whole.astype(np.float64).view(np.int64), counts.view(np.int64))
+        )
         parts = (
-            np.ascontiguousarray(counts, dtype=np.float64),
             np.ascontiguousarray(tick, dtype=np.int64),
-            np.ascontiguousarray(epoch, dtype=np.int64),
+            whole if compact else counts,
         )
         try:
-            for part in parts:  # one chunk: its counts, then its ticks, then its epochs
+            for part in parts:
                 self._file.write(part.data)
-            self._chunks.append((self.n, m))
         except OSError as exc:
             raise _no_room(exc) from None
+        self._chunks.append(_Chunk(self.n, m, self._bytes, compact))
+        self._bytes += sum(part.nbytes for part in parts)
         self.missing_ticks += missing
         starts = np.flatnonzero(np.diff(epoch, prepend=self._last_epoch) != 0)  # runs begun here
         if starts.size:
@@ -162,14 +178,25 @@ class SampleSpill:
             last_tick,
             tuple(self._tick_range) if last_tick is not None else None,
         )
-        return SpilledSamples(self._file, self._chunks, clock, has_ticks=has_ticks)
+        return SpilledSamples(
+            self._file, self._chunks, clock, run_epoch, run_first, has_ticks=has_ticks
+        )
+
+
+class _Chunk(NamedTuple):
+    """Where one append's samples are in the file."""
+
+    first: int  # index of its first sample
+    size: int  # samples
+    offset: int  # bytes before it
+    compact: bool  # counts as int32 (else float64)
 
 
 def _no_room(exc: OSError) -> GpsgError:
     folder = tempfile.gettempdir()
     return GpsgError(
         f"cannot keep the samples in the temporary folder {folder!r} ({exc.strerror}); "
-        "set TMPDIR to a folder with room (40 bytes a sample)"
+        "set TMPDIR to a folder with room (20 bytes a sample)"
     )
 
 
@@ -183,32 +210,52 @@ class SpilledSamples:
     Quacks like `AccelSamples`; pickles as one (the arrays then travel in full).
     """
 
-    def __init__(self, file, chunks: list[tuple[int, int]], clock: SampleClock, has_ticks: bool):
+    def __init__(
+        self,
+        file,
+        chunks: list[_Chunk],
+        clock: SampleClock,
+        run_epoch: np.ndarray,
+        run_first: np.ndarray,
+        has_ticks: bool,
+    ):
         self._file = file
         self._chunks = chunks
-        self._n = sum(m for _, m in chunks)
+        self._n = sum(chunk.size for chunk in chunks)
         self.clock = clock
+        self._run_epoch = run_epoch
+        self._run_first = run_first
         self._has_ticks = has_ticks
         weakref.finalize(self, file.close)  # the file goes with the samples
 
     def __len__(self) -> int:
         return self._n
 
-    def _chunk(self, first: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(counts, tick, epoch) of the chunk that starts at sample `first` (read-only views)."""
-        size = m * _BYTES_PER_SAMPLE
-        data = os.pread(self._file.fileno(), size, first * _BYTES_PER_SAMPLE)
+    def _chunk(self, chunk: _Chunk) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(counts float64, tick, epoch) of one chunk (the ticks a read-only view)."""
+        m = chunk.size
+        counts_bytes = 3 * m * (4 if chunk.compact else 8)
+        size = m * _TICK_BYTES + counts_bytes
+        data = os.pread(self._file.fileno(), size, chunk.offset)
         if len(data) != size:
             raise GpsgError("the temporary file of the samples was cut short")
-        counts = np.frombuffer(data, dtype=np.float64, count=3 * m).reshape(m, 3)
-        tick = np.frombuffer(data, dtype=np.int64, count=m, offset=24 * m)
-        epoch = np.frombuffer(data, dtype=np.int64, count=m, offset=32 * m)
-        return counts, tick, epoch
+        tick = np.frombuffer(data, dtype=np.int64, count=m)
+        dtype = np.int32 if chunk.compact else np.float64
+        counts = np.frombuffer(data, dtype=dtype, count=3 * m, offset=m * _TICK_BYTES)
+        return counts.reshape(m, 3).astype(np.float64), tick, self._epochs(chunk.first, m)
+
+    def _epochs(self, first: int, m: int) -> np.ndarray:
+        """Epochs of the samples first .. first+m-1, from the runs of equal epochs."""
+        lo = int(np.searchsorted(self._run_first, first, side="right")) - 1
+        hi = int(np.searchsorted(self._run_first, first + m, side="left"))
+        bounds = np.clip(np.append(self._run_first[lo:hi], self._n), first, first + m)
+        return np.repeat(self._run_epoch[lo:hi], np.diff(bounds))
 
     def blocks(self, rows: int = SAMPLE_BLOCK_ROWS) -> Iterator[SampleBlock]:
         """The samples in file (= time) order, at most `rows` at a time, with their times."""
-        for first, m in self._chunks:
-            counts, tick, epoch = self._chunk(first, m)
+        for chunk in self._chunks:
+            counts, tick, epoch = self._chunk(chunk)
+            first, m = chunk.first, chunk.size
             time_s = self.clock.times(first, epoch, tick if self._has_ticks else None)
             for lo in range(0, m, rows):
                 hi = min(m, lo + rows)
@@ -217,9 +264,9 @@ class SpilledSamples:
     def in_memory(self) -> AccelSamples:
         """All samples as arrays, in one pass over the file (tests, small logs, pickling)."""
         columns: list[list[np.ndarray]] = [[], [], [], []]
-        for first, m in self._chunks:
-            counts, tick, epoch = self._chunk(first, m)
-            time_s = self.clock.times(first, epoch, tick if self._has_ticks else None)
+        for chunk in self._chunks:
+            counts, tick, epoch = self._chunk(chunk)
+            time_s = self.clock.times(chunk.first, epoch, tick if self._has_ticks else None)
             for column, part in zip(columns, (counts, time_s, epoch, tick), strict=True):
                 column.append(part)
         if not self._chunks:
