@@ -196,7 +196,7 @@ def _no_room(exc: OSError) -> GpsgError:
     folder = tempfile.gettempdir()
     return GpsgError(
         f"cannot keep the samples in the temporary folder {folder!r} ({exc.strerror}); "
-        "set TMPDIR to a folder with room (20 bytes a sample)"
+        "set TMPDIR to a folder with room (20 bytes a sample; 32 where counts are not integers)"
     )
 
 
