@@ -347,3 +347,29 @@ def test_rmc_fields_are_typed_as_pynmea2_types_them(fields):
     names = ("timestamp", "status", "lat", "spd_over_grnd", "true_course", "datestamp")
     plan = native._field_plan(pynmea2.RMC, names)
     assert native._typed(msg.data, plan) == [getattr(msg, name) for name in names]
+
+
+def test_an_error_on_the_spill_thread_ends_the_read(tmp_path, monkeypatch, clean_log):
+    # the samples go to the spill on a thread of their own; what it raises is the read's error
+    import threading
+
+    from gpsg_viz.errors import GpsgError
+    from gpsg_viz.logs.spill import SampleSpill
+
+    calls = []
+    append = SampleSpill.append
+
+    def failing(self, *args):
+        calls.append(threading.current_thread().name)
+        if len(calls) == 3:
+            raise GpsgError("no room for the samples")
+        append(self, *args)
+
+    monkeypatch.setattr(SampleSpill, "append", failing)
+    monkeypatch.setattr(native, "_WORKERS", 2)
+    path = tmp_path / "clean.log"
+    path.write_bytes(clean_log)
+    with pytest.raises(GpsgError, match="no room for the samples"):
+        native.read_native(path, block_bytes=20_000)
+    assert len(calls) >= 3 and all(name.startswith("gpsg-spill") for name in calls)
+    assert not [t for t in threading.enumerate() if t.name.startswith("gpsg-spill")]

@@ -50,6 +50,7 @@ _FAST_MIN_LINE = len(_PREFIX) + len("0,0,0*00")
 _WORKERS = min(2, os.cpu_count() or 1)  # threads for the blocks' vectorised part
 _AHEAD = 8  # pieces queued for the workers: ~4 blocks (16 MB of text) and their progress marks
 _PENDING_FLUSH = 1 << 16  # per-line samples gathered before they join the arrays
+_SPILL_QUEUE = 2  # blocks of samples waiting for the spill's writer thread, at most
 _NL, _CR, _COMMA, _STAR, _DOLLAR = b"\n\r,*$"
 _HEX_VALUE = np.full(256, 255, dtype=np.uint8)
 _HEX_VALUE[np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8)] = np.arange(16)
@@ -265,7 +266,7 @@ def read_native(
     """
     with path.open("rb") as handle:
         total = os.fstat(handle.fileno()).st_size
-        state = _State()
+        state = _State(spill_thread=fast and _WORKERS > 1)
         try:
             if fast:
                 _read_blocks(handle, state, max(1, int(block_bytes)), progress, total)
@@ -276,7 +277,7 @@ def read_native(
                     progress(total, total)
             return state.finish(path)
         except BaseException:
-            state.spill.close()
+            state.abandon()
             raise
 
 
@@ -286,12 +287,17 @@ class _State:
     A sample's epoch is the number of fixes accepted before it (METHOD.md section 9).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, spill_thread: bool = False) -> None:
         self.fixes = _FixBuilder()
         self.metadata: dict[str, str] = {}
         self.diagnostics: list[Diagnostic] = []
         self.line_no = 0  # lines seen so far (1-based number of the last one)
         self.spill = SampleSpill()  # the samples, on disk (spill.py)
+        # with `spill_thread`, the samples go to the spill on a thread of their own, in order
+        self._writer = (
+            ThreadPoolExecutor(1, thread_name_prefix="gpsg-spill") if spill_thread else None
+        )
+        self._writing: collections.deque[Future[None]] = collections.deque()
         # samples of the per-line path not yet spilled, with their epochs
         self._pending: list[tuple[int, int, int, int | None]] = []
         self._pending_epoch: list[int] = []
@@ -315,10 +321,38 @@ class _State:
         if not self._pending:
             return
         counts, tick, has_tick = _sample_arrays(self._pending)
-        missing = int(has_tick.size - np.count_nonzero(has_tick))
-        self.spill.append(counts, tick, np.array(self._pending_epoch, dtype=np.int64), missing)
+        epoch = np.array(self._pending_epoch, dtype=np.int64)
         self._pending.clear()
         self._pending_epoch.clear()
+        self._to_spill(_spill_append, self.spill, counts, tick, has_tick, epoch)
+
+    def _to_spill(self, job: Callable[..., None], *args: object) -> None:
+        """Run `job(*args)`, an append to the spill, after every one before it.
+
+        On the writer thread when there is one: the appends (the epochs of a
+        block's samples, a file write) then leave this thread, whose pynmea2
+        work the read waits on. At most _SPILL_QUEUE appends wait for it; an
+        error it met is raised here, at a later block, or at the end.
+        """
+        if self._writer is None:
+            job(*args)
+            return
+        while self._writing and (self._writing[0].done() or len(self._writing) >= _SPILL_QUEUE):
+            self._writing.popleft().result()
+        self._writing.append(self._writer.submit(job, *args))
+
+    def _spilled(self) -> None:
+        """Wait for every append to the spill (raising the writer thread's first error)."""
+        while self._writing:
+            self._writing.popleft().result()
+        if self._writer is not None:
+            self._writer.shutdown()
+
+    def abandon(self) -> None:
+        """The read failed: stop the writer thread, drop the spill."""
+        if self._writer is not None:
+            self._writer.shutdown(wait=True, cancel_futures=True)
+        self.spill.close()
 
     def block(self, data: bytes, prepared: _Prepared) -> None:
         """Every line of a block of whole lines, in order, its `$PGACC` lines already parsed."""
@@ -362,11 +396,12 @@ class _State:
             fast_part = (fast, counts, tick, has_tick)
             slow_part = (np.array(slow_rows, dtype=fast.dtype), *_sample_arrays(slow_samples))
             rows, counts, tick, has_tick = _in_row_order([fast_part, slow_part])
-        epoch = fixes_before + np.searchsorted(np.array(fix_rows, dtype=np.int64), rows)
-        self.spill.append(counts, tick, epoch, int(has_tick.size - np.count_nonzero(has_tick)))
+        fix_at = np.array(fix_rows, dtype=np.int64)
+        self._to_spill(_spill_block, self.spill, counts, tick, has_tick, rows, fix_at, fixes_before)
 
     def finish(self, path: Path) -> Log:
         self._flush_pending()
+        self._spilled()
         if self.line_no == 0:
             raise LogFormatError("the file is empty", path)
         fix_arrays = self.fixes.build()
@@ -387,6 +422,29 @@ class _State:
             diagnostics=tuple(self.diagnostics),
             lines_read=self.line_no,
         )
+
+
+def _spill_append(
+    spill: SampleSpill,
+    counts: np.ndarray,
+    tick: np.ndarray,
+    has_tick: np.ndarray,
+    epoch: np.ndarray,
+) -> None:
+    spill.append(counts, tick, epoch, int(has_tick.size - np.count_nonzero(has_tick)))
+
+
+def _spill_block(
+    spill: SampleSpill,
+    counts: np.ndarray,
+    tick: np.ndarray,
+    has_tick: np.ndarray,
+    rows: np.ndarray,
+    fix_rows: np.ndarray,
+    fixes_before: int,
+) -> None:
+    """A block's samples to the spill, each with its epoch: the fixes before its row."""
+    _spill_append(spill, counts, tick, has_tick, fixes_before + np.searchsorted(fix_rows, rows))
 
 
 def _read_blocks(
