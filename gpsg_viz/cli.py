@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import gc
 import hashlib
 import json
 import os
@@ -511,6 +512,9 @@ def _run_replay(
         # Rerun's import (~0.3 s, one CPU) while the input is hashed, rather than
         # after the read, whose workers already keep both CPUs busy
         import gpsg_viz.record  # noqa: F401
+    # the modules' objects live until the end: the collector need not walk them again
+    # each time the read's and the method's objects trigger it (a day: 0.04 s)
+    gc.freeze()
     log = _read(path, log_format, options)
     sha256 = pending_sha256()
     windows = _windows(log, config, swept)
