@@ -512,19 +512,17 @@ def _run_replay(
         # Rerun's import (~0.3 s, one CPU) while the input is hashed, rather than
         # after the read, whose workers already keep both CPUs busy
         import gpsg_viz.record  # noqa: F401
-    # the modules' objects live until the end: the collector need not walk them again
-    # each time the read's and the method's objects trigger it (a day: 0.04 s)
-    gc.freeze()
-    log = _read(path, log_format, options)
-    sha256 = pending_sha256()
-    windows = _windows(log, config, swept)
-    with _recording(save, log, config, sha256, path.name) as recording:
-        if recording is not None:
-            recording.record_samples()  # Rerun writes them while the method runs
-        result, sweep_result = _replay_and_sweep(log, config, windows)
-        _check_interrupted()
-        if recording is not None:
-            recording.record_replay(result, sweep_result)
+    with _imports_frozen():
+        log = _read(path, log_format, options)
+        sha256 = pending_sha256()
+        windows = _windows(log, config, swept)
+        with _recording(save, log, config, sha256, path.name) as recording:
+            if recording is not None:
+                recording.record_samples()  # Rerun writes them while the method runs
+            result, sweep_result = _replay_and_sweep(log, config, windows)
+            _check_interrupted()
+            if recording is not None:
+                recording.record_replay(result, sweep_result)
     if save is not None:
         _written.append(save)
     if metrics_json is not None:
@@ -544,6 +542,18 @@ def _run_replay(
             f"{len(log.fixes)} epochs, bias {result.bias.counts:+.3f} counts, "
             f"GPS lag {result.gps_lag_s:.2f} s ({how}); {tail}"
         )
+
+
+@contextlib.contextmanager
+def _imports_frozen() -> Iterator[None]:
+    """The objects alive now (the modules, mostly) are left out of garbage collection
+    until the block ends: the read and the method trigger the collector ~300 times
+    on a day's log, and each full pass walked them all again (a day: 0.04 s)."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 @app.command()

@@ -189,3 +189,14 @@ def test_the_input_hash_spans_every_read_piece(tmp_path, monkeypatch):
     monkeypatch.setattr(cli, "HASH_READ_BYTES", 1000)
     assert cli._file_sha256(path) == hashlib.sha256(data).hexdigest()
     assert cli._sha256_in_background(path)() == hashlib.sha256(data).hexdigest()
+
+
+def test_a_replay_leaves_garbage_collection_as_it_found_it(tmp_path):
+    # the modules are left out of collection during the replay only (cli._imports_frozen)
+    import gc
+
+    assert gc.get_freeze_count() == 0
+    assert run_cli("replay", SAMPLE, "--save", tmp_path / "out.rrd", "-q").exit_code == 0
+    assert gc.get_freeze_count() == 0
+    assert run_cli("replay", tmp_path / "missing.log").exit_code == 1
+    assert gc.get_freeze_count() == 0
