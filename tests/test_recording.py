@@ -241,3 +241,56 @@ def test_record_replay_alone_still_writes_every_raw_sample(tmp_path):
         recording.record_replay(result)  # no record_samples() first
     _, counts = rrd.scalars(out, "accel/raw", timeline="time")
     np.testing.assert_array_equal(counts, log.accel.counts)
+
+
+def test_the_end_check_agrees_with_rerun_on_whole_and_cut_files(sample_replay, tmp_path):
+    import rerun_bindings
+
+    from gpsg_viz.record.recording import written_whole
+
+    whole = sample_replay["rrd"]
+    cut = tmp_path / "cut.rrd"
+    for size in (len(whole.read_bytes()) - 7, 4096, 5):
+        cut.write_bytes(whole.read_bytes()[:size])
+        assert not written_whole(cut) and not rerun_bindings.check_for_rrd_footer(str(cut))
+    assert written_whole(whole) and rerun_bindings.check_for_rrd_footer(str(whole))
+
+
+def test_a_recording_rerun_could_not_finish_replaces_nothing(tmp_path, monkeypatch):
+    # a full disk shows only as an error line of Rerun's, and a file without its footer
+    import rerun as rr
+
+    disconnect = rr.RecordingStream.disconnect
+
+    def cut_short(self):
+        disconnect(self)
+        for temporary in tmp_path.glob(".out.rrd.*.tmp"):
+            data = temporary.read_bytes()
+            temporary.write_bytes(data[: len(data) // 2])
+
+    monkeypatch.setattr(rr.RecordingStream, "disconnect", cut_short)
+    out = tmp_path / "out.rrd"
+    out.write_bytes(b"the recording of yesterday")
+    result = run_cli("replay", SAMPLE, "--save", out, "-q")
+    assert result.exit_code == 1
+    assert result.stderr.strip().splitlines() == [
+        f"gpsg-viz: error: {out}: Rerun could not write the whole recording (is the disk full?); "
+        "nothing was saved"
+    ]
+    assert out.read_bytes() == b"the recording of yesterday"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.rrd"]
+
+
+def test_a_recording_rerun_cannot_start_is_one_clear_error(tmp_path, monkeypatch):
+    import rerun as rr
+
+    def full(self, path, *args, **kwargs):
+        raise RuntimeError("Failed to write: No space left on device (os error 28)")
+
+    monkeypatch.setattr(rr.RecordingStream, "save", full)
+    out = tmp_path / "out.rrd"
+    result = run_cli("replay", SAMPLE, "--save", out, "-q")
+    assert result.exit_code == 1
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith(f"gpsg-viz: error: {out}: Rerun cannot write the recording")
+    assert "No space left on device" in line and not list(tmp_path.iterdir())

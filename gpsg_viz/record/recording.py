@@ -31,6 +31,10 @@ EXTRA_SERIES = {
     "innovation_kmh": ("innovation", "GPS innovation, km/h"),
 }
 BLOCK_ROWS = 100_000  # Rerun writes fastest in columns of about this many rows
+# how a whole .rrd ends: the file sink writes its footer last, and (Rerun 0.41) the footer
+# closes with this magic and a u32 (tested against rerun_bindings.check_for_rrd_footer)
+RRD_END_MAGIC = b"RRF2FOOT"
+RRD_END_BYTES = len(RRD_END_MAGIC) + 4
 SAMPLE_FLUSH_BLOCKS = 20  # raw-sample columns (2 M rows) Rerun may hold before writing them
 
 
@@ -403,7 +407,10 @@ def open_recording(
             raise GpsgError("Rerun logging is disabled (is RERUN=off set?): nothing would be saved")
         rec.set_log_time_enabled(False)  # no wall clock in the data: same input, same content
         rec.set_log_tick_enabled(False)
-        rec.save(temporary)
+        try:
+            rec.save(temporary)
+        except RuntimeError as exc:  # Rerun's error for a file it cannot start (a full disk)
+            raise GpsgError(f"Rerun cannot write the recording ({exc})", out) from None
         rec.send_property(
             "tool",
             rr.AnyValues(
@@ -421,6 +428,27 @@ def open_recording(
             raise RuntimeError("open_recording: the block ended without record_replay")
         rec.flush()
         rec.disconnect()
+        if not written_whole(temporary):
+            raise GpsgError(
+                "Rerun could not write the whole recording (is the disk full?); nothing was saved",
+                out,
+            )
+
+
+def written_whole(path: Path | str) -> bool:
+    """Whether the .rrd at `path` ends with its footer, the last thing Rerun writes.
+
+    A write that fails (a full disk) is only a log line of Rerun's, never an
+    error in Python: without this check the cut file would replace `out`.
+    Reads the last RRD_END_BYTES only (Rerun's own check_for_rrd_footer reads
+    the footer's whole manifest: 0.24 s for a day at 125 Hz).
+    """
+    with open(path, "rb") as handle:
+        size = handle.seek(0, 2)
+        if size < RRD_END_BYTES:
+            return False
+        handle.seek(size - RRD_END_BYTES)
+        return handle.read(len(RRD_END_MAGIC)) == RRD_END_MAGIC
 
 
 def save_recording(
