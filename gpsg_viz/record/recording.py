@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import os
 import threading
 import uuid
 from collections.abc import Iterator
@@ -444,7 +445,7 @@ def written_whole(path: Path | str) -> bool:
     the footer's whole manifest: 0.24 s for a day at 125 Hz).
     """
     with open(path, "rb") as handle:
-        size = handle.seek(0, 2)
+        size = handle.seek(0, os.SEEK_END)
         if size < RRD_END_BYTES:
             return False
         handle.seek(size - RRD_END_BYTES)
