@@ -231,8 +231,8 @@ class SpilledSamples:
     def __len__(self) -> int:
         return self._n
 
-    def _chunk(self, chunk: _Chunk) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(counts float64, tick, epoch) of one chunk (the ticks a read-only view)."""
+    def _chunk(self, chunk: _Chunk) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(counts float64, time_s, epoch, tick) of one chunk (the ticks a read-only view)."""
         m = chunk.size
         counts_bytes = 3 * m * (4 if chunk.compact else 8)
         size = m * _TICK_BYTES + counts_bytes
@@ -242,7 +242,9 @@ class SpilledSamples:
         tick = np.frombuffer(data, dtype=np.int64, count=m)
         dtype = np.int32 if chunk.compact else np.float64
         counts = np.frombuffer(data, dtype=dtype, count=3 * m, offset=m * _TICK_BYTES)
-        return counts.reshape(m, 3).astype(np.float64), tick, self._epochs(chunk.first, m)
+        epoch = self._epochs(chunk.first, m)
+        time_s = self.clock.times(chunk.first, epoch, tick if self._has_ticks else None)
+        return counts.reshape(m, 3).astype(np.float64), time_s, epoch, tick
 
     def _epochs(self, first: int, m: int) -> np.ndarray:
         """Epochs of the samples first .. first+m-1, from the runs of equal epochs."""
@@ -254,9 +256,8 @@ class SpilledSamples:
     def blocks(self, rows: int = SAMPLE_BLOCK_ROWS) -> Iterator[SampleBlock]:
         """The samples in file (= time) order, at most `rows` at a time, with their times."""
         for chunk in self._chunks:
-            counts, tick, epoch = self._chunk(chunk)
+            counts, time_s, epoch, _ = self._chunk(chunk)
             first, m = chunk.first, chunk.size
-            time_s = self.clock.times(first, epoch, tick if self._has_ticks else None)
             for lo in range(0, m, rows):
                 hi = min(m, lo + rows)
                 yield SampleBlock(first + lo, counts[lo:hi], time_s[lo:hi], epoch[lo:hi])
@@ -265,9 +266,7 @@ class SpilledSamples:
         """All samples as arrays, in one pass over the file (tests, small logs, pickling)."""
         columns: list[list[np.ndarray]] = [[], [], [], []]
         for chunk in self._chunks:
-            counts, tick, epoch = self._chunk(chunk)
-            time_s = self.clock.times(chunk.first, epoch, tick if self._has_ticks else None)
-            for column, part in zip(columns, (counts, time_s, epoch, tick), strict=True):
+            for column, part in zip(columns, self._chunk(chunk), strict=True):
                 column.append(part)
         if not self._chunks:
             return AccelSamples(np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=np.int64))
