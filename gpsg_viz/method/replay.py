@@ -115,9 +115,14 @@ def forward_pass(
 
 def estimate_lag(log: Log, grid: IntegralGrid, outage: np.ndarray) -> LagEstimate:
     """The GPS lag from the fixes the methods may see (never the withheld ones)."""
+    return estimate_gps_lag_from_grid(log.fixes.time_s, gps_seen_kmh(log, outage), grid)
+
+
+def gps_seen_kmh(log: Log, outage: np.ndarray) -> np.ndarray:
+    """The GPS speed of each fix as reported, NaN where invalid or withheld (`outage`):
+    what the calibrations may learn from."""
     fixes = log.fixes
-    gps = np.where(fixes.valid & ~outage, fixes.speed_kmh, np.nan)
-    return estimate_gps_lag_from_grid(fixes.time_s, gps, grid)
+    return np.where(fixes.valid & ~outage, fixes.speed_kmh, np.nan)
 
 
 def check_config(log: Log, config: ReplayConfig) -> None:
@@ -205,9 +210,13 @@ def choose_forward(
     given = parse_forward(spec)
     if given is not None:
         return given, None, None
-    fixes = log.fixes
-    gps = np.where(fixes.valid & ~outage, fixes.speed_kmh, np.nan)
-    args = (fixes.time_s, gps, log.accel.time_s, log.accel.counts, log.counts_per_g)
+    args = (
+        log.fixes.time_s,
+        gps_seen_kmh(log, outage),
+        log.accel.time_s,
+        log.accel.counts,
+        log.counts_per_g,
+    )
     if config.gps_lag_s is None:
         forward, lag = estimate_forward_and_lag(*args)
     else:
