@@ -33,10 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from gpsg_viz.errors import GpsgError
+from gpsg_viz.units import EARTH_RADIUS_M, GRAVITY_MS2, KMH_PER_MS
 
-G_MPS2 = 9.81  # the thesis's g: counts * 9.81 / 64
-EARTH_RADIUS_M = 6_371_000.0
-KMH_PER_MPS = 3.6
 COUNTS_MIN, COUNTS_MAX = -128, 127  # MMA7455L 8-bit mode, +-2 g
 
 # One cycle of the thesis drive [4.2.1]: (start_s, ramp_up_s, hold_s, ease_off_s,
@@ -390,11 +388,11 @@ class SimulatedDrive:
 
     @property
     def true_speed_kmh(self) -> np.ndarray:
-        return self.true_speed_mps * KMH_PER_MPS
+        return self.true_speed_mps * KMH_PER_MS
 
     @property
     def gps_speed_kmh(self) -> np.ndarray:
-        return self.gps_speed_mps * KMH_PER_MPS
+        return self.gps_speed_mps * KMH_PER_MS
 
     @property
     def accel_time_s(self) -> np.ndarray:
@@ -404,7 +402,7 @@ class SimulatedDrive:
 
 def _cycle_knots(params: DriveParams) -> tuple[np.ndarray, np.ndarray]:
     """Knot times and accelerations (m/s^2) of one cycle's piecewise-linear acceleration."""
-    cruise_mps = params.cruise_speed_kmh / KMH_PER_MPS
+    cruise_mps = params.cruise_speed_kmh / KMH_PER_MS
     times = [0.0]
     accels = [0.0]
     for start_s, up_s, hold_s, ease_s, dv_frac in _PHASES:
@@ -500,7 +498,7 @@ def simulate_drive(params: DriveParams) -> SimulatedDrive:
     _, lag_v, lag_x = true_motion(epoch_t - params.gps_lag_s, params)
 
     moving = lag_v > 0
-    gps_v = lag_v + gps_rng.normal(0.0, params.gps_speed_noise_kmh / KMH_PER_MPS, n_ep)
+    gps_v = lag_v + gps_rng.normal(0.0, params.gps_speed_noise_kmh / KMH_PER_MS, n_ep)
     gps_v = np.where(moving, np.maximum(gps_v, 0.0), 0.0)
     gps_x = lag_x + np.where(moving, gps_rng.normal(0.0, params.gps_position_noise_m, n_ep), 0.0)
     true_alt = true_altitude_m(true_x, params)
@@ -524,7 +522,7 @@ def simulate_drive(params: DriveParams) -> SimulatedDrive:
             v > 0, params.accel_noise_driving_counts, params.accel_noise_standing_counts
         )
         noise = accel_rng.standard_normal((hi - lo, 3)) * sigma[:, None]
-        fx = (a + G_MPS2 * np.sin(grade)) / G_MPS2 * cpg + accel_bias_counts(t, params)
+        fx = (a + GRAVITY_MS2 * np.sin(grade)) / GRAVITY_MS2 * cpg + accel_bias_counts(t, params)
         fz = np.cos(grade) * cpg
         block = noise
         block[:, 0] += fx

@@ -51,7 +51,6 @@ import numpy as np
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.model import Diagnostic, Log
 from gpsg_viz.logs.timeline import (
-    G_MS2,
     MAX_ACCEL,
     SPEED_TO_KMH,
     FixColumns,
@@ -62,6 +61,7 @@ from gpsg_viz.logs.timeline import (
     parse_optional,
     speed_unit_name,
 )
+from gpsg_viz.units import GRAVITY_MS2
 
 FORMAT_NAME = "csv"
 ROLES = ("time", "ax", "ay", "az", "speed", "course", "lat", "lon", "alt")
@@ -704,7 +704,7 @@ class _Rows:
                 norm = float(np.median(np.linalg.norm(acc, axis=1)))
                 unit = "m/s^2" if norm > 3.0 else "g"
                 source = f"guessed from median |a| = {norm:.3g}"
-        factor = counts_per_g if unit == "g" else counts_per_g / G_MS2
+        factor = counts_per_g if unit == "g" else counts_per_g / GRAVITY_MS2
         metadata["columns"] = ", ".join(
             f"{role}={self.header[i]!r}" for role, i in sorted(self.found.items(), key=_role_order)
         )

@@ -40,7 +40,6 @@ import numpy as np
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.model import Diagnostic, Log
 from gpsg_viz.logs.timeline import (
-    G_MS2,
     MAX_ACCEL,
     FixColumns,
     build_log,
@@ -48,13 +47,13 @@ from gpsg_viz.logs.timeline import (
     iter_lines,
     parse_optional,
 )
+from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 FORMAT_NAME = "gnsslogger"
 ROW_TYPES = (
     "Raw", "Fix", "Nav", "NMEA", "Status", "Agc", "UncalAccel", "Accel", "UncalGyro", "Gyro",
     "UncalMag", "Mag", "OrientationDeg", "GameRotationVector", "RotationVector", "Pressure",
 )  # fmt: skip
-MPS_TO_KMH = 3.6
 PROVIDERS = {"gps": ("gps",), "flp": ("flp", "fused"), "nlp": ("nlp", "network")}
 PROVIDERS["fused"], PROVIDERS["network"] = PROVIDERS["flp"], PROVIDERS["nlp"]
 
@@ -353,7 +352,7 @@ class _State:
             fix_ok.tolist(), fix_time.tolist(), self.fix_values, self.fix_line, strict=True
         ):
             if ok:
-                kmh = None if speed is None else speed * MPS_TO_KMH
+                kmh = None if speed is None else speed * KMH_PER_MS
                 fixes.add(t, kmh, course, lat, lon, line, alt)
         if not len(fixes):
             raise LogFormatError(f"no Fix row with a {time_base} time", path)
@@ -365,7 +364,7 @@ class _State:
             fixes=fixes,
             sample_time=sample_time[sample_ok],
             sample_line=np.frombuffer(samples.line, dtype=np.int64)[sample_ok],
-            counts=values / G_MS2 * counts_per_g,
+            counts=values / GRAVITY_MS2 * counts_per_g,
             diagnostics=self.diagnostics,
             metadata=self.metadata,
             counts_per_g=counts_per_g,

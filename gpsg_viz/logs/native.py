@@ -37,11 +37,11 @@ from gpsg_viz.handover import short_switch_interval
 from gpsg_viz.logs import sentences
 from gpsg_viz.logs.model import Diagnostic, Fixes, Log, parse_axis
 from gpsg_viz.logs.spill import SampleSpill
+from gpsg_viz.units import KMH_PER_KNOT
 
 FORMAT_NAME = "native"
 MAX_SPEED_KMH = 500.0  # a "valid" fix faster than this is a receiver glitch
 MAX_JUMP_SLACK_M = 1000.0  # position jump allowed on top of MAX_SPEED_KMH * dt
-KNOTS_TO_KMH = 1.852
 MAX_LINE_BYTES = 4096
 BLOCK_BYTES = 4 << 20  # bytes read per block: ~160k lines of 125 Hz log (see _read_blocks)
 FAST_MAX_LINE = 80  # longest `$PGACC` line text (without line end) the block path takes
@@ -107,7 +107,7 @@ class _FixBuilder:
         if self.utc and utc <= self.utc[-1]:
             return f"fix at {utc.isoformat()} does not come after the previous fix"
         valid = status == "A" and mode != "N"
-        speed_kmh = _as_float(knots) * KNOTS_TO_KMH
+        speed_kmh = _as_float(knots) * KMH_PER_KNOT
         reason = None
         if valid:
             lat_deg = _coordinate(lat, lat_side, "N", "S")

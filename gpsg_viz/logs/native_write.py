@@ -20,9 +20,9 @@ from typing import BinaryIO
 import numpy as np
 
 from gpsg_viz.atomic import atomic_output
-from gpsg_viz.simulate import KMH_PER_MPS, DriveParams, SimulatedDrive
+from gpsg_viz.simulate import DriveParams, SimulatedDrive
+from gpsg_viz.units import KMH_PER_KNOT, KMH_PER_MS
 
-KMH_PER_KNOT = 1.852
 _HEX = np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8)
 _LINES_PER_BLOCK = 1 << 19  # accelerometer lines per block: ~25 MB of byte matrix
 
@@ -130,7 +130,7 @@ def _checksummed(bodies: list[bytes]) -> list[bytes]:
 def _rmc_lines(drive: SimulatedDrive, params: DriveParams, lo: int, hi: int) -> list[bytes]:
     """`$GPRMC` sentences for epochs lo..hi-1 (time and date roll over past midnight)."""
     iso, t_cs, lat_s, lon_s, dates = _fix_fields(drive, params, lo, hi)
-    knots = drive.gps_speed_mps[lo:hi] * KMH_PER_MPS / KMH_PER_KNOT
+    knots = drive.gps_speed_mps[lo:hi] * KMH_PER_MS / KMH_PER_KNOT
     bodies = [
         f"GPRMC,{_utc(s, cs)},A,{la},{lo_},{kn:.2f},{co:.1f},{date},,,A".encode()
         for s, cs, la, lo_, kn, co, date in zip(

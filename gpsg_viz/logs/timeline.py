@@ -28,10 +28,10 @@ import numpy as np
 
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log
+from gpsg_viz.units import GRAVITY_MS2, KMH_PER_SPEED_UNIT
 
-G_MS2 = 9.81  # m/s^2 per g, as in METHOD.md's integration rule
 # no accelerometer in a car reads 100 g: a larger value (in g or in m/s^2) is corrupt
-MAX_ACCEL = 100 * G_MS2
+MAX_ACCEL = 100 * GRAVITY_MS2
 GAP_FACTOR = 1.5  # a fix interval above this x the median is a GPS gap
 MAX_GAP_FIXES = 1_000_000  # invalid fixes inserted at most (guards against absurd times)
 # ... and at most this many per fix of the log, or MIN_GAP_BUDGET if more: one corrupt
@@ -41,7 +41,7 @@ MIN_GAP_BUDGET = 3600  # an hour of 1 Hz fixes
 MAX_OUTSIDE_S = 3600.0  # a sample further than this before the first fix or after the last
 # is corrupt (a flipped digit of its time): dropped with a diagnostic
 MAX_LINE_BYTES = 64 * 1024  # a longer line is measured and skipped, never held
-SPEED_TO_KMH = {"m/s": 3.6, "km/h": 1.0, "knots": 1.852, "mph": 1.609344}
+SPEED_TO_KMH = KMH_PER_SPEED_UNIT
 
 
 def iter_lines(

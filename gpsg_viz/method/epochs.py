@@ -7,8 +7,7 @@ from functools import cached_property
 
 import numpy as np
 
-GRAVITY_MS2 = 9.81  # the thesis's value: acceleration = counts * 9.81 / counts_per_g
-KMH_PER_MS = 3.6
+from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 
 @dataclass(frozen=True)

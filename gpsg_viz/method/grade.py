@@ -57,7 +57,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-KMH_PER_MS = 3.6
+from gpsg_viz.units import KMH_PER_MS
+
 MIN_POINT_SPACING_M = 1.0  # a fix joins the fit only this far past the last one that joined
 
 

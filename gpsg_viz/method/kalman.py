@@ -44,8 +44,9 @@ import numpy as np
 
 from gpsg_viz.config import MethodSpec
 from gpsg_viz.method.corrections import Event, SpeedMethod, Trace
-from gpsg_viz.method.epochs import GRAVITY_MS2, KMH_PER_MS, EpochInputs
+from gpsg_viz.method.epochs import EpochInputs
 from gpsg_viz.method.predict import Reference
+from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 
 @dataclass(frozen=True)

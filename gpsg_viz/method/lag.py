@@ -38,7 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-KMH_PER_MS = 3.6
+from gpsg_viz.units import KMH_PER_MS
+
 MIN_MOTION_KMH = 5.0  # GPS speed must span at least this much (max - min) to show motion
 MIN_PAIRS = 10  # fix intervals needed to correlate at all
 MAX_PAIR_GAP_S = 5.0  # consecutive valid fixes further apart than this are not compared

@@ -49,9 +49,8 @@ from gpsg_viz.method.lag import (
     candidate_lags,
     estimate_gps_lag,
 )
+from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
-KMH_PER_MS = 3.6
-GRAVITY_MS2 = 9.81  # the thesis's g; scales counts to m/s^2, the direction does not depend on it
 DEFAULT_MIN_CORRELATION = 0.5
 AXIS_LABEL_MAX_DEG = 10.0  # a vector within this of a sensor axis is labelled by that axis
 GRAVITY_RANGE_G = (0.75, 1.25)  # the mean reading must be about 1 g to hold gravity

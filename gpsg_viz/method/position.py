@@ -12,10 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.method.epochs import KMH_PER_MS
 from gpsg_viz.method.metrics import outage_intervals
-
-EARTH_RADIUS_M = 6_371_008.8  # WGS84 mean radius
+from gpsg_viz.units import EARTH_RADIUS_M, KMH_PER_MS
 
 
 def _wrap_lon_deg(lon_deg: np.ndarray) -> np.ndarray:

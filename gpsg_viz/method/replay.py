@@ -16,7 +16,6 @@ from gpsg_viz.logs.model import Log
 from gpsg_viz.method.bias import BiasEstimate, stationary_bias
 from gpsg_viz.method.corrections import Trace, VelocityDifference, make_method
 from gpsg_viz.method.epochs import (
-    GRAVITY_MS2,
     EpochInputs,
     epoch_sums,
     means_of,
@@ -41,6 +40,7 @@ from gpsg_viz.method.orientation import (
 from gpsg_viz.method.position import DeadReckoning, dead_reckon, track_course_deg
 from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns, plan_predictions
 from gpsg_viz.method.scoring import OutageScore, score_outages
+from gpsg_viz.units import GRAVITY_MS2
 
 MAX_GRADE_SIGMA = 0.005  # a grade estimate is applied only when known to 0.5 % (1 sigma)
 BACKFILL_MAX_M = 600.0  # the first confident grade stands for the start if it comes this soon
