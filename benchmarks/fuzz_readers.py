@@ -62,8 +62,8 @@ SUFFIX = {"thesis": ".log", "sim125": ".log", "csv": ".csv", "gnsslogger": ".txt
 
 
 def sources(folder: Path) -> dict[str, bytes]:
-    from gpsg_viz.logs.native_write import write_native_log
     from gpsg_viz.simulate import DriveParams, simulate_drive
+    from gpsg_viz.simulate.native_writer import write_native_log
 
     params = DriveParams(seed=11, duration_s=40.0, accel_hz=125)
     sim = folder / "sim125.log"

@@ -19,11 +19,11 @@ import numpy as np
 
 from gpsg_viz.config import ALL_METHODS, ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
-from gpsg_viz.logs.native_write import write_native_log
 from gpsg_viz.method.replay import replay
 from gpsg_viz.method.sweep import sweep, sweep_windows
 from gpsg_viz.report import ranking, text_table
 from gpsg_viz.simulate import DriveParams, simulate_drive
+from gpsg_viz.simulate.native_writer import write_native_log
 
 NO_PREDICTION = "mean@30s w/o pred."
 FIELDS = (

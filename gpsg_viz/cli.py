@@ -697,8 +697,8 @@ def simulate(
 
       gpsg-viz simulate hilly.log --grade hills --duration 600
     """
-    from gpsg_viz.logs.native_write import write_native_log, write_truth_csv
     from gpsg_viz.simulate import DriveParams, simulate_drive
+    from gpsg_viz.simulate.native_writer import write_native_log, write_truth_csv
 
     with _user_errors():
         try:

@@ -28,3 +28,15 @@ class LogFormatError(GpsgError):
 
 class ConfigError(GpsgError):
     """The options contradict the log (e.g. an outage outside it, a start past its end)."""
+
+
+class UsageError(GpsgError):
+    """An option that cannot be used: a bad value, or one the input's format does not take.
+
+    The CLI prints it as a usage error naming the option (exit 2), the same on every
+    format; `option` is the option as the user typed it (`--speed-unit`).
+    """
+
+    def __init__(self, message: str, option: str, path: Path | str | None = None):
+        self.option = option
+        super().__init__(message, path)

@@ -58,8 +58,8 @@ OUTCOMES: Counter[str] = Counter()  # "source exit N" -> runs
 @pytest.fixture(scope="session")
 def fuzz_sources(tmp_path_factory) -> dict[str, bytes]:
     """The valid logs the mutations start from; the 125 Hz native log is simulated once."""
-    from gpsg_viz.logs.native_write import write_native_log
     from gpsg_viz.simulate import DriveParams, simulate_drive
+    from gpsg_viz.simulate.native_writer import write_native_log
 
     params = DriveParams(seed=11, duration_s=40.0, accel_hz=125)
     sim = tmp_path_factory.mktemp("fuzz_sources") / "sim125.log"

@@ -38,8 +38,8 @@ pytestmark = pytest.mark.skipif(
 def big_log(tmp_path_factory) -> tuple[Path, float]:
     """A 40-minute drive at 125 Hz (~300k lines, ~7.7 MB), simulated once, and how many
     seconds an uninterrupted replay of it takes here (the moment "midway" is half of it)."""
-    from gpsg_viz.logs.native_write import write_native_log
     from gpsg_viz.simulate import DriveParams, simulate_drive
+    from gpsg_viz.simulate.native_writer import write_native_log
 
     params = DriveParams(seed=3, duration_s=2400.0, accel_hz=125)
     folder = tmp_path_factory.mktemp("big")

@@ -23,9 +23,9 @@ from hypothesis import strategies as st
 
 from gpsg_viz.errors import LogFormatError
 from gpsg_viz.logs import native, read_log
-from gpsg_viz.logs.native_write import nmea_checksum, write_native_log
 from gpsg_viz.logs.sentences import gacc_sentence
 from gpsg_viz.simulate import DriveParams, simulate_drive
+from gpsg_viz.simulate.native_writer import nmea_checksum, write_native_log
 
 
 def nmea(body: str) -> bytes:

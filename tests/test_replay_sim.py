@@ -11,9 +11,9 @@ import pytest
 
 from gpsg_viz.config import ReplayConfig, parse_outage
 from gpsg_viz.logs import read_log
-from gpsg_viz.logs.native_write import write_native_log
 from gpsg_viz.method.replay import replay
 from gpsg_viz.simulate import DriveParams, simulate_drive
+from gpsg_viz.simulate.native_writer import write_native_log
 
 OUTAGE_S = 74.0
 

@@ -11,9 +11,8 @@ import pynmea2
 import pytest
 
 from gpsg_viz.errors import GpsgError
-from gpsg_viz.logs import native_write
-from gpsg_viz.logs.native_write import nmea_checksum, write_native_log, write_truth_csv
-from gpsg_viz.simulate import (
+from gpsg_viz.simulate import native_writer as native_write
+from gpsg_viz.simulate.drive import (
     GRADE_PROFILES,
     DriveParams,
     GradeProfileError,
@@ -24,6 +23,7 @@ from gpsg_viz.simulate import (
     true_altitude_m,
     true_motion,
 )
+from gpsg_viz.simulate.native_writer import nmea_checksum, write_native_log, write_truth_csv
 
 G = 9.81
 SHIPPED_LOG = Path(__file__).resolve().parent.parent / "recordings" / "thesis_drive.log"

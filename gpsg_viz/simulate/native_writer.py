@@ -20,7 +20,7 @@ from typing import BinaryIO
 import numpy as np
 
 from gpsg_viz.atomic import atomic_output
-from gpsg_viz.simulate import DriveParams, SimulatedDrive
+from gpsg_viz.simulate.drive import DriveParams, SimulatedDrive
 from gpsg_viz.units import KMH_PER_KNOT, KMH_PER_MS
 
 _HEX = np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8)
