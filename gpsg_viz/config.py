@@ -4,54 +4,26 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from dataclasses import asdict, dataclass, field
 
+from gpsg_viz.method.base import MethodSpec
+from gpsg_viz.method.predict import PredictorParams
+from gpsg_viz.method.registry import SENSOR, make_method, parse_method
+
 DEFAULT_METHODS = ("vd:1", "vd:5", "vd:9", "ad")
-_METHOD_RE = re.compile(r"^(?P<kind>vd|ad)(?::(?P<threshold>[-+]?[0-9]*\.?[0-9]+))?$")
 ALL_METHODS = (*DEFAULT_METHODS, "kf", "hold")
 
-
-@dataclass(frozen=True)
-class MethodSpec:
-    """A correction method and its parameters, named as it appears in the recording (`vd9`)."""
-
-    kind: str  # "sensor", "vd", "ad", "kf" or "hold"
-    threshold_kmh: float = math.inf
-    ad_steady_counts: float = 1.0
-    ad_run_length: int = 3
-
-    @property
-    def name(self) -> str:
-        if self.kind in ("sensor", "kf", "hold"):
-            return self.kind
-        if self.kind == "ad":
-            return "ad" if self.threshold_kmh == 9.0 else f"ad{_number(self.threshold_kmh)}"
-        return f"vd{_number(self.threshold_kmh)}"
-
-
-def _number(value: float) -> str:
-    return f"{value:g}".replace(".", "_")
-
-
-SENSOR = MethodSpec(kind="sensor")
-
-
-def parse_method(text: str) -> MethodSpec:
-    """`vd:9` -> VD with T = 9 km/h; `ad` -> AD on VD(9); `ad:T` -> AD on VD(T); `kf`; `hold`."""
-    if text.strip().lower() in ("kf", "hold"):
-        return MethodSpec(kind=text.strip().lower())
-    match = _METHOD_RE.match(text.strip().lower())
-    if not match:
-        raise ValueError(f"method {text!r}: expected vd:T (T in km/h, e.g. vd:9), ad, kf or hold")
-    kind = match.group("kind")
-    threshold = match.group("threshold")
-    if kind == "vd" and threshold is None:
-        raise ValueError(f"method {text!r}: vd needs a threshold in km/h, e.g. vd:9")
-    value = 9.0 if threshold is None else float(threshold)
-    if not value > 0:
-        raise ValueError(f"method {text!r}: the threshold must be greater than 0 km/h")
-    return MethodSpec(kind=kind, threshold_kmh=value)
+__all__ = [  # the method layer's names a configuration is made of, re-exported here
+    "ALL_METHODS",
+    "DEFAULT_METHODS",
+    "SENSOR",
+    "MethodSpec",
+    "Outage",
+    "PredictorParams",
+    "ReplayConfig",
+    "parse_method",
+    "parse_outage",
+]
 
 
 @dataclass(frozen=True)
@@ -83,15 +55,6 @@ def parse_outage(text: str) -> Outage:
 
 
 @dataclass(frozen=True)
-class PredictorParams:
-    """Parameters of the least-squares turn detector and the reference-epoch choice (METHOD 7)."""
-
-    min_points: int = 4  # points in the growing set before a turn may be declared
-    min_departure_kmh: float = 3.0  # how far a new point must leave the set's line
-    ref_half_window: int = 1  # accelerations p-w..p+w are compared for the reference epoch
-
-
-@dataclass(frozen=True)
 class ReplayConfig:
     """Everything that decides a replay's result besides the log itself."""
 
@@ -120,6 +83,7 @@ class ReplayConfig:
     def to_dict(self) -> dict:
         data = asdict(self)
         data["methods"] = [m.name for m in self.all_methods]
+        data["method_params"] = {m.name: make_method(m).describe_params() for m in self.all_methods}
         return data
 
     def to_json(self) -> str:

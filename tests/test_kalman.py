@@ -7,16 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from gpsg_viz.config import SENSOR, MethodSpec, Outage, parse_method
+from gpsg_viz.config import SENSOR, Outage, parse_method
 from gpsg_viz.method.bias import stationary_bias
-from gpsg_viz.method.corrections import make_method
 from gpsg_viz.method.epochs import EpochInputs, outage_mask, shift_gps
 from gpsg_viz.method.kalman import KalmanParams, KalmanSpeed
 from gpsg_viz.method.metrics import outage_error
+from gpsg_viz.method.registry import make_method
 from gpsg_viz.simulate import DriveParams, simulate_drive
 
 NAN = math.nan
-KF = MethodSpec(kind="kf")
+KF = parse_method("kf")
 # with counts_per_g = 9.81 one count is exactly 1 m/s^2: easy hand arithmetic
 UNIT_CPG = 9.81
 # no process noise: the predict step adds nothing to the covariance
@@ -41,7 +41,7 @@ DEFAULTS = KalmanParams()
 
 
 def run(inputs, params=DEFAULTS):
-    return KalmanSpeed(KF, params).run(inputs)
+    return KalmanSpeed(KalmanSpeed.spec(params)).run(inputs)
 
 
 def test_one_step_equals_hand_computed_kalman_step():
@@ -60,7 +60,7 @@ def test_one_step_equals_hand_computed_kalman_step():
     np.testing.assert_allclose(trace.extras["speed_var_kmh2"], [12.96, 8.64])
     np.testing.assert_allclose(trace.extras["innovation_kmh"], [NAN, 3.6])
     assert trace.events == ()
-    assert trace.method == KF.name
+    assert trace.method == KalmanSpeed.spec(NOISELESS).name
 
 
 def test_predict_only_uses_dt_and_bias():

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from gpsg_viz.config import SENSOR, Outage, parse_method, parse_outage
+from gpsg_viz.method.base import Event, SpeedMethod
 from gpsg_viz.method.bias import stationary_bias
-from gpsg_viz.method.corrections import Event, SpeedMethod, make_method
 from gpsg_viz.method.epochs import EpochInputs, outage_mask, shift_gps
 from gpsg_viz.method.metrics import outage_error, outage_intervals
 from gpsg_viz.method.predict import ad_counter
+from gpsg_viz.method.registry import make_method
 
 NAN = math.nan
 # km/h gained per count per second at 1 g = 64 counts: 9.81 / 64 * 3.6 = 0.5518125
@@ -382,7 +383,7 @@ def test_stationary_bias_short_window_falls_back_to_zero():
 )
 def test_parse_method(text, name, kind, threshold):
     spec = parse_method(text)
-    assert (spec.name, spec.kind, spec.threshold_kmh) == (name, kind, threshold)
+    assert (spec.name, spec.kind, spec.params.threshold_kmh) == (name, kind, threshold)
 
 
 @pytest.mark.parametrize("text", ["vd", "vd:-1", "vd:0", "xx", "", "vd:9:1", "vd:abc", "ad:"])

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from gpsg_viz.config import PredictorParams, parse_method
-from gpsg_viz.method.corrections import make_method
 from gpsg_viz.method.epochs import EpochInputs
 from gpsg_viz.method.predict import (
     Reference,
@@ -17,6 +16,7 @@ from gpsg_viz.method.predict import (
     plan_predictions,
     virtual_sog,
 )
+from gpsg_viz.method.registry import make_method
 
 NAN = math.nan
 UNIT_CPG = 9.81 * 3.6  # one count for one second adds 1 km/h

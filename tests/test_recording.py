@@ -11,7 +11,7 @@ import pytest
 import rrd
 from conftest import SAMPLE, rerun_cli, run_cli
 
-from gpsg_viz.config import ReplayConfig, parse_outage
+from gpsg_viz.config import ReplayConfig, parse_method, parse_outage
 from gpsg_viz.logs import read_log
 from gpsg_viz.method.replay import replay
 
@@ -294,3 +294,25 @@ def test_a_recording_rerun_cannot_start_is_one_clear_error(tmp_path, monkeypatch
     (line,) = result.stderr.strip().splitlines()
     assert line.startswith(f"gpsg-viz: error: {out}: Rerun cannot write the recording")
     assert "No space left on device" in line and not list(tmp_path.iterdir())
+
+
+def test_filter_gate_events_are_not_drawn_as_virtual_sog(tmp_path):
+    """A gated GPS speed is marked at its own value under /speed/kf/gated, a gate override
+    as a reset under /speed/kf/corrections; neither is a "virtual SOG" (/speed/kf/predicted),
+    which only the thesis's predictions inside an outage set."""
+    out = tmp_path / "kf.rrd"
+    result = run_cli("replay", SAMPLE, "--gps-lag", "0", "--method", "kf", "--save", out, "-q")
+    assert result.exit_code == 0, result.output
+    expected = replay(read_log(SAMPLE), ReplayConfig(methods=(parse_method("kf"),)))
+    events = expected.methods["kf"].trace.events
+    gated = sorted(e.epoch for e in events if e.kind == "gated")
+    overridden = sorted(e.epoch for e in events if e.kind == "gate_override")
+    assert gated and overridden  # GPS 5 s late: the filter rejects and then restarts
+    found = rrd.entities(out)
+    assert "/speed/kf/predicted" not in found
+    epochs, values = rrd.scalars(out, "/speed/kf/gated")
+    assert epochs.tolist() == gated
+    by_epoch = {e.epoch: e.gps_kmh for e in events if e.kind == "gated"}
+    np.testing.assert_allclose(values, [by_epoch[k] for k in gated])
+    epochs, _ = rrd.scalars(out, "/speed/kf/corrections")
+    assert epochs.tolist() == overridden

@@ -4,10 +4,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
+
+
+class EpochLists(NamedTuple):
+    """The per-epoch inputs as Python lists, for the methods' per-epoch loops.
+
+    Indexing a list is several times cheaper than indexing a numpy array one
+    element at a time; converted once per inputs, shared by every method.
+    """
+
+    time_s: list[float]
+    accel_counts: list[float]
+    gps_seen_kmh: list[float]
+    speed_step_kmh: list[float]
 
 
 @dataclass(frozen=True)
@@ -35,6 +49,15 @@ class EpochInputs:
     def gps_seen_kmh(self) -> np.ndarray:
         """The GPS speed as the methods see it: NaN inside outages."""
         return np.where(self.outage, np.nan, self.gps_kmh)
+
+    @cached_property
+    def lists(self) -> EpochLists:
+        return EpochLists(
+            self.time_s.tolist(),
+            self.accel_counts.tolist(),
+            self.gps_seen_kmh.tolist(),
+            self.speed_step_kmh.tolist(),
+        )
 
     @cached_property
     def speed_step_kmh(self) -> np.ndarray:

@@ -26,6 +26,8 @@ that was wrong) cannot lock itself out of GPS, nor learn a false bias. An epoch
 without accelerometer samples (a[k] NaN) has no input: the speed is held, as in
 the other methods, and only the process noise is added. The filter does not
 use the thesis's predicted points (section 7): `plan` is accepted and ignored.
+Its state between epochs is x, P and the count of GPS speeds rejected in a row
+(`KalmanState`), so a run resumes from any epoch.
 
 Why numpy and not filterpy: a 2-state filter is a dozen lines of 2x2 algebra,
 written here so every step can be checked by hand against the tests. filterpy
@@ -38,14 +40,26 @@ dated 2026-10-26, so "unmaintained since 2018" no longer holds as such.)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import ClassVar
 
 import numpy as np
 
-from gpsg_viz.config import MethodSpec
-from gpsg_viz.method.corrections import Event, SpeedMethod, Trace
+from gpsg_viz.method.base import (
+    RESET_MARKER,
+    Event,
+    EventKind,
+    Marker,
+    MethodSpec,
+    Run,
+    Series,
+    SpeedMethod,
+    declare_kinds,
+    number_name,
+    parse_params,
+)
 from gpsg_viz.method.epochs import EpochInputs
-from gpsg_viz.method.predict import Reference
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 
@@ -109,41 +123,113 @@ class KalmanParams:
             raise ValueError(f"gate_sigma must be > 0 (math.inf: no gate), got {self.gate_sigma}")
 
 
+_HEAD = "epoch %d (t=%.1f s) "
+_GATED_TEXT = (
+    _HEAD + "KF gated: |gps-v| = |%.2f-%.2f| = %.2f > %.2f km/h -> GPS rejected, v stays %.2f km/h"
+)
+_OVERRIDE_TEXT = _HEAD + "KF gate override after repeated rejections -> v := gps %.2f km/h"
+
+
+def _describe_gated(e: Event) -> str:
+    before, gps = e.speed_before_kmh, e.gps_kmh
+    return _GATED_TEXT % (
+        e.epoch,
+        e.time_s,
+        gps,
+        before,
+        abs(before - gps),
+        e.threshold_kmh,
+        e.speed_after_kmh,
+    )
+
+
+def _describe_override(e: Event) -> str:
+    return _OVERRIDE_TEXT % (e.epoch, e.time_s, e.gps_kmh)
+
+
+# a rejected GPS speed is marked at its own value, apart from the filter's speed
+GATED = EventKind(
+    "gated",
+    "INFO",
+    Marker("gated", "GPS rejected by the gate", "cross", 6.0, "gps_kmh"),
+    _describe_gated,
+)
+# the restart from GPS is a reset like VD's, drawn with the same marker
+GATE_OVERRIDE = EventKind("gate_override", "INFO", RESET_MARKER, _describe_override)
+
+
+@dataclass
+class KalmanState:
+    """The filter between two epochs: state x = [v m/s, b counts], covariance P, and
+    the number of GPS speeds rejected in a row."""
+
+    x: np.ndarray
+    cov: np.ndarray
+    gated_run: int = 0
+
+
 class KalmanSpeed(SpeedMethod):
     """Speed and accelerometer bias by a linear Kalman filter (accelerometer in, GPS speed out)."""
 
-    def __init__(self, spec: MethodSpec, params: KalmanParams = KalmanParams()):
-        super().__init__(spec)
-        self.params = params
+    kind = "kf"
+    description = "Kalman filter"
+    params_type = KalmanParams
+    event_kinds = declare_kinds(GATED, GATE_OVERRIDE)
+    series: ClassVar[Mapping[str, Series]] = {
+        "bias_counts": Series("bias", "bias estimate, counts"),
+        "speed_var_kmh2": Series("speed_var", "speed variance, (km/h)^2"),
+        "innovation_kmh": Series("innovation", "GPS innovation, km/h"),
+    }
 
-    def run(self, inputs: EpochInputs, plan: dict[int, Reference] | None = None) -> Trace:
-        """Filter over the used epochs; NaN before the start. `plan` is ignored."""
-        del plan  # the filter does not use the thesis's predicted correction points
-        p = self.params
+    @classmethod
+    def name_of(cls, params: KalmanParams) -> str:
+        """`kf`, or with the parameters that differ from the defaults: `kf_gate_sigma4`."""
+        changed = [
+            f"{f.name}{number_name(getattr(params, f.name))}"
+            for f in fields(KalmanParams)
+            if getattr(params, f.name) != f.default
+        ]
+        return "_".join(["kf", *changed])
+
+    @classmethod
+    def parse(cls, argument: str | None) -> MethodSpec:
+        """`kf`, or `kf:NAME=VALUE,...` with KalmanParams' field names."""
+        return cls.spec(parse_params(KalmanParams, argument))
+
+    def start(self, inputs: EpochInputs) -> Run:
         n, s = inputs.n, inputs.start
-        speed = np.full(n, np.nan)  # km/h, posterior
-        bias = np.full(n, np.nan)  # counts, posterior
-        speed_var = np.full(n, np.nan)  # (km/h)^2, posterior
-        innovation = np.full(n, np.nan)  # km/h, where a GPS speed was applied
-        events: list[Event] = []
+        nan = [math.nan] * n
+        run = Run(s, None, list(nan), list(nan))
+        run.extras = {key: list(nan) for key in self.series}
         if s >= n:
-            return self._trace(speed, events, bias, speed_var, innovation)
+            return run
+        p = self.params
+        gps_s = float(inputs.gps_seen_kmh[s]) / KMH_PER_MS
+        have_gps = math.isfinite(gps_s)
+        sigma_v0 = p.initial_speed_sigma_kmh if have_gps else p.initial_speed_unknown_sigma_kmh
+        x = np.array([gps_s if have_gps else 0.0, inputs.bias_counts])
+        cov = np.diag([(sigma_v0 / KMH_PER_MS) ** 2, p.initial_bias_sigma_counts**2])
+        run.state = KalmanState(x, cov)
+        self._record(run, s)
+        return run
 
+    def advance(self, run: Run, inputs: EpochInputs, plan: Mapping, stop: int) -> None:
+        """Filter over epochs run.epoch + 1 .. stop - 1. `plan` is ignored."""
+        del plan  # the filter does not use the thesis's predicted correction points
+        if run.state is None:
+            return
+        p = self.params
         c = GRAVITY_MS2 / inputs.counts_per_g  # m/s^2 per count
         gps = inputs.gps_seen_kmh / KMH_PER_MS  # m/s, NaN inside outages
         accel = inputs.accel_counts
         time_s = inputs.time_s
         r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
         h = np.array([1.0, 0.0])
+        state = run.state
+        x, cov, gated_run = state.x, state.cov, state.gated_run
+        innovation = run.extras["innovation_kmh"]
 
-        have_gps = bool(np.isfinite(gps[s]))
-        sigma_v0 = p.initial_speed_sigma_kmh if have_gps else p.initial_speed_unknown_sigma_kmh
-        x = np.array([gps[s] if have_gps else 0.0, inputs.bias_counts])
-        cov = np.diag([(sigma_v0 / KMH_PER_MS) ** 2, p.initial_bias_sigma_counts**2])
-        self._record(s, x, cov, speed, bias, speed_var)
-        gated_run = 0  # GPS speeds rejected in a row
-
-        for k in range(s + 1, n):
+        for k in range(run.epoch + 1, stop):
             dt = float(time_s[k] - time_s[k - 1])
             # predict: v += (a - b) * c * dt; without a sample there is no input
             if np.isfinite(accel[k]):
@@ -184,7 +270,7 @@ class KalmanSpeed(SpeedMethod):
                     cov = i_kh @ cov @ i_kh.T + np.outer(gain, gain) * r
                     innovation[k] = y * KMH_PER_MS
                 if kind is not None:
-                    events.append(
+                    run.events.append(
                         Event(
                             k,
                             float(time_s[k]),
@@ -196,24 +282,13 @@ class KalmanSpeed(SpeedMethod):
                             threshold_kmh=gate * KMH_PER_MS,
                         )
                     )
-            self._record(k, x, cov, speed, bias, speed_var)
-
-        return self._trace(speed, events, bias, speed_var, innovation)
+            state.x, state.cov, state.gated_run = x, cov, gated_run
+            self._record(run, k)
+        run.epoch = max(run.epoch, stop - 1)
 
     @staticmethod
-    def _record(k, x, cov, speed, bias, speed_var) -> None:
-        speed[k] = x[0] * KMH_PER_MS
-        bias[k] = x[1]
-        speed_var[k] = cov[0, 0] * KMH_PER_MS**2
-
-    def _trace(self, speed, events, bias, speed_var, innovation) -> Trace:
-        return Trace(
-            method=self.name,
-            speed_kmh=speed,
-            events=tuple(events),
-            extras={
-                "bias_counts": bias,
-                "speed_var_kmh2": speed_var,
-                "innovation_kmh": innovation,
-            },
-        )
+    def _record(run: Run, k: int) -> None:
+        x, cov = run.state.x, run.state.cov
+        run.speed_kmh[k] = run.before_kmh[k] = float(x[0] * KMH_PER_MS)
+        run.extras["bias_counts"][k] = float(x[1])
+        run.extras["speed_var_kmh2"][k] = float(cov[0, 0] * KMH_PER_MS**2)

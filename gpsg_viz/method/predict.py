@@ -26,7 +26,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.config import PredictorParams
+
+@dataclass(frozen=True)
+class PredictorParams:
+    """Parameters of the least-squares turn detector and the reference-epoch choice (METHOD 7)."""
+
+    min_points: int = 4  # points in the growing set before a turn may be declared
+    min_departure_kmh: float = 3.0  # how far a new point must leave the set's line
+    ref_half_window: int = 1  # accelerations p-w..p+w are compared for the reference epoch
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ import numpy as np
 from gpsg_viz.config import ReplayConfig
 from gpsg_viz.errors import ConfigError
 from gpsg_viz.logs.model import Log
+from gpsg_viz.method.base import PlanContext, Trace
 from gpsg_viz.method.bias import BiasEstimate, stationary_bias
-from gpsg_viz.method.corrections import Trace, VelocityDifference, make_method
 from gpsg_viz.method.epochs import (
     EpochInputs,
     epoch_sums,
@@ -38,7 +38,8 @@ from gpsg_viz.method.orientation import (
     project,
 )
 from gpsg_viz.method.position import DeadReckoning, dead_reckon, track_course_deg
-from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns, plan_predictions
+from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns
+from gpsg_viz.method.registry import make_method
 from gpsg_viz.method.scoring import OutageScore, score_outages
 from gpsg_viz.units import GRAVITY_MS2
 
@@ -306,20 +307,11 @@ def replay(log: Log, config: ReplayConfig) -> Replay:
     has_outage = bool(inputs.outage.any())
 
     track = FixTrack.shifted(log, prepared.gps_lag_s)
+    context = PlanContext(inputs, ls, config.predictor)
     results: dict[str, MethodResult] = {}
     for spec in config.all_methods:
         method = make_method(spec)
-        plan: dict[int, Reference] = {}
-        if has_outage and isinstance(method, VelocityDifference):
-            plan = plan_predictions(
-                inputs.accel_counts,
-                inputs.gps_seen_kmh,
-                inputs.outage,
-                inputs.start,
-                ls.turns,
-                method.ad_fires(inputs),
-                config.predictor,
-            )
+        plan = method.plan(context) if has_outage else {}
         bare = sensor if spec == config.all_methods[0] else method.run(inputs)
         predicted = method.run(inputs, plan) if plan and config.predict else bare
         results[spec.name] = _score(track, inputs, predicted, bare, plan)

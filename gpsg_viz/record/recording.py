@@ -16,21 +16,16 @@ import rerun as rr
 from gpsg_viz import __version__
 from gpsg_viz.atomic import atomic_output
 from gpsg_viz.errors import GpsgError
-from gpsg_viz.handover import short_switch_interval
 from gpsg_viz.logs.model import AXES, AccelSamples, Log
+from gpsg_viz.method.base import SpeedMethod
+from gpsg_viz.method.registry import make_method
 from gpsg_viz.method.replay import Replay
 from gpsg_viz.method.sweep import SweepResult
-from gpsg_viz.record import styles
+from gpsg_viz.record import paths, styles
 from gpsg_viz.record.blueprint import replay_blueprint
 from gpsg_viz.report import forward_json, lag_json, markdown_table
 
 APP_ID = "gpsg-viz"
-# a method's internal series (Trace.extras) -> entity name under /<method>/ and legend label
-EXTRA_SERIES = {
-    "bias_counts": ("bias", "bias estimate, counts"),
-    "speed_var_kmh2": ("speed_var", "speed variance, (km/h)^2"),
-    "innovation_kmh": ("innovation", "GPS innovation, km/h"),
-}
 BLOCK_ROWS = 100_000  # Rerun writes fastest in columns of about this many rows
 # how a whole .rrd ends: the file sink writes its footer last, and (Rerun 0.41) the footer
 # closes with this magic and a u32 (tested against rerun_bindings.check_for_rrd_footer)
@@ -112,7 +107,7 @@ def record_samples(
     columns, so that it never holds more than those in memory.
     """
     rec.log(
-        "accel/raw",
+        paths.ACCEL_RAW,
         rr.SeriesLines(
             names=[f"raw {a}" for a in AXES],
             colors=list(styles.AXES),
@@ -123,7 +118,7 @@ def record_samples(
     )
     for number, block in enumerate(accel.blocks(BLOCK_ROWS), start=1):
         rec.send_columns(
-            "accel/raw",
+            paths.ACCEL_RAW,
             indexes=[rr.TimeColumn("time", duration=block.time_s)],
             columns=_rows_of(block.counts),
         )
@@ -134,34 +129,36 @@ def record_samples(
 def record_log(w: _Writer, log: Log, replay: Replay) -> None:
     """GPS speed (as used, withheld, as reported), outage flag and the map track."""
     inputs = replay.inputs
-    w.line("speed/gps", "GPS (lag-compensated)" if replay.gps_lag_s else "GPS", styles.GPS, 2.5)
-    w.epoch_series("speed/gps", inputs.gps_seen_kmh)
-    w.line("speed/gps_withheld", "GPS (withheld)", styles.GPS_WITHHELD, 2.5)
-    w.epoch_series("speed/gps_withheld", np.where(inputs.outage, inputs.gps_kmh, np.nan))
+    w.line(paths.SPEED_GPS, "GPS (lag-compensated)" if replay.gps_lag_s else "GPS", styles.GPS, 2.5)
+    w.epoch_series(paths.SPEED_GPS, inputs.gps_seen_kmh)
+    w.line(paths.SPEED_GPS_WITHHELD, "GPS (withheld)", styles.GPS_WITHHELD, 2.5)
+    w.epoch_series(paths.SPEED_GPS_WITHHELD, np.where(inputs.outage, inputs.gps_kmh, np.nan))
     if replay.gps_lag_s != 0:
         w.line(
-            "speed/gps_reported",
+            paths.SPEED_GPS_REPORTED,
             f"GPS as reported ({replay.gps_lag_s:.2f} s late)",
             styles.GPS_REPORTED,
             1.0,
         )
-        w.epoch_series("speed/gps_reported", np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan))
-    w.line("outage", "GPS withheld (1 = yes)", styles.OUTAGE, 2.0)
-    w.epoch_series("outage", inputs.outage.astype(np.float64))
+        w.epoch_series(
+            paths.SPEED_GPS_REPORTED, np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan)
+        )
+    w.line(paths.OUTAGE, "GPS withheld (1 = yes)", styles.OUTAGE, 2.0)
+    w.epoch_series(paths.OUTAGE, inputs.outage.astype(np.float64))
 
     fixes = log.fixes
     located = np.flatnonzero(np.isfinite(fixes.lat_deg) & np.isfinite(fixes.lon_deg))
     if located.size:
         lat_lon = np.column_stack([fixes.lat_deg[located], fixes.lon_deg[located]])
         w.rec.log(
-            "map/gps/track",
+            paths.MAP_GPS_TRACK,
             rr.GeoLineStrings(
                 lat_lon=[lat_lon], colors=[styles.GPS_WITHHELD], radii=[rr.Radius.ui_points(2.0)]
             ),
             static=True,
         )
         w.rec.send_columns(
-            "map/gps",
+            paths.MAP_GPS,
             indexes=w._indexes(located),
             columns=rr.GeoPoints.columns(
                 positions=lat_lon,
@@ -175,23 +172,23 @@ def record_method(w: _Writer, replay: Replay) -> None:
     """Forward acceleration, AD counter, LS traces, and each method's speed, markers, events."""
     inputs = replay.inputs
     used = np.arange(inputs.n) >= inputs.start
-    w.line("accel/forward", "forward - bias (epoch mean)", styles.FORWARD, 2.0)
+    w.line(paths.ACCEL_FORWARD, "forward - bias (epoch mean)", styles.FORWARD, 2.0)
     w.epoch_series(
-        "accel/forward", np.where(used, inputs.accel_counts - inputs.bias_counts, np.nan)
+        paths.ACCEL_FORWARD, np.where(used, inputs.accel_counts - inputs.bias_counts, np.nan)
     )
-    w.line("ad/count", "AD steady counter", styles.AD_COUNT, 1.0)
-    w.epoch_series("ad/count", np.where(used, replay.ad_count.astype(np.float64), np.nan))
+    w.line(paths.AD_COUNT, "AD steady counter", styles.AD_COUNT, 1.0)
+    w.epoch_series(paths.AD_COUNT, np.where(used, replay.ad_count.astype(np.float64), np.nan))
 
     ls = replay.ls
-    w.line("ls/slope", "slope m_k, km/h/s", styles.SLOPE, 1.5)
-    w.epoch_series("ls/slope", ls.slope_kmh_s)
-    w.line("ls/slope_diff", "slope diff d_k, km/h/s", styles.SLOPE_DIFF, 1.5)
-    w.epoch_series("ls/slope_diff", ls.slope_diff_kmh_s)
-    w.line("ls/departure", "departure r_k, km/h", styles.DEPARTURE, 1.5)
-    w.epoch_series("ls/departure", ls.departure_kmh)
+    w.line(paths.LS_SLOPE, "slope m_k, km/h/s", styles.SLOPE, 1.5)
+    w.epoch_series(paths.LS_SLOPE, ls.slope_kmh_s)
+    w.line(paths.LS_SLOPE_DIFF, "slope diff d_k, km/h/s", styles.SLOPE_DIFF, 1.5)
+    w.epoch_series(paths.LS_SLOPE_DIFF, ls.slope_diff_kmh_s)
+    w.line(paths.LS_DEPARTURE, "departure r_k, km/h", styles.DEPARTURE, 1.5)
+    w.epoch_series(paths.LS_DEPARTURE, ls.departure_kmh)
     limit = replay.config.predictor.min_departure_kmh
     w.line(
-        "ls/threshold",
+        paths.LS_THRESHOLD,
         ["turn threshold, km/h", "-turn threshold, km/h"],
         [styles.THRESHOLD] * 2,
         1.0,
@@ -199,41 +196,54 @@ def record_method(w: _Writer, replay: Replay) -> None:
     rows = np.flatnonzero(used)
     if rows.size:
         w.rec.send_columns(
-            "ls/threshold",
+            paths.LS_THRESHOLD,
             indexes=w._indexes(rows),
             columns=_rows_of(np.tile([limit, -limit], (rows.size, 1))),
         )
-    w.points("ls/predicted", "turn (predicted point)", styles.TURN, "diamond", 8.0)
+    w.points(paths.LS_PREDICTED, "turn (predicted point)", styles.TURN, "diamond", 8.0)
     turns = np.zeros(inputs.n, dtype=bool)
     turns[list(ls.turns)] = True
-    w.epoch_series("ls/predicted", np.where(turns, ls.departure_kmh, np.nan))
+    w.epoch_series(paths.LS_PREDICTED, np.where(turns, ls.departure_kmh, np.nan))
 
-    for name, result in replay.methods.items():
-        trace = result.trace
-        color = styles.method_color(name)
-        w.line(f"speed/{name}", styles.method_label(name), color, 1.5)
-        w.epoch_series(f"speed/{name}", trace.speed_kmh)
-        corrected = np.full(inputs.n, np.nan)
-        predicted = np.full(inputs.n, np.nan)
+    for method in methods_of(replay):
+        record_speed_method(w, method, replay)
+
+
+def methods_of(replay: Replay) -> list[SpeedMethod]:
+    """The method objects of a replay, in its order: the recorder asks them how to draw."""
+    return [make_method(spec) for spec in replay.config.all_methods]
+
+
+def record_speed_method(w: _Writer, method: SpeedMethod, replay: Replay) -> None:
+    """One method's speed, its markers, its internal series and its decisions' log."""
+    name = method.name
+    result = replay.methods[name]
+    trace = result.trace
+    color = styles.method_color(name)
+    w.line(paths.speed(name), method.legend_label, color, 1.5)
+    w.epoch_series(paths.speed(name), trace.speed_kmh)
+    kinds = method.event_kinds
+    for number, marker in enumerate(method.markers()):
+        # the reset marker's styles always, so the entity exists even when none fired
+        if number and not (trace.events or result.plan):
+            continue
+        values = np.full(replay.inputs.n, np.nan)
         for event in trace.events:
-            target = corrected if event.kind == "correction" else predicted
-            target[event.epoch] = event.speed_after_kmh
-        # styles always, so each method's marker entities exist even when none fired
-        w.points(f"speed/{name}/corrections", f"{name} correction", color, "circle", 4.0)
-        w.epoch_series(f"speed/{name}/corrections", corrected)
-        if trace.events or result.plan:
-            w.points(f"speed/{name}/predicted", f"{name} virtual SOG", color, "diamond", 8.0)
-            w.epoch_series(f"speed/{name}/predicted", predicted)
-        for key, values in trace.extras.items():
-            entity, label = EXTRA_SERIES.get(key, (key, key))
-            w.line(f"{name}/{entity}", f"{name} {label}", color, 1.5)
-            w.epoch_series(f"{name}/{entity}", values)
-        w.epoch_text(
-            f"events/{name}",
-            [e.epoch for e in trace.events],
-            [f"[{name}] {e.describe()}" for e in trace.events],
-            ["WARN" if e.kind == "prediction" else "INFO" for e in trace.events],
-        )
+            if kinds[event.kind].marker == marker:
+                values[event.epoch] = getattr(event, marker.value_field)
+        path = paths.marker(name, marker.entity)
+        w.points(path, f"{name} {marker.label}", color, marker.shape, marker.size)
+        w.epoch_series(path, values)
+    for key, values in trace.extras.items():
+        series = method.series[key]
+        w.line(paths.series(name, series.entity), f"{name} {series.label}", color, 1.5)
+        w.epoch_series(paths.series(name, series.entity), values)
+    w.epoch_text(
+        paths.events(name),
+        [e.epoch for e in trace.events],
+        [f"[{name}] {e.describe()}" for e in trace.events],
+        [kinds[e.kind].level for e in trace.events],
+    )
 
 
 def record_calibration(w: _Writer, replay: Replay) -> None:
@@ -245,19 +255,19 @@ def record_calibration(w: _Writer, replay: Replay) -> None:
     lag = replay.lag
     if lag is not None:
         w.rec.log(
-            "calibration/lag",
+            paths.CALIBRATION_LAG,
             rr.BarChart(lag.correlation, abscissa=lag.lags_s, color=styles.SLOPE),
             static=True,
         )
     w.rec.log(
-        "calibration/lag/chosen",
+        paths.CALIBRATION_LAG_CHOSEN,
         rr.AnyValues(**{k: v for k, v in lag_json(replay).items() if v is not None}),
         static=True,
     )
     if replay.grade is not None:
         grade = replay.grade
         w.line(
-            "calibration/grade",
+            paths.CALIBRATION_GRADE,
             ["grade, %", "grade - 1 sigma, %", "grade + 1 sigma, %"],
             [styles.SLOPE, styles.THRESHOLD, styles.THRESHOLD],
             1.5,
@@ -275,14 +285,14 @@ def record_calibration(w: _Writer, replay: Replay) -> None:
                 * 100.0
             )
             w.rec.send_columns(
-                "calibration/grade",
+                paths.CALIBRATION_GRADE,
                 indexes=w._indexes(rows),
                 columns=_rows_of(band),
             )
     forward = forward_json(replay)
     forward["vector"] = ",".join(f"{c:.4f}" for c in forward["vector"])
     w.rec.log(
-        "calibration/forward",
+        paths.CALIBRATION_FORWARD,
         rr.AnyValues(**{k: v for k, v in forward.items() if v is not None}),
         static=True,
     )
@@ -302,7 +312,7 @@ def record_dead_reckoning(w: _Writer, replay: Replay) -> None:
         lat_lon = np.column_stack([position.lat_deg[rows], position.lon_deg[rows]])
         color = styles.method_color(name)
         w.rec.send_columns(
-            f"map/dead_reckoning/{name}",
+            paths.dead_reckoning(name),
             indexes=w._indexes(rows),
             columns=rr.GeoPoints.columns(
                 positions=lat_lon,
@@ -310,14 +320,14 @@ def record_dead_reckoning(w: _Writer, replay: Replay) -> None:
                 radii=[rr.Radius.ui_points(4.0)] * rows.size,
             ),
         )
-        w.epoch_series(f"position_error/{name}", position.error_m)
-        w.line(f"position_error/{name}", f"{name} position error, m", color, 1.5)
+        w.epoch_series(paths.position_error(name), position.error_m)
+        w.line(paths.position_error(name), f"{name} position error, m", color, 1.5)
 
 
 def record_documents(w: _Writer, log: Log, replay: Replay, swept: SweepResult | None) -> None:
     """The metrics table and what the reader skipped, as static documents."""
     w.rec.log(
-        "metrics",
+        paths.METRICS,
         rr.TextDocument(markdown_table(replay, swept), media_type="text/markdown"),
         static=True,
     )
@@ -325,7 +335,9 @@ def record_documents(w: _Writer, log: Log, replay: Replay, swept: SweepResult | 
     lines += [f"- line {d.line}: {d.reason}" for d in log.diagnostics[:50]]
     lines += [f"- {warning}" for warning in replay.warnings]
     w.rec.log(
-        "diagnostics", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True
+        paths.DIAGNOSTICS,
+        rr.TextDocument("\n".join(lines), media_type="text/markdown"),
+        static=True,
     )
 
 
@@ -363,8 +375,7 @@ class Recording:
 
         def send() -> None:
             try:
-                with short_switch_interval():  # its Rerun calls wait less for the GIL
-                    record_samples(self.rec, self.log.accel, SAMPLE_FLUSH_BLOCKS)
+                record_samples(self.rec, self.log.accel, SAMPLE_FLUSH_BLOCKS)
             except BaseException as exc:  # handed to the thread that waits for it
                 self._sender_error = exc
 
@@ -388,8 +399,9 @@ class Recording:
         record_calibration(writer, replay)
         record_dead_reckoning(writer, replay)
         record_documents(writer, self.log, replay, swept)
+        series_methods = [m.name for m in methods_of(replay) if m.series]
         self.rec.send_blueprint(
-            replay_blueprint(*_extent(replay)), make_active=False, make_default=True
+            replay_blueprint(*_extent(replay), series_methods), make_active=False, make_default=True
         )
         self.complete = True
 

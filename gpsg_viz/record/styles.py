@@ -42,18 +42,3 @@ def method_color(name: str) -> Rgb:
     if name in METHOD_COLORS:
         return METHOD_COLORS[name]
     return _FALLBACK[zlib.crc32(name.encode()) % len(_FALLBACK)]
-
-
-def method_label(name: str) -> str:
-    """A legend label that says what the method is."""
-    if name == "sensor":
-        return "sensor (uncorrected)"
-    if name == "hold":
-        return "hold (last GPS speed)"
-    if name == "kf":
-        return "kf (Kalman filter)"
-    if name.startswith("vd"):
-        return f"{name} (VD, T={name[2:].replace('_', '.')} km/h)"
-    if name.startswith("ad"):
-        return f"{name} (AD on VD, T={name[2:].replace('_', '.') or '9'} km/h)"
-    return name

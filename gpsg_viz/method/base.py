@@ -1,0 +1,309 @@
+"""The one interface every speed method shares, in the manner of scikit-learn's estimators.
+
+A method is built from its parameters (a frozen dataclass, `spec.params`) and
+computes nothing at construction. `start(inputs)` gives a `Run` at the first used
+epoch; `advance(run, inputs, plan, stop)` steps it up to epoch `stop - 1`. A `Run`
+holds the method's whole state and what it has produced so far, so it copies and
+pickles: a replay can be snapshotted at any epoch and resumed from the copy, and
+the result equals an uninterrupted run (tests/test_method_contract.py holds every
+registered method to this). `run(inputs, plan)` is the two calls in one.
+
+Each method declares its event kinds (`EventKind`: name, level, how the event
+is drawn, the text that describes it) and its internal series (`Series`), so the
+recorder and the reports ask the method, never its class.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any, ClassVar, NamedTuple
+
+import numpy as np
+
+from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.predict import LsTrace, Reference
+
+
+class Event(NamedTuple):
+    """One decision of a method at one epoch, with its evidence.
+
+    A NamedTuple rather than a frozen dataclass: a day at 1 Hz makes ~100k of
+    them, and a frozen dataclass takes ~2 us to build (one `object.__setattr__`
+    per field), this ~0.6 us.
+    """
+
+    epoch: int
+    time_s: float
+    kind: str  # a name its method declares in `event_kinds` ("correction", "gated", ...)
+    rules: tuple[str, ...]  # "VD", "AD", "LS", "KF"
+    speed_before_kmh: float
+    speed_after_kmh: float
+    gps_kmh: float = math.nan
+    threshold_kmh: float = math.nan
+    accel_step_counts: float = math.nan  # |a[k] - a[k-1]|, for AD
+    reference_epoch: int = -1
+    reference_distance_counts: float = math.nan
+    offset_kmh: float = math.nan  # v_mode[r] - v_gps[r]
+
+    @property
+    def difference_kmh(self) -> float:
+        return self.speed_before_kmh - self.gps_kmh
+
+    def describe(self) -> str:
+        """A line for the event log, with the numbers that made the decision."""
+        return EVENT_KINDS[self.kind].describe(self)
+
+
+class Marker(NamedTuple):
+    """How the events of one kind are drawn on the speed view.
+
+    `entity` is the path under /speed/<method>/; the marker's height is the
+    event's `value_field` (the speed set, or the GPS speed rejected).
+    """
+
+    entity: str
+    label: str  # legend label after the method's name: "vd9 correction"
+    shape: str  # a Rerun marker shape: circle, diamond, cross, ...
+    size: float
+    value_field: str = "speed_after_kmh"
+
+
+class EventKind(NamedTuple):
+    """A kind of decision a method makes: its name, log level, marker and text."""
+
+    name: str
+    level: str  # the event log's level: "INFO", "WARN", ...
+    marker: Marker | None  # None: the event shows in the decisions' log only
+    describe: Callable[[Event], str]  # one %-template per kind: ~100k events a day
+
+
+# every kind any method declares, by name: Event.describe() and the recorder look here
+EVENT_KINDS: dict[str, EventKind] = {}
+
+
+def declare_kinds(*kinds: EventKind) -> dict[str, EventKind]:
+    """Register a method's event kinds (names are unique across methods) and return them."""
+    for kind in kinds:
+        if EVENT_KINDS.get(kind.name, kind) is not kind:
+            raise ValueError(f"event kind {kind.name!r} is declared twice")
+        EVENT_KINDS[kind.name] = kind
+    return {kind.name: kind for kind in kinds}
+
+
+# the reset to GPS: every method's speed view has this entity, even one that never resets
+RESET_MARKER = Marker("corrections", "correction", "circle", 4.0)
+
+
+class Series(NamedTuple):
+    """An internal series a method records per epoch (a filter's bias estimate, ...)."""
+
+    entity: str  # under /<method>/
+    label: str  # legend label after the method's name
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """A method by its registry kind and its parameters, named as the recording shows it.
+
+    Built by the registry (`registry.parse_method("vd:9")`), which fills in `name`.
+    """
+
+    kind: str
+    params: Any = None  # the method's own frozen dataclass of parameters (None: it has none)
+    name: str = ""
+
+
+@dataclass
+class Run:
+    """A method part-way through the epochs: its state and what it has produced so far.
+
+    `epoch` is the last epoch computed; `state` is the method's own (small, copyable)
+    state at that epoch; the lists hold one value per epoch of the log.
+    """
+
+    epoch: int
+    state: Any
+    speed_kmh: list[float]
+    before_kmh: list[float]  # the integrated speed before any reset at each epoch
+    events: list[Event] = field(default_factory=list)
+    extras: dict[str, list[float]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Trace:
+    """A method's speed per epoch (NaN before the start) and its decisions."""
+
+    method: str
+    speed_kmh: np.ndarray
+    events: tuple[Event, ...] = field(default=())
+    extras: dict[str, np.ndarray] = field(default_factory=dict)  # e.g. a filter's bias estimate
+
+    @property
+    def corrections(self) -> list[int]:
+        return [e.epoch for e in self.events if e.kind == "correction"]
+
+    @property
+    def predicted(self) -> list[int]:
+        return [e.epoch for e in self.events if e.kind == "prediction"]
+
+
+@dataclass(frozen=True)
+class PlanContext:
+    """What a method may use to plan its outage predictions before it runs."""
+
+    inputs: EpochInputs
+    ls: LsTrace  # the least-squares turns on the uncorrected integration
+    predictor: Any  # config.PredictorParams
+
+
+class SpeedMethod:
+    """Integrates the forward acceleration; subclasses decide when to reset the speed.
+
+    The base class is the bare integrator: v[k] = v[k-1] + step[k], no reset.
+    Subclasses set the class attributes and override `_decide` (or `advance`).
+    """
+
+    kind: ClassVar[str] = "integrator"
+    description: ClassVar[str] = "integrator"  # what the legend says of it, after its name
+    event_kinds: ClassVar[Mapping[str, EventKind]] = {}
+    series: ClassVar[Mapping[str, Series]] = {}  # Trace.extras key -> how it is recorded
+    params_type: ClassVar[type | None] = None
+
+    def __init__(self, spec: MethodSpec):
+        self.spec = spec
+        self.params = spec.params
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @classmethod
+    def name_of(cls, params: Any) -> str:
+        """The method's name in the recording and the reports for these parameters."""
+        return cls.kind
+
+    @classmethod
+    def parse(cls, argument: str | None) -> MethodSpec:
+        """A spec from the text after `kind:` on the command line (None: no text)."""
+        if argument:
+            raise ValueError(f"method {cls.kind!r} takes no parameters")
+        return cls.spec(cls.params_type() if cls.params_type else None)
+
+    @classmethod
+    def spec(cls, params: Any = None) -> MethodSpec:
+        """The spec of this method with these parameters."""
+        return MethodSpec(cls.kind, params, cls.name_of(params))
+
+    def summary(self) -> str:
+        """What the method is, for its legend: `vd9 (VD, T=9 km/h)`."""
+        return self.description
+
+    @property
+    def legend_label(self) -> str:
+        return f"{self.name} ({self.summary()})"
+
+    def describe_params(self) -> dict[str, Any]:
+        """The parameters as recorded in the configuration."""
+        if self.params is None:
+            return {}
+        return {k: v for k, v in vars(self.params).items() if not k.startswith("_")}
+
+    def markers(self) -> list[Marker]:
+        """The speed view's markers: the reset marker, then one per drawn event kind."""
+        drawn = [k.marker for k in self.event_kinds.values() if k.marker is not None]
+        return [RESET_MARKER] + [m for m in drawn if m.entity != RESET_MARKER.entity]
+
+    def plan(self, context: PlanContext) -> dict[int, Reference]:
+        """Predicted points inside outages and their reference epochs (none by default)."""
+        return {}
+
+    # --- stepping ----------------------------------------------------------------------
+
+    def start(self, inputs: EpochInputs) -> Run:
+        """The run at the first used epoch s: v[s] = GPS there, or 0 without one."""
+        n, s = inputs.n, inputs.start
+        speed = [math.nan] * n
+        before = [math.nan] * n
+        if s < n:
+            gps_s = float(inputs.gps_seen_kmh[s])
+            speed[s] = before[s] = gps_s if math.isfinite(gps_s) else 0.0
+        return Run(s, self._initial_state(inputs), speed, before)
+
+    def _initial_state(self, inputs: EpochInputs) -> Any:
+        return None
+
+    def advance(
+        self, run: Run, inputs: EpochInputs, plan: Mapping[int, Reference], stop: int
+    ) -> None:
+        """Step `run` over epochs run.epoch + 1 .. stop - 1: integrate, then maybe reset.
+
+        The loop runs on Python floats (lists), not numpy scalars: it is the one
+        per-epoch loop of every method, 86 400 epochs for a day at 1 Hz, and
+        indexing numpy arrays one element at a time costs several times more.
+        """
+        lists = inputs.lists
+        gps, step = lists.gps_seen_kmh, lists.speed_step_kmh
+        speed, before, events = run.speed_kmh, run.before_kmh, run.events
+        decide, state = self._decide, run.state
+        for k in range(run.epoch + 1, stop):
+            before[k] = speed[k - 1] + step[k]
+            event = decide(k, before, gps, inputs, plan, state)
+            if event is None:
+                speed[k] = before[k]
+            else:
+                speed[k] = event.speed_after_kmh
+                events.append(event)
+        run.epoch = max(run.epoch, stop - 1)
+
+    def _decide(
+        self,
+        k: int,
+        before: list[float],
+        gps: list[float],
+        inputs: EpochInputs,
+        plan: Mapping[int, Reference],
+        state: Any,
+    ) -> Event | None:
+        """The method's decision at epoch k, from the speeds before any reset and the GPS seen."""
+        return None
+
+    def trace(self, run: Run) -> Trace:
+        """The finished run as a Trace."""
+        return Trace(
+            self.name,
+            np.array(run.speed_kmh, dtype=np.float64),
+            tuple(run.events),
+            {key: np.array(values, dtype=np.float64) for key, values in run.extras.items()},
+        )
+
+    def run(self, inputs: EpochInputs, plan: Mapping[int, Reference] | None = None) -> Trace:
+        """Every used epoch in one go: `start`, then `advance` to the end."""
+        run = self.start(inputs)
+        self.advance(run, inputs, plan or {}, inputs.n)
+        return self.trace(run)
+
+
+def number_name(value: float) -> str:
+    """A number as it appears in a method's name: 9 -> "9", 2.5 -> "2_5"."""
+    return f"{value:g}".replace(".", "_")
+
+
+def parse_params(params_type: type, argument: str | None):
+    """`NAME=VALUE,...` -> params_type(**values), each value converted to its field's type."""
+    if not argument:
+        return params_type()
+    types = {f.name: type(f.default) for f in fields(params_type)}
+    values: dict[str, object] = {}
+    for item in argument.split(","):
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or name not in types:
+            known = ", ".join(types)
+            raise ValueError(f"expected NAME=VALUE with NAME one of {known}, got {item!r}")
+        try:
+            values[name] = types[name](text.strip())
+        except ValueError:
+            raise ValueError(f"{name}: expected a {types[name].__name__}, got {text!r}") from None
+    return params_type(**values)

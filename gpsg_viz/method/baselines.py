@@ -1,0 +1,57 @@
+"""The two baselines every method is measured against: the bare sensor and holding GPS."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from gpsg_viz.method.base import Run, SpeedMethod
+from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.predict import Reference
+
+
+class SensorOnly(SpeedMethod):
+    """`sensor`: the bias-corrected integration with no GPS correction at all."""
+
+    kind = "sensor"
+    description = "uncorrected"
+
+    def advance(
+        self, run: Run, inputs: EpochInputs, plan: Mapping[int, Reference], stop: int
+    ) -> None:
+        """The same sums as the stepping loop, in one accumulate (sequential, so bit-identical)."""
+        first = run.epoch
+        if stop <= first + 1:
+            return
+        sums = np.empty(stop - first)
+        sums[0] = run.speed_kmh[first]
+        sums[1:] = inputs.speed_step_kmh[first + 1 : stop]
+        np.add.accumulate(sums, out=sums)
+        values = sums[1:].tolist()
+        run.speed_kmh[first + 1 : stop] = values
+        run.before_kmh[first + 1 : stop] = values
+        run.epoch = stop - 1
+
+
+class HoldLastGps(SpeedMethod):
+    """`hold`: the last GPS speed held through each outage, no accelerometer at all.
+
+    The baseline every accelerometer method must beat to be worth its cost: on
+    real roads grade leaks gravity into the forward axis, and holding can win.
+    """
+
+    kind = "hold"
+    description = "last GPS speed"
+
+    def advance(
+        self, run: Run, inputs: EpochInputs, plan: Mapping[int, Reference], stop: int
+    ) -> None:
+        gps, speed = inputs.lists.gps_seen_kmh, run.speed_kmh
+        last = speed[run.epoch]
+        for k in range(run.epoch + 1, stop):
+            if math.isfinite(gps[k]):
+                last = gps[k]
+            speed[k] = run.before_kmh[k] = last
+        run.epoch = max(run.epoch, stop - 1)

@@ -1,0 +1,238 @@
+"""The thesis's GPS corrections: velocity difference VD(T) and acceleration difference AD.
+
+VD(T) resets the integrated speed to GPS when |v - gps| > T km/h; AD adds the
+steady-acceleration rule on top of VD (METHOD.md sections 5, 6 and 9). Inside an
+outage both take the thesis's predicted points (section 7): at each, the speed
+is set to the "virtual SOG" taken from a reference epoch before the outage.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from gpsg_viz.method.base import (
+    RESET_MARKER,
+    Event,
+    EventKind,
+    Marker,
+    MethodSpec,
+    PlanContext,
+    SpeedMethod,
+    declare_kinds,
+    number_name,
+)
+from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.predict import Reference, ad_counter, plan_predictions, virtual_sog
+
+_HEAD = "epoch %d (t=%.1f s) "
+_VD = "VD |v-gps| = |%.2f-%.2f| = %.2f > %g km/h"
+_AD = "AD steady run complete (|da| = %.2f counts)"
+_TO_GPS = " -> v := gps %.2f km/h"
+_VD_TEXT = _HEAD + _VD + _TO_GPS
+_AD_TEXT = _HEAD + _AD + _TO_GPS
+_VD_AD_TEXT = _HEAD + _VD + "; " + _AD + _TO_GPS
+_PREDICTION_TEXT = _HEAD + (
+    "%s predicted point: reference epoch %d (window distance %.2f counts), "
+    "offset v(r)-gps(r) = %+.2f km/h, virtual SOG = %.2f - (%+.2f) = %.2f km/h"
+)
+
+
+def _describe_correction(e: Event) -> str:
+    """One %-template per rule set: one `%` of a tuple is ~1.5x faster than an f-string."""
+    before, gps = e.speed_before_kmh, e.gps_kmh
+    if e.rules == ("VD",):
+        return _VD_TEXT % (e.epoch, e.time_s, before, gps, abs(before - gps), e.threshold_kmh, gps)
+    if e.rules == ("AD",):
+        return _AD_TEXT % (e.epoch, e.time_s, e.accel_step_counts, gps)
+    return _VD_AD_TEXT % (
+        e.epoch,
+        e.time_s,
+        before,
+        gps,
+        abs(before - gps),
+        e.threshold_kmh,
+        e.accel_step_counts,
+        gps,
+    )
+
+
+def _describe_prediction(e: Event) -> str:
+    return _PREDICTION_TEXT % (
+        e.epoch,
+        e.time_s,
+        "+".join(e.rules),
+        e.reference_epoch,
+        e.reference_distance_counts,
+        e.offset_kmh,
+        e.speed_before_kmh,
+        e.offset_kmh,
+        e.speed_after_kmh,
+    )
+
+
+CORRECTION = EventKind("correction", "INFO", RESET_MARKER, _describe_correction)
+PREDICTION = EventKind(
+    "prediction", "WARN", Marker("predicted", "virtual SOG", "diamond", 8.0), _describe_prediction
+)
+
+
+@dataclass(frozen=True)
+class VdParams:
+    threshold_kmh: float = 9.0  # reset when |v - gps| exceeds this (strictly)
+
+    def __post_init__(self) -> None:
+        if not (self.threshold_kmh > 0 and math.isfinite(self.threshold_kmh)):
+            raise ValueError("the threshold must be a number greater than 0 km/h")
+
+
+@dataclass(frozen=True)
+class AdParams(VdParams):
+    steady_counts: float = 1.0  # |a[k] - a[k-1]| at most this counts as steady
+    run_length: int = 3  # steady epochs in a row that fire the rule
+
+
+@dataclass
+class _AdState:
+    count: int = 0  # the steady-acceleration counter after the last epoch
+
+
+class VelocityDifference(SpeedMethod):
+    """VD(T): reset to GPS when |v - gps| > T km/h; a virtual SOG at predicted points."""
+
+    kind = "vd"
+    params_type = VdParams
+    event_kinds = declare_kinds(CORRECTION, PREDICTION)
+
+    @classmethod
+    def name_of(cls, params: VdParams) -> str:
+        return f"vd{number_name(params.threshold_kmh)}"
+
+    @classmethod
+    def parse(cls, argument: str | None) -> MethodSpec:
+        """`vd:T`, T in km/h."""
+        if argument is None:
+            raise ValueError("vd needs a threshold in km/h, e.g. vd:9")
+        return cls.spec(VdParams(_threshold(argument)))
+
+    def summary(self) -> str:
+        return f"VD, T={self.params.threshold_kmh:g} km/h"
+
+    def ad_fires(self, inputs: EpochInputs) -> Any:
+        """Epochs where the AD rule fires (None: this method has no AD rule)."""
+        return None
+
+    def plan(self, context: PlanContext) -> dict[int, Reference]:
+        inputs = context.inputs
+        if not inputs.outage.any():
+            return {}
+        return plan_predictions(
+            inputs.accel_counts,
+            inputs.gps_seen_kmh,
+            inputs.outage,
+            inputs.start,
+            context.ls.turns,
+            self.ad_fires(inputs),
+            context.predictor,
+        )
+
+    def _ad_step(self, k: int, accel: list[float], state: Any) -> bool:
+        return False
+
+    def _decide(
+        self,
+        k: int,
+        before: list[float],
+        gps: list[float],
+        inputs: EpochInputs,
+        plan: Mapping[int, Reference],
+        state: Any,
+    ) -> Event | None:
+        lists = inputs.lists
+        ad = self._ad_step(k, lists.accel_counts, state)
+        gps_k = gps[k]
+        if math.isfinite(gps_k):
+            threshold = self.params.threshold_kmh
+            vd = abs(before[k] - gps_k) > threshold
+            if not (vd or ad):
+                return None
+            accel = lists.accel_counts
+            return Event(
+                k,
+                lists.time_s[k],
+                "correction",
+                ("VD", "AD") if vd and ad else ("VD",) if vd else ("AD",),
+                before[k],
+                gps_k,
+                gps_kmh=gps_k,
+                threshold_kmh=threshold,
+                accel_step_counts=abs(accel[k] - accel[k - 1]),
+            )
+        reference = plan.get(k)
+        if reference is None:
+            return None
+        r = reference.reference
+        return Event(
+            k,
+            lists.time_s[k],
+            "prediction",
+            tuple(o.upper() for o in reference.origins),
+            before[k],
+            virtual_sog(before[k], before[r], gps[r]),
+            reference_epoch=r,
+            reference_distance_counts=reference.distance_counts,
+            offset_kmh=before[r] - gps[r],
+        )
+
+
+class AccelDifference(VelocityDifference):
+    """AD: VD(T) plus a reset after `run_length` epochs of steady acceleration.
+
+    The counter works on accelerations alone, so it runs through outages too:
+    that is how the thesis finds its AD predicted points.
+    """
+
+    kind = "ad"
+    params_type = AdParams
+    event_kinds = VelocityDifference.event_kinds
+
+    @classmethod
+    def name_of(cls, params: AdParams) -> str:
+        return "ad" if params.threshold_kmh == 9.0 else f"ad{number_name(params.threshold_kmh)}"
+
+    @classmethod
+    def parse(cls, argument: str | None) -> MethodSpec:
+        """`ad` (on VD 9) or `ad:T`."""
+        return cls.spec(AdParams() if argument is None else AdParams(_threshold(argument)))
+
+    def summary(self) -> str:
+        return f"AD on VD, T={self.params.threshold_kmh:g} km/h"
+
+    def ad_fires(self, inputs: EpochInputs) -> Any:
+        p = self.params
+        return ad_counter(inputs.accel_counts, inputs.start, p.steady_counts, p.run_length).fires
+
+    def _initial_state(self, inputs: EpochInputs) -> _AdState:
+        return _AdState()
+
+    def _ad_step(self, k: int, accel: list[float], state: _AdState) -> bool:
+        """The counter of predict.ad_counter, one epoch at a time (so a run can resume)."""
+        step = accel[k] - accel[k - 1]
+        p = self.params
+        state.count = state.count + 1 if math.isfinite(step) and abs(step) <= p.steady_counts else 0
+        if state.count == p.run_length:
+            state.count = 0
+            return True
+        return False
+
+
+def _threshold(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError("the threshold must be a number in km/h, e.g. vd:9") from None
+    if not value > 0:
+        raise ValueError("the threshold must be greater than 0 km/h")
+    return value

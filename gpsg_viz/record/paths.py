@@ -1,0 +1,96 @@
+"""Every entity path of a recording, declared once: the recorder, the blueprint and the
+tests use these names, and a test keeps the README's table of views true to them.
+
+The paths are an interface (users' scripts and viewer layouts name them): rename
+none. `<method>` stands for a method's name (`vd9`, `kf`), `<marker>` for one of its
+markers (`corrections`, `predicted`, `gated`) and `<series>` for an internal series.
+"""
+
+from __future__ import annotations
+
+SPEED = "speed"
+SPEED_GPS = "speed/gps"
+SPEED_GPS_WITHHELD = "speed/gps_withheld"
+SPEED_GPS_REPORTED = "speed/gps_reported"
+OUTAGE = "outage"
+ACCEL = "accel"
+ACCEL_RAW = "accel/raw"
+ACCEL_FORWARD = "accel/forward"
+AD = "ad"
+AD_COUNT = "ad/count"
+LS = "ls"
+LS_SLOPE = "ls/slope"
+LS_SLOPE_DIFF = "ls/slope_diff"
+LS_DEPARTURE = "ls/departure"
+LS_THRESHOLD = "ls/threshold"
+LS_PREDICTED = "ls/predicted"
+MAP = "map"
+MAP_GPS = "map/gps"
+MAP_GPS_TRACK = "map/gps/track"
+MAP_DEAD_RECKONING = "map/dead_reckoning"
+EVENTS = "events"
+METRICS = "metrics"
+POSITION_ERROR = "position_error"
+CALIBRATION = "calibration"
+CALIBRATION_LAG = "calibration/lag"
+CALIBRATION_LAG_CHOSEN = "calibration/lag/chosen"
+CALIBRATION_FORWARD = "calibration/forward"
+CALIBRATION_GRADE = "calibration/grade"
+DIAGNOSTICS = "diagnostics"
+
+
+def speed(method: str) -> str:
+    return f"{SPEED}/{method}"
+
+
+def marker(method: str, entity: str) -> str:
+    """A method's decisions drawn on the speed view (`/speed/vd9/corrections`)."""
+    return f"{SPEED}/{method}/{entity}"
+
+
+def events(method: str) -> str:
+    return f"{EVENTS}/{method}"
+
+
+def series(method: str, entity: str) -> str:
+    """A method's internal series (`/kf/bias`)."""
+    return f"{method}/{entity}"
+
+
+def dead_reckoning(method: str) -> str:
+    return f"{MAP_DEAD_RECKONING}/{method}"
+
+
+def position_error(method: str) -> str:
+    return f"{POSITION_ERROR}/{method}"
+
+
+# every path a recording may hold, as the README's table of views writes them
+DOCUMENTED = (
+    f"/{SPEED_GPS}",
+    f"/{SPEED_GPS_WITHHELD}",
+    f"/{SPEED_GPS_REPORTED}",
+    "/" + speed("<method>"),
+    "/" + marker("<method>", "<marker>"),
+    f"/{ACCEL_RAW}",
+    f"/{ACCEL_FORWARD}",
+    f"/{AD_COUNT}",
+    f"/{LS_SLOPE}",
+    f"/{LS_SLOPE_DIFF}",
+    f"/{LS_DEPARTURE}",
+    f"/{LS_THRESHOLD}",
+    f"/{LS_PREDICTED}",
+    f"/{OUTAGE}",
+    f"/{MAP_GPS}",
+    f"/{MAP_GPS_TRACK}",
+    "/" + dead_reckoning("<method>"),
+    "/" + events("<method>"),
+    f"/{METRICS}",
+    "/" + position_error("<method>"),
+    "/" + series("<method>", "<series>"),
+    f"/{CALIBRATION_GRADE}",
+    f"/{CALIBRATION_LAG}",
+    f"/{CALIBRATION_LAG_CHOSEN}",
+    f"/{CALIBRATION_FORWARD}",
+    f"/{DIAGNOSTICS}",
+)

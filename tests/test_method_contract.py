@@ -1,0 +1,178 @@
+"""Every registered method keeps the estimator contract, as scikit-learn's check_estimator.
+
+Deterministic; the method and a run part-way through pickle; a run snapshotted at
+any epoch and resumed equals the uninterrupted run; nothing a method computes
+reads the GPS inside an outage; nothing at an epoch depends on what comes after
+it (but for the reference rule's window); every event is of a kind the method
+declares, drawn where it says.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+from gpsg_viz.config import PredictorParams
+from gpsg_viz.method.base import EVENT_KINDS, PlanContext, SpeedMethod, Trace
+from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.predict import ls_turns
+from gpsg_viz.method.registry import METHODS, SENSOR, make_method, parse_method
+
+SPECS = [SENSOR] + [
+    parse_method(text) for text in ("vd:5", "vd:9", "ad", "ad:4", "kf", "kf:gate_sigma=2", "hold")
+]
+N_EPOCHS = 160
+OUTAGE = slice(90, 130)
+
+
+def test_every_registered_method_is_checked_here():
+    assert {spec.kind for spec in SPECS} == set(METHODS)
+
+
+def drive(seed: int) -> EpochInputs:
+    """A random drive: accelerations in counts, GPS with gaps and glitches, one outage."""
+    rng = np.random.default_rng(seed)
+    # phases of steady acceleration (so the AD rule's counter is often mid-run) and noise
+    levels = rng.normal(0.0, 5.0, N_EPOCHS)[np.cumsum(rng.random(N_EPOCHS) < 0.15)]
+    accel = levels + rng.normal(0.0, 0.4, N_EPOCHS)
+    accel[rng.integers(0, N_EPOCHS, 5)] = np.nan  # epochs without a sample
+    speed_kmh = np.abs(np.cumsum(np.nan_to_num(accel) * 0.55))  # 1 count = 0.55 km/h/s
+    gps = speed_kmh + rng.normal(0, 1, N_EPOCHS)
+    gps[rng.integers(0, N_EPOCHS, 8)] = np.nan  # fixes without a speed
+    gps[rng.integers(0, N_EPOCHS, 3)] += 60.0  # glitches the filter's gate sees
+    time_s = np.cumsum(rng.uniform(0.9, 1.1, N_EPOCHS))
+    outage = np.zeros(N_EPOCHS, dtype=bool)
+    outage[OUTAGE] = True
+    return EpochInputs(time_s, accel, gps, outage, int(rng.integers(0, 10)), 0.3, 64.0)
+
+
+PREDICTOR = PredictorParams(min_departure_kmh=1.0)  # turns on most drives: many predictions
+
+
+def plan_of(method: SpeedMethod, inputs: EpochInputs):
+    sensor = make_method(SENSOR).run(inputs).speed_kmh
+    ls = ls_turns(inputs.time_s, sensor, inputs.start, PREDICTOR)
+    return method.plan(PlanContext(inputs, ls, PREDICTOR))
+
+
+def same_events(a, b) -> bool:
+    """Events equal field by field, NaN equal to NaN (a float's repr is exact)."""
+    return repr(tuple(a)) == repr(tuple(b))
+
+
+def assert_same(a: Trace, b: Trace) -> None:
+    np.testing.assert_array_equal(a.speed_kmh, b.speed_kmh)
+    assert same_events(a.events, b.events)
+    assert a.extras.keys() == b.extras.keys()
+    for key in a.extras:
+        np.testing.assert_array_equal(a.extras[key], b.extras[key])
+
+
+@pytest.fixture(params=SPECS, ids=[spec.name for spec in SPECS])
+def method(request) -> SpeedMethod:
+    return make_method(request.param)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_deterministic(method, seed):
+    inputs = drive(seed)
+    plan = plan_of(method, inputs)
+    assert_same(method.run(inputs, plan), make_method(method.spec).run(drive(seed), plan))
+
+
+def test_method_and_spec_pickle(method):
+    copied = pickle.loads(pickle.dumps(method))
+    assert copied.spec == method.spec and copied.name == method.name
+    inputs = drive(0)
+    assert_same(
+        copied.run(inputs, plan_of(method, inputs)), method.run(inputs, plan_of(method, inputs))
+    )
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_snapshot_then_resume_equals_an_uninterrupted_run(method, seed):
+    inputs = drive(seed)
+    plan = plan_of(method, inputs)
+    whole = method.run(inputs, plan)
+    rng = np.random.default_rng(100 + seed)
+    for cut in [*sorted(rng.integers(inputs.start, N_EPOCHS, 3)), int(OUTAGE.start)]:
+        run = method.start(inputs)
+        method.advance(run, inputs, plan, int(cut) + 1)
+        snapshot = pickle.loads(pickle.dumps(run))  # a run in another process
+        twin = copy.deepcopy(run)
+        method.advance(run, inputs, plan, N_EPOCHS)  # the original carries on unharmed...
+        assert_same(method.trace(run), whole)
+        for resumed in (snapshot, twin):  # ...and so does each copy, on its own
+            method.advance(resumed, inputs, plan, N_EPOCHS)
+            assert_same(method.trace(resumed), whole)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_reads_no_gps_inside_an_outage(method, seed):
+    inputs = drive(seed)
+    changed_gps = inputs.gps_kmh.copy()
+    changed_gps[OUTAGE] = np.random.default_rng(seed).uniform(0, 200, OUTAGE.stop - OUTAGE.start)
+    changed = EpochInputs(
+        inputs.time_s,
+        inputs.accel_counts,
+        changed_gps,
+        inputs.outage,
+        inputs.start,
+        inputs.bias_counts,
+        inputs.counts_per_g,
+    )
+    assert_same(
+        method.run(inputs, plan_of(method, inputs)), method.run(changed, plan_of(method, changed))
+    )
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_nothing_at_an_epoch_depends_on_what_follows_its_window(method, seed):
+    """Epoch k sees inputs up to k + w only, w = the reference rule's half window: the
+    thesis compares the accelerations a[p-w..p+w] around a predicted point p."""
+    inputs = drive(seed)
+    cut = 100  # inside the outage: the plan too may use only what came before
+    lookahead = PREDICTOR.ref_half_window
+    rng = np.random.default_rng(seed)
+    later = slice(cut + 1 + lookahead, None)
+    size = N_EPOCHS - cut - 1 - lookahead
+    accel, gps = inputs.accel_counts.copy(), inputs.gps_kmh.copy()
+    accel[later] = rng.normal(0, 10, size)
+    gps[later] = rng.uniform(0, 150, size)
+    changed = EpochInputs(
+        inputs.time_s, accel, gps, inputs.outage, inputs.start, inputs.bias_counts, 64.0
+    )
+    a = method.run(inputs, plan_of(method, inputs))
+    b = method.run(changed, plan_of(method, changed))
+    np.testing.assert_array_equal(a.speed_kmh[: cut + 1], b.speed_kmh[: cut + 1])
+    assert same_events(
+        [e for e in a.events if e.epoch <= cut], [e for e in b.events if e.epoch <= cut]
+    )
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_events_are_declared_drawn_and_described(method, seed):
+    inputs = drive(seed)
+    trace = method.run(inputs, plan_of(method, inputs))
+    entities = {marker.entity for marker in method.markers()}
+    assert "corrections" in entities  # every method's speed view has its reset marker
+    for event in trace.events:
+        kind = method.event_kinds[event.kind]  # declared by the method itself
+        assert EVENT_KINDS[event.kind] is kind
+        assert kind.level in ("DEBUG", "INFO", "WARN", "ERROR")
+        if kind.marker is not None:
+            assert kind.marker.entity in entities
+            assert math.isfinite(getattr(event, kind.marker.value_field))
+        assert event.describe().startswith(f"epoch {event.epoch} (t=")
+    assert set(trace.extras) <= set(method.series)
+
+
+def test_a_method_sets_nothing_before_its_start(method):
+    inputs = drive(1)
+    trace = method.run(inputs, plan_of(method, inputs))
+    assert np.isnan(trace.speed_kmh[: inputs.start]).all()
+    assert np.isfinite(trace.speed_kmh[inputs.start :]).all()
