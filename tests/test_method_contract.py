@@ -10,6 +10,7 @@ declares, drawn where it says.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import pickle
 
@@ -47,7 +48,9 @@ def drive(seed: int) -> EpochInputs:
     time_s = np.cumsum(rng.uniform(0.9, 1.1, N_EPOCHS))
     outage = np.zeros(N_EPOCHS, dtype=bool)
     outage[OUTAGE] = True
-    return EpochInputs(time_s, accel, gps, outage, int(rng.integers(0, 10)), 0.3, 64.0)
+    standstill = np.repeat(rng.random(N_EPOCHS // 8) < 0.3, 8)  # stops of 8 epochs
+    start = int(rng.integers(0, 10))
+    return EpochInputs(time_s, accel, gps, outage, start, 0.3, 64.0, 0.4, standstill)
 
 
 PREDICTOR = PredictorParams(min_departure_kmh=1.0)  # turns on most drives: many predictions
@@ -116,15 +119,7 @@ def test_reads_no_gps_inside_an_outage(method, seed):
     inputs = drive(seed)
     changed_gps = inputs.gps_kmh.copy()
     changed_gps[OUTAGE] = np.random.default_rng(seed).uniform(0, 200, OUTAGE.stop - OUTAGE.start)
-    changed = EpochInputs(
-        inputs.time_s,
-        inputs.accel_counts,
-        changed_gps,
-        inputs.outage,
-        inputs.start,
-        inputs.bias_counts,
-        inputs.counts_per_g,
-    )
+    changed = dataclasses.replace(inputs, gps_kmh=changed_gps)
     assert_same(
         method.run(inputs, plan_of(method, inputs)), method.run(changed, plan_of(method, changed))
     )
@@ -143,9 +138,7 @@ def test_nothing_at_an_epoch_depends_on_what_follows_its_window(method, seed):
     accel, gps = inputs.accel_counts.copy(), inputs.gps_kmh.copy()
     accel[later] = rng.normal(0, 10, size)
     gps[later] = rng.uniform(0, 150, size)
-    changed = EpochInputs(
-        inputs.time_s, accel, gps, inputs.outage, inputs.start, inputs.bias_counts, 64.0
-    )
+    changed = dataclasses.replace(inputs, accel_counts=accel, gps_kmh=gps)
     a = method.run(inputs, plan_of(method, inputs))
     b = method.run(changed, plan_of(method, changed))
     np.testing.assert_array_equal(a.speed_kmh[: cut + 1], b.speed_kmh[: cut + 1])

@@ -189,11 +189,13 @@ class SpeedMethod:
         """A spec from the text after `kind:` on the command line (None: no text)."""
         if argument:
             raise ValueError(f"method {cls.kind!r} takes no parameters")
-        return cls.spec(cls.params_type() if cls.params_type else None)
+        return cls.spec()
 
     @classmethod
     def spec(cls, params: Any = None) -> MethodSpec:
-        """The spec of this method with these parameters."""
+        """The spec of this method with these parameters (None: its defaults)."""
+        if params is None and cls.params_type is not None:
+            params = cls.params_type()
         return MethodSpec(cls.kind, params, cls.name_of(params))
 
     def summary(self) -> str:

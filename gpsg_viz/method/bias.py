@@ -1,10 +1,25 @@
-"""Static bias of the forward axis (METHOD.md section 2, rule in section 9)."""
+"""Static bias of the forward axis (METHOD.md section 2, rule in section 9), and its
+least-squares estimate for drives that never stand still before their first outage.
+
+Where the car stands at the start, the mean forward reading there is the bias
+(the thesis's rule). A drive that starts moving has no such window; the bias is
+then what the accelerometer reads beyond what the GPS speed changes explain:
+per fix interval, a[k] - dv/dt, averaged over every interval seen so far (the
+GPS lag compensated, the withheld GPS never used). Its sigma is the standard
+error of that mean, so the Kalman filter starts from it as wide as it is known.
+"""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
+
+NO_BIAS_SIGMA_COUNTS = 5.0  # how little a bias of 0, used for want of any estimate, is known
+MIN_LS_INTERVALS = 10  # fix intervals the least-squares bias needs
 
 
 @dataclass(frozen=True)
@@ -15,6 +30,8 @@ class BiasEstimate:
     first_epoch: int
     last_epoch: int  # inclusive; last < first when no window was found
     warning: str | None = None
+    sigma_counts: float = math.nan  # standard error of the estimate (NaN: given, not estimated)
+    how: str = "stationary"  # "stationary", "least squares", "given" or "none"
 
 
 def stationary_bias(
@@ -48,5 +65,33 @@ def stationary_bias(
             start,
             start - 1,
             warning=f"no stationary window of {min_epochs}+ epochs after the start: bias 0 used",
+            sigma_counts=NO_BIAS_SIGMA_COUNTS,
+            how="none",
         )
-    return BiasEstimate(float(np.mean(values)), start, start + len(values) - 1)
+    sigma = float(np.std(values, ddof=1) / math.sqrt(len(values)))
+    return BiasEstimate(float(np.mean(values)), start, start + len(values) - 1, None, sigma)
+
+
+def least_squares_bias(
+    accel_counts: np.ndarray,
+    gps_seen_kmh: np.ndarray,
+    time_s: np.ndarray,
+    start: int,
+    counts_per_g: float,
+    min_intervals: int = MIN_LS_INTERVALS,
+) -> BiasEstimate | None:
+    """The mean of a[k] - dv/dt over the fix intervals from the start with GPS at both ends
+    (counts); None with fewer than `min_intervals` of them. `gps_seen_kmh` must already
+    be lag-compensated and NaN where the methods may not see GPS."""
+    counts_per_ms2 = counts_per_g / GRAVITY_MS2
+    dt = np.diff(time_s[start:])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dv_counts = np.diff(gps_seen_kmh[start:]) / KMH_PER_MS / dt * counts_per_ms2
+    residual = accel_counts[start + 1 :] - dv_counts
+    ok = np.flatnonzero(np.isfinite(residual) & (dt > 0))
+    if ok.size < min_intervals:
+        return None
+    values = residual[ok]
+    sigma = float(np.std(values, ddof=1) / math.sqrt(values.size))
+    first, last = start + 1 + int(ok[0]), start + 1 + int(ok[-1])
+    return BiasEstimate(float(values.mean()), first, last, None, sigma, "least squares")

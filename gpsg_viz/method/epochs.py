@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
@@ -40,6 +41,8 @@ class EpochInputs:
     start: int  # first used epoch s
     bias_counts: float
     counts_per_g: float
+    bias_sigma_counts: float = math.nan  # how well the bias is known (NaN: not estimated)
+    standstill: np.ndarray | None = None  # bool per epoch: the car stands (None: not known)
 
     @property
     def n(self) -> int:
@@ -81,6 +84,48 @@ def epoch_sums(
         epoch, values = epoch[inside], values[inside]
     sums = np.bincount(epoch, weights=values, minlength=n_epochs)
     return sums, np.bincount(epoch, minlength=n_epochs)
+
+
+class SpreadSums:
+    """Per-epoch sums of each axis and of its square, block by block, for the spread of
+    the samples within each epoch: the car's vibration, which tells a standstill."""
+
+    def __init__(self, n_epochs: int):
+        self.n_epochs = n_epochs
+        self.count = np.zeros(n_epochs, dtype=np.int64)
+        self.sum = np.zeros((n_epochs, 3))
+        self.square = np.zeros((n_epochs, 3))
+
+    def add(self, counts: np.ndarray, epoch: np.ndarray) -> None:
+        """One block of samples (counts (m, 3), epoch (m,)), in time order.
+
+        Samples come sorted by epoch, so each epoch is one run: `reduceat` sums the
+        runs in one pass (a day at 125 Hz: ~0.1 s, where six `bincount`s take ~1 s).
+        """
+        inside = epoch < self.n_epochs
+        if not inside.all():
+            counts, epoch = counts[inside], epoch[inside]
+        ok = np.isfinite(counts).all(axis=1)
+        if not ok.all():
+            counts, epoch = counts[ok], epoch[ok]
+        if epoch.size == 0:
+            return
+        if np.any(np.diff(epoch) < 0):  # out of order: sort this block (rare)
+            order = np.argsort(epoch, kind="stable")
+            counts, epoch = counts[order], epoch[order]
+        starts = np.flatnonzero(np.r_[True, epoch[1:] != epoch[:-1]])
+        runs = epoch[starts]
+        self.count[runs] += np.diff(np.r_[starts, epoch.size])  # runs are distinct epochs
+        self.sum[runs] += np.add.reduceat(counts, starts, axis=0)
+        self.square[runs] += np.add.reduceat(counts * counts, starts, axis=0)
+
+    def spread_counts(self) -> np.ndarray:
+        """sqrt of the summed per-axis variance in each epoch; NaN with fewer than 2 samples."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n = self.count[:, None].astype(np.float64)
+            variance = self.square / n - (self.sum / n) ** 2
+            spread = np.sqrt(np.clip(variance, 0.0, None).sum(axis=1))
+        return np.where(self.count >= 2, spread, np.nan)
 
 
 def means_of(sums: np.ndarray, counts: np.ndarray) -> np.ndarray:

@@ -84,9 +84,17 @@ class KalmanParams:
       GPS speed there (one GPS measurement). `initial_speed_unknown_sigma_kmh` is
       used instead when there is no GPS speed at the start and v starts at 0
       (the car is assumed to stand, as in the other methods, but not trusted).
-    - `initial_bias_sigma_counts`: sigma of the starting bias (inputs.bias_counts,
-      the stationary estimate): the thesis finds the dynamic bias dominates, so
-      one count, the size of the gear-change step in the data, 0.14 -> ~0.6.
+    - `initial_bias_sigma_counts`: the least sigma of the starting bias
+      (inputs.bias_counts): the thesis finds the dynamic bias dominates, so one
+      count, the size of the gear-change step in the data, 0.14 -> ~0.6. Where the
+      bias estimate says it is known worse (inputs.bias_sigma_counts: a least-squares
+      fit, or 5 counts when no estimate could be made), the filter starts that wide.
+    - `zero_speed_updates`: at the epochs the accelerometer's vibration says the car
+      stands (inputs.standstill; standstill.py), the filter measures v = 0 with
+      sigma `standstill_speed_sigma_kmh`, and the forward reading as the bias with
+      sigma `standstill_bias_sigma_counts` (a standing car's reading is its bias,
+      grade compensated): the integration's drift ends at every stop, in outages
+      too, and the bias is re-learnt there. Off: the thesis-like filter of before.
     - `gate_sigma`: reject a GPS speed whose innovation exceeds this many sigma
       of S (math.inf: never gate). 5 sigma: a real GPS speed almost never trips it.
     - `gate_max_run`: at most this many GPS speeds in a row are rejected (epochs
@@ -103,6 +111,9 @@ class KalmanParams:
     initial_bias_sigma_counts: float = 1.0
     gate_sigma: float = 5.0
     gate_max_run: int = 3
+    zero_speed_updates: bool = True
+    standstill_speed_sigma_kmh: float = 0.2
+    standstill_bias_sigma_counts: float = 0.5
 
     def __post_init__(self) -> None:
         if not (self.gps_noise_kmh > 0 and math.isfinite(self.gps_noise_kmh)):
@@ -113,6 +124,8 @@ class KalmanParams:
             "initial_speed_sigma_kmh",
             "initial_speed_unknown_sigma_kmh",
             "initial_bias_sigma_counts",
+            "standstill_speed_sigma_kmh",
+            "standstill_bias_sigma_counts",
         ):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
@@ -157,6 +170,16 @@ GATED = EventKind(
 # the restart from GPS is a reset like VD's, drawn with the same marker
 GATE_OVERRIDE = EventKind("gate_override", "INFO", RESET_MARKER, _describe_override)
 
+_STOP_TEXT = _HEAD + "KF standstill: v %.2f -> %.2f km/h (zero-speed update), bias re-learnt"
+
+
+def _describe_stop(e: Event) -> str:
+    return _STOP_TEXT % (e.epoch, e.time_s, e.speed_before_kmh, e.speed_after_kmh)
+
+
+# the first epoch of each stop, where the zero-speed updates begin
+STOP = EventKind("standstill", "INFO", Marker("stops", "stop", "square", 5.0), _describe_stop)
+
 
 @dataclass
 class KalmanState:
@@ -166,6 +189,7 @@ class KalmanState:
     x: np.ndarray
     cov: np.ndarray
     gated_run: int = 0
+    standing: bool = False  # the last epoch stood (a stop's first epoch is an event)
 
 
 class KalmanSpeed(SpeedMethod):
@@ -174,7 +198,7 @@ class KalmanSpeed(SpeedMethod):
     kind = "kf"
     description = "Kalman filter"
     params_type = KalmanParams
-    event_kinds = declare_kinds(GATED, GATE_OVERRIDE)
+    event_kinds = declare_kinds(GATED, GATE_OVERRIDE, STOP)
     series: ClassVar[Mapping[str, Series]] = {
         "bias_counts": Series("bias", "bias estimate, counts"),
         "speed_var_kmh2": Series("speed_var", "speed variance, (km/h)^2"),
@@ -208,7 +232,10 @@ class KalmanSpeed(SpeedMethod):
         have_gps = math.isfinite(gps_s)
         sigma_v0 = p.initial_speed_sigma_kmh if have_gps else p.initial_speed_unknown_sigma_kmh
         x = np.array([gps_s if have_gps else 0.0, inputs.bias_counts])
-        cov = np.diag([(sigma_v0 / KMH_PER_MS) ** 2, p.initial_bias_sigma_counts**2])
+        bias_sigma = p.initial_bias_sigma_counts
+        if math.isfinite(inputs.bias_sigma_counts):
+            bias_sigma = max(bias_sigma, inputs.bias_sigma_counts)
+        cov = np.diag([(sigma_v0 / KMH_PER_MS) ** 2, bias_sigma**2])
         run.state = KalmanState(x, cov)
         self._record(run, s)
         return run
@@ -228,6 +255,10 @@ class KalmanSpeed(SpeedMethod):
         state = run.state
         x, cov, gated_run = state.x, state.cov, state.gated_run
         innovation = run.extras["innovation_kmh"]
+        standstill = inputs.standstill if p.zero_speed_updates else None
+        r_stop = (p.standstill_speed_sigma_kmh / KMH_PER_MS) ** 2
+        r_bias = p.standstill_bias_sigma_counts**2
+        h_bias = np.array([0.0, 1.0])
 
         for k in range(run.epoch + 1, stop):
             dt = float(time_s[k] - time_s[k - 1])
@@ -282,6 +313,20 @@ class KalmanSpeed(SpeedMethod):
                             threshold_kmh=gate * KMH_PER_MS,
                         )
                     )
+            if standstill is not None:
+                standing = bool(standstill[k])
+                if standing:
+                    before_kmh = float(x[0] * KMH_PER_MS)
+                    x, cov = _update(x, cov, h, 0.0, r_stop)
+                    if np.isfinite(accel[k]):  # a standing car reads its bias
+                        x, cov = _update(x, cov, h_bias, float(accel[k]), r_bias)
+                    if not state.standing:
+                        run.events.append(
+                            Event(k, float(time_s[k]), "standstill", ("KF",), before_kmh, 0.0)
+                        )
+                state.standing = standing
+            if x[0] < 0.0:  # a car does not reverse here: never report a negative speed
+                x = np.array([0.0, x[1]])
             state.x, state.cov, state.gated_run = x, cov, gated_run
             self._record(run, k)
         run.epoch = max(run.epoch, stop - 1)
@@ -292,3 +337,14 @@ class KalmanSpeed(SpeedMethod):
         run.speed_kmh[k] = run.before_kmh[k] = float(x[0] * KMH_PER_MS)
         run.extras["bias_counts"][k] = float(x[1])
         run.extras["speed_var_kmh2"][k] = float(cov[0, 0] * KMH_PER_MS**2)
+
+
+def _update(
+    x: np.ndarray, cov: np.ndarray, h: np.ndarray, z: float, r: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """One scalar measurement z = h x + noise(r), Joseph form (stays symmetric, positive)."""
+    s_var = float(h @ cov @ h + r)
+    gain = cov @ h / s_var
+    x = x + gain * (z - float(h @ x))
+    i_kh = np.eye(2) - np.outer(gain, h)
+    return x, i_kh @ cov @ i_kh.T + np.outer(gain, gain) * r
