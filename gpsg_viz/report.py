@@ -65,6 +65,8 @@ def summary_json(summary: ScoreSummary | None) -> dict | None:
         "outages": summary.outages,
         "mean_speed_error_at_kmh": _marks(summary.mean_speed_error_at_kmh),
         "worst_speed_error_at_kmh": _marks(summary.worst_speed_error_at_kmh),
+        "mean_end_abs_kmh": _number(summary.mean_end_abs_kmh),
+        "worst_end_abs_kmh": _number(summary.worst_end_abs_kmh),
         "mean_rmse_kmh": _number(summary.mean_rmse_kmh),
         "worst_rmse_kmh": _number(summary.worst_rmse_kmh),
         "mean_drift_at_m": _marks(summary.mean_drift_at_m),
@@ -203,9 +205,29 @@ def markdown_table(replay: Replay, swept: SweepResult | None = None) -> str:
         f"{' (estimated)' if replay.lag is not None else ''}, "
         f"start epoch {replay.inputs.start}",
     ]
-    if replay.inputs.outage.any():
+    if replay.inputs.outage.any() or swept is not None:
         notes.append("errors in km/h against the withheld GPS speed, over the outage epochs")
+        note = prediction_note(replay)
+        if note:
+            notes.append(note)
     return "\n\n".join(tables + notes) + "\n"
+
+
+def prediction_note(replay: Replay) -> str | None:
+    """Where the thesis's LS prediction runs, what it costs once the GPS lag is compensated.
+
+    Measured on the shipped drive and simulated ones: with the lag compensated, VD and
+    AD without the prediction end their outages closer to GPS; it stays the thesis's
+    default for them, and the tables show both ("w/o pred.").
+    """
+    predicting = [name for name, r in replay.methods.items() if r.trace_no_prediction is not None]
+    if not predicting or not replay.config.predict:
+        return None
+    lag = f"the GPS lag is compensated ({replay.gps_lag_s:.2f} s): " if replay.gps_lag_s else ""
+    return (
+        f"{', '.join(predicting)} use the thesis's LS prediction inside outages (its default); "
+        f"{lag}compare the columns without it, and --no-predict turns it off"
+    )
 
 
 def sweep_json(result: SweepResult) -> dict:
@@ -278,12 +300,16 @@ def text_table(header: list[str], rows: list[list[str]]) -> str:
     )
 
 
-def ranking(replay: Replay, swept: SweepResult | None = None, mark_s: int = 30) -> list[dict]:
-    """Methods from best to worst by mean speed error `mark_s` s into the outages.
+RANK_MIN_OUTAGES = 3  # a ranking over fewer outages would be one or two points
 
-    Ties (to 0.01 km/h) are broken by the mean position drift at the same mark.
-    The sweep's scores are used when there is one, else the replay's own outages.
-    Methods without a score at the mark are left out.
+
+def ranking(replay: Replay, swept: SweepResult | None = None) -> list[dict]:
+    """Methods from best to worst by the mean error at the outages' end, over every outage.
+
+    Ties (to 0.01 km/h) go to the lower mean RMSE. The sweep's outages are used when
+    there is one, else the replay's own. Each entry has `rank` (1 = best), or None for
+    all when fewer than RANK_MIN_OUTAGES outages were scored: too few to rank.
+    `speed_error_kmh` and `drift_m` are the mean errors 30 s into the outages.
     """
     if swept is not None:
         summaries = {name: method.summary for name, method in swept.methods.items()}
@@ -291,39 +317,58 @@ def ranking(replay: Replay, swept: SweepResult | None = None, mark_s: int = 30) 
         summaries = {name: summarise(list(r.scores)) for name, r in replay.methods.items()}
     entries = []
     for name, summary in summaries.items():
-        error = None if summary is None else summary.mean_speed_error_at_kmh.get(mark_s)
-        if error is None or not math.isfinite(error):
+        if summary is None or not math.isfinite(summary.mean_end_abs_kmh):
             continue
-        drift = summary.mean_drift_at_m.get(mark_s)
+        speed_30 = summary.mean_speed_error_at_kmh.get(30)
+        drift_30 = summary.mean_drift_at_m.get(30)
         entries.append(
             {
                 "method": name,
-                "speed_error_kmh": _number(error),
-                "drift_m": None if drift is None else _number(drift),
+                "outages": summary.outages,
+                "end_abs_kmh_mean": _number(summary.mean_end_abs_kmh),
+                "end_abs_kmh_worst": _number(summary.worst_end_abs_kmh),
+                "rmse_kmh_mean": _number(summary.mean_rmse_kmh),
+                "speed_error_kmh": None if speed_30 is None else _number(speed_30),
+                "drift_m": None if drift_30 is None else _number(drift_30),
             }
         )
     entries.sort(
         key=lambda e: (
-            round(e["speed_error_kmh"], 2),
-            math.inf if e["drift_m"] is None else e["drift_m"],
+            round(e["end_abs_kmh_mean"], 2),
+            math.inf if e["rmse_kmh_mean"] is None else e["rmse_kmh_mean"],
         )
     )
+    enough = bool(entries) and min(e["outages"] for e in entries) >= RANK_MIN_OUTAGES
+    for number, entry in enumerate(entries, start=1):
+        entry["rank"] = number if enough else None
     return entries
 
 
-def ranking_line(entries: list[dict], mark_s: int = 30) -> str:
-    """`best: kf (1.87 km/h at 30 s, 25.3 m); hold 2.10 km/h is the baseline`."""
+def ranking_line(entries: list[dict]) -> str:
+    """`best by the mean error at the outages' end (12 outages): kf 3.21 km/h (worst 9.80,
+    RMSE 2.10); hold 15.30 km/h (worst 32.50, RMSE 9.12)`, or why there is no ranking."""
     if not entries:
-        return f"no method has a score {mark_s} s into an outage"
+        return "no method was scored in an outage: nothing to rank"
 
     def describe(entry: dict) -> str:
-        drift = entry["drift_m"]
-        where = "" if drift is None else f", drift {drift:.1f} m"
-        return f"{entry['speed_error_kmh']:.2f} km/h{where}"
+        rmse = entry["rmse_kmh_mean"]
+        return (
+            f"{entry['method']} {entry['end_abs_kmh_mean']:.2f} km/h "
+            f"(worst {entry['end_abs_kmh_worst']:.2f}"
+            + ("" if rmse is None else f", RMSE {rmse:.2f}")
+            + ")"
+        )
 
-    best = entries[0]
-    line = f"best at {mark_s} s into the outages: {best['method']} ({describe(best)})"
     hold = next((e for e in entries if e["method"] == "hold"), None)
+    outages = min(e["outages"] for e in entries)
+    if entries[0]["rank"] is None:
+        shown = entries[:1] + ([hold] if hold is not None and hold is not entries[0] else [])
+        return (
+            f"too few outages to rank ({outages}; a ranking needs {RANK_MIN_OUTAGES}), "
+            "error at the outages' end: " + "; ".join(describe(e) for e in shown)
+        )
+    best = entries[0]
+    line = f"best by the mean error at the outages' end ({outages} outages): {describe(best)}"
     if hold is not None and hold is not best:
-        line += f"; baseline hold: {describe(hold)}"
+        line += f"; baseline {describe(hold)}"
     return line

@@ -126,15 +126,33 @@ def test_hold_keeps_the_last_gps_speed_through_the_outage(sample_log):
     assert result.methods["hold"].trace.events == ()
 
 
-def test_compare_ranks_methods_with_hold_as_the_baseline():
+def test_compare_ranks_methods_by_the_mean_end_error_with_hold_as_the_baseline():
     result = run_cli("compare", SAMPLE, "--outage-every", "10", "--outage-length", "30", "--json")
-    ranked = json.loads(result.stdout)[0]["ranking"]
+    document = json.loads(result.stdout)[0]
+    ranked = document["ranking"]
     names = [entry["method"] for entry in ranked]
     assert set(names) == {"sensor", "vd1", "vd5", "vd9", "ad", "kf", "hold"}
-    errors = [entry["speed_error_kmh"] for entry in ranked]
-    assert errors == sorted(errors)
-    summary = json.loads(result.stdout)[0]["sweep"]["methods"][names[0]]["summary"]
-    assert summary["mean_speed_error_at_kmh"]["30s"] == errors[0]
+    keys = [(round(e["end_abs_kmh_mean"], 2), e["rmse_kmh_mean"]) for e in ranked]
+    assert keys == sorted(keys)
+    assert [e["rank"] for e in ranked] == list(range(1, len(ranked) + 1))
+    for entry in ranked:  # the statistic is over every swept outage, not one point
+        sweep = document["sweep"]["methods"][entry["method"]]
+        ends = [o["end_abs_kmh"] for o in sweep["outages"]]
+        assert entry["outages"] == len(ends) == len(document["sweep"]["windows_s"])
+        assert entry["end_abs_kmh_mean"] == pytest.approx(np.mean(ends), abs=1e-3)
+        assert sweep["summary"]["mean_end_abs_kmh"] == entry["end_abs_kmh_mean"]
     text = run_cli("compare", SAMPLE, "--outage-every", "10", "--outage-length", "30")
-    assert f"best at 30 s into the outages: {names[0]} " in text.stdout
-    assert "baseline hold:" in text.stdout
+    windows = len(document["sweep"]["windows_s"])
+    best = f"best by the mean error at the outages' end ({windows} outages): {names[0]} "
+    assert best in text.stdout
+    assert "baseline hold " in text.stdout or names[0] == "hold"
+
+
+def test_one_outage_is_too_few_to_rank():
+    """`--outage 74` once ranked the bare sensor first by one point at 30 s."""
+    result = run_cli("compare", SAMPLE, "--outage", "74", "--json")
+    ranked = json.loads(result.stdout)[0]["ranking"]
+    assert ranked and all(e["rank"] is None and e["outages"] == 1 for e in ranked)
+    text = run_cli("compare", SAMPLE, "--outage", "74").stdout
+    assert "too few outages to rank (1; a ranking needs 3)" in text
+    assert "hold " in text.split("too few outages to rank", 1)[1]

@@ -139,6 +139,8 @@ class ScoreSummary:
     worst_rmse_kmh: float
     mean_drift_at_m: dict[int, float]
     worst_drift_at_m: dict[int, float]
+    mean_end_abs_kmh: float = math.nan  # error at each outage's last scored epoch
+    worst_end_abs_kmh: float = math.nan
 
 
 def _mean_worst(values: dict[int, list[float]]) -> tuple[dict[int, float], dict[int, float]]:
@@ -162,6 +164,7 @@ def summarise(scores: list[OutageScore]) -> ScoreSummary | None:
     if not scores:
         return None
     rmse = [s.rmse_kmh for s in scores if math.isfinite(s.rmse_kmh)]
+    end = [s.end_abs_kmh for s in scores if math.isfinite(s.end_abs_kmh)]
     speed_mean, speed_worst = _mean_worst(_by_mark([s.speed_error_at_kmh for s in scores]))
     drift_mean, drift_worst = _mean_worst(_by_mark([s.drift_at_m for s in scores]))
     return ScoreSummary(
@@ -172,6 +175,8 @@ def summarise(scores: list[OutageScore]) -> ScoreSummary | None:
         worst_rmse_kmh=float(np.max(rmse)) if rmse else math.nan,
         mean_drift_at_m=drift_mean,
         worst_drift_at_m=drift_worst,
+        mean_end_abs_kmh=float(np.mean(end)) if end else math.nan,
+        worst_end_abs_kmh=float(np.max(end)) if end else math.nan,
     )
 
 
