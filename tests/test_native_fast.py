@@ -23,6 +23,7 @@ from hypothesis import strategies as st
 
 from gpsg_viz.errors import LogFormatError
 from gpsg_viz.logs import native, read_log
+from gpsg_viz.logs.native import fast, fixes, pipeline
 from gpsg_viz.logs.sentences import gacc_sentence
 from gpsg_viz.simulate import DriveParams, simulate_drive
 from gpsg_viz.simulate.native_writer import nmea_checksum, write_native_log
@@ -95,7 +96,7 @@ def faulty(clean: bytes, crlf: bool = False, cut_last: bool = True) -> bytes:
 def test_block_reader_equals_the_per_line_reader(
     tmp_path, monkeypatch, clean_log, crlf, block_bytes, workers
 ):
-    monkeypatch.setattr(native, "_WORKERS", workers)  # threads or not, the same Log
+    monkeypatch.setattr(pipeline, "WORKERS", workers)  # threads or not, the same Log
     path = tmp_path / "faulty.log"
     path.write_bytes(faulty(clean_log, crlf=crlf))
     reference = native.read_native(path, fast=False)
@@ -142,7 +143,7 @@ def _sample_lines(data: bytes) -> tuple[list[int], list[list[int]]]:
 def test_the_block_pass_takes_every_plain_sample_line(clean_log):
     # not merely the same result as the per-line path: the lines are the block pass's
     size = clean_log.rfind(b"\n") + 1
-    _, _, rows, counts, tick, with_tick, sealed = native._prepare(clean_log, size)
+    _, _, rows, counts, tick, with_tick, sealed = fast.prepare(clean_log, size)
     expected_rows, values = _sample_lines(clean_log[:size])
     np.testing.assert_array_equal(rows, expected_rows)
     np.testing.assert_array_equal(counts, [v[:3] for v in values])
@@ -166,7 +167,7 @@ def test_the_block_pass_reads_lines_with_and_without_ticks(ticks):
         for i, tick in enumerate(ticks)
     ]
     data = b"\n".join(lines) + b"\n"
-    _, _, rows, counts, tick, with_tick, _ = native._prepare(data, len(data))
+    _, _, rows, counts, tick, with_tick, _ = fast.prepare(data, len(data))
     np.testing.assert_array_equal(rows, np.arange(len(ticks)))
     np.testing.assert_array_equal(with_tick, ticks)
     np.testing.assert_array_equal(tick, [8 * i if t else 0 for i, t in enumerate(ticks)])
@@ -181,11 +182,11 @@ def test_lines_pyarrow_refuses_go_alone_to_the_per_line_path(tmp_path):
     lines[2500] = nmea("PGACC, 7,0,64,\t99")  # blanks around a number: both take them
     lines.append(nmea("GPRMC,080000.00,A,2447.0000,N,12100.0000,E,1.0,90.0,010309,,,A"))
     data = b"\n".join(lines) + b"\n"
-    _, _, rows, counts, _, with_tick, _ = native._prepare(data, len(data))
+    _, _, rows, counts, _, with_tick, _ = fast.prepare(data, len(data))
     left = set(range(3000)) - set(rows.tolist())
     # the halving leaves each refused line to the per-line path with at most a few neighbours
-    assert {1234, 2000} <= left and len(left) <= 2 * native._CSV_ALONE
-    assert all(min(abs(row - 1234), abs(row - 2000)) < native._CSV_ALONE for row in left)
+    assert {1234, 2000} <= left and len(left) <= 2 * fast.CSV_ALONE
+    assert all(min(abs(row - 1234), abs(row - 2000)) < fast.CSV_ALONE for row in left)
     assert not with_tick[rows == 2001].any() and counts[rows == 2500].tolist() == [[7, 0, 64]]
     path = tmp_path / "refused.log"
     path.write_bytes(data)
@@ -345,8 +346,8 @@ _RMC_VALUES = ["", "A", "V", "N", "1.5", "x", "080000.00", "2447.0", "0", "31129
 def test_rmc_fields_are_typed_as_pynmea2_types_them(fields):
     msg = pynmea2.parse(nmea("GPRMC," + ",".join(fields)).decode(), check=True)
     names = ("timestamp", "status", "lat", "spd_over_grnd", "true_course", "datestamp")
-    plan = native._field_plan(pynmea2.RMC, names)
-    assert native._typed(msg.data, plan) == [getattr(msg, name) for name in names]
+    plan = fixes.field_plan(pynmea2.RMC, names)
+    assert fixes.typed(msg.data, plan) == [getattr(msg, name) for name in names]
 
 
 def test_an_error_on_the_spill_thread_ends_the_read(tmp_path, monkeypatch, clean_log):
@@ -366,7 +367,7 @@ def test_an_error_on_the_spill_thread_ends_the_read(tmp_path, monkeypatch, clean
         append(self, *args)
 
     monkeypatch.setattr(SampleSpill, "append", failing)
-    monkeypatch.setattr(native, "_WORKERS", 2)
+    monkeypatch.setattr(pipeline, "WORKERS", 2)
     path = tmp_path / "clean.log"
     path.write_bytes(clean_log)
     with pytest.raises(GpsgError, match="no room for the samples"):
