@@ -128,7 +128,8 @@ def test_corrupt_lines_are_counted_with_line_numbers(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "2 of" in done.stderr and "line 21: bad checksum" in done.stderr
     assert "line 41: non-ASCII" in done.stderr
-    assert json.loads(out.read_text())["epochs"] == 125  # the corrupted fix is skipped
+    # the corrupted fix leaves a 2 s gap: filled with an epoch without GPS, as in every format
+    assert json.loads(out.read_text())["epochs"] == 126
 
 
 def test_failed_run_leaves_existing_output_untouched(tmp_path):

@@ -13,9 +13,10 @@ from faults import damage
 
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs import csv_export, gnsslogger
+from gpsg_viz.logs.assemble import assign_epochs
 from gpsg_viz.logs.csv_export import read_csv
+from gpsg_viz.logs.gaps import fill_gaps
 from gpsg_viz.logs.model import Fixes
-from gpsg_viz.logs.timeline import assign_epochs, fill_gaps
 
 DATA = Path(__file__).resolve().parent / "data"
 EXCERPT = DATA / "iphone_trip2_excerpt.csv"
@@ -202,6 +203,34 @@ def test_negative_speed_is_an_invalid_fix(tmp_path):
     assert log.fixes.lat_deg.tolist() == [41.5] * 4  # the position of an invalid fix is kept
     assert log.metadata["speed_unit"] == "m/s (assumed)"
     assert log.metadata["accel_unit"].startswith("g (guessed")
+
+
+def test_implausible_fixes_are_epochs_without_gps(tmp_path):
+    # the same rules as the native reader: a speed over 500 km/h, a jump no car makes
+    rows = [f"{t},0,0,1,{s},{lat},-91.5" for t, s, lat in (
+        (0, 10, 41.5), (1, 10, 41.5001), (2, 150, 41.5002), (3, 10, 42.5), (4, 10, 41.5004),
+        (5, 10, 41.5005),
+    )]  # fmt: skip
+    log = read_csv(write(tmp_path, csv_text("time,accelX,accelY,accelZ,speed,lat,lon", rows)))
+    assert log.fixes.valid.tolist() == [True, True, False, False, True, True]
+    assert np.isnan(log.fixes.speed_kmh[[2, 3]]).all() and np.isnan(log.fixes.lat_deg[[2, 3]]).all()
+    assert [(d.line, d.reason) for d in log.diagnostics] == [
+        (4, "speed 540 km/h is not within 0-500: taken as no fix"),
+        (5, "position jumps 111.2 km in 2 s: taken as no fix"),  # from the last valid fix
+    ]
+    assert log.metadata["fixes_valid"] == "4"
+    assert len(log.fixes) == 6 and len(log.accel) == 6  # kept as epochs, samples and all
+
+
+def test_the_held_first_row_takes_its_altitude_with_it():
+    # the first row's GPS values were held from before the log; its altitude went with the
+    # next fix (one fix off) before the rules were one
+    log = read_csv(EXCERPT)
+    assert "leading_hold" in log.metadata
+    header, rows = excerpt_rows()
+    alt, line = header.index("Alt(m)"), int(log.fixes.line[0])
+    assert log.fixes.alt_m[0] == pytest.approx(float(rows[line - 2][alt]))
+    assert log.fixes.alt_m[0] != pytest.approx(float(rows[0][alt]))
 
 
 def test_duplicate_and_unsorted_fix_times(tmp_path):

@@ -182,6 +182,21 @@ def test_options_provider_accel_and_time_base():
             read_gnsslogger(SAMPLE, **bad)
 
 
+def test_implausible_fixes_are_epochs_without_gps(tmp_path, lines):
+    # the rules every format shares: a GPS fix at 600 m/s is kept as an epoch without GPS
+    fix = next(i for i, line in enumerate(lines) if line.startswith(b"Fix,GPS,") and i > 60)
+    fields = lines[fix].split(b",")
+    fields[5] = b"600.0"  # SpeedMps
+    damaged = [*lines[:fix], b",".join(fields), *lines[fix + 1 :]]
+    log = read_gnsslogger(write(tmp_path, b"\n".join(damaged)))
+    k = int(np.flatnonzero(log.fixes.line == fix + 1)[0])
+    assert not log.fixes.valid[k] and np.isnan(log.fixes.speed_kmh[k])
+    assert (fix + 1, "speed 2160 km/h is not within 0-500: taken as no fix") in [
+        (d.line, d.reason) for d in log.diagnostics
+    ]
+    assert len(log.fixes) == len(read_gnsslogger(SAMPLE).fixes)
+
+
 OLD_HEADER = """# Header Description:
 # Version: v2.0.0.1 Platform: 10 Manufacturer: Google Model: Pixel 4
 # Fix,Provider,Latitude,Longitude,Altitude,Speed,Accuracy,(UTC)TimeInMs

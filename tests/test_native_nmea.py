@@ -134,3 +134,45 @@ def test_grade_compensation_cuts_the_kalman_filter_outage_error(tmp_path):
     metrics = tmp_path / "m.json"
     assert run_cli("replay", path, "--outage", "300:330", "--metrics-json", metrics).exit_code == 0
     assert json.loads(metrics.read_text())["grade"]["compensated"] is True
+
+
+def test_a_gps_outage_is_filled_with_epochs_without_gps(tmp_path):
+    """Five RMC lines missing (a tunnel): five invalid fixes in their place, as in every format.
+
+    The samples of those seconds move to the inserted epochs by their times, and the
+    samples and epochs around the outage are those of the log without it.
+    """
+    lines = SAMPLE.read_text().splitlines()
+    fix_lines = [i for i, line in enumerate(lines) if line.startswith("$GPRMC")]
+    gone = set(fix_lines[50:55])
+    path = tmp_path / "tunnel.log"
+    path.write_text("\n".join(line for i, line in enumerate(lines) if i not in gone) + "\n")
+    whole, log = read_log(SAMPLE), read_log(path)
+    assert len(log.fixes) == len(whole.fixes) == 126
+    assert not log.fixes.valid[50:55].any() and log.fixes.valid[49] and log.fixes.valid[55]
+    assert (log.fixes.line[50:55] == 0).all() and np.isnan(log.fixes.speed_kmh[50:55]).all()
+    np.testing.assert_allclose(log.fixes.time_s, whole.fixes.time_s)
+    assert log.metadata["gps_gaps"] == "1 gap, 6 s, 5 invalid fixes inserted"
+    np.testing.assert_array_equal(log.accel.counts, whole.accel.counts)
+    np.testing.assert_allclose(log.accel.time_s, whole.accel.time_s)
+    np.testing.assert_array_equal(log.accel.epoch, whole.accel.epoch)  # back in their seconds
+    assert not log.diagnostics
+
+
+def test_a_gps_outage_in_a_log_with_ticks_moves_its_samples_by_time(tmp_path):
+    params = DriveParams(seed=5, duration_s=60.0, accel_hz=25)
+    full = tmp_path / "full.log"
+    write_native_log(full, simulate_drive(params), params)
+    lines = full.read_bytes().splitlines(keepends=True)
+    fix_lines = [i for i, line in enumerate(lines) if line.startswith(b"$GPRMC")]
+    gone = set(fix_lines[20:30])
+    cut = tmp_path / "outage.log"
+    cut.write_bytes(b"".join(line for i, line in enumerate(lines) if i not in gone))
+    whole, log = read_log(full), read_log(cut)
+    assert len(log.fixes) == len(whole.fixes) and not log.fixes.valid[20:30].any()
+    assert log.accel.tick_ms is not None
+    np.testing.assert_allclose(log.accel.time_s, whole.accel.time_s, atol=1e-9)
+    np.testing.assert_array_equal(log.accel.epoch, whole.accel.epoch)
+    # a block at a time gives the same epochs as the whole arrays
+    blocks = np.concatenate([b.epoch for b in log.accel.blocks(rows=100)])
+    np.testing.assert_array_equal(blocks, log.accel.epoch)

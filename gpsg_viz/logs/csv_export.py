@@ -49,19 +49,17 @@ from pathlib import Path
 import numpy as np
 
 from gpsg_viz.errors import ConfigError, LogFormatError
+from gpsg_viz.logs.assemble import FixColumns, build_log
 from gpsg_viz.logs.model import Diagnostic, Log
-from gpsg_viz.logs.timeline import (
+from gpsg_viz.logs.text import (
     MAX_ACCEL,
-    SPEED_TO_KMH,
-    FixColumns,
-    build_log,
     check_counts_per_g,
     iter_lines,
     parse_number,
     parse_optional,
-    speed_unit_name,
 )
-from gpsg_viz.units import GRAVITY_MS2
+from gpsg_viz.logs.unit_names import ACCEL_ALIASES, speed_unit_name
+from gpsg_viz.units import GRAVITY_MS2, KMH_PER_SPEED_UNIT
 
 FORMAT_NAME = "csv"
 ROLES = ("time", "ax", "ay", "az", "speed", "course", "lat", "lon", "alt")
@@ -136,9 +134,6 @@ _OTHER_NAMES = {
         "longitudedeg longitudedegrees"
     ),
     "alt": _words("alt altitude locationaltitude gpsalt gpsaltitude altitudem altm elevation"),
-}
-_ACCEL_UNITS = {u: "g" for u in ("g", "gs", "gforce")} | {
-    u: "m/s^2" for u in ("m/s^2", "m/s2", "m/s²", "ms^-2", "ms-2", "m/s/s", "mps2", "ms2")
 }
 _TIME_SUFFIX_UNITS = {
     **dict.fromkeys(("s", "sec", "secs", "seconds"), "s"),
@@ -412,10 +407,11 @@ def _check_options(
     if speed_unit is not None:
         unit = speed_unit_name(speed_unit)
         if unit is None:
-            raise ConfigError(f"speed_unit {speed_unit!r} is not one of {', '.join(SPEED_TO_KMH)}")
+            known = ", ".join(KMH_PER_SPEED_UNIT)
+            raise ConfigError(f"speed_unit {speed_unit!r} is not one of {known}")
         speed_unit = unit
     if accel_unit is not None:
-        unit = _ACCEL_UNITS.get(accel_unit.strip().lower().replace(" ", ""))
+        unit = ACCEL_ALIASES.get(accel_unit.strip().lower().replace(" ", ""))
         if unit is None:
             raise ConfigError(f"accel_unit {accel_unit!r} is not 'g' or 'm/s^2'")
         accel_unit = unit
@@ -564,7 +560,7 @@ class _Rows:
         else:
             unit, source = "m/s", "assumed"
         self.speed_unit, self.speed_unit_source = unit, source
-        self.speed_factor = SPEED_TO_KMH[self.speed_unit]
+        self.speed_factor = KMH_PER_SPEED_UNIT[self.speed_unit]
         self.accel_idx = [found[f"a{a}"] for a in AXES]
         self.accel_suffix = key_units[self.accel_idx[0]][1]
         self.accel_key = key_units[self.accel_idx[0]][0]
@@ -694,7 +690,7 @@ class _Rows:
             accel_unit,
             self.accel_suffix,
             "g" if self.accel_key.startswith("gf") else None,
-            _ACCEL_UNITS,
+            ACCEL_ALIASES,
             "guessed",
         )
         if unit is None:
@@ -755,6 +751,7 @@ class _Rows:
                 fixes.lat_deg,
                 fixes.lon_deg,
                 fixes.line,
+                fixes.alt_m,
                 self.fix_row,
             ):
                 del column[0]

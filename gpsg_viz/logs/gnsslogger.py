@@ -38,15 +38,9 @@ from pathlib import Path
 import numpy as np
 
 from gpsg_viz.errors import ConfigError, LogFormatError
+from gpsg_viz.logs.assemble import FixColumns, build_log
 from gpsg_viz.logs.model import Diagnostic, Log
-from gpsg_viz.logs.timeline import (
-    MAX_ACCEL,
-    FixColumns,
-    build_log,
-    check_counts_per_g,
-    iter_lines,
-    parse_optional,
-)
+from gpsg_viz.logs.text import MAX_ACCEL, check_counts_per_g, iter_lines, parse_optional
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 FORMAT_NAME = "gnsslogger"

@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from gpsg_viz.errors import GpsgError
+from gpsg_viz.logs.assemble import EpochMap
 from gpsg_viz.logs.model import SAMPLE_BLOCK_ROWS, AccelSamples, SampleBlock
 
 MAX_TICK_OUTSIDE_S = 3600.0  # device ticks placing samples further outside the fixes are broken
@@ -157,8 +158,11 @@ class SampleSpill:
         """Drop the file (for a read that failed: no samples will be made of it)."""
         self._file.close()
 
-    def samples(self, fix_time_s: np.ndarray) -> SpilledSamples:
-        """The samples written so far, placed on the fixes' timeline."""
+    def samples(self, fix_time_s: np.ndarray, epochs: EpochMap | None = None) -> SpilledSamples:
+        """The samples written so far, placed on the timeline of these fixes (the log's own).
+
+        `epochs` moves them into the epochs of the fixes that fill GPS gaps (assemble.py).
+        """
         try:
             self._file.flush()
         except OSError as exc:
@@ -179,7 +183,7 @@ class SampleSpill:
             tuple(self._tick_range) if last_tick is not None else None,
         )
         return SpilledSamples(
-            self._file, self._chunks, clock, run_epoch, run_first, has_ticks=has_ticks
+            self._file, self._chunks, clock, run_epoch, run_first, has_ticks, epochs
         )
 
 
@@ -218,6 +222,7 @@ class SpilledSamples:
         run_epoch: np.ndarray,
         run_first: np.ndarray,
         has_ticks: bool,
+        epoch_map: EpochMap | None = None,
     ):
         self._file = file
         self._chunks = chunks
@@ -226,6 +231,7 @@ class SpilledSamples:
         self._run_epoch = run_epoch
         self._run_first = run_first
         self._has_ticks = has_ticks
+        self._epoch_map = epoch_map
         weakref.finalize(self, file.close)  # the file goes with the samples
 
     def __len__(self) -> int:
@@ -244,6 +250,8 @@ class SpilledSamples:
         counts = np.frombuffer(data, dtype=dtype, count=3 * m, offset=m * _TICK_BYTES)
         epoch = self._epochs(chunk.first, m)
         time_s = self.clock.times(chunk.first, epoch, tick if self._has_ticks else None)
+        if self._epoch_map is not None:
+            epoch = self._epoch_map.apply(epoch, time_s)
         return counts.reshape(m, 3).astype(np.float64), time_s, epoch, tick
 
     def _epochs(self, first: int, m: int) -> np.ndarray:

@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from gpsg_viz.errors import LogFormatError
+from gpsg_viz.logs.assemble import assemble_fixes
 from gpsg_viz.logs.model import Log
 from gpsg_viz.logs.native.pipeline import BLOCK_BYTES, ReadState, read
 from gpsg_viz.logs.native.spec import device_metadata
@@ -60,20 +61,28 @@ def _log(path: Path, state: ReadState) -> Log:
     """The `Log` of a whole read, or the LogFormatError of a log that has no drive in it."""
     if state.line_no == 0:
         raise LogFormatError("the file is empty", path)
-    fixes = state.fixes.build()
-    if len(fixes) == 0:
+    read_fixes = state.fixes.build()
+    if len(read_fixes) == 0:
         raise LogFormatError("no RMC fix in the log: GPS is required", path)
     if state.spill.n == 0:
         raise LogFormatError("no $PGACC accelerometer sample in the log", path)
     counts_per_g, forward_axis = device_metadata(state.metadata, path)
+    diagnostics = state.diagnostics
+    assembled = assemble_fixes(read_fixes, diagnostics, speed_label="RMC speed")
+    diagnostics.sort(key=lambda d: d.line)  # stable: those of a line stay in their order
+    metadata = state.metadata
+    if assembled.gaps.n_gaps:
+        metadata["gps_gaps"] = assembled.gaps.describe()
+    # the samples are placed on the log's own fixes, then moved into the gaps' epochs
+    accel = state.spill.samples(assembled.checked.time_s, epochs=assembled.epochs)
     return Log(
         path=str(path),
         format=FORMAT_NAME,
-        fixes=fixes,
-        accel=state.spill.samples(fixes.time_s),
+        fixes=assembled.fixes,
+        accel=accel,
         counts_per_g=counts_per_g,
         forward_axis=forward_axis,
-        metadata=state.metadata,
-        diagnostics=tuple(state.diagnostics),
+        metadata=metadata,
+        diagnostics=tuple(diagnostics),
         lines_read=state.line_no,
     )

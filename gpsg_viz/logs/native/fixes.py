@@ -2,9 +2,10 @@
 
 The fixes are the epochs: a sample belongs to the fix that follows it in the file
 (METHOD.md section 9), so a fix that does not come after the one before it
-cannot be placed and is refused here, with the reason. The field access is
-pynmea2's own typing, with its table looked up once (`typed`): at 86 400 fixes a
-day, `msg.name` costs more than the answer.
+cannot be placed and is refused here, with the reason. Whether a fix the
+receiver calls valid is plausible is decided later, by every format's rules
+(assemble.py). The field access is pynmea2's own typing, with its table looked
+up once (`typed`): at 86 400 fixes a day, `msg.name` costs more than the answer.
 """
 
 from __future__ import annotations
@@ -17,9 +18,6 @@ import pynmea2
 
 from gpsg_viz.logs.model import Fixes
 from gpsg_viz.units import KMH_PER_KNOT
-
-MAX_SPEED_KMH = 500.0  # a "valid" fix faster than this is a receiver glitch
-MAX_JUMP_SLACK_M = 1000.0  # position jump allowed on top of MAX_SPEED_KMH * dt
 
 
 class FixBuilder:
@@ -37,7 +35,6 @@ class FixBuilder:
         self._gga_alt: dict[dt.time, float] = {}  # altitude by UTC time, GGA seen before its RMC
         self._last_date: dt.date | None = None
         self._dates: dict[str, object] = {}  # raw ddmmyy -> msg.datestamp (strptime is slow)
-        self._last_valid: int | None = None  # index of the last valid fix
 
     def add(self, msg: pynmea2.RMC, line_no: int) -> str | None:
         """Add one RMC sentence; return a reason when it cannot be placed in time."""
@@ -61,51 +58,22 @@ class FixBuilder:
         utc = dt.datetime.combine(date, time_of_day)
         if self.utc and utc <= self.utc[-1]:
             return f"fix at {utc.isoformat()} does not come after the previous fix"
-        valid = status == "A" and mode != "N"
-        speed_kmh = _as_float(knots) * KMH_PER_KNOT
-        reason = None
-        if valid:
-            lat_deg = _coordinate(lat, lat_side, "N", "S")
-            lon_deg = _coordinate(lon, lon_side, "E", "W")
-            reason = self._implausible(utc, speed_kmh, lat_deg, lon_deg)
-            valid = reason is None
+        valid = status == "A" and mode != "N"  # as the receiver says: see assemble.py
         self.utc.append(utc)
         self.valid.append(valid)
         self.line.append(line_no)
         if valid:
-            self._last_valid = len(self.valid) - 1
             course_deg = _as_float(course)
-            self.speed_kmh.append(speed_kmh)
+            self.speed_kmh.append(_as_float(knots) * KMH_PER_KNOT)
             self.course_deg.append(course_deg if 0 <= course_deg <= 360 else math.nan)
-            self.lat_deg.append(lat_deg)
-            self.lon_deg.append(lon_deg)
+            self.lat_deg.append(_coordinate(lat, lat_side, "N", "S"))
+            self.lon_deg.append(_coordinate(lon, lon_side, "E", "W"))
             self.alt_m.append(self._gga_alt.pop(time_of_day, math.nan))
         else:
             for column in (self.speed_kmh, self.course_deg, self.lat_deg, self.lon_deg, self.alt_m):
                 column.append(math.nan)
         if len(self._gga_alt) > 16:  # GGA sentences without their RMC: do not let them pile up
             self._gga_alt.clear()
-        return reason
-
-    def _implausible(
-        self, utc: dt.datetime, speed_kmh: float, lat_deg: float, lon_deg: float
-    ) -> str | None:
-        """Why a fix the receiver calls valid cannot be (it is kept as an epoch without GPS)."""
-        if not (math.isfinite(speed_kmh) and 0 <= speed_kmh <= MAX_SPEED_KMH):
-            return (
-                f"RMC speed {speed_kmh:g} km/h is not within 0-{MAX_SPEED_KMH:g}: taken as no fix"
-            )
-        if not (math.isfinite(lat_deg) and math.isfinite(lon_deg)):
-            return None  # a speed without a position is still a speed
-        previous = self._last_valid
-        if previous is None or not math.isfinite(self.lat_deg[previous]):
-            return None
-        dt_s = (utc - self.utc[previous]).total_seconds()
-        north_m = (lat_deg - self.lat_deg[previous]) * 111_195.0
-        east_m = (lon_deg - self.lon_deg[previous]) * 111_195.0 * math.cos(math.radians(lat_deg))
-        jump_m = math.hypot(north_m, east_m)
-        if jump_m > MAX_SPEED_KMH / 3.6 * dt_s + MAX_JUMP_SLACK_M:
-            return f"position jumps {jump_m / 1000:.1f} km in {dt_s:g} s: taken as no fix"
         return None
 
     def add_altitude(self, msg: pynmea2.GGA) -> None:

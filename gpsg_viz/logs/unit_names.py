@@ -1,0 +1,50 @@
+"""Unit names as people write them (`km/h`, `kmh`, `KPH`; `m/s^2`, `g`) -> one name each.
+
+Both the header suffixes of a CSV export and the `--speed-unit` / `--accel-unit`
+options are read through these tables, so what the option takes is what a
+header may say.
+"""
+
+from __future__ import annotations
+
+from gpsg_viz.units import KMH_PER_SPEED_UNIT
+
+SPEED_UNITS = tuple(KMH_PER_SPEED_UNIT)  # m/s, km/h, knots, mph
+ACCEL_UNITS = ("g", "m/s^2")
+
+
+def speed_unit_name(unit: str) -> str | None:
+    """'m/s', 'km/h', 'knots' or 'mph' for a unit as written (case, spaces ignored); else None."""
+    text = unit.strip().lower().replace(" ", "")
+    return _SPEED_ALIASES.get(text)
+
+
+_SPEED_ALIASES = {
+    "m/s": "m/s",
+    "mps": "m/s",
+    "ms": "m/s",
+    "m/sec": "m/s",
+    "meterspersecond": "m/s",
+    "km/h": "km/h",
+    "kmh": "km/h",
+    "kph": "km/h",
+    "km/hr": "km/h",
+    "kmph": "km/h",
+    "knots": "knots",
+    "knot": "knots",
+    "kn": "knots",
+    "kt": "knots",
+    "kts": "knots",
+    "mph": "mph",
+    "mi/h": "mph",
+}
+
+
+ACCEL_ALIASES = {u: "g" for u in ("g", "gs", "gforce")} | {
+    u: "m/s^2" for u in ("m/s^2", "m/s2", "m/s²", "ms^-2", "ms-2", "m/s/s", "mps2", "ms2")
+}
+
+
+def accel_unit_name(unit: str) -> str | None:
+    """'g' or 'm/s^2' for a unit as written (case, spaces ignored); else None."""
+    return ACCEL_ALIASES.get(unit.strip().lower().replace(" ", ""))
