@@ -568,3 +568,100 @@ def test_absurd_csv_values_are_skipped_with_a_reason(tmp_path):
     read = read_log(log)
     assert len(read.fixes) < 100  # the 3-day gap is not filled with 257k invalid fixes
     assert "too long to fill" in read.metadata["gps_gaps"]
+
+
+# ---- reader options: one rule for every format ------------------------------------------------
+
+FORMAT_FILES = {
+    "native": SAMPLE,
+    "csv": DATA / "iphone_trip2_excerpt.csv",
+    "gnsslogger": DATA / "gnsslogger_sample.txt",
+}
+# a valid value of every reader option, as typed on the command line
+OPTION_VALUES = {
+    "--columns": {"columns": "speed=Speed(m/s)"},
+    "--speed-unit": {"speed_unit": "km/h"},
+    "--accel-unit": {"accel_unit": "g"},
+    "--provider": {"provider": "FLP"},
+}
+
+
+@pytest.mark.parametrize("option", sorted(OPTION_VALUES))
+@pytest.mark.parametrize("format_name", sorted(FORMAT_FILES))
+def test_an_option_a_format_does_not_take_is_a_usage_error(format_name, option):
+    from gpsg_viz.errors import UsageError
+    from gpsg_viz.logs import FORMATS, ReaderOptions, read_log
+    from gpsg_viz.logs.options import CLI_NAMES
+
+    options = ReaderOptions.from_cli(**OPTION_VALUES[option])
+    path = FORMAT_FILES[format_name]
+    takes = {CLI_NAMES[name] for name in FORMATS[format_name].options}
+    for forced in (None, format_name):  # detected or named, the same rule
+        if option in takes:
+            assert len(read_log(path, forced, options=options).fixes) > 0
+            continue
+        with pytest.raises(UsageError, match=f"^{re.escape(str(path))}: {option} is not an") as err:
+            read_log(path, forced, options=options)
+        assert err.value.option == option and f"the {format_name} format" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "typed, option",
+    [
+        ({"columns": "speed=Nope"}, None),  # valid without the file: refuted by it
+        ({"columns": "speed"}, "--columns"),
+        ({"columns": "speedy=v"}, "--columns"),
+        ({"columns": "speed=a,speed=b"}, "--columns"),
+        ({"columns": ",ax=x"}, "--columns"),
+        ({"columns": ""}, "--columns"),
+        ({"speed_unit": "furlongs"}, "--speed-unit"),
+        ({"speed_unit": ""}, "--speed-unit"),
+        ({"accel_unit": "N"}, "--accel-unit"),
+        ({"provider": "XYZ"}, "--provider"),
+        ({"provider": " "}, "--provider"),
+    ],
+)
+def test_bad_option_values_are_usage_errors_before_the_file(typed, option):
+    from gpsg_viz.errors import UsageError
+    from gpsg_viz.logs import ReaderOptions
+
+    if option is None:
+        assert ReaderOptions.from_cli(**typed).given() == ("--columns",)
+        return
+    with pytest.raises(UsageError) as err:
+        ReaderOptions.from_cli(**typed)
+    assert err.value.option == option and str(err.value).startswith(f"{option}: ")
+
+
+def test_a_column_the_header_lacks_is_a_usage_error_naming_the_option():
+    from gpsg_viz.errors import UsageError
+    from gpsg_viz.logs import ReaderOptions, read_log
+
+    path = FORMAT_FILES["csv"]
+    with pytest.raises(UsageError, match="'Nope' for 'speed' is not in the header") as err:
+        read_log(path, options=ReaderOptions.from_cli(columns="speed=Nope"))
+    assert err.value.option == "--columns" and err.value.path == str(path)
+
+
+def test_reader_options_are_typed_and_reproducible():
+    from gpsg_viz.logs import ReaderOptions, read_log
+
+    options = ReaderOptions.from_cli(
+        columns=" Speed = Speed(m/s) , lat=Lat", speed_unit="KPH", accel_unit="G"
+    )
+    assert options.columns == (("speed", "Speed(m/s)"), ("lat", "Lat"))
+    assert (options.speed_unit, options.accel_unit, options.provider) == ("km/h", "g", None)
+    assert options.given() == ("--columns", "--speed-unit", "--accel-unit")
+    stored = json.loads(json.dumps(options.to_dict()))
+    assert stored == {
+        "columns": {"speed": "Speed(m/s)", "lat": "Lat"},
+        "speed_unit": "km/h",
+        "accel_unit": "g",
+    }
+    assert ReaderOptions.from_dict(stored) == options
+    assert ReaderOptions().to_dict() == {} and ReaderOptions().given() == ()
+    log = read_log(FORMAT_FILES["csv"], options=options)
+    assert log.metadata["speed_unit"] == "km/h (option)"
+    # the untyped form of before, for one release: the same Log
+    legacy = read_log(FORMAT_FILES["csv"], options={**stored, "provider": None})
+    np.testing.assert_array_equal(legacy.fixes.speed_kmh, log.fixes.speed_kmh)

@@ -2,42 +2,90 @@
 
 from __future__ import annotations
 
-import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import NamedTuple
 
 from gpsg_viz.errors import LogFormatError
 from gpsg_viz.logs import csv_export, gnsslogger, native
 from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log, parse_axis
+from gpsg_viz.logs.options import ReaderOptions, reader_keywords
 
-Reader = Callable[[Path], Log]
 SNIFF_BYTES = 64 * 1024
 
-# name -> (sniff(head bytes) -> bool, reader), in the order detection tries them:
-# GnssLogger logs carry NMEA rows, so they are told apart before the native format.
-FORMATS: dict[str, tuple[Callable[[bytes], bool], Reader]] = {
-    gnsslogger.FORMAT_NAME: (gnsslogger.sniff, gnsslogger.read_gnsslogger),
-    native.FORMAT_NAME: (native.sniff, native.read_native),
-    csv_export.FORMAT_NAME: (csv_export.sniff, csv_export.read_csv),
+
+class Format(NamedTuple):
+    """One input format: how to recognise it, how to read it, which reader options it takes."""
+
+    sniff: Callable[[bytes], bool]  # the file's first SNIFF_BYTES -> is it this format?
+    read: Callable[..., Log]  # read(path, **options) -> Log
+    options: tuple[str, ...]  # ReaderOptions fields it takes
+    progress: bool = False  # read() takes progress(bytes_done, bytes_total)
+
+
+# in the order detection tries them: GnssLogger logs carry NMEA rows, so they are told
+# apart before the native format
+FORMATS: dict[str, Format] = {
+    gnsslogger.FORMAT_NAME: Format(
+        gnsslogger.sniff, gnsslogger.read_gnsslogger, gnsslogger.OPTIONS
+    ),
+    native.FORMAT_NAME: Format(native.sniff, native.read_native, native.OPTIONS, progress=True),
+    csv_export.FORMAT_NAME: Format(csv_export.sniff, csv_export.read_csv, csv_export.OPTIONS),
 }
 
-__all__ = ["FORMATS", "AccelSamples", "Diagnostic", "Fixes", "Log", "parse_axis", "read_log"]
+__all__ = [
+    "FORMATS",
+    "AccelSamples",
+    "Diagnostic",
+    "Fixes",
+    "Log",
+    "ReaderOptions",
+    "parse_axis",
+    "read_log",
+]
 
 
 def read_log(
     path: Path | str,
     format: str | None = None,
+    *,
+    options: ReaderOptions | Mapping[str, object] | None = None,
     progress: Callable[[int, int], None] | None = None,
-    options: dict[str, object] | None = None,
 ) -> Log:
     """Read any supported log; the format is detected from the content unless named.
 
-    `progress(bytes_done, bytes_total)` is passed to readers that report progress
-    (the native reader, after every block); others ignore it. `options` are
-    reader keywords (`columns`, `speed_unit`, `provider`, ...): each reader takes
-    the ones it knows, so one set of options serves whatever format is detected.
+    `options` are the reader options (options.py); one the format does not take
+    is a UsageError naming it, whatever the format. (A plain dict in the form of
+    `ReaderOptions.to_dict()` is still taken, for this release only.)
+    `progress(bytes_done, bytes_total)` is called by readers that report progress
+    (the native reader, after every block); the others ignore it.
     """
+    if options is None:
+        options = ReaderOptions()
+    elif not isinstance(options, ReaderOptions):
+        options = ReaderOptions.from_dict(options)
     path = Path(path)
+    head = _head(path)
+    if format is not None:
+        if format not in FORMATS:
+            known = ", ".join(sorted(FORMATS))
+            raise LogFormatError(f"unknown format {format!r} (known: {known})", path)
+        name = format
+    else:
+        found = next((name for name, spec in FORMATS.items() if spec.sniff(head)), None)
+        if found is None:
+            known = ", ".join(sorted(FORMATS))
+            raise LogFormatError(f"not a log of any known format ({known})", path)
+        name = found
+    spec = FORMATS[name]
+    keywords = reader_keywords(options, name, spec.options, path)
+    if progress is not None and spec.progress:
+        keywords["progress"] = progress
+    return spec.read(path, **keywords)
+
+
+def _head(path: Path) -> bytes:
+    """The file's first SNIFF_BYTES, or the LogFormatError of a path that is no log file."""
     if not path.exists():
         raise LogFormatError("no such file", path)
     if path.is_dir():
@@ -54,26 +102,4 @@ def read_log(
         raise LogFormatError(f"cannot read: {exc.strerror}", path) from None
     if not head:
         raise LogFormatError("the file is empty", path)
-    if format is not None:
-        if format not in FORMATS:
-            known = ", ".join(sorted(FORMATS))
-            raise LogFormatError(f"unknown format {format!r} (known: {known})", path)
-        return _run(FORMATS[format][1], path, progress, options or {})
-    for sniff, reader in FORMATS.values():
-        if sniff(head):
-            return _run(reader, path, progress, options or {})
-    known = ", ".join(sorted(FORMATS))
-    raise LogFormatError(f"not a log of any known format ({known})", path)
-
-
-def _run(
-    reader: Reader,
-    path: Path,
-    progress: Callable[[int, int], None] | None,
-    options: dict[str, object],
-) -> Log:
-    accepted = inspect.signature(reader).parameters
-    keywords = {k: v for k, v in options.items() if k in accepted and v is not None}
-    if progress is not None and "progress" in accepted:
-        keywords["progress"] = progress
-    return reader(path, **keywords)
+    return head

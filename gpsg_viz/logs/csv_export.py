@@ -51,6 +51,7 @@ import numpy as np
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.assemble import FixColumns, build_log
 from gpsg_viz.logs.model import Diagnostic, Log
+from gpsg_viz.logs.options import ROLES, RefutedOptionError
 from gpsg_viz.logs.text import (
     MAX_ACCEL,
     check_counts_per_g,
@@ -62,7 +63,7 @@ from gpsg_viz.logs.unit_names import ACCEL_ALIASES, speed_unit_name
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_SPEED_UNIT
 
 FORMAT_NAME = "csv"
-ROLES = ("time", "ax", "ay", "az", "speed", "course", "lat", "lon", "alt")
+OPTIONS = ("columns", "speed_unit", "accel_unit")  # the reader options it takes (options.py)
 FIX_ROLES = ("speed", "lat", "lon", "alt")  # a change in any of these starts a new fix
 AXES = ("x", "y", "z")
 
@@ -444,8 +445,10 @@ def _resolve_columns(
         elif normalize(want)[0] in keys:
             found[role] = keys.index(normalize(want)[0])
         else:
-            raise ConfigError(
-                f"column {name!r} for {role!r} is not in the header ({', '.join(stripped)})", path
+            raise RefutedOptionError(
+                f"column {name!r} for {role!r} is not in the header ({', '.join(stripped)})",
+                option="--columns",
+                path=path,
             )
     if any(f"a{a}" in mapping for a in AXES):
         kind = "as mapped"

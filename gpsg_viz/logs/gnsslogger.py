@@ -40,16 +40,16 @@ import numpy as np
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.assemble import FixColumns, build_log
 from gpsg_viz.logs.model import Diagnostic, Log
+from gpsg_viz.logs.options import PROVIDERS
 from gpsg_viz.logs.text import MAX_ACCEL, check_counts_per_g, iter_lines, parse_optional
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 FORMAT_NAME = "gnsslogger"
+OPTIONS = ("provider",)  # the reader options it takes (options.py)
 ROW_TYPES = (
     "Raw", "Fix", "Nav", "NMEA", "Status", "Agc", "UncalAccel", "Accel", "UncalGyro", "Gyro",
     "UncalMag", "Mag", "OrientationDeg", "GameRotationVector", "RotationVector", "Pressure",
 )  # fmt: skip
-PROVIDERS = {"gps": ("gps",), "flp": ("flp", "fused"), "nlp": ("nlp", "network")}
-PROVIDERS["fused"], PROVIDERS["network"] = PROVIDERS["flp"], PROVIDERS["nlp"]
 
 # role -> header names (lower case, without spaces), new app versions first
 _FIX_COLUMNS = {
