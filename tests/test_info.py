@@ -47,3 +47,20 @@ def test_info_on_a_file_of_no_known_format(tmp_path):
     bad.write_text("nothing here\n")
     result = run_cli("info", bad)
     assert result.exit_code == 1 and "not a log of any known format" in result.output
+
+
+def test_the_readers_import_nothing_of_the_later_stages():
+    # imports run one way: logs -> method -> record/report -> cli
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, pkgutil, importlib, gpsg_viz.logs\n"
+        "for m in pkgutil.walk_packages(gpsg_viz.logs.__path__, 'gpsg_viz.logs.'):\n"
+        "    importlib.import_module(m.name)\n"
+        "later = ('gpsg_viz.method', 'gpsg_viz.record', 'gpsg_viz.report', 'gpsg_viz.cli',\n"
+        "         'gpsg_viz.handover', 'gpsg_viz.config', 'gpsg_viz.simulate')\n"
+        "print(sorted(n for n in sys.modules if n.startswith(later)))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"

@@ -7,7 +7,12 @@ from collections import Counter
 import numpy as np
 
 from gpsg_viz.logs.model import Log
-from gpsg_viz.method.metrics import outage_intervals
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Runs of True as (first, last) indices, inclusive: here, the epochs without a fix."""
+    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True))
 
 
 def _rate_hz(time_s: np.ndarray) -> float | None:
@@ -25,7 +30,7 @@ def log_summary(log: Log, first_diagnostics: int = 5) -> dict:
             "end_s": round(float(fixes.time_s[b]), 3),
             "epochs": int(b - a + 1),
         }
-        for a, b in outage_intervals(~fixes.valid)
+        for a, b in _runs(~fixes.valid)
     ]
     reasons = Counter(d.reason.split(" (")[0] for d in log.diagnostics)
     valid_speed = fixes.speed_kmh[fixes.valid & np.isfinite(fixes.speed_kmh)]
