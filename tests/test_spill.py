@@ -124,3 +124,36 @@ def test_a_full_temporary_folder_is_one_clear_error(tmp_path, monkeypatch):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "No space left on device" in lines[0] and "TMPDIR" in lines[0]
     assert not out.exists()
+
+
+def test_array_attributes_read_only_their_columns_once_while_in_use(monkeypatch):
+    import gc
+
+    from gpsg_viz.logs import spill as spill_module
+
+    samples = spilled([3, 4, 5])
+    sizes: list[int] = []
+    pread = spill_module.os.pread
+
+    def counted(fd: int, size: int, offset: int) -> bytes:
+        sizes.append(size)
+        return pread(fd, size, offset)
+
+    monkeypatch.setattr(spill_module.os, "pread", counted)
+    counts = samples.counts
+    counts_bytes = 3 * 3 * 8 + 9 * 3 * 4  # float64 in the first piece (its -0.0), else int32
+    assert sum(sizes) == counts_bytes  # the counts alone, not the ticks
+    assert samples.counts is counts and sum(sizes) == counts_bytes  # asked again: not read
+    sizes.clear()
+    time_s = samples.time_s
+    assert sum(sizes) == 12 * 8 and samples.time_s is time_s  # the ticks alone, once
+    sizes.clear()
+    epoch = samples.epoch
+    assert not sizes  # the epochs are in memory already (runs)
+    np.testing.assert_array_equal(epoch, EPOCH)
+    np.testing.assert_array_equal(counts, COUNTS)
+    np.testing.assert_array_equal(samples.in_memory().time_s, time_s)
+    del counts  # nobody holds it: not kept, read again when asked
+    gc.collect()
+    again = samples.counts
+    assert sizes and np.array_equal(again, COUNTS)

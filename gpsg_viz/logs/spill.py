@@ -5,7 +5,8 @@ unlinked temporary file in the temporary folder (`$TMPDIR`; gone with the
 process, whatever way it ends), and keeps only what places the samples in
 time: one entry per epoch. `SpilledSamples` reads them back in blocks, with
 their times, for the method and the recording; its array attributes
-(`counts`, `time_s`, ...) read the whole file, for tests and small logs.
+(`counts`, `time_s`, ...) read what they need of the whole file into one array
+each, remembered while a caller holds it.
 Memory then grows with the epochs (1 Hz), not with the samples.
 """
 
@@ -14,7 +15,7 @@ from __future__ import annotations
 import os
 import tempfile
 import weakref
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import NamedTuple
 
 import numpy as np
@@ -204,6 +205,12 @@ def _no_room(exc: OSError) -> GpsgError:
     )
 
 
+def _counts(chunk: _Chunk, data: bytes) -> np.ndarray:
+    """The (m, 3) float64 counts of one chunk from their bytes."""
+    dtype = np.int32 if chunk.compact else np.float64
+    return np.frombuffer(data, dtype=dtype).reshape(chunk.size, 3).astype(np.float64)
+
+
 def _joined(parts: list[np.ndarray]) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
 
@@ -232,27 +239,46 @@ class SpilledSamples:
         self._run_first = run_first
         self._has_ticks = has_ticks
         self._epoch_map = epoch_map
+        self._arrays: dict[str, weakref.ref[np.ndarray]] = {}  # see the array attributes
         weakref.finalize(self, file.close)  # the file goes with the samples
 
     def __len__(self) -> int:
         return self._n
 
-    def _chunk(self, chunk: _Chunk) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(counts float64, time_s, epoch, tick) of one chunk (the ticks a read-only view)."""
+    def _read(self, chunk: _Chunk, ticks: bool, counts: bool) -> tuple[bytes, bytes]:
+        """The tick bytes and the count bytes of one chunk, each only when asked for."""
         m = chunk.size
         counts_bytes = 3 * m * (4 if chunk.compact else 8)
-        size = m * _TICK_BYTES + counts_bytes
-        data = os.pread(self._file.fileno(), size, chunk.offset)
+        tick_bytes = m * _TICK_BYTES
+        if ticks and counts:
+            data = self._pread(tick_bytes + counts_bytes, chunk.offset)
+            return data[:tick_bytes], data[tick_bytes:]
+        if ticks:
+            return self._pread(tick_bytes, chunk.offset), b""
+        return b"", self._pread(counts_bytes, chunk.offset + tick_bytes) if counts else b""
+
+    def _pread(self, size: int, offset: int) -> bytes:
+        data = os.pread(self._file.fileno(), size, offset)
         if len(data) != size:
             raise GpsgError("the temporary file of the samples was cut short")
-        tick = np.frombuffer(data, dtype=np.int64, count=m)
-        dtype = np.int32 if chunk.compact else np.float64
-        counts = np.frombuffer(data, dtype=dtype, count=3 * m, offset=m * _TICK_BYTES)
-        epoch = self._epochs(chunk.first, m)
+        return data
+
+    def _chunk(self, chunk: _Chunk) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(counts float64, time_s, epoch, tick) of one chunk (the ticks a read-only view)."""
+        tick_data, counts_data = self._read(chunk, ticks=True, counts=True)
+        tick = np.frombuffer(tick_data, dtype=np.int64)
+        epoch, time_s = self._placed(chunk, tick)
+        return _counts(chunk, counts_data), time_s, epoch, tick
+
+    def _placed(self, chunk: _Chunk, tick: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """(epoch, time_s) of one chunk's samples, from its ticks (read when None)."""
+        if tick is None and self._has_ticks:
+            tick = np.frombuffer(self._read(chunk, ticks=True, counts=False)[0], dtype=np.int64)
+        epoch = self._epochs(chunk.first, chunk.size)
         time_s = self.clock.times(chunk.first, epoch, tick if self._has_ticks else None)
         if self._epoch_map is not None:
             epoch = self._epoch_map.apply(epoch, time_s)
-        return counts.reshape(m, 3).astype(np.float64), time_s, epoch, tick
+        return epoch, time_s
 
     def _epochs(self, first: int, m: int) -> np.ndarray:
         """Epochs of the samples first .. first+m-1, from the runs of equal epochs."""
@@ -271,32 +297,62 @@ class SpilledSamples:
                 yield SampleBlock(first + lo, counts[lo:hi], time_s[lo:hi], epoch[lo:hi])
 
     def in_memory(self) -> AccelSamples:
-        """All samples as arrays, in one pass over the file (tests, small logs, pickling)."""
-        columns: list[list[np.ndarray]] = [[], [], [], []]
-        for chunk in self._chunks:
-            for column, part in zip(columns, self._chunk(chunk), strict=True):
-                column.append(part)
-        if not self._chunks:
-            return AccelSamples(np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=np.int64))
-        counts, time_s, epoch, tick = (np.concatenate(column) for column in columns)
-        return AccelSamples(counts, time_s, epoch, tick if self._has_ticks else None)
+        """All samples as arrays (tests, small logs, pickling): see the array attributes."""
+        return AccelSamples(self.counts, self.time_s, self.epoch, self.tick_ms)
 
-    # the array attributes of AccelSamples, each read from the whole file
+    # The array attributes of AccelSamples. Each reads only what it needs from the file
+    # into one array. The array is remembered as long as a caller holds it (a weak
+    # reference), so asking again is free while it is in use, and the samples are never
+    # in memory twice nor kept once nobody uses them. The method and the recording read
+    # blocks(); `counts` and `time_s` serve `--forward auto` and `info`.
     @property
     def counts(self) -> np.ndarray:
-        return self.in_memory().counts
+        return self._cached("counts", self._all_counts)
 
     @property
     def time_s(self) -> np.ndarray:
-        return self.in_memory().time_s
+        return self._cached("time_s", lambda: self._all_placed()[1])
 
     @property
     def epoch(self) -> np.ndarray:
-        return self.in_memory().epoch
+        if self._epoch_map is not None:  # the filled epochs depend on the times
+            return self._cached("epoch", lambda: self._all_placed()[0])
+        return self._cached("epoch", lambda: self._epochs(0, self._n))
 
     @property
     def tick_ms(self) -> np.ndarray | None:
-        return self.in_memory().tick_ms
+        if not self._has_ticks:
+            return None
+        return self._cached("tick_ms", self._all_ticks)
+
+    def _cached(self, name: str, read: Callable[[], np.ndarray]) -> np.ndarray:
+        ref = self._arrays.get(name)
+        array = None if ref is None else ref()
+        if array is None:
+            array = read()
+            self._arrays[name] = weakref.ref(array)
+        return array
+
+    def _all_counts(self) -> np.ndarray:
+        out = np.empty((self._n, 3))
+        for chunk in self._chunks:
+            data = self._read(chunk, ticks=False, counts=True)[1]
+            out[chunk.first : chunk.first + chunk.size] = _counts(chunk, data)
+        return out
+
+    def _all_ticks(self) -> np.ndarray:
+        out = np.empty(self._n, dtype=np.int64)
+        for chunk in self._chunks:
+            data = self._read(chunk, ticks=True, counts=False)[0]
+            out[chunk.first : chunk.first + chunk.size] = np.frombuffer(data, dtype=np.int64)
+        return out
+
+    def _all_placed(self) -> tuple[np.ndarray, np.ndarray]:
+        epoch, time_s = np.empty(self._n, dtype=np.int64), np.empty(self._n)
+        for chunk in self._chunks:
+            part = slice(chunk.first, chunk.first + chunk.size)
+            epoch[part], time_s[part] = self._placed(chunk, None)
+        return epoch, time_s
 
     def __reduce__(self):
         samples = self.in_memory()
