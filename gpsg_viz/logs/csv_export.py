@@ -34,24 +34,34 @@ the `columns` option (role -> header name, for any of ROLES).
 A row is used whole or not at all; a bad row is skipped with a Diagnostic
 (line number, reason). Rows with the accelerometer cells all empty carry GPS
 only, rows with the GPS cells all empty carry a sample only.
+
+Which column is which: csv_columns.py; what a time field says: csv_time.py;
+here, the rows read and the units chosen.
 """
 
 from __future__ import annotations
 
 import csv
 import datetime as dt
-import math
-import re
 from array import array
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.assemble import FixColumns, build_log
+from gpsg_viz.logs.csv_columns import (
+    AXES,
+    auto_columns,
+    normalize,
+    resolve_columns,
+    role_order,
+    speed_unit_of_name,
+    time_unit_hint,
+)
+from gpsg_viz.logs.csv_time import EPOCH, TimeParser
 from gpsg_viz.logs.model import Diagnostic, Log
-from gpsg_viz.logs.options import ROLES, RefutedOptionError
+from gpsg_viz.logs.options import ROLES
 from gpsg_viz.logs.text import (
     MAX_ACCEL,
     check_counts_per_g,
@@ -65,101 +75,7 @@ from gpsg_viz.units import GRAVITY_MS2, KMH_PER_SPEED_UNIT
 FORMAT_NAME = "csv"
 OPTIONS = ("columns", "speed_unit", "accel_unit")  # the reader options it takes (options.py)
 FIX_ROLES = ("speed", "lat", "lon", "alt")  # a change in any of these starts a new fix
-AXES = ("x", "y", "z")
-
-# time-of-day strings, tried in order on the first time value (after numbers and ISO-8601)
-WALL_CLOCK_FORMATS = (
-    "%d-%b-%Y %H:%M:%S.%f",  # iPhone exports: 24-May-2019 18:11:23.018
-    "%d-%b-%Y %H:%M:%S",
-    "%Y-%m-%d %H:%M:%S.%f %z",  # SensorLog: 2019-05-24 18:11:23.018 -0500
-    "%Y-%m-%d %H:%M:%S %z",
-    "%Y/%m/%d %H:%M:%S.%f",
-    "%Y/%m/%d %H:%M:%S",
-    "%m/%d/%Y %H:%M:%S.%f",  # US order first: 05/24/2019
-    "%m/%d/%Y %H:%M:%S",
-    "%d/%m/%Y %H:%M:%S.%f",
-    "%d/%m/%Y %H:%M:%S",
-    "%d.%m.%Y %H:%M:%S.%f",
-    "%d.%m.%Y %H:%M:%S",
-    "%H:%M:%S.%f",  # time of day only: midnight rollover detected
-    "%H:%M:%S",
-)
-TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
-
-
-def _words(text: str) -> tuple[str, ...]:
-    return tuple(text.split())
-
-
-# header names (normalized) per role, in order of preference; {a} is the axis x, y or z
-_GRAVITY_INCLUDED = _words(
-    "accel{a} acc{a} a{a} accelerometer{a} acceleration{a} accelerometeracceleration{a} "
-    "accelerometeraccel{a} rawaccel{a} {a}accel {a}acc gf{a}"  # gf: g-force, in g
-)
-_GRAVITY_REMOVED = _words(
-    "acceluser{a} useraccel{a} useracc{a} useracceleration{a} motionuseracceleration{a} "
-    "linearacceleration{a} linearaccel{a} linacc{a}"
-)
-
-
-def _names(text: str) -> dict[str, str | None]:
-    """'name name:unit ...' -> {name: unit the name itself implies, or None}."""
-    out: dict[str, str | None] = {}
-    for item in text.split():
-        name, _, unit = item.partition(":")
-        out[name] = unit or None
-    return out
-
-
-_TIME_NAMES = _names(
-    "timestamp time loggingtime datetime date utc utctime localtime gpstime unixtime epoch "
-    "epochtime t seconds:s elapsedtime timems:ms timestampms:ms timemillis:ms unixtimems:ms "
-    "unixtimemillis:ms utctimemillis:ms epochms:ms millis:ms timeus:us timestampus:us "
-    "timens:ns timestampns:ns"
-)
-_SPEED_NAMES = _names(
-    "speed gpsspeed locationspeed groundspeed speedoverground sog speedmps:m/s speedms:m/s "
-    "gpsspeedmps:m/s speedkmh:km/h speedkph:km/h gpsspeedkmh:km/h speedmph:mph "
-    "speedknots:knots speedkn:knots speedkts:knots"
-)
-_OTHER_NAMES = {
-    "course": _words(
-        "course bearing cog courseoverground locationcourse gpscourse gpsbearing track "
-        "bearingdeg coursedeg"
-    ),
-    "lat": _words(
-        "lat latitude locationlatitude gpslat gpslatitude latdeg latitudedeg latitudedegrees"
-    ),
-    "lon": _words(
-        "lon long lng longitude locationlongitude gpslon gpslong gpslng gpslongitude londeg "
-        "longitudedeg longitudedegrees"
-    ),
-    "alt": _words("alt altitude locationaltitude gpsalt gpsaltitude altitudem altm elevation"),
-}
-_TIME_SUFFIX_UNITS = {
-    **dict.fromkeys(("s", "sec", "secs", "seconds"), "s"),
-    **dict.fromkeys(("ms", "millis", "milliseconds"), "ms"),
-    **dict.fromkeys(("us", "µs", "micros", "microseconds"), "us"),
-    **dict.fromkeys(("ns", "nanos", "nanoseconds"), "ns"),
-}
-_SUFFIX_RE = re.compile(r"^(.*?)\s*[\(\[]([^\)\]]*)[\)\]]\s*$")
-_SEPARATORS_RE = re.compile(r"[\s_\-.]+")
-_TIME_OF_DAY_RE = re.compile(r"(\d{1,2}):(\d{2}):(\d{2})(?:[.,](\d{1,9}))?")
-_EPOCH = dt.datetime(1970, 1, 1)
-_ONE_US = dt.timedelta(microseconds=1)
 _DELIMITERS = (",", ";", "\t")
-_US = 1e-6  # text times are parsed to microseconds (exact integers in float64)
-_DAY_US = 86_400_000_000.0
-
-
-def normalize(header: str) -> tuple[str, str | None]:
-    """(key, unit) of a header name: ` AccelX (m/s^2)` -> ('accelx', 'm/s^2')."""
-    text = header.strip().strip("\ufeff").strip().lower()
-    unit = None
-    match = _SUFFIX_RE.match(text)
-    if match and match.group(1):
-        text, unit = match.group(1), match.group(2).strip()
-    return _SEPARATORS_RE.sub("", text), unit
 
 
 def _first_line(head: bytes) -> str | None:
@@ -187,7 +103,7 @@ def sniff(head: bytes) -> bool:
     except (csv.Error, StopIteration):
         return False
     keys = [normalize(name)[0] for name in header]
-    found = _auto_columns(keys)
+    found = auto_columns(keys)
     return "time" in found and all(f"a{a}" in found for a in AXES)
 
 
@@ -195,192 +111,6 @@ def _delimiter(line: str) -> str | None:
     counts = [line.count(d) for d in _DELIMITERS]
     best = max(range(len(_DELIMITERS)), key=lambda i: counts[i])
     return _DELIMITERS[best] if counts[best] else None
-
-
-def _find(keys: list[str], names) -> int | None:
-    for name in names:
-        if name in keys:
-            return keys.index(name)
-    return None
-
-
-def _auto_columns(keys: list[str]) -> dict[str, int]:
-    """Role -> column index, found by name. Gravity-included accelerometer columns first."""
-    found: dict[str, int] = {}
-    t = _find(keys, _TIME_NAMES)
-    if t is not None:
-        found["time"] = t
-    for templates in (_GRAVITY_INCLUDED, _GRAVITY_REMOVED):
-        axes = [_find(keys, [tpl.format(a=a) for tpl in templates]) for a in AXES]
-        if all(i is not None for i in axes):
-            for a, i in zip(AXES, axes, strict=True):
-                found[f"a{a}"] = i  # type: ignore[assignment]
-            break
-    s = _find(keys, _SPEED_NAMES)
-    if s is not None:
-        found["speed"] = s
-    for role, names in _OTHER_NAMES.items():
-        i = _find(keys, names)
-        if i is not None:
-            found[role] = i
-    return found
-
-
-class _TimeParser:
-    """Time fields -> numbers of `scale` seconds; the first value that parses fixes the kind.
-
-    Numbers keep their own unit (scale 1e-3 for ms, ...); text times become
-    microseconds since 1970, so that the origin is subtracted exactly later.
-    """
-
-    def __init__(self, forced: str | None, unit_hint: str | None):
-        self.kind: str | None = None  # "number", "iso" or a strptime format
-        self.scale = _US
-        self.unit_hint = unit_hint
-        self.forced = forced
-        self._parse: Callable[[str], float | None] | None = None
-        self._day_offset = 0.0
-        self._previous: float | None = None
-        if forced is not None:
-            if forced in TIME_UNITS:
-                self.kind, self.scale = "number", TIME_UNITS[forced]
-                self._parse = self._number
-            elif forced == "iso":
-                self.kind, self._parse = "iso", _iso_micros
-            else:
-                self.kind, self._parse = forced, _strptime_parser(forced)
-
-    def describe(self) -> str:
-        if self.kind == "number":
-            unit = next(u for u, s in TIME_UNITS.items() if s == self.scale)
-            how = "option" if self.forced else ("header" if self.unit_hint else "magnitude")
-            return f"number in {unit} (unit from {how})"
-        if self.kind == "iso":
-            return "ISO-8601"
-        return f"wall clock {self.kind}"
-
-    def __call__(self, text: str) -> float | None:
-        if self._parse is None and not self._decide(text):
-            return None
-        value = self._parse(text)  # type: ignore[misc]
-        if value is None:
-            return None
-        if self.kind in ("%H:%M:%S.%f", "%H:%M:%S"):  # no date: count midnights
-            value += self._day_offset
-            if self._previous is not None and value < self._previous - _DAY_US / 2:
-                self._day_offset += _DAY_US
-                value += _DAY_US
-            self._previous = value
-        return value
-
-    def _decide(self, text: str) -> bool:
-        try:
-            number = float(text)
-        except ValueError:
-            number = None
-        if number is not None:
-            if not math.isfinite(number):
-                return False
-            if self.unit_hint is not None:
-                unit = self.unit_hint
-            else:
-                magnitude = abs(number)
-                unit = (
-                    "ns"
-                    if magnitude >= 1e17
-                    else "us"
-                    if magnitude >= 1e14
-                    else "ms"
-                    if magnitude >= 1e11
-                    else "s"
-                )
-            self.kind, self.scale, self._parse = "number", TIME_UNITS[unit], self._number
-            return True
-        if _iso_micros(text) is not None:
-            self.kind, self._parse = "iso", _iso_micros
-            return True
-        for fmt in WALL_CLOCK_FORMATS:
-            try:
-                dt.datetime.strptime(text, fmt)
-            except ValueError:
-                continue
-            self.kind, self._parse = fmt, _strptime_parser(fmt)
-            return True
-        return False
-
-    def _number(self, text: str) -> float | None:
-        try:
-            value = float(text)
-        except ValueError:
-            return None
-        return value if math.isfinite(value) else None
-
-
-def _micros(moment: dt.datetime) -> float:
-    """Microseconds since 1970 of a datetime; naive ones are taken as UTC (only differences
-    matter)."""
-    if moment.tzinfo is not None:
-        moment = moment.astimezone(dt.UTC).replace(tzinfo=None)
-    return float((moment - _EPOCH) // _ONE_US)
-
-
-def _iso_micros(text: str) -> float | None:
-    if len(text) < 8 or not text[:4].isdigit():
-        return None
-    try:
-        return _micros(dt.datetime.fromisoformat(text))
-    except (ValueError, OverflowError):
-        return None
-
-
-def _strptime_parser(fmt: str) -> Callable[[str], float | None]:
-    """A parser for `fmt`; for `<date> %H:%M:%S[.%f]` the date part is parsed once per day."""
-    date_fmt, _, tod_fmt = fmt.rpartition(" ")
-    if fmt in ("%H:%M:%S.%f", "%H:%M:%S"):
-        date_fmt, tod_fmt = "", fmt
-    if tod_fmt not in ("%H:%M:%S.%f", "%H:%M:%S") or "%z" in fmt:
-
-        def generic(text: str) -> float | None:
-            try:
-                return _micros(dt.datetime.strptime(text, fmt))
-            except (ValueError, OverflowError):
-                return None
-
-        return generic
-    days: dict[str, float | None] = {}
-
-    def fast(text: str) -> float | None:
-        date_text, _, tod = text.rpartition(" ")
-        if bool(date_text) != bool(date_fmt):
-            return None
-        match = _TIME_OF_DAY_RE.fullmatch(tod)  # a fraction is optional either way
-        if match is None:
-            return None
-        hours, minutes, seconds = int(match.group(1)), int(match.group(2)), int(match.group(3))
-        if hours > 23 or minutes > 59 or seconds > 61:
-            return None
-        if date_text not in days:
-            if len(days) > 4096:
-                days.clear()
-            try:
-                days[date_text] = _micros(dt.datetime.strptime(date_text, date_fmt))
-            except (ValueError, OverflowError):
-                days[date_text] = None
-        day = days[date_text] if date_fmt else 0.0
-        if day is None:
-            return None
-        value = day + ((hours * 60 + minutes) * 60 + seconds) * 1_000_000
-        fraction = match.group(4)
-        if fraction:
-            digits = len(fraction)
-            value += (
-                int(fraction) * 10 ** (6 - digits)
-                if digits <= 6
-                else int(fraction) / 10 ** (digits - 6)
-            )
-        return value
-
-    return fast
 
 
 def _unit_choice(
@@ -417,49 +147,6 @@ def _check_options(
             raise ConfigError(f"accel_unit {accel_unit!r} is not 'g' or 'm/s^2'")
         accel_unit = unit
     return columns, speed_unit, accel_unit
-
-
-def _resolve_columns(
-    header: list[str], mapping: dict[str, str], path: Path
-) -> tuple[dict[str, int], str]:
-    """Role -> column index (mapped names first, others found by name) and the accel kind."""
-    keys = [normalize(name)[0] for name in header]
-    stripped = [name.strip().strip("\ufeff").strip() for name in header]
-    found = _auto_columns(keys)
-    kind = "gravity included"
-    removed = [t.format(a="x") for t in _GRAVITY_REMOVED]
-    if "ax" in found and keys[found["ax"]] in removed:
-        kind = "gravity removed"
-    mapped_axes = [a for a in AXES if f"a{a}" in mapping]
-    if mapped_axes and len(mapped_axes) < 3:  # the other axes by name, one by one
-        for a in AXES:
-            if a not in mapped_axes:
-                found.pop(f"a{a}", None)
-                i = _find(keys, [t.format(a=a) for t in _GRAVITY_INCLUDED + _GRAVITY_REMOVED])
-                if i is not None:
-                    found[f"a{a}"] = i
-    for role, name in mapping.items():
-        want = name.strip()
-        if want in stripped:
-            found[role] = stripped.index(want)
-        elif normalize(want)[0] in keys:
-            found[role] = keys.index(normalize(want)[0])
-        else:
-            raise RefutedOptionError(
-                f"column {name!r} for {role!r} is not in the header ({', '.join(stripped)})",
-                option="--columns",
-                path=path,
-            )
-    if any(f"a{a}" in mapping for a in AXES):
-        kind = "as mapped"
-    missing = [r for r in ("time", "ax", "ay", "az", "speed") if r not in found]
-    if missing:
-        raise LogFormatError(
-            f"no {', '.join(missing)} column found in the header ({', '.join(stripped)}); "
-            "name them with the columns option (role -> header name)",
-            path,
-        )
-    return found, kind
 
 
 def _split(text: str, delimiter: str) -> list[str] | None:
@@ -523,7 +210,7 @@ def read_csv(
             if line_no == 0:
                 raise LogFormatError("the file is empty", path)
             raise LogFormatError("no header row (only blank or comment lines)", path)
-        found, kind = _resolve_columns(header, mapping, path)
+        found, kind = resolve_columns(header, mapping, path)
         reader = _Rows(header, found, delimiter, speed_unit, time_format, diagnostics)
         for line_no, raw in lines:
             reader.row(line_no, raw)
@@ -548,18 +235,14 @@ class _Rows:
         self.diagnostics = diagnostics
         self.n_fields = len(header)
         key_units = [normalize(name) for name in header]
-        time_key, time_suffix = key_units[found["time"]]
-        hint = _TIME_NAMES.get(time_key)
-        if time_suffix is not None:
-            hint = _TIME_SUFFIX_UNITS.get(time_suffix.lower().replace(" ", ""), hint)
-        self.time = _TimeParser(time_format, hint)
+        self.time = TimeParser(time_format, time_unit_hint(*key_units[found["time"]]))
         speed_key, speed_suffix = key_units[found["speed"]]
         if speed_unit is not None:
             unit, source = speed_unit, "option"
         elif speed_suffix is not None and speed_unit_name(speed_suffix):
             unit, source = speed_unit_name(speed_suffix), "header"
-        elif _SPEED_NAMES.get(speed_key):
-            unit, source = _SPEED_NAMES[speed_key], "column name"
+        elif speed_unit_of_name(speed_key):
+            unit, source = speed_unit_of_name(speed_key), "column name"
         else:
             unit, source = "m/s", "assumed"
         self.speed_unit, self.speed_unit_source = unit, source
@@ -705,7 +388,7 @@ class _Rows:
                 source = f"guessed from median |a| = {norm:.3g}"
         factor = counts_per_g if unit == "g" else counts_per_g / GRAVITY_MS2
         metadata["columns"] = ", ".join(
-            f"{role}={self.header[i]!r}" for role, i in sorted(self.found.items(), key=_role_order)
+            f"{role}={self.header[i]!r}" for role, i in sorted(self.found.items(), key=role_order)
         )
         if mapping:
             metadata["columns_mapped"] = ", ".join(sorted(mapping))
@@ -721,7 +404,7 @@ class _Rows:
         if len(self.fixes):
             start = min(self.fixes.time) * self.time.scale
             if self.time.kind != "number" or start > 1e8:  # absolute times
-                moment = _EPOCH + dt.timedelta(seconds=start)
+                moment = EPOCH + dt.timedelta(seconds=start)
                 metadata["start_time"] = moment.isoformat(timespec="milliseconds")
         return build_log(
             path=path,
@@ -762,7 +445,3 @@ class _Rows:
                 f"GPS values of the first row were held from before the log (next fix "
                 f"{first_gap:.3g} s later): not used as a fix"
             )
-
-
-def _role_order(item: tuple[str, int]) -> int:
-    return ROLES.index(item[0])
