@@ -73,6 +73,22 @@ class AccelSamples:
 
 
 @dataclass(frozen=True)
+class Barometer:
+    """Barometric height samples on the fixes' timeline: a phone's altimeter.
+
+    It keeps measuring through a GPS outage, so road grade can be taken from it
+    there. `height_m` is relative (its origin is arbitrary): only changes matter.
+    """
+
+    time_s: np.ndarray  # (n,) seconds since the first fix, increasing
+    height_m: np.ndarray  # (n,) barometric height, m, NaN where unknown
+    source: str  # what it was computed from: "relative altitude" or "pressure"
+
+    def __len__(self) -> int:
+        return int(self.time_s.shape[0])
+
+
+@dataclass(frozen=True)
 class Log:
     """A device log: fixes, samples, metadata and what the reader had to skip."""
 
@@ -85,6 +101,7 @@ class Log:
     metadata: dict[str, str] = field(default_factory=dict)
     diagnostics: tuple[Diagnostic, ...] = ()
     lines_read: int = 0
+    barometer: Barometer | None = None  # where the log has one (phone logs)
 
     @property
     def duration_s(self) -> float:
