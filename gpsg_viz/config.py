@@ -12,10 +12,15 @@ from gpsg_viz.method.registry import SENSOR, make_method, parse_method
 
 DEFAULT_METHODS = ("vd:1", "vd:5", "vd:9", "ad")
 ALL_METHODS = (*DEFAULT_METHODS, "kf", "hold")
+# road grade: auto = the barometer where the log has one, else GPS altitude on device
+# logs with GGA (it helps on the simulated hills) but not on phone logs (it hurts on
+# the iPhone drives: benchmarks/real_scores.py); baro; gps (altitude); off
+GRADE_MODES = ("auto", "baro", "gps", "off")
 
 __all__ = [  # the method layer's names a configuration is made of, re-exported here
     "ALL_METHODS",
     "DEFAULT_METHODS",
+    "GRADE_MODES",
     "SENSOR",
     "MethodSpec",
     "Outage",
@@ -66,11 +71,17 @@ class ReplayConfig:
     gps_lag_s: float | None = 0.0  # None: estimate it from the log (`--gps-lag auto`)
     outages: tuple[Outage, ...] = ()
     predict: bool = True
-    grade: bool = True  # compensate road grade from GPS altitude, where the log has altitude
+    grade: str = "auto"  # road grade: auto, baro, gps or off (GRADE_MODES; True/False too)
     forward_axis: str | None = None  # None: the log's own metadata
     predictor: PredictorParams = field(default_factory=PredictorParams)
     stationary_max_kmh: float = 0.5  # GPS speed at or below this counts as standing
     stationary_steady_counts: float = 3.0  # bias window ends when a sample leaves mean +- this
+
+    def __post_init__(self) -> None:
+        grade = {True: "auto", False: "off"}.get(self.grade, self.grade)  # type: ignore[arg-type]
+        if grade not in GRADE_MODES:
+            raise ValueError(f"grade {self.grade!r}: expected one of {', '.join(GRADE_MODES)}")
+        object.__setattr__(self, "grade", grade)
 
     @property
     def all_methods(self) -> tuple[MethodSpec, ...]:

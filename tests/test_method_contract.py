@@ -24,7 +24,17 @@ from gpsg_viz.method.predict import ls_turns
 from gpsg_viz.method.registry import METHODS, SENSOR, make_method, parse_method
 
 SPECS = [SENSOR] + [
-    parse_method(text) for text in ("vd:5", "vd:9", "ad", "ad:4", "kf", "kf:gate_sigma=2", "hold")
+    parse_method(text)
+    for text in (
+        "vd:5",
+        "vd:9",
+        "ad",
+        "ad:4",
+        "kf",
+        "kf:gate_sigma=2",
+        "kf:zero_speed_updates=false,barometer_grade=off",
+        "hold",
+    )
 ]
 N_EPOCHS = 160
 OUTAGE = slice(90, 130)
@@ -50,7 +60,8 @@ def drive(seed: int) -> EpochInputs:
     outage[OUTAGE] = True
     standstill = np.repeat(rng.random(N_EPOCHS // 8) < 0.3, 8)  # stops of 8 epochs
     start = int(rng.integers(0, 10))
-    return EpochInputs(time_s, accel, gps, outage, start, 0.3, 64.0, 0.4, standstill)
+    baro_height_m = np.cumsum(rng.normal(0.0, 0.3, N_EPOCHS))  # hills, for the filter's grade
+    return EpochInputs(time_s, accel, gps, outage, start, 0.3, 64.0, 0.4, standstill, baro_height_m)
 
 
 PREDICTOR = PredictorParams(min_departure_kmh=1.0)  # turns on most drives: many predictions

@@ -305,7 +305,20 @@ def parse_params(params_type: type, argument: str | None):
             known = ", ".join(types)
             raise ValueError(f"expected NAME=VALUE with NAME one of {known}, got {item!r}")
         try:
-            values[name] = types[name](text.strip())
+            values[name] = _convert(types[name], text.strip())
         except ValueError:
             raise ValueError(f"{name}: expected a {types[name].__name__}, got {text!r}") from None
     return params_type(**values)
+
+
+_BOOLEANS = {"true": True, "yes": True, "on": True, "1": True}
+_BOOLEANS |= {"false": False, "no": False, "off": False, "0": False}
+
+
+def _convert(kind: type, text: str) -> object:
+    """A parameter's text as its type: bool("false") would be True, so booleans by name."""
+    if kind is bool:
+        if text.lower() not in _BOOLEANS:
+            raise ValueError(text)
+        return _BOOLEANS[text.lower()]
+    return kind(text)

@@ -43,6 +43,7 @@ class EpochInputs:
     counts_per_g: float
     bias_sigma_counts: float = math.nan  # how well the bias is known (NaN: not estimated)
     standstill: np.ndarray | None = None  # bool per epoch: the car stands (None: not known)
+    baro_height_m: np.ndarray | None = None  # barometric height per epoch, for the grade
 
     @property
     def n(self) -> int:

@@ -46,6 +46,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from gpsg_viz.method.baro_grade import BaroGrade
 from gpsg_viz.method.base import (
     RESET_MARKER,
     Event,
@@ -95,6 +96,10 @@ class KalmanParams:
       sigma `standstill_bias_sigma_counts` (a standing car's reading is its bias,
       grade compensated): the integration's drift ends at every stop, in outages
       too, and the bias is re-learnt there. Off: the thesis-like filter of before.
+    - `barometer_grade`: where the inputs carry a barometric height (a phone's
+      barometer, `--grade baro` or `auto`), the filter takes the road grade from
+      it against its own distance (baro_grade.py) and removes g sin(grade) from
+      the forward reading, in outages too.
     - `gate_sigma`: reject a GPS speed whose innovation exceeds this many sigma
       of S (math.inf: never gate). 5 sigma: a real GPS speed almost never trips it.
     - `gate_max_run`: at most this many GPS speeds in a row are rejected (epochs
@@ -114,6 +119,7 @@ class KalmanParams:
     zero_speed_updates: bool = True
     standstill_speed_sigma_kmh: float = 0.2
     standstill_bias_sigma_counts: float = 0.5
+    barometer_grade: bool = True
 
     def __post_init__(self) -> None:
         if not (self.gps_noise_kmh > 0 and math.isfinite(self.gps_noise_kmh)):
@@ -190,6 +196,7 @@ class KalmanState:
     cov: np.ndarray
     gated_run: int = 0
     standing: bool = False  # the last epoch stood (a stop's first epoch is an event)
+    grade: BaroGrade | None = None  # the road grade from the barometer, where there is one
 
 
 class KalmanSpeed(SpeedMethod):
@@ -203,6 +210,7 @@ class KalmanSpeed(SpeedMethod):
         "bias_counts": Series("bias", "bias estimate, counts"),
         "speed_var_kmh2": Series("speed_var", "speed variance, (km/h)^2"),
         "innovation_kmh": Series("innovation", "GPS innovation, km/h"),
+        "grade_percent": Series("grade", "grade from the barometer, %"),
     }
 
     @classmethod
@@ -224,7 +232,10 @@ class KalmanSpeed(SpeedMethod):
         n, s = inputs.n, inputs.start
         nan = [math.nan] * n
         run = Run(s, None, list(nan), list(nan))
-        run.extras = {key: list(nan) for key in self.series}
+        series = [key for key in self.series if key != "grade_percent"]
+        if self._uses_barometer(inputs):
+            series.append("grade_percent")
+        run.extras = {key: list(nan) for key in series}
         if s >= n:
             return run
         p = self.params
@@ -236,9 +247,15 @@ class KalmanSpeed(SpeedMethod):
         if math.isfinite(inputs.bias_sigma_counts):
             bias_sigma = max(bias_sigma, inputs.bias_sigma_counts)
         cov = np.diag([(sigma_v0 / KMH_PER_MS) ** 2, bias_sigma**2])
-        run.state = KalmanState(x, cov)
+        grade = BaroGrade() if self._uses_barometer(inputs) else None
+        run.state = KalmanState(x, cov, grade=grade)
+        if grade is not None:
+            grade.update(0.0, float(inputs.baro_height_m[s]))
         self._record(run, s)
         return run
+
+    def _uses_barometer(self, inputs: EpochInputs) -> bool:
+        return self.params.barometer_grade and inputs.baro_height_m is not None
 
     def advance(self, run: Run, inputs: EpochInputs, plan: Mapping, stop: int) -> None:
         """Filter over epochs run.epoch + 1 .. stop - 1. `plan` is ignored."""
@@ -256,16 +273,24 @@ class KalmanSpeed(SpeedMethod):
         x, cov, gated_run = state.x, state.cov, state.gated_run
         innovation = run.extras["innovation_kmh"]
         standstill = inputs.standstill if p.zero_speed_updates else None
+        tracker = state.grade
+        height = inputs.baro_height_m
+        grade_pct = run.extras.get("grade_percent")
         r_stop = (p.standstill_speed_sigma_kmh / KMH_PER_MS) ** 2
         r_bias = p.standstill_bias_sigma_counts**2
         h_bias = np.array([0.0, 1.0])
 
         for k in range(run.epoch + 1, stop):
             dt = float(time_s[k] - time_s[k - 1])
+            a_k = accel[k]
+            if tracker is not None:  # gravity along the road, from the barometer
+                grade = tracker.update(float(x[0]) * dt, float(height[k]))
+                grade_pct[k] = grade * 100.0
+                a_k = a_k - grade / math.sqrt(1.0 + grade * grade) * inputs.counts_per_g
             # predict: v += (a - b) * c * dt; without a sample there is no input
-            if np.isfinite(accel[k]):
+            if np.isfinite(a_k):
                 f = np.array([[1.0, -c * dt], [0.0, 1.0]])
-                x = f @ x + np.array([c * dt, 0.0]) * accel[k]
+                x = f @ x + np.array([c * dt, 0.0]) * a_k
             else:
                 f = np.eye(2)
                 x = f @ x
@@ -318,8 +343,8 @@ class KalmanSpeed(SpeedMethod):
                 if standing:
                     before_kmh = float(x[0] * KMH_PER_MS)
                     x, cov = _update(x, cov, h, 0.0, r_stop)
-                    if np.isfinite(accel[k]):  # a standing car reads its bias
-                        x, cov = _update(x, cov, h_bias, float(accel[k]), r_bias)
+                    if np.isfinite(a_k):  # a standing car reads its bias
+                        x, cov = _update(x, cov, h_bias, float(a_k), r_bias)
                     if not state.standing:
                         run.events.append(
                             Event(k, float(time_s[k]), "standstill", ("KF",), before_kmh, 0.0)

@@ -81,6 +81,8 @@ class Replay:
     ad_count: np.ndarray
     methods: dict[str, MethodResult]
     warnings: tuple[str, ...] = field(default=())
+    standstill: Standstill | None = None  # which epochs stand, from the vibration
+    grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
 
 
 @dataclass(frozen=True)
@@ -95,6 +97,7 @@ class Prepared:
     forward: ForwardAxis | None  # the estimate, for `--forward auto`
     grade: GradeEstimate | None  # road grade, when the log has altitude and it is wanted
     standstill: Standstill | None = None
+    grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
 
 
 def forward_pass(
@@ -188,7 +191,8 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
         lag = estimate_lag(log, grid, end_s)
     lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s)
     gps = shift_gps(time_s, np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan), lag_s)
-    grade = road_grade(log, gps, outage, lag_s) if config.grade else None
+    grade_mode = resolve_grade(config.grade, log)
+    grade = road_grade(log, gps, outage, lag_s) if grade_mode == "gps" else None
     if grade is not None:
         end_epoch = int(np.searchsorted(time_s, end_s))
         accel = accel - grade_counts(grade, log.counts_per_g, end_epoch)
@@ -205,8 +209,33 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
         log.counts_per_g,
         bias_sigma_counts=bias.sigma_counts,
         standstill=standstill.mask,
+        baro_height_m=baro_per_epoch(log) if grade_mode == "baro" else None,
     )
-    return Prepared(inputs, bias, lag_s, lag, vector, forward, grade, standstill)
+    return Prepared(inputs, bias, lag_s, lag, vector, forward, grade, standstill, grade_mode)
+
+
+def resolve_grade(mode: str, log: Log) -> str:
+    """The grade source used: `auto` is the barometer where the log has one, else GPS
+    altitude on logs of the native format (where it helps: the simulated hills) and
+    none on phone logs (their GPS altitude wanders by metres: it made things worse on
+    the iPhone drives, benchmarks/real_scores.py). A source the log lacks is none."""
+    has_baro = log.barometer is not None and len(log.barometer) > 0
+    alt = log.fixes.alt_m
+    has_alt = alt is not None and bool(np.isfinite(alt).any())
+    if mode == "auto":
+        mode = "baro" if has_baro else "gps" if log.format == "native" else "off"
+    if (mode == "baro" and not has_baro) or (mode == "gps" and not has_alt):
+        return "off"
+    return mode
+
+
+def baro_per_epoch(log: Log) -> np.ndarray:
+    """The barometric height at each fix: the last sample at or before it (causal)."""
+    baro = log.barometer
+    fix_t = log.fixes.time_s
+    last = np.searchsorted(baro.time_s, fix_t + 1e-9, side="right") - 1
+    height = baro.height_m[np.clip(last, 0, len(baro) - 1)]
+    return np.where(last >= 0, height, np.nan)
 
 
 def choose_bias(
@@ -399,4 +428,6 @@ def replay(log: Log, config: ReplayConfig) -> Replay:
         ad_count=counter.count,
         methods=results,
         warnings=tuple(warnings),
+        standstill=prepared.standstill,
+        grade_mode=prepared.grade_mode,
     )
