@@ -73,6 +73,7 @@ def _run(
     options: dict[str, object],
 ) -> Log:
     accepted = inspect.signature(reader).parameters
+    options = options if isinstance(options, dict) else options.keywords_for(reader, path)
     keywords = {k: v for k, v in options.items() if k in accepted and v is not None}
     if progress is not None and "progress" in accepted:
         keywords["progress"] = progress
