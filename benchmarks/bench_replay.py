@@ -81,7 +81,8 @@ print(json.dumps({"send_s": time.perf_counter() - t0}))
 # The real CLI, with timers around the functions it calls for each stage.
 STAGES = """
 import json, os, sys, threading, time
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the gpsg-viz command sets it
+from gpsg_viz import runtime
+runtime.set_up()  # the process-wide settings of the gpsg-viz command
 from collections import defaultdict
 spent = defaultdict(float)
 
@@ -103,11 +104,12 @@ def timed(owner, name, stage, any_thread=False):
 
 t_start = time.perf_counter()
 import gpsg_viz.cli as cli
+import gpsg_viz.cli.inputs as inputs
 import gpsg_viz.method.replay as method_replay
 import gpsg_viz.record.recording as recording
 import rerun as rr
-timed(cli, "read_log", "read")
-timed(cli, "_file_sha256", "hash", any_thread=True)
+timed(inputs, "read_log", "read")
+timed(inputs, "file_sha256", "hash", any_thread=True)
 timed(method_replay, "replay", "method")
 timed(recording.Recording, "record_samples", "record")
 timed(recording.Recording, "record_replay", "record")

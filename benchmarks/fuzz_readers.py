@@ -223,11 +223,11 @@ class Soak:
         self.started = time.monotonic()
         self.config = None
         if replay:
-            from gpsg_viz.cli import _build_config
+            from gpsg_viz.cli.options import MethodOptions, OutageOptions, build_config
             from gpsg_viz.config import DEFAULT_METHODS
 
-            self.config = _build_config(
-                None, DEFAULT_METHODS, 7.0, "auto", "auto", None, False, None
+            self.config = build_config(
+                MethodOptions(), OutageOptions(), default_methods=DEFAULT_METHODS
             )
 
     def run(self, source: str, kinds: tuple[str, ...], data: bytes, label: str) -> str | None:

@@ -181,18 +181,19 @@ def test_the_command_runs_openblas_on_one_thread_unless_told(preset, expected):
 def test_the_input_hash_spans_every_read_piece(tmp_path, monkeypatch):
     import hashlib
 
-    import gpsg_viz.cli as cli
+    import gpsg_viz.cli.inputs as cli
 
     data = bytes(range(256)) * 40 + b"tail"  # not a whole number of pieces
     path = tmp_path / "input.log"
     path.write_bytes(data)
     monkeypatch.setattr(cli, "HASH_READ_BYTES", 1000)
-    assert cli._file_sha256(path) == hashlib.sha256(data).hexdigest()
-    assert cli._sha256_in_background(path)() == hashlib.sha256(data).hexdigest()
+    assert cli.file_sha256(path) == hashlib.sha256(data).hexdigest()
+    assert cli.sha256_in_background(path)() == hashlib.sha256(data).hexdigest()
 
 
 def test_a_replay_leaves_garbage_collection_as_it_found_it(tmp_path):
-    # the modules are left out of collection during the replay only (cli._imports_frozen)
+    # a command run in-process changes nothing process-wide (gpsg_viz.runtime does, in a
+    # process of its own)
     import gc
 
     assert gc.get_freeze_count() == 0

@@ -26,7 +26,7 @@ from pathlib import Path
 import pytest
 
 EARLIER_OUT = b"an earlier recording, not to be touched\n"
-INTERRUPTED_EXIT = 130  # what `gpsg-viz` exits with on SIGINT or SIGTERM (gpsg_viz/cli.py)
+INTERRUPTED_EXIT = 130  # what `gpsg-viz` exits with on SIGINT or SIGTERM (gpsg_viz/runtime.py)
 MAX_REPLAY_S = 5.0
 
 pytestmark = pytest.mark.skipif(

@@ -1,0 +1,59 @@
+"""The `gpsg-viz` command: options into one configuration, then read, replay, record.
+
+One module per command (gpsg_viz.cli.commands), the options declared once
+(options), what an invocation prints (output); process-wide settings, signals
+and exit codes belong to gpsg_viz.runtime, at the entry point.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from gpsg_viz import __version__
+
+from .commands import compare, info, replay, simulate
+from .output import Session
+
+app = typer.Typer(
+    name="gpsg-viz",
+    help="Replay GPS + G-sensor car-navigation logs through the thesis speed-correction "
+    "method and save every intermediate as a Rerun recording (.rrd).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"gpsg-viz {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _global(
+    ctx: typer.Context,
+    debug: Annotated[
+        bool, typer.Option("--debug", help="Show Python tracebacks on errors.")
+    ] = False,
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
+    ctx.obj = Session(debug=debug)  # one per invocation: nothing carries over to the next
+
+
+app.command()(replay.replay)
+app.command()(compare.compare)
+app.command()(info.info)
+app.command()(simulate.simulate)
+
+
+def main() -> None:
+    """Run the app on sys.argv (the process itself is set up by gpsg_viz.runtime)."""
+    app()

@@ -1,0 +1,1 @@
+"""One module per command; gpsg_viz.cli registers them on the app."""

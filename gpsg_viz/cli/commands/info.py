@@ -1,0 +1,41 @@
+"""`gpsg-viz info`: what a log holds, before replaying it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from gpsg_viz.logs import read_log
+
+from ..options import InputOptions, with_option_groups
+from ..output import session
+
+
+@with_option_groups
+def info(
+    ctx: typer.Context,
+    log: Annotated[Path, typer.Argument(metavar="LOG", help="Device log to describe.")],
+    *,
+    source: InputOptions,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Describe LOG: format, duration, fixes and samples, rates, GPS gaps, skipped lines.
+
+    Examples:
+
+      gpsg-viz info recordings/thesis_drive.log
+
+      gpsg-viz info drive.csv --json | jq .gps_gaps
+    """
+    from gpsg_viz.logs.summary import log_summary, summary_lines
+
+    options = source.reader_options()
+    with session(ctx).user_errors():
+        summary = log_summary(read_log(log, source.log_format, options=options))
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        typer.echo("\n".join(summary_lines(summary)))

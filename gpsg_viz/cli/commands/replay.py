@@ -1,0 +1,135 @@
+"""`gpsg-viz replay`: one log through every method, into a recording and a metrics file."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+from gpsg_viz import runtime
+from gpsg_viz.atomic import atomic_output, check_output
+from gpsg_viz.config import DEFAULT_METHODS, ReplayConfig
+from gpsg_viz.logs import Log
+from gpsg_viz.logs.options import ReaderOptions
+
+from .. import inputs, pipeline
+from ..options import (
+    InputOptions,
+    MethodOptions,
+    OutageOptions,
+    PredictorOptions,
+    Quiet,
+    build_config,
+    with_option_groups,
+)
+from ..output import Session, session
+
+if TYPE_CHECKING:
+    from gpsg_viz.record import Recording
+
+
+@with_option_groups
+def replay(
+    ctx: typer.Context,
+    log: Annotated[Path, typer.Argument(metavar="LOG", help="Device log to replay.")],
+    *,
+    save: Annotated[
+        Path | None, typer.Option("--save", help="Write the Rerun recording here (.rrd).")
+    ] = None,
+    methods: MethodOptions,
+    outages: OutageOptions,
+    metrics_json: Annotated[
+        Path | None, typer.Option("--metrics-json", help="Write the metrics as JSON here.")
+    ] = None,
+    source: InputOptions,
+    predictor: PredictorOptions,
+    quiet: Quiet = False,
+) -> None:
+    """Replay LOG through every method and save the recording.
+
+    Default methods: vd:1 vd:5 vd:9 ad (plus the uncorrected sensor).
+
+    Examples:
+
+      gpsg-viz replay recordings/thesis_drive.log --save drive.rrd
+
+      gpsg-viz replay drive.log --outage 74 --method vd:9 --method ad --metrics-json m.json
+
+      gpsg-viz replay drive.log --outage-every 10 --outage-length 30 --method kf
+    """
+    run = session(ctx)
+    run.quiet = quiet
+    options = source.reader_options()
+    config = build_config(methods, outages, predictor, default_methods=DEFAULT_METHODS)
+    swept = outages.sweep()
+    with run.user_errors():
+        _run(run, log, config, swept, save, metrics_json, source.log_format, options)
+
+
+@contextlib.contextmanager
+def _recording(
+    save: Path | None, log: Log, config: ReplayConfig, sha256: str, input_name: str
+) -> Iterator[Recording | None]:
+    """The .rrd being written for `--save`, or None without it."""
+    if save is None:
+        yield None
+        return
+    from gpsg_viz.record import open_recording
+
+    with open_recording(save, log, config.to_json(), sha256, input_name) as recording:
+        yield recording
+
+
+def _run(
+    run: Session,
+    path: Path,
+    config: ReplayConfig,
+    swept: tuple[float, float] | None,
+    save: Path | None,
+    metrics_json: Path | None,
+    log_format: str | None,
+    options: ReaderOptions,
+) -> None:
+    from gpsg_viz.report import metrics_document, summary_rows, sweep_rows, text_table
+
+    for target in (save, metrics_json):  # before the work: a second output failing late
+        if target is not None:  # would leave the first one written
+            check_output(target)
+    pending_sha256 = inputs.sha256_in_background(path)
+    if save is not None:
+        # Rerun's import (~0.3 s, one CPU) while the input is hashed, rather than
+        # after the read, whose workers already keep both CPUs busy
+        import gpsg_viz.record  # noqa: F401
+    log = inputs.read(run, path, log_format, options)
+    sha256 = pending_sha256()
+    windows = pipeline.windows(log, config, swept)
+    with _recording(save, log, config, sha256, path.name) as recording:
+        if recording is not None:
+            recording.record_samples()  # Rerun writes them while the method runs
+        result, sweep_result = pipeline.replay_and_sweep(run, log, config, windows)
+        runtime.check_interrupted()
+        if recording is not None:
+            recording.record_replay(result, sweep_result)
+    if save is not None:
+        run.written.append(save)
+    if metrics_json is not None:
+        document = metrics_document(result, str(path), sha256, log.format, sweep_result)
+        with atomic_output(metrics_json) as temporary:
+            temporary.write_text(json.dumps(document, indent=2) + "\n")
+        run.written.append(metrics_json)
+    run.flush_notes()
+    if not run.quiet:
+        typer.echo(text_table(*summary_rows(result)))
+        if sweep_result is not None:
+            typer.echo(f"\noutage sweep: {len(sweep_result.windows)} windows of {swept[1]:g} s")
+            typer.echo(text_table(*sweep_rows(sweep_result)))
+        tail = f"saved {save}" if save is not None else "no recording saved (use --save OUT.rrd)"
+        how = "estimated" if result.lag is not None else "given"
+        run.say(
+            f"{len(log.fixes)} epochs, bias {result.bias.counts:+.3f} counts, "
+            f"GPS lag {result.gps_lag_s:.2f} s ({how}); {tail}"
+        )
