@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+import typer
 from conftest import SAMPLE, run_cli
 
 from gpsg_viz.logs.sentences import gacc_sentence
 
+DATA = Path(__file__).parent / "data"
 RMC = "$GPRMC,080000.00,A,2447.0000,N,12100.0000,E,0.00,90.0,010309,,,A*53"
 
 
@@ -201,3 +205,73 @@ def test_a_replay_leaves_garbage_collection_as_it_found_it(tmp_path):
     assert gc.get_freeze_count() == 0
     assert run_cli("replay", tmp_path / "missing.log").exit_code == 1
     assert gc.get_freeze_count() == 0
+
+
+def test_a_command_after_compare_json_in_the_same_process_still_prints(tmp_path):
+    # `compare --json` keeps stderr quiet for itself only: nothing carries over to the next run
+    compared = run_cli("compare", SAMPLE, "--json", "--outage", "74")
+    assert compared.exit_code == 0 and compared.stderr == ""
+    simulated = run_cli("simulate", tmp_path / "drive.log")
+    assert simulated.exit_code == 0
+    assert simulated.stderr.startswith(f"wrote {tmp_path / 'drive.log'} (125 s")
+    replayed = run_cli("replay", SAMPLE)
+    assert replayed.exit_code == 0 and "epochs, bias" in replayed.stderr
+
+
+def test_notes_of_a_failed_run_do_not_reach_the_next(tmp_path):
+    lines = SAMPLE.read_bytes().splitlines(keepends=True)
+    lines[20] = lines[20].replace(b"*", b"0*", 1)  # a skipped line: a note
+    log = tmp_path / "corrupt.log"
+    log.write_bytes(b"".join(lines))
+    refused = run_cli("replay", log, "--start", "999")
+    assert refused.exit_code == 1 and "skipped" not in refused.stderr
+    done = run_cli("simulate", tmp_path / "drive.log")
+    assert done.stderr.strip().splitlines() == [
+        f"wrote {tmp_path / 'drive.log'} (125 s, accelerometer 1 Hz, seed 2009)"
+    ]
+
+
+def _flat(text: str) -> str:
+    return " ".join(re.sub("[│╭╮╰╯─]", " ", text).split())  # rich boxes wrap lines
+
+
+@pytest.mark.parametrize(
+    "args, option",
+    [
+        (["info", SAMPLE, "--columns", "speed=Nope", "--provider", "XYZ"], "--columns"),
+        (["info", SAMPLE, "--provider", "XYZ"], "--provider"),
+        (["replay", SAMPLE, "--speed-unit", "furlongs"], "--speed-unit"),
+        (["replay", SAMPLE, "--accel-unit", "stone"], "--accel-unit"),
+        (["compare", SAMPLE, "--columns", "speed"], "--columns"),
+        (["info", DATA / "gnsslogger_sample.txt", "--speed-unit", "km/h"], "--speed-unit"),
+        (["info", DATA / "iphone_trip2_excerpt.csv", "--provider", "GPS"], "--provider"),
+        (["info", DATA / "iphone_trip2_excerpt.csv", "--columns", "wheel=W"], "--columns"),
+    ],
+)
+def test_reader_options_that_cannot_be_used_are_usage_errors(args, option):
+    # the same on every format: exit 2, "Invalid value for '--option': ..."
+    result = run_cli(*args)
+    assert result.exit_code == 2, result.output
+    assert f"Invalid value for '{option}'" in _flat(result.stderr), result.stderr
+    assert "Traceback" not in result.output
+
+
+def test_a_misplaced_reader_option_is_a_usage_error_in_a_real_process():
+    done = gpsg("replay", SAMPLE, "--provider", "FLP")
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "Invalid value for '--provider'" in _flat(done.stderr)
+    assert "native" in done.stderr
+
+
+@pytest.mark.parametrize("command", ["replay", "compare", "info"])
+def test_help_lists_every_option_with_its_help(command):
+    from gpsg_viz.cli import app
+
+    click_command = typer.main.get_command(app).commands[command]
+    text = _flat(run_cli(command, "--help").stdout)
+    options = [p for p in click_command.params if p.param_type_name == "option"]
+    assert {"--method", "--format", "--columns"} & {o.opts[0] for o in options}
+    for option in options:
+        assert option.opts[0] in text, option.opts[0]
+        shown = " ".join(option.help.replace("\\[", "[").split())  # rich's markup escape
+        assert shown in text, option.help
