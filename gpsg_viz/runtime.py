@@ -4,9 +4,10 @@ Only the entry point (`gpsg_viz.__main__.run`) calls `run`; library calls
 (read_log, replay, Recording) change nothing process-wide. Each setting says
 what it was measured to buy on a simulated 6 h log at 125 Hz (71 MB, 2.7 M
 samples), 2 CPUs shared with other work: `gpsg-viz replay LOG --save OUT.rrd -q`
-as a whole process with the setting undone, paired runs, medians. Dropped for
-paying nothing measurable: `gc.freeze()` of the imported modules (paired, 12
-runs: +0.03 CPU-s, wall within the noise; 0.04 s a day when it was added).
+as a whole process with the setting undone, 10 to 12 paired runs, medians.
+Dropped for paying nothing measurable: `gc.freeze()` of the imported modules
+(every collection of a 6 h read, replay and recording together takes 22 to 30 ms,
+frozen or not; CPU time of the command -0.05 to +0.03 s).
 """
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ INTERRUPTED_LINE = "gpsg-viz: interrupted; no output was changed"
 # while the main thread runs Python (pynmea2, the method) and holds it; at
 # Python's default 5 ms switch interval each of those calls can wait 5 ms. Set once
 # for the whole command (it was switched on and off from the reader and the recorder).
-# 0.1 ms against 5 ms, in one process, 8 paired runs: the read 0.12 s sooner, the
-# method beside the sample thread 0.04 s (a day: about 1 s, as measured before).
+# 0.1 ms against 5 ms: the command 0.03 to 0.09 s sooner; in one process, 8 paired
+# runs, the read 0.12 s sooner and the method beside the sample thread 0.04 s.
 SWITCH_INTERVAL_S = 1e-4
 
 # numpy's OpenBLAS would start a thread per CPU for each `@` on a block of samples;
@@ -133,8 +134,8 @@ def _exit_at_once(code: object) -> NoReturn:
 
     By now every output is closed and renamed into place, the samples' temporary
     file is unlinked and Rerun's stream is flushed and disconnected; the teardown
-    would only collect and free every object left: 0.25 CPU-s after a 6 h replay
-    (12 paired runs; 0.1 s of wall time, a day, before). Where stdout or stderr
+    would only collect and free every object left: 0.25 to 0.32 CPU-s and 0.27 s
+    after a 6 h replay. Where stdout or stderr
     cannot be flushed (a closed pipe), or the code is a message, Python's own
     exit handles it as it always has.
     """
