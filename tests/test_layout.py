@@ -53,7 +53,6 @@ LAYERS = {  # a module may import from its own layer and those below it
     "units": 0,
     "errors": 0,
     "atomic": 0,
-    "handover": 0,
     "logs": 1,
     "method": 2,
     "config": 2,
