@@ -92,17 +92,44 @@ def forward_json(replay: Replay) -> dict:
     return block
 
 
+def standstill_json(replay: Replay) -> dict | None:
+    """How many epochs the vibration says the car stood (None: too few samples to tell)."""
+    standstill = replay.standstill
+    if standstill is None or not np.isfinite(standstill.spread_counts).any():
+        return None
+    return {
+        "epochs": int(standstill.mask.sum()),
+        "fraction": _number(float(standstill.mask.mean())),
+        "threshold_counts": _number(standstill.threshold_counts),
+    }
+
+
 def grade_json(replay: Replay) -> dict:
-    """Whether road grade was compensated, and its range over the log."""
+    """Whether road grade was compensated, from what, and its range over the log."""
+    if replay.grade_mode == "baro":
+        return {"compensated": True, "source": "baro"}
     grade = replay.grade
     if grade is None or not np.isfinite(grade.grade).any():
-        return {"compensated": False}
+        return {"compensated": False, "source": None}
     values = grade.grade[np.isfinite(grade.grade)] * 100.0
     return {
         "compensated": True,
+        "source": "gps",
         "min_percent": _number(float(values.min())),
         "max_percent": _number(float(values.max())),
         "mean_abs_percent": _number(float(np.mean(np.abs(values)))),
+    }
+
+
+def bias_json(replay: Replay) -> dict:
+    """The bias used and how it was found: given, a stationary window, least squares."""
+    bias = replay.bias
+    return {
+        "counts": _number(bias.counts),
+        "sigma_counts": _number(bias.sigma_counts),
+        "how": bias.how,
+        "first_epoch": bias.first_epoch if bias.last_epoch >= bias.first_epoch else None,
+        "last_epoch": bias.last_epoch if bias.last_epoch >= bias.first_epoch else None,
     }
 
 
@@ -131,9 +158,11 @@ def metrics_document(
         "start_epoch": replay.inputs.start,
         "bias_counts": _number(replay.bias.counts),
         "gps_lag_s": _number(replay.gps_lag_s),
+        "bias": bias_json(replay),
         "gps_lag": lag_json(replay),
         "forward": forward_json(replay),
         "grade": grade_json(replay),
+        "standstill": standstill_json(replay),
         "config": replay.config.to_dict(),
         "warnings": list(replay.warnings),
         "methods": {

@@ -316,3 +316,29 @@ def test_filter_gate_events_are_not_drawn_as_virtual_sog(tmp_path):
     np.testing.assert_allclose(values, [by_epoch[k] for k in gated])
     epochs, _ = rrd.scalars(out, "/speed/kf/corrections")
     assert epochs.tolist() == overridden
+
+
+def test_standstill_and_bias_are_recorded(tmp_path):
+    """A 25 Hz drive: the vibration per epoch, its threshold and the standing epochs."""
+    from gpsg_viz.simulate import DriveParams, simulate_drive
+    from gpsg_viz.simulate.native_writer import write_native_log
+
+    log_path, out = tmp_path / "sim.log", tmp_path / "sim.rrd"
+    params = DriveParams(seed=11, accel_hz=25, duration_s=60)
+    write_native_log(log_path, simulate_drive(params), params)
+    metrics = tmp_path / "m.json"
+    result = run_cli("replay", log_path, "--save", out, "--metrics-json", metrics, "-q")
+    assert result.exit_code == 0, result.output
+    expected = replay(read_log(log_path), ReplayConfig(gps_lag_s=None))
+    standing = expected.standstill.mask
+    assert 0 < standing.sum() < standing.size  # the drive stands, then drives
+    epochs, values = rrd.scalars(out, "/calibration/standstill")
+    np.testing.assert_array_equal(values, standing[epochs].astype(float))
+    epochs, vibration = rrd.scalars(out, "/calibration/vibration")
+    np.testing.assert_allclose(vibration[:, 0], expected.standstill.spread_counts[epochs])
+    assert np.all(vibration[:, 1] == pytest.approx(0.02 * 64))
+    document = json.loads(metrics.read_text())
+    assert document["standstill"]["epochs"] == int(standing.sum())
+    assert document["bias"]["how"] == "stationary" and document["bias"]["sigma_counts"] > 0
+    recorded = rrd.property_values(out, "tool")  # resolved values are in the metrics
+    assert recorded["input_format"] == "native"

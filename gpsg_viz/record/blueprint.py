@@ -103,6 +103,16 @@ def replay_blueprint(
                         axis_x=axis,
                         plot_legend=legend,
                     ),
+                    rrb.TimeSeriesView(
+                        name="Standstill (vibration, counts)",
+                        origin="/",
+                        contents=[
+                            f"/{paths.CALIBRATION_VIBRATION}",
+                            f"/{paths.CALIBRATION_STANDSTILL}",
+                        ],
+                        axis_x=axis,
+                        plot_legend=legend,
+                    ),
                     rrb.BarChartView(
                         name="GPS lag: correlation per lag (s)", origin=f"/{paths.CALIBRATION}"
                     ),

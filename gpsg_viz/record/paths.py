@@ -36,6 +36,9 @@ CALIBRATION_LAG = "calibration/lag"
 CALIBRATION_LAG_CHOSEN = "calibration/lag/chosen"
 CALIBRATION_FORWARD = "calibration/forward"
 CALIBRATION_GRADE = "calibration/grade"
+CALIBRATION_BIAS = "calibration/bias"
+CALIBRATION_STANDSTILL = "calibration/standstill"
+CALIBRATION_VIBRATION = "calibration/vibration"
 DIAGNOSTICS = "diagnostics"
 
 
@@ -92,5 +95,8 @@ DOCUMENTED = (
     f"/{CALIBRATION_LAG}",
     f"/{CALIBRATION_LAG_CHOSEN}",
     f"/{CALIBRATION_FORWARD}",
+    f"/{CALIBRATION_BIAS}",
+    f"/{CALIBRATION_STANDSTILL}",
+    f"/{CALIBRATION_VIBRATION}",
     f"/{DIAGNOSTICS}",
 )

@@ -23,7 +23,7 @@ from gpsg_viz.method.replay import Replay
 from gpsg_viz.method.sweep import SweepResult
 from gpsg_viz.record import paths, styles
 from gpsg_viz.record.blueprint import replay_blueprint
-from gpsg_viz.report import forward_json, lag_json, markdown_table
+from gpsg_viz.report import bias_json, forward_json, lag_json, markdown_table
 
 APP_ID = "gpsg-viz"
 BLOCK_ROWS = 100_000  # Rerun writes fastest in columns of about this many rows
@@ -246,6 +246,32 @@ def record_speed_method(w: _Writer, method: SpeedMethod, replay: Replay) -> None
     )
 
 
+def record_standstill(w: _Writer, replay: Replay) -> None:
+    """Where the vibration says the car stands: the per-epoch spread against its threshold,
+    and 1 at the standing epochs (logs with a few samples per epoch only)."""
+    standstill = replay.standstill
+    if standstill is None or not np.isfinite(standstill.spread_counts).any():
+        return
+    rows = np.flatnonzero(np.isfinite(standstill.spread_counts))
+    w.line(
+        paths.CALIBRATION_VIBRATION,
+        ["vibration (sample spread), counts", "standstill threshold, counts"],
+        [styles.SLOPE, styles.THRESHOLD],
+        1.5,
+    )
+    band = np.column_stack(
+        [standstill.spread_counts[rows], np.full(rows.size, standstill.threshold_counts)]
+    )
+    w.rec.send_columns(
+        paths.CALIBRATION_VIBRATION, indexes=w._indexes(rows), columns=_rows_of(band)
+    )
+    w.line(paths.CALIBRATION_STANDSTILL, "standing (1 = yes)", styles.OUTAGE, 1.5)
+    w.epoch_series(
+        paths.CALIBRATION_STANDSTILL,
+        np.where(np.isfinite(standstill.spread_counts), standstill.mask.astype(float), np.nan),
+    )
+
+
 def record_calibration(w: _Writer, replay: Replay) -> None:
     """How the GPS lag and the forward axis were chosen, with the lag's correlation curve.
 
@@ -289,6 +315,11 @@ def record_calibration(w: _Writer, replay: Replay) -> None:
                 indexes=w._indexes(rows),
                 columns=_rows_of(band),
             )
+    w.rec.log(
+        paths.CALIBRATION_BIAS,
+        rr.AnyValues(**{k: v for k, v in bias_json(replay).items() if v is not None}),
+        static=True,
+    )
     forward = forward_json(replay)
     forward["vector"] = ",".join(f"{c:.4f}" for c in forward["vector"])
     w.rec.log(
@@ -397,6 +428,7 @@ class Recording:
         record_log(writer, self.log, replay)
         record_method(writer, replay)
         record_calibration(writer, replay)
+        record_standstill(writer, replay)
         record_dead_reckoning(writer, replay)
         record_documents(writer, self.log, replay, swept)
         series_methods = [m.name for m in methods_of(replay) if m.series]
