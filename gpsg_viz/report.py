@@ -226,20 +226,40 @@ def markdown_table(replay: Replay, swept: SweepResult | None = None) -> str:
             f"**Outage sweep**: {len(swept.windows)} windows, each replayed alone; "
             "speed errors in km/h, drift in m\n\n" + markdown(*sweep_rows(swept))
         )
-    forward = forward_json(replay)
-    fit = f", r = {forward['correlation']:.2f}" if forward.get("correlation") is not None else ""
-    notes = [
-        f"forward axis {forward['label']} ({forward['mode']}{fit}), "
-        f"bias {replay.bias.counts:+.3f} counts, GPS lag {replay.gps_lag_s:.2f} s"
-        f"{' (estimated)' if replay.lag is not None else ''}, "
-        f"start epoch {replay.inputs.start}",
-    ]
+    notes = [f"{calibration_summary(replay)}, start epoch {replay.inputs.start}"]
     if replay.inputs.outage.any() or swept is not None:
         notes.append("errors in km/h against the withheld GPS speed, over the outage epochs")
         note = prediction_note(replay)
         if note:
             notes.append(note)
     return "\n\n".join(tables + notes) + "\n"
+
+
+def calibration_summary(replay: Replay) -> str:
+    """What the methods were calibrated with, each value said to be given or estimated:
+    `forward -y (estimated, r = 0.87), bias +0.545 counts (stationary, sigma 0.031),
+    GPS lag 5.19 s (estimated), grade: baro`."""
+    forward = replay.forward
+    axis = forward_json(replay)["label"]
+    if forward is None:
+        how = "given"
+    elif forward.reliable:
+        how = f"estimated, r = {forward.correlation:.2f}"
+    else:
+        how = f"not estimable ({forward.reason}): the log's axis"
+    bias = replay.bias
+    sigma = f", sigma {bias.sigma_counts:.3f}" if math.isfinite(bias.sigma_counts) else ""
+    lag = replay.lag
+    if lag is None:
+        lag_how = "given"
+    elif lag.reliable:
+        lag_how = "estimated"
+    else:
+        lag_how = f"not estimable ({lag.reason})"
+    return (
+        f"forward {axis} ({how}), bias {bias.counts:+.3f} counts ({bias.how}{sigma}), "
+        f"GPS lag {replay.gps_lag_s:.2f} s ({lag_how}), grade: {replay.grade_mode}"
+    )
 
 
 def prediction_note(replay: Replay) -> str | None:

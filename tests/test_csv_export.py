@@ -92,7 +92,9 @@ def test_excerpt_samples_are_every_row_in_counts_of_one_64th_g():
     header, rows = excerpt_rows()
     log = read_csv(EXCERPT)
     assert len(log.accel) == len(rows) == 400
-    assert log.counts_per_g == 64.0 and log.forward_axis == "+x"
+    assert (
+        log.counts_per_g == 64.0 and log.forward_axis == "auto"
+    )  # a phone log says nothing of its mount
     g = np.array([[float(r[header.index(f"accel{a}(g)")]) for a in "XYZ"] for r in rows])
     np.testing.assert_allclose(log.accel.counts, g * 64.0)
     times = np.array([iphone_seconds(r[0]) for r in rows])

@@ -86,7 +86,9 @@ def test_gps_fixes_become_epochs_with_the_outage_filled(log, lines):
 def test_samples_are_uncal_minus_bias_in_counts(log, lines):
     accel = log.accel
     assert len(accel) == 851  # the 50 Hz grid -0.5..16.5 s (the three bad rows are extra)
-    assert log.counts_per_g == 64.0 and log.forward_axis == "+x"
+    assert (
+        log.counts_per_g == 64.0 and log.forward_axis == "auto"
+    )  # a phone log says nothing of its mount
     # parse the UncalAccel rows independently: the columns are fixed in this file
     rows = [line.split(b",") for line in lines if line.startswith(b"UncalAccel,")]
     good = [r for r in rows if len(r) == 9 and all(c[-1:].isdigit() for c in r[1:])]

@@ -19,7 +19,13 @@ from typing import Annotated, Any
 
 import typer
 
-from gpsg_viz.config import PredictorParams, ReplayConfig, parse_method, parse_outage
+from gpsg_viz.config import (
+    GRADE_MODES,
+    PredictorParams,
+    ReplayConfig,
+    parse_method,
+    parse_outage,
+)
 from gpsg_viz.errors import UsageError
 from gpsg_viz.logs import FORMATS
 from gpsg_viz.logs.options import ReaderOptions
@@ -39,8 +45,9 @@ class MethodOptions:
         typer.Option(
             "--method",
             help="Correction method, repeatable: vd:T (velocity difference, T km/h), ad "
-            "(acceleration difference on VD T=9), kf (Kalman filter) or hold (last GPS speed "
-            "held through outages: the baseline). The uncorrected "
+            "(acceleration difference on VD T=9), kf (Kalman filter; its parameters as "
+            "kf:NAME=VALUE,... with NAME a KalmanParams field, e.g. kf:gate_sigma=4) or hold "
+            "(last GPS speed held through outages: the baseline). The uncorrected "
             "'sensor' is always included.",
         ),
     ] = None
@@ -48,7 +55,13 @@ class MethodOptions:
         float, typer.Option("--start", help="Seconds from the log start where the method begins.")
     ] = 7.0
     bias: Annotated[
-        str, typer.Option("--bias", help="Static bias in counts, or 'auto' (stationary mean).")
+        str,
+        typer.Option(
+            "--bias",
+            help="Static bias in counts, or 'auto': the mean over the stationary window at the "
+            "start, else the least-squares bias against the GPS speed changes before the first "
+            "outage.",
+        ),
     ] = "auto"
     gps_lag: Annotated[
         str,
@@ -63,17 +76,23 @@ class MethodOptions:
         typer.Option(
             "--forward",
             help="Forward axis: +x, -y, ..., a vector '0.1,-1,0', or 'auto' to estimate it from "
-            "the GPS speed changes (phones); default: the log's.",
+            "the GPS speed changes; default: the log's (native), auto for phone logs (CSV, "
+            "GnssLogger).",
         ),
     ] = None
     no_predict: Annotated[
         bool, typer.Option("--no-predict", help="No LS prediction or virtual SOG in outages.")
     ] = False
-    no_grade: Annotated[
-        bool,
+    grade: Annotated[
+        str,
         typer.Option(
-            "--no-grade", help="Do not compensate road grade (estimated from GPS altitude)."
+            "--grade",
+            help="Road grade taken off the forward axis: auto (the barometer where the log has "
+            "one, else GPS altitude on native logs), baro, gps (altitude) or off.",
         ),
+    ] = "auto"
+    no_grade: Annotated[
+        bool, typer.Option("--no-grade", help="Do not compensate road grade (= --grade off).")
     ] = False
 
 
@@ -218,6 +237,11 @@ def build_config(
             raise typer.BadParameter(str(exc), param_hint="--forward") from None
     if methods.start < 0:
         raise typer.BadParameter("must be 0 or more seconds", param_hint="--start")
+    grade = "off" if methods.no_grade else methods.grade.strip().lower()
+    if grade not in GRADE_MODES:
+        raise typer.BadParameter(
+            f"expected one of {', '.join(GRADE_MODES)}, got {methods.grade!r}", param_hint="--grade"
+        )
     lag = _number_or_auto(methods.gps_lag, "--gps-lag")
     if lag is not None and not 0 <= lag <= 60:
         raise typer.BadParameter("must be 'auto' or 0 to 60 seconds", param_hint="--gps-lag")
@@ -228,7 +252,7 @@ def build_config(
         gps_lag_s=lag,
         outages=windows,
         predict=not methods.no_predict,
-        grade=not methods.no_grade,
+        grade=grade,
         forward_axis=methods.forward,
         predictor=(predictor or PredictorOptions()).params(),
     )

@@ -399,7 +399,7 @@ def build_log(
         fixes=final,
         accel=AccelSamples(counts=counts, time_s=sample_time, epoch=epoch),
         counts_per_g=counts_per_g,
-        forward_axis="+x",
+        forward_axis="auto",  # a phone in a mount: nothing says which way is forward
         metadata=metadata,
         diagnostics=tuple(diagnostics),
         lines_read=lines_read,

@@ -94,7 +94,13 @@ def _run(
     log_format: str | None,
     options: ReaderOptions,
 ) -> None:
-    from gpsg_viz.report import metrics_document, summary_rows, sweep_rows, text_table
+    from gpsg_viz.report import (
+        calibration_summary,
+        metrics_document,
+        summary_rows,
+        sweep_rows,
+        text_table,
+    )
 
     for target in (save, metrics_json):  # before the work: a second output failing late
         if target is not None:  # would leave the first one written
@@ -128,8 +134,4 @@ def _run(
             typer.echo(f"\noutage sweep: {len(sweep_result.windows)} windows of {swept[1]:g} s")
             typer.echo(text_table(*sweep_rows(sweep_result)))
         tail = f"saved {save}" if save is not None else "no recording saved (use --save OUT.rrd)"
-        how = "estimated" if result.lag is not None else "given"
-        run.say(
-            f"{len(log.fixes)} epochs, bias {result.bias.counts:+.3f} counts, "
-            f"GPS lag {result.gps_lag_s:.2f} s ({how}); {tail}"
-        )
+        run.say(f"{len(log.fixes)} epochs; {calibration_summary(result)}; {tail}")
