@@ -216,7 +216,7 @@ def test_a_command_after_compare_json_in_the_same_process_still_prints(tmp_path)
     assert simulated.exit_code == 0
     assert simulated.stderr.startswith(f"wrote {tmp_path / 'drive.log'} (125 s")
     replayed = run_cli("replay", SAMPLE)
-    assert replayed.exit_code == 0 and "epochs, bias" in replayed.stderr
+    assert replayed.exit_code == 0 and "epochs; forward " in replayed.stderr
 
 
 def test_notes_of_a_failed_run_do_not_reach_the_next(tmp_path):
