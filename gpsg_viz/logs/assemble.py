@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from gpsg_viz.errors import LogFormatError
+from gpsg_viz.logs.barometer import BaroReadings, place_barometer
 from gpsg_viz.logs.gaps import GapReport, fill_gaps_placed
 from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log
 from gpsg_viz.units import EARTH_RADIUS_M, KMH_PER_MS
@@ -326,6 +327,7 @@ def build_log(
     time_scale: float = 1.0,
     fill: bool = True,
     sample_line: np.ndarray | None = None,
+    barometer: BaroReadings | None = None,
 ) -> Log:
     """The `Log` of a text reader: the rules on its fixes (`assemble_fixes`), its samples placed.
 
@@ -335,7 +337,9 @@ def build_log(
     assigned there, before the conversion to seconds. `counts` (n, 3) are
     already in sensor counts; `sample_line` (n,) their line numbers, for the
     diagnostics of samples more than MAX_OUTSIDE_S outside the fixes, which are
-    dropped. Raises LogFormatError when no fix or no sample is left.
+    dropped. `barometer` readings, where the log has them, are placed on the
+    same timeline (barometer.py). Raises LogFormatError when no fix or no
+    sample is left.
     """
     if not len(fixes):
         raise LogFormatError("no GPS fix in the log: GPS is required", path)
@@ -392,6 +396,14 @@ def build_log(
     metadata["samples_outside_fixes"] = (
         f"{before} at or before the first fix, {after} after the last"
     )
+    baro = place_barometer(
+        barometer,
+        (t0, assembled.last_time),
+        time_scale,
+        MAX_OUTSIDE_S,
+        diagnostics,
+        metadata,
+    )
     diagnostics.sort(key=lambda d: d.line)
     return Log(
         path=str(path),
@@ -403,6 +415,7 @@ def build_log(
         metadata=metadata,
         diagnostics=tuple(diagnostics),
         lines_read=lines_read,
+        barometer=baro,
     )
 
 

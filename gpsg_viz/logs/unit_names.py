@@ -48,3 +48,23 @@ ACCEL_ALIASES = {u: "g" for u in ("g", "gs", "gforce")} | {
 def accel_unit_name(unit: str) -> str | None:
     """'g' or 'm/s^2' for a unit as written (case, spaces ignored); else None."""
     return ACCEL_ALIASES.get(unit.strip().lower().replace(" ", ""))
+
+
+PRESSURE_ALIASES = (
+    {u: "kPa" for u in ("kpa", "kilopascal", "kilopascals")}
+    | {u: "hPa" for u in ("hpa", "hectopascal", "hectopascals", "mbar", "millibar", "millibars")}
+    | {u: "Pa" for u in ("pa", "pascal", "pascals")}
+)
+HEIGHT_ALIASES = {u: "m" for u in ("m", "meter", "meters", "metre", "metres")} | {
+    u: "ft" for u in ("ft", "feet", "foot")
+}
+
+
+def pressure_unit_name(unit: str) -> str | None:
+    """'kPa', 'hPa' or 'Pa' for a unit as written (`kilopascals`, `mbar`, ...); else None."""
+    return PRESSURE_ALIASES.get(unit.strip().lower().replace(" ", ""))
+
+
+def height_unit_name(unit: str) -> str | None:
+    """'m' or 'ft' for a unit as written (`meters`, `feet`, ...); else None."""
+    return HEIGHT_ALIASES.get(unit.strip().lower().replace(" ", ""))
