@@ -65,6 +65,20 @@ _OTHER_NAMES = {
     ),
     "alt": _words("alt altitude locationaltitude gpsalt gpsaltitude altitudem altm elevation"),
 }
+# barometer: a height (m unless the name says ft) or a pressure (unit from the name, the
+# header's suffix, else guessed by magnitude: barometer.py)
+_BARO_NAMES = {
+    "rel_alt": _names(
+        "relativealtitude relalt relativealt relaltm:m relativealtitudem:m baroalt baroaltm:m "
+        "baroaltitude barometricaltitude baroheight barometricheight pressurealtitude "
+        "altituderelative relaltft:ft baroaltft:ft"
+    ),
+    "pressure": _names(
+        "pressure baro barometer airpressure barometricpressure baropressure "
+        "pressurekpa:kPa pressurehpa:hPa pressurembar:hPa pressurepa:Pa barokpa:kPa "
+        "barohpa:hPa barombar:hPa baropa:Pa"
+    ),
+}
 _TIME_SUFFIX_UNITS = {
     **dict.fromkeys(("s", "sec", "secs", "seconds"), "s"),
     **dict.fromkeys(("ms", "millis", "milliseconds"), "ms"),
@@ -98,6 +112,11 @@ def speed_unit_of_name(key: str) -> str | None:
     return _SPEED_NAMES.get(key)
 
 
+def baro_unit_of_name(role: str, key: str) -> str | None:
+    """The unit a barometer column's name implies (`pressure_hpa`, `baro_alt_m`), or None."""
+    return _BARO_NAMES[role].get(key)
+
+
 def _find(keys: list[str], names) -> int | None:
     for name in names:
         if name in keys:
@@ -120,7 +139,7 @@ def auto_columns(keys: list[str]) -> dict[str, int]:
     s = _find(keys, _SPEED_NAMES)
     if s is not None:
         found["speed"] = s
-    for role, names in _OTHER_NAMES.items():
+    for role, names in {**_OTHER_NAMES, **_BARO_NAMES}.items():
         i = _find(keys, names)
         if i is not None:
             found[role] = i

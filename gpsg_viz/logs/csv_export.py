@@ -30,6 +30,12 @@ the `columns` option (role -> header name, for any of ROLES).
   (iOS writes -1). The values on the first row were held from before the log
   started: they are dropped as a fix when the next fix follows within half a
   median fix interval (their time is unknown).
+- barometer, where the export has one: a relative altitude (`RelativeAltitude
+  (meters)`, `baro_alt_m`: role rel_alt) is preferred to a pressure
+  (`Pressure(kilopascals)`, `pressure_hpa`: role pressure) unless only the
+  pressure is named with `columns`. The held value is read on every used row;
+  barometer.py collapses the repeats and converts. A barometer cell that is no
+  number costs only that value (a Diagnostic), not the row.
 
 A row is used whole or not at all; a bad row is skipped with a Diagnostic
 (line number, reason). Rows with the accelerometer cells all empty carry GPS
@@ -50,9 +56,11 @@ import numpy as np
 
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.assemble import FixColumns, build_log
+from gpsg_viz.logs.barometer import PRESSURE, RELATIVE_ALTITUDE, BaroReadings
 from gpsg_viz.logs.csv_columns import (
     AXES,
     auto_columns,
+    baro_unit_of_name,
     normalize,
     resolve_columns,
     role_order,
@@ -69,8 +77,13 @@ from gpsg_viz.logs.text import (
     parse_number,
     parse_optional,
 )
-from gpsg_viz.logs.unit_names import ACCEL_ALIASES, speed_unit_name
-from gpsg_viz.units import GRAVITY_MS2, KMH_PER_SPEED_UNIT
+from gpsg_viz.logs.unit_names import (
+    ACCEL_ALIASES,
+    height_unit_name,
+    pressure_unit_name,
+    speed_unit_name,
+)
+from gpsg_viz.units import GRAVITY_MS2, KMH_PER_SPEED_UNIT, M_PER_FT
 
 FORMAT_NAME = "csv"
 OPTIONS = ("columns", "speed_unit", "accel_unit")  # the reader options it takes (options.py)
@@ -212,9 +225,35 @@ def read_csv(
             raise LogFormatError("no header row (only blank or comment lines)", path)
         found, kind = resolve_columns(header, mapping, path)
         reader = _Rows(header, found, delimiter, speed_unit, time_format, diagnostics)
+        reader.baro, reader.baro_idx = _barometer(header, found, mapping)
         for line_no, raw in lines:
             reader.row(line_no, raw)
     return reader.finish(path, header_line, line_no, kind, accel_unit, counts_per_g, mapping)
+
+
+def _barometer(
+    header: list[str], found: dict[str, int], mapping: dict[str, str]
+) -> tuple[BaroReadings | None, int]:
+    """The barometer column to read (relative altitude first), its unit and index; or None."""
+    role = "rel_alt" if "rel_alt" in found else "pressure" if "pressure" in found else None
+    if role == "rel_alt" and "pressure" in mapping and "rel_alt" not in mapping:
+        role = "pressure"
+    if role is None:
+        return None, -1
+    name = header[found[role]].strip().strip("\ufeff").strip()
+    key, suffix = normalize(header[found[role]])
+    implied = baro_unit_of_name(role, key)
+    if role == "pressure":
+        unit, how = (pressure_unit_name(suffix), "header") if suffix else (None, "")
+        if unit is None and implied is not None:
+            unit, how = implied, "column name"
+        return BaroReadings(PRESSURE, name, unit=unit, how=how), found[role]
+    unit, how = (height_unit_name(suffix), "header") if suffix else (None, "")
+    if unit is None:
+        unit, how = (implied, "column name") if implied else ("m", "assumed")
+    factor = M_PER_FT if unit == "ft" else 1.0
+    readings = BaroReadings(RELATIVE_ALTITUDE, name, unit=unit, factor=factor, how=how)
+    return readings, found[role]
 
 
 class _Rows:
@@ -264,6 +303,8 @@ class _Rows:
         self.data_rows = 0
         self.held: tuple[str, ...] | None = None
         self.blank_since_fix = False
+        self.baro: BaroReadings | None = None  # set by read_csv (_barometer)
+        self.baro_idx = -1
 
     def row(self, line_no: int, raw: bytes | None) -> None:
         if raw is None:
@@ -282,7 +323,7 @@ class _Rows:
         return fields[self.found[role]].strip()
 
     def _row(self, line_no: int, text: str) -> str | None:
-        """Use one data row; the reason it cannot be used, or None."""
+        """Use one data row; the reason it cannot be used (or of its bad barometer value)."""
         if "\x00" in text:
             return "NUL bytes in line"
         fields = _split(text, self.delimiter)
@@ -349,6 +390,17 @@ class _Rows:
             self.held = gps_text
             self.blank_since_fix = False
         self.rows_used += 1
+        return None if self.baro is None else self._baro(self.baro, fields, time, line_no)
+
+    def _baro(self, baro: BaroReadings, fields: list[str], time: float, line: int) -> str | None:
+        """Take the row's barometer value, if it has one; the reason when it is no number."""
+        text = fields[self.baro_idx].strip()
+        value, bad = parse_optional(text)
+        if bad:
+            name = self.header[self.baro_idx]
+            return f"{baro.source} is not a number ({name!r}: {text!r}): not used"
+        if value is not None:
+            baro.add(time, value, line)
         return None
 
     def finish(
@@ -418,6 +470,7 @@ class _Rows:
             counts_per_g=counts_per_g,
             lines_read=lines_read,
             time_scale=self.time.scale,
+            barometer=self.baro,
         )
 
     def _drop_leading_hold(self, metadata: dict[str, str]) -> None:

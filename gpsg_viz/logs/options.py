@@ -17,7 +17,7 @@ from gpsg_viz.errors import ConfigError, UsageError
 from gpsg_viz.logs.unit_names import ACCEL_UNITS, SPEED_UNITS, accel_unit_name, speed_unit_name
 
 # what each column of a CSV export may hold (`--columns ROLE=HEADER`)
-ROLES = ("time", "ax", "ay", "az", "speed", "course", "lat", "lon", "alt")
+ROLES = ("time", "ax", "ay", "az", "speed", "course", "lat", "lon", "alt", "rel_alt", "pressure")
 # GnssLogger fix providers as users name them -> the names a log may give them
 PROVIDERS = {"gps": ("gps",), "flp": ("flp", "fused"), "nlp": ("nlp", "network")}
 PROVIDERS["fused"], PROVIDERS["network"] = PROVIDERS["flp"], PROVIDERS["nlp"]
