@@ -144,6 +144,12 @@ def test_malformed_rows_have_diagnostics_with_line_numbers(log, lines):
     duplicate = spec.fix_row("GPS", float(spec.DUPLICATE_FIX_SECOND), 3.0).encode()
     first, second = [i + 1 for i, line in enumerate(lines) if line == duplicate]
     assert reasons.pop(second) == f"fix at the same time as an earlier fix: dropped (line {first})"
+    assert reasons.pop(line_of(lines, bad["bad_pressure"])) == (
+        "Pressure value is not a number ('pressure_hPa': 'n/a')"
+    )
+    assert reasons.pop(line_of(lines, bad["pressure_jump"])).startswith(
+        "pressure jumps +83.19 m from the reading before (more than 50 m)"
+    )
     assert reasons == {}  # nothing else: NMEA, Raw, Status, other providers are silent
 
 
@@ -157,6 +163,48 @@ def test_metadata_counts_what_was_skipped(log):
     assert md["start_time"] == "2023-11-14T22:13:20.000Z"
     assert "speed='SpeedMps'" in md["columns"] and "bx='BiasXMps2'" in md["columns"]
     assert log.lines_read == len(SAMPLE.read_bytes().split(b"\n")) - 1
+
+
+def test_pressure_rows_are_the_barometer_on_the_fixes_clock(log, lines):
+    baro = log.barometer
+    assert baro.source == "pressure"
+    # 1 Hz rows 8 ms after each second; the stops (0-2 s, 14-16 s) repeat one value, kept once
+    assert baro.time_s.tolist() == pytest.approx([0.008] + [s + 0.008 for s in range(3, 15)])
+    # the height climbs GRADE of the distance driven (4 decimals of hPa: under 1 mm each)
+    truth = [spec.GRADE * spec.distance_at(t) for t in baro.time_s.tolist()]
+    np.testing.assert_allclose(baro.height_m, truth, atol=1e-3)
+    assert baro.height_m[-1] == pytest.approx(spec.GRADE * 81.0, abs=1e-3)  # 81 m driven
+    assert log.metadata["barometer"] == (
+        "pressure 'pressure_hPa' (in hPa, column name), p0 100 kPa: 13 of 18 readings kept"
+    )
+    assert "pressure='pressure_hPa'" in log.metadata["columns"]
+    utc = read_gnsslogger(SAMPLE, time_base="utc")  # the same times on the UTC clock
+    np.testing.assert_allclose(utc.barometer.time_s, baro.time_s, atol=1e-9)
+
+
+def test_pressure_rows_with_old_names_without_units_or_their_header(tmp_path):
+    head = OLD_HEADER + "# Pressure,utcTimeMillis,Pressure\n"
+    rows = [
+        "Fix,gps,37.0,-122.0,5.0,2.5,3.0,1000000001000",
+        "UncalAccel,7000000000,0.5,0.25,0.125,10.0,2.0,1.5,1000000001000",
+        "Pressure,1000000001000,101.325",  # kPa, by its magnitude
+        "Pressure,1000000001500,101.225",
+        "Pressure,1000000001600,120.0",  # no road is that low: out of range
+        "Fix,gps,37.0,-122.0,5.0,3.0,3.0,1000000002000",
+    ]
+    log = read_gnsslogger(write(tmp_path, head + "\n".join(rows) + "\n"))
+    assert log.barometer.time_s.tolist() == [0.0, 0.5]
+    # by hand: 44330.8 * (1 - (101.225 / 101.325) ** 0.190263) = 8.3275 m
+    assert log.barometer.height_m.tolist() == pytest.approx([0.0, 8.3275], abs=1e-3)
+    assert "(in kPa, guessed by magnitude)" in log.metadata["barometer"]
+    assert [d.reason.split(" (")[0] for d in log.diagnostics] == ["pressure is out of range"]
+    no_header = read_gnsslogger(write(tmp_path, OLD_HEADER + "\n".join(rows) + "\n", "b.txt"))
+    assert no_header.barometer is None
+    assert {d.reason for d in no_header.diagnostics} == {
+        "Pressure row before any '# Pressure,...' header line"
+    }
+    without = read_gnsslogger(write(tmp_path, OLD_HEADER + rows[0] + "\n" + rows[1], "c.txt"))
+    assert without.barometer is None
 
 
 def test_options_provider_accel_and_time_base():

@@ -18,6 +18,10 @@ the new ones (`LatitudeDegrees`, `SpeedMps`, `BearingDegrees`,
   monotonic clock for GNSS and sensors), else UTC milliseconds
   (`UnixTimeMillis`/`(UTC)TimeInMs` of fixes, `utcTimeMillis` of sensors);
   `time_base="elapsed"`/`"utc"` forces one.
+- `Pressure` rows (`# Pressure,utcTimeMillis,elapsedRealtimeNanos,<pressure>`,
+  the pressure column `Pressure`, `PressureHpa`, `pressure_hPa`, `PressureKpa`,
+  ...: unit from the name, else guessed by magnitude; Android's is hPa) give
+  the barometer, on the clock the fixes use (barometer.py).
 - `NMEA,<sentence>,<timestamp>` rows (the sentence has commas of its own) are
   split at the first and the last comma only, counted, and not parsed.
   Every other row type (Raw, Status, Gyro, Mag, OrientationDeg, ...) is
@@ -39,6 +43,7 @@ import numpy as np
 
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.assemble import FixColumns, build_log
+from gpsg_viz.logs.barometer import PRESSURE, BaroReadings
 from gpsg_viz.logs.model import Diagnostic, Log
 from gpsg_viz.logs.options import PROVIDERS
 from gpsg_viz.logs.text import MAX_ACCEL, check_counts_per_g, iter_lines, parse_optional
@@ -74,10 +79,20 @@ _ACCEL_COLUMNS = {
     },
     "Accel": {**_SENSOR_TIME, **{f"a{a}": (f"accel{a}mps2", f"accel{a}") for a in "xyz"}},
 }
+# a Pressure row's pressure column (lower case, no spaces) -> the unit its name says
+_PRESSURE_UNITS = {
+    **dict.fromkeys(("pressurehpa", "pressure_hpa", "pressurembar", "pressure_mbar"), "hPa"),
+    **dict.fromkeys(("pressurekpa", "pressure_kpa"), "kPa"),
+    **dict.fromkeys(("pressurepa", "pressure_pa"), "Pa"),
+    "pressure": None,
+}
+_PRESSURE_COLUMNS = {**_SENSOR_TIME, "pressure": tuple(_PRESSURE_UNITS)}
+_WANTED = {"Fix": _FIX_COLUMNS, **_ACCEL_COLUMNS, "Pressure": _PRESSURE_COLUMNS}
 _REQUIRED = {
     "Fix": ("provider", "lat", "lon", "speed"),
     "UncalAccel": ("ax", "ay", "az"),
     "Accel": ("ax", "ay", "az"),
+    "Pressure": ("pressure",),
 }
 _HEADER_RE = re.compile(r"^#\s*([A-Za-z][A-Za-z0-9]*)\s*,(.*)$")
 _TYPE_RE = re.compile(r"[A-Za-z][A-Za-z0-9]*")
@@ -178,6 +193,7 @@ class _State:
         self.fix_values: list[tuple[float | None, ...]] = []  # speed, course, lat, lon, alt
         self.fix_line: list[int] = []
         self.samples = {"UncalAccel": _Samples(), "Accel": _Samples()}
+        self.pressure = _Samples()  # one value a row, hPa or as its column says
 
     def line(self, line_no: int, raw: bytes | None) -> None:
         self.lines = line_no
@@ -205,6 +221,8 @@ class _State:
             reason = self._fix(rest, line_no)
         elif row_type in self.samples:
             reason = self._sample(row_type, rest, line_no)
+        elif row_type == "Pressure":
+            reason = self._pressure(rest, line_no)
         else:
             return  # Raw, Status, Gyro, ...: counted, not used
         if reason is not None:
@@ -214,9 +232,9 @@ class _State:
         match = _HEADER_RE.match(text)
         if match:
             row_type = match.group(1)
-            if row_type in _REQUIRED:  # the row types read; others need no layout
-                wanted = _FIX_COLUMNS if row_type == "Fix" else _ACCEL_COLUMNS[row_type]
-                self.layouts[row_type] = _Layout(row_type, match.group(2).split(","), wanted)
+            if row_type in _WANTED:  # the row types read; others need no layout
+                names = match.group(2).split(",")
+                self.layouts[row_type] = _Layout(row_type, names, _WANTED[row_type])
             return
         version = _VERSION_RE.search(text)
         if version and "app" not in self.metadata:
@@ -277,10 +295,10 @@ class _State:
         self.fix_line.append(line_no)
         return None
 
-    def _sample(self, row_type: str, rest: str, line_no: int) -> str | None:
-        layout, fields, reason = self._fields(row_type, rest)
-        if layout is None:
-            return reason
+    def _times(
+        self, row_type: str, layout: _Layout, fields: list[str]
+    ) -> tuple[list[float], str | None]:
+        """A sensor row's (utc_ms, elapsed_ns), NaN where missing; or why it has none."""
         times: list[float] = []
         for role in ("utc_ms", "elapsed_ns"):
             value, bad = (None, False)
@@ -288,10 +306,37 @@ class _State:
                 text = fields[layout.index[role]].strip()
                 value, bad = parse_optional(text)
                 if bad:
-                    return f"{row_type} time is not a number ({layout.name(role)!r}: {text!r})"
+                    name = layout.name(role)
+                    return [], f"{row_type} time is not a number ({name!r}: {text!r})"
             times.append(math.nan if value is None else value)
         if all(math.isnan(t) for t in times):
-            return f"{row_type} row has no time"
+            return [], f"{row_type} row has no time"
+        return times, None
+
+    def _pressure(self, rest: str, line_no: int) -> str | None:
+        layout, fields, reason = self._fields("Pressure", rest)
+        if layout is None:
+            return reason
+        times, reason = self._times("Pressure", layout, fields)
+        if reason is not None:
+            return reason
+        text = fields[layout.index["pressure"]].strip()
+        value, _ = parse_optional(text)
+        if value is None:
+            return f"Pressure value is not a number ({layout.name('pressure')!r}: {text!r})"
+        self.pressure.utc_ms.append(times[0])
+        self.pressure.elapsed_ns.append(times[1])
+        self.pressure.values.append(value)
+        self.pressure.line.append(line_no)
+        return None
+
+    def _sample(self, row_type: str, rest: str, line_no: int) -> str | None:
+        layout, fields, reason = self._fields(row_type, rest)
+        if layout is None:
+            return reason
+        times, reason = self._times(row_type, layout, fields)
+        if reason is not None:
+            return reason
         values = []
         for a in "xyz":
             text = fields[layout.index[f"a{a}"]].strip()
@@ -352,6 +397,7 @@ class _State:
             raise LogFormatError(f"no Fix row with a {time_base} time", path)
         values = np.frombuffer(samples.values, dtype=np.float64).reshape(-1, 3)[sample_ok]
         self._describe(kind, fix_utc, time_base)
+        barometer = self._barometer(time_base)
         return build_log(
             path=path,
             format_name=FORMAT_NAME,
@@ -364,7 +410,25 @@ class _State:
             counts_per_g=counts_per_g,
             lines_read=self.lines,
             time_scale=scale,
+            barometer=barometer,
         )
+
+    def _barometer(self, time_base: str) -> BaroReadings | None:
+        """The Pressure rows on the fixes' clock (a row without that clock is a Diagnostic)."""
+        rows = self.pressure
+        if not len(rows):
+            return None
+        layout = self.layouts["Pressure"]
+        key = layout.name("pressure").lower().replace(" ", "")
+        unit = _PRESSURE_UNITS.get(key)
+        readings = BaroReadings(PRESSURE, layout.name("pressure"), unit=unit, how="column name")
+        clock = rows.elapsed_ns if time_base == "elapsed" else rows.utc_ms
+        for t, value, line in zip(clock, rows.values, rows.line, strict=True):
+            if math.isnan(t):
+                self.diagnostics.append(Diagnostic(line, f"Pressure row has no {time_base} time"))
+            else:
+                readings.add(t, value, line)
+        return readings
 
     def _no_fix_message(self) -> str:
         if self.providers:
@@ -409,14 +473,17 @@ class _State:
         else:
             md["accel_source"] = "Accel"
         md["accel_unit"] = "m/s^2"
-        fix_layout = self.layouts["Fix"]
+        read = [("Fix", self.layouts["Fix"]), (kind, layout)]
+        if len(self.pressure):
+            read.append(("Pressure", self.layouts["Pressure"]))
         md["columns"] = "; ".join(
             f"{row_type}: "
             + ", ".join(f"{role}={lay.name(role)!r}" for role in lay.index if role != "provider")
-            for row_type, lay in (("Fix", fix_layout), (kind, layout))
+            for row_type, lay in read
         )
         md["row_types"] = ", ".join(f"{t} {n}" for t, n in self.row_types.most_common())
-        ignored = {t: n for t, n in self.row_types.items() if t not in ("Fix", kind)}
+        used = ("Fix", kind, "Pressure") if len(self.pressure) else ("Fix", kind)
+        ignored = {t: n for t, n in self.row_types.items() if t not in used}
         if ignored:
             md["rows_ignored"] = ", ".join(f"{t} {n}" for t, n in sorted(ignored.items()))
         if self.row_types["NMEA"]:

@@ -9,7 +9,9 @@ The motion profile (PROFILE) and every constant the tests check are here.
 7 and 8 (an outage: 6 -> 9 s), plus FLP fixes every second and NLP fixes
 every 4 s. UncalAccel at 50 Hz on a 20 ms grid from -0.5 s to 16.5 s (so a
 sample falls exactly on every fix), x = forward acceleration + bias, with the
-bias columns; Accel at 10 Hz (calibrated). NMEA, Raw, Status and
+bias columns; Accel at 10 Hz (calibrated). Pressure at 1 Hz (8 ms after
+each whole second), of a road climbing GRADE (the height GRADE * distance
+under the standard atmosphere from P0_HPA). NMEA, Raw, Status and
 OrientationDeg rows as the app writes them, and a few malformed rows, each
 marked in MALFORMED.
 """
@@ -28,6 +30,9 @@ SENSOR_CLOCK_LAG_MS = 2  # sensor utcTimeMillis runs 2 ms behind GNSS time
 BIAS = (0.12, -0.04, 0.08)  # m/s^2, in the bias columns and added to UncalAccel
 GPS_SECONDS = [s for s in range(17) if s not in (7, 8)]
 LAT0, LON0 = 37.422, -122.084
+GRADE = 0.02  # the road climbs 2 m per 100 m
+P0_HPA = 1000.0  # pressure at the height of the start
+PRESSURE_OFFSET_S = 0.008  # Pressure rows come this long after each whole second
 # (start s, end s, acceleration m/s^2)
 PROFILE = ((0, 2, 0.0), (2, 5, 3.0), (5, 11, 0.0), (11, 14, -3.0), (14, 17, 0.0))
 
@@ -62,6 +67,12 @@ def distance_at(t: float) -> float:
     )
 
 
+def pressure_at(t: float) -> float:
+    """Pressure (hPa) at time t: the standard atmosphere at the height GRADE * distance."""
+    height_m = GRADE * distance_at(t)
+    return P0_HPA * (1.0 - height_m / 44_330.8) ** (1.0 / 0.190263)
+
+
 def nmea(body: str) -> str:
     checksum = reduce(lambda acc, ch: acc ^ ord(ch), body, 0)
     return f"${body}*{checksum:02X}"
@@ -82,6 +93,8 @@ HEADER = """#
 #
 # Fix,Provider,LatitudeDegrees,LongitudeDegrees,AltitudeMeters,SpeedMps,AccuracyMeters,BearingDegrees,UnixTimeMillis,SpeedAccuracyMps,BearingAccuracyDegrees,elapsedRealtimeNanos,VerticalAccuracyMeters,MockLocation
 #
+# Pressure,utcTimeMillis,elapsedRealtimeNanos,pressure_hPa
+#
 # Status,UnixTimeMillis,SignalCount,SignalIndex,ConstellationType,Svid,CarrierFrequencyHz,Cn0DbHz,AzimuthDegrees,ElevationDegrees,UsedInFix,HasAlmanacData,HasEphemerisData,BasebandCn0DbHz
 #
 """
@@ -92,6 +105,8 @@ MALFORMED = {
     "short_uncal": "UncalAccel,1700000004010,5004010000000,0.1",
     "nan_uncal": "UncalAccel,1700000004011,5004011000000,NaN,0.0,9.81,0.12,-0.04,0.08",
     "garbage": "@@@ this is not a GnssLogger row",
+    "bad_pressure": "Pressure,1700000009500,5009500000000,n/a",
+    "pressure_jump": "Pressure,1700000012500,5012500000000,990.0000",  # 84 m up in 0.5 s
 }
 NON_UTF8 = b"UncalAccel,1700000004012,5004012000000,\xff\xfe,0.0,9.81,0.12,-0.04,0.08"
 DUPLICATE_FIX_SECOND = 10  # the GPS fix of this second is written twice
@@ -145,6 +160,11 @@ def main() -> None:
             t + 0.006,
             f"Status,{T0_MS + second * 1000},2,0,1,3,1575420030.0,35.2,120.0,45.0,1,1,1,32.1",
         )
+        pt = t + PRESSURE_OFFSET_S
+        add(
+            pt,
+            f"Pressure,{T0_MS + round(pt * 1000)},{E0_NS + round(pt * 1e9)},{pressure_at(pt):.4f}",
+        )
         add(
             t + 0.007,
             f"OrientationDeg,{T0_MS + second * 1000 + 7},{E0_NS + second * 10**9 + 7_000_000},90.0,0.5,1.2",
@@ -169,6 +189,8 @@ def main() -> None:
     add(4.011, MALFORMED["nan_uncal"], 3)
     add(4.012, NON_UTF8, 3)
     add(6.5, MALFORMED["garbage"], 9)
+    add(9.5, MALFORMED["bad_pressure"], 6)
+    add(12.5, MALFORMED["pressure_jump"], 6)
     rows.sort(key=lambda row: (row[0], row[1]))
     with OUT.open("wb") as out:
         out.write(HEADER.encode())
