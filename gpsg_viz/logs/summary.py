@@ -1,4 +1,4 @@
-"""What `gpsg-viz info` says about a log: format, extent, rates, gaps, what was skipped."""
+"""What `gpsg-viz info` says about a log: format, extent, rates, gaps, barometer, skipped lines."""
 
 from __future__ import annotations
 
@@ -19,6 +19,33 @@ def _rate_hz(time_s: np.ndarray) -> float | None:
     steps = np.diff(time_s)
     steps = steps[steps > 0]
     return None if steps.size == 0 else round(float(1.0 / np.median(steps)), 3)
+
+
+def _barometer(log: Log) -> dict | None:
+    """Samples, source, time span and height range of the log's barometer; None without one."""
+    baro = log.barometer
+    if baro is None or not len(baro):
+        return None
+    height = baro.height_m[np.isfinite(baro.height_m)]
+    return {
+        "samples": len(baro),
+        "source": baro.source,
+        "span_s": [round(float(baro.time_s[0]), 3), round(float(baro.time_s[-1]), 3)],
+        "height_range_m": (
+            [round(float(height.min()), 3), round(float(height.max()), 3)] if height.size else None
+        ),
+    }
+
+
+def _barometer_line(baro: dict | None) -> str:
+    if baro is None:
+        return "none"
+    text = f"{baro['samples']} samples ({baro['source']}), {baro['span_s'][0]:g} to "
+    text += f"{baro['span_s'][1]:g} s"
+    if baro["height_range_m"] is not None:
+        low, high = baro["height_range_m"]
+        text += f", height {low:g} to {high:g} m ({high - low:.3g} m range)"
+    return text
 
 
 def log_summary(log: Log, first_diagnostics: int = 5) -> dict:
@@ -49,6 +76,7 @@ def log_summary(log: Log, first_diagnostics: int = 5) -> dict:
             "max": round(float(valid_speed.max()), 2) if valid_speed.size else None,
         },
         "gps_gaps": gaps,
+        "barometer": _barometer(log),
         "lines_read": log.lines_read,
         "lines_skipped": len(log.diagnostics),
         "skipped_by_reason": dict(reasons.most_common()),
@@ -86,6 +114,7 @@ def summary_lines(summary: dict) -> list[str]:
                 for g in summary["gps_gaps"][:10]
             ),
         ),
+        ("barometer", _barometer_line(summary["barometer"])),
         ("lines", f"{summary['lines_read']} read, {summary['lines_skipped']} skipped"),
     ]
     rows += [(f"  {reason}", str(count)) for reason, count in summary["skipped_by_reason"].items()]
