@@ -9,7 +9,9 @@ Every run of a well-formed command on any bytes must:
 - never modify the input.
 
 The inputs are the shipped recordings/thesis_drive.log, a short 125 Hz simulated
-native log, the iPhone CSV excerpt and the GnssLogger sample, each mutated by one
+native log, the iPhone CSV excerpt (its barometer: the relative altitude), the
+same excerpt with the barometer as a pressure in hPa only (`csv_pressure`) and
+the GnssLogger sample (with its Pressure rows), each mutated by one
 to three faults: a cut at a random byte, byte flips, inserted garbage (random
 bytes, NUL bytes, non-UTF-8 bytes, a line of about 1 MB), swapped, duplicated or
 deleted lines, CRLF or mixed line ends, a number of a line made extreme (1e308,
@@ -48,11 +50,25 @@ DATA = ROOT / "tests" / "data"
 EARLIER_OUT = b"an earlier recording, not to be touched\n"
 FUZZ_DEFAULT_EXAMPLES = 80
 FUZZ_EXAMPLES = int(os.environ.get("GPSG_FUZZ_EXAMPLES") or FUZZ_DEFAULT_EXAMPLES)
-SOURCES = ("thesis", "sim125", "csv", "gnsslogger")
+SOURCES = ("thesis", "sim125", "csv", "gnsslogger", "csv_pressure")
 
 
 GENERATED: Counter[str] = Counter()  # "source kind" -> examples that applied the fault
 OUTCOMES: Counter[str] = Counter()  # "source exit N" -> runs
+
+
+def csv_pressure_only() -> bytes:
+    """The CSV excerpt with its relative altitude dropped and its pressure in hPa."""
+    lines = (DATA / "iphone_trip2_excerpt.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    rel, pressure = header.index("RelativeAltitude(meters)"), header.index("Pressure(kilopascals)")
+    out = []
+    for number, line in enumerate(lines):
+        fields = line.split(",")
+        fields[pressure] = "Pressure(hPa)" if number == 0 else f"{float(fields[pressure]) * 10:.3f}"
+        del fields[rel]
+        out.append(",".join(fields))
+    return ("\n".join(out) + "\n").encode()
 
 
 @pytest.fixture(scope="session")
@@ -69,6 +85,7 @@ def fuzz_sources(tmp_path_factory) -> dict[str, bytes]:
         "sim125": sim.read_bytes(),
         "csv": (DATA / "iphone_trip2_excerpt.csv").read_bytes(),
         "gnsslogger": (DATA / "gnsslogger_sample.txt").read_bytes(),
+        "csv_pressure": csv_pressure_only(),
     }
 
 
@@ -220,7 +237,13 @@ def _prepare(folder: Path, name: str, content: bytes) -> tuple[Path, Path]:
     return log, out
 
 
-_SUFFIX = {"thesis": ".log", "sim125": ".log", "csv": ".csv", "gnsslogger": ".txt"}
+_SUFFIX = {
+    "thesis": ".log",
+    "sim125": ".log",
+    "csv": ".csv",
+    "gnsslogger": ".txt",
+    "csv_pressure": ".csv",
+}
 
 
 @pytest.mark.parametrize("source", SOURCES)
@@ -250,6 +273,51 @@ def test_mutated_logs_hold_the_contract(source, fuzz_sources, tmp_path_factory, 
         check_contract(result.exit_code, result.stdout, result.stderr, log, out, content, warned)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+@pytest.mark.parametrize("source", ("csv", "csv_pressure", "gnsslogger"))
+@settings(
+    max_examples=FUZZ_EXAMPLES,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+@given(data=st.data())
+def test_mutated_barometer_logs_raise_only_our_errors(source, fuzz_sources, tmp_path_factory, data):
+    """The readers on mutated logs with a barometer: a Log whose barometer keeps its promises
+    (finite heights, increasing times at least MIN_BARO_INTERVAL_S apart), or a GpsgError."""
+    from gpsg_viz.errors import GpsgError
+    from gpsg_viz.logs import read_log
+    from gpsg_viz.logs.barometer import MIN_BARO_INTERVAL_S
+
+    _, content = data.draw(mutated(fuzz_sources[source]), label="faults, bytes")
+    folder = Path(tempfile.mkdtemp(dir=tmp_path_factory.getbasetemp()))
+    try:
+        path = folder / f"{source}{_SUFFIX[source]}"
+        path.write_bytes(content)
+        try:
+            log = read_log(path)
+        except GpsgError:
+            return
+        baro = log.barometer
+        if baro is not None:
+            assert len(baro) and baro.time_s.shape == baro.height_m.shape
+            assert np.isfinite(baro.time_s).all() and np.isfinite(baro.height_m).all()
+            assert np.all(np.diff(baro.time_s) >= MIN_BARO_INTERVAL_S - 1e-9)
+            assert baro.source in ("relative altitude", "pressure")
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def test_the_barometer_sources_have_the_barometer_they_stand_for(fuzz_sources, tmp_path):
+    from gpsg_viz.logs import read_log
+
+    for source, kind in (("csv", "relative altitude"), ("csv_pressure", "pressure")):
+        path = tmp_path / f"{source}.csv"
+        path.write_bytes(fuzz_sources[source])
+        log = read_log(path)
+        assert log.barometer.source == kind and len(log.barometer) == 13
+        assert log.diagnostics == ()
+    assert "(in hPa, header)" in log.metadata["barometer"]
 
 
 def _seeded_cases(fuzz_sources: dict[str, bytes]) -> list[tuple[str, str, bytes]]:
