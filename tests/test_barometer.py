@@ -132,6 +132,15 @@ def test_bad_barometer_values_are_counted_and_cost_only_the_value(tmp_path):
     assert summary["skipped_by_reason"]["pressure is out of range"] == 1
 
 
+def test_an_absurd_relative_altitude_does_not_lock_out_the_rest(tmp_path):
+    rows = held_rows(["1e308", "2", "3"], hz=2)
+    log = read_csv(write(tmp_path, f"{HEADER},rel_alt", rows))
+    assert log.barometer.height_m.tolist() == [2.0, 3.0]
+    assert {d.reason for d in log.diagnostics} == {
+        "relative altitude is out of range ('rel_alt': 1e+308 m; within 10000 m): not used"
+    }
+
+
 def test_readings_far_outside_the_fixes_are_dropped():
     readings = BaroReadings("relative altitude", "alt", unit="m")
     for t, h in ((0.0, 1.0), (1.0, 2.0), (1e9, 3.0)):  # a corrupt time: 30 years later

@@ -8,9 +8,10 @@ fix is known (`place_barometer`):
   h = BARO_HEIGHT_SCALE_M * (1 - (p / p0) ** BARO_EXPONENT), with p0 the first
   valid pressure: the height's origin is arbitrary anyway, only changes
   matter. Its unit is the header's, else guessed by magnitude (`pressure_unit`).
-- readings are put in time order; a pressure outside PRESSURE_RANGE_KPA or a
-  height more than MAX_HEIGHT_STEP_M from the last one kept is skipped with a
-  Diagnostic (no car climbs that fast between two readings);
+- readings are put in time order; a pressure outside PRESSURE_RANGE_KPA, a
+  relative altitude beyond MAX_RELATIVE_HEIGHT_M or a height more than
+  MAX_HEIGHT_STEP_M from the last one kept is skipped with a Diagnostic (no
+  car climbs that fast between two readings);
 - phone exports hold the barometer's last value on every row (the sensor
   updates at about 1 Hz, the rows come at 25 Hz): a reading is kept only where
   the value changes, and at most one per MIN_BARO_INTERVAL_S (a sensor that
@@ -30,6 +31,7 @@ from gpsg_viz.units import BARO_EXPONENT, BARO_HEIGHT_SCALE_M, KPA_PER_PRESSURE_
 RELATIVE_ALTITUDE = "relative altitude"
 PRESSURE = "pressure"
 PRESSURE_RANGE_KPA = (30.0, 110.0)  # from high mountain passes to the lowest depressions
+MAX_RELATIVE_HEIGHT_M = 10_000.0  # from where the altimeter started: more is corrupt
 MAX_HEIGHT_STEP_M = 50.0  # between consecutive readings: more is a corrupt value
 MIN_BARO_INTERVAL_S = 0.5  # at most one reading kept per this time
 # a bare pressure's magnitude -> its unit: ~100 kPa, ~1000 hPa, ~100000 Pa
@@ -131,7 +133,16 @@ def place_barometer(
         height = pressure_height_m(kpa, float(kpa[0]))
         described = f"pressure {readings.column!r} (in {unit}, {how}), p0 {kpa[0]:g} kPa"
     else:
-        height = value
+        bad = ~(np.abs(value) <= MAX_RELATIVE_HEIGHT_M)
+        for i in np.flatnonzero(bad).tolist():
+            diagnostics.append(
+                Diagnostic(
+                    int(line[i]),
+                    f"relative altitude is out of range ({readings.column!r}: {value[i]:g} m; "
+                    f"within {MAX_RELATIVE_HEIGHT_M:g} m): not used",
+                )
+            )
+        time, height, line = time[~bad], value[~bad], line[~bad]
         described = f"relative altitude {readings.column!r} (in {readings.unit}, {how})"
     keep = _kept(time * time_scale, height, line, readings.source, diagnostics)
     if not keep.size:
