@@ -176,7 +176,7 @@ class InputOptions:
         typer.Option(
             "--columns",
             help="CSV: map roles to header names, e.g. 'speed=GPS Speed,ax=AccX'. Roles: time, "
-            "ax, ay, az, speed, course, lat, lon, alt.",
+            "ax, ay, az, speed, course, lat, lon, alt, rel_alt, pressure.",
         ),
     ] = None
     speed_unit: Annotated[
