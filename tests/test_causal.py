@@ -124,12 +124,19 @@ def test_spread_sums_equal_the_per_epoch_standard_deviation():
 
 
 def test_standstill_is_little_vibration():
-    detector = StandstillDetector(max_spread_g=0.02, min_samples=4)
+    detector = StandstillDetector(max_spread_g=0.02, min_samples=4, min_epochs=1)
     spread = np.array([0.5, 1.2, 1.3, 2.7, 0.2, np.nan])
     found = detector.fit(spread, np.array([25, 25, 25, 25, 3, 0]), 64.0)
     assert found.threshold_counts == pytest.approx(1.28)
     # 1.3 > 1.28: moving; 0.2 but 3 samples: unknown, not standing
     assert found.mask.tolist() == [True, True, False, False, False, False]
+
+
+def test_a_standstill_needs_two_still_epochs_in_a_row():
+    """A moving car's vibration dips under the threshold now and then, one epoch at a time."""
+    spread = np.array([0.5, 0.6, 2.0, 1.0, 2.1, 0.4, 0.4, 0.4])
+    found = StandstillDetector().fit(spread, np.full(spread.size, 10), 64.0)
+    assert found.mask.tolist() == [False, True, False, False, False, False, True, True]
 
 
 def test_the_filter_stops_at_a_stop_in_an_outage_and_relearns_its_bias():

@@ -44,6 +44,8 @@ class EpochInputs:
     bias_sigma_counts: float = math.nan  # how well the bias is known (NaN: not estimated)
     standstill: np.ndarray | None = None  # bool per epoch: the car stands (None: not known)
     baro_height_m: np.ndarray | None = None  # barometric height per epoch, for the grade
+    # how well the estimated forward axis explains the GPS speed changes (NaN: given)
+    forward_correlation: float = math.nan
 
     @property
     def n(self) -> int:

@@ -96,6 +96,16 @@ class KalmanParams:
       sigma `standstill_bias_sigma_counts` (a standing car's reading is its bias,
       grade compensated): the integration's drift ends at every stop, in outages
       too, and the bias is re-learnt there. Off: the thesis-like filter of before.
+
+    - `min_forward_correlation`: where the forward axis was estimated (a phone) and
+      explains the GPS speed changes with a correlation below this, the filter does
+      not integrate the accelerometer at all: it holds its speed through outages,
+      as `hold` does (a stop without the start after it would be worse). Measured
+      on the iPhone drives, each outage
+      calibrated on what came before it: below r = 0.85 (72 % of the variance of
+      the speed changes) the axis was wrong enough that integrating it ended 30 s
+      outages 15-200 km/h off where holding was 4-13 km/h off; from 0.86 on, the
+      filter beat holding in most outages.
     - `barometer_grade`: where the inputs carry a barometric height (a phone's
       barometer, `--grade baro` or `auto`), the filter takes the road grade from
       it against its own distance (baro_grade.py) and removes g sin(grade) from
@@ -120,6 +130,7 @@ class KalmanParams:
     standstill_speed_sigma_kmh: float = 0.2
     standstill_bias_sigma_counts: float = 0.5
     barometer_grade: bool = True
+    min_forward_correlation: float = 0.85
 
     def __post_init__(self) -> None:
         if not (self.gps_noise_kmh > 0 and math.isfinite(self.gps_noise_kmh)):
@@ -132,6 +143,7 @@ class KalmanParams:
             "initial_bias_sigma_counts",
             "standstill_speed_sigma_kmh",
             "standstill_bias_sigma_counts",
+            "min_forward_correlation",
         ):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
@@ -266,13 +278,18 @@ class KalmanSpeed(SpeedMethod):
         c = GRAVITY_MS2 / inputs.counts_per_g  # m/s^2 per count
         gps = inputs.gps_seen_kmh / KMH_PER_MS  # m/s, NaN inside outages
         accel = inputs.accel_counts
+        # an estimated axis that wrong (NaN: the axis is given): no input, the speed held,
+        # and no stops either, as `hold` does (a stop seen, the start after it not)
+        trusted = not inputs.forward_correlation < p.min_forward_correlation
+        if not trusted:
+            accel = np.full(inputs.n, np.nan)
         time_s = inputs.time_s
         r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
         h = np.array([1.0, 0.0])
         state = run.state
         x, cov, gated_run = state.x, state.cov, state.gated_run
         innovation = run.extras["innovation_kmh"]
-        standstill = inputs.standstill if p.zero_speed_updates else None
+        standstill = inputs.standstill if p.zero_speed_updates and trusted else None
         tracker = state.grade
         height = inputs.baro_height_m
         grade_pct = run.extras.get("grade_percent")

@@ -210,6 +210,7 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
         bias_sigma_counts=bias.sigma_counts,
         standstill=standstill.mask,
         baro_height_m=baro_per_epoch(log) if grade_mode == "baro" else None,
+        forward_correlation=math.nan if forward is None else float(forward.correlation),
     )
     return Prepared(inputs, bias, lag_s, lag, vector, forward, grade, standstill, grade_mode)
 

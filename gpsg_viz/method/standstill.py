@@ -9,8 +9,11 @@ model gives 1.0 standing and 1.8 moving. The threshold, 0.02 g = 1.28 counts,
 lies between both. It needs a few samples per epoch: a 1 Hz accelerometer (the
 thesis's own log) tells nothing, and no epoch is called standing there.
 
-The rule looks at the epoch's own samples only, so it is causal and keeps working
-inside a GPS outage, where it matters most: a stop ends the drift of the integration.
+An epoch stands only when it and the `min_epochs - 1` before it are all still: at
+10 samples an epoch, a moving car's spread dips under the threshold now and then
+(the simulator's cruise: 1 epoch in 40), two in a row far more rarely. The rule
+looks at those epochs' own samples only, so it is causal and keeps working inside
+a GPS outage, where it matters most: a stop ends the drift of the integration.
 """
 
 from __future__ import annotations
@@ -32,10 +35,11 @@ class Standstill:
 @dataclass(frozen=True)
 class StandstillDetector:
     """An epoch stands when its samples spread by less than `max_spread_g` (at least
-    `min_samples` of them)."""
+    `min_samples` of them), and so did the `min_epochs - 1` epochs before it."""
 
     max_spread_g: float = 0.02
     min_samples: int = 4
+    min_epochs: int = 2
 
     def fit(
         self, spread_counts: np.ndarray, sample_count: np.ndarray, counts_per_g: float
@@ -44,5 +48,9 @@ class StandstillDetector:
         enough = sample_count >= self.min_samples
         spread = np.where(enough, spread_counts, np.nan)
         with np.errstate(invalid="ignore"):
-            mask = enough & (spread < threshold)
+            still = enough & (spread < threshold)
+        mask = still.copy()
+        for back in range(1, self.min_epochs):  # and the epochs before it
+            mask[back:] &= still[:-back]
+            mask[:back] = False
         return Standstill(mask, spread, threshold)
