@@ -45,7 +45,8 @@ DETECT_LINES = 20  # lines looked at to tell a headerless OBD log
 TIME_UNITS_S = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 
 _TIME_BASES = ("timestamp", "unixtime", "epochtime", "elapsedtime", "elapsed", "time", "t")
-_SPEED_BASES = ("vehiclespeed", "truespeed", "gpsspeed", "obdspeed", "velocity", "speed", "v")
+# not `gps_speed`: in a file beside a log, that is the speed being scored, not a reference
+_SPEED_BASES = ("vehiclespeed", "truespeed", "obdspeed", "refspeed", "velocity", "speed", "v")
 _TIME_SUFFIXES = {
     **dict.fromkeys(("s", "sec", "secs", "seconds"), "s"),
     **dict.fromkeys(("ms", "millis", "milliseconds"), "ms"),
