@@ -99,12 +99,16 @@ def _rows_of(values: np.ndarray) -> rr.ComponentColumnList:
 
 
 def record_samples(
-    rec: rr.RecordingStream, accel: AccelSamples, flush_every: int | None = None
+    rec: rr.RecordingStream,
+    accel: AccelSamples,
+    flush_every: int | None = None,
+    cancel: threading.Event | None = None,
 ) -> None:
     """Every raw sample, on the `time` timeline only, in columns of BLOCK_ROWS rows.
 
     With `flush_every`, waits for Rerun to write what it has every that many
-    columns, so that it never holds more than those in memory.
+    columns, so that it never holds more than those in memory. Stops between two
+    columns once `cancel` is set.
     """
     rec.log(
         paths.ACCEL_RAW,
@@ -117,6 +121,8 @@ def record_samples(
         static=True,
     )
     for number, block in enumerate(accel.blocks(BLOCK_ROWS), start=1):
+        if cancel is not None and cancel.is_set():
+            return
         rec.send_columns(
             paths.ACCEL_RAW,
             indexes=[rr.TimeColumn("time", duration=block.time_s)],
@@ -398,6 +404,7 @@ class Recording:
         self.complete = False
         self._sender: threading.Thread | None = None
         self._sender_error: BaseException | None = None
+        self._cancel = threading.Event()
 
     def record_samples(self) -> None:
         """Start sending the raw samples; `record_replay` waits for them."""
@@ -406,12 +413,24 @@ class Recording:
 
         def send() -> None:
             try:
-                record_samples(self.rec, self.log.accel, SAMPLE_FLUSH_BLOCKS)
+                record_samples(self.rec, self.log.accel, SAMPLE_FLUSH_BLOCKS, self._cancel)
             except BaseException as exc:  # handed to the thread that waits for it
                 self._sender_error = exc
 
         self._sender = threading.Thread(target=send, name="gpsg-rrd-samples", daemon=True)
         self._sender.start()
+
+    def abort(self) -> None:
+        """Stop the samples' thread and close the stream, for a recording that failed.
+
+        Left running, the thread went on sending to a stream whose file was already
+        removed, and a later recording in the same process could wait on Rerun's
+        locks behind it.
+        """
+        self._cancel.set()
+        if self._sender is not None:
+            self._sender.join()
+        self.rec.disconnect()
 
     def _samples_sent(self) -> None:
         """Wait for the samples (sent here and now if `record_samples` was not called)."""
@@ -468,9 +487,13 @@ def open_recording(
             ),
         )
         recording = Recording(rec, log)
-        yield recording
-        if not recording.complete:
-            raise RuntimeError("open_recording: the block ended without record_replay")
+        try:
+            yield recording
+            if not recording.complete:
+                raise RuntimeError("open_recording: the block ended without record_replay")
+        except BaseException:
+            recording.abort()
+            raise
         rec.flush()
         rec.disconnect()
         if not written_whole(temporary):
