@@ -133,6 +133,41 @@ def bias_json(replay: Replay) -> dict:
     }
 
 
+def _speed_error(error) -> dict:
+    return {
+        "rmse_kmh": _number(error.rmse_kmh),
+        "mean_abs_kmh": _number(error.mean_abs_kmh),
+        "max_abs_kmh": _number(error.max_abs_kmh),
+        "epochs": error.epochs,
+    }
+
+
+def reference_json(replay: Replay) -> dict | None:
+    """Every method, and GPS itself, against the reference speed (None: none was given)."""
+    reference = replay.reference
+    if reference is None:
+        return None
+
+    def both(score) -> dict:
+        return {"drive": _speed_error(score.drive), "outage": _speed_error(score.outage)}
+
+    return {
+        "path": reference.path,
+        "kind": reference.kind,
+        "offset_s": _number(reference.offset_s),
+        "how": reference.how,
+        "correlation": _number(reference.correlation),
+        "epochs": int(np.isfinite(reference.speed_kmh).sum()),
+        "gps": both(replay.gps_reference),
+        "methods": {
+            name: both(result.reference)
+            | {"summary": summary_json(summarise(list(result.reference_scores)))}
+            for name, result in replay.methods.items()
+            if result.reference is not None
+        },
+    }
+
+
 def lag_json(replay: Replay) -> dict:
     """How the applied lag was chosen: given, or estimated with its confidence."""
     if replay.lag is None:
@@ -163,6 +198,7 @@ def metrics_document(
         "forward": forward_json(replay),
         "grade": grade_json(replay),
         "standstill": standstill_json(replay),
+        "reference": reference_json(replay),
         "config": replay.config.to_dict(),
         "warnings": list(replay.warnings),
         "methods": {
@@ -356,12 +392,19 @@ def ranking(replay: Replay, swept: SweepResult | None = None) -> list[dict]:
     """Methods from best to worst by the mean error at the outages' end, over every outage.
 
     Ties (to 0.01 km/h) go to the lower mean RMSE. The sweep's outages are used when
-    there is one, else the replay's own. Each entry has `rank` (1 = best), or None for
-    all when fewer than RANK_MIN_OUTAGES outages were scored: too few to rank.
+    there is one, else the replay's own; the errors are against the reference speed
+    where one was given (`against`: "reference"), else against the withheld GPS.
+    Each entry has `rank` (1 = best), or None for all when fewer than
+    RANK_MIN_OUTAGES outages were scored: too few to rank.
     `speed_error_kmh` and `drift_m` are the mean errors 30 s into the outages.
     """
-    if swept is not None:
+    against = "reference" if replay.reference is not None else "gps"
+    if swept is not None and against == "reference":
+        summaries = {name: m.reference_summary for name, m in swept.methods.items()}
+    elif swept is not None:
         summaries = {name: method.summary for name, method in swept.methods.items()}
+    elif against == "reference":
+        summaries = {n: summarise(list(r.reference_scores)) for n, r in replay.methods.items()}
     else:
         summaries = {name: summarise(list(r.scores)) for name, r in replay.methods.items()}
     entries = []
@@ -373,6 +416,7 @@ def ranking(replay: Replay, swept: SweepResult | None = None) -> list[dict]:
         entries.append(
             {
                 "method": name,
+                "against": against,
                 "outages": summary.outages,
                 "end_abs_kmh_mean": _number(summary.mean_end_abs_kmh),
                 "end_abs_kmh_worst": _number(summary.worst_end_abs_kmh),
@@ -417,7 +461,10 @@ def ranking_line(entries: list[dict]) -> str:
             "error at the outages' end: " + "; ".join(describe(e) for e in shown)
         )
     best = entries[0]
-    line = f"best by the mean error at the outages' end ({outages} outages): {describe(best)}"
+    against = " against the reference" if best.get("against") == "reference" else ""
+    line = (
+        f"best by the mean error at the outages' end{against} ({outages} outages): {describe(best)}"
+    )
     if hold is not None and hold is not best:
         line += f"; baseline {describe(hold)}"
     return line

@@ -297,3 +297,46 @@ def test_real_obd_speed_aligns_with_the_iphone_gps(zone_s):
     assert -3.0 < aligned.offset_s - utc_start < 0.0  # the GPS speed lags the car's by ~1.75 s
     score = score_against_reference(log.fixes.time_s, log.fixes.speed_kmh, aligned.speed_kmh, None)
     assert score.drive.epochs > 120 and score.drive.rmse_kmh < 2.0
+
+
+def test_replay_with_the_truth_as_reference_scores_every_method_and_draws_it(tmp_path):
+    """The shipped drive with its truth CSV: clock given, every method and GPS scored,
+    /speed/reference holding the truth per epoch, compare ranking against it."""
+    import json
+
+    import rrd
+    from conftest import SAMPLE, run_cli
+
+    truth = SAMPLE.with_name("thesis_drive_truth.csv")
+    out, metrics = tmp_path / "r.rrd", tmp_path / "m.json"
+    args = ["--reference", truth, "--outage", "74", "--method", "kf", "--method", "hold"]
+    result = run_cli("replay", SAMPLE, *args, "--save", out, "--metrics-json", metrics, "-q")
+    assert result.exit_code == 0, result.output
+    block = json.loads(metrics.read_text())["reference"]
+    assert block["kind"] == "truth" and block["how"] == "given" and block["offset_s"] == 0
+    assert block["correlation"] > 0.7  # against GPS as reported, 5 s late on this device
+    rows = np.loadtxt(truth, delimiter=",", skiprows=1)
+    epochs, values = rrd.scalars(out, "/speed/reference")
+    np.testing.assert_allclose(values, rows[epochs, 2], atol=1e-9)
+    for name in ("sensor", "kf", "hold"):
+        scored = block["methods"][name]
+        assert scored["drive"]["epochs"] > 100 and scored["outage"]["epochs"] > 40
+    # GPS is 5 s late on the simulated device: as reported it is well off the truth
+    assert block["gps"]["drive"]["rmse_kmh"] > 2.0
+    ranked = json.loads(
+        run_cli(
+            "compare", SAMPLE, *args, "--outage-every", "10", "--outage-length", "30", "--json"
+        ).stdout
+    )[0]["ranking"]
+    assert {e["against"] for e in ranked} == {"reference"}
+
+
+def test_a_bad_reference_file_is_one_line_and_exit_1(tmp_path):
+    from conftest import SAMPLE, run_cli
+
+    bad = tmp_path / "ref.csv"
+    bad.write_text("nothing,here\n1,2\n")
+    result = run_cli("replay", SAMPLE, "--reference", bad, "--outage", "74")
+    assert result.exit_code == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(bad) in lines[0] and "Traceback" not in result.output

@@ -15,6 +15,7 @@ import inspect
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Annotated, Any
 
 import typer
@@ -136,6 +137,22 @@ class OutageOptions:
                 "both must be more than 0 seconds", param_hint="--outage-every"
             )
         return every, length
+
+
+@dataclass(frozen=True)
+class ScoringOptions:
+    """What the methods are scored against besides the withheld GPS."""
+
+    reference: Annotated[
+        Path | None,
+        typer.Option(
+            "--reference",
+            help="A reference speed to score every method and GPS against, over the drive and "
+            "in outages: the simulate --truth CSV, an OBD-II log of PID 010D "
+            "(epoch_ms;010D;km/h rows), or a time,speed CSV naming its unit; its clock offset "
+            "to the log is estimated. compare ranks by it when given.",
+        ),
+    ] = None
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
+
 from gpsg_viz.config import ReplayConfig
 from gpsg_viz.errors import ConfigError
 from gpsg_viz.logs import Log
@@ -26,13 +30,42 @@ def windows(log: Log, config: ReplayConfig, swept: tuple[float, float] | None) -
     return found
 
 
-def replay_and_sweep(session: Session, log: Log, config: ReplayConfig, sweep_windows: list | None):
-    """The replay (its warnings noted) and, with windows, the sweep over them."""
+def aligned_reference(session: Session, log: Log, path: Path | None):
+    """The `--reference` speed read and put on the log's epochs (None without one).
+
+    Aligned once per log: a sweep replays the log once per window."""
+    if path is None:
+        return None
+    from gpsg_viz.logs.reference import read_reference
+    from gpsg_viz.method.reference import align_reference, start_epoch_s
+
+    reference = read_reference(path)
+    if reference.diagnostics:
+        session.note(f"{path}: {len(reference.diagnostics)} reference rows skipped")
+        for diagnostic in reference.diagnostics[:3]:
+            session.note(f"  line {diagnostic.line}: {diagnostic.reason}")
+    gps = np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan)
+    aligned = align_reference(reference, log.fixes.time_s, gps, start_epoch_s(log.metadata))
+    if not np.isfinite(aligned.speed_kmh).any():
+        raise ConfigError("the reference speed does not overlap the log", path)
+    return aligned
+
+
+def replay_and_sweep(
+    session: Session,
+    log: Log,
+    config: ReplayConfig,
+    sweep_windows: list | None,
+    reference_path: Path | None = None,
+):
+    """The replay (its warnings noted) and, with windows, the sweep over them; both
+    scored against the `--reference` speed too where one is given."""
     from gpsg_viz.method.replay import replay
     from gpsg_viz.method.sweep import sweep
 
-    result = replay(log, config)
+    reference = aligned_reference(session, log, reference_path)
+    result = replay(log, config, reference)
     for warning in result.warnings:
         session.note(f"{log.path}: warning: {warning}")
-    sweep_result = sweep(log, config, sweep_windows) if sweep_windows is not None else None
-    return result, sweep_result
+    swept = None if sweep_windows is None else sweep(log, config, sweep_windows, reference)
+    return result, swept

@@ -48,6 +48,8 @@ class AlignedReference:
     how: str  # "given", "log_start", "log_start_zone" (guess off by a time zone), "search"
     correlation: float  # of the reference with the GPS speed at offset_s; NaN if undefined
     guess_s: float  # the first guess of offset_s (NaN for a whole-range search)
+    path: str = ""  # the reference's file, and what kind it is ("truth", "obd", "plain")
+    kind: str = ""
 
 
 @dataclass(frozen=True)
@@ -223,7 +225,9 @@ def align_reference(
         if not math.isfinite(offset):  # starts together
             offset = float(reference.time_s[0] - np.nanmin(fix_time))
     speed = resample(reference.time_s, reference.speed_kmh, fix_time + offset)
-    return AlignedReference(speed, float(offset), how, correlation, guess)
+    return AlignedReference(
+        speed, float(offset), how, correlation, guess, reference.path, reference.kind
+    )
 
 
 def _error(time_s: np.ndarray, error_kmh: np.ndarray, scored: np.ndarray) -> SpeedError:

@@ -41,6 +41,7 @@ from gpsg_viz.method.orientation import (
 )
 from gpsg_viz.method.position import DeadReckoning, dead_reckon, track_course_deg
 from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns
+from gpsg_viz.method.reference import AlignedReference, ReferenceScore, score_against_reference
 from gpsg_viz.method.registry import make_method
 from gpsg_viz.method.scoring import OutageScore, score_outages
 from gpsg_viz.method.standstill import Standstill, StandstillDetector
@@ -63,6 +64,8 @@ class MethodResult:
     position: DeadReckoning | None = None  # dead-reckoned through outages (None: no outage)
     scores: tuple[OutageScore, ...] = ()  # one per outage, with prediction
     scores_no_prediction: tuple[OutageScore, ...] = ()
+    reference: ReferenceScore | None = None  # against the reference speed, where one is given
+    reference_scores: tuple[OutageScore, ...] = ()  # each outage against the reference
 
 
 @dataclass(frozen=True)
@@ -83,6 +86,8 @@ class Replay:
     warnings: tuple[str, ...] = field(default=())
     standstill: Standstill | None = None  # which epochs stand, from the vibration
     grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
+    reference: AlignedReference | None = None  # the reference speed on the log's epochs
+    gps_reference: ReferenceScore | None = None  # GPS itself, as reported, against it
 
 
 @dataclass(frozen=True)
@@ -355,11 +360,27 @@ class FixTrack:
 
 
 def _score(
-    track: FixTrack, inputs: EpochInputs, trace: Trace, bare: Trace, plan: dict[int, Reference]
+    track: FixTrack,
+    inputs: EpochInputs,
+    trace: Trace,
+    bare: Trace,
+    plan: dict[int, Reference],
+    reference: AlignedReference | None = None,
 ) -> MethodResult:
-    """Speed errors against the withheld GPS, and position by dead reckoning through outages."""
+    """Speed errors against the withheld GPS, and position by dead reckoning through outages;
+    against the reference speed too, where one is given (over the whole drive and per outage)."""
+    against = {}
+    if reference is not None:
+        against = {
+            "reference": score_against_reference(
+                inputs.time_s, trace.speed_kmh, reference.speed_kmh, inputs.outage
+            ),
+            "reference_scores": tuple(
+                score_outages(inputs.time_s, trace.speed_kmh, reference.speed_kmh, inputs.outage)
+            ),
+        }
     if not inputs.outage.any():
-        return MethodResult(trace, plan, None, None)
+        return MethodResult(trace, plan, None, None, **against)
 
     def position(speed_kmh: np.ndarray) -> DeadReckoning:
         return dead_reckon(
@@ -382,11 +403,15 @@ def _score(
         position=dead,
         scores=scores(trace.speed_kmh, dead),
         scores_no_prediction=scores(bare.speed_kmh, dead_bare),
+        **against,
     )
 
 
-def replay(log: Log, config: ReplayConfig) -> Replay:
-    """Run every configured method over the log, with and without outage prediction."""
+def replay(log: Log, config: ReplayConfig, reference: AlignedReference | None = None) -> Replay:
+    """Run every configured method over the log, with and without outage prediction.
+
+    `reference` (align_reference's, done once per log: a sweep replays many times)
+    scores every method, and GPS itself, against a speed the GPS did not measure."""
     prepared = prepare_inputs(log, config)
     inputs, bias = prepared.inputs, prepared.bias
     warnings = [bias.warning] if bias.warning else []
@@ -415,7 +440,7 @@ def replay(log: Log, config: ReplayConfig) -> Replay:
         plan = method.plan(context) if has_outage else {}
         bare = sensor if spec == config.all_methods[0] else method.run(inputs)
         predicted = method.run(inputs, plan) if plan and config.predict else bare
-        results[spec.name] = _score(track, inputs, predicted, bare, plan)
+        results[spec.name] = _score(track, inputs, predicted, bare, plan, reference)
     return Replay(
         config=config,
         inputs=inputs,
@@ -431,4 +456,12 @@ def replay(log: Log, config: ReplayConfig) -> Replay:
         warnings=tuple(warnings),
         standstill=prepared.standstill,
         grade_mode=prepared.grade_mode,
+        reference=reference,
+        gps_reference=None if reference is None else gps_against(log, inputs, reference),
     )
+
+
+def gps_against(log: Log, inputs: EpochInputs, reference: AlignedReference) -> ReferenceScore:
+    """GPS itself, as the receiver reported it, against the reference speed."""
+    reported = np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan)
+    return score_against_reference(inputs.time_s, reported, reference.speed_kmh, inputs.outage)

@@ -14,6 +14,7 @@ import numpy as np
 
 from gpsg_viz.config import Outage, ReplayConfig
 from gpsg_viz.logs.model import Log
+from gpsg_viz.method.reference import AlignedReference
 from gpsg_viz.method.replay import replay
 from gpsg_viz.method.scoring import OutageScore, ScoreSummary, summarise, sweep_outages
 
@@ -24,6 +25,7 @@ class MethodSweep:
 
     scores: tuple[OutageScore, ...]
     scores_no_prediction: tuple[OutageScore, ...]
+    reference_scores: tuple[OutageScore, ...] = ()  # each window against the reference speed
 
     @property
     def summary(self) -> ScoreSummary | None:
@@ -32,6 +34,10 @@ class MethodSweep:
     @property
     def summary_no_prediction(self) -> ScoreSummary | None:
         return summarise(list(self.scores_no_prediction))
+
+    @property
+    def reference_summary(self) -> ScoreSummary | None:
+        return summarise(list(self.reference_scores))
 
 
 @dataclass(frozen=True)
@@ -61,18 +67,29 @@ def sweep_windows(
     return windows
 
 
-def sweep(log: Log, config: ReplayConfig, windows: list[tuple[float, float]]) -> SweepResult:
+def sweep(
+    log: Log,
+    config: ReplayConfig,
+    windows: list[tuple[float, float]],
+    reference: AlignedReference | None = None,
+) -> SweepResult:
     """Replay once per window (the config's own outages are replaced) and collect the scores."""
     scores: dict[str, list[OutageScore]] = {}
     bare: dict[str, list[OutageScore]] = {}
+    against: dict[str, list[OutageScore]] = {}
     for start_s, end_s in windows:
-        result = replay(log, dataclasses.replace(config, outages=(Outage(start_s, end_s),)))
+        one = dataclasses.replace(config, outages=(Outage(start_s, end_s),))
+        result = replay(log, one, reference)
         for name, method in result.methods.items():
             scores.setdefault(name, []).extend(method.scores)
             bare.setdefault(name, []).extend(method.scores_no_prediction)
+            against.setdefault(name, []).extend(method.reference_scores)
     return SweepResult(
         windows=tuple(windows),
         methods={
-            name: MethodSweep(tuple(scores[name]), tuple(bare.get(name, ()))) for name in scores
+            name: MethodSweep(
+                tuple(scores[name]), tuple(bare.get(name, ())), tuple(against.get(name, ()))
+            )
+            for name in scores
         },
     )

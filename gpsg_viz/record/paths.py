@@ -12,6 +12,7 @@ SPEED = "speed"
 SPEED_GPS = "speed/gps"
 SPEED_GPS_WITHHELD = "speed/gps_withheld"
 SPEED_GPS_REPORTED = "speed/gps_reported"
+SPEED_REFERENCE = "speed/reference"
 OUTAGE = "outage"
 ACCEL = "accel"
 ACCEL_RAW = "accel/raw"
@@ -73,6 +74,7 @@ DOCUMENTED = (
     f"/{SPEED_GPS}",
     f"/{SPEED_GPS_WITHHELD}",
     f"/{SPEED_GPS_REPORTED}",
+    f"/{SPEED_REFERENCE}",
     "/" + speed("<method>"),
     "/" + marker("<method>", "<marker>"),
     f"/{ACCEL_RAW}",

@@ -149,6 +149,11 @@ def record_log(w: _Writer, log: Log, replay: Replay) -> None:
         w.epoch_series(
             paths.SPEED_GPS_REPORTED, np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan)
         )
+    reference = replay.reference
+    if reference is not None:
+        label = f"reference ({reference.kind}, clock offset {reference.how})"
+        w.line(paths.SPEED_REFERENCE, label, styles.REFERENCE, 2.0)
+        w.epoch_series(paths.SPEED_REFERENCE, reference.speed_kmh)
     w.line(paths.OUTAGE, "GPS withheld (1 = yes)", styles.OUTAGE, 2.0)
     w.epoch_series(paths.OUTAGE, inputs.outage.astype(np.float64))
 

@@ -11,7 +11,14 @@ import typer
 from gpsg_viz.config import ALL_METHODS
 
 from .. import inputs, pipeline
-from ..options import InputOptions, MethodOptions, OutageOptions, build_config, with_option_groups
+from ..options import (
+    InputOptions,
+    MethodOptions,
+    OutageOptions,
+    ScoringOptions,
+    build_config,
+    with_option_groups,
+)
 from ..output import session
 
 
@@ -23,6 +30,7 @@ def compare(
     methods: MethodOptions,
     outages: OutageOptions,
     source: InputOptions,
+    scoring: ScoringOptions,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print one metrics document per log as a JSON list.")
     ] = False,
@@ -61,7 +69,9 @@ def compare(
         for path in logs:
             log = inputs.read(run, path, source.log_format, options)
             windows = pipeline.windows(log, config, swept)
-            result, sweep_result = pipeline.replay_and_sweep(run, log, config, windows)
+            result, sweep_result = pipeline.replay_and_sweep(
+                run, log, config, windows, scoring.reference
+            )
             run.flush_notes()
             ranked = ranking(result, sweep_result)
             if as_json:

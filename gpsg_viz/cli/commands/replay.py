@@ -23,6 +23,7 @@ from ..options import (
     OutageOptions,
     PredictorOptions,
     Quiet,
+    ScoringOptions,
     build_config,
     with_option_groups,
 )
@@ -46,6 +47,7 @@ def replay(
         Path | None, typer.Option("--metrics-json", help="Write the metrics as JSON here.")
     ] = None,
     source: InputOptions,
+    scoring: ScoringOptions,
     predictor: PredictorOptions,
     quiet: Quiet = False,
 ) -> None:
@@ -67,7 +69,17 @@ def replay(
     config = build_config(methods, outages, predictor, default_methods=DEFAULT_METHODS)
     swept = outages.sweep()
     with run.user_errors():
-        _run(run, log, config, swept, save, metrics_json, source.log_format, options)
+        _run(
+            run,
+            log,
+            config,
+            swept,
+            save,
+            metrics_json,
+            source.log_format,
+            options,
+            scoring.reference,
+        )
 
 
 @contextlib.contextmanager
@@ -93,6 +105,7 @@ def _run(
     metrics_json: Path | None,
     log_format: str | None,
     options: ReaderOptions,
+    reference: Path | None = None,
 ) -> None:
     from gpsg_viz.report import (
         calibration_summary,
@@ -116,7 +129,7 @@ def _run(
     with _recording(save, log, config, sha256, path.name) as recording:
         if recording is not None:
             recording.record_samples()  # Rerun writes them while the method runs
-        result, sweep_result = pipeline.replay_and_sweep(run, log, config, windows)
+        result, sweep_result = pipeline.replay_and_sweep(run, log, config, windows, reference)
         runtime.check_interrupted()
         if recording is not None:
             recording.record_replay(result, sweep_result)
