@@ -23,17 +23,14 @@ from gpsg_viz.method.epochs import EpochInputs
 from gpsg_viz.method.predict import ls_turns
 from gpsg_viz.method.registry import METHODS, SENSOR, make_method, parse_method
 
-SPECS = [SENSOR] + [
+# every registered method at its example, and variants that take other code paths
+SPECS = [cls.parse(cls.example) for cls in METHODS.values()] + [
     parse_method(text)
     for text in (
         "vd:5",
-        "vd:9",
-        "ad",
         "ad:4",
-        "kf",
         "kf:gate_sigma=2",
         "kf:zero_speed_updates=false,barometer_grade=off",
-        "hold",
     )
 ]
 N_EPOCHS = 160
@@ -41,7 +38,7 @@ OUTAGE = slice(90, 130)
 
 
 def test_every_registered_method_is_checked_here():
-    assert {spec.kind for spec in SPECS} == set(METHODS)
+    assert {spec.kind for spec in SPECS} == set(METHODS) and SENSOR in SPECS
 
 
 def drive(seed: int) -> EpochInputs:

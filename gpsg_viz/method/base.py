@@ -170,6 +170,7 @@ class SpeedMethod:
     event_kinds: ClassVar[Mapping[str, EventKind]] = {}
     series: ClassVar[Mapping[str, Series]] = {}  # Trace.extras key -> how it is recorded
     params_type: ClassVar[type | None] = None
+    example: ClassVar[str | None] = None  # the text after `kind:` of a typical use ("9")
 
     def __init__(self, spec: MethodSpec):
         self.spec = spec

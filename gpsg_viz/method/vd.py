@@ -104,6 +104,7 @@ class VelocityDifference(SpeedMethod):
 
     kind = "vd"
     params_type = VdParams
+    example = "9"
     event_kinds = declare_kinds(CORRECTION, PREDICTION)
 
     @classmethod
