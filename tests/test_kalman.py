@@ -146,7 +146,7 @@ def test_single_gps_glitch_is_gated_and_does_not_move_the_speed():
     assert event.speed_before_kmh == event.speed_after_kmh == pytest.approx(36.0)
     assert 0 < event.threshold_kmh < 50.0
     assert event.difference_kmh == pytest.approx(-50.0)
-    assert event.describe().startswith(f"epoch {glitch} (t={glitch:.1f} s)")
+    assert event.describe().endswith(f"epoch {glitch}, t={glitch:.1f} s)")
     assert trace.corrections == []  # a rejected measurement is not a correction
     assert np.isnan(trace.extras["innovation_kmh"][glitch])
     # exactly as if that epoch had no GPS at all

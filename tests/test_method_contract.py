@@ -171,7 +171,10 @@ def test_events_are_declared_drawn_and_described(method, seed):
         if kind.marker is not None:
             assert kind.marker.entity in entities
             assert math.isfinite(getattr(event, kind.marker.value_field))
-        assert event.describe().startswith(f"epoch {event.epoch} (t=")
+        # the numbers that decided first, where it happened last
+        text = event.describe()
+        assert text.endswith(f"epoch {event.epoch}, t={event.time_s:.1f} s)")
+        assert text[0] in "|vwr", text
     assert set(trace.extras) <= set(method.series)
 
 

@@ -417,25 +417,26 @@ def test_parse_outage_rejects_nan():
     [
         (
             Event(7, 7.0, "correction", ("VD",), 23.456, 20.0, gps_kmh=20.0, threshold_kmh=1.0),
-            "epoch 7 (t=7.0 s) VD |v-gps| = |23.46-20.00| = 3.46 > 1 km/h -> v := gps 20.00 km/h",
+            "|v-gps| 3.46 > 1 km/h: v 23.46 -> gps 20.00 km/h (VD reset; epoch 7, t=7.0 s)",
         ),
         (
             Event(8, 8.25, "correction", ("AD",), 20.1, 20.0, gps_kmh=20.0, accel_step_counts=0.5),
-            "epoch 8 (t=8.2 s) AD steady run complete (|da| = 0.50 counts) -> v := gps 20.00 km/h",
+            "|da| 0.50 counts, steady run complete: v 20.10 -> gps 20.00 km/h "
+            "(AD reset; epoch 8, t=8.2 s)",
         ),
         (
             Event(9, 9.0, "correction", ("VD", "AD"), 15.0, 20.0, 20.0, 2.5, 0.25),
-            "epoch 9 (t=9.0 s) VD |v-gps| = |15.00-20.00| = 5.00 > 2.5 km/h; "
-            "AD steady run complete (|da| = 0.25 counts) -> v := gps 20.00 km/h",
+            "|v-gps| 5.00 > 2.5 km/h, |da| 0.25 counts, steady run complete: "
+            "v 15.00 -> gps 20.00 km/h (VD+AD reset; epoch 9, t=9.0 s)",
         ),
         (
             Event(10, 10.0, "gated", ("KF",), 30.0, 30.0, gps_kmh=50.0, threshold_kmh=12.345),
-            "epoch 10 (t=10.0 s) KF gated: |gps-v| = |50.00-30.00| = 20.00 > 12.35 km/h "
-            "-> GPS rejected, v stays 30.00 km/h",
+            "|gps-v| 20.00 > 12.35 km/h: GPS 50.00 rejected, v stays 30.00 km/h "
+            "(KF gate; epoch 10, t=10.0 s)",
         ),
         (
             Event(11, 11.0, "gate_override", ("KF",), 30.0, 50.0, gps_kmh=50.0),
-            "epoch 11 (t=11.0 s) KF gate override after repeated rejections -> v := gps 50.00 km/h",
+            "v := gps 50.00 km/h (KF gate override after repeated rejections; epoch 11, t=11.0 s)",
         ),
         (
             Event(
@@ -449,9 +450,8 @@ def test_parse_outage_rejects_nan():
                 reference_distance_counts=1.234,
                 offset_kmh=2.5,
             ),
-            "epoch 80 (t=80.0 s) LS+AD predicted point: reference epoch 60 (window distance "
-            "1.23 counts), offset v(r)-gps(r) = +2.50 km/h, virtual SOG = 40.00 - (+2.50) "
-            "= 37.50 km/h",
+            "window distance 1.23 counts, offset +2.50 km/h, virtual SOG 37.50 km/h "
+            "= 40.00 - (+2.50) (LS+AD predicted point, reference epoch 60; epoch 80, t=80.0 s)",
         ),
     ],
     ids=["vd", "ad", "vd+ad", "gated", "gate-override", "prediction"],

@@ -202,6 +202,11 @@ class SpeedMethod:
         """What the method is, for its legend: `vd9 (VD, T=9 km/h)`."""
         return self.description
 
+    def margin_threshold_kmh(self) -> float | None:
+        """The |v - gps| above which the method resets to GPS, when it has one (VD, AD): the
+        recorder plots the margin against it, so a near-miss shows."""
+        return None
+
     @property
     def legend_label(self) -> str:
         return f"{self.name} ({self.summary()})"

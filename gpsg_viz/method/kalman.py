@@ -142,28 +142,27 @@ class KalmanParams:
             raise ValueError(f"gate_sigma must be > 0 (math.inf: no gate), got {self.gate_sigma}")
 
 
-_HEAD = "epoch %d (t=%.1f s) "
+_WHERE = "epoch %d, t=%.1f s"
 _GATED_TEXT = (
-    _HEAD + "KF gated: |gps-v| = |%.2f-%.2f| = %.2f > %.2f km/h -> GPS rejected, v stays %.2f km/h"
+    "|gps-v| %.2f > %.2f km/h: GPS %.2f rejected, v stays %.2f km/h (KF gate; " + _WHERE + ")"
 )
-_OVERRIDE_TEXT = _HEAD + "KF gate override after repeated rejections -> v := gps %.2f km/h"
+_OVERRIDE_TEXT = "v := gps %.2f km/h (KF gate override after repeated rejections; " + _WHERE + ")"
 
 
 def _describe_gated(e: Event) -> str:
     before, gps = e.speed_before_kmh, e.gps_kmh
     return _GATED_TEXT % (
-        e.epoch,
-        e.time_s,
-        gps,
-        before,
         abs(before - gps),
         e.threshold_kmh,
+        gps,
         e.speed_after_kmh,
+        e.epoch,
+        e.time_s,
     )
 
 
 def _describe_override(e: Event) -> str:
-    return _OVERRIDE_TEXT % (e.epoch, e.time_s, e.gps_kmh)
+    return _OVERRIDE_TEXT % (e.gps_kmh, e.epoch, e.time_s)
 
 
 # a rejected GPS speed is marked at its own value, apart from the filter's speed
@@ -174,17 +173,20 @@ GATED = EventKind(
     _describe_gated,
 )
 # the restart from GPS is a reset like VD's, drawn with the same marker
-GATE_OVERRIDE = EventKind("gate_override", "INFO", RESET_MARKER, _describe_override)
+# the filter overruled its own gate: worth a look (WARN); the rest is routine
+GATE_OVERRIDE = EventKind("gate_override", "WARN", RESET_MARKER, _describe_override)
 
-_STOP_TEXT = _HEAD + "KF standstill: v %.2f -> %.2f km/h (zero-speed update), bias re-learnt"
+_STOP_TEXT = (
+    "v %.2f -> %.2f km/h (KF standstill: zero-speed update, bias re-learnt; " + _WHERE + ")"
+)
 
 
 def _describe_stop(e: Event) -> str:
-    return _STOP_TEXT % (e.epoch, e.time_s, e.speed_before_kmh, e.speed_after_kmh)
+    return _STOP_TEXT % (e.speed_before_kmh, e.speed_after_kmh, e.epoch, e.time_s)
 
 
-# the first epoch of each stop, where the zero-speed updates begin
-STOP = EventKind("standstill", "INFO", Marker("stops", "stop", "square", 5.0), _describe_stop)
+# the first epoch of each stop, where the zero-speed updates begin: bookkeeping (DEBUG)
+STOP = EventKind("standstill", "DEBUG", Marker("stops", "stop", "square", 5.0), _describe_stop)
 
 
 @dataclass

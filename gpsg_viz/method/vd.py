@@ -13,6 +13,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from gpsg_viz.method.base import (
     RESET_MARKER,
     Event,
@@ -27,16 +29,17 @@ from gpsg_viz.method.base import (
 from gpsg_viz.method.epochs import EpochInputs
 from gpsg_viz.method.predict import Reference, ad_counter, plan_predictions, virtual_sog
 
-_HEAD = "epoch %d (t=%.1f s) "
-_VD = "VD |v-gps| = |%.2f-%.2f| = %.2f > %g km/h"
-_AD = "AD steady run complete (|da| = %.2f counts)"
-_TO_GPS = " -> v := gps %.2f km/h"
-_VD_TEXT = _HEAD + _VD + _TO_GPS
-_AD_TEXT = _HEAD + _AD + _TO_GPS
-_VD_AD_TEXT = _HEAD + _VD + "; " + _AD + _TO_GPS
-_PREDICTION_TEXT = _HEAD + (
-    "%s predicted point: reference epoch %d (window distance %.2f counts), "
-    "offset v(r)-gps(r) = %+.2f km/h, virtual SOG = %.2f - (%+.2f) = %.2f km/h"
+# the numbers that decided first, then the rule, then where (the log has an epoch column)
+_WHERE = "epoch %d, t=%.1f s"
+_VD = "|v-gps| %.2f > %g km/h"
+_AD = "|da| %.2f counts, steady run complete"
+_RESET = ": v %.2f -> gps %.2f km/h (%s reset; " + _WHERE + ")"
+_VD_TEXT = _VD + _RESET
+_AD_TEXT = _AD + _RESET
+_VD_AD_TEXT = _VD + ", " + _AD + _RESET
+_PREDICTION_TEXT = (
+    "window distance %.2f counts, offset %+.2f km/h, virtual SOG %.2f km/h"
+    " = %.2f - (%+.2f) (%s predicted point, reference epoch %d; " + _WHERE + ")"
 )
 
 
@@ -44,38 +47,39 @@ def _describe_correction(e: Event) -> str:
     """One %-template per rule set: one `%` of a tuple is ~1.5x faster than an f-string."""
     before, gps = e.speed_before_kmh, e.gps_kmh
     if e.rules == ("VD",):
-        return _VD_TEXT % (e.epoch, e.time_s, before, gps, abs(before - gps), e.threshold_kmh, gps)
+        return _VD_TEXT % (abs(before - gps), e.threshold_kmh, before, gps, "VD", e.epoch, e.time_s)
     if e.rules == ("AD",):
-        return _AD_TEXT % (e.epoch, e.time_s, e.accel_step_counts, gps)
+        return _AD_TEXT % (e.accel_step_counts, before, gps, "AD", e.epoch, e.time_s)
     return _VD_AD_TEXT % (
-        e.epoch,
-        e.time_s,
-        before,
-        gps,
         abs(before - gps),
         e.threshold_kmh,
         e.accel_step_counts,
+        before,
         gps,
+        "VD+AD",
+        e.epoch,
+        e.time_s,
     )
 
 
 def _describe_prediction(e: Event) -> str:
     return _PREDICTION_TEXT % (
-        e.epoch,
-        e.time_s,
-        "+".join(e.rules),
-        e.reference_epoch,
         e.reference_distance_counts,
         e.offset_kmh,
+        e.speed_after_kmh,
         e.speed_before_kmh,
         e.offset_kmh,
-        e.speed_after_kmh,
+        "+".join(e.rules),
+        e.reference_epoch,
+        e.epoch,
+        e.time_s,
     )
 
 
+# routine decisions are INFO; WARN is kept for what asks to be looked at
 CORRECTION = EventKind("correction", "INFO", RESET_MARKER, _describe_correction)
 PREDICTION = EventKind(
-    "prediction", "WARN", Marker("predicted", "virtual SOG", "diamond", 8.0), _describe_prediction
+    "prediction", "INFO", Marker("predicted", "virtual SOG", "diamond", 8.0), _describe_prediction
 )
 
 
@@ -119,6 +123,9 @@ class VelocityDifference(SpeedMethod):
 
     def summary(self) -> str:
         return f"VD, T={self.params.threshold_kmh:g} km/h"
+
+    def margin_threshold_kmh(self) -> float | None:
+        return self.params.threshold_kmh
 
     def ad_fires(self, inputs: EpochInputs) -> Any:
         """Epochs where the AD rule fires (None: this method has no AD rule)."""
@@ -236,3 +243,13 @@ def _threshold(text: str) -> float:
     if not value > 0:
         raise ValueError("the threshold must be greater than 0 km/h")
     return value
+
+
+def vd_margin_kmh(speed_kmh: np.ndarray, inputs: EpochInputs) -> np.ndarray:
+    """|v - gps| at each epoch with GPS, v before any reset there: what the VD rule compares
+    with its threshold (NaN where there is no GPS, and at and before the start)."""
+    before = np.full(inputs.n, np.nan)
+    before[1:] = speed_kmh[:-1] + inputs.speed_step_kmh[1:]
+    margin = np.abs(before - inputs.gps_seen_kmh)
+    margin[: inputs.start + 1] = np.nan
+    return margin
