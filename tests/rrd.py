@@ -60,3 +60,14 @@ def property_values(path: Path, name: str = "tool") -> dict[str, str]:
             value = batch.column(field).to_pylist()[0]
             result[field] = value[0] if isinstance(value, list) and value else value
     return result
+
+
+def clears(path: Path, entity: str, timeline: str = "epoch") -> list[int]:
+    """The times (sorted) at which `entity` was cleared (a line break, a position ended)."""
+    times: list[int] = []
+    for batch in _batches(path, entity, "Clear:is_recursive", static=False):
+        raw = batch.column(timeline)
+        values = raw.cast(pa.int64()) if pa.types.is_duration(raw.type) else raw
+        present = pc.is_valid(batch.column("Clear:is_recursive"))
+        times.extend(np.asarray(values.filter(present)).tolist())
+    return sorted(times)

@@ -14,6 +14,7 @@ from conftest import SAMPLE, rerun_cli, run_cli
 from gpsg_viz.config import ReplayConfig, parse_method, parse_outage
 from gpsg_viz.logs import read_log
 from gpsg_viz.method.replay import replay
+from gpsg_viz.record import save_recording
 
 REQUIRED = {
     "/accel/raw",
@@ -27,6 +28,11 @@ REQUIRED = {
     "/outage",
     "/map/gps",
     "/metrics",
+    "/header",
+    "/events/ls",
+    "/track/gps",
+    "/track/gps/position",
+    "/track/scale",
 }
 METHODS = ("vd1", "vd5", "vd9", "ad")
 
@@ -42,7 +48,8 @@ def test_every_contract_entity_is_present(sample_replay):
     missing = REQUIRED - found
     assert not missing
     for name in METHODS:
-        assert {f"/speed/{name}", f"/speed/{name}/corrections", f"/events/{name}"} <= found
+        assert {f"/speed/{name}", f"/speed/{name}/corrections", f"/vd_margin/{name}"} <= found
+        assert f"/track/dead_reckoning/{name}" in found
     # every method that predicts in the outage has its predicted markers
     assert {f"/speed/{name}/predicted" for name in METHODS} <= found
 
@@ -93,16 +100,74 @@ def test_correction_and_prediction_markers_match_metrics(sample_replay, expected
 
 
 def test_event_lines_carry_the_numbers(sample_replay, expected):
-    lines = rrd.texts(sample_replay["rrd"], "/events/vd9", "TextLog:text")
-    events = expected.methods["vd9"].trace.events
-    assert len(lines) == len(events)
-    for line, event in zip(lines, events, strict=True):
-        assert f"epoch {event.epoch} " in line
-        if event.kind == "correction":
-            assert f"{event.gps_kmh:.2f}" in line and "> 9 km/h" in line
-        else:
-            assert f"reference epoch {event.reference_epoch} " in line
-            assert f"{event.speed_after_kmh:.2f} km/h" in line
+    """A method's own decisions under /events/<method>; an LS turn once, under /events/ls,
+    with every method's virtual SOG in its one line."""
+    path = sample_replay["rrd"]
+    for name in ("vd1", "ad"):
+        lines = rrd.texts(path, f"/events/{name}", "TextLog:text")
+        events = [
+            e
+            for e in expected.methods[name].trace.events
+            if not (e.kind == "prediction" and "LS" in e.rules)
+        ]
+        assert len(lines) == len(events) > 0
+        for line, event in zip(lines, events, strict=True):
+            assert line.startswith(f"[{name}] ")
+            assert line.endswith(f"epoch {event.epoch}, t={event.time_s:.1f} s)")
+            if event.kind == "correction" and "VD" in event.rules:
+                assert f"{event.gps_kmh:.2f}" in line
+    turns = rrd.texts(path, "/events/ls", "TextLog:text")
+    assert len(turns) == len(expected.ls.turns)
+    for line, k in zip(turns, expected.ls.turns, strict=True):
+        assert line.startswith("[ls] r_k ") and f"epoch {k}," in line
+        predictions = {
+            name: e
+            for name, result in expected.methods.items()
+            for e in result.trace.events
+            if e.epoch == k and e.kind == "prediction" and "LS" in e.rules
+        }
+        for name, event in predictions.items():
+            assert f"{name} {event.speed_after_kmh:.2f} (offset" in line
+            assert f"reference epoch {event.reference_epoch})" in line
+    assert len([line for line in turns if "virtual SOG" in line]) == 4  # 81, 89, 110, 119
+
+
+def test_event_levels_mean_something(sample_replay):
+    """Decisions are INFO (an LS turn with GPS seen, DEBUG): nothing routine is a warning."""
+    path = sample_replay["rrd"]
+    for name in ("vd1", "ad", "ls"):
+        levels = set(rrd.texts(path, f"/events/{name}", "TextLog:level"))
+        assert levels and levels <= {"DEBUG", "INFO"}, (name, levels)
+
+
+def test_vd_margin_is_plotted_against_the_threshold(sample_replay, expected):
+    epochs, values = rrd.scalars(sample_replay["rrd"], "/vd_margin/vd9")
+    assert values.shape[1] == 2 and np.all(values[:, 1] == 9.0)
+    events = {e.epoch: e for e in expected.methods["vd9"].trace.events if e.kind == "correction"}
+    margin = dict(zip(epochs.tolist(), values[:, 0], strict=True))
+    for k, event in events.items():  # a reset is where the margin passed T
+        assert margin[k] == pytest.approx(abs(event.speed_before_kmh - event.gps_kmh))
+        assert margin[k] > 9.0
+    fired = {k for k, m in margin.items() if m > 9.0}
+    assert fired == set(events)
+
+
+def test_gps_line_breaks_where_gps_was_not_seen(tmp_path):
+    """A Clear at the first epoch of every gap: the viewer breaks the line there instead of
+    drawing it straight across the outage."""
+    log = read_log(SAMPLE)
+    config = ReplayConfig(outages=(parse_outage("30:50"), parse_outage("74:90")), gps_lag_s=0.0)
+    result = replay(log, config)
+    out = save_recording(tmp_path / "gaps.rrd", log, result, "0" * 64, SAMPLE.name)
+    cleared = rrd.clears(out, "/speed/gps")
+    t = log.fixes.time_s
+    assert [float(t[k]) for k in cleared] == [float(t[t >= 30][0]), float(t[t >= 74][0])]
+    # and a dead-reckoned position stops showing once its outage ends
+    for entity in ("/map/dead_reckoning/vd9", "/track/dead_reckoning/vd9"):
+        assert [float(t[k]) for k in rrd.clears(out, entity)] == [
+            float(t[t > 50][0]),
+            float(t[t > 90][0]),
+        ]
 
 
 def test_raw_samples_are_all_there_on_the_time_timeline(sample_replay):

@@ -1,4 +1,8 @@
-"""The screen a recording opens on: a tree shaped like the layout it produces."""
+"""The screen a recording opens on: a tree shaped like the layout it produces.
+
+Only views that something feeds are laid out (`ViewPlan`): a replay without a
+filter has no filter tab, a log without altitude no grade tab.
+"""
 
 from __future__ import annotations
 
@@ -7,56 +11,90 @@ import rerun.blueprint as rrb
 from rerun.blueprint.encodings import TextLogColumn, TimelineColumn
 
 from gpsg_viz.record import paths
+from gpsg_viz.record.layout import ViewPlan
+
+# the legend's corner: the time axes run past the log's end, leaving the right strip empty
+LEGEND = rrb.PlotLegend(corner="RightTop")
 
 
-def whole_run(duration_s: float) -> rrb.TimeAxis:
-    """Keep the whole log in view instead of a window around the time cursor."""
+def time_axis(end_s: float) -> rrb.TimeAxis:
+    """Keep the whole log in view (instead of a window around the time cursor), and the
+    empty strip after its end where the legend sits."""
     return rrb.TimeAxis(
         view_range=rr.TimeRange(
             start=rrb.TimeRangeBoundary.absolute(seconds=0.0),
-            end=rrb.TimeRangeBoundary.absolute(seconds=max(duration_s, 1.0)),
+            end=rrb.TimeRangeBoundary.absolute(seconds=max(end_s, 1.0)),
         )
     )
 
 
-def speed_axis(low_kmh: float, high_kmh: float) -> rrb.ScalarAxis:
-    """Headroom above the fastest speed, so the legend (top left) covers no data."""
-    span = max(high_kmh - low_kmh, 10.0)
-    return rrb.ScalarAxis(range=(low_kmh - 0.05 * span, high_kmh + 1.0 * span))
+def _plot(name: str, axis: rrb.TimeAxis, **where) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(name=name, axis_x=axis, plot_legend=LEGEND, **where)
 
 
-def replay_blueprint(
-    duration_s: float, speed_range_kmh: tuple[float, float], series_methods: list[str]
-) -> rrb.Blueprint:
-    """Speed, acceleration and the LS detector on the left; map, decisions, metrics on the right.
+def _side_tabs(plan: ViewPlan) -> rrb.Tabs:
+    """Run header first (open by default), then the metrics and what the replay fed."""
+    axis = time_axis(plan.side_time_end_s)
+    tabs: list = [
+        rrb.TextDocumentView(name="Run", origin=f"/{paths.HEADER}"),
+        rrb.TextDocumentView(name="Metrics", origin=f"/{paths.METRICS}"),
+        _plot("VD margin |v - gps| (km/h)", axis, origin=f"/{paths.VD_MARGIN}"),
+    ]
+    if plan.position_error:
+        tabs.append(_plot("Position error (m)", axis, origin=f"/{paths.POSITION_ERROR}"))
+    if plan.series_methods:
+        tabs.append(
+            _plot(
+                "Kalman filter state",
+                axis,
+                origin="/",
+                contents=[f"/{name}/**" for name in plan.series_methods],
+            )
+        )
+    if plan.grade:
+        tabs.append(_plot("Road grade (%)", axis, origin=f"/{paths.CALIBRATION_GRADE}"))
+    if plan.standstill:
+        tabs.append(
+            _plot(
+                "Standstill (vibration, counts)",
+                axis,
+                origin="/",
+                contents=[f"/{paths.CALIBRATION_VIBRATION}", f"/{paths.CALIBRATION_STANDSTILL}"],
+            )
+        )
+    if plan.lag_chart:
+        tabs.append(
+            rrb.BarChartView(
+                name="GPS lag: correlation per lag (s)",
+                origin=f"/{paths.CALIBRATION_LAG}",
+                plot_legend=LEGEND,
+            )
+        )
+    tabs.append(rrb.TextDocumentView(name="Diagnostics", origin=f"/{paths.DIAGNOSTICS}"))
+    return rrb.Tabs(*tabs, active_tab=0)
 
-    `series_methods`: the methods that record internal series (the filter's state tab).
-    """
-    axis = whole_run(duration_s)
-    legend = rrb.PlotLegend(corner="LeftTop")
+
+def replay_blueprint(plan: ViewPlan) -> rrb.Blueprint:
+    """Speed, acceleration and the LS detector on the left; track, decisions and the run's
+    header, metrics and calibrations on the right."""
+    axis = time_axis(plan.time_end_s)
+    low, high = plan.speed_range_kmh
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.TimeSeriesView(
-                    name="Speed (km/h)",
+                _plot(
+                    "Speed (km/h)",
+                    axis,
                     origin=f"/{paths.SPEED}",
-                    axis_x=axis,
-                    axis_y=speed_axis(*speed_range_kmh),
-                    plot_legend=legend,
+                    axis_y=rrb.ScalarAxis(range=(low, high)),
                 ),
-                rrb.TimeSeriesView(
-                    name="Acceleration (counts) and AD counter",
+                _plot(
+                    "Acceleration (counts) and AD counter",
+                    axis,
                     origin="/",
                     contents=[f"/{paths.ACCEL}/**", f"/{paths.AD}/**"],
-                    axis_x=axis,
-                    plot_legend=legend,
                 ),
-                rrb.TimeSeriesView(
-                    name="Least-squares turn detector",
-                    origin=f"/{paths.LS}",
-                    axis_x=axis,
-                    plot_legend=legend,
-                ),
+                _plot("Least-squares turn detector", axis, origin=f"/{paths.LS}"),
                 rrb.TimeSeriesView(
                     name="GPS withheld",
                     origin=f"/{paths.OUTAGE}",
@@ -66,7 +104,11 @@ def replay_blueprint(
                 row_shares=[9, 4, 4, 1.2],
             ),
             rrb.Vertical(
-                rrb.MapView(name="Track", origin=f"/{paths.MAP}", zoom=16.0),
+                rrb.Tabs(
+                    rrb.MapView(name="Track", origin=f"/{paths.MAP}", zoom=plan.map_zoom),
+                    rrb.Spatial2DView(name="Track (east/north, m)", origin=f"/{paths.TRACK}"),
+                    active_tab=0,
+                ),
                 rrb.TextLogView(
                     name="Decisions",
                     origin=f"/{paths.EVENTS}",
@@ -82,43 +124,8 @@ def replay_blueprint(
                         ],
                     ),
                 ),
-                rrb.Tabs(
-                    rrb.TextDocumentView(name="Metrics", origin=f"/{paths.METRICS}"),
-                    rrb.TimeSeriesView(
-                        name="Position error (m)",
-                        origin=f"/{paths.POSITION_ERROR}",
-                        axis_x=axis,
-                        plot_legend=legend,
-                    ),
-                    rrb.TimeSeriesView(
-                        name="Kalman filter state",
-                        origin="/",
-                        contents=[f"/{name}/**" for name in series_methods],
-                        axis_x=axis,
-                        plot_legend=legend,
-                    ),
-                    rrb.TimeSeriesView(
-                        name="Road grade (%)",
-                        origin=f"/{paths.CALIBRATION_GRADE}",
-                        axis_x=axis,
-                        plot_legend=legend,
-                    ),
-                    rrb.TimeSeriesView(
-                        name="Standstill (vibration, counts)",
-                        origin="/",
-                        contents=[
-                            f"/{paths.CALIBRATION_VIBRATION}",
-                            f"/{paths.CALIBRATION_STANDSTILL}",
-                        ],
-                        axis_x=axis,
-                        plot_legend=legend,
-                    ),
-                    rrb.BarChartView(
-                        name="GPS lag: correlation per lag (s)", origin=f"/{paths.CALIBRATION}"
-                    ),
-                    rrb.TextDocumentView(name="Diagnostics", origin=f"/{paths.DIAGNOSTICS}"),
-                ),
-                row_shares=[3, 5, 3],
+                _side_tabs(plan),
+                row_shares=[3, 4, 4],
             ),
             column_shares=[3, 2],
         ),

@@ -39,7 +39,16 @@ CALIBRATION_GRADE = "calibration/grade"
 CALIBRATION_BIAS = "calibration/bias"
 CALIBRATION_STANDSTILL = "calibration/standstill"
 CALIBRATION_VIBRATION = "calibration/vibration"
+CALIBRATION_LAG_APPLIED = "calibration/lag/applied"
 DIAGNOSTICS = "diagnostics"
+HEADER = "header"
+VD_MARGIN = "vd_margin"
+LS_EVENTS = "events/ls"
+TRACK = "track"
+TRACK_GPS = "track/gps"
+TRACK_GPS_POSITION = "track/gps/position"
+TRACK_DEAD_RECKONING = "track/dead_reckoning"
+TRACK_SCALE = "track/scale"
 
 
 def speed(method: str) -> str:
@@ -68,6 +77,16 @@ def position_error(method: str) -> str:
     return f"{POSITION_ERROR}/{method}"
 
 
+def vd_margin(method: str) -> str:
+    """A VD method's |v - gps| before its decision, beside its threshold (`/vd_margin/vd9`)."""
+    return f"{VD_MARGIN}/{method}"
+
+
+def track_dead_reckoning(method: str) -> str:
+    """A method's dead-reckoned position in local metres (`/track/dead_reckoning/vd9`)."""
+    return f"{TRACK_DEAD_RECKONING}/{method}"
+
+
 # every path a recording may hold, as the README's table of views writes them
 DOCUMENTED = (
     f"/{SPEED_GPS}",
@@ -88,15 +107,23 @@ DOCUMENTED = (
     f"/{MAP_GPS_TRACK}",
     "/" + dead_reckoning("<method>"),
     "/" + events("<method>"),
+    f"/{LS_EVENTS}",
     f"/{METRICS}",
     "/" + position_error("<method>"),
     "/" + series("<method>", "<series>"),
     f"/{CALIBRATION_GRADE}",
     f"/{CALIBRATION_LAG}",
     f"/{CALIBRATION_LAG_CHOSEN}",
+    f"/{CALIBRATION_LAG_APPLIED}",
     f"/{CALIBRATION_FORWARD}",
     f"/{CALIBRATION_BIAS}",
     f"/{CALIBRATION_STANDSTILL}",
     f"/{CALIBRATION_VIBRATION}",
     f"/{DIAGNOSTICS}",
+    f"/{HEADER}",
+    "/" + vd_margin("<method>"),
+    f"/{TRACK_GPS}",
+    f"/{TRACK_GPS_POSITION}",
+    "/" + track_dead_reckoning("<method>"),
+    f"/{TRACK_SCALE}",
 )

@@ -21,8 +21,15 @@ from gpsg_viz.method.base import SpeedMethod
 from gpsg_viz.method.registry import make_method
 from gpsg_viz.method.replay import Replay
 from gpsg_viz.method.sweep import SweepResult
+from gpsg_viz.method.vd import vd_margin_kmh
 from gpsg_viz.record import paths, styles
 from gpsg_viz.record.blueprint import replay_blueprint
+from gpsg_viz.record.decisions import record_ls_turns
+from gpsg_viz.record.header import RunInfo, header_markdown, properties
+from gpsg_viz.record.layout import ViewPlan, plan_views
+from gpsg_viz.record.track import outage_ends, record_track
+from gpsg_viz.record.writer import Writer as _Writer
+from gpsg_viz.record.writer import rows_of as _rows_of
 from gpsg_viz.report import bias_json, forward_json, lag_json, markdown_table
 
 APP_ID = "gpsg-viz"
@@ -38,64 +45,6 @@ def recording_id(sha256: str, config_json: str) -> str:
     """Same input and options -> same recording id (content-identical recordings)."""
     digest = hashlib.sha256(f"{sha256}\n{config_json}".encode()).digest()
     return str(uuid.UUID(bytes=digest[:16]))
-
-
-class _Writer:
-    """Thin helpers over one RecordingStream: per-epoch columns, raw columns, styles."""
-
-    def __init__(self, rec: rr.RecordingStream, time_s: np.ndarray):
-        self.rec = rec
-        self.time_s = time_s
-        self.epoch = np.arange(time_s.size)
-
-    def _indexes(self, rows: np.ndarray) -> list[rr.TimeColumn]:
-        return [
-            rr.TimeColumn("epoch", sequence=self.epoch[rows]),
-            rr.TimeColumn("time", duration=self.time_s[rows]),
-        ]
-
-    def epoch_series(self, path: str, values: np.ndarray) -> None:
-        """One scalar per epoch where the value exists (NaN epochs are left out, not drawn as 0)."""
-        rows = np.flatnonzero(np.isfinite(values))
-        if rows.size:
-            self.rec.send_columns(
-                path, indexes=self._indexes(rows), columns=rr.Scalars.columns(scalars=values[rows])
-            )
-
-    def epoch_text(self, path: str, rows: list[int], texts: list[str], levels: list[str]) -> None:
-        if rows:
-            index = np.asarray(rows)
-            self.rec.send_columns(
-                path,
-                indexes=self._indexes(index),
-                columns=rr.TextLog.columns(text=texts, level=levels),
-            )
-
-    def line(self, path: str, name: str | list[str], color, width: float = 1.5) -> None:
-        names = name if isinstance(name, list) else [name]
-        colors = color if isinstance(color, list) else [color]
-        self.rec.log(
-            path,
-            rr.SeriesLines(names=names, colors=colors, widths=[width] * len(names)),
-            static=True,
-        )
-
-    def points(self, path: str, name: str, color, marker: str, size: float = 6.0) -> None:
-        self.rec.log(
-            path,
-            rr.SeriesPoints(names=[name], colors=[color], markers=[marker], marker_sizes=[size]),
-            static=True,
-        )
-
-
-def _rows_of(values: np.ndarray) -> rr.ComponentColumnList:
-    """Scalars columns with one row of `values.shape[1]` series per time.
-
-    The row lengths go to `partition` as a numpy array: a list of 100k ints
-    costs Rerun ~3 ms to convert per block, the array ~0.3 ms.
-    """
-    rows, width = values.shape
-    return rr.Scalars.columns(scalars=values).partition(np.full(rows, width, dtype=np.int32))
 
 
 def record_samples(
@@ -232,17 +181,26 @@ def record_speed_method(w: _Writer, method: SpeedMethod, replay: Replay) -> None
             if kinds[event.kind].marker == marker:
                 values[event.epoch] = getattr(event, marker.value_field)
         path = paths.marker(name, marker.entity)
-        w.points(path, f"{name} {marker.label}", color, marker.shape, marker.size)
-        w.epoch_series(path, values)
+        # the method's own name: the legend merges them into one entry that toggles both
+        w.points(path, method.legend_label, color, marker.shape, marker.size)
+        w.epoch_series(path, values, broken=False)
     for key, values in trace.extras.items():
         series = method.series[key]
         w.line(paths.series(name, series.entity), f"{name} {series.label}", color, 1.5)
         w.epoch_series(paths.series(name, series.entity), values)
-    w.epoch_text(
+    threshold = method.margin_threshold_kmh()
+    if threshold is not None:
+        margin = vd_margin_kmh(trace.speed_kmh, replay.inputs)
+        w.line(paths.vd_margin(name), [f"{name} |v-gps|", f"{name} T"], [color, color], 1.5)
+        w.epoch_rows(
+            paths.vd_margin(name), np.column_stack([margin, np.full(margin.size, threshold)])
+        )
+    own = [e for e in trace.events if not (e.kind == "prediction" and "LS" in e.rules)]
+    w.epoch_text(  # the LS turns have one line for all methods, under /events/ls
         paths.events(name),
-        [e.epoch for e in trace.events],
-        [f"[{name}] {e.describe()}" for e in trace.events],
-        [kinds[e.kind].level for e in trace.events],
+        [e.epoch for e in own],
+        [f"[{name}] {e.describe()}" for e in own],
+        [kinds[e.kind].level for e in own],
     )
 
 
@@ -285,6 +243,14 @@ def record_calibration(w: _Writer, replay: Replay) -> None:
             rr.BarChart(lag.correlation, abscissa=lag.lags_s, color=styles.SLOPE),
             static=True,
         )
+        # the lag applied, as one bar of its own colour over the curve
+        applied = np.where(np.isclose(lag.lags_s, replay.gps_lag_s), lag.correlation, 0.0)
+        if applied.any():
+            w.rec.log(
+                paths.CALIBRATION_LAG_APPLIED,
+                rr.BarChart(applied, abscissa=lag.lags_s, color=styles.TURN),
+                static=True,
+            )
     w.rec.log(
         paths.CALIBRATION_LAG_CHOSEN,
         rr.AnyValues(**{k: v for k, v in lag_json(replay).items() if v is not None}),
@@ -351,6 +317,7 @@ def record_dead_reckoning(w: _Writer, replay: Replay) -> None:
                 radii=[rr.Radius.ui_points(4.0)] * rows.size,
             ),
         )
+        w.breaks(paths.dead_reckoning(name), outage_ends(replay.inputs.outage))
         w.epoch_series(paths.position_error(name), position.error_m)
         w.line(paths.position_error(name), f"{name} position error, m", color, 1.5)
 
@@ -372,11 +339,22 @@ def record_documents(w: _Writer, log: Log, replay: Replay, swept: SweepResult | 
     )
 
 
-def _extent(replay: Replay) -> tuple[float, tuple[float, float]]:
-    """The log's duration and the range of every speed shown, for the blueprint's axes."""
-    speeds = [replay.inputs.gps_kmh] + [r.trace.speed_kmh for r in replay.methods.values()]
-    finite = np.concatenate([s[np.isfinite(s)] for s in speeds] + [np.zeros(1)])
-    return float(replay.inputs.time_s[-1]), (float(finite.min()), float(finite.max()))
+def view_plan(log: Log, replay: Replay) -> ViewPlan:
+    """The blueprint's plan: the legends' labels (for their room) and what feeds each tab."""
+    methods = methods_of(replay)
+    labels = [m.legend_label for m in methods]
+    labels += ["GPS (lag-compensated)", f"GPS as reported ({replay.gps_lag_s:.2f} s late)"]
+    labels += ["forward - bias (epoch mean)", "slope diff d_k, km/h/s"]
+    side = [f"{m.name} position error, m" for m in methods]
+    side += [f"{m.name} {s.label}" for m in methods for s in m.series.values()]
+    return plan_views(
+        replay,
+        log.fixes.lat_deg,
+        log.fixes.lon_deg,
+        labels,
+        side,
+        [m.name for m in methods if m.series],
+    )
 
 
 class Recording:
@@ -392,9 +370,10 @@ class Recording:
     need the replay's speeds, comes last (the viewer applies it on load).
     """
 
-    def __init__(self, rec: rr.RecordingStream, log: Log):
+    def __init__(self, rec: rr.RecordingStream, log: Log, run: RunInfo | None = None):
         self.rec = rec
         self.log = log
+        self.run = run or RunInfo()
         self.complete = False
         self._sender: threading.Thread | None = None
         self._sender_error: BaseException | None = None
@@ -431,16 +410,25 @@ class Recording:
         record_standstill(writer, replay)
         record_dead_reckoning(writer, replay)
         record_documents(writer, self.log, replay, swept)
-        series_methods = [m.name for m in methods_of(replay) if m.series]
+        record_track(writer, self.log, replay)
+        record_ls_turns(writer, replay)
+        header = header_markdown(self.run, self.log, replay)
+        self.rec.log(paths.HEADER, rr.TextDocument(header, media_type="text/markdown"), static=True)
+        self.rec.send_property("run", rr.AnyValues(**properties(self.run, replay)))
         self.rec.send_blueprint(
-            replay_blueprint(*_extent(replay), series_methods), make_active=False, make_default=True
+            replay_blueprint(view_plan(self.log, replay)), make_active=False, make_default=True
         )
         self.complete = True
 
 
 @contextlib.contextmanager
 def open_recording(
-    out: Path | str, log: Log, config_json: str, sha256: str, input_name: str
+    out: Path | str,
+    log: Log,
+    config_json: str,
+    sha256: str,
+    input_name: str,
+    run: RunInfo | None = None,
 ) -> Iterator[Recording]:
     """A `Recording` written to a temporary file, renamed over `out` once the block has
     called `record_replay` and Rerun has flushed: a failure leaves any `out` untouched."""
@@ -467,7 +455,8 @@ def open_recording(
                 config=config_json,
             ),
         )
-        recording = Recording(rec, log)
+        run = run or RunInfo(input_name=input_name, sha256=sha256)
+        recording = Recording(rec, log, run)
         yield recording
         if not recording.complete:
             raise RuntimeError("open_recording: the block ended without record_replay")

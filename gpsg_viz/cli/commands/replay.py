@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
@@ -72,15 +73,22 @@ def replay(
 
 @contextlib.contextmanager
 def _recording(
-    save: Path | None, log: Log, config: ReplayConfig, sha256: str, input_name: str
+    save: Path | None,
+    log: Log,
+    config: ReplayConfig,
+    sha256: str,
+    input_name: str,
+    options: ReaderOptions,
 ) -> Iterator[Recording | None]:
     """The .rrd being written for `--save`, or None without it."""
     if save is None:
         yield None
         return
     from gpsg_viz.record import open_recording
+    from gpsg_viz.record.header import RunInfo
 
-    with open_recording(save, log, config.to_json(), sha256, input_name) as recording:
+    run = RunInfo(tuple(sys.argv), input_name, sha256, options.to_dict())
+    with open_recording(save, log, config.to_json(), sha256, input_name, run) as recording:
         yield recording
 
 
@@ -107,7 +115,7 @@ def _run(
     log = inputs.read(run, path, log_format, options)
     sha256 = pending_sha256()
     windows = pipeline.windows(log, config, swept)
-    with _recording(save, log, config, sha256, path.name) as recording:
+    with _recording(save, log, config, sha256, path.name, options) as recording:
         if recording is not None:
             recording.record_samples()  # Rerun writes them while the method runs
         result, sweep_result = pipeline.replay_and_sweep(run, log, config, windows)

@@ -1,0 +1,143 @@
+"""The run's header: what was run on what, and every value a rerun needs, as resolved.
+
+Shown as the /header document (open by default, in the manner of PX4 Flight
+Review's header table) and stored in the recording's properties, where the
+configuration alone says `null` for every `auto`.
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+from dataclasses import dataclass, field
+
+from gpsg_viz import __version__
+from gpsg_viz.logs.model import Log
+from gpsg_viz.method.replay import Replay
+from gpsg_viz.report import bias_json, forward_json, grade_json, lag_json
+
+# what the rows of the metrics table mean, in the order the table has them
+METRIC_NOTES = (
+    ("corrections", "resets of the speed to GPS (VD, AD or the filter's gate override)"),
+    ("predicted", "virtual SOG set at predicted points inside outages"),
+    ("outage RMSE", "km/h, against the withheld GPS speed over the outage epochs"),
+    ("max abs, end abs", "km/h: largest error in the outages, and at their last epoch"),
+    ("RMSE w/o pred.", "km/h: the same method with no prediction"),
+    ("err@10s, err@30s", "km/h: speed error 10 and 30 s into each outage (mean)"),
+    ("drift@30s", "m: dead-reckoned position against the withheld fix, 30 s in (mean)"),
+)
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What the command line knew that the replay does not: how it was called, on what."""
+
+    argv: tuple[str, ...] = ()  # as the user typed it, program name first
+    input_name: str = ""
+    sha256: str = ""
+    reader_options: dict = field(default_factory=dict)
+
+    @property
+    def command_line(self) -> str:
+        return shlex.join(self.argv)
+
+
+def _requested(value: object) -> str:
+    return "auto" if value is None else str(value)
+
+
+def resolved(replay: Replay) -> dict[str, str | float]:
+    """The calibrations as used, beside what was asked for (the config stores `auto` as
+    null): enough to rerun with every value fixed."""
+    config = replay.config
+    forward = forward_json(replay)
+    return {
+        "bias_counts": float(replay.bias.counts),
+        "bias_requested": _requested(config.bias_counts),
+        "gps_lag_s": float(replay.gps_lag_s),
+        "gps_lag_requested": _requested(config.gps_lag_s),
+        "forward_axis": forward["label"],
+        "forward_vector": ",".join(f"{c:.4f}" for c in forward["vector"]),
+        "forward_requested": config.forward_axis or "the log's",
+        "grade": replay.grade_mode,
+        "grade_requested": config.grade,
+        "start_epoch": int(replay.inputs.start),
+    }
+
+
+def properties(run: RunInfo, replay: Replay) -> dict[str, str | float]:
+    """The `/__properties/run` fields: how to run it again, with the resolved values."""
+    return {
+        "command_line": run.command_line,
+        "argv": json.dumps(list(run.argv)),
+        "reader_options": json.dumps(run.reader_options, sort_keys=True),
+        **resolved(replay),
+    }
+
+
+def _outages(replay: Replay) -> str:
+    windows = replay.config.outages
+    if not windows:
+        return "none"
+    return ", ".join(
+        f"{w.start_s:g}-{'end' if w.end_s is None else f'{w.end_s:g}'} s" for w in windows
+    )
+
+
+def _cell(text: object) -> str:
+    """A table cell's text: pipes and line breaks would end the cell."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def header_markdown(run: RunInfo, log: Log, replay: Replay) -> str:
+    """The /header document: a two-column table, then what the metrics' rows mean."""
+    bias, lag, forward, grade = (
+        bias_json(replay),
+        lag_json(replay),
+        forward_json(replay),
+        grade_json(replay),
+    )
+    config = replay.config
+    inputs = replay.inputs
+    bias_text = f"{bias['counts']:+.3f} counts ({bias['how']}"
+    if bias.get("sigma_counts") is not None:
+        bias_text += f", sigma {bias['sigma_counts']:.3f}"
+    if bias.get("first_epoch") is not None:
+        bias_text += f", epochs {bias['first_epoch']}-{bias['last_epoch']}"
+    bias_text += f"); asked: {_requested(config.bias_counts)}"
+    lag_text = f"{replay.gps_lag_s:.2f} s ({lag['mode']}"
+    if lag.get("confidence") is not None:
+        lag_text += f", confidence {lag['confidence']:.2f}"
+    if lag.get("reason"):
+        lag_text += f", {lag['reason']}"
+    lag_text += f"); asked: {_requested(config.gps_lag_s)}"
+    fit = forward.get("correlation")
+    forward_text = f"{forward['label']} ({forward['mode']}"
+    forward_text += f", r = {fit:.2f})" if fit is not None else ")"
+    forward_text += f"; asked: {config.forward_axis or 'the log' + chr(39) + 's'}"
+    grade_text = f"{replay.grade_mode}; asked: {config.grade}"
+    if grade.get("min_percent") is not None:
+        grade_text += f"; {grade['min_percent']:.1f} to {grade['max_percent']:.1f} %"
+    duration = float(inputs.time_s[-1]) if inputs.n else 0.0
+    rows = [
+        ("tool", f"gpsg-viz {__version__}"),
+        ("command", f"`{run.command_line}`" if run.argv else "(library call)"),
+        ("input", f"{run.input_name} ({log.format})"),
+        ("SHA-256", f"`{run.sha256}`"),
+        ("epochs", f"{inputs.n} over {duration:.1f} s; methods from epoch {inputs.start}"),
+        ("methods", ", ".join(m.name for m in config.all_methods)),
+        ("GPS withheld", _outages(replay)),
+        ("bias", bias_text),
+        ("GPS lag", lag_text),
+        ("forward axis", forward_text),
+        ("road grade", grade_text),
+        ("prediction", "on" if config.predict else "off (--no-predict)"),
+        ("reader options", json.dumps(run.reader_options, sort_keys=True) or "{}"),
+        ("skipped lines", f"{len(log.diagnostics)} of {log.lines_read} (tab Diagnostics)"),
+        ("warnings", "; ".join(replay.warnings) or "none"),
+    ]
+    lines = ["| run | |", "|---|---|"]
+    lines += [f"| {name} | {_cell(value)} |" for name, value in rows]
+    lines += ["", "**Metrics** (tab): one row per method", ""]
+    lines += [f"- **{name}**: {meaning}" for name, meaning in METRIC_NOTES]
+    return "\n".join(lines) + "\n"
