@@ -196,8 +196,8 @@ def summary_rows(replay: Replay) -> tuple[list[str], list[list[str]]]:
     has_outage = bool(replay.inputs.outage.any())
     header = ["method", "corrections", "predicted"]
     if has_outage:
-        header += ["outage RMSE", "max abs", "end abs", "RMSE w/o pred."]
-        header += ["err@10s", "err@30s", "drift@30s m"]
+        header += ["outage RMSE km/h", "max abs km/h", "end abs km/h", "RMSE w/o pred. km/h"]
+        header += ["err@10s km/h", "err@30s km/h", "drift@30s m"]
     rows = []
     for name, result in replay.methods.items():
         row = [name, str(len(result.trace.corrections)), str(len(result.trace.predicted))]
@@ -218,13 +218,20 @@ def summary_rows(replay: Replay) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
+def transposed(header: list[str], rows: list[list[str]]) -> tuple[list[str], list[list[str]]]:
+    """One column per method and one row per metric: a pane a third of the screen wide holds
+    a handful of methods, not ten metrics side by side."""
+    columns = [header, *rows]
+    return [c[0] for c in columns], [[c[i] for c in columns] for i in range(1, len(header))]
+
+
 def markdown_table(replay: Replay, swept: SweepResult | None = None) -> str:
     """The /metrics document: the summary table, errors in km/h against the withheld GPS."""
-    tables = [markdown(*summary_rows(replay))]
+    tables = [markdown(*transposed(*summary_rows(replay)))]
     if swept is not None:
         tables.append(
             f"**Outage sweep**: {len(swept.windows)} windows, each replayed alone; "
-            "speed errors in km/h, drift in m\n\n" + markdown(*sweep_rows(swept))
+            "speed errors in km/h, drift in m\n\n" + markdown(*transposed(*sweep_rows(swept)))
         )
     forward = forward_json(replay)
     fit = f", r = {forward['correlation']:.2f}" if forward.get("correlation") is not None else ""
@@ -284,13 +291,13 @@ def sweep_rows(result: SweepResult) -> tuple[list[str], list[list[str]]]:
     header = [
         "method",
         "outages",
-        "mean@10s",
-        "worst@10s",
-        "mean@30s",
-        "worst@30s",
+        "mean@10s km/h",
+        "worst@10s km/h",
+        "mean@30s km/h",
+        "worst@30s km/h",
         "drift@30s m",
         "worst drift m",
-        "mean@30s w/o pred.",
+        "mean@30s w/o pred. km/h",
     ]
     rows = []
     for name, method in result.methods.items():

@@ -106,4 +106,4 @@ def test_the_command_line_is_the_one_typed(tmp_path):
     run = rrd.property_values(out, "run")
     assert run["command_line"].endswith(f"replay {SAMPLE} --outage 74 --save {out} -q")
     header = rrd.texts(out, "/header", "TextDocument:text", static=True)[0]
-    assert f"--outage 74 --save {out}" in header
+    assert f"--outage 74 --save {out}" in header.replace("\\", "")  # markdown-escaped

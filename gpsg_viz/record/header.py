@@ -20,11 +20,11 @@ from gpsg_viz.report import bias_json, forward_json, grade_json, lag_json
 METRIC_NOTES = (
     ("corrections", "resets of the speed to GPS (VD, AD or the filter's gate override)"),
     ("predicted", "virtual SOG set at predicted points inside outages"),
-    ("outage RMSE", "km/h, against the withheld GPS speed over the outage epochs"),
-    ("max abs, end abs", "km/h: largest error in the outages, and at their last epoch"),
-    ("RMSE w/o pred.", "km/h: the same method with no prediction"),
-    ("err@10s, err@30s", "km/h: speed error 10 and 30 s into each outage (mean)"),
-    ("drift@30s", "m: dead-reckoned position against the withheld fix, 30 s in (mean)"),
+    ("outage RMSE", "against the withheld GPS speed over the outage epochs"),
+    ("max abs, end abs", "the largest error in the outages, and the error at their last epoch"),
+    ("RMSE w/o pred.", "the same method with no prediction"),
+    ("err@10s, err@30s", "speed error 10 and 30 s into each outage, mean over the outages"),
+    ("drift@30s", "dead-reckoned position against the withheld fix 30 s in, mean"),
 )
 
 
@@ -84,6 +84,11 @@ def _outages(replay: Replay) -> str:
     )
 
 
+def _plain(text: str) -> str:
+    """Text shown as typed in markdown: its emphasis and link characters escaped."""
+    return "".join("\\" + c if c in "\\`*_[]<>#" else c for c in text)
+
+
 def _cell(text: object) -> str:
     """A table cell's text: pipes and line breaks would end the cell."""
     return str(text).replace("|", "\\|").replace("\n", " ")
@@ -121,7 +126,6 @@ def header_markdown(run: RunInfo, log: Log, replay: Replay) -> str:
     duration = float(inputs.time_s[-1]) if inputs.n else 0.0
     rows = [
         ("tool", f"gpsg-viz {__version__}"),
-        ("command", f"`{run.command_line}`" if run.argv else "(library call)"),
         ("input", f"{run.input_name} ({log.format})"),
         ("SHA-256", f"`{run.sha256}`"),
         ("epochs", f"{inputs.n} over {duration:.1f} s; methods from epoch {inputs.start}"),
@@ -136,8 +140,10 @@ def header_markdown(run: RunInfo, log: Log, replay: Replay) -> str:
         ("skipped lines", f"{len(log.diagnostics)} of {log.lines_read} (tab Diagnostics)"),
         ("warnings", "; ".join(replay.warnings) or "none"),
     ]
-    lines = ["| run | |", "|---|---|"]
+    # the command line as a paragraph: a table cell would not wrap it
+    command = _plain(run.command_line) if run.argv else "(a library call, no command line)"
+    lines = [f"**command**: {command}", "", "| run | |", "|---|---|"]
     lines += [f"| {name} | {_cell(value)} |" for name, value in rows]
-    lines += ["", "**Metrics** (tab): one row per method", ""]
+    lines += ["", "**Metrics** (tab): one column per method; errors in km/h, drift in m", ""]
     lines += [f"- **{name}**: {meaning}" for name, meaning in METRIC_NOTES]
     return "\n".join(lines) + "\n"

@@ -84,6 +84,9 @@ def map_zoom(lat_deg: np.ndarray, lon_deg: np.ndarray) -> float:
     y = np.log(np.tan(np.pi / 4 + np.radians(np.clip(lat, -85, 85)) / 2)) / (2 * np.pi)
     span_x = (float(lon.max() - lon.min()) / 360.0) * 1.15
     span_y = float(y.max() - y.min()) * 1.15
+    # the map centres on the position at the cursor, not on the track: room for the whole
+    # track on either side of it (one zoom level out)
+    span_x, span_y = 2.0 * span_x, 2.0 * span_y
     zooms = [MAX_ZOOM]
     if span_x > 0:
         zooms.append(math.log2(MAP_PANE_PX[0] / (TILE_PX * span_x)))
