@@ -270,9 +270,31 @@ def test_help_lists_every_option_with_its_help(command):
 
     click_command = typer.main.get_command(app).commands[command]
     text = _flat(run_cli(command, "--help").stdout)
-    options = [p for p in click_command.params if p.param_type_name == "option"]
+    options = [p for p in click_command.params if p.param_type_name == "option" and not p.hidden]
     assert {"--method", "--format", "--columns"} & {o.opts[0] for o in options}
     for option in options:
         assert option.opts[0] in text, option.opts[0]
         shown = " ".join(option.help.replace("\\[", "[").split())  # rich's markup escape
         assert shown in text, option.help
+
+
+def test_outputs_that_collide_are_refused_before_any_work(tmp_path):
+    target = tmp_path / "same"
+    done = run_cli("replay", SAMPLE, "--save", target, "--metrics-json", target)
+    assert done.exit_code == 2 and "Invalid value for --metrics-json" in done.output
+    assert not target.exists()
+    done = run_cli("replay", SAMPLE, "--save", "-")
+    assert done.exit_code == 2 and "--save: '-' is not a file" in done.output
+
+
+def test_json_is_a_synonym_of_metrics_json(tmp_path):
+    out = tmp_path / "m.json"
+    done = run_cli("replay", SAMPLE, "--json", out, "-q")
+    assert done.exit_code == 0, done.output
+    assert json.loads(out.read_text())["epochs"] == 126
+
+
+def test_simulate_refuses_a_recording_name(tmp_path):
+    done = run_cli("simulate", tmp_path / "sim.rrd")
+    assert done.exit_code == 2 and "Invalid value for OUT" in done.output
+    assert not (tmp_path / "sim.rrd").exists()

@@ -176,3 +176,15 @@ def test_a_gps_outage_in_a_log_with_ticks_moves_its_samples_by_time(tmp_path):
     # a block at a time gives the same epochs as the whole arrays
     blocks = np.concatenate([b.epoch for b in log.accel.blocks(rows=100)])
     np.testing.assert_array_equal(blocks, log.accel.epoch)
+
+
+def test_a_bad_checksum_reason_is_words_not_a_python_tuple(tmp_path):
+    lines = SAMPLE.read_text().splitlines()
+    index = next(i for i, line in enumerate(lines) if line.startswith("$GPRMC"))
+    body, checksum = lines[index].rsplit("*", 1)
+    wrong = f"{int(checksum, 16) ^ 0x5A:02X}"
+    lines[index] = f"{body}*{wrong}"
+    path = tmp_path / "bad.log"
+    path.write_text("\n".join(lines) + "\n")
+    (skipped,) = read_log(path).diagnostics
+    assert skipped.reason == f"bad checksum (the line says {wrong}, its content gives {checksum})"

@@ -44,7 +44,11 @@ def replay(
     methods: MethodOptions,
     outages: OutageOptions,
     metrics_json: Annotated[
-        Path | None, typer.Option("--metrics-json", help="Write the metrics as JSON here.")
+        Path | None,
+        typer.Option("--metrics-json", help="Write the metrics as JSON here (or --json)."),
+    ] = None,
+    json_path: Annotated[  # compare's name for it; hidden, so --help's columns stay as they are
+        Path | None, typer.Option("--json", hidden=True, help="Same as --metrics-json.")
     ] = None,
     source: InputOptions,
     predictor: PredictorOptions,
@@ -64,11 +68,31 @@ def replay(
     """
     run = session(ctx)
     run.quiet = quiet
+    if json_path is not None:
+        if metrics_json is not None and metrics_json != json_path:
+            raise typer.BadParameter("give --metrics-json or --json, not both", param_hint="--json")
+        metrics_json = json_path
+    _check_targets(save, metrics_json)
     options = source.reader_options()
     config = build_config(methods, outages, predictor, default_methods=DEFAULT_METHODS)
     swept = outages.sweep()
     with run.user_errors():
         _run(run, log, config, swept, save, metrics_json, source.log_format, options)
+
+
+def _check_targets(save: Path | None, metrics_json: Path | None) -> None:
+    """Outputs that cannot both be written are a usage error, before any work (exit 2)."""
+    for option, target in (("--save", save), ("--metrics-json", metrics_json)):
+        if target is not None and str(target) == "-":
+            raise typer.BadParameter(
+                "'-' is not a file: give a path (standard output would mix with the tables)",
+                param_hint=option,
+            )
+    if save is not None and metrics_json is not None and save.resolve() == metrics_json.resolve():
+        raise typer.BadParameter(
+            f"the recording and the metrics would both be written to {save}",
+            param_hint="--metrics-json",
+        )
 
 
 @contextlib.contextmanager

@@ -51,6 +51,12 @@ def simulate(
     from gpsg_viz.simulate import DriveParams, simulate_drive
     from gpsg_viz.simulate.native_writer import write_native_log, write_truth_csv
 
+    if out.suffix.lower() in (".rrd", ".rbl"):  # a text log would be written under that name
+        raise typer.BadParameter(
+            f"{out} would hold a text log (native format), not a Rerun recording: name it "
+            "e.g. drive.log, and replay it with --save drive.rrd",
+            param_hint="OUT",
+        )
     run = session(ctx)
     with run.user_errors():
         try:

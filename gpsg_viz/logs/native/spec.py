@@ -109,9 +109,15 @@ def _parse_sentence(text: str, sealed: bool) -> pynmea2.NMEASentence:
 
 
 def _checksum_reason(exc: pynmea2.ChecksumError, text: str) -> str:
-    if "missing" in str(exc.args[0]):
+    """The reason in words: pynmea2's first argument is a (message, fields) tuple."""
+    first = exc.args[0] if exc.args else ""
+    message = str(first[0] if isinstance(first, tuple) and first else first)
+    if "missing" in message:
         return "sentence has no checksum"
-    return f"bad checksum ({exc.args[0]})"
+    given, sep, computed = message.rpartition(":")[2].partition("!=")
+    if sep:
+        return f"bad checksum (the line says {given.strip()}, its content gives {computed.strip()})"
+    return f"bad checksum ({message})"
 
 
 def _sample(msg: sentences.GACC) -> tuple[Sample | None, str | None]:
