@@ -74,6 +74,17 @@ def _side_tabs(plan: ViewPlan) -> rrb.Tabs:
     return rrb.Tabs(*tabs, active_tab=0)
 
 
+def _track_view(plan: ViewPlan) -> rrb.Spatial2DView:
+    """The track in metres, bounded by the GPS track (not by a point dead reckoning threw far)."""
+    bounds = None
+    if plan.track_bounds is not None:
+        x0, x1, y0, y1 = plan.track_bounds
+        bounds = rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1])
+    return rrb.Spatial2DView(
+        name="Track (east/north, m)", origin=f"/{paths.TRACK}", visual_bounds=bounds
+    )
+
+
 def replay_blueprint(plan: ViewPlan) -> rrb.Blueprint:
     """Speed, acceleration and the LS detector on the left; track, decisions and the run's
     header, metrics and calibrations on the right."""
@@ -106,7 +117,7 @@ def replay_blueprint(plan: ViewPlan) -> rrb.Blueprint:
             rrb.Vertical(
                 rrb.Tabs(
                     rrb.MapView(name="Track", origin=f"/{paths.MAP}", zoom=plan.map_zoom),
-                    rrb.Spatial2DView(name="Track (east/north, m)", origin=f"/{paths.TRACK}"),
+                    _track_view(plan),
                     active_tab=0,
                 ),
                 rrb.TextLogView(

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gpsg_viz.method.position import local_east_north_m
 from gpsg_viz.method.replay import Replay
 
 # the default window's time-series plots, in logical pixels (measured on screenshots):
@@ -30,6 +31,8 @@ MIN_SPEED_SPAN_KMH = 10.0
 MAP_PANE_PX = (600.0, 260.0)
 TILE_PX = 256.0
 MAX_ZOOM = 18.0
+SCALE_GAP = 0.06  # the scale bar's distance south of the track, in shares of its span
+TRACK_MARGIN = 0.08  # room around the track in its 2-D view, the same shares
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,7 @@ class ViewPlan:
     side_time_end_s: float  # the same for the narrower plots of the right column
     speed_range_kmh: tuple[float, float]
     map_zoom: float
+    track_bounds: tuple[float, float, float, float] | None = None  # x0, x1, y0, y1 in m
     series_methods: tuple[str, ...] = ()  # methods with internal series (filter state)
     grade: bool = False
     standstill: bool = False
@@ -95,6 +99,63 @@ def map_zoom(lat_deg: np.ndarray, lon_deg: np.ndarray) -> float:
     return float(np.clip(min(zooms), 1.0, MAX_ZOOM))
 
 
+DEAD_RECKONING_REACH = 1.0  # dead-reckoned points further than this many spans are left out
+
+
+def track_xy(
+    lat_deg: np.ndarray, lon_deg: np.ndarray, origin: tuple[float, float] | None = None
+) -> np.ndarray:
+    """Located points in the 2-D view's frame: metres east and south (the view's y points
+    down) of `origin`, by default the first located point; (0, 2) with none."""
+    ok = np.isfinite(lat_deg) & np.isfinite(lon_deg)
+    if not ok.any():
+        return np.zeros((0, 2))
+    lat, lon = lat_deg[ok], lon_deg[ok]
+    lat0, lon0 = origin or (float(lat[0]), float(lon[0]))
+    east, north = local_east_north_m(lat, lon, lat0, lon0)
+    return np.column_stack([east, -north])
+
+
+def track_bounds(
+    xy: np.ndarray, dead_reckoned: np.ndarray | None = None
+) -> tuple[float, float, float, float] | None:
+    """The 2-D view's bounds: the GPS track with its scale bar below it, the dead-reckoned
+    points near it, and a margin (a point thrown kilometres away would shrink the track to
+    a dot: it is left outside)."""
+    if not xy.size:
+        return None
+    low, high = xy.min(axis=0), xy.max(axis=0)
+    span = max(float(max(high - low)), 1.0)
+    bottom = high[1] + SCALE_GAP * span
+    if dead_reckoned is not None and dead_reckoned.size:
+        reach = DEAD_RECKONING_REACH * span
+        near = dead_reckoned[
+            np.all((dead_reckoned >= low - reach) & (dead_reckoned <= high + reach), axis=1)
+        ]
+        if near.size:
+            low, high = np.minimum(low, near.min(axis=0)), np.maximum(high, near.max(axis=0))
+            bottom = max(bottom, float(high[1]))
+            span = max(float(max(high - low)), 1.0)
+    margin = TRACK_MARGIN * span
+    return (low[0] - margin, high[0] + margin, low[1] - margin, bottom + 1.5 * margin)
+
+
+def _track_bounds(
+    replay: Replay, lat_deg: np.ndarray, lon_deg: np.ndarray
+) -> tuple[float, float, float, float] | None:
+    ok = np.flatnonzero(np.isfinite(lat_deg) & np.isfinite(lon_deg))
+    if not ok.size:
+        return None
+    origin = (float(lat_deg[ok[0]]), float(lon_deg[ok[0]]))
+    outage = replay.inputs.outage
+    dead = [
+        track_xy(np.where(outage, r.position.lat_deg, np.nan), r.position.lon_deg, origin)
+        for r in replay.methods.values()
+        if r.position is not None
+    ]
+    return track_bounds(track_xy(lat_deg, lon_deg), np.concatenate([np.zeros((0, 2)), *dead]))
+
+
 def plan_views(
     replay: Replay,
     lat_deg: np.ndarray,
@@ -118,6 +179,7 @@ def plan_views(
         side_time_end_s=time_end(duration, legend_share(side_labels, SIDE_PLOT_WIDTH_PX)),
         speed_range_kmh=speed_range(replay.inputs.gps_kmh, methods),
         map_zoom=map_zoom(lat_deg, lon_deg),
+        track_bounds=_track_bounds(replay, lat_deg, lon_deg),
         series_methods=tuple(series_methods),
         grade=grade is not None and bool(np.isfinite(grade.grade).any()),
         standstill=standstill is not None and bool(np.isfinite(standstill.spread_counts).any()),

@@ -16,6 +16,7 @@ from gpsg_viz.method.metrics import outage_intervals
 from gpsg_viz.method.position import local_east_north_m
 from gpsg_viz.method.replay import Replay
 from gpsg_viz.record import paths, styles
+from gpsg_viz.record.layout import SCALE_GAP
 from gpsg_viz.record.writer import Writer
 
 
@@ -60,7 +61,7 @@ def record_track(w: Writer, log: Log, replay: Replay) -> None:
     )
     low, high = xy.min(axis=0), xy.max(axis=0)
     length = scale_length_m(float(max(high - low)))
-    start = np.array([low[0], high[1] + 0.06 * max(float(max(high - low)), 1.0)])
+    start = np.array([low[0], high[1] + SCALE_GAP * max(float(max(high - low)), 1.0)])
     w.rec.log(
         paths.TRACK_SCALE,
         rr.LineStrips2D(
