@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
@@ -44,7 +45,11 @@ def replay(
     methods: MethodOptions,
     outages: OutageOptions,
     metrics_json: Annotated[
-        Path | None, typer.Option("--metrics-json", help="Write the metrics as JSON here.")
+        Path | None,
+        typer.Option("--metrics-json", help="Write the metrics as JSON here (or --json)."),
+    ] = None,
+    json_path: Annotated[  # compare's name for it; hidden, so --help's columns stay as they are
+        Path | None, typer.Option("--json", hidden=True, help="Same as --metrics-json.")
     ] = None,
     source: InputOptions,
     scoring: ScoringOptions,
@@ -65,6 +70,11 @@ def replay(
     """
     run = session(ctx)
     run.quiet = quiet
+    if json_path is not None:
+        if metrics_json is not None and metrics_json != json_path:
+            raise typer.BadParameter("give --metrics-json or --json, not both", param_hint="--json")
+        metrics_json = json_path
+    _check_targets(save, metrics_json)
     options = source.reader_options()
     config = build_config(methods, outages, predictor, default_methods=DEFAULT_METHODS)
     swept = outages.sweep()
@@ -82,17 +92,39 @@ def replay(
         )
 
 
+def _check_targets(save: Path | None, metrics_json: Path | None) -> None:
+    """Outputs that cannot both be written are a usage error, before any work (exit 2)."""
+    for option, target in (("--save", save), ("--metrics-json", metrics_json)):
+        if target is not None and str(target) == "-":
+            raise typer.BadParameter(
+                "'-' is not a file: give a path (standard output would mix with the tables)",
+                param_hint=option,
+            )
+    if save is not None and metrics_json is not None and save.resolve() == metrics_json.resolve():
+        raise typer.BadParameter(
+            f"the recording and the metrics would both be written to {save}",
+            param_hint="--metrics-json",
+        )
+
+
 @contextlib.contextmanager
 def _recording(
-    save: Path | None, log: Log, config: ReplayConfig, sha256: str, input_name: str
+    save: Path | None,
+    log: Log,
+    config: ReplayConfig,
+    sha256: str,
+    input_name: str,
+    options: ReaderOptions,
 ) -> Iterator[Recording | None]:
     """The .rrd being written for `--save`, or None without it."""
     if save is None:
         yield None
         return
     from gpsg_viz.record import open_recording
+    from gpsg_viz.record.header import RunInfo
 
-    with open_recording(save, log, config.to_json(), sha256, input_name) as recording:
+    run = RunInfo(tuple(sys.argv), input_name, sha256, options.to_dict())
+    with open_recording(save, log, config.to_json(), sha256, input_name, run) as recording:
         yield recording
 
 
@@ -126,7 +158,7 @@ def _run(
     log = inputs.read(run, path, log_format, options)
     sha256 = pending_sha256()
     windows = pipeline.windows(log, config, swept)
-    with _recording(save, log, config, sha256, path.name) as recording:
+    with _recording(save, log, config, sha256, path.name, options) as recording:
         if recording is not None:
             recording.record_samples()  # Rerun writes them while the method runs
         result, sweep_result = pipeline.replay_and_sweep(run, log, config, windows, reference)
