@@ -115,7 +115,10 @@ class KalmanParams:
     - `gate_max_run`: at most this many GPS speeds in a row are rejected (epochs
       without GPS do not break the run); at the next the speed restarts from GPS
       (0: never gate). 3 s of glitch is rejected; a longer disagreement means the
-      filter, not GPS, is wrong.
+      filter, not GPS, is wrong. The first GPS speed after an epoch without one (the
+      end of an outage or a gap) is never gated: the filter has drifted there, and
+      stops inside the outage shrink its variance, so it rejected the returning GPS
+      for three epochs on trip2.
     """
 
     accel_noise_counts: float = 2.0
@@ -323,7 +326,10 @@ class KalmanSpeed(SpeedMethod):
                 y = float(gps[k] - h @ x)
                 s_var = float(h @ cov @ h + r)
                 gate = p.gate_sigma * math.sqrt(s_var)
-                outside = abs(y) > gate and p.gate_max_run > 0
+                # GPS back after epochs without it (an outage, a gap) is taken as it is:
+                # the filter drifted there, so disagreeing says nothing of a glitch
+                returning = k - 1 > 0 and not np.isfinite(gps[k - 1])
+                outside = abs(y) > gate and p.gate_max_run > 0 and not returning
                 prior_kmh = float(x[0] * KMH_PER_MS)
                 kind = None
                 if outside and gated_run < p.gate_max_run:
