@@ -13,7 +13,7 @@ import typer
 
 from gpsg_viz import __version__
 
-from .commands import compare, info, replay, simulate
+from .commands import compare, fleet, info, replay, simulate
 from .output import Session
 
 app = typer.Typer(
@@ -52,6 +52,7 @@ app.command()(replay.replay)
 app.command()(compare.compare)
 app.command()(info.info)
 app.command()(simulate.simulate)
+app.command()(fleet.fleet)
 
 
 def main() -> None:

@@ -1,0 +1,194 @@
+"""`gpsg-viz fleet`: score many logs on a Dask cluster into one table, resumable."""
+
+from __future__ import annotations
+
+import contextlib
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from gpsg_viz import runtime
+from gpsg_viz.config import ALL_METHODS
+
+from ..options import (
+    InputOptions,
+    MethodOptions,
+    OutageOptions,
+    PredictorOptions,
+    Quiet,
+    build_config,
+    with_option_groups,
+)
+from ..output import Session, session
+
+# compare's own --outage and --outage-every, declared once in options.py
+_OUTAGE_HINTS = typing.get_type_hints(OutageOptions, include_extras=True)
+Outage = _OUTAGE_HINTS["outage"]
+OutageEvery = _OUTAGE_HINTS["outage_every"]
+
+
+@dataclass(frozen=True)
+class FleetOutageOptions:
+    """compare's outage options, with a list of sweep lengths: each length one configuration."""
+
+    outage: Outage = None
+    outage_every: OutageEvery = None
+    outage_length: Annotated[
+        str | None,
+        typer.Option(
+            "--outage-length",
+            help="Sweep: each outage's length, s; a comma-separated list (10,30,60) makes one "
+            "configuration per length.",
+        ),
+    ] = None
+
+    def lengths_s(self) -> list[float]:
+        """The sweep's lengths, each checked as compare checks its one."""
+        if self.outage_length is None:
+            OutageOptions(self.outage, self.outage_every, None).sweep()
+            return []
+        lengths = []
+        for text in self.outage_length.split(","):
+            try:
+                length = float(text)
+            except ValueError:
+                raise typer.BadParameter(
+                    f"expected seconds or a list of them (10,30,60), got {text.strip()!r}",
+                    param_hint="--outage-length",
+                ) from None
+            OutageOptions(self.outage, self.outage_every, length).sweep()
+            if length not in lengths:
+                lengths.append(length)
+        return lengths
+
+
+@with_option_groups
+def fleet(
+    ctx: typer.Context,
+    inputs: Annotated[
+        list[str],
+        typer.Argument(
+            metavar="INPUT...",
+            help="Log files, folders (searched for logs of every known format), globs or "
+            "fsspec URLs.",
+        ),
+    ],
+    *,
+    out: Annotated[
+        Path, typer.Option("--out", help="Folder for the table, per-log JSON and recordings.")
+    ],
+    methods: MethodOptions,
+    outages: FleetOutageOptions,
+    predictor: PredictorOptions,
+    source: InputOptions,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers",
+            min=0,
+            help="Local Dask worker processes, one thread each (default: one a core); 0 runs "
+            "every log in this process.",
+        ),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler", help="Use the Dask cluster of this scheduler (tcp://HOST:8786)."
+        ),
+    ] = None,
+    worst: Annotated[
+        int,
+        typer.Option("--worst", min=0, help="Record each method's N worst outages (against hold)."),
+    ] = 5,
+    quiet: Quiet = False,
+) -> None:
+    """Score every method on every INPUT log under each configuration, on a Dask cluster.
+
+    Writes OUT/fleet.parquet and OUT/fleet.csv (one row per log, configuration and method),
+    OUT/logs/KEY.json (each log's `compare --json` document), OUT/worst/*.rrd and OUT/run.json.
+    Running again with the same options reuses every log already scored.
+
+    Examples:
+
+      gpsg-viz fleet drives/ --out fleet --outage-every 60 --outage-length 10,30,60
+
+      gpsg-viz fleet 'drives/**/*.log' --out fleet --outage-every 60 --outage-length 30 \\
+        --scheduler tcp://127.0.0.1:8786
+    """
+    from gpsg_viz.fleet.engine import make_engine
+    from gpsg_viz.fleet.plan import configurations
+    from gpsg_viz.fleet.run import FleetRun, FleetSpec
+
+    run = session(ctx)
+    run.quiet = quiet
+    if workers is not None and scheduler is not None:
+        raise typer.BadParameter("give --workers or --scheduler, not both", param_hint="--workers")
+    options = source.reader_options()
+    config = build_config(methods, outages, predictor, default_methods=ALL_METHODS)
+    lengths = outages.lengths_s()
+    spec = FleetSpec(
+        tuple(inputs),
+        out,
+        tuple(configurations(config, outages.outage_every, lengths, source.log_format, options)),
+        worst,
+    )
+    with run.user_errors():
+        if not outages.outage and not lengths:
+            run.note("no --outage or --outage-every given: nothing will be scored")
+        engine = make_engine(workers, scheduler)
+        fleet_run = FleetRun(spec, engine, show_progress=not quiet)
+        with engine, _interrupted_keeps(fleet_run, out):
+            outcome = fleet_run.run()
+        for note in outcome.notes:
+            run.note(note)
+        _report(run, outcome, out)
+        if not outcome.scored_logs:
+            run.flush_notes()
+            typer.echo(
+                f"gpsg-viz: error: no log could be scored ({len(outcome.results)} errors; "
+                f"see {out / 'fleet.csv'})",
+                err=True,
+            )
+            raise typer.Exit(1)
+
+
+@contextlib.contextmanager
+def _interrupted_keeps(fleet_run, out: Path):
+    """Ctrl-C: say what was kept (every finished per-log file) before the 130 exit."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        runtime.tell_interrupted(
+            f"gpsg-viz: interrupted; {fleet_run.finished} finished logs kept in "
+            f"{out / 'logs'} (the same command resumes)"
+        )
+        raise
+
+
+def _report(run: Session, outcome, out: Path) -> None:
+    from gpsg_viz.fleet.merge import fleet_tables
+    from gpsg_viz.report import text_table
+
+    run.flush_notes()
+    errors = [r for r in outcome.results if r.status != "ok"]
+    for result in sorted(errors, key=lambda r: (r.source, r.configuration))[:5]:
+        run.say(f"not scored: {result.message}")
+    if len(errors) > 5:
+        run.say(f"... and {len(errors) - 5} more not scored (status 'error' in fleet.csv)")
+    if run.quiet:
+        return
+    for title, header, body in fleet_tables(outcome.rows):
+        typer.echo(title)
+        if body:
+            typer.echo(text_table(header, body))
+        typer.echo("")
+    reused = len(outcome.plan.reused)
+    typer.echo(
+        f"{outcome.scored_logs} of {len(outcome.found.sources)} logs scored"
+        + (f" ({reused} results reused)" if reused else "")
+        + f"; wrote {out / 'fleet.parquet'}, {out / 'fleet.csv'}, {out / 'logs'}/, "
+        f"{len(outcome.worst)} recordings in {out / 'worst'}/"
+    )

@@ -1,0 +1,142 @@
+"""Sources and options -> tasks: one per (log, configuration), minus what a run already did.
+
+A configuration is everything besides the log that decides a result: the replay
+configuration, the sweep (every, length), the forced format and the reader options.
+Its key reads as the sweep and ends in a hash of all of it, so a per-log JSON under
+that key can only be reused by a run with the same options.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from gpsg_viz import __version__
+from gpsg_viz.config import ReplayConfig
+from gpsg_viz.errors import GpsgError
+from gpsg_viz.logs.options import ReaderOptions
+
+from .results import TaskResult, read_result
+from .sources import source_sha256
+
+KEY_HASH_CHARS = 8
+_UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """One way of scoring a log; `key` names it in the outputs."""
+
+    key: str
+    config: ReplayConfig
+    sweep: tuple[float, float] | None  # (every_s, length_s), or None: the config's outages
+    log_format: str | None = None
+    reader: ReaderOptions = field(default_factory=ReaderOptions)
+
+
+@dataclass(frozen=True)
+class Task:
+    """One log under one configuration: what a worker needs, and nothing it must not carry."""
+
+    source: str
+    log_key: str
+    configuration: Configuration
+    version: str = __version__  # a worker of another version refuses it
+
+    @property
+    def key(self) -> str:
+        return f"{self.log_key}__{self.configuration.key}"
+
+
+@dataclass(frozen=True)
+class Plan:
+    tasks: tuple[Task, ...]  # to run
+    reused: tuple[TaskResult, ...]  # done by an earlier run with the same log and options
+    logs: int  # sources planned
+
+
+def configurations(
+    config: ReplayConfig,
+    every_s: float | None,
+    lengths_s: Sequence[float],
+    log_format: str | None = None,
+    reader: ReaderOptions | None = None,
+) -> list[Configuration]:
+    """One configuration per sweep length (one without a sweep when no length is given)."""
+    reader = reader or ReaderOptions()
+    sweeps: list[tuple[float, float] | None] = (
+        [(every_s, length) for length in lengths_s] if every_s is not None else [None]
+    )
+    return [
+        Configuration(
+            configuration_key(config, sweep, log_format, reader), config, sweep, log_format, reader
+        )
+        for sweep in sweeps
+    ]
+
+
+def configuration_key(
+    config: ReplayConfig,
+    sweep: tuple[float, float] | None,
+    log_format: str | None,
+    reader: ReaderOptions,
+) -> str:
+    """`every60s-len30s-1a2b3c4d`, or `outages-...` without a sweep."""
+    everything = {
+        "config": json.loads(config.to_json()),
+        "sweep": list(sweep) if sweep is not None else None,
+        "format": log_format,
+        "reader": asdict(reader),
+    }
+    text = json.dumps(everything, sort_keys=True, default=str)
+    digest = hashlib.sha256(text.encode()).hexdigest()[:KEY_HASH_CHARS]
+    name = "outages" if sweep is None else f"every{sweep[0]:g}s-len{sweep[1]:g}s"
+    return f"{name}-{digest}"
+
+
+def log_key(source: str) -> str:
+    """A file name for the source: its name, and a hash of the whole source (two folders may
+    hold the same name)."""
+    stem = source.rstrip("/").rsplit("/", 1)[-1] or "log"
+    stem = _UNSAFE.sub("_", stem)[:60].strip("._") or "log"
+    return f"{stem}-{hashlib.sha256(source.encode()).hexdigest()[:KEY_HASH_CHARS]}"
+
+
+def make_plan(
+    sources: Iterable[str], configs: Sequence[Configuration], logs_dir: Path | None
+) -> Plan:
+    """The tasks; with `logs_dir` an earlier run's result is reused where its per-log files
+    name the same source, configuration and tool version and the file's SHA-256 still matches.
+    """
+    tasks: list[Task] = []
+    reused: list[TaskResult] = []
+    hashes: dict[str, str | None] = {}
+    sources = list(sources)
+    for source in sources:
+        for configuration in configs:
+            task = Task(source, log_key(source), configuration)
+            earlier = read_result(logs_dir, task.key) if logs_dir is not None else None
+            if earlier is not None and _still_valid(earlier, task, hashes):
+                reused.append(earlier)
+            else:
+                tasks.append(task)
+    return Plan(tuple(tasks), tuple(reused), len(sources))
+
+
+def _still_valid(earlier: TaskResult, task: Task, hashes: dict[str, str | None]) -> bool:
+    if (earlier.source, earlier.configuration, earlier.version) != (
+        task.source,
+        task.configuration.key,
+        task.version,
+    ):
+        return False
+    if task.source not in hashes:  # hashed once for all its configurations, only when needed
+        try:
+            hashes[task.source] = source_sha256(task.source)
+        except GpsgError:
+            hashes[task.source] = None
+    return hashes[task.source] == earlier.sha256

@@ -1,0 +1,205 @@
+"""A fleet run from start to end: find, plan, score on the engine, merge, record the worst.
+
+Each per-log result is written as soon as it arrives, so an interrupted run keeps
+everything finished and the next run with the same options picks up from there.
+The tables and run.json are written once every task is in.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from gpsg_viz import __version__, runtime
+from gpsg_viz.atomic import atomic_output, check_output
+from gpsg_viz.errors import GpsgError
+
+from .engine import Engine, WorkerLost
+from .merge import all_rows, write_tables
+from .plan import Configuration, Plan, Task, make_plan
+from .progress import Progress
+from .results import ERROR, OK, TaskResult, write_result
+from .sources import Found, find_logs
+from .task import run_task
+from .worst import Recorded, WorstOutage, record_outage, worst_outages
+
+
+@dataclass(frozen=True)
+class FleetSpec:
+    """What to score and where the outputs go."""
+
+    inputs: tuple[str, ...]
+    out_dir: Path
+    configurations: tuple[Configuration, ...]
+    worst: int = 5  # recordings of each method's worst outages
+
+
+@dataclass
+class FleetOutcome:
+    found: Found
+    plan: Plan
+    results: list[TaskResult]
+    rows: list[dict]
+    worst: list[WorstOutage]
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def scored_logs(self) -> int:
+        return len({r.source for r in self.results if r.status == OK})
+
+
+class FleetRun:
+    """One run; `finished` counts per-log results on disk, so an interruption can say it."""
+
+    def __init__(
+        self,
+        spec: FleetSpec,
+        engine: Engine,
+        *,
+        show_progress: bool = True,
+        execute: Callable[[Task], TaskResult] = run_task,
+        record: Callable[[WorstOutage], Recorded] = record_outage,
+    ):
+        self.spec = spec
+        self.engine = engine
+        self.show_progress = show_progress
+        self.execute = execute  # tests wrap it (a worker that dies once)
+        self.record = record
+        self.finished = 0
+        self.submitted = 0
+        self.timings: dict[str, float] = {}
+        self.logs_dir = spec.out_dir / "logs"
+        self.worst_dir = spec.out_dir / "worst"
+
+    def run(self) -> FleetOutcome:
+        started = time.monotonic()
+        self._prepare_out()
+        found = find_logs(self.spec.inputs, exclude=self.spec.out_dir)
+        if not found.sources:
+            where = ", ".join(self.spec.inputs) + "".join(f"; {n}" for n in found.notes)
+            raise GpsgError(f"no log found in {where}")
+        self.timings["find_s"] = time.monotonic() - started
+        mark = time.monotonic()
+        plan = make_plan(found.sources, self.spec.configurations, self.logs_dir)
+        self.timings["plan_s"] = time.monotonic() - mark
+        mark = time.monotonic()
+        results = list(plan.reused) + self._score(plan)
+        self.timings["score_s"] = time.monotonic() - mark
+        mark = time.monotonic()
+        configurations = {c.key: c for c in self.spec.configurations}
+        rows = all_rows(results, configurations)
+        write_tables(rows, self.spec.out_dir)
+        self.timings["merge_s"] = time.monotonic() - mark
+        mark = time.monotonic()
+        outcome = FleetOutcome(found, plan, results, rows, [], list(found.notes))
+        outcome.worst = self._record_worst(results, configurations, outcome.notes)
+        self.timings["worst_s"] = time.monotonic() - mark
+        self.timings["total_s"] = time.monotonic() - started
+        self._write_run_json(outcome)
+        return outcome
+
+    def _prepare_out(self) -> None:
+        out = self.spec.out_dir
+        if out.exists() and not out.is_dir():
+            raise GpsgError("is not a folder, cannot write the fleet's outputs there", out)
+        try:
+            for folder in (out, self.logs_dir, self.worst_dir):
+                folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise GpsgError(f"cannot make the folder: {exc.strerror}", exc.filename) from None
+        for target in (out / "fleet.csv", self.logs_dir / "x.json", self.worst_dir / "x.rrd"):
+            check_output(target)  # before any work: a read-only place is found out now
+
+    def _score(self, plan: Plan) -> list[TaskResult]:
+        results: list[TaskResult] = []
+        progress = Progress(len(plan.tasks), enabled=self.show_progress)
+        self.submitted += len(plan.tasks)
+        try:
+            for task, outcome in self.engine.map_unordered(self.execute, plan.tasks):
+                runtime.check_interrupted()
+                result = _lost(task, outcome) if isinstance(outcome, WorkerLost) else outcome
+                write_result(self.logs_dir, result)
+                self.finished += result.status == OK
+                results.append(result)
+                progress.add(result)
+        finally:
+            progress.finish()
+        return results
+
+    def _record_worst(
+        self, results: list[TaskResult], configurations: dict, notes: list[str]
+    ) -> list[WorstOutage]:
+        """Recordings of the worst windows; one kept from an earlier run is reused when its log's
+        result was (same bytes, options and version: the same recording)."""
+        worst = worst_outages(results, configurations, self.spec.worst)
+        wanted = {w.name for w in worst}
+        for stale in self.worst_dir.glob("*.rrd"):
+            if stale.name not in wanted:
+                stale.unlink(missing_ok=True)
+        reused = {r.key for r in results if r.reused}
+        todo = [
+            w for w in worst if not ((self.worst_dir / w.name).is_file() and w.result_key in reused)
+        ]
+        self.submitted += len(todo)
+        for item, recorded in self.engine.map_unordered(self.record, todo):
+            runtime.check_interrupted()
+            if isinstance(recorded, WorkerLost) or recorded.data is None:
+                reason = str(recorded) if isinstance(recorded, WorkerLost) else recorded.message
+                where = f"{item.source}: no recording of the outage at {item.start_s:g} s"
+                notes.append(f"{where}: {reason}")
+                continue
+            with atomic_output(self.worst_dir / recorded.name) as temporary:
+                temporary.write_bytes(recorded.data)
+        with atomic_output(self.worst_dir / "worst.json") as temporary:
+            temporary.write_text(json.dumps([w.describe() for w in worst], indent=2) + "\n")
+        return worst
+
+    def _write_run_json(self, outcome: FleetOutcome) -> None:
+        import numpy
+        import pyarrow
+
+        fresh = [r for r in outcome.results if not r.reused]
+        document = {
+            "tool": {"name": "gpsg-viz", "version": __version__},
+            "versions": {
+                "python": platform.python_version(),
+                "numpy": numpy.__version__,
+                "pyarrow": pyarrow.__version__,
+            },
+            "engine": self.engine.describe(),
+            "inputs": list(self.spec.inputs),
+            "logs": len(outcome.found.sources),
+            "configurations": {c.key: _described(c) for c in self.spec.configurations},
+            "tasks": {
+                "submitted": self.submitted,
+                "scored": sum(r.status == OK for r in fresh),
+                "errors": sum(r.status == ERROR for r in outcome.results),
+                "reused": len(outcome.plan.reused),
+                "windows": sum(r.windows for r in fresh),
+            },
+            "timings_s": {k: round(v, 3) for k, v in self.timings.items()}
+            | {"task_sum_s": round(sum(r.elapsed_s for r in fresh), 3)},
+            "worst": [w.describe() for w in outcome.worst],
+            "notes": outcome.notes,
+        }
+        with atomic_output(self.spec.out_dir / "run.json") as temporary:
+            temporary.write_text(json.dumps(document, indent=2, default=str) + "\n")
+
+
+def _described(configuration: Configuration) -> dict:
+    sweep = configuration.sweep
+    return {
+        "sweep": None if sweep is None else {"every_s": sweep[0], "length_s": sweep[1]},
+        "format": configuration.log_format,
+        "config": configuration.config.to_dict(),
+    }
+
+
+def _lost(task: Task, lost: WorkerLost) -> TaskResult:
+    base = TaskResult(task.key, task.source, task.configuration.key, __version__)
+    message = f"{task.source}: the Dask worker died every time it ran this log ({lost})"
+    return replace(base, status=ERROR, message=" ".join(message.split()))
