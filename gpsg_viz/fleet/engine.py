@@ -80,8 +80,10 @@ class DaskEngine:
         scheduler: str | None = None,
         *,
         malloc_trim: bool = False,
+        connect_timeout_s: float = 10.0,
     ):
         self.scheduler = scheduler
+        self.connect_timeout_s = connect_timeout_s
         self.workers = workers or (0 if scheduler else default_workers())
         self.malloc_trim = malloc_trim  # Dask's default environment, for the benchmark
         self._cluster = None
@@ -99,7 +101,9 @@ class DaskEngine:
                 self._cluster = self._local_cluster()
                 self._client = Client(self._cluster, set_as_default=False)
             else:
-                self._client = Client(self.scheduler, timeout="10s", set_as_default=False)
+                self._client = Client(
+                    self.scheduler, timeout=self.connect_timeout_s, set_as_default=False
+                )
         except OSError as exc:
             self.close()
             where = self.scheduler or "a local cluster"

@@ -7,6 +7,7 @@ worth a retry, and Dask does that by itself.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import replace
 
@@ -29,11 +30,13 @@ def run_task(task: Task) -> TaskResult:
     path = None
     try:
         with local_file(task.source) as path:
-            sha256 = file_sha256(path)
-            base = _with(base, sha256=sha256)
-            log = _read(path, task.configuration)
+            try:  # the reader's refusal first: it says best what is wrong with the file
+                log = _read(path, task.configuration)
+            finally:
+                with contextlib.suppress(GpsgError):  # the bytes a failure is about, too
+                    base = _with(base, sha256=file_sha256(path))
         base = _with(base, log_format=log.format, duration_s=round(log.duration_s, 3))
-        document, windows = score_log(log, task.source, sha256, task.configuration)
+        document, windows = score_log(log, task.source, base.sha256, task.configuration)
     except GpsgError as exc:
         return _error(base, _named(exc, path, task.source), started)
     except Exception as exc:  # a bug of ours on this log: its row says so, the run goes on

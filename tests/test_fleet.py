@@ -1,0 +1,377 @@
+"""`gpsg-viz fleet`: the table is the same bytes on a cluster as in-process, whatever order tasks
+finish in; bad logs are rows, a dying worker loses nothing, Ctrl-C keeps what finished, and a
+second run runs nothing.
+
+Logs are simulated at 25 Hz for 80-100 s (a task takes a fraction of a second); the Dask
+tests share one LocalCluster of 2 worker processes, as CI has 2 cores.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cloudpickle
+import pyarrow.parquet as pq
+import pytest
+from conftest import ROOT, run_cli
+
+from gpsg_viz import __version__
+from gpsg_viz.errors import GpsgError
+from gpsg_viz.fleet.engine import DaskEngine, SerialEngine
+from gpsg_viz.fleet.merge import COLUMNS
+from gpsg_viz.fleet.plan import configurations
+from gpsg_viz.fleet.run import FleetRun, FleetSpec
+from gpsg_viz.fleet.task import run_task
+
+cloudpickle.register_pickle_by_value(sys.modules[__name__])  # KillOnce runs on the workers
+
+OPTIONS = (
+    "--outage-every", "20", "--outage-length", "10,30",
+    "--method", "vd:9", "--method", "kf", "--method", "hold", "--worst", "2",
+)  # fmt: skip
+REQUIRED_COLUMNS = {
+    "log", "sha256", "format", "duration_s", "configuration", "method", "status", "message",
+    "outages", "end_abs_kmh_mean", "end_abs_kmh_worst", "err30_kmh_mean", "rmse_kmh_mean",
+    "drift30_m_mean",
+}  # fmt: skip
+
+
+def _simulate(path: Path, seed: int, duration_s: float) -> Path:
+    from gpsg_viz.simulate import DriveParams, simulate_drive
+    from gpsg_viz.simulate.native_writer import write_native_log
+
+    params = DriveParams(seed=seed, duration_s=duration_s, accel_hz=25)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_native_log(path, simulate_drive(params), params)
+    return path
+
+
+@pytest.fixture(scope="module")
+def drives(tmp_path_factory) -> Path:
+    """A folder of three good logs (one in a subfolder) and a file that is no log."""
+    folder = tmp_path_factory.mktemp("drives")
+    for seed, name in ((1, "a.log"), (2, "b.log"), (3, "sub/c.log")):
+        _simulate(folder / name, seed, 80.0 + 10 * seed)
+    (folder / "README.txt").write_text("not a log\n")
+    return folder
+
+
+@pytest.fixture(scope="module")
+def bad(tmp_path_factory) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("bad")
+    empty, broken = folder / "empty.log", folder / "broken.log"
+    empty.write_bytes(b"")
+    broken.write_bytes(b"$GPRMC,this is no fix\n$PGACC,1,2\n")
+    return {"empty": empty, "broken": broken, "missing": folder / "missing.log"}
+
+
+@pytest.fixture(scope="module")
+def serial(drives, bad, tmp_path_factory) -> Path:
+    """The in-process run everything else is compared with."""
+    out = tmp_path_factory.mktemp("serial") / "out"
+    result = run_cli("fleet", drives, *bad.values(), "--out", out, *OPTIONS, "--workers", "0")
+    assert result.exit_code == 0, result.output
+    return out
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """One LocalCluster of 2 worker processes for the module (its address: --scheduler)."""
+    engine = DaskEngine(2)
+    engine._start()
+    yield engine._cluster.scheduler_address
+    engine.close()
+
+
+def _spec(inputs, out: Path, lengths=(10.0, 30.0)) -> FleetSpec:
+    from gpsg_viz.config import ReplayConfig, parse_method
+
+    config = ReplayConfig(
+        methods=tuple(parse_method(m) for m in ("vd:9", "kf", "hold")), gps_lag_s=None
+    )
+    return FleetSpec(tuple(map(str, inputs)), out, tuple(configurations(config, 20.0, lengths)), 2)
+
+
+def _csv_rows(out: Path) -> list[dict]:
+    return pq.read_table(out / "fleet.parquet").to_pylist()
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+# ---- what a run writes -------------------------------------------------------------------------
+
+
+def test_a_run_writes_the_table_the_documents_and_the_worst(serial, drives, bad):
+    rows = _csv_rows(serial)
+    assert [name for name, _ in COLUMNS] == list(pq.read_schema(serial / "fleet.parquet").names)
+    assert set(rows[0]) >= REQUIRED_COLUMNS
+    ok = [r for r in rows if r["status"] == "ok"]
+    configs = sorted({r["configuration"] for r in ok})
+    assert [c.split("-")[:2] for c in configs] == [["every20s", "len10s"], ["every20s", "len30s"]]
+    # 3 logs x 2 configurations x (sensor, vd9, kf, hold)
+    assert len(ok) == 3 * 2 * 4
+    assert {r["method"] for r in ok} == {"sensor", "vd9", "kf", "hold"}
+    assert all(r["outages"] > 0 and r["end_abs_kmh_mean"] is not None for r in ok)
+    assert {r["duration_s"] for r in ok if r["log"].endswith("a.log")} == {90.0}
+    keys = [(r["log"], r["configuration"], r["method"]) for r in rows]
+    assert keys == sorted(keys)
+    assert (serial / "fleet.csv").read_text().splitlines()[0].startswith('"log","sha256"')
+    run = json.loads((serial / "run.json").read_text())
+    assert run["engine"]["engine"] == "serial" and run["tasks"]["scored"] == 6
+    worst = json.loads((serial / "worst" / "worst.json").read_text())
+    assert {p["method"] for w in worst for p in w["worst_for"]} == {"vd9", "kf"}
+    assert all(len([p for w in worst for p in w["worst_for"] if p["method"] == m]) == 2
+               for m in ("vd9", "kf"))  # fmt: skip
+    recordings = sorted(p.name for p in (serial / "worst").glob("*.rrd"))
+    assert recordings == sorted(w["file"] for w in worst)
+
+
+def test_the_per_log_document_is_compare_json(serial, drives):
+    log = drives / "a.log"
+    result = run_cli(
+        "compare", log, "--json", "--outage-every", "20", "--outage-length", "30",
+        "--method", "vd:9", "--method", "kf", "--method", "hold",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    (compared,) = json.loads(result.stdout)
+    (path,) = [
+        p
+        for p in (serial / "logs").glob("a.log-*len30s*.json")
+        if not p.name.endswith(".meta.json")
+    ]
+    assert json.loads(path.read_text()) == compared
+
+
+def test_bad_and_empty_logs_are_error_rows(serial, bad):
+    errors = {r["log"]: r for r in _csv_rows(serial) if r["status"] == "error"}
+    assert set(errors) == {str(p) for p in bad.values()}
+    assert errors[str(bad["empty"])]["message"] == f"{bad['empty']}: the file is empty"
+    assert errors[str(bad["missing"])]["message"] == f"{bad['missing']}: no such file"
+    assert errors[str(bad["broken"])]["message"].startswith(f"{bad['broken']}: ")
+    assert all("\n" not in r["message"] and r["method"] == "" for r in errors.values())
+
+
+def test_no_log_scored_is_exit_1_with_one_line(bad, tmp_path):
+    result = run_cli("fleet", *bad.values(), "--out", tmp_path / "o", *OPTIONS, "--workers", "0")
+    assert result.exit_code == 1
+    assert result.stderr.strip().splitlines()[-1].startswith("gpsg-viz: error: no log could be")
+    assert (tmp_path / "o" / "fleet.csv").is_file()  # the error rows say why
+    nothing = tmp_path / "nothing"
+    nothing.mkdir()
+    result = run_cli("fleet", nothing, "--out", tmp_path / "o2", *OPTIONS, "--workers", "0")
+    assert result.exit_code == 1
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith("gpsg-viz: error: no log found in ") and str(nothing) in line
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (("--outage-every", "20", "--outage-length", "10,x"), "--outage-length"),
+        (("--outage-length", "10"), "--outage-every"),
+        (("--outage-every", "20", "--outage-length", "0"), "--outage-every"),
+        (("--workers", "1", "--scheduler", "tcp://127.0.0.1:1"), "--workers"),
+    ],
+)
+def test_usage_errors(drives, tmp_path, args, needle):
+    result = run_cli("fleet", drives, "--out", tmp_path / "o", *args)
+    assert result.exit_code == 2 and needle in result.output
+
+
+def test_globs_and_urls_name_the_same_logs(drives, tmp_path):
+    import fsspec
+
+    memory = "memory://fleet-test/a.log"
+    with fsspec.open(memory, "wb") as handle:
+        handle.write((drives / "a.log").read_bytes())
+    out = tmp_path / "o"
+    inputs = [str(drives / "*.log"), f"file://{drives / 'sub' / 'c.log'}", memory]
+    result = run_cli("fleet", *inputs, "--out", out, *OPTIONS, "--workers", "0")
+    assert result.exit_code == 0, result.output
+    rows = [r for r in _csv_rows(out) if r["method"] == "kf"]
+    by_log = {r["log"]: r for r in rows if r["configuration"].startswith("every20s-len30s")}
+    assert set(by_log) == {str(drives / "a.log"), str(drives / "b.log"), inputs[1], memory}
+    assert all(r["status"] == "ok" for r in rows)
+    local, remote = by_log[str(drives / "a.log")], by_log[memory]
+    assert {k: v for k, v in remote.items() if k != "log"} == {
+        k: v for k, v in local.items() if k != "log"
+    }
+
+
+# ---- determinism -------------------------------------------------------------------------------
+
+
+def test_a_local_cluster_of_two_workers_equals_the_serial_run(serial, drives, bad, tmp_path):
+    out = tmp_path / "out"
+    args = [str(drives), *map(str, bad.values()), "--out", str(out), *OPTIONS, "--workers", "2"]
+    done = subprocess.run(
+        [sys.executable, "-m", "gpsg_viz", "fleet", *args],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        cwd=ROOT,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr
+    assert (out / "fleet.csv").read_bytes() == (serial / "fleet.csv").read_bytes()
+    assert pq.read_table(out / "fleet.parquet").equals(pq.read_table(serial / "fleet.parquet"))
+    assert _files(out / "logs") == _files(serial / "logs")
+    assert _files(out / "worst").keys() == _files(serial / "worst").keys()
+    run = json.loads((out / "run.json").read_text())
+    assert run["engine"]["workers"] == 2 and run["engine"]["scheduler"] == "LocalCluster"
+
+
+class ShuffledEngine(SerialEngine):
+    """Finishes the tasks in a seeded random order, as a cluster might."""
+
+    def __init__(self, seed: int):
+        self.random = random.Random(seed)
+
+    def map_unordered(self, fn, items):
+        items = list(items)
+        self.random.shuffle(items)
+        return super().map_unordered(fn, items)
+
+
+def test_a_shuffled_completion_order_gives_the_same_files(serial, drives, bad, tmp_path):
+    out = tmp_path / "out"
+    with ShuffledEngine(7) as engine:
+        FleetRun(_spec([drives, *bad.values()], out), engine, show_progress=False).run()
+    assert (out / "fleet.csv").read_bytes() == (serial / "fleet.csv").read_bytes()
+    assert _files(out / "logs") == _files(serial / "logs")
+    assert _files(out / "worst").keys() == _files(serial / "worst").keys()
+
+
+# ---- faults ------------------------------------------------------------------------------------
+
+
+class KillOnce:
+    """Kills the worker running the first task it sees (a marker file says it has), then runs
+    tasks as usual: Dask must run that task again on a fresh worker."""
+
+    def __init__(self, marker: Path):
+        self.marker = marker
+
+    def __call__(self, task):
+        try:
+            os.close(os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            return run_task(task)
+        os._exit(1)
+
+
+def test_a_worker_killed_mid_task_is_retried_and_nothing_is_lost_or_doubled(
+    cluster, serial, drives, tmp_path
+):
+    out, marker = tmp_path / "out", tmp_path / "killed"
+    with DaskEngine(scheduler=cluster) as engine:
+        fleet = FleetRun(
+            _spec([drives], out), engine, show_progress=False, execute=KillOnce(marker)
+        )
+        outcome = fleet.run()
+    assert marker.exists(), "no worker was killed"
+    assert len(outcome.results) == 6 and all(r.status == "ok" for r in outcome.results)
+    assert len({r.key for r in outcome.results}) == 6
+    expected = [r for r in _csv_rows(serial) if r["status"] == "ok"]
+    assert _csv_rows(out) == expected
+
+
+def test_workers_of_another_version_are_refused(cluster, drives, tmp_path):
+    def set_version(version):
+        import gpsg_viz
+
+        gpsg_viz.__version__ = version
+
+    with DaskEngine(scheduler=cluster) as engine:
+        engine._start()
+        engine._client.run(set_version, "0.0.1")
+        try:
+            result = run_cli("fleet", drives, "--out", tmp_path / "o", "--scheduler", cluster)
+        finally:
+            engine._client.run(set_version, __version__)
+    assert result.exit_code == 1
+    (line,) = result.stderr.strip().splitlines()
+    assert "runs gpsg-viz 0.0.1" in line and f"this is gpsg-viz {__version__}" in line
+
+
+def test_an_unreachable_scheduler_is_one_line(drives, tmp_path):
+    with pytest.raises(GpsgError, match="cannot reach the Dask scheduler"):
+        DaskEngine(scheduler="tcp://127.0.0.1:9", connect_timeout_s=0.5)._start()
+
+
+# ---- resuming ----------------------------------------------------------------------------------
+
+
+def _forbidden(item):
+    raise AssertionError(f"a task ran: {item}")
+
+
+def test_a_second_run_executes_no_task(drives, tmp_path):
+    out = tmp_path / "out"
+    spec = _spec([drives], out)
+    with SerialEngine() as engine:
+        FleetRun(spec, engine, show_progress=False).run()
+    first = (out / "fleet.csv").read_bytes()
+    with SerialEngine() as engine:
+        again = FleetRun(spec, engine, show_progress=False, execute=_forbidden, record=_forbidden)
+        outcome = again.run()
+    assert again.submitted == 0 and all(r.reused for r in outcome.results)
+    assert (out / "fleet.csv").read_bytes() == first
+    # a log whose bytes changed is scored again, the others are not
+    changed = tmp_path / "changed"
+    shutil.copytree(drives, changed)
+    spec = _spec([changed], tmp_path / "out2")
+    with SerialEngine() as engine:
+        FleetRun(spec, engine, show_progress=False).run()
+    with (changed / "b.log").open("ab") as handle:
+        handle.write(b"\n")
+    with SerialEngine() as engine:
+        outcome = FleetRun(spec, engine, show_progress=False).run()
+    fresh = sorted(Path(r.source).name for r in outcome.results if not r.reused)
+    assert fresh == ["b.log", "b.log"]
+
+
+def _documents(folder: Path) -> list[Path]:
+    return [p for p in folder.glob("*.json") if not p.name.endswith(".meta.json")]
+
+
+@pytest.mark.parametrize("workers", ["0", "2"])
+def test_ctrl_c_keeps_every_finished_log_and_the_same_command_resumes(workers, tmp_path):
+    folder = tmp_path / "many"
+    for seed in range(8):
+        _simulate(folder / f"d{seed}.log", seed, 300.0)
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "gpsg_viz", "fleet", str(folder), "--out", str(out)]
+    command += ["--outage-every", "15", "--outage-length", "10", "--worst", "0"]
+    command += ["--workers", workers]
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT
+    )
+    deadline = time.monotonic() + 120
+    while not _documents(out / "logs") and time.monotonic() < deadline:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    (line,) = stderr.strip().splitlines()[-1:]
+    assert line.startswith("gpsg-viz: interrupted; ") and "Traceback" not in stderr
+    kept = _documents(out / "logs")
+    assert 1 <= len(kept) < 8
+    assert all(json.loads(p.read_text())["tool"]["version"] == __version__ for p in kept)
+    assert not [p for p in (out / "logs").iterdir() if p.suffix == ".tmp"]
+    assert not (out / "fleet.csv").exists()
+    command[-1] = "0"  # resuming is the plan's, whatever runs the rest
+    done = subprocess.run(command, capture_output=True, text=True, timeout=180, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    run = json.loads((out / "run.json").read_text())
+    assert run["tasks"]["reused"] == len(kept) and run["tasks"]["scored"] == 8 - len(kept)
