@@ -16,6 +16,13 @@ deleted lines, CRLF or mixed line ends, a number of a line made extreme (1e308,
 nan, -1, an int64 overflow, ...; NMEA checksums made right half the time), or
 the whole file emptied (faults after it then build a file from nothing).
 
+The same mutated logs, a few at a time in one folder, go through `gpsg-viz fleet FOLDER
+--out OUT` (in-process, `--workers 0`, the worst outage recorded): exit 0 with every
+log found in the table, a mutated log that cannot be scored a row with status
+`error` and one line naming it, or exit 1 with one line when no log could be
+scored; never a traceback, never an "internal error" row, no temporary file left,
+the inputs untouched (FLEET_EXAMPLES folders).
+
 Sized for the default suite (about FUZZ_DEFAULT_EXAMPLES runs per source); set
 GPSG_FUZZ_EXAMPLES=N for N examples per source. GPSG_FUZZ_STATS=PATH writes the
 counts of generated faults and outcomes as JSON (hypothesis's own counts are in
@@ -49,6 +56,7 @@ EARLIER_OUT = b"an earlier recording, not to be touched\n"
 FUZZ_DEFAULT_EXAMPLES = 80
 FUZZ_EXAMPLES = int(os.environ.get("GPSG_FUZZ_EXAMPLES") or FUZZ_DEFAULT_EXAMPLES)
 SOURCES = ("thesis", "sim125", "csv", "gnsslogger")
+FLEET_EXAMPLES = max(4, FUZZ_EXAMPLES // 4)  # each a folder of up to three logs
 
 
 GENERATED: Counter[str] = Counter()  # "source kind" -> examples that applied the fault
@@ -325,6 +333,69 @@ def test_a_sample_in_real_processes_with_rrd_verify(fuzz_sources, tmp_path):
         timeout=120,
     )
     assert verify.returncode == 0, verify.stderr
+
+
+def check_fleet_contract(result, folder: Path, out: Path, inputs: dict[str, bytes]) -> None:
+    """Assert the contract of one `fleet FOLDER --out OUT` run over mutated logs."""
+    from gpsg_viz.fleet.sources import is_log
+
+    assert result.exit_code in (0, 1), f"exit {result.exit_code}\n{result.stderr}"
+    for text in (result.stdout, result.stderr):
+        assert "Traceback" not in text, text
+    assert "internal error" not in result.stderr, result.stderr
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == inputs, "an input was modified"
+    if out.exists():
+        left = [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+        assert not left, f"temporary files left: {left}"
+    logs = {str(folder / name) for name, content in inputs.items() if is_log(content[:65536])}
+    if result.exit_code == 1:
+        line = result.stderr.strip().splitlines()[-1]
+        assert line.startswith("gpsg-viz: error: "), line
+        if logs:
+            assert "no log could be scored" in line, line
+        return
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(out / "fleet.parquet").to_pylist()
+    assert {r["log"] for r in rows} == logs, "a log found in the folder is missing from the table"
+    for row in rows:
+        assert "internal error" not in row["message"], row["message"]
+        if row["status"] == "error":
+            assert row["message"].startswith(row["log"] + ": "), row["message"]
+            assert "\n" not in row["message"]
+        else:
+            assert row["status"] == "ok" and row["method"], row
+
+
+@settings(
+    max_examples=FLEET_EXAMPLES,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+@given(data=st.data())
+def test_a_fleet_folder_of_mutated_logs_never_crashes_the_run(fuzz_sources, tmp_path_factory, data):
+    picked = data.draw(st.lists(st.sampled_from(SOURCES), min_size=1, max_size=3), label="logs")
+    folder = Path(tempfile.mkdtemp(dir=tmp_path_factory.getbasetemp()))
+    try:
+        logs, inputs = folder / "logs", {}
+        logs.mkdir()
+        for number, source in enumerate(picked):
+            kinds, content = data.draw(mutated(fuzz_sources[source]), label=f"{source} faults")
+            for kind in dict.fromkeys(kinds):
+                event(f"fleet fault: {kind}")
+            name = f"{number}_{source}{_SUFFIX[source]}"
+            (logs / name).write_bytes(content)
+            inputs[name] = content
+        out = folder / "out"
+        result = run_cli(
+            "fleet", logs, "--out", out, "--workers", "0", "--outage", "9:12", "--worst", "1",
+            "--method", "vd:9", "--method", "hold",
+        )  # fmt: skip
+        event(f"fleet exit {result.exit_code}")
+        OUTCOMES[f"fleet exit {result.exit_code}"] += 1
+        check_fleet_contract(result, logs, out, inputs)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 # ---- refusals of the issue that tests/test_cli.py does not cover (or not with the contract) ----
