@@ -149,6 +149,11 @@ class DaskEngine:
                     outcome = future.result()
                 except KilledWorker as exc:  # the item's own fault, likely: the run goes on
                     outcome = WorkerLost(item, str(exc))
+                except Exception as exc:  # tasks return their errors: this is the cluster's
+                    where = self.scheduler or "the local cluster"
+                    raise GpsgError(
+                        f"the Dask cluster at {where} failed: {type(exc).__name__}: {exc}"
+                    ) from None
                 yield item, outcome
         finally:
             for future in futures:  # interrupted: nothing left running for nobody

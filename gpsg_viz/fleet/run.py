@@ -61,12 +61,14 @@ class FleetRun:
         engine: Engine,
         *,
         show_progress: bool = True,
+        say: Callable[[str], None] | None = None,
         execute: Callable[[Task], TaskResult] = run_task,
         record: Callable[[WorstOutage], Recorded] = record_outage,
     ):
         self.spec = spec
         self.engine = engine
         self.show_progress = show_progress
+        self.say = say or (lambda _message: None)
         self.execute = execute  # tests wrap it (a worker that dies once)
         self.record = record
         self.finished = 0
@@ -145,6 +147,8 @@ class FleetRun:
             w for w in worst if not ((self.worst_dir / w.name).is_file() and w.result_key in reused)
         ]
         self.submitted += len(todo)
+        if todo:
+            self.say(f"fleet: recording {len(todo)} of the worst outages in {self.worst_dir}")
         for item, recorded in self.engine.map_unordered(self.record, todo):
             runtime.check_interrupted()
             if isinstance(recorded, WorkerLost) or recorded.data is None:

@@ -24,6 +24,8 @@ from ..options import (
 )
 from ..output import Session, session
 
+ERRORS_SHOWN = 5  # logs not scored listed on stderr; fleet.csv has them all
+
 # compare's own --outage and --outage-every, declared once in options.py
 _OUTAGE_HINTS = typing.get_type_hints(OutageOptions, include_extras=True)
 Outage = _OUTAGE_HINTS["outage"]
@@ -139,7 +141,7 @@ def fleet(
         if not outages.outage and not lengths:
             run.note("no --outage or --outage-every given: nothing will be scored")
         engine = make_engine(workers, scheduler)
-        fleet_run = FleetRun(spec, engine, show_progress=not quiet)
+        fleet_run = FleetRun(spec, engine, show_progress=not quiet, say=run.say)
         with engine, _interrupted_keeps(fleet_run, out):
             outcome = fleet_run.run()
         for note in outcome.notes:
@@ -173,11 +175,12 @@ def _report(run: Session, outcome, out: Path) -> None:
     from gpsg_viz.report import text_table
 
     run.flush_notes()
-    errors = [r for r in outcome.results if r.status != "ok"]
-    for result in sorted(errors, key=lambda r: (r.source, r.configuration))[:5]:
-        run.say(f"not scored: {result.message}")
-    if len(errors) > 5:
-        run.say(f"... and {len(errors) - 5} more not scored (status 'error' in fleet.csv)")
+    errors = sorted({r.message for r in outcome.results if r.status != "ok"})
+    for message in errors[:ERRORS_SHOWN]:  # one line a log (each configuration says the same)
+        run.say(f"not scored: {message}")
+    if len(errors) > ERRORS_SHOWN:
+        more = len(errors) - ERRORS_SHOWN
+        run.say(f"... and {more} more not scored (status 'error' in fleet.csv)")
     if run.quiet:
         return
     for title, header, body in fleet_tables(outcome.rows):
