@@ -90,6 +90,14 @@ def set_up() -> None:
     sys.setswitchinterval(SWITCH_INTERVAL_S)
 
 
+def dask_setup(_worker: object) -> None:
+    """A `gpsg-viz fleet` LocalCluster worker process, set up before any task (Dask's preload
+    of this module): SIGINT ignored. Ctrl-C in a terminal reaches the workers too; the
+    command alone decides what it does (keeps what finished, stops the workers at once),
+    and without this each worker printed a traceback of its event loop."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run(load_main: Callable[[], Callable[[], object]]) -> NoReturn:
     """Set the process up, import the CLI with `load_main`, run it, and exit with its code.
 

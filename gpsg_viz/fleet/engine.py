@@ -28,7 +28,7 @@ WORKER_ENVIRON = {
     "OMP_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
 }
-WORKER_PRELOAD = "gpsg_viz.fleet.worker"  # each local worker ignores SIGINT (worker.py)
+WORKER_PRELOAD = "gpsg_viz.runtime"  # its dask_setup: a local worker ignores SIGINT
 QUIET_LOGGERS = ("distributed", "tornado", "bokeh")  # their lines would break the progress line
 
 
@@ -86,6 +86,7 @@ class DaskEngine:
         self.connect_timeout_s = connect_timeout_s
         self.workers = workers or (0 if scheduler else default_workers())
         self.malloc_trim = malloc_trim  # Dask's default environment, for the benchmark
+        self.threads: list = [1]  # threads per worker (a scheduler's workers say theirs)
         self._cluster = None
         self._client = None
         self._executor = None
@@ -114,7 +115,9 @@ class DaskEngine:
             self.close()
             raise
         if self.scheduler is not None:
-            self.workers = len(self._client.scheduler_info(n_workers=-1)["workers"])
+            found = self._client.scheduler_info(n_workers=-1)["workers"].values()
+            self.workers = len(found)
+            self.threads = sorted({w.get("nthreads") for w in found}, key=str)
         self._executor = self._client.get_executor(pure=False)
         return self._client
 
@@ -166,12 +169,17 @@ class DaskEngine:
         return {
             "engine": self.name,
             "workers": self.workers,
-            "threads_per_worker": 1,
+            "threads_per_worker": self.threads[0] if len(self.threads) == 1 else self.threads,
             "scheduler": self.scheduler or "LocalCluster",
             "dask": dask.__version__,
             "distributed": distributed.__version__,
-            "malloc_trim_threshold": "dask default" if self.malloc_trim else "unset",
+            "malloc_trim_threshold": self._malloc_trim_note(),
         }
+
+    def _malloc_trim_note(self) -> str:
+        if self.scheduler is not None:
+            return "the workers' own"  # set where they were started, not here
+        return "dask default" if self.malloc_trim else "unset"
 
     def __enter__(self) -> DaskEngine:
         return self

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from gpsg_viz import __version__, runtime
+from gpsg_viz import __version__
 from gpsg_viz.atomic import atomic_output, check_output
 from gpsg_viz.errors import GpsgError
 
@@ -62,6 +62,7 @@ class FleetRun:
         *,
         show_progress: bool = True,
         say: Callable[[str], None] | None = None,
+        between_tasks: Callable[[], None] | None = None,
         execute: Callable[[Task], TaskResult] = run_task,
         record: Callable[[WorstOutage], Recorded] = record_outage,
     ):
@@ -69,6 +70,8 @@ class FleetRun:
         self.engine = engine
         self.show_progress = show_progress
         self.say = say or (lambda _message: None)
+        # the command's check for a Ctrl-C a library swallowed (runtime.check_interrupted)
+        self.between_tasks = between_tasks or (lambda: None)
         self.execute = execute  # tests wrap it (a worker that dies once)
         self.record = record
         self.finished = 0
@@ -122,7 +125,7 @@ class FleetRun:
         self.submitted += len(plan.tasks)
         try:
             for task, outcome in self.engine.map_unordered(self.execute, plan.tasks):
-                runtime.check_interrupted()
+                self.between_tasks()
                 result = _lost(task, outcome) if isinstance(outcome, WorkerLost) else outcome
                 write_result(self.logs_dir, result)
                 self.finished += result.status == OK
@@ -150,7 +153,7 @@ class FleetRun:
         if todo:
             self.say(f"fleet: recording {len(todo)} of the worst outages in {self.worst_dir}")
         for item, recorded in self.engine.map_unordered(self.record, todo):
-            runtime.check_interrupted()
+            self.between_tasks()
             if isinstance(recorded, WorkerLost) or recorded.data is None:
                 reason = str(recorded) if isinstance(recorded, WorkerLost) else recorded.message
                 where = f"{item.source}: no recording of the outage at {item.start_s:g} s"

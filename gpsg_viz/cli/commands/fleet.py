@@ -141,7 +141,13 @@ def fleet(
         if not outages.outage and not lengths:
             run.note("no --outage or --outage-every given: nothing will be scored")
         engine = make_engine(workers, scheduler)
-        fleet_run = FleetRun(spec, engine, show_progress=not quiet, say=run.say)
+        fleet_run = FleetRun(
+            spec,
+            engine,
+            show_progress=not quiet,
+            say=run.say,
+            between_tasks=runtime.check_interrupted,
+        )
         with engine, _interrupted_keeps(fleet_run, out):
             outcome = fleet_run.run()
         for note in outcome.notes:
