@@ -174,6 +174,18 @@ def test_no_log_scored_is_exit_1_with_one_line(bad, tmp_path):
     assert line.startswith("gpsg-viz: error: no log found in ") and str(nothing) in line
 
 
+def test_an_output_that_cannot_be_a_folder_is_one_line_before_any_work(drives, tmp_path):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    for out, needle in ((tmp_path / "missing" / "out", "cannot make the folder"),
+                        (a_file, "is not a folder")):  # fmt: skip
+        result = run_cli("fleet", drives, "--out", out, *OPTIONS, "--workers", "0")
+        assert result.exit_code == 1
+        (line,) = result.stderr.strip().splitlines()
+        assert line.startswith(f"gpsg-viz: error: {out}: {needle}"), line
+    assert not (tmp_path / "missing").exists()
+
+
 @pytest.mark.parametrize(
     ("args", "needle"),
     [

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
+from itertools import groupby
 from pathlib import Path
 
 from gpsg_viz.atomic import atomic_output
@@ -137,8 +138,6 @@ def _fmt(value: float | None) -> str:
 def fleet_tables(found: list[dict]) -> list[tuple[str, list[str], list[list[str]]]]:
     """Per configuration: a title, and per method its errors over every log's outages with
     the baseline's beside it (`hold`, on the same logs), and on how many logs it beat it."""
-    from itertools import groupby
-
     tables = []
     by_configuration = sorted(found, key=lambda r: (r["configuration"], r["method"], r["log"]))
     for key, group in groupby(by_configuration, key=lambda r: r["configuration"]):

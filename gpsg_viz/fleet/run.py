@@ -111,9 +111,9 @@ class FleetRun:
         out = self.spec.out_dir
         if out.exists() and not out.is_dir():
             raise GpsgError("is not a folder, cannot write the fleet's outputs there", out)
-        try:
+        try:  # DIR's own folder must exist, as any output's must
             for folder in (out, self.logs_dir, self.worst_dir):
-                folder.mkdir(parents=True, exist_ok=True)
+                folder.mkdir(exist_ok=True)
         except OSError as exc:
             raise GpsgError(f"cannot make the folder: {exc.strerror}", exc.filename) from None
         for target in (out / "fleet.csv", self.logs_dir / "x.json", self.worst_dir / "x.rrd"):
