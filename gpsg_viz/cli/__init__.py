@@ -13,7 +13,7 @@ import typer
 
 from gpsg_viz import __version__
 
-from .commands import compare, fleet, info, replay, simulate
+from .commands import compare, fleet, info, replay, report, simulate
 from .output import Session
 
 app = typer.Typer(
@@ -53,6 +53,7 @@ app.command()(compare.compare)
 app.command()(info.info)
 app.command()(simulate.simulate)
 app.command()(fleet.fleet)
+app.command()(report.report)
 
 
 def main() -> None:

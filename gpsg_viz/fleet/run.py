@@ -36,6 +36,7 @@ class FleetSpec:
     out_dir: Path
     configurations: tuple[Configuration, ...]
     worst: int = 5  # recordings of each method's worst outages
+    stills: bool = False  # pictures of the worst recordings in report.html (the viewer)
 
 
 @dataclass
@@ -105,7 +106,18 @@ class FleetRun:
         self.timings["worst_s"] = time.monotonic() - mark
         self.timings["total_s"] = time.monotonic() - started
         self._write_run_json(outcome)
+        self._write_report(outcome)
         return outcome
+
+    def _write_report(self, outcome: FleetOutcome) -> None:
+        """report.html last, from the files just written; a page that fails is a note, the
+        tables stand (`gpsg-viz report DIR` tries again)."""
+        from .report import write_report
+
+        try:
+            write_report(self.spec.out_dir, stills=self.spec.stills, say=self.say)
+        except GpsgError as exc:
+            outcome.notes.append(f"no report.html: {exc}")
 
     def _prepare_out(self) -> None:
         out = self.spec.out_dir

@@ -105,12 +105,19 @@ def fleet(
         int,
         typer.Option("--worst", min=0, help="Record each method's N worst outages (against hold)."),
     ] = 5,
+    stills: Annotated[
+        bool,
+        typer.Option(
+            "--stills", help="Picture the worst recordings in report.html (the headless viewer)."
+        ),
+    ] = False,
     quiet: Quiet = False,
 ) -> None:
     """Score every method on every INPUT log under each configuration, on a Dask cluster.
 
     Writes OUT/fleet.parquet and OUT/fleet.csv (one row per log, configuration and method),
-    OUT/logs/KEY.json (each log's `compare --json` document), OUT/worst/*.rrd and OUT/run.json.
+    OUT/logs/KEY.json (each log's `compare --json` document), OUT/worst/*.rrd, OUT/run.json and
+    OUT/report.html (one page over it all; `gpsg-viz report OUT` rebuilds it).
     Running again with the same options reuses every log already scored.
 
     Examples:
@@ -136,6 +143,7 @@ def fleet(
         out,
         tuple(configurations(config, outages.outage_every, lengths, source.log_format, options)),
         worst,
+        stills,
     )
     with run.user_errors():
         if not outages.outage and not lengths:
