@@ -89,6 +89,9 @@ def _read_rows(out_dir: Path) -> list[dict]:
         raise GpsgError(f"cannot read the fleet table: {exc}", table_path) from None
     if rows and not {"log", "configuration", "method", "status"} <= set(rows[0]):
         raise GpsgError("is not a fleet table (no log, configuration, method, status)", table_path)
+    for row in rows:  # the keys are sorted on: a null among them is an empty string
+        for name in ("log", "configuration", "method", "status", "message"):
+            row[name] = row.get(name) or ""
     return rows
 
 
