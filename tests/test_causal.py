@@ -17,9 +17,10 @@ from conftest import SAMPLE, SHARED
 from gpsg_viz.config import Outage, ReplayConfig, parse_method
 from gpsg_viz.logs import AccelSamples, read_log
 from gpsg_viz.method.bias import least_squares_bias, stationary_bias
+from gpsg_viz.method.calibrate import lag_search_s
 from gpsg_viz.method.epochs import EpochInputs, SpreadSums
 from gpsg_viz.method.kalman import KalmanSpeed
-from gpsg_viz.method.replay import lag_search_s, replay
+from gpsg_viz.method.replay import replay
 from gpsg_viz.method.standstill import StandstillDetector
 
 IPHONE = SHARED / "data" / "ikhyd_iphone_car" / "trip2_with_obd.csv"

@@ -15,29 +15,28 @@ from gpsg_viz.config import ReplayConfig
 from gpsg_viz.errors import ConfigError
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.base import PlanContext, Trace
-from gpsg_viz.method.bias import BiasEstimate, least_squares_bias, stationary_bias
+from gpsg_viz.method.bias import BiasEstimate
+from gpsg_viz.method.calibrate import (
+    BiasCalibration,
+    ForwardCalibration,
+    GradeCalibration,
+    LagCalibration,
+    baro_per_epoch,
+    forward_pass,
+    history_end_s,
+)
 from gpsg_viz.method.epochs import (
     EpochInputs,
-    SpreadSums,
-    epoch_sums,
-    means_of,
     outage_mask,
     shift_gps,
 )
-from gpsg_viz.method.grade import GradeEstimate, estimate_grade, grade_correction_counts
+from gpsg_viz.method.grade import GradeEstimate
 from gpsg_viz.method.lag import (
-    LAG_STEP_S,
-    IntegralGrid,
     LagEstimate,
-    estimate_gps_lag_from_grid,
 )
 from gpsg_viz.method.metrics import OutageError, outage_error
 from gpsg_viz.method.orientation import (
     ForwardAxis,
-    estimate_forward_and_lag,
-    estimate_forward_axis,
-    parse_forward,
-    project,
 )
 from gpsg_viz.method.position import DeadReckoning, dead_reckon, track_course_deg
 from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns
@@ -45,11 +44,6 @@ from gpsg_viz.method.reference import AlignedReference, ReferenceScore, score_ag
 from gpsg_viz.method.registry import make_method
 from gpsg_viz.method.scoring import OutageScore, score_outages
 from gpsg_viz.method.standstill import Standstill, StandstillDetector
-from gpsg_viz.units import GRAVITY_MS2
-
-MAX_LAG_SEARCH_S = 10.0  # the longest GPS lag searched for, with history enough
-MAX_GRADE_SIGMA = 0.005  # a grade estimate is applied only when known to 0.5 % (1 sigma)
-BACKFILL_MAX_M = 600.0  # the first confident grade stands for the start if it comes this soon
 
 
 @dataclass(frozen=True)
@@ -105,64 +99,6 @@ class Prepared:
     grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
 
 
-def forward_pass(
-    log: Log, vector: np.ndarray, lag_grid: bool, history_end_s: float = math.inf
-) -> tuple[np.ndarray, IntegralGrid | None, SpreadSums]:
-    """One pass over the raw samples, block by block (a long log keeps them on disk):
-    the mean forward counts of each epoch (NaN for none), the spread of each epoch's
-    samples (the car's vibration) and, for the lag estimate, the integral of the
-    forward acceleration over the samples before `history_end_s`."""
-    n_epochs = len(log.fixes)
-    sums, counts = np.zeros(n_epochs), np.zeros(n_epochs, dtype=np.int64)
-    spread = SpreadSums(n_epochs)
-    grid = IntegralGrid(LAG_STEP_S) if lag_grid else None
-    to_ms2 = GRAVITY_MS2 / log.counts_per_g
-    for block in log.accel.blocks():
-        forward = project(block.counts, vector)
-        block_sums, block_counts = epoch_sums(forward, block.epoch, n_epochs)
-        sums += block_sums
-        counts += block_counts
-        spread.add(block.counts, block.epoch)
-        if grid is not None:
-            forward *= to_ms2
-            ok = np.isfinite(block.time_s) & np.isfinite(forward) & (block.time_s < history_end_s)
-            grid.add(*((block.time_s, forward) if ok.all() else (block.time_s[ok], forward[ok])))
-    return means_of(sums, counts), grid, spread
-
-
-def history_end_s(config: ReplayConfig) -> float:
-    """Calibrations learn from the log before this time only: the first outage's start.
-
-    A device in a car has only the past: whatever a method uses inside an outage
-    (bias, lag, forward axis, gravity, grade) must come from before it began.
-    """
-    return min((outage.start_s for outage in config.outages), default=math.inf)
-
-
-def lag_search_s(history_s: float) -> float:
-    """The lag search fits the history: a quarter of it, between 1 s and 10 s.
-
-    A 10 s search needs fix intervals 10 s after the first sample, so on 20 s of
-    history it found too few pairs and fell back to 0.
-    """
-    return float(np.clip(history_s / 4.0, 1.0, MAX_LAG_SEARCH_S))
-
-
-def calibration_gps_kmh(log: Log, end_s: float) -> np.ndarray:
-    """The GPS speed of each fix as reported, NaN where invalid or from `end_s` on:
-    what the calibrations may learn from (never the withheld fixes, nor any after)."""
-    fixes = log.fixes
-    return np.where(fixes.valid & (fixes.time_s < end_s), fixes.speed_kmh, np.nan)
-
-
-def estimate_lag(log: Log, grid: IntegralGrid, end_s: float) -> LagEstimate:
-    """The GPS lag from the fixes the calibrations may see, over the lag range the history fits."""
-    history_s = min(end_s, log.duration_s)
-    return estimate_gps_lag_from_grid(
-        log.fixes.time_s, calibration_gps_kmh(log, end_s), grid, lag_search_s(history_s)
-    )
-
-
 def check_config(log: Log, config: ReplayConfig) -> None:
     """Raise the ConfigError a replay of `log` with `config` would, before any work."""
     if config.start_s > log.duration_s:
@@ -182,27 +118,30 @@ def check_config(log: Log, config: ReplayConfig) -> None:
 def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
     """Epoch means, lag-shifted GPS, outage mask, start epoch and bias (METHOD.md section 9).
 
-    Every calibration learns from the log before the first outage only (history_end_s).
+    Every calibration learns from the log before the first outage only (calibrate.py).
     """
     check_config(log, config)
     time_s = log.fixes.time_s
     outage = outage_mask(time_s, config.outages)
     end_s = history_end_s(config)
-    vector, forward, lag = choose_forward(log, config, end_s)
+    vector, forward, lag = ForwardCalibration(config.forward_axis, config.gps_lag_s).fit(log, end_s)
     accel, grid, spread = forward_pass(
         log, vector, lag_grid=config.gps_lag_s is None and lag is None, history_end_s=end_s
     )
     if grid is not None:
-        lag = estimate_lag(log, grid, end_s)
+        lag = LagCalibration().fit(log, grid, end_s)
     lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s)
     gps = shift_gps(time_s, np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan), lag_s)
-    grade_mode = resolve_grade(config.grade, log)
-    grade = road_grade(log, gps, outage, lag_s) if grade_mode == "gps" else None
+    grading = GradeCalibration(config.grade)
+    grade_mode = grading.source(log)
+    grade = grading.fit(log, gps, outage, lag_s) if grade_mode == "gps" else None
     if grade is not None:
         end_epoch = int(np.searchsorted(time_s, end_s))
-        accel = accel - grade_counts(grade, log.counts_per_g, end_epoch)
+        accel = accel - grading.counts(grade, log.counts_per_g, end_epoch)
     start = int(np.searchsorted(time_s, config.start_s - 1e-9))
-    bias = choose_bias(accel, np.where(time_s < end_s, gps, np.nan), time_s, start, log, config)
+    bias = BiasCalibration(
+        config.bias_counts, config.stationary_max_kmh, config.stationary_steady_counts
+    ).fit(accel, np.where(time_s < end_s, gps, np.nan), time_s, start, log.counts_per_g)
     standstill = StandstillDetector().fit(spread.spread_counts(), spread.count, log.counts_per_g)
     inputs = EpochInputs(
         time_s,
@@ -218,120 +157,6 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
         forward_correlation=math.nan if forward is None else float(forward.correlation),
     )
     return Prepared(inputs, bias, lag_s, lag, vector, forward, grade, standstill, grade_mode)
-
-
-def resolve_grade(mode: str, log: Log) -> str:
-    """The grade source used: `auto` is the barometer where the log has one, else GPS
-    altitude on logs of the native format (where it helps: the simulated hills) and
-    none on phone logs (their GPS altitude wanders by metres: it made things worse on
-    the iPhone drives, benchmarks/real_scores.py). A source the log lacks is none."""
-    has_baro = log.barometer is not None and len(log.barometer) > 0
-    alt = log.fixes.alt_m
-    has_alt = alt is not None and bool(np.isfinite(alt).any())
-    if mode == "auto":
-        mode = "baro" if has_baro else "gps" if log.format == "native" else "off"
-    if (mode == "baro" and not has_baro) or (mode == "gps" and not has_alt):
-        return "off"
-    return mode
-
-
-def baro_per_epoch(log: Log) -> np.ndarray:
-    """The barometric height at each fix: the last sample at or before it (causal)."""
-    baro = log.barometer
-    fix_t = log.fixes.time_s
-    last = np.searchsorted(baro.time_s, fix_t + 1e-9, side="right") - 1
-    height = baro.height_m[np.clip(last, 0, len(baro) - 1)]
-    return np.where(last >= 0, height, np.nan)
-
-
-def choose_bias(
-    accel: np.ndarray,
-    gps_seen: np.ndarray,
-    time_s: np.ndarray,
-    start: int,
-    log: Log,
-    config: ReplayConfig,
-) -> BiasEstimate:
-    """The bias given, else the stationary window's, else the least-squares one (bias.py)."""
-    if config.bias_counts is not None:
-        return BiasEstimate(float(config.bias_counts), start, start - 1, how="given")
-    stationary = stationary_bias(
-        accel, gps_seen, start, config.stationary_max_kmh, config.stationary_steady_counts
-    )
-    if stationary.how != "none":
-        return stationary
-    fitted = least_squares_bias(accel, gps_seen, time_s, start, log.counts_per_g)
-    return fitted if fitted is not None else stationary
-
-
-def road_grade(
-    log: Log, gps_kmh: np.ndarray, outage: np.ndarray, lag_s: float
-) -> GradeEstimate | None:
-    """Grade from the GPS altitude the methods may see (None: the log has no altitude)."""
-    alt = log.fixes.alt_m
-    if alt is None or not np.isfinite(alt).any():
-        return None
-    alt_seen = np.where(outage, np.nan, shift_gps(log.fixes.time_s, alt, lag_s))
-    return estimate_grade(log.fixes.time_s, np.where(outage, np.nan, gps_kmh), alt_seen)
-
-
-def grade_counts(
-    grade: GradeEstimate, counts_per_g: float, history_end_epoch: int | None = None
-) -> np.ndarray:
-    """Counts that gravity adds to the forward axis on the estimated grade, per epoch.
-
-    Only estimates known to better than MAX_GRADE_SIGMA are applied (a wrong
-    grade costs more than none: the integrator carries it through every outage).
-    The epochs before the first such estimate take it too when it comes within
-    BACKFILL_MAX_M of travel: the stationary bias is measured on that slope, and
-    leaving the start uncorrected would count the slope twice once it is known.
-    Only an estimate made before `history_end_epoch` is carried back (causal calibration).
-    """
-    confident = np.isfinite(grade.grade) & (grade.sigma <= MAX_GRADE_SIGMA)
-    values = np.where(confident, grade.grade, 0.0)
-    first = np.flatnonzero(confident)
-    if (
-        first.size
-        and grade.distance_m[first[0]] <= BACKFILL_MAX_M
-        and (history_end_epoch is None or first[0] < history_end_epoch)
-    ):
-        values[: first[0]] = values[first[0]]
-    return grade_correction_counts(values, counts_per_g)
-
-
-def choose_forward(
-    log: Log, config: ReplayConfig, end_s: float
-) -> tuple[np.ndarray, ForwardAxis | None, LagEstimate | None]:
-    """The forward unit vector: given (option or log metadata), or estimated for `auto`
-    from the log before `end_s` (gravity too: the mean reading of those samples).
-
-    With the lag also `auto`, both are estimated together (each needs the other).
-    An estimate that is not reliable falls back to the log's own axis; the caller warns.
-    """
-    spec = config.forward_axis or log.forward_axis
-    given = parse_forward(spec)
-    if given is not None:
-        return given, None, None
-    sample_time_s, sample_counts = log.accel.time_s, log.accel.counts
-    if math.isfinite(end_s):
-        before = sample_time_s < end_s
-        sample_time_s, sample_counts = sample_time_s[before], sample_counts[before]
-    args = (
-        log.fixes.time_s,
-        calibration_gps_kmh(log, end_s),
-        sample_time_s,
-        sample_counts,
-        log.counts_per_g,
-    )
-    if config.gps_lag_s is None:
-        search_s = lag_search_s(min(end_s, log.duration_s))
-        forward, lag = estimate_forward_and_lag(*args, max_lag_s=search_s)
-    else:
-        forward, lag = estimate_forward_axis(*args, gps_lag_s=config.gps_lag_s), None
-    if forward.reliable:
-        return forward.vector, forward, lag
-    fallback = log.forward_axis if log.forward_axis != "auto" else "+x"
-    return parse_forward(fallback), forward, None
 
 
 @dataclass(frozen=True)
