@@ -31,6 +31,7 @@ from gpsg_viz.record.track import outage_ends, record_track
 from gpsg_viz.record.writer import Writer as _Writer
 from gpsg_viz.record.writer import rows_of as _rows_of
 from gpsg_viz.report import bias_json, forward_json, lag_json, markdown_table
+from gpsg_viz.sinks import DEFAULT_PORT, Sinks
 
 APP_ID = "gpsg-viz"
 BLOCK_ROWS = 100_000  # Rerun writes fastest in columns of about this many rows
@@ -381,8 +382,11 @@ class Recording:
     need the replay's speeds, comes last (the viewer applies it on load).
     """
 
-    def __init__(self, rec: rr.RecordingStream, log: Log, run: RunInfo | None = None):
+    def __init__(
+        self, rec: rr.RecordingStream, log: Log, run: RunInfo | None = None, live: bool = False
+    ):
         self.rec = rec
+        self.live = live  # a viewer watches: the layout becomes its active one
         self.log = log
         self.run = run or RunInfo()
         self.complete = False
@@ -440,23 +444,30 @@ class Recording:
         self.rec.log(paths.HEADER, rr.TextDocument(header, media_type="text/markdown"), static=True)
         self.rec.send_property("run", rr.AnyValues(**properties(self.run, replay)))
         self.rec.send_blueprint(
-            replay_blueprint(view_plan(self.log, replay)), make_active=False, make_default=True
+            replay_blueprint(view_plan(self.log, replay)), make_active=self.live, make_default=True
         )
         self.complete = True
 
 
 @contextlib.contextmanager
 def open_recording(
-    out: Path | str,
+    out: Path | str | None,
     log: Log,
     config_json: str,
     sha256: str,
     input_name: str,
     run: RunInfo | None = None,
+    *,
+    sinks: Sinks | None = None,
 ) -> Iterator[Recording]:
     """A `Recording` written to a temporary file, renamed over `out` once the block has
-    called `record_replay` and Rerun has flushed: a failure leaves any `out` untouched."""
-    with atomic_output(out) as temporary:
+    called `record_replay` and Rerun has flushed: a failure leaves any `out` untouched.
+
+    `sinks` adds a viewer (spawned or running) or standard output; `out` may then be None.
+    """
+    sinks = sinks or Sinks()
+    with contextlib.ExitStack() as stack:
+        temporary = None if out is None else stack.enter_context(atomic_output(out))
         rec = rr.RecordingStream(
             APP_ID, recording_id=recording_id(sha256, config_json), send_properties=False
         )
@@ -464,10 +475,7 @@ def open_recording(
             raise GpsgError("Rerun logging is disabled (is RERUN=off set?): nothing would be saved")
         rec.set_log_time_enabled(False)  # no wall clock in the data: same input, same content
         rec.set_log_tick_enabled(False)
-        try:
-            rec.save(temporary)
-        except RuntimeError as exc:  # Rerun's error for a file it cannot start (a full disk)
-            raise GpsgError(f"Rerun cannot write the recording ({exc})", out) from None
+        _attach_sinks(rec, temporary, sinks, out)
         rec.send_property(
             "tool",
             rr.AnyValues(
@@ -480,7 +488,7 @@ def open_recording(
             ),
         )
         run = run or RunInfo(input_name=input_name, sha256=sha256)
-        recording = Recording(rec, log, run)
+        recording = Recording(rec, log, run, live=sinks.live)
         try:
             yield recording
             if not recording.complete:
@@ -488,13 +496,51 @@ def open_recording(
         except BaseException:
             recording.abort()
             raise
-        rec.flush()
+        try:
+            rec.flush()
+        except RuntimeError as exc:  # a viewer that went away: gRPC gives up after a few seconds
+            rec.disconnect()
+            raise GpsgError(
+                f"Rerun could not send the whole recording ({_first_line(exc)})"
+            ) from None
         rec.disconnect()
-        if not written_whole(temporary):
+        if temporary is not None and not written_whole(temporary):
             raise GpsgError(
                 "Rerun could not write the whole recording (is the disk full?); nothing was saved",
                 out,
             )
+
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0].rstrip(". ")
+
+
+def _attach_sinks(
+    rec: rr.RecordingStream, temporary: Path | None, sinks: Sinks, out: Path | str | None
+) -> None:
+    """The stream's sinks: a file alone through `save` (as ever), standard output alone,
+    else a file and viewers teed by `set_sinks`."""
+    viewers = []
+    if sinks.spawn:
+        try:  # our own port's viewer (Rerun's `spawn` connects to one already there)
+            rr.spawn(port=DEFAULT_PORT, connect=False, hide_welcome_screen=True)
+        except RuntimeError as exc:
+            raise GpsgError(f"--spawn: cannot start a viewer: {_first_line(exc)}") from None
+        viewers.append(f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy")
+    if sinks.connect is not None:
+        viewers.append(sinks.connect)
+    viewers = list(dict.fromkeys(viewers))  # --spawn and --connect to it: one sink
+    try:
+        if sinks.stdout:
+            rec.stdout()
+        elif not viewers:
+            if temporary is not None:
+                rec.save(temporary)
+        else:
+            files = [] if temporary is None else [rr.FileSink(temporary)]
+            rec.set_sinks(*files, *(rr.GrpcSink(url) for url in viewers))
+    except RuntimeError as exc:  # Rerun's error for a file it cannot start (a full disk)
+        raise GpsgError(f"Rerun cannot write the recording ({exc})", out) from None
 
 
 def written_whole(path: Path | str) -> bool:

@@ -14,8 +14,10 @@ import typer
 from gpsg_viz import runtime
 from gpsg_viz.atomic import atomic_output, check_output
 from gpsg_viz.config import DEFAULT_METHODS, ReplayConfig
+from gpsg_viz.errors import UsageError
 from gpsg_viz.logs import Log
 from gpsg_viz.logs.options import ReaderOptions
+from gpsg_viz.sinks import Sinks, connect_url
 
 from .. import inputs, pipeline
 from ..options import (
@@ -28,7 +30,7 @@ from ..options import (
     build_config,
     with_option_groups,
 )
-from ..output import Session, session
+from ..output import Session, bad_parameter, session
 
 if TYPE_CHECKING:
     from gpsg_viz.record import Recording
@@ -42,6 +44,22 @@ def replay(
     save: Annotated[
         Path | None, typer.Option("--save", help="Write the Rerun recording here (.rrd).")
     ] = None,
+    spawn: Annotated[
+        bool, typer.Option("--spawn", help="Open a Rerun viewer and stream the recording to it.")
+    ] = False,
+    connect: Annotated[
+        str | None,
+        typer.Option(
+            "--connect",
+            metavar="ADDR",
+            help="Stream the recording to a running viewer: HOST:PORT or "
+            "rerun+http://HOST:PORT/proxy (with --save: both).",
+        ),
+    ] = None,
+    stdout: Annotated[
+        bool,
+        typer.Option("--stdout", help="Write the recording to standard output, for `rerun -`."),
+    ] = False,
     methods: MethodOptions,
     outages: OutageOptions,
     metrics_json: Annotated[
@@ -66,6 +84,10 @@ def replay(
 
       gpsg-viz replay drive.log --outage 74 --method vd:9 --method ad --metrics-json m.json
 
+      gpsg-viz replay drive.log --outage 74 --spawn
+
+      gpsg-viz replay drive.log --stdout | rerun -
+
       gpsg-viz replay drive.log --outage-every 10 --outage-length 30 --method kf
     """
     run = session(ctx)
@@ -74,7 +96,8 @@ def replay(
         if metrics_json is not None and metrics_json != json_path:
             raise typer.BadParameter("give --metrics-json or --json, not both", param_hint="--json")
         metrics_json = json_path
-    _check_targets(save, metrics_json)
+    sinks = _sinks(save, connect, spawn, stdout)
+    _check_targets(save, metrics_json, stdout)
     options = source.reader_options()
     config = build_config(methods, outages, predictor, default_methods=DEFAULT_METHODS)
     swept = outages.sweep()
@@ -84,7 +107,7 @@ def replay(
             log,
             config,
             swept,
-            save,
+            sinks,
             metrics_json,
             source.log_format,
             options,
@@ -92,14 +115,28 @@ def replay(
         )
 
 
-def _check_targets(save: Path | None, metrics_json: Path | None) -> None:
+def _sinks(save: Path | None, connect: str | None, spawn: bool, stdout: bool) -> Sinks:
+    """The recording's sinks from the options; a pair Rerun cannot serve is a usage error."""
+    try:
+        url = None if connect is None else connect_url(connect)
+        sinks = Sinks(save=save, connect=url, spawn=spawn, stdout=stdout)
+        sinks.check_usage()
+    except UsageError as exc:
+        raise bad_parameter(exc) from None
+    return sinks
+
+
+def _check_targets(save: Path | None, metrics_json: Path | None, stdout: bool = False) -> None:
     """Outputs that cannot both be written are a usage error, before any work (exit 2)."""
     for option, target in (("--save", save), ("--metrics-json", metrics_json)):
         if target is not None and str(target) == "-":
-            raise typer.BadParameter(
-                "'-' is not a file: give a path (standard output would mix with the tables)",
-                param_hint=option,
-            )
+            if stdout:
+                why = "standard output carries the recording (--stdout)"
+            elif option == "--save":
+                why = "use --stdout to stream the recording for `rerun -`"
+            else:
+                why = "standard output would mix with the tables"
+            raise typer.BadParameter(f"'-' is not a file: give a path ({why})", param_hint=option)
     if save is not None and metrics_json is not None and save.resolve() == metrics_json.resolve():
         raise typer.BadParameter(
             f"the recording and the metrics would both be written to {save}",
@@ -109,22 +146,24 @@ def _check_targets(save: Path | None, metrics_json: Path | None) -> None:
 
 @contextlib.contextmanager
 def _recording(
-    save: Path | None,
+    sinks: Sinks,
     log: Log,
     config: ReplayConfig,
     sha256: str,
     input_name: str,
     options: ReaderOptions,
 ) -> Iterator[Recording | None]:
-    """The .rrd being written for `--save`, or None without it."""
-    if save is None:
+    """The recording being written or streamed, or None without a sink."""
+    if not sinks.any:
         yield None
         return
     from gpsg_viz.record import open_recording
     from gpsg_viz.record.header import RunInfo
 
     run = RunInfo(tuple(sys.argv), input_name, sha256, options.to_dict())
-    with open_recording(save, log, config.to_json(), sha256, input_name, run) as recording:
+    with open_recording(
+        sinks.save, log, config.to_json(), sha256, input_name, run, sinks=sinks
+    ) as recording:
         yield recording
 
 
@@ -133,7 +172,7 @@ def _run(
     path: Path,
     config: ReplayConfig,
     swept: tuple[float, float] | None,
-    save: Path | None,
+    sinks: Sinks,
     metrics_json: Path | None,
     log_format: str | None,
     options: ReaderOptions,
@@ -147,18 +186,20 @@ def _run(
         text_table,
     )
 
+    save = sinks.save
     for target in (save, metrics_json):  # before the work: a second output failing late
         if target is not None:  # would leave the first one written
             check_output(target)
+    sinks.check_reachable()
     pending_sha256 = inputs.sha256_in_background(path)
-    if save is not None:
+    if sinks.any:
         # Rerun's import (~0.3 s, one CPU) while the input is hashed, rather than
         # after the read, whose workers already keep both CPUs busy
         import gpsg_viz.record  # noqa: F401
     log = inputs.read(run, path, log_format, options)
     sha256 = pending_sha256()
     windows = pipeline.windows(log, config, swept)
-    with _recording(save, log, config, sha256, path.name, options) as recording:
+    with _recording(sinks, log, config, sha256, path.name, options) as recording:
         if recording is not None:
             recording.record_samples()  # Rerun writes them while the method runs
         result, sweep_result = pipeline.replay_and_sweep(run, log, config, windows, reference)
@@ -174,9 +215,10 @@ def _run(
         run.written.append(metrics_json)
     run.flush_notes()
     if not run.quiet:
-        typer.echo(text_table(*summary_rows(result)))
+        aside = sinks.stdout  # standard output holds the recording: the tables go to stderr
+        typer.echo(text_table(*summary_rows(result)), err=aside)
         if sweep_result is not None:
-            typer.echo(f"\noutage sweep: {len(sweep_result.windows)} windows of {swept[1]:g} s")
-            typer.echo(text_table(*sweep_rows(sweep_result)))
-        tail = f"saved {save}" if save is not None else "no recording saved (use --save OUT.rrd)"
-        run.say(f"{len(log.fixes)} epochs; {calibration_summary(result)}; {tail}")
+            windows_line = f"\noutage sweep: {len(sweep_result.windows)} windows of {swept[1]:g} s"
+            typer.echo(windows_line, err=aside)
+            typer.echo(text_table(*sweep_rows(sweep_result)), err=aside)
+        run.say(f"{len(log.fixes)} epochs; {calibration_summary(result)}; {sinks.described()}")
