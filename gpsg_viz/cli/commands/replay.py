@@ -52,8 +52,8 @@ def replay(
         typer.Option(
             "--connect",
             metavar="ADDR",
-            help="Stream the recording to a running viewer: HOST:PORT or "
-            "rerun+http://HOST:PORT/proxy (with --save: both).",
+            help="Stream the recording to a viewer running at HOST:PORT (or its rerun+http "
+            "URL); with --save, both.",
         ),
     ] = None,
     stdout: Annotated[
