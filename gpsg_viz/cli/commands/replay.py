@@ -15,6 +15,7 @@ from gpsg_viz import runtime
 from gpsg_viz.atomic import atomic_output, check_output
 from gpsg_viz.config import DEFAULT_METHODS, ReplayConfig
 from gpsg_viz.errors import UsageError
+from gpsg_viz.export import export_format, write_export
 from gpsg_viz.logs import Log
 from gpsg_viz.logs.options import ReaderOptions
 from gpsg_viz.sinks import Sinks, connect_url
@@ -66,6 +67,15 @@ def replay(
         Path | None,
         typer.Option("--metrics-json", help="Write the metrics as JSON here (or --json)."),
     ] = None,
+    export: Annotated[
+        Path | None,
+        typer.Option(
+            "--export",
+            metavar="OUT.csv|OUT.parquet",
+            help="Write one row per epoch (GPS, every method's speed and flags, the filter's "
+            "state, the calibrations) as CSV or Parquet, by the extension.",
+        ),
+    ] = None,
     json_path: Annotated[  # compare's name for it; hidden, so --help's columns stay as they are
         Path | None, typer.Option("--json", hidden=True, help="Same as --metrics-json.")
     ] = None,
@@ -97,7 +107,7 @@ def replay(
             raise typer.BadParameter("give --metrics-json or --json, not both", param_hint="--json")
         metrics_json = json_path
     sinks = _sinks(save, connect, spawn, stdout)
-    _check_targets(save, metrics_json, stdout)
+    _check_targets(save, metrics_json, stdout, export)
     options = source.reader_options()
     config = build_config(methods, outages, predictor, default_methods=DEFAULT_METHODS)
     swept = outages.sweep()
@@ -112,6 +122,7 @@ def replay(
             source.log_format,
             options,
             scoring.reference,
+            export,
         )
 
 
@@ -126,7 +137,12 @@ def _sinks(save: Path | None, connect: str | None, spawn: bool, stdout: bool) ->
     return sinks
 
 
-def _check_targets(save: Path | None, metrics_json: Path | None, stdout: bool = False) -> None:
+def _check_targets(
+    save: Path | None,
+    metrics_json: Path | None,
+    stdout: bool = False,
+    export: Path | None = None,
+) -> None:
     """Outputs that cannot both be written are a usage error, before any work (exit 2)."""
     for option, target in (("--save", save), ("--metrics-json", metrics_json)):
         if target is not None and str(target) == "-":
@@ -137,11 +153,20 @@ def _check_targets(save: Path | None, metrics_json: Path | None, stdout: bool = 
             else:
                 why = "standard output would mix with the tables"
             raise typer.BadParameter(f"'-' is not a file: give a path ({why})", param_hint=option)
-    if save is not None and metrics_json is not None and save.resolve() == metrics_json.resolve():
-        raise typer.BadParameter(
-            f"the recording and the metrics would both be written to {save}",
-            param_hint="--metrics-json",
-        )
+    if export is not None:
+        try:
+            export_format(export)
+        except UsageError as exc:
+            raise bad_parameter(exc) from None
+    named = [("--save", save), ("--metrics-json", metrics_json), ("--export", export)]
+    given = [(option, target.resolve()) for option, target in named if target is not None]
+    for number, (option, target) in enumerate(given):
+        for earlier, other in given[:number]:
+            if target == other:
+                raise typer.BadParameter(
+                    f"{earlier} and {option} would both be written to {target}",
+                    param_hint=option,
+                )
 
 
 @contextlib.contextmanager
@@ -177,6 +202,7 @@ def _run(
     log_format: str | None,
     options: ReaderOptions,
     reference: Path | None = None,
+    export: Path | None = None,
 ) -> None:
     from gpsg_viz.report import (
         calibration_summary,
@@ -187,7 +213,7 @@ def _run(
     )
 
     save = sinks.save
-    for target in (save, metrics_json):  # before the work: a second output failing late
+    for target in (save, metrics_json, export):  # before the work: a second output failing late
         if target is not None:  # would leave the first one written
             check_output(target)
     sinks.check_reachable()
@@ -213,6 +239,9 @@ def _run(
         with atomic_output(metrics_json) as temporary:
             temporary.write_text(json.dumps(document, indent=2) + "\n")
         run.written.append(metrics_json)
+    if export is not None:
+        write_export(export, result, log)
+        run.written.append(export)
     run.flush_notes()
     if not run.quiet:
         aside = sinks.stdout  # standard output holds the recording: the tables go to stderr
