@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pynmea2
-from conftest import SAMPLE, run_cli
+import pytest
+from conftest import SAMPLE, SHARED, run_cli
 
 from gpsg_viz.logs.sentences import gacc_sentence
+from gpsg_viz.logs.summary import log_summary
+
+TRIP2 = SHARED / "data" / "ikhyd_iphone_car" / "trip2_with_obd.csv"
 
 
 def test_info_on_the_sample():
@@ -64,3 +69,43 @@ def test_the_readers_import_nothing_of_the_later_stages():
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "[]"
+
+
+def test_info_tells_what_auto_will_do_on_the_sample():
+    summary = json.loads(run_cli("info", SAMPLE, "--json").stdout)
+    assert summary["standstill_at_start"]["from_start"] is True
+    assert 800 < summary["distance_m"] < 900 and summary["distance_from"] == "positions"
+    assert summary["extent"]["east_west_m"] > 800 and summary["altitude"] is None
+    assert summary["start_time"] is None
+    options = [tip["option"] for tip in summary["suggested_options"]]
+    assert options == ["--forward +x", "--bias auto"]
+
+
+def test_info_agrees_with_the_replay_on_the_bias_it_suggests():
+    from gpsg_viz.config import ReplayConfig
+    from gpsg_viz.logs import read_log
+    from gpsg_viz.method.replay import replay
+
+    for standing in (True, False):
+        log = read_log(SAMPLE)
+        if not standing:  # the same drive moving from its first fix: no standstill to use
+            log.fixes.speed_kmh[:] = np.maximum(log.fixes.speed_kmh, 5.0)
+        summary = log_summary(log)
+        bias = replay(log, ReplayConfig(gps_lag_s=0.0)).bias
+        assert summary["standstill_at_start"]["from_start"] is standing
+        assert (bias.how == "stationary") is standing
+        tips = " ".join(tip["why"] for tip in summary["suggested_options"])
+        assert ("least squares" in tips) is not standing
+
+
+@pytest.mark.skipif(not TRIP2.exists(), reason="the shared iPhone drive is not here")
+def test_info_on_a_phone_log_with_a_barometer_and_a_short_standstill():
+    summary = json.loads(run_cli("info", TRIP2, "--json").stdout)
+    assert summary["start_time"].startswith("2019-05-24T18:08")
+    assert summary["altitude"]["fixes"] == 137
+    standstill = summary["standstill_at_start"]
+    assert standstill["from_start"] is False and 8 < standstill["standing_s"] < 10
+    options = [tip["option"] for tip in summary["suggested_options"]]
+    assert options == ["--forward auto", "--start 0", "--grade auto --method kf"]
+    text = run_cli("info", TRIP2).stdout
+    assert "suggested" in text and "--start 0" in text and "stands for the first" in text

@@ -6,6 +6,7 @@ from collections import Counter
 
 import numpy as np
 
+from gpsg_viz.logs import advice
 from gpsg_viz.logs.model import Log
 
 
@@ -48,6 +49,34 @@ def _barometer_line(baro: dict | None) -> str:
     return text
 
 
+def _extent_line(box: dict | None) -> str:
+    if box is None:
+        return "no positions"
+    return (
+        f"{box['east_west_m'] / 1000:.3g} km east-west, {box['north_south_m'] / 1000:.3g} km "
+        f"north-south (lat {box['lat_deg'][0]:.5f} to {box['lat_deg'][1]:.5f}, "
+        f"lon {box['lon_deg'][0]:.5f} to {box['lon_deg'][1]:.5f})"
+    )
+
+
+def _altitude_line(height: dict | None) -> str:
+    if height is None:
+        return "none"
+    low, high = height["range_m"]
+    return f"{height['fixes']} fixes, {low:g} to {high:g} m"
+
+
+def _standstill_line(standstill: dict) -> str:
+    if standstill["from_start"]:
+        return (
+            f"stands from --start {standstill['start_s']:g} s for "
+            f"{standstill['epochs_from_start']} epochs: --bias auto uses it"
+        )
+    if standstill["standing_s"] > 0:
+        return f"stands for the first {standstill['standing_s']:g} s only, moving by --start"
+    return "moving from the first fix"
+
+
 def log_summary(log: Log, first_diagnostics: int = 5) -> dict:
     """A JSON-ready description of the log; the same dict backs the table and `--json`."""
     fixes, accel = log.fixes, log.accel
@@ -61,6 +90,9 @@ def log_summary(log: Log, first_diagnostics: int = 5) -> dict:
     ]
     reasons = Counter(d.reason.split(" (")[0] for d in log.diagnostics)
     valid_speed = fixes.speed_kmh[fixes.valid & np.isfinite(fixes.speed_kmh)]
+    standstill = advice.standstill_at_start(log)
+    height = advice.altitude(log)
+    distance, distance_from = advice.distance_m(log)
     return {
         "path": log.path,
         "format": log.format,
@@ -86,6 +118,13 @@ def log_summary(log: Log, first_diagnostics: int = 5) -> dict:
         "counts_per_g": log.counts_per_g,
         "forward_axis": log.forward_axis,
         "metadata": dict(log.metadata),
+        "start_time": log.metadata.get("start_time"),
+        "distance_m": round(distance, 1),
+        "distance_from": distance_from,
+        "extent": advice.extent(log),
+        "altitude": height,
+        "standstill_at_start": standstill,
+        "suggested_options": advice.suggested_options(log, standstill, height is not None),
     }
 
 
@@ -114,7 +153,12 @@ def summary_lines(summary: dict) -> list[str]:
                 for g in summary["gps_gaps"][:10]
             ),
         ),
+        ("start time", summary["start_time"] or "not in the log"),
+        ("distance", f"{summary['distance_m'] / 1000:.3g} km (from {summary['distance_from']})"),
+        ("extent", _extent_line(summary["extent"])),
+        ("altitude", _altitude_line(summary["altitude"])),
         ("barometer", _barometer_line(summary["barometer"])),
+        ("standstill", _standstill_line(summary["standstill_at_start"])),
         ("lines", f"{summary['lines_read']} read, {summary['lines_skipped']} skipped"),
     ]
     rows += [(f"  {reason}", str(count)) for reason, count in summary["skipped_by_reason"].items()]
@@ -124,5 +168,7 @@ def summary_lines(summary: dict) -> list[str]:
         ("forward axis", summary["forward_axis"]),
     ]
     rows += [(f"meta {key}", value) for key, value in summary["metadata"].items()]
+    rows += [("suggested", "options for replay (it runs without them)")]
+    rows += [(f"  {tip['option']}", tip["why"]) for tip in summary["suggested_options"]]
     width = max(len(key) for key, _ in rows)
     return [f"{key.ljust(width)}  {value}" for key, value in rows]
