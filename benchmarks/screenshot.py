@@ -4,13 +4,17 @@ Works on a machine with no GPU and no screen, through Mesa's software Vulkan
 rasteriser (Debian: ``apt-get install -y mesa-vulkan-drivers``).
 
     python benchmarks/screenshot.py IN.rrd OUT.png [--time-s SECONDS] [--size 1600x1000]
-                                    [--timeline NAME] [--timeout 120] [--direct]
+                                    [--timeline NAME] [--view NAME [--maximize]]
+                                    [--timeout 120] [--direct]
 
 By default the viewer is started headless on a free 127.0.0.1 port and driven with
 ``rerun.experimental.ViewerClient``: it opens the recording, puts the time cursor at
 ``--time-s`` (or at the end of the timeline), pauses, and screenshots until three
 captures in a row are identical, so that data still loading and notification toasts
-fading out do not end up in the picture. ``--direct`` uses the viewer's own
+fading out do not end up in the picture. ``--view NAME`` (a view's title, e.g. "Kalman
+filter state") makes that view the active tab of every tab group holding it, by
+rewriting the recording's blueprint through the client (``get_blueprint`` /
+``set_blueprint``); with ``--maximize`` it fills the window. ``--direct`` uses the viewer's own
 ``--screenshot-to`` instead: quicker, but it fires as soon as the first frames are
 painted, so a recording larger than a few MB comes out with empty plots.
 
@@ -262,6 +266,33 @@ def seek(client: Any, recording: Any, timeline_name: str | None, time_s: float |
     client.set_time(timeline.name, play_state="paused", recording=recording.store_id, **kind)
 
 
+def select_view(client: Any, store_id: Any, name: str, maximize: bool) -> None:
+    """Make the view titled ``name`` the active tab wherever it sits in tabs; maximise it."""
+    blueprint = client.get_blueprint(store_id=store_id).blueprint
+    views = {
+        path.removeprefix("/view/"): parts["ViewBlueprint"].get("display_name", "")
+        for path, parts in blueprint.items()
+        if path.startswith("/view/") and "ViewBlueprint" in parts
+    }
+    chosen = [view for view, title in views.items() if title.lower() == name.lower()]
+    if not chosen:
+        chosen = [view for view, title in views.items() if title.lower().startswith(name.lower())]
+    if len(chosen) != 1:
+        titles = ", ".join(repr(t) for t in sorted(views.values()))
+        what = "no" if not chosen else "more than one"
+        raise ScreenshotError(f"{what} view titled {name!r}; the views: {titles}")
+    entry = f"view/{chosen[0]}"
+    for parts in blueprint.values():
+        container = parts.get("ContainerBlueprint")
+        tabs = container is not None and container.get("container_kind") == "Tabs"
+        if tabs and entry in container.get("contents", []):
+            container["active_tab"] = entry
+    if maximize:
+        blueprint.setdefault("/viewport", {}).setdefault("ViewportBlueprint", {})
+        blueprint["/viewport"]["ViewportBlueprint"]["maximized"] = chosen[0]
+    client.set_blueprint(blueprint, store_id=store_id)
+
+
 def shoot_client(
     rrd: Path,
     out: Path,
@@ -269,6 +300,8 @@ def shoot_client(
     timeout: float,
     time_s: float | None,
     timeline: str | None,
+    view: str | None = None,
+    maximize: bool = False,
 ) -> None:
     """Open ``rrd`` in a headless viewer, seek, wait until the picture settles, save it."""
     port = free_port()
@@ -288,6 +321,8 @@ def shoot_client(
                 if recording and recording.timelines and not state.loading:
                     break
                 time.sleep(0.2)
+            if view is not None:
+                select_view(client, store_id, view, maximize)
             seek(client, recording, timeline, time_s)
             hashes: list[str] = []
             while len(hashes) < STABLE_FRAMES or len(set(hashes[-STABLE_FRAMES:])) != 1:
@@ -333,6 +368,10 @@ def main(argv: list[str] | None = None) -> int:
         "--time-s", type=float, help="time cursor, seconds from the timeline's start (default: end)"
     )
     parser.add_argument("--timeline", help="timeline to seek on (default: the current one)")
+    parser.add_argument("--view", help="make the view with this title the active tab")
+    parser.add_argument(
+        "--maximize", action="store_true", help="with --view: the view fills the window"
+    )
     parser.add_argument("--size", type=parse_size, default=(1600, 1000), help="WIDTHxHEIGHT points")
     parser.add_argument("--timeout", type=float, default=120.0, help="give up after this many s")
     parser.add_argument(
@@ -350,11 +389,16 @@ def main(argv: list[str] | None = None) -> int:
         if not out.parent.is_dir():
             raise ScreenshotError(f"output folder does not exist: {out.parent}")
         if args.direct:
-            if args.time_s is not None or args.timeline is not None:
-                raise ScreenshotError("--direct cannot seek: drop --time-s / --timeline")
+            if args.time_s is not None or args.timeline is not None or args.view is not None:
+                raise ScreenshotError("--direct cannot seek: drop --time-s / --timeline / --view")
             shoot_direct(rrd, out, args.size, args.timeout)
         else:
-            shoot_client(rrd, out, args.size, args.timeout, args.time_s, args.timeline)
+            if args.maximize and args.view is None:
+                raise ScreenshotError("--maximize needs --view NAME")
+            shoot_client(
+                rrd, out, args.size, args.timeout, args.time_s, args.timeline, args.view,
+                args.maximize,
+            )  # fmt: skip
     except ScreenshotError as error:
         print(f"screenshot failed: {error}", file=sys.stderr)
         return 1
