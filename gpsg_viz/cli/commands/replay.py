@@ -14,8 +14,11 @@ import typer
 from gpsg_viz import runtime
 from gpsg_viz.atomic import atomic_output, check_output
 from gpsg_viz.config import DEFAULT_METHODS, ReplayConfig
+from gpsg_viz.errors import UsageError
+from gpsg_viz.export import export_format, write_export
 from gpsg_viz.logs import Log
 from gpsg_viz.logs.options import ReaderOptions
+from gpsg_viz.sinks import Sinks, connect_url
 
 from .. import inputs, pipeline
 from ..options import (
@@ -28,7 +31,7 @@ from ..options import (
     build_config,
     with_option_groups,
 )
-from ..output import Session, session
+from ..output import Session, bad_parameter, session
 
 if TYPE_CHECKING:
     from gpsg_viz.record import Recording
@@ -42,11 +45,36 @@ def replay(
     save: Annotated[
         Path | None, typer.Option("--save", help="Write the Rerun recording here (.rrd).")
     ] = None,
+    spawn: Annotated[
+        bool, typer.Option("--spawn", help="Open a Rerun viewer and stream the recording to it.")
+    ] = False,
+    connect: Annotated[
+        str | None,
+        typer.Option(
+            "--connect",
+            metavar="ADDR",
+            help="Stream the recording to a viewer running at HOST:PORT (or its rerun+http "
+            "URL); with --save, both.",
+        ),
+    ] = None,
+    stdout: Annotated[
+        bool,
+        typer.Option("--stdout", help="Write the recording to standard output, for `rerun -`."),
+    ] = False,
     methods: MethodOptions,
     outages: OutageOptions,
     metrics_json: Annotated[
         Path | None,
         typer.Option("--metrics-json", help="Write the metrics as JSON here (or --json)."),
+    ] = None,
+    export: Annotated[
+        Path | None,
+        typer.Option(
+            "--export",
+            metavar="OUT.csv|OUT.parquet",
+            help="Write one row per epoch (GPS, every method's speed and flags, the filter's "
+            "state, the calibrations) as CSV or Parquet, by the extension.",
+        ),
     ] = None,
     json_path: Annotated[  # compare's name for it; hidden, so --help's columns stay as they are
         Path | None, typer.Option("--json", hidden=True, help="Same as --metrics-json.")
@@ -66,6 +94,10 @@ def replay(
 
       gpsg-viz replay drive.log --outage 74 --method vd:9 --method ad --metrics-json m.json
 
+      gpsg-viz replay drive.log --outage 74 --spawn
+
+      gpsg-viz replay drive.log --stdout | rerun -
+
       gpsg-viz replay drive.log --outage-every 10 --outage-length 30 --method kf
     """
     run = session(ctx)
@@ -74,7 +106,8 @@ def replay(
         if metrics_json is not None and metrics_json != json_path:
             raise typer.BadParameter("give --metrics-json or --json, not both", param_hint="--json")
         metrics_json = json_path
-    _check_targets(save, metrics_json)
+    sinks = _sinks(save, connect, spawn, stdout)
+    _check_targets(save, metrics_json, stdout, export)
     options = source.reader_options()
     config = build_config(methods, outages, predictor, default_methods=DEFAULT_METHODS)
     swept = outages.sweep()
@@ -84,47 +117,78 @@ def replay(
             log,
             config,
             swept,
-            save,
+            sinks,
             metrics_json,
             source.log_format,
             options,
             scoring.reference,
+            export,
         )
 
 
-def _check_targets(save: Path | None, metrics_json: Path | None) -> None:
+def _sinks(save: Path | None, connect: str | None, spawn: bool, stdout: bool) -> Sinks:
+    """The recording's sinks from the options; a pair Rerun cannot serve is a usage error."""
+    try:
+        url = None if connect is None else connect_url(connect)
+        sinks = Sinks(save=save, connect=url, spawn=spawn, stdout=stdout)
+        sinks.check_usage()
+    except UsageError as exc:
+        raise bad_parameter(exc) from None
+    return sinks
+
+
+def _check_targets(
+    save: Path | None,
+    metrics_json: Path | None,
+    stdout: bool = False,
+    export: Path | None = None,
+) -> None:
     """Outputs that cannot both be written are a usage error, before any work (exit 2)."""
     for option, target in (("--save", save), ("--metrics-json", metrics_json)):
         if target is not None and str(target) == "-":
-            raise typer.BadParameter(
-                "'-' is not a file: give a path (standard output would mix with the tables)",
-                param_hint=option,
-            )
-    if save is not None and metrics_json is not None and save.resolve() == metrics_json.resolve():
-        raise typer.BadParameter(
-            f"the recording and the metrics would both be written to {save}",
-            param_hint="--metrics-json",
-        )
+            if stdout:
+                why = "standard output carries the recording (--stdout)"
+            elif option == "--save":
+                why = "use --stdout to stream the recording for `rerun -`"
+            else:
+                why = "standard output would mix with the tables"
+            raise typer.BadParameter(f"'-' is not a file: give a path ({why})", param_hint=option)
+    if export is not None:
+        try:
+            export_format(export)
+        except UsageError as exc:
+            raise bad_parameter(exc) from None
+    named = [("--save", save), ("--metrics-json", metrics_json), ("--export", export)]
+    given = [(option, target.resolve()) for option, target in named if target is not None]
+    for number, (option, target) in enumerate(given):
+        for earlier, other in given[:number]:
+            if target == other:
+                raise typer.BadParameter(
+                    f"{earlier} and {option} would both be written to {target}",
+                    param_hint=option,
+                )
 
 
 @contextlib.contextmanager
 def _recording(
-    save: Path | None,
+    sinks: Sinks,
     log: Log,
     config: ReplayConfig,
     sha256: str,
     input_name: str,
     options: ReaderOptions,
 ) -> Iterator[Recording | None]:
-    """The .rrd being written for `--save`, or None without it."""
-    if save is None:
+    """The recording being written or streamed, or None without a sink."""
+    if not sinks.any:
         yield None
         return
     from gpsg_viz.record import open_recording
     from gpsg_viz.record.header import RunInfo
 
     run = RunInfo(tuple(sys.argv), input_name, sha256, options.to_dict())
-    with open_recording(save, log, config.to_json(), sha256, input_name, run) as recording:
+    with open_recording(
+        sinks.save, log, config.to_json(), sha256, input_name, run, sinks=sinks
+    ) as recording:
         yield recording
 
 
@@ -133,11 +197,12 @@ def _run(
     path: Path,
     config: ReplayConfig,
     swept: tuple[float, float] | None,
-    save: Path | None,
+    sinks: Sinks,
     metrics_json: Path | None,
     log_format: str | None,
     options: ReaderOptions,
     reference: Path | None = None,
+    export: Path | None = None,
 ) -> None:
     from gpsg_viz.report import (
         calibration_summary,
@@ -147,18 +212,20 @@ def _run(
         text_table,
     )
 
-    for target in (save, metrics_json):  # before the work: a second output failing late
+    save = sinks.save
+    for target in (save, metrics_json, export):  # before the work: a second output failing late
         if target is not None:  # would leave the first one written
             check_output(target)
+    sinks.check_reachable()
     pending_sha256 = inputs.sha256_in_background(path)
-    if save is not None:
+    if sinks.any:
         # Rerun's import (~0.3 s, one CPU) while the input is hashed, rather than
         # after the read, whose workers already keep both CPUs busy
         import gpsg_viz.record  # noqa: F401
     log = inputs.read(run, path, log_format, options)
     sha256 = pending_sha256()
     windows = pipeline.windows(log, config, swept)
-    with _recording(save, log, config, sha256, path.name, options) as recording:
+    with _recording(sinks, log, config, sha256, path.name, options) as recording:
         if recording is not None:
             recording.record_samples()  # Rerun writes them while the method runs
         result, sweep_result = pipeline.replay_and_sweep(run, log, config, windows, reference)
@@ -172,11 +239,15 @@ def _run(
         with atomic_output(metrics_json) as temporary:
             temporary.write_text(json.dumps(document, indent=2) + "\n")
         run.written.append(metrics_json)
+    if export is not None:
+        write_export(export, result, log)
+        run.written.append(export)
     run.flush_notes()
     if not run.quiet:
-        typer.echo(text_table(*summary_rows(result)))
+        aside = sinks.stdout  # standard output holds the recording: the tables go to stderr
+        typer.echo(text_table(*summary_rows(result)), err=aside)
         if sweep_result is not None:
-            typer.echo(f"\noutage sweep: {len(sweep_result.windows)} windows of {swept[1]:g} s")
-            typer.echo(text_table(*sweep_rows(sweep_result)))
-        tail = f"saved {save}" if save is not None else "no recording saved (use --save OUT.rrd)"
-        run.say(f"{len(log.fixes)} epochs; {calibration_summary(result)}; {tail}")
+            windows_line = f"\noutage sweep: {len(sweep_result.windows)} windows of {swept[1]:g} s"
+            typer.echo(windows_line, err=aside)
+            typer.echo(text_table(*sweep_rows(sweep_result)), err=aside)
+        run.say(f"{len(log.fixes)} epochs; {calibration_summary(result)}; {sinks.described()}")
