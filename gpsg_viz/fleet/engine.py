@@ -159,7 +159,9 @@ class DaskEngine:
                     ) from None
                 yield item, outcome
         finally:
-            for future in futures:  # interrupted: nothing left running for nobody
+            if futures:  # interrupted: nothing left running for nobody
+                _silence_dask_logs()  # the cancelled futures' tracebacks are no news
+            for future in futures:
                 future.cancel()
 
     def describe(self) -> dict:
@@ -188,6 +190,7 @@ class DaskEngine:
         """Close the client and any cluster of ours; on Ctrl-C stop our workers at once (a
         graceful close waits seconds for a busy worker, and its result is not wanted)."""
         if kind is not None and issubclass(kind, KeyboardInterrupt):
+            _silence_dask_logs()
             self._kill_local_workers()
         self.close()
 
@@ -251,6 +254,13 @@ def check_versions(client, where: str) -> None:
             f"Dask worker {address}{more} runs gpsg-viz {version}, this is gpsg-viz "
             f"{__version__}: install the same version on every worker"
         )
+
+
+def _silence_dask_logs() -> None:
+    """After a Ctrl-C: Dask and tornado log each cancelled future's traceback at ERROR,
+    which would stand between the user and the one "interrupted" line."""
+    for name in (*QUIET_LOGGERS, "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
 def _quiet_dask_logs() -> None:
