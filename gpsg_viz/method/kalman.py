@@ -345,10 +345,7 @@ class KalmanSpeed(SpeedMethod):
                     innovation[k] = y * KMH_PER_MS
                 else:
                     gated_run = 0
-                    gain = cov @ h / s_var
-                    x = x + gain * y
-                    i_kh = np.eye(2) - np.outer(gain, h)
-                    cov = i_kh @ cov @ i_kh.T + np.outer(gain, gain) * r
+                    x, cov = _update(x, cov, h, float(gps[k]), r)
                     innovation[k] = y * KMH_PER_MS
                 if kind is not None:
                     run.events.append(
