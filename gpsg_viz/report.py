@@ -182,6 +182,11 @@ def lag_json(replay: Replay) -> dict:
     }
 
 
+def calibration_json(replay: Replay) -> dict:
+    """When the calibration used was refitted (online.py): it knows the log before then."""
+    return {"refitted_at_s": _number(replay.calibrated_at_s)}
+
+
 def metrics_document(
     replay: Replay, input_path: str, sha256: str, log_format: str, swept: SweepResult | None = None
 ) -> dict:
@@ -195,6 +200,7 @@ def metrics_document(
         "gps_lag_s": _number(replay.gps_lag_s),
         "bias": bias_json(replay),
         "gps_lag": lag_json(replay),
+        "calibration": calibration_json(replay),
         "forward": forward_json(replay),
         "grade": grade_json(replay),
         "standstill": standstill_json(replay),

@@ -15,7 +15,7 @@ from .output import Session
 
 def windows(log: Log, config: ReplayConfig, swept: tuple[float, float] | None) -> list | None:
     """Check the configuration against the log before any work; the sweep's outage windows."""
-    from gpsg_viz.method.replay import check_config
+    from gpsg_viz.method.prepare import check_config
     from gpsg_viz.method.sweep import sweep_windows
 
     check_config(log, config)

@@ -64,7 +64,7 @@ def score_log(log: Log, source: str, sha256: str, configuration: Configuration) 
 
 def outage_windows(log: Log, configuration: Configuration) -> list | None:
     """The sweep's windows on this log (None without a sweep), checked as `compare` does."""
-    from gpsg_viz.method.replay import check_config
+    from gpsg_viz.method.prepare import check_config
     from gpsg_viz.method.sweep import sweep_windows
 
     check_config(log, configuration.config)

@@ -1,23 +1,23 @@
-"""The calibrations a replay needs, causal: each learns from the log before the first outage.
+"""The calibrations a replay needs, causal: each learns from the log before a given time.
 
 Each is built from its parameters (a frozen dataclass) and `fit` computes its estimate,
 pure, as the methods are (base.py): the forward axis (given, or estimated with the lag),
 the GPS lag, the bias, the road grade; the standstill detector is standstill.py's. A
-device in a car has only the past, so whatever a method uses inside an outage comes
-from before it began (`history_end_s`); `tests/test_causal.py` holds them to it.
+device in a car has only the past: online.py refits them as the drive goes, and
+whatever a method uses inside an outage comes from before it began;
+`tests/test_causal.py` holds them to it.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.bias import BiasEstimate, least_squares_bias, stationary_bias
-from gpsg_viz.method.epochs import SpreadSums, epoch_sums, means_of, shift_gps
+from gpsg_viz.method.epochs import SpreadSums, shift_by_epoch
 from gpsg_viz.method.grade import GradeEstimate, estimate_grade, grade_correction_counts
 from gpsg_viz.method.lag import (
     LAG_STEP_S,
@@ -34,46 +34,28 @@ from gpsg_viz.method.orientation import (
 )
 from gpsg_viz.units import GRAVITY_MS2
 
-if TYPE_CHECKING:
-    from gpsg_viz.config import ReplayConfig
-
 MAX_LAG_SEARCH_S = 10.0  # the longest GPS lag searched for, with history enough
 MAX_GRADE_SIGMA = 0.005  # a grade estimate is applied only when known to 0.5 % (1 sigma)
 BACKFILL_MAX_M = 600.0  # the first confident grade stands for the start if it comes this soon
 
 
 def forward_pass(
-    log: Log, vector: np.ndarray, lag_grid: bool, history_end_s: float = math.inf
-) -> tuple[np.ndarray, IntegralGrid | None, SpreadSums]:
+    log: Log, vector: np.ndarray | None
+) -> tuple[IntegralGrid | None, SpreadSums]:
     """One pass over the raw samples, block by block (a long log keeps them on disk):
-    the mean forward counts of each epoch (NaN for none), the spread of each epoch's
-    samples (the car's vibration) and, for the lag estimate, the integral of the
-    forward acceleration over the samples before `history_end_s`."""
-    n_epochs = len(log.fixes)
-    sums, counts = np.zeros(n_epochs), np.zeros(n_epochs, dtype=np.int64)
-    spread = SpreadSums(n_epochs)
-    grid = IntegralGrid(LAG_STEP_S) if lag_grid else None
+    each epoch's per-axis sums and spread (the car's vibration; the sums give the
+    epoch's mean reading, which any forward axis projects) and, where `vector` is
+    given, the running integral of the forward acceleration for the lag estimate."""
+    spread = SpreadSums(len(log.fixes))
+    grid = IntegralGrid(LAG_STEP_S) if vector is not None else None
     to_ms2 = GRAVITY_MS2 / log.counts_per_g
     for block in log.accel.blocks():
-        forward = project(block.counts, vector)
-        block_sums, block_counts = epoch_sums(forward, block.epoch, n_epochs)
-        sums += block_sums
-        counts += block_counts
         spread.add(block.counts, block.epoch)
         if grid is not None:
-            forward *= to_ms2
-            ok = np.isfinite(block.time_s) & np.isfinite(forward) & (block.time_s < history_end_s)
+            forward = project(block.counts, vector) * to_ms2
+            ok = np.isfinite(block.time_s) & np.isfinite(forward)
             grid.add(*((block.time_s, forward) if ok.all() else (block.time_s[ok], forward[ok])))
-    return means_of(sums, counts), grid, spread
-
-
-def history_end_s(config: ReplayConfig) -> float:
-    """Calibrations learn from the log before this time only: the first outage's start.
-
-    A device in a car has only the past: whatever a method uses inside an outage
-    (bias, lag, forward axis, gravity, grade) must come from before it began.
-    """
-    return min((outage.start_s for outage in config.outages), default=math.inf)
+    return grid, spread
 
 
 def lag_search_s(history_s: float) -> float:
@@ -85,27 +67,36 @@ def lag_search_s(history_s: float) -> float:
     return float(np.clip(history_s / 4.0, 1.0, MAX_LAG_SEARCH_S))
 
 
-def calibration_gps_kmh(log: Log, end_s: float) -> np.ndarray:
-    """The GPS speed of each fix as reported, NaN where invalid or from `end_s` on:
-    what the calibrations may learn from (never the withheld fixes, nor any after)."""
+def calibration_gps_kmh(log: Log, end_s: float, withheld: np.ndarray | None = None) -> np.ndarray:
+    """The GPS speed of each fix as reported, NaN where invalid, withheld or from `end_s`
+    on: what the calibrations may learn from (never the withheld fixes, nor any after)."""
     fixes = log.fixes
-    return np.where(fixes.valid & (fixes.time_s < end_s), fixes.speed_kmh, np.nan)
+    seen = fixes.valid & (fixes.time_s < end_s)
+    if withheld is not None:
+        seen &= ~withheld
+    return np.where(seen, fixes.speed_kmh, np.nan)
 
 
-def estimate_lag(log: Log, grid: IntegralGrid, end_s: float) -> LagEstimate:
-    """The GPS lag from the fixes the calibrations may see, over the lag range the history fits."""
-    history_s = min(end_s, log.duration_s)
-    return estimate_gps_lag_from_grid(
-        log.fixes.time_s, calibration_gps_kmh(log, end_s), grid, lag_search_s(history_s)
-    )
+def history_s(log: Log, end_s: float) -> float:
+    """How much of the log lies before `end_s`, s."""
+    return max(0.0, min(end_s, float(log.fixes.time_s[-1])) - float(log.fixes.time_s[0]))
 
 
 @dataclass(frozen=True)
 class LagCalibration:
     """The GPS lag, searched over what the history fits (`lag_search_s`)."""
 
-    def fit(self, log: Log, grid: IntegralGrid, end_s: float) -> LagEstimate:
-        return estimate_lag(log, grid, end_s)
+    def fit(
+        self, log: Log, grid: IntegralGrid, end_s: float, withheld: np.ndarray | None = None
+    ) -> LagEstimate:
+        """The lag from the fixes before `end_s` the methods saw, and the samples' `grid`
+        (the grid may run past `end_s`: only intervals between those fixes are read)."""
+        return estimate_gps_lag_from_grid(
+            log.fixes.time_s,
+            calibration_gps_kmh(log, end_s, withheld),
+            grid,
+            lag_search_s(history_s(log, end_s)),
+        )
 
 
 @dataclass(frozen=True)
@@ -117,7 +108,7 @@ class ForwardCalibration:
     gps_lag_s: float | None = None
 
     def fit(
-        self, log: Log, end_s: float
+        self, log: Log, end_s: float, withheld: np.ndarray | None = None
     ) -> tuple[np.ndarray, ForwardAxis | None, LagEstimate | None]:
         """(vector, the estimate or None when given, the joint lag estimate or None), from
         the log before `end_s` (gravity too: the mean reading of those samples).
@@ -133,13 +124,13 @@ class ForwardCalibration:
             sample_time_s, sample_counts = sample_time_s[before], sample_counts[before]
         args = (
             log.fixes.time_s,
-            calibration_gps_kmh(log, end_s),
+            calibration_gps_kmh(log, end_s, withheld),
             sample_time_s,
             sample_counts,
             log.counts_per_g,
         )
         if self.gps_lag_s is None:
-            search_s = lag_search_s(min(end_s, log.duration_s))
+            search_s = lag_search_s(history_s(log, end_s))
             forward, lag = estimate_forward_and_lag(*args, max_lag_s=search_s)
         else:
             forward, lag = estimate_forward_axis(*args, gps_lag_s=self.gps_lag_s), None
@@ -201,26 +192,28 @@ class GradeCalibration:
         return mode
 
     def fit(
-        self, log: Log, gps_kmh: np.ndarray, outage: np.ndarray, lag_s: float
+        self, log: Log, gps_kmh: np.ndarray, outage: np.ndarray, lags_s: np.ndarray
     ) -> GradeEstimate | None:
-        """Grade from the GPS altitude the methods may see (None: the log has no altitude)."""
+        """Grade from the GPS altitude the methods may see (None: the log has no altitude);
+        `lags_s` is the lag in force at each epoch, `gps_kmh` already shifted by it."""
         alt = log.fixes.alt_m
         if alt is None or not np.isfinite(alt).any():
             return None
-        alt_seen = np.where(outage, np.nan, shift_gps(log.fixes.time_s, alt, lag_s))
+        alt_seen = np.where(outage, np.nan, shift_by_epoch(log.fixes.time_s, alt, lags_s))
         return estimate_grade(log.fixes.time_s, np.where(outage, np.nan, gps_kmh), alt_seen)
 
     def counts(
-        self, grade: GradeEstimate, counts_per_g: float, history_end_epoch: int | None = None
+        self, grade: GradeEstimate, counts_per_g: float, history_end_epoch: int = 0
     ) -> np.ndarray:
         """Counts that gravity adds to the forward axis on the estimated grade, per epoch.
 
         Only estimates known to better than `max_sigma` are applied (a wrong grade costs
-        more than none: the integrator carries it through every outage). The epochs
-        before the first such estimate take it too when it comes within
-        `backfill_max_m` of travel: the stationary bias is measured on that slope, and
-        leaving the start uncorrected would count the slope twice once it is known.
-        Only an estimate made before `history_end_epoch` is carried back (causal).
+        more than none: the integrator carries it through every outage). For a bias
+        refitted at `history_end_epoch`, the epochs before the first such estimate
+        take it too when it came before that epoch and within `backfill_max_m` of
+        travel: the stationary bias is measured on that slope, and leaving it in would
+        count the slope twice once it is known. The methods' own counts (epoch 0) are
+        never carried back: at an epoch, a device knows only the grade so far.
         """
         confident = np.isfinite(grade.grade) & (grade.sigma <= self.max_sigma)
         values = np.where(confident, grade.grade, 0.0)
@@ -228,7 +221,7 @@ class GradeCalibration:
         if (
             first.size
             and grade.distance_m[first[0]] <= self.backfill_max_m
-            and (history_end_epoch is None or first[0] < history_end_epoch)
+            and first[0] < history_end_epoch
         ):
             values[: first[0]] = values[first[0]]
         return grade_correction_counts(values, counts_per_g)

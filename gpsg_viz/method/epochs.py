@@ -39,13 +39,15 @@ class EpochInputs:
     gps_kmh: np.ndarray
     outage: np.ndarray  # bool
     start: int  # first used epoch s
-    bias_counts: float
+    # the calibrations in force at each epoch (online.py refits them): one value for
+    # every epoch, or an array of one per epoch
+    bias_counts: float | np.ndarray
     counts_per_g: float
-    bias_sigma_counts: float = math.nan  # how well the bias is known (NaN: not estimated)
+    bias_sigma_counts: float | np.ndarray = math.nan  # how well it is known (NaN: given)
     standstill: np.ndarray | None = None  # bool per epoch: the car stands (None: not known)
     baro_height_m: np.ndarray | None = None  # barometric height per epoch, for the grade
     # how well the estimated forward axis explains the GPS speed changes (NaN: given)
-    forward_correlation: float = math.nan
+    forward_correlation: float | np.ndarray = math.nan
 
     @property
     def n(self) -> int:
@@ -122,6 +124,14 @@ class SpreadSums:
         self.sum[runs] += np.add.reduceat(counts, starts, axis=0)
         self.square[runs] += np.add.reduceat(counts * counts, starts, axis=0)
 
+    def mean_counts(self) -> np.ndarray:
+        """(n_epochs, 3) mean reading of each epoch; NaN for an epoch with no sample.
+
+        Any forward axis projects it (a projection commutes with a mean), so one pass
+        over the samples serves every refit of the axis."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.count[:, None] > 0, self.sum / self.count[:, None], np.nan)
+
     def spread_counts(self) -> np.ndarray:
         """sqrt of the summed per-axis variance in each epoch; NaN with fewer than 2 samples."""
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -158,6 +168,24 @@ def shift_gps(time_s: np.ndarray, speed_kmh: np.ndarray, lag_s: float) -> np.nda
     shifted = np.where(on_left, speed_kmh[left], np.where(on_right, speed_kmh[right], shifted))
     outside = (target < time_s[0] - 1e-9) | (target > time_s[-1] + 1e-9)
     return np.where(outside, np.nan, shifted)
+
+
+def shift_by_epoch(time_s: np.ndarray, values: np.ndarray, lags_s: np.ndarray) -> np.ndarray:
+    """`shift_gps` with the lag in force at each epoch (online calibration refits it)."""
+    lags = np.broadcast_to(np.asarray(lags_s, dtype=np.float64), time_s.shape)
+    distinct = np.unique(lags)
+    if distinct.size == 1:
+        return shift_gps(time_s, values, float(distinct[0]))
+    out = np.empty(time_s.shape, dtype=np.float64)
+    for lag in distinct.tolist():
+        at = lags == lag
+        out[at] = shift_gps(time_s, values, lag)[at]
+    return out
+
+
+def value_at(value: float | np.ndarray, k: int) -> float:
+    """A per-epoch input at epoch k: one value for every epoch, or an array of them."""
+    return float(value) if np.ndim(value) == 0 else float(value[k])
 
 
 def outage_mask(time_s: np.ndarray, outages: tuple) -> np.ndarray:

@@ -60,7 +60,7 @@ from gpsg_viz.method.base import (
     number_name,
     parse_params,
 )
-from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.epochs import EpochInputs, value_at
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 
@@ -259,10 +259,11 @@ class KalmanSpeed(SpeedMethod):
         gps_s = float(inputs.gps_seen_kmh[s]) / KMH_PER_MS
         have_gps = math.isfinite(gps_s)
         sigma_v0 = p.initial_speed_sigma_kmh if have_gps else p.initial_speed_unknown_sigma_kmh
-        x = np.array([gps_s if have_gps else 0.0, inputs.bias_counts])
+        x = np.array([gps_s if have_gps else 0.0, value_at(inputs.bias_counts, s)])
         bias_sigma = p.initial_bias_sigma_counts
-        if math.isfinite(inputs.bias_sigma_counts):
-            bias_sigma = max(bias_sigma, inputs.bias_sigma_counts)
+        start_sigma = value_at(inputs.bias_sigma_counts, s)
+        if math.isfinite(start_sigma):
+            bias_sigma = max(bias_sigma, start_sigma)
         cov = np.diag([(sigma_v0 / KMH_PER_MS) ** 2, bias_sigma**2])
         grade = BaroGrade() if self._uses_barometer(inputs) else None
         run.state = KalmanState(x, cov, grade=grade)
@@ -285,16 +286,19 @@ class KalmanSpeed(SpeedMethod):
         accel = inputs.accel_counts
         # an estimated axis that wrong (NaN: the axis is given): no input, the speed held,
         # and no stops either, as `hold` does (a stop seen, the start after it not)
-        trusted = not inputs.forward_correlation < p.min_forward_correlation
-        if not trusted:
-            accel = np.full(inputs.n, np.nan)
+        with np.errstate(invalid="ignore"):
+            untrusted = np.asarray(inputs.forward_correlation) < p.min_forward_correlation
+        if untrusted.any():
+            accel = np.where(untrusted, np.nan, accel)
         time_s = inputs.time_s
         r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
         h = np.array([1.0, 0.0])
         state = run.state
         x, cov, gated_run = state.x, state.cov, state.gated_run
         innovation = run.extras["innovation_kmh"]
-        standstill = inputs.standstill if p.zero_speed_updates and trusted else None
+        standstill = inputs.standstill if p.zero_speed_updates else None
+        if standstill is not None and untrusted.any():
+            standstill = standstill & ~untrusted
         tracker = state.grade
         height = inputs.baro_height_m
         grade_pct = run.extras.get("grade_percent")

@@ -134,16 +134,23 @@ class IntegralGrid:
     def mean_ms2(self) -> float:
         return self._total_ms2 / self.n if self.n else math.nan
 
-    def centred(self) -> np.ndarray:
-        """The integral of (a - mean a) at t0 + i * step_s, up to the first point at or
-        past the last sample (held there)."""
+    def integral(self) -> np.ndarray:
+        """The integral of a at t0 + i * step_s, up to the first point at or past the
+        last sample (there the last sample's acceleration is carried on, so a constant
+        bias stays a straight ramp). Each value depends on the samples before it alone:
+        a lag refitted at time r reads the same values whatever the log holds after r."""
         size = int(np.ceil((self.t1_s - self.t0_s) / self.step_s - 1e-9)) + 1
-        out = np.full(size, self._carry_ms)
+        grid_s = self.t0_s + np.arange(size) * self.step_s
+        last_ms2 = self._last[1] if self._last is not None else 0.0
+        out = self._carry_ms + last_ms2 * np.maximum(grid_s - self.t1_s, 0.0)
         filled = np.concatenate(self._values) if self._values else np.zeros(0)
         out[: filled.size] = filled
-        grid_s = np.minimum(self.t0_s + np.arange(size) * self.step_s, self.t1_s)
-        out -= self.mean_ms2 * (grid_s - self.t0_s)
         return out
+
+    def centred(self) -> np.ndarray:
+        """The integral of (a - mean a) on the grid (see `integral`)."""
+        out = self.integral()
+        return out - self.mean_ms2 * (np.arange(out.size) * self.step_s)
 
 
 def _correlation_curve(
@@ -306,7 +313,9 @@ def estimate_gps_lag_from_grid(
     if not np.ptp(observed) > 0:
         return unreliable("no motion in the log (GPS speed never changes between fixes)")
 
-    rho = _correlation_curve(observed, start, end, lags, first_s, step_s, grid.centred())
+    # the raw integral, not the centred one: the mean of the whole grid would bring the
+    # samples after the last fix into the result (the correlation removes means anyway)
+    rho = _correlation_curve(observed, start, end, lags, first_s, step_s, grid.integral())
 
     peak, lag_s = _peak(lags, rho)
     confidence = _confidence(rho, peak)

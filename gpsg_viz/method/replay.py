@@ -6,44 +6,26 @@ logs on a process pool and record (or only score) the results afterwards.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from gpsg_viz.config import ReplayConfig
-from gpsg_viz.errors import ConfigError
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.base import PlanContext, Trace
 from gpsg_viz.method.bias import BiasEstimate
-from gpsg_viz.method.calibrate import (
-    BiasCalibration,
-    ForwardCalibration,
-    GradeCalibration,
-    LagCalibration,
-    baro_per_epoch,
-    forward_pass,
-    history_end_s,
-)
-from gpsg_viz.method.epochs import (
-    EpochInputs,
-    outage_mask,
-    shift_gps,
-)
+from gpsg_viz.method.epochs import EpochInputs, shift_by_epoch
 from gpsg_viz.method.grade import GradeEstimate
-from gpsg_viz.method.lag import (
-    LagEstimate,
-)
+from gpsg_viz.method.lag import LagEstimate
 from gpsg_viz.method.metrics import OutageError, outage_error
-from gpsg_viz.method.orientation import (
-    ForwardAxis,
-)
+from gpsg_viz.method.orientation import ForwardAxis
 from gpsg_viz.method.position import DeadReckoning, dead_reckon, track_course_deg
 from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns
+from gpsg_viz.method.prepare import LogPass, prepare_inputs
 from gpsg_viz.method.reference import AlignedReference, ReferenceScore, score_against_reference
 from gpsg_viz.method.registry import make_method
 from gpsg_viz.method.scoring import OutageScore, score_outages
-from gpsg_viz.method.standstill import Standstill, StandstillDetector
+from gpsg_viz.method.standstill import Standstill
 
 
 @dataclass(frozen=True)
@@ -82,81 +64,7 @@ class Replay:
     grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
     reference: AlignedReference | None = None  # the reference speed on the log's epochs
     gps_reference: ReferenceScore | None = None  # GPS itself, as reported, against it
-
-
-@dataclass(frozen=True)
-class Prepared:
-    """The per-epoch inputs and how their calibration was chosen."""
-
-    inputs: EpochInputs
-    bias: BiasEstimate
-    gps_lag_s: float
-    lag: LagEstimate | None
-    forward_vector: np.ndarray  # unit vector in the sensor frame
-    forward: ForwardAxis | None  # the estimate, for `--forward auto`
-    grade: GradeEstimate | None  # road grade, when the log has altitude and it is wanted
-    standstill: Standstill | None = None
-    grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
-
-
-def check_config(log: Log, config: ReplayConfig) -> None:
-    """Raise the ConfigError a replay of `log` with `config` would, before any work."""
-    if config.start_s > log.duration_s:
-        raise ConfigError(
-            f"--start {config.start_s:g} s is past the end of the log ({log.duration_s:g} s)",
-            log.path,
-        )
-    for outage in config.outages:
-        if outage.start_s > log.duration_s:
-            raise ConfigError(
-                f"--outage starts at {outage.start_s:g} s, after the log ends "
-                f"({log.duration_s:g} s)",
-                log.path,
-            )
-
-
-def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
-    """Epoch means, lag-shifted GPS, outage mask, start epoch and bias (METHOD.md section 9).
-
-    Every calibration learns from the log before the first outage only (calibrate.py).
-    """
-    check_config(log, config)
-    time_s = log.fixes.time_s
-    outage = outage_mask(time_s, config.outages)
-    end_s = history_end_s(config)
-    vector, forward, lag = ForwardCalibration(config.forward_axis, config.gps_lag_s).fit(log, end_s)
-    accel, grid, spread = forward_pass(
-        log, vector, lag_grid=config.gps_lag_s is None and lag is None, history_end_s=end_s
-    )
-    if grid is not None:
-        lag = LagCalibration().fit(log, grid, end_s)
-    lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s)
-    gps = shift_gps(time_s, np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan), lag_s)
-    grading = GradeCalibration(config.grade)
-    grade_mode = grading.source(log)
-    grade = grading.fit(log, gps, outage, lag_s) if grade_mode == "gps" else None
-    if grade is not None:
-        end_epoch = int(np.searchsorted(time_s, end_s))
-        accel = accel - grading.counts(grade, log.counts_per_g, end_epoch)
-    start = int(np.searchsorted(time_s, config.start_s - 1e-9))
-    bias = BiasCalibration(
-        config.bias_counts, config.stationary_max_kmh, config.stationary_steady_counts
-    ).fit(accel, np.where(time_s < end_s, gps, np.nan), time_s, start, log.counts_per_g)
-    standstill = StandstillDetector().fit(spread.spread_counts(), spread.count, log.counts_per_g)
-    inputs = EpochInputs(
-        time_s,
-        accel,
-        gps,
-        outage,
-        start,
-        bias.counts,
-        log.counts_per_g,
-        bias_sigma_counts=bias.sigma_counts,
-        standstill=standstill.mask,
-        baro_height_m=baro_per_epoch(log) if grade_mode == "baro" else None,
-        forward_correlation=math.nan if forward is None else float(forward.correlation),
-    )
-    return Prepared(inputs, bias, lag_s, lag, vector, forward, grade, standstill, grade_mode)
+    calibrated_at_s: float | None = None  # when the calibration was refitted (None: prior)
 
 
 @dataclass(frozen=True)
@@ -172,16 +80,18 @@ class FixTrack:
     course_deg: np.ndarray
 
     @classmethod
-    def shifted(cls, log: Log, lag_s: float) -> FixTrack:
+    def shifted(cls, log: Log, lags_s: float | np.ndarray) -> FixTrack:
+        """The track with the lag in force at each epoch (one value: the same everywhere)."""
         fixes, t = log.fixes, log.fixes.time_s
         course = fixes.course_deg
         if not np.isfinite(course).any():  # e.g. phone exports: derive it from the track
             course = np.where(fixes.valid, track_course_deg(fixes.lat_deg, fixes.lon_deg), np.nan)
         heading = np.radians(course)  # shift the unit vector: 359 and 1 average to 0
-        east = shift_gps(t, np.sin(heading), lag_s)
-        north = shift_gps(t, np.cos(heading), lag_s)
+        east = shift_by_epoch(t, np.sin(heading), lags_s)
+        north = shift_by_epoch(t, np.cos(heading), lags_s)
         course = np.degrees(np.arctan2(east, north)) % 360.0
-        return cls(shift_gps(t, fixes.lat_deg, lag_s), shift_gps(t, fixes.lon_deg, lag_s), course)
+        lat = shift_by_epoch(t, fixes.lat_deg, lags_s)
+        return cls(lat, shift_by_epoch(t, fixes.lon_deg, lags_s), course)
 
 
 def _score(
@@ -232,12 +142,18 @@ def _score(
     )
 
 
-def replay(log: Log, config: ReplayConfig, reference: AlignedReference | None = None) -> Replay:
+def replay(
+    log: Log,
+    config: ReplayConfig,
+    reference: AlignedReference | None = None,
+    passed: LogPass | None = None,
+) -> Replay:
     """Run every configured method over the log, with and without outage prediction.
 
     `reference` (align_reference's, done once per log: a sweep replays many times)
-    scores every method, and GPS itself, against a speed the GPS did not measure."""
-    prepared = prepare_inputs(log, config)
+    scores every method, and GPS itself, against a speed the GPS did not measure;
+    `passed`, the log's one pass over its samples, when the caller has it already."""
+    prepared = prepare_inputs(log, config, passed)
     inputs, bias = prepared.inputs, prepared.bias
     warnings = [bias.warning] if bias.warning else []
     if prepared.forward is not None and not prepared.forward.reliable:
@@ -283,6 +199,7 @@ def replay(log: Log, config: ReplayConfig, reference: AlignedReference | None = 
         grade_mode=prepared.grade_mode,
         reference=reference,
         gps_reference=None if reference is None else gps_against(log, inputs, reference),
+        calibrated_at_s=prepared.calibrated_at_s,
     )
 
 

@@ -1,0 +1,209 @@
+"""From a log and a configuration to the per-epoch inputs, calibrated as a device would be.
+
+The raw samples are read once (`LogPass`); the calibrations are refitted on the
+schedule of online.py, each from the log before its time (`calibrate`), and a replay
+runs on the refit in force when its first outage began (`build_inputs`): the
+methods' state at that outage's start, and all they use inside it, come from before
+it. A sweep builds the inputs of each refit once and branches every window that
+refit serves from one pass (sweep.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gpsg_viz.config import ReplayConfig
+from gpsg_viz.errors import ConfigError
+from gpsg_viz.logs.model import Log
+from gpsg_viz.method.bias import NO_BIAS_SIGMA_COUNTS, BiasEstimate
+from gpsg_viz.method.calibrate import (
+    BiasCalibration,
+    ForwardCalibration,
+    GradeCalibration,
+    LagCalibration,
+    baro_per_epoch,
+    forward_pass,
+)
+from gpsg_viz.method.epochs import EpochInputs, outage_mask, shift_gps
+from gpsg_viz.method.grade import GradeEstimate
+from gpsg_viz.method.lag import IntegralGrid, LagEstimate
+from gpsg_viz.method.online import EPS_S, Calibration, refit_index, refresh_times_s
+from gpsg_viz.method.orientation import ForwardAxis, parse_forward
+from gpsg_viz.method.standstill import Standstill, StandstillDetector
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """The per-epoch inputs and the calibration they were built with."""
+
+    inputs: EpochInputs
+    bias: BiasEstimate
+    gps_lag_s: float
+    lag: LagEstimate | None
+    forward_vector: np.ndarray  # unit vector in the sensor frame
+    forward: ForwardAxis | None  # the estimate, for `--forward auto`
+    grade: GradeEstimate | None  # road grade, when the log has altitude and it is wanted
+    standstill: Standstill | None = None
+    grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
+    calibrated_at_s: float | None = None  # when the calibration was refitted (None: prior)
+
+
+def check_config(log: Log, config: ReplayConfig) -> None:
+    """Raise the ConfigError a replay of `log` with `config` would, before any work."""
+    if config.start_s > log.duration_s:
+        raise ConfigError(
+            f"--start {config.start_s:g} s is past the end of the log ({log.duration_s:g} s)",
+            log.path,
+        )
+    for outage in config.outages:
+        if outage.start_s > log.duration_s:
+            raise ConfigError(
+                f"--outage starts at {outage.start_s:g} s, after the log ends "
+                f"({log.duration_s:g} s)",
+                log.path,
+            )
+
+
+@dataclass(frozen=True)
+class LogPass:
+    """What one pass over the raw samples gives every refit and every replay of a log."""
+
+    mean_counts: np.ndarray  # (n, 3) mean reading per epoch: any forward axis projects it
+    grid: IntegralGrid | None  # the forward integral, for the lag (axis given, lag auto)
+    standstill: Standstill
+    refits_s: np.ndarray  # the refit times (online.py)
+
+    @classmethod
+    def of(cls, log: Log, config: ReplayConfig) -> LogPass:
+        given = parse_forward(config.forward_axis or log.forward_axis)
+        grid, spread = forward_pass(log, given if config.gps_lag_s is None else None)
+        standstill = StandstillDetector().fit(
+            spread.spread_counts(), spread.count, log.counts_per_g
+        )
+        time_s = log.fixes.time_s
+        refits_s = refresh_times_s(float(time_s[0]), float(time_s[-1]))
+        return cls(spread.mean_counts(), grid, standstill, refits_s)
+
+
+def start_epoch(log: Log, config: ReplayConfig) -> int:
+    return int(np.searchsorted(log.fixes.time_s, config.start_s - 1e-9))
+
+
+def _prior(log: Log, config: ReplayConfig) -> Calibration:
+    """What is known before any data: the given values, else the log's axis, lag 0, bias 0."""
+    start = start_epoch(log, config)
+    vector = parse_forward(config.forward_axis or log.forward_axis)
+    forward = None
+    if vector is None:
+        fallback = log.forward_axis if log.forward_axis != "auto" else "+x"
+        vector = parse_forward(fallback)
+        nan3 = np.full(3, np.nan)
+        forward = ForwardAxis(vector, nan3, 0.0, False, "no history yet", fallback)
+    lag = None
+    if config.gps_lag_s is None:
+        lag = LagEstimate(0.0, 0.0, False, "no history yet", np.zeros(1), np.zeros(1))
+    if config.bias_counts is not None:
+        bias = BiasEstimate(float(config.bias_counts), start, start - 1, how="given")
+    else:
+        warning = "no history before the first outage: bias 0 used"
+        bias = BiasEstimate(0.0, start, start - 1, warning, NO_BIAS_SIGMA_COUNTS, "none")
+    lag_s = 0.0 if config.gps_lag_s is None else float(config.gps_lag_s)
+    return Calibration(-math.inf, vector, forward, lag_s, lag, bias)
+
+
+def _reported_gps(log: Log) -> np.ndarray:
+    return np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan)
+
+
+def _grade(
+    log: Log, config: ReplayConfig, gps: np.ndarray, outage: np.ndarray, lag_s: float
+) -> tuple[str, GradeEstimate | None]:
+    grading = GradeCalibration(config.grade)
+    mode = grading.source(log)
+    return mode, grading.fit(log, gps, outage, lag_s) if mode == "gps" else None
+
+
+def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Calibration:
+    """The `index`-th refit (0: the prior), from the log before its time alone."""
+    if index == 0:
+        return _prior(log, config)
+    refit_s = float(passed.refits_s[index - 1])
+    end_s = refit_s - EPS_S
+    time_s = log.fixes.time_s
+    before = time_s >= end_s  # every fix from the refit on is unknown to it
+    vector, forward, lag = ForwardCalibration(config.forward_axis, config.gps_lag_s).fit(
+        log, end_s
+    )
+    if passed.grid is not None:
+        lag = LagCalibration().fit(log, passed.grid, end_s)
+    lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s or 0.0)
+    gps = shift_gps(time_s, _reported_gps(log), lag_s)
+    accel = passed.mean_counts @ vector
+    _, grade = _grade(log, config, gps, before, lag_s)
+    if grade is not None:
+        end_epoch = int(np.searchsorted(time_s, end_s))
+        accel = accel - GradeCalibration(config.grade).counts(grade, log.counts_per_g, end_epoch)
+    bias = BiasCalibration(
+        config.bias_counts, config.stationary_max_kmh, config.stationary_steady_counts
+    ).fit(
+        accel,
+        np.where(before, np.nan, gps),
+        time_s,
+        start_epoch(log, config),
+        log.counts_per_g,
+    )
+    return Calibration(refit_s, vector, forward, lag_s, lag, bias)
+
+
+def build_inputs(
+    log: Log, config: ReplayConfig, passed: LogPass, calibration: Calibration
+) -> Prepared:
+    """Every epoch on one calibration, with the configuration's outages withheld."""
+    time_s = log.fixes.time_s
+    outage = outage_mask(time_s, config.outages)
+    gps = shift_gps(time_s, _reported_gps(log), calibration.gps_lag_s)
+    accel = passed.mean_counts @ calibration.forward_vector
+    grade_mode, grade = _grade(log, config, gps, outage, calibration.gps_lag_s)
+    if grade is not None:
+        end_epoch = int(np.searchsorted(time_s, calibration.time_s - EPS_S))
+        accel = accel - GradeCalibration(config.grade).counts(grade, log.counts_per_g, end_epoch)
+    bias = calibration.bias
+    inputs = EpochInputs(
+        time_s,
+        accel,
+        gps,
+        outage,
+        start_epoch(log, config),
+        bias.counts,
+        log.counts_per_g,
+        bias_sigma_counts=bias.sigma_counts,
+        standstill=passed.standstill.mask,
+        baro_height_m=baro_per_epoch(log) if grade_mode == "baro" else None,
+        forward_correlation=calibration.forward_correlation,
+    )
+    at = calibration.time_s
+    return Prepared(
+        inputs,
+        bias,
+        calibration.gps_lag_s,
+        calibration.lag,
+        calibration.forward_vector,
+        calibration.forward,
+        grade,
+        passed.standstill,
+        grade_mode,
+        at if math.isfinite(at) else None,
+    )
+
+
+def prepare_inputs(log: Log, config: ReplayConfig, passed: LogPass | None = None) -> Prepared:
+    """The inputs of a replay (METHOD.md section 9): on the refit in force when the first
+    outage began (without one: the last), over the whole log."""
+    check_config(log, config)
+    passed = passed or LogPass.of(log, config)
+    first_s = min((outage.start_s for outage in config.outages), default=math.inf)
+    index = refit_index(passed.refits_s, first_s)
+    return build_inputs(log, config, passed, calibrate(log, config, passed, index))
