@@ -16,6 +16,7 @@ recorder and the reports ask the method, never its class.
 from __future__ import annotations
 
 import math
+from bisect import bisect_left, bisect_right
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar, NamedTuple
@@ -151,11 +152,29 @@ class Trace:
 
 @dataclass(frozen=True)
 class PlanContext:
-    """What a method may use to plan its outage predictions before it runs."""
+    """What a method may use to plan its outage predictions before it runs.
+
+    A sweep plans each window on one context: `window` (first, last epoch) says where
+    the outage is, and `memo` keeps what depends on the accelerations alone (they are
+    the same in every window) from one window to the next."""
 
     inputs: EpochInputs
     ls: LsTrace  # the least-squares turns on the uncorrected integration
     predictor: Any  # config.PredictorParams
+    window: tuple[int, int] | None = None
+    memo: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def turns(self) -> tuple[int, ...]:
+        """The LS turns, those inside `window` only when one is given."""
+        turns = self.ls.turns
+        if self.window is None:
+            return turns
+        return turns[bisect_left(turns, self.window[0]) : bisect_right(turns, self.window[1])]
+
+    def remember(self, key: Any, compute: Callable[[], Any]) -> Any:
+        if key not in self.memo:
+            self.memo[key] = compute()
+        return self.memo[key]
 
 
 class SpeedMethod:

@@ -106,30 +106,48 @@ def dead_reckon(
     out_lon = np.where(mask, np.nan, lon)
     error_m = np.full(time.shape, np.nan)
 
-    dt_s = np.diff(time, prepend=time[:1])
-    step_m = np.nan_to_num(speed / KMH_PER_MS * dt_s)  # NaN speed: hold
-
     for first, last in outage_intervals(mask):
         fixes = np.flatnonzero(seen[:first])
         courses = np.flatnonzero(np.isfinite(course_seen[:first]))
         if fixes.size == 0 or courses.size == 0:
             continue
         j = int(fixes[-1])
-        heading = np.radians(course_seen[courses[-1]])
-        travelled_m = np.cumsum(step_m[j + 1 : last + 1])[first - j - 1 :]
-        east = travelled_m * np.sin(heading)
-        north = travelled_m * np.cos(heading)
         span = slice(first, last + 1)
-        out_lat[span], out_lon[span] = to_lat_lon(east, north, lat[j], lon[j])
-        gps_east, gps_north = local_east_north_m(lat[span], lon[span], lat[j], lon[j])
-        error_m[span] = np.hypot(east - gps_east, north - gps_north)
-
+        out_lat[span], out_lon[span], error_m[span] = reckon_one(
+            time, speed, lat, lon, float(course_seen[courses[-1]]), j, first, last
+        )
     origins = np.flatnonzero(seen)
     if origins.size:
         east_m, north_m = local_east_north_m(out_lat, out_lon, lat[origins[0]], lon[origins[0]])
     else:
         east_m, north_m = np.full(time.shape, np.nan), np.full(time.shape, np.nan)
     return DeadReckoning(out_lat, out_lon, east_m, north_m, error_m)
+
+
+def reckon_one(
+    time_s: np.ndarray,
+    speed_kmh: np.ndarray,
+    lat_deg: np.ndarray,
+    lon_deg: np.ndarray,
+    course_deg: float,
+    j: int,
+    first: int,
+    last: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One outage first..last reckoned from fix j on `course_deg` (`dead_reckon`'s rules):
+    latitude, longitude and the error against GPS per epoch of it. Reads epochs j..last
+    only, so a sweep reckons each window at the cost of its length."""
+    dt_s = time_s[j + 1 : last + 1] - time_s[j:last]
+    step_m = np.nan_to_num(speed_kmh[j + 1 : last + 1] / KMH_PER_MS * dt_s)  # NaN speed: hold
+    heading = np.radians(course_deg)
+    travelled_m = np.cumsum(step_m)[first - j - 1 :]
+    east = travelled_m * np.sin(heading)
+    north = travelled_m * np.cos(heading)
+    lat, lon = to_lat_lon(east, north, lat_deg[j], lon_deg[j])
+    gps_east, gps_north = local_east_north_m(
+        lat_deg[first : last + 1], lon_deg[first : last + 1], lat_deg[j], lon_deg[j]
+    )
+    return lat, lon, np.hypot(east - gps_east, north - gps_north)
 
 
 def track_course_deg(

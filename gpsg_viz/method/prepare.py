@@ -49,6 +49,7 @@ class Prepared:
     standstill: Standstill | None = None
     grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
     calibrated_at_s: float | None = None  # when the calibration was refitted (None: prior)
+    grade_counts: np.ndarray | None = None  # per epoch, taken off the forward axis
 
 
 def check_config(log: Log, config: ReplayConfig) -> None:
@@ -167,9 +168,11 @@ def build_inputs(
     gps = shift_gps(time_s, _reported_gps(log), calibration.gps_lag_s)
     accel = passed.mean_counts @ calibration.forward_vector
     grade_mode, grade = _grade(log, config, gps, outage, calibration.gps_lag_s)
+    grade_counts = None
     if grade is not None:
         end_epoch = int(np.searchsorted(time_s, calibration.time_s - EPS_S))
-        accel = accel - GradeCalibration(config.grade).counts(grade, log.counts_per_g, end_epoch)
+        grade_counts = GradeCalibration(config.grade).counts(grade, log.counts_per_g, end_epoch)
+        accel = accel - grade_counts
     bias = calibration.bias
     inputs = EpochInputs(
         time_s,
@@ -196,6 +199,7 @@ def build_inputs(
         passed.standstill,
         grade_mode,
         at if math.isfinite(at) else None,
+        grade_counts,
     )
 
 

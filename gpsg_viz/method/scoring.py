@@ -38,7 +38,7 @@ class OutageScore:
     drift_at_m: dict[int, float]
 
 
-def _half_epoch_s(time_s: np.ndarray) -> float:
+def log_half_epoch_s(time_s: np.ndarray) -> float:
     """Half the median epoch interval: how far a mark may sit from the epoch that stands for it."""
     steps = np.diff(time_s)
     steps = steps[np.isfinite(steps) & (steps > 0)]
@@ -67,8 +67,12 @@ def score_single_outage(
     end_epoch: int,
     position_error_m: np.ndarray | None = None,
     marks_s: Sequence[int] = MARKS_S,
+    half_epoch_s: float | None = None,
 ) -> OutageScore:
     """Score the outage over epochs start_epoch..end_epoch (inclusive).
+
+    `half_epoch_s` is half the log's median epoch interval; give it to score a slice of
+    the log (a sweep's window) exactly as the whole log would be.
 
     For one replay per swept window: its epochs are those with start <= t <= end,
     as `epochs.outage_mask` has them (`np.flatnonzero(mask)[[0, -1]]`).
@@ -84,7 +88,8 @@ def score_single_outage(
     mask = np.zeros(time.shape, dtype=bool)
     mask[first : last + 1] = True
     speed_error = outage_error(speed, truth, mask)
-    marks = _mark_epochs(time, first, last, marks_s, _half_epoch_s(time))
+    half = log_half_epoch_s(time) if half_epoch_s is None else half_epoch_s
+    marks = _mark_epochs(time, first, last, marks_s, half)
     error_kmh = np.abs(speed - truth)
     speed_at = {t: float(error_kmh[k]) for t, k in marks.items() if np.isfinite(error_kmh[k])}
 

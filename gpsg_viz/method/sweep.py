@@ -1,22 +1,43 @@
 """Outage sweeps: withhold GPS in one window at a time and score every method on each.
 
-Each window is replayed alone, so windows may overlap (30 s outages every 10 s)
-and a method enters each outage with the state GPS gave it, as it would on the
-road. Pure and picklable, like `replay`, for batch runners.
+Each window is scored as if replayed alone, so windows may overlap (30 s outages
+every 10 s) and a method enters each outage with the state GPS gave it, as it would
+on the road. A replay with one outage runs on the refit in force when it began
+(prepare.py), and up to that start it is the same as a replay with none: so the
+windows one refit serves are branched from one pass (`Branches`), each from a copy
+of every method's state at its start, and stepped through its own epochs only. The
+cost is one pass per refit up to its last window, plus the windows' epochs, where a
+replay per window cost the whole log each time. Pure and picklable, like `replay`.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from gpsg_viz.config import Outage, ReplayConfig
 from gpsg_viz.logs.model import Log
+from gpsg_viz.method.base import PlanContext, Run
+from gpsg_viz.method.epochs import outage_mask
+from gpsg_viz.method.online import refit_index
+from gpsg_viz.method.position import reckon_one
+from gpsg_viz.method.predict import ls_turns
+from gpsg_viz.method.prepare import LogPass, Prepared, build_inputs, calibrate, check_config
 from gpsg_viz.method.reference import AlignedReference
-from gpsg_viz.method.replay import replay
-from gpsg_viz.method.scoring import OutageScore, ScoreSummary, summarise, sweep_outages
+from gpsg_viz.method.registry import make_method
+from gpsg_viz.method.replay import FixTrack, replay
+from gpsg_viz.method.scoring import (
+    OutageScore,
+    ScoreSummary,
+    log_half_epoch_s,
+    score_single_outage,
+    summarise,
+    sweep_outages,
+)
 
 
 @dataclass(frozen=True)
@@ -73,23 +94,217 @@ def sweep(
     windows: list[tuple[float, float]],
     reference: AlignedReference | None = None,
 ) -> SweepResult:
-    """Replay once per window (the config's own outages are replaced) and collect the scores."""
-    scores: dict[str, list[OutageScore]] = {}
-    bare: dict[str, list[OutageScore]] = {}
-    against: dict[str, list[OutageScore]] = {}
-    for start_s, end_s in windows:
-        one = dataclasses.replace(config, outages=(Outage(start_s, end_s),))
-        result = replay(log, one, reference)
-        for name, method in result.methods.items():
-            scores.setdefault(name, []).extend(method.scores)
-            bare.setdefault(name, []).extend(method.scores_no_prediction)
-            against.setdefault(name, []).extend(method.reference_scores)
+    """Every method scored in every window (the config's own outages are replaced), in one
+    pass per refit: each window's scores equal those of `replay` with that one outage."""
+    check_config(log, config)
+    passed = LogPass.of(log, config)
+    base = dataclasses.replace(config, outages=())
+    time_s = log.fixes.time_s
+    groups: dict[int, list[tuple[int, int, int]]] = {}  # refit -> (window, first, last epoch)
+    for i, (start_s, end_s) in enumerate(windows):
+        epochs = np.flatnonzero(outage_mask(time_s, (Outage(start_s, end_s),)))
+        if epochs.size:
+            first, last = int(epochs[0]), int(epochs[-1])
+            groups.setdefault(refit_index(passed.refits_s, start_s), []).append((i, first, last))
+    names = [spec.name for spec in config.all_methods]
+    found: dict[int, dict[str, tuple[OutageScore, OutageScore, OutageScore | None]]] = {}
+    for index, group in sorted(groups.items()):
+        calibration = calibrate(log, config, passed, index)
+        prepared = build_inputs(log, base, passed, calibration)
+        branches = Branches(log, config, prepared, reference)
+        for i, first, last in sorted(group, key=lambda w: w[1]):
+            found[i] = branches.window(first, last, windows[i], passed)
+    order = sorted(found)
     return SweepResult(
         windows=tuple(windows),
         methods={
             name: MethodSweep(
-                tuple(scores[name]), tuple(bare.get(name, ())), tuple(against.get(name, ()))
+                tuple(found[i][name][0] for i in order),
+                tuple(found[i][name][1] for i in order),
+                tuple(found[i][name][2] for i in order if found[i][name][2] is not None),
             )
-            for name in scores
+            for name in names
         },
     )
+
+
+class Branches:
+    """One pass of every method over inputs without an outage, branched at each window.
+
+    At a window's start each method's `Run` is copied (its state; the per-epoch lists
+    are shared scratch copies, brought level with the pass up to the window's start)
+    and stepped through the window with GPS withheld there, as a replay with that one
+    outage would. Windows come in time order.
+    """
+
+    def __init__(
+        self,
+        log: Log,
+        config: ReplayConfig,
+        prepared: Prepared,
+        reference: AlignedReference | None,
+    ):
+        self.log, self.config = log, config
+        self.grade_counts = prepared.grade_counts
+        self.inputs = inputs = prepared.inputs
+        self.reference = reference
+        self.track = FixTrack.shifted(log, prepared.gps_lag_s)
+        self.half_epoch_s = log_half_epoch_s(inputs.time_s)
+        self.specs = config.all_methods
+        self.methods = [make_method(spec) for spec in self.specs]
+        self.runs = [method.start(inputs) for method in self.methods]
+        # the inputs each window sees: GPS withheld in it, everything else shared
+        self.window_inputs = withheld = dataclasses.replace(inputs, outage=inputs.outage.copy())
+        seen = inputs.gps_seen_kmh
+        lists = inputs.lists
+        withheld.__dict__["gps_seen_kmh"] = seen.copy()
+        withheld.__dict__["lists"] = lists._replace(gps_seen_kmh=list(lists.gps_seen_kmh))
+        withheld.__dict__["speed_step_kmh"] = inputs.speed_step_kmh
+        sensor = self.methods[0].run(inputs)  # it never reads GPS: the same in every window
+        sensor_for_ls = np.where(np.arange(inputs.n) >= inputs.start, sensor.speed_kmh, np.nan)
+        self.ls = ls_turns(inputs.time_s, sensor_for_ls, inputs.start, config.predictor)
+        self.memo: dict = {}
+        self.scratch = [_scratch(run) for run in self.runs]
+        self.level = 0  # the scratch lists equal the pass's below this epoch
+        finite = np.isfinite(self.track.lat_deg) & np.isfinite(self.track.lon_deg)
+        self.last_fix = _last_true(finite)
+        self.last_course = _last_true(np.isfinite(self.track.course_deg))
+
+    def window(
+        self, first: int, last: int, times_s: tuple[float, float], passed: LogPass
+    ) -> dict[str, tuple]:
+        """Every method's scores in the window first..last (epochs), from the pass's state.
+
+        Where the grade from GPS altitude changes inside the window, a replay with the
+        window as its outage holds it from the window's start (the altitude is withheld
+        too), and so differs from the pass in the accelerations, the LS turns and the AD
+        rule: that window is replayed alone."""
+        counts = self.grade_counts
+        if counts is not None and np.any(counts[first : last + 1] != counts[first - 1]):
+            return self._alone(times_s, passed)
+        inputs, withheld = self.inputs, self.window_inputs
+        for method, run in zip(self.methods, self.runs, strict=True):
+            method.advance(run, inputs, {}, first)
+        for run, scratch in zip(self.runs, self.scratch, strict=True):
+            _level(scratch, run, self.level, first)
+        self.level = first
+        span = slice(first, last + 1)
+        withheld.outage[span] = True
+        withheld.gps_seen_kmh[span] = np.nan
+        withheld.lists.gps_seen_kmh[span] = [math.nan] * (last + 1 - first)
+        context = PlanContext(withheld, self.ls, self.config.predictor, (first, last), self.memo)
+        try:
+            out = {}
+            for spec, method, run, scratch in zip(
+                self.specs, self.methods, self.runs, self.scratch, strict=True
+            ):
+                plan = method.plan(context) if self.config.predict else {}
+                bare = self._branch(method, run, scratch, {}, first, last)
+                predicted = self._branch(method, run, scratch, plan, first, last) if plan else bare
+                out[spec.name] = (
+                    self._score(predicted, first, last),
+                    self._score(bare, first, last),
+                    self._against(predicted, first, last),
+                )
+            return out
+        finally:
+            withheld.outage[span] = False
+            withheld.gps_seen_kmh[span] = inputs.gps_seen_kmh[span]
+            withheld.lists.gps_seen_kmh[span] = inputs.lists.gps_seen_kmh[span]
+
+    def _alone(self, times_s: tuple[float, float], passed: LogPass) -> dict[str, tuple]:
+        one = dataclasses.replace(self.config, outages=(Outage(*times_s),))
+        result = replay(self.log, one, self.reference, passed)
+        return {
+            name: (
+                method.scores[0],
+                method.scores_no_prediction[0],
+                method.reference_scores[0] if self.reference is not None else None,
+            )
+            for name, method in result.methods.items()
+        }
+
+    def _branch(
+        self, method, run: Run, scratch: Run, plan, first: int, last: int
+    ) -> tuple[int, np.ndarray]:
+        """The method's speed over lo..last, stepped from the pass's state at first - 1;
+        lo is the last fix before the window, where the dead reckoning starts."""
+        branch = Run(
+            first - 1,
+            copy.deepcopy(run.state),
+            scratch.speed_kmh,
+            scratch.before_kmh,
+            [],
+            scratch.extras,
+        )
+        method.advance(branch, self.window_inputs, plan, last + 1)
+        lo = min(first, max(0, int(self.last_fix[first - 1])))
+        return lo, np.array(branch.speed_kmh[lo : last + 1], dtype=np.float64)
+
+    def _score(self, branch: tuple[int, np.ndarray], first: int, last: int) -> OutageScore:
+        lo, speed = branch
+        inputs, track = self.inputs, self.track
+        error_m = None
+        j = int(self.last_fix[first - 1])
+        c = int(self.last_course[first - 1])
+        if j >= 0 and c >= 0:
+            near = slice(lo, last + 1)  # j = lo: reckon_one reads j..last alone
+            error_m = reckon_one(
+                inputs.time_s[near],
+                speed,
+                track.lat_deg[near],
+                track.lon_deg[near],
+                float(track.course_deg[c]),
+                j - lo,
+                first - lo,
+                last - lo,
+            )[2]
+        return self._slice_score(speed[first - lo :], inputs.gps_kmh, first, last, error_m)
+
+    def _against(
+        self, branch: tuple[int, np.ndarray], first: int, last: int
+    ) -> OutageScore | None:
+        if self.reference is None:
+            return None
+        lo, speed = branch
+        return self._slice_score(speed[first - lo :], self.reference.speed_kmh, first, last, None)
+
+    def _slice_score(self, speed, truth, first: int, last: int, error_m) -> OutageScore:
+        """`score_single_outage` on the window's epochs alone, numbered as in the log."""
+        span = slice(first, last + 1)
+        score = score_single_outage(
+            self.inputs.time_s[span],
+            speed,
+            truth[span],
+            0,
+            last - first,
+            error_m,
+            half_epoch_s=self.half_epoch_s,
+        )
+        return dataclasses.replace(score, start_epoch=first, end_epoch=last)
+
+
+def _scratch(run: Run) -> Run:
+    """Lists a window may write over, copies of the run's."""
+    return Run(
+        run.epoch,
+        None,
+        list(run.speed_kmh),
+        list(run.before_kmh),
+        [],
+        {key: list(values) for key, values in run.extras.items()},
+    )
+
+
+def _level(scratch: Run, run: Run, lo: int, hi: int) -> None:
+    """Make the scratch lists equal the pass's over lo..hi - 1 (windows wrote there)."""
+    scratch.speed_kmh[lo:hi] = run.speed_kmh[lo:hi]
+    scratch.before_kmh[lo:hi] = run.before_kmh[lo:hi]
+    for key, values in run.extras.items():
+        scratch.extras[key][lo:hi] = values[lo:hi]
+
+
+def _last_true(mask: np.ndarray) -> np.ndarray:
+    """Per index, the last index at or before it where `mask` holds (-1: none)."""
+    index = np.where(mask, np.arange(mask.size), -1)
+    return np.maximum.accumulate(index) if index.size else index

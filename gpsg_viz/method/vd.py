@@ -141,8 +141,8 @@ class VelocityDifference(SpeedMethod):
             inputs.gps_seen_kmh,
             inputs.outage,
             inputs.start,
-            context.ls.turns,
-            self.ad_fires(inputs),
+            context.turns(),
+            context.remember(("ad_fires", self.spec), lambda: self.ad_fires(inputs)),
             context.predictor,
         )
 
