@@ -42,3 +42,16 @@ def rerun_cli() -> list[str]:
     if exe is None:
         pytest.skip("the rerun command-line tool is not installed")
     return [exe]
+
+
+SWEEP = ("--outage-every", "10", "--outage-length", "30")  # 8 windows on the sample, overlapping
+
+
+@pytest.fixture(scope="session")
+def sweep_replay(tmp_path_factory) -> dict:
+    """The sample with an outage sweep and nothing withheld in the recording's own replay."""
+    folder = tmp_path_factory.mktemp("sweep")
+    rrd, metrics = folder / "sweep.rrd", folder / "metrics.json"
+    result = run_cli("replay", SAMPLE, *SWEEP, "--save", rrd, "--metrics-json", metrics, "-q")
+    assert result.exit_code == 0, result.output
+    return {"rrd": rrd, "metrics": json.loads(metrics.read_text())}

@@ -52,8 +52,13 @@ def texts(path: Path, entity: str, component: str, static: bool = False) -> list
 
 def property_values(path: Path, name: str = "tool") -> dict[str, str]:
     """The recording properties logged under /__properties/<name>."""
-    result: dict[str, str] = {}
-    for batch in _batches(path, f"/__properties/{name}", None, static=True):
+    return static_values(path, f"/__properties/{name}")
+
+
+def static_values(path: Path, entity: str) -> dict:
+    """The static values of an entity (its AnyValues and archetypes' components), by name."""
+    result: dict = {}
+    for batch in _batches(path, entity, None, static=True):
         for field in batch.schema.names:
             if field.startswith("rerun."):
                 continue

@@ -7,6 +7,7 @@ import ast
 import re
 from pathlib import Path
 
+import pytest
 import rrd
 from conftest import ROOT
 
@@ -32,6 +33,7 @@ def matches(path: str, template: str) -> bool:
     pattern = pattern.replace(re.escape("<marker>"), r"[^/]+").replace(
         re.escape("<series>"), r"[^/]+"
     )
+    pattern = pattern.replace(re.escape("<window>"), r"[^/]+")
     return re.fullmatch(pattern, path) is not None
 
 
@@ -42,8 +44,9 @@ def test_the_readme_table_names_every_declared_path_and_no_other():
         assert any(matches(path, t) for t in paths.DOCUMENTED), path
 
 
-def test_every_path_of_a_recording_is_declared(sample_replay):
-    for entity in rrd.entities(sample_replay["rrd"]):
+@pytest.mark.parametrize("recording", ["sample_replay", "sweep_replay"])
+def test_every_path_of_a_recording_is_declared(recording, request):
+    for entity in rrd.entities(request.getfixturevalue(recording)["rrd"]):
         if entity.startswith("/__properties"):
             continue
         assert any(matches(entity, t) for t in paths.DOCUMENTED), entity

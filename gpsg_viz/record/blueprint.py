@@ -15,6 +15,13 @@ from gpsg_viz.record.layout import ViewPlan
 
 # the legend's corner: the time axes run past the log's end, leaving the right strip empty
 LEGEND = rrb.PlotLegend(corner="RightTop")
+OUTAGE_SHARE = 1.2  # the GPS-withheld plot's height beside the speed plot's 9
+SWEEP_SHARE = 2.6  # the same with a sweep's windows in it, one above the other
+
+
+def outage_share(plan: ViewPlan) -> float:
+    """The GPS-withheld plot's row share: room for the sweep's windows, if any."""
+    return SWEEP_SHARE if plan.sweep_windows else OUTAGE_SHARE
 
 
 def time_axis(end_s: float) -> rrb.TimeAxis:
@@ -30,6 +37,23 @@ def time_axis(end_s: float) -> rrb.TimeAxis:
 
 def _plot(name: str, axis: rrb.TimeAxis, **where) -> rrb.TimeSeriesView:
     return rrb.TimeSeriesView(name=name, axis_x=axis, plot_legend=LEGEND, **where)
+
+
+def outage_title(plan: ViewPlan) -> str:
+    """The GPS-withheld plot's title; with a sweep, how to read its windows."""
+    if not plan.sweep_windows:
+        return "GPS withheld"
+    title = f"GPS withheld; sweep windows 1-{plan.sweep_windows} from the bottom"
+    if plan.sweep_recorded is not None:
+        title += f", window {plan.sweep_recorded} recorded (red)"
+    return title
+
+
+def outage_axis(plan: ViewPlan) -> rrb.ScalarAxis | None:
+    """With a sweep, every window's height (its number) in view, and a little room."""
+    if not plan.sweep_windows:
+        return None
+    return rrb.ScalarAxis(range=(-0.5, plan.sweep_windows + 0.5))
 
 
 def _side_tabs(plan: ViewPlan) -> rrb.Tabs:
@@ -107,12 +131,13 @@ def replay_blueprint(plan: ViewPlan) -> rrb.Blueprint:
                 ),
                 _plot("Least-squares turn detector", axis, origin=f"/{paths.LS}"),
                 rrb.TimeSeriesView(
-                    name="GPS withheld",
+                    name=outage_title(plan),
                     origin=f"/{paths.OUTAGE}",
                     axis_x=axis,
+                    axis_y=outage_axis(plan),
                     plot_legend=rrb.PlotLegend(visible=False),
                 ),
-                row_shares=[9, 4, 4, 1.2],
+                row_shares=[9, 4, 4, outage_share(plan)],
             ),
             rrb.Vertical(
                 rrb.Tabs(

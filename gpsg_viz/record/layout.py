@@ -50,6 +50,8 @@ class ViewPlan:
     standstill: bool = False
     lag_chart: bool = False
     position_error: bool = False
+    sweep_windows: int = 0  # an outage sweep's windows, drawn on the GPS-withheld plot
+    sweep_recorded: int | None = None  # the one of them the replay withheld GPS in (from 1)
 
 
 def legend_share(labels: list[str], plot_px: float = PLOT_WIDTH_PX) -> float:
@@ -163,11 +165,14 @@ def plan_views(
     labels: list[str],
     side_labels: list[str],
     series_methods: list[str],
+    sweep_windows: int = 0,
+    sweep_recorded: int | None = None,
 ) -> ViewPlan:
     """The blueprint's plan for this replay: only tabs that something feeds.
 
     `labels`: the legend labels of the left column's plots (speed, acceleration, LS);
-    `side_labels`: those of the right column's.
+    `side_labels`: those of the right column's; `sweep_windows`: how many windows an
+    outage sweep has, `sweep_recorded`: the one of them the replay withheld GPS in.
     """
     duration = float(replay.inputs.time_s[-1]) if replay.inputs.n else 0.0
     methods = [r.trace.speed_kmh for r in replay.methods.values()]
@@ -185,4 +190,6 @@ def plan_views(
         standstill=standstill is not None and bool(np.isfinite(standstill.spread_counts).any()),
         lag_chart=replay.lag is not None,
         position_error=any(r.position is not None for r in replay.methods.values()),
+        sweep_windows=sweep_windows,
+        sweep_recorded=sweep_recorded,
     )

@@ -3,7 +3,8 @@ tests use these names, and a test keeps the README's table of views true to them
 
 The paths are an interface (users' scripts and viewer layouts name them): rename
 none. `<method>` stands for a method's name (`vd9`, `kf`), `<marker>` for one of its
-markers (`corrections`, `predicted`, `gated`) and `<series>` for an internal series.
+markers (`corrections`, `predicted`, `gated`), `<series>` for an internal series and
+`<window>` for an outage sweep's window, numbered from 1 (as `--sweep-window` takes it).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ SPEED_GPS_WITHHELD = "speed/gps_withheld"
 SPEED_GPS_REPORTED = "speed/gps_reported"
 SPEED_REFERENCE = "speed/reference"
 OUTAGE = "outage"
+OUTAGE_SWEEP = "outage/sweep"
 ACCEL = "accel"
 ACCEL_RAW = "accel/raw"
 ACCEL_FORWARD = "accel/forward"
@@ -70,6 +72,11 @@ def series(method: str, entity: str) -> str:
     return f"{method}/{entity}"
 
 
+def sweep_window(number: int | str) -> str:
+    """One window of an outage sweep, numbered from 1 (`/outage/sweep/2`)."""
+    return f"{OUTAGE_SWEEP}/{number}"
+
+
 def dead_reckoning(method: str) -> str:
     return f"{MAP_DEAD_RECKONING}/{method}"
 
@@ -105,6 +112,7 @@ DOCUMENTED = (
     f"/{LS_THRESHOLD}",
     f"/{LS_PREDICTED}",
     f"/{OUTAGE}",
+    "/" + sweep_window("<window>"),
     f"/{MAP_GPS}",
     f"/{MAP_GPS_TRACK}",
     "/" + dead_reckoning("<method>"),

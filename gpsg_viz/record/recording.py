@@ -27,6 +27,7 @@ from gpsg_viz.record.blueprint import replay_blueprint
 from gpsg_viz.record.decisions import record_ls_turns
 from gpsg_viz.record.header import RunInfo, header_markdown, properties
 from gpsg_viz.record.layout import ViewPlan, plan_views
+from gpsg_viz.record.sweep import record_sweep
 from gpsg_viz.record.track import outage_ends, record_track
 from gpsg_viz.record.writer import Writer as _Writer
 from gpsg_viz.record.writer import rows_of as _rows_of
@@ -351,7 +352,7 @@ def record_documents(w: _Writer, log: Log, replay: Replay, swept: SweepResult | 
     )
 
 
-def view_plan(log: Log, replay: Replay) -> ViewPlan:
+def view_plan(log: Log, replay: Replay, swept: SweepResult | None = None) -> ViewPlan:
     """The blueprint's plan: the legends' labels (for their room) and what feeds each tab."""
     methods = methods_of(replay)
     labels = [m.legend_label for m in methods]
@@ -366,6 +367,7 @@ def view_plan(log: Log, replay: Replay) -> ViewPlan:
         labels,
         side,
         [m.name for m in methods if m.series],
+        0 if swept is None else len(swept.windows),
     )
 
 
@@ -440,11 +442,15 @@ class Recording:
         record_documents(writer, self.log, replay, swept)
         record_track(writer, self.log, replay)
         record_ls_turns(writer, replay)
+        if swept is not None:
+            record_sweep(writer, swept.windows)
         header = header_markdown(self.run, self.log, replay)
         self.rec.log(paths.HEADER, rr.TextDocument(header, media_type="text/markdown"), static=True)
         self.rec.send_property("run", rr.AnyValues(**properties(self.run, replay)))
         self.rec.send_blueprint(
-            replay_blueprint(view_plan(self.log, replay)), make_active=self.live, make_default=True
+            replay_blueprint(view_plan(self.log, replay, swept)),
+            make_active=self.live,
+            make_default=True,
         )
         self.complete = True
 

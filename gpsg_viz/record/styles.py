@@ -10,6 +10,7 @@ GPS: Rgb = (235, 235, 235)
 GPS_REPORTED: Rgb = (110, 110, 150)
 GPS_WITHHELD: Rgb = (130, 130, 130)
 OUTAGE: Rgb = (200, 60, 60)
+SWEEP_WINDOW: Rgb = (150, 150, 200)  # an outage sweep's window; the recorded one is OUTAGE's
 REFERENCE: Rgb = (120, 230, 255)
 AXES: tuple[Rgb, Rgb, Rgb] = ((230, 80, 80), (90, 190, 90), (90, 140, 240))
 FORWARD: Rgb = (250, 200, 60)
