@@ -26,6 +26,7 @@ __all__ = [  # the method layer's names a configuration is made of, re-exported 
     "Outage",
     "PredictorParams",
     "ReplayConfig",
+    "format_outage",
     "parse_method",
     "parse_outage",
 ]
@@ -57,6 +58,19 @@ def parse_outage(text: str) -> Outage:
     if start < 0 or (end is not None and end <= start):
         raise ValueError(f"outage {text!r}: need 0 <= START < END")
     return Outage(start, end)
+
+
+def _seconds(value: float) -> str:
+    """Seconds to the microsecond, no trailing zeros: `74`, `57.000001`."""
+    return f"{value:.6f}".rstrip("0").rstrip(".")
+
+
+def format_outage(outage: Outage) -> str:
+    """The `--outage` argument that gives this window back (`parse_outage`'s inverse, to the
+    microsecond): `74`, `47:57.000001`."""
+    if outage.end_s is None:
+        return _seconds(outage.start_s)
+    return f"{_seconds(outage.start_s)}:{_seconds(outage.end_s)}"
 
 
 @dataclass(frozen=True)

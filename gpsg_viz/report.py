@@ -183,9 +183,18 @@ def lag_json(replay: Replay) -> dict:
 
 
 def metrics_document(
-    replay: Replay, input_path: str, sha256: str, log_format: str, swept: SweepResult | None = None
+    replay: Replay,
+    input_path: str,
+    sha256: str,
+    log_format: str,
+    swept: SweepResult | None = None,
+    recorded_window: int | None = None,
 ) -> dict:
-    """The `--metrics-json` document (keys are an interface: scripts read them)."""
+    """The `--metrics-json` document (keys are an interface: scripts read them).
+
+    `recorded_window`: the sweep's window (from 1) the replay withheld GPS in
+    (`--sweep-window`), as `sweep.recorded_window`.
+    """
     document = {
         "tool": {"name": "gpsg-viz", "version": __version__},
         "input": {"path": input_path, "sha256": sha256, "format": log_format},
@@ -215,6 +224,8 @@ def metrics_document(
     }
     if swept is not None:
         document["sweep"] = sweep_json(swept)
+        if recorded_window is not None:
+            document["sweep"]["recorded_window"] = recorded_window
     return document
 
 
@@ -261,14 +272,19 @@ def transposed(header: list[str], rows: list[list[str]]) -> tuple[list[str], lis
     return [c[0] for c in columns], [[c[i] for c in columns] for i in range(1, len(header))]
 
 
-def markdown_table(replay: Replay, swept: SweepResult | None = None) -> str:
-    """The /metrics document: the summary table, errors in km/h against the withheld GPS."""
+def markdown_table(
+    replay: Replay, swept: SweepResult | None = None, recorded_window: int | None = None
+) -> str:
+    """The /metrics document: the summary table, errors in km/h against the withheld GPS;
+    with a sweep its summary and each window's errors (`recorded_window`: the one the
+    replay above withheld GPS in)."""
     tables = [markdown(*transposed(*summary_rows(replay)))]
     if swept is not None:
         tables.append(
             f"**Outage sweep**: {len(swept.windows)} windows, each replayed alone; "
             "speed errors in km/h, drift in m\n\n" + markdown(*transposed(*sweep_rows(swept)))
         )
+        tables.append(window_table(swept, recorded_window))
     notes = [f"{calibration_summary(replay)}, start epoch {replay.inputs.start}"]
     if replay.inputs.outage.any() or swept is not None:
         notes.append("errors in km/h against the withheld GPS speed, over the outage epochs")
@@ -375,6 +391,38 @@ def sweep_rows(result: SweepResult) -> tuple[list[str], list[list[str]]]:
             ]
         )
     return header, rows
+
+
+WINDOW_ROWS = 200  # the most windows /metrics lists one by one (all are in the JSON)
+
+
+def window_rows(
+    result: SweepResult, recorded: int | None = None
+) -> tuple[list[str], list[list[str]]]:
+    """One row per swept window, numbered from 1 (as `--sweep-window` takes them): its
+    times and each method's error at the outage's end, km/h."""
+    names = list(result.methods)
+    header = ["window", "s", *names]
+    rows = []
+    for number, (start_s, end_s) in enumerate(result.windows, start=1):
+        # each method's scores, one a window in the windows' order (one outage a replay)
+        ends = [result.methods[name].scores[number - 1].end_abs_kmh for name in names]
+        cells = [f"{end:.2f}" if math.isfinite(end) else "-" for end in ends]
+        label = f"**{number}** (recorded)" if number == recorded else str(number)
+        rows.append([label, f"{start_s:.1f}-{end_s:.1f}", *cells])
+    return header, rows
+
+
+def window_table(result: SweepResult, recorded: int | None = None) -> str:
+    """The sweep's windows one by one, for `--sweep-window N` to record a bad one."""
+    header, rows = window_rows(result, recorded)
+    intro = (
+        "**Each window**: the error at its end, km/h; `--sweep-window N` records window N "
+        "with GPS withheld"
+    )
+    if len(rows) > WINDOW_ROWS:
+        intro += f" (the first {WINDOW_ROWS} of {len(rows)}; all in --metrics-json)"
+    return intro + "\n\n" + markdown(header, rows[:WINDOW_ROWS])
 
 
 def markdown(header: list[str], rows: list[list[str]]) -> str:

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import json
+import re
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import rrd
-from conftest import SAMPLE
+from conftest import SAMPLE, SWEEP, run_cli
 
 from gpsg_viz.config import ReplayConfig
 from gpsg_viz.logs import read_log
@@ -67,3 +72,125 @@ def test_the_outage_plot_makes_room_for_the_windows(sweep_replay, log):
     bare = view_plan(log, result)
     assert outage_share(bare) == OUTAGE_SHARE and outage_title(bare) == "GPS withheld"
     assert outage_axis(bare) is None
+
+
+@pytest.fixture(scope="module")
+def window_2(tmp_path_factory) -> dict:
+    """The same sweep with its window 2 recorded as the outage."""
+    folder = tmp_path_factory.mktemp("window2")
+    out, metrics = folder / "w2.rrd", folder / "w2.json"
+    result = run_cli(
+        "replay", SAMPLE, *SWEEP, "--sweep-window", "2", "--save", out, "--metrics-json", metrics
+    )
+    assert result.exit_code == 0, result.output
+    return {"rrd": out, "metrics": json.loads(metrics.read_text()), "output": result}
+
+
+def test_sweep_window_records_exactly_that_window_as_the_outage(window_2, log, windows):
+    path = window_2["rrd"]
+    start_s, end_s = windows[1]  # window 2: 27-57 s
+    t = log.fixes.time_s
+    epochs, flag = rrd.scalars(path, "/outage")
+    np.testing.assert_array_equal(flag, ((t >= start_s) & (t <= end_s)).astype(float))
+    assert t[epochs[flag == 1]][[0, -1]] == pytest.approx([27.0, 57.0])
+    withheld, _ = rrd.scalars(path, "/speed/gps_withheld")
+    assert t[withheld].min() == pytest.approx(27.0) and t[withheld].max() <= end_s
+    # every window is still drawn; only window 2 says it was recorded
+    for number in range(1, len(windows) + 1):
+        static = rrd.static_values(path, f"/outage/sweep/{number}")
+        assert static["recorded"] is (number == 2)
+    assert rrd.static_values(path, "/outage/sweep/2")["SeriesLines:names"] == (
+        "window 2: 27-57 s (recorded)"
+    )
+    config = json.loads(rrd.property_values(path, "tool")["config"])
+    assert config["outages"] == [{"start_s": start_s, "end_s": end_s}]
+    assert "with GPS withheld: window 2 of 8 (the same as --outage 27:57.000001)" in (
+        window_2["output"].stdout
+    )
+
+
+def test_the_recorded_window_scores_as_that_outage_given_by_hand(window_2, tmp_path):
+    """Its scores are `replay --outage START:END`'s for the window, and the sweep's own for it;
+    the sweep is still scored whole."""
+    metrics = window_2["metrics"]
+    outage = rrd.property_values(window_2["rrd"], "run")["sweep_window_outage"]
+    assert outage == "27:57.000001"
+    by_hand = tmp_path / "by_hand.json"
+    done = run_cli("replay", SAMPLE, "--outage", outage, "--metrics-json", by_hand, "-q")
+    assert done.exit_code == 0, done.output
+    alone = json.loads(by_hand.read_text())
+    assert metrics["methods"] == alone["methods"]
+    assert (metrics["bias"], metrics["gps_lag"]) == (alone["bias"], alone["gps_lag"])
+    sweep = metrics["sweep"]
+    assert sweep["recorded_window"] == 2 and len(sweep["windows_s"]) == 8
+    for name, method in metrics["methods"].items():
+        assert method["outages"] == [sweep["methods"][name]["outages"][1]]
+        assert len(sweep["methods"][name]["outages"]) == 8
+
+
+def test_the_recorded_window_is_in_the_header_properties_and_layout(window_2, log):
+    path = window_2["rrd"]
+    run = rrd.property_values(path, "run")
+    assert run["sweep_window"] == 2 and run["sweep_windows"] == 8
+    assert (run["sweep_every_s"], run["sweep_length_s"]) == (10.0, 30.0)
+    header = rrd.texts(path, "/header", "TextDocument:text", static=True)[0]
+    assert "| GPS withheld | 27-57 s (sweep window 2) |" in header
+    assert "recorded: window 2 (the same as --outage 27:57.000001)" in header
+    table = rrd.texts(path, "/metrics", "TextDocument:text", static=True)[0]
+    rows = [line for line in table.splitlines() if line.startswith("| **2** (recorded) |")]
+    assert rows == ["| **2** (recorded) | 27.0-57.0 | " + rows[0].split(" | 27.0-57.0 | ")[1]]
+    assert "| 8 | 87.0-117.0 |" in table
+
+
+def test_the_outage_plot_names_the_recorded_window(log):
+    from gpsg_viz.method.replay import replay
+    from gpsg_viz.method.sweep import SweepResult
+    from gpsg_viz.record.blueprint import outage_title
+    from gpsg_viz.record.recording import view_plan
+
+    swept = SweepResult(windows=((17.0, 47.0), (27.0, 57.0)), methods={})
+    plan = view_plan(log, replay(log, ReplayConfig()), swept, 2)
+    assert outage_title(plan) == (
+        "GPS withheld; sweep windows 1-2 from the bottom, window 2 recorded (red)"
+    )
+
+
+def _flat(text: str) -> str:
+    return " ".join(re.sub("[│╭╮╰╯─]", " ", text).split())  # rich boxes wrap lines
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        ((*SWEEP, "--sweep-window", "0"), "windows are counted from 1, got 0"),
+        ((*SWEEP, "--sweep-window", "-3"), "windows are counted from 1, got -3"),
+        ((*SWEEP, "--sweep-window", "9"), "this log has 8 sweep windows, not 9"),
+        (("--sweep-window", "2"), "needs --outage-every and --outage-length"),
+        ((*SWEEP, "--sweep-window", "2", "--outage", "74"), "give it or --outage, not both"),
+        ((*SWEEP, "--sweep-window", "two"), "'two' is not a valid int."),
+    ],
+)
+def test_a_bad_sweep_window_is_one_usage_error(args, message, tmp_path):
+    out = tmp_path / "out.rrd"
+    result = run_cli("replay", SAMPLE, *args, "--save", out)
+    assert result.exit_code == 2, result.output
+    errors = _flat(result.stderr).split("Error ", 1)[1]
+    assert re.fullmatch(rf"Invalid value for '?--sweep-window'?: {re.escape(message)}", errors)
+    assert "Traceback" not in result.output and not result.stdout
+    assert not list(tmp_path.iterdir())  # refused before anything was written
+
+
+def test_past_the_last_window_in_a_real_process(tmp_path):
+    out = tmp_path / "out.rrd"
+    args = ["replay", SAMPLE, *SWEEP, "--sweep-window", "9", "--save", out]
+    done = subprocess.run(
+        [sys.executable, "-m", "gpsg_viz", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "Invalid value for '--sweep-window': this log has 8 sweep windows, not 9" in (
+        _flat(done.stderr)
+    )
+    assert not out.exists()

@@ -12,8 +12,10 @@ import shlex
 from dataclasses import dataclass, field
 
 from gpsg_viz import __version__
+from gpsg_viz.config import format_outage
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.replay import Replay
+from gpsg_viz.method.sweep import SweepResult
 from gpsg_viz.report import bias_json, forward_json, grade_json, lag_json
 
 # what the rows of the metrics table mean, in the order the table has them
@@ -36,6 +38,8 @@ class RunInfo:
     input_name: str = ""
     sha256: str = ""
     reader_options: dict = field(default_factory=dict)
+    sweep: tuple[float, float] | None = None  # --outage-every, --outage-length
+    sweep_window: int | None = None  # --sweep-window: the window (from 1) the replay withheld
 
     @property
     def command_line(self) -> str:
@@ -65,23 +69,47 @@ def resolved(replay: Replay) -> dict[str, str | float]:
     }
 
 
-def properties(run: RunInfo, replay: Replay) -> dict[str, str | float]:
-    """The `/__properties/run` fields: how to run it again, with the resolved values."""
-    return {
+def properties(
+    run: RunInfo, replay: Replay, swept: SweepResult | None = None
+) -> dict[str, str | float]:
+    """The `/__properties/run` fields: how to run it again, with the resolved values; with a
+    sweep its period, length and windows, and the window recorded (with its `--outage`)."""
+    fields: dict[str, str | float] = {
         "command_line": run.command_line,
         "argv": json.dumps(list(run.argv)),
         "reader_options": json.dumps(run.reader_options, sort_keys=True),
         **resolved(replay),
     }
+    if run.sweep is not None:
+        fields["sweep_every_s"], fields["sweep_length_s"] = run.sweep
+    if swept is not None:
+        fields["sweep_windows"] = len(swept.windows)
+    if run.sweep_window is not None:
+        fields["sweep_window"] = run.sweep_window
+        fields["sweep_window_outage"] = format_outage(replay.config.outages[0])
+    return fields
 
 
-def _outages(replay: Replay) -> str:
+def _sweep(run: RunInfo, replay: Replay, swept: SweepResult) -> str:
+    """The header's sweep row: its windows, and the one recorded."""
+    text = f"{len(swept.windows)} windows"
+    if run.sweep is not None:
+        text += f" of {run.sweep[1]:g} s every {run.sweep[0]:g} s"
+    text += ", each replayed alone (tab Metrics); recorded: "
+    if run.sweep_window is None:
+        return text + "none (--sweep-window N records window N)"
+    outage = format_outage(replay.config.outages[0])
+    return text + f"window {run.sweep_window} (the same as --outage {outage})"
+
+
+def _outages(replay: Replay, sweep_window: int | None = None) -> str:
     windows = replay.config.outages
     if not windows:
         return "none"
-    return ", ".join(
+    text = ", ".join(
         f"{w.start_s:g}-{'end' if w.end_s is None else f'{w.end_s:g}'} s" for w in windows
     )
+    return text if sweep_window is None else f"{text} (sweep window {sweep_window})"
 
 
 def _plain(text: str) -> str:
@@ -94,7 +122,9 @@ def _cell(text: object) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-def header_markdown(run: RunInfo, log: Log, replay: Replay) -> str:
+def header_markdown(
+    run: RunInfo, log: Log, replay: Replay, swept: SweepResult | None = None
+) -> str:
     """The /header document: a two-column table, then what the metrics' rows mean."""
     bias, lag, forward, grade = (
         bias_json(replay),
@@ -130,7 +160,8 @@ def header_markdown(run: RunInfo, log: Log, replay: Replay) -> str:
         ("SHA-256", f"`{run.sha256}`"),
         ("epochs", f"{inputs.n} over {duration:.1f} s; methods from epoch {inputs.start}"),
         ("methods", ", ".join(m.name for m in config.all_methods)),
-        ("GPS withheld", _outages(replay)),
+        ("GPS withheld", _outages(replay, run.sweep_window)),
+        *([("outage sweep", _sweep(run, replay, swept))] if swept is not None else []),
         ("bias", bias_text),
         ("GPS lag", lag_text),
         ("forward axis", forward_text),

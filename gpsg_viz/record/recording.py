@@ -335,11 +335,17 @@ def record_dead_reckoning(w: _Writer, replay: Replay) -> None:
         w.line(paths.position_error(name), f"{name} position error, m", color, 1.5)
 
 
-def record_documents(w: _Writer, log: Log, replay: Replay, swept: SweepResult | None) -> None:
+def record_documents(
+    w: _Writer,
+    log: Log,
+    replay: Replay,
+    swept: SweepResult | None,
+    recorded_window: int | None = None,
+) -> None:
     """The metrics table and what the reader skipped, as static documents."""
     w.rec.log(
         paths.METRICS,
-        rr.TextDocument(markdown_table(replay, swept), media_type="text/markdown"),
+        rr.TextDocument(markdown_table(replay, swept, recorded_window), media_type="text/markdown"),
         static=True,
     )
     lines = [f"{len(log.diagnostics)} lines skipped of {log.lines_read} read"]
@@ -352,7 +358,9 @@ def record_documents(w: _Writer, log: Log, replay: Replay, swept: SweepResult | 
     )
 
 
-def view_plan(log: Log, replay: Replay, swept: SweepResult | None = None) -> ViewPlan:
+def view_plan(
+    log: Log, replay: Replay, swept: SweepResult | None = None, recorded_window: int | None = None
+) -> ViewPlan:
     """The blueprint's plan: the legends' labels (for their room) and what feeds each tab."""
     methods = methods_of(replay)
     labels = [m.legend_label for m in methods]
@@ -368,6 +376,7 @@ def view_plan(log: Log, replay: Replay, swept: SweepResult | None = None) -> Vie
         side,
         [m.name for m in methods if m.series],
         0 if swept is None else len(swept.windows),
+        recorded_window,
     )
 
 
@@ -439,16 +448,17 @@ class Recording:
         record_calibration(writer, replay)
         record_standstill(writer, replay)
         record_dead_reckoning(writer, replay)
-        record_documents(writer, self.log, replay, swept)
+        window = self.run.sweep_window if swept is not None else None
+        record_documents(writer, self.log, replay, swept, window)
         record_track(writer, self.log, replay)
         record_ls_turns(writer, replay)
         if swept is not None:
-            record_sweep(writer, swept.windows)
-        header = header_markdown(self.run, self.log, replay)
+            record_sweep(writer, swept.windows, window)
+        header = header_markdown(self.run, self.log, replay, swept)
         self.rec.log(paths.HEADER, rr.TextDocument(header, media_type="text/markdown"), static=True)
-        self.rec.send_property("run", rr.AnyValues(**properties(self.run, replay)))
+        self.rec.send_property("run", rr.AnyValues(**properties(self.run, replay, swept)))
         self.rec.send_blueprint(
-            replay_blueprint(view_plan(self.log, replay, swept)),
+            replay_blueprint(view_plan(self.log, replay, swept, window)),
             make_active=self.live,
             make_default=True,
         )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import sys
 from collections.abc import Iterator
@@ -13,7 +14,7 @@ import typer
 
 from gpsg_viz import runtime
 from gpsg_viz.atomic import atomic_output, check_output
-from gpsg_viz.config import DEFAULT_METHODS, ReplayConfig
+from gpsg_viz.config import DEFAULT_METHODS, Outage, ReplayConfig, format_outage
 from gpsg_viz.errors import UsageError
 from gpsg_viz.export import export_format, write_export
 from gpsg_viz.logs import Log
@@ -63,6 +64,16 @@ def replay(
     ] = False,
     methods: MethodOptions,
     outages: OutageOptions,
+    sweep_window: Annotated[
+        int | None,
+        typer.Option(
+            "--sweep-window",
+            metavar="N",
+            help="With a sweep: replay and record its window N (counted from 1, as the "
+            "metrics' sweep.windows_s lists them) with GPS withheld, the same as --outage "
+            "START:END for it; the sweep is scored whole as ever.",
+        ),
+    ] = None,
     metrics_json: Annotated[
         Path | None,
         typer.Option("--metrics-json", help="Write the metrics as JSON here (or --json)."),
@@ -99,6 +110,8 @@ def replay(
       gpsg-viz replay drive.log --stdout | rerun -
 
       gpsg-viz replay drive.log --outage-every 10 --outage-length 30 --method kf
+
+      gpsg-viz replay drive.log --outage-every 60 --outage-length 30 --sweep-window 3 --spawn
     """
     run = session(ctx)
     run.quiet = quiet
@@ -111,6 +124,7 @@ def replay(
     options = source.reader_options()
     config = build_config(methods, outages, predictor, default_methods=DEFAULT_METHODS)
     swept = outages.sweep()
+    _check_sweep_window(sweep_window, swept, outages)
     with run.user_errors():
         _run(
             run,
@@ -123,7 +137,37 @@ def replay(
             options,
             scoring.reference,
             export,
+            sweep_window,
         )
+
+
+def _check_sweep_window(
+    number: int | None, swept: tuple[float, float] | None, outages: OutageOptions
+) -> None:
+    """`--sweep-window` without a sweep, below 1 or beside `--outage`: a usage error before any
+    work (past the last window is one once the log says how many it has)."""
+    if number is None:
+        return
+    if swept is None:
+        why = "needs --outage-every and --outage-length"
+    elif number < 1:
+        why = f"windows are counted from 1, got {number}"
+    elif outages.outage:
+        why = "give it or --outage, not both"
+    else:
+        return
+    raise typer.BadParameter(why, param_hint="--sweep-window")
+
+
+def _window_config(config: ReplayConfig, windows: list, number: int) -> ReplayConfig:
+    """The replay's configuration with GPS withheld in the sweep's window `number` (from 1),
+    as the sweep replays it."""
+    if number > len(windows):
+        raise UsageError(
+            f"this log has {len(windows)} sweep windows, not {number}",
+            "--sweep-window",
+        )
+    return dataclasses.replace(config, outages=(Outage(*windows[number - 1]),))
 
 
 def _sinks(save: Path | None, connect: str | None, spawn: bool, stdout: bool) -> Sinks:
@@ -177,6 +221,8 @@ def _recording(
     sha256: str,
     input_name: str,
     options: ReaderOptions,
+    sweep: tuple[float, float] | None = None,
+    sweep_window: int | None = None,
 ) -> Iterator[Recording | None]:
     """The recording being written or streamed, or None without a sink."""
     if not sinks.any:
@@ -185,7 +231,7 @@ def _recording(
     from gpsg_viz.record import open_recording
     from gpsg_viz.record.header import RunInfo
 
-    run = RunInfo(tuple(sys.argv), input_name, sha256, options.to_dict())
+    run = RunInfo(tuple(sys.argv), input_name, sha256, options.to_dict(), sweep, sweep_window)
     with open_recording(
         sinks.save, log, config.to_json(), sha256, input_name, run, sinks=sinks
     ) as recording:
@@ -203,6 +249,7 @@ def _run(
     options: ReaderOptions,
     reference: Path | None = None,
     export: Path | None = None,
+    sweep_window: int | None = None,
 ) -> None:
     from gpsg_viz.report import (
         calibration_summary,
@@ -225,7 +272,11 @@ def _run(
     log = inputs.read(run, path, log_format, options)
     sha256 = pending_sha256()
     windows = pipeline.windows(log, config, swept)
-    with _recording(sinks, log, config, sha256, path.name, options) as recording:
+    if sweep_window is not None:
+        config = _window_config(config, windows, sweep_window)
+    with _recording(
+        sinks, log, config, sha256, path.name, options, swept, sweep_window
+    ) as recording:
         if recording is not None:
             recording.record_samples()  # Rerun writes them while the method runs
         result, sweep_result = pipeline.replay_and_sweep(run, log, config, windows, reference)
@@ -235,7 +286,9 @@ def _run(
     if save is not None:
         run.written.append(save)
     if metrics_json is not None:
-        document = metrics_document(result, str(path), sha256, log.format, sweep_result)
+        document = metrics_document(
+            result, str(path), sha256, log.format, sweep_result, sweep_window
+        )
         with atomic_output(metrics_json) as temporary:
             temporary.write_text(json.dumps(document, indent=2) + "\n")
         run.written.append(metrics_json)
@@ -250,4 +303,12 @@ def _run(
             windows_line = f"\noutage sweep: {len(sweep_result.windows)} windows of {swept[1]:g} s"
             typer.echo(windows_line, err=aside)
             typer.echo(text_table(*sweep_rows(sweep_result)), err=aside)
+            if sweep_window is not None:
+                done = "replayed and recorded" if sinks.any else "replayed (the first table)"
+                typer.echo(
+                    f"{done} with GPS withheld: window {sweep_window} of "
+                    f"{len(sweep_result.windows)} (the same as --outage "
+                    f"{format_outage(config.outages[0])})",
+                    err=aside,
+                )
         run.say(f"{len(log.fixes)} epochs; {calibration_summary(result)}; {sinks.described()}")
