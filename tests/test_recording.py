@@ -407,3 +407,29 @@ def test_standstill_and_bias_are_recorded(tmp_path):
     assert document["bias"]["how"] == "stationary" and document["bias"]["sigma_counts"] > 0
     recorded = rrd.property_values(out, "tool")  # resolved values are in the metrics
     assert recorded["input_format"] == "native"
+
+
+def test_the_lag_mark_sits_at_the_applied_lag(sample_replay):
+    """The applied lag is refined between the 0.1 s candidates, so no bar of the curve holds
+    it: a line of its own at it, from below 0 to above the curve, which the curve's bars (one
+    candidate wide, not overlapping) leave visible."""
+    path = sample_replay["rrd"]
+    applied_s = float(rrd.property_values(path, "run")["gps_lag_s"])
+    assert applied_s == pytest.approx(sample_replay["metrics"]["gps_lag_s"], abs=1e-4)
+    curve = rrd.static_values(path, "/calibration/lag")
+    lags = np.asarray(curve["BarChart:abscissa"]["buffer"])
+    correlation = np.asarray(curve["BarChart:values"]["buffer"])
+    assert not np.isclose(lags, applied_s).any()  # off the grid: no bar of its own
+    assert curve["BarChart:widths"] == pytest.approx(lags[1] - lags[0])
+    mark = rrd.static_values(path, "/calibration/lag/applied")
+    np.testing.assert_array_equal(mark["BarChart:abscissa"]["buffer"], [applied_s, applied_s])
+    top, bottom = mark["BarChart:values"]["buffer"]
+    assert top > correlation.max() and bottom < min(correlation.min(), 0.0)
+    assert mark["BarChart:widths"] < lags[1] - lags[0]
+
+
+def test_the_lag_mark_spans_a_flat_curve():
+    from gpsg_viz.record.recording import lag_mark
+
+    top, bottom = lag_mark(np.zeros(11))  # an unreliable estimate: 0 s applied, no curve
+    assert top > 0 > bottom

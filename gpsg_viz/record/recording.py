@@ -243,6 +243,26 @@ def record_standstill(w: _Writer, replay: Replay) -> None:
     )
 
 
+LAG_MARK_WIDTH_S = 0.05  # the applied lag's line, s: half a candidate's bar (0.1 s)
+LAG_MARK_OVERSHOOT = 0.08  # and how far past the curve it reaches, up and down, in its spans
+
+
+def lag_mark(correlation: np.ndarray) -> list[float]:
+    """The applied lag's line as two bars at it, one up and one down: across the correlation
+    curve from below 0 to above its highest bar."""
+    high = max(float(np.max(correlation, initial=0.0)), 0.0)
+    low = min(float(np.min(correlation, initial=0.0)), 0.0)
+    reach = LAG_MARK_OVERSHOOT * (high - low if high > low else 1.0)
+    return [high + reach, low - reach]
+
+
+def bar_widths(abscissa: np.ndarray) -> np.ndarray:
+    """One candidate's spacing for every bar: Rerun's default width (1 in x) made the 0.1 s
+    bars overlap ten deep, a white block that hid anything drawn over it."""
+    step = float(np.min(np.diff(abscissa))) if abscissa.size > 1 else 1.0
+    return np.full(abscissa.size, step)
+
+
 def record_calibration(w: _Writer, replay: Replay) -> None:
     """How the GPS lag and the forward axis were chosen, with the lag's correlation curve.
 
@@ -253,17 +273,26 @@ def record_calibration(w: _Writer, replay: Replay) -> None:
     if lag is not None:
         w.rec.log(
             paths.CALIBRATION_LAG,
-            rr.BarChart(lag.correlation, abscissa=lag.lags_s, color=styles.SLOPE),
+            rr.BarChart(
+                lag.correlation,
+                abscissa=lag.lags_s,
+                widths=bar_widths(lag.lags_s),
+                color=styles.SLOPE,
+            ),
             static=True,
         )
-        # the lag applied, as one bar of its own colour over the curve
-        applied = np.where(np.isclose(lag.lags_s, replay.gps_lag_s), lag.correlation, 0.0)
-        if applied.any():
-            w.rec.log(
-                paths.CALIBRATION_LAG_APPLIED,
-                rr.BarChart(applied, abscissa=lag.lags_s, color=styles.TURN),
-                static=True,
-            )
+        # a line at the lag applied (the estimate, refined between two candidates; 0 when it
+        # is not reliable): the curve's candidates rarely hold it exactly
+        w.rec.log(
+            paths.CALIBRATION_LAG_APPLIED,
+            rr.BarChart(
+                lag_mark(lag.correlation),
+                abscissa=[replay.gps_lag_s] * 2,
+                widths=[LAG_MARK_WIDTH_S] * 2,
+                color=styles.TURN,
+            ),
+            static=True,
+        )
     w.rec.log(
         paths.CALIBRATION_LAG_CHOSEN,
         rr.AnyValues(**{k: v for k, v in lag_json(replay).items() if v is not None}),
