@@ -27,6 +27,7 @@ from gpsg_viz.record.blueprint import replay_blueprint
 from gpsg_viz.record.decisions import record_ls_turns
 from gpsg_viz.record.header import RunInfo, header_markdown, properties
 from gpsg_viz.record.layout import ViewPlan, plan_views
+from gpsg_viz.record.sweep import record_sweep
 from gpsg_viz.record.track import outage_ends, record_track
 from gpsg_viz.record.writer import Writer as _Writer
 from gpsg_viz.record.writer import rows_of as _rows_of
@@ -242,6 +243,26 @@ def record_standstill(w: _Writer, replay: Replay) -> None:
     )
 
 
+LAG_MARK_WIDTH_S = 0.05  # the applied lag's line, s: half a candidate's bar (0.1 s)
+LAG_MARK_OVERSHOOT = 0.08  # and how far past the curve it reaches, up and down, in its spans
+
+
+def lag_mark(correlation: np.ndarray) -> list[float]:
+    """The applied lag's line as two bars at it, one up and one down: across the correlation
+    curve from below 0 to above its highest bar."""
+    high = max(float(np.max(correlation, initial=0.0)), 0.0)
+    low = min(float(np.min(correlation, initial=0.0)), 0.0)
+    reach = LAG_MARK_OVERSHOOT * (high - low if high > low else 1.0)
+    return [high + reach, low - reach]
+
+
+def bar_widths(abscissa: np.ndarray) -> np.ndarray:
+    """One candidate's spacing for every bar: Rerun's default width (1 in x) made the 0.1 s
+    bars overlap ten deep, a white block that hid anything drawn over it."""
+    step = float(np.min(np.diff(abscissa))) if abscissa.size > 1 else 1.0
+    return np.full(abscissa.size, step)
+
+
 def record_calibration(w: _Writer, replay: Replay) -> None:
     """How the GPS lag and the forward axis were chosen, with the lag's correlation curve.
 
@@ -252,17 +273,26 @@ def record_calibration(w: _Writer, replay: Replay) -> None:
     if lag is not None:
         w.rec.log(
             paths.CALIBRATION_LAG,
-            rr.BarChart(lag.correlation, abscissa=lag.lags_s, color=styles.SLOPE),
+            rr.BarChart(
+                lag.correlation,
+                abscissa=lag.lags_s,
+                widths=bar_widths(lag.lags_s),
+                color=styles.SLOPE,
+            ),
             static=True,
         )
-        # the lag applied, as one bar of its own colour over the curve
-        applied = np.where(np.isclose(lag.lags_s, replay.gps_lag_s), lag.correlation, 0.0)
-        if applied.any():
-            w.rec.log(
-                paths.CALIBRATION_LAG_APPLIED,
-                rr.BarChart(applied, abscissa=lag.lags_s, color=styles.TURN),
-                static=True,
-            )
+        # a line at the lag applied (the estimate, refined between two candidates; 0 when it
+        # is not reliable): the curve's candidates rarely hold it exactly
+        w.rec.log(
+            paths.CALIBRATION_LAG_APPLIED,
+            rr.BarChart(
+                lag_mark(lag.correlation),
+                abscissa=[replay.gps_lag_s] * 2,
+                widths=[LAG_MARK_WIDTH_S] * 2,
+                color=styles.TURN,
+            ),
+            static=True,
+        )
     w.rec.log(
         paths.CALIBRATION_LAG_CHOSEN,
         rr.AnyValues(**{k: v for k, v in lag_json(replay).items() if v is not None}),
@@ -334,11 +364,17 @@ def record_dead_reckoning(w: _Writer, replay: Replay) -> None:
         w.line(paths.position_error(name), f"{name} position error, m", color, 1.5)
 
 
-def record_documents(w: _Writer, log: Log, replay: Replay, swept: SweepResult | None) -> None:
+def record_documents(
+    w: _Writer,
+    log: Log,
+    replay: Replay,
+    swept: SweepResult | None,
+    recorded_window: int | None = None,
+) -> None:
     """The metrics table and what the reader skipped, as static documents."""
     w.rec.log(
         paths.METRICS,
-        rr.TextDocument(markdown_table(replay, swept), media_type="text/markdown"),
+        rr.TextDocument(markdown_table(replay, swept, recorded_window), media_type="text/markdown"),
         static=True,
     )
     lines = [f"{len(log.diagnostics)} lines skipped of {log.lines_read} read"]
@@ -351,7 +387,9 @@ def record_documents(w: _Writer, log: Log, replay: Replay, swept: SweepResult | 
     )
 
 
-def view_plan(log: Log, replay: Replay) -> ViewPlan:
+def view_plan(
+    log: Log, replay: Replay, swept: SweepResult | None = None, recorded_window: int | None = None
+) -> ViewPlan:
     """The blueprint's plan: the legends' labels (for their room) and what feeds each tab."""
     methods = methods_of(replay)
     labels = [m.legend_label for m in methods]
@@ -366,6 +404,8 @@ def view_plan(log: Log, replay: Replay) -> ViewPlan:
         labels,
         side,
         [m.name for m in methods if m.series],
+        0 if swept is None else len(swept.windows),
+        recorded_window,
     )
 
 
@@ -437,14 +477,19 @@ class Recording:
         record_calibration(writer, replay)
         record_standstill(writer, replay)
         record_dead_reckoning(writer, replay)
-        record_documents(writer, self.log, replay, swept)
+        window = self.run.sweep_window if swept is not None else None
+        record_documents(writer, self.log, replay, swept, window)
         record_track(writer, self.log, replay)
         record_ls_turns(writer, replay)
-        header = header_markdown(self.run, self.log, replay)
+        if swept is not None:
+            record_sweep(writer, swept.windows, window)
+        header = header_markdown(self.run, self.log, replay, swept)
         self.rec.log(paths.HEADER, rr.TextDocument(header, media_type="text/markdown"), static=True)
-        self.rec.send_property("run", rr.AnyValues(**properties(self.run, replay)))
+        self.rec.send_property("run", rr.AnyValues(**properties(self.run, replay, swept)))
         self.rec.send_blueprint(
-            replay_blueprint(view_plan(self.log, replay)), make_active=self.live, make_default=True
+            replay_blueprint(view_plan(self.log, replay, swept, window)),
+            make_active=self.live,
+            make_default=True,
         )
         self.complete = True
 
