@@ -31,7 +31,8 @@ def _assert_same_as_alone(log, config, windows, reference=None, names=None):
     result = sweep(log, config, windows, reference)
     assert len(windows) >= 3
     for index, (start_s, end_s) in enumerate(windows):
-        alone = replay(log, dataclasses.replace(config, outages=(Outage(start_s, end_s),)), reference)
+        one = dataclasses.replace(config, outages=(Outage(start_s, end_s),))
+        alone = replay(log, one, reference)
         for name in names or alone.methods:
             expected = alone.methods[name]
             swept = result.methods[name]
@@ -68,9 +69,8 @@ def test_every_window_equals_a_replay_with_that_one_outage(
 def test_the_sample_with_its_truth_as_reference(tmp_path):
     log = read_log(SAMPLE)
     truth = tmp_path / "truth.csv"
-    rows = ["time_s,speed_kmh"] + [
-        f"{t:.3f},{v * 1.02:.3f}" for t, v in zip(log.fixes.time_s, log.fixes.speed_kmh, strict=True)
-    ]
+    pairs = zip(log.fixes.time_s, log.fixes.speed_kmh, strict=True)
+    rows = ["time_s,speed_kmh", *(f"{t:.3f},{v * 1.02:.3f}" for t, v in pairs)]
     truth.write_text("\n".join(rows) + "\n")
     config = ReplayConfig(methods=EVERY_METHOD, gps_lag_s=None)
     gps = np.where(log.fixes.valid, log.fixes.speed_kmh, np.nan)

@@ -81,11 +81,7 @@ def outage_windows(log: Log, configuration: Configuration) -> list | None:
 
 
 def score_windows(log: Log, config: ReplayConfig, windows: list):
-    """Every method scored in every window: the one place a one-pass sweep would go.
-
-    Today one replay per window (method.sweep.sweep); a sweep from snapshots at each
-    window's start needs the causal calibrations in an online form first.
-    """
+    """Every method scored in every window, in one pass per refit (method.sweep)."""
     from gpsg_viz.method.sweep import sweep
 
     return sweep(log, config, windows)

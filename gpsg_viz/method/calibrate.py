@@ -39,9 +39,7 @@ MAX_GRADE_SIGMA = 0.005  # a grade estimate is applied only when known to 0.5 % 
 BACKFILL_MAX_M = 600.0  # the first confident grade stands for the start if it comes this soon
 
 
-def forward_pass(
-    log: Log, vector: np.ndarray | None
-) -> tuple[IntegralGrid | None, SpreadSums]:
+def forward_pass(log: Log, vector: np.ndarray | None) -> tuple[IntegralGrid | None, SpreadSums]:
     """One pass over the raw samples, block by block (a long log keeps them on disk):
     each epoch's per-axis sums and spread (the car's vibration; the sums give the
     epoch's mean reading, which any forward axis projects) and, where `vector` is

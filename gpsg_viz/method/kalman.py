@@ -276,65 +276,67 @@ class KalmanSpeed(SpeedMethod):
         return self.params.barometer_grade and inputs.baro_height_m is not None
 
     def advance(self, run: Run, inputs: EpochInputs, plan: Mapping, stop: int) -> None:
-        """Filter over epochs run.epoch + 1 .. stop - 1. `plan` is ignored."""
+        """Filter over epochs run.epoch + 1 .. stop - 1. `plan` is ignored.
+
+        The two-state algebra is written out on Python floats (`_update` is the same
+        Joseph form): 2x2 numpy products cost ~1 us each, and a sweep steps the
+        filter through every window."""
         del plan  # the filter does not use the thesis's predicted correction points
         if run.state is None:
             return
         p = self.params
         c = GRAVITY_MS2 / inputs.counts_per_g  # m/s^2 per count
-        gps = inputs.gps_seen_kmh / KMH_PER_MS  # m/s, NaN inside outages
-        accel = inputs.accel_counts
+        lists = inputs.lists
+        gps_kmh = lists.gps_seen_kmh  # NaN inside outages
+        accel = lists.accel_counts
+        time_s = lists.time_s
         # an estimated axis that wrong (NaN: the axis is given): no input, the speed held,
         # and no stops either, as `hold` does (a stop seen, the start after it not)
-        with np.errstate(invalid="ignore"):
-            untrusted = np.asarray(inputs.forward_correlation) < p.min_forward_correlation
-        if untrusted.any():
-            accel = np.where(untrusted, np.nan, accel)
-        time_s = inputs.time_s
+        trusted = not value_at(inputs.forward_correlation, 0) < p.min_forward_correlation
         r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
-        h = np.array([1.0, 0.0])
         state = run.state
-        x, cov, gated_run = state.x, state.cov, state.gated_run
+        (v, b), cov, gated_run = state.x.tolist(), state.cov.tolist(), state.gated_run
+        p00, p01, p11 = cov[0][0], cov[0][1], cov[1][1]
         innovation = run.extras["innovation_kmh"]
-        standstill = inputs.standstill if p.zero_speed_updates else None
-        if standstill is not None and untrusted.any():
-            standstill = standstill & ~untrusted
+        standstill = inputs.standstill if p.zero_speed_updates and trusted else None
         tracker = state.grade
         height = inputs.baro_height_m
         grade_pct = run.extras.get("grade_percent")
         r_stop = (p.standstill_speed_sigma_kmh / KMH_PER_MS) ** 2
         r_bias = p.standstill_bias_sigma_counts**2
-        h_bias = np.array([0.0, 1.0])
+        speed, before = run.speed_kmh, run.before_kmh
+        bias_series, var_series = run.extras["bias_counts"], run.extras["speed_var_kmh2"]
+        accel_var = p.accel_noise_counts**2
+        walk_var = p.bias_walk_counts_per_sqrt_s**2
+        isfinite = math.isfinite
 
         for k in range(run.epoch + 1, stop):
-            dt = float(time_s[k] - time_s[k - 1])
-            a_k = accel[k]
+            dt = time_s[k] - time_s[k - 1]
+            a_k = accel[k] if trusted else math.nan
             if tracker is not None:  # gravity along the road, from the barometer
-                grade = tracker.update(float(x[0]) * dt, float(height[k]))
+                grade = tracker.update(v * dt, float(height[k]))
                 grade_pct[k] = grade * 100.0
                 a_k = a_k - grade / math.sqrt(1.0 + grade * grade) * inputs.counts_per_g
             # predict: v += (a - b) * c * dt; without a sample there is no input
-            if np.isfinite(a_k):
-                f = np.array([[1.0, -c * dt], [0.0, 1.0]])
-                x = f @ x + np.array([c * dt, 0.0]) * a_k
-            else:
-                f = np.eye(2)
-                x = f @ x
-            q_speed = (c * dt * p.accel_noise_counts) ** 2  # (m/s)^2 from the accel noise
-            q_bias = p.bias_walk_counts_per_sqrt_s**2 * dt  # counts^2 from the random walk
-            q = np.diag([q_speed, q_bias])
-            cov = f @ cov @ f.T + q
+            q_speed = (c * dt) ** 2 * accel_var  # (m/s)^2 from the accel noise
+            q_bias = walk_var * dt  # counts^2 from the random walk
+            if isfinite(a_k):
+                f = -c * dt
+                v = v + f * b + c * dt * a_k
+                p00, p01 = p00 + 2.0 * f * p01 + f * f * p11, p01 + f * p11
+            p00 += q_speed
+            p11 += q_bias
 
             # update with the GPS speed, unless missing (outage) or gated
-            if np.isfinite(gps[k]):
-                y = float(gps[k] - h @ x)
-                s_var = float(h @ cov @ h + r)
-                gate = p.gate_sigma * math.sqrt(s_var)
+            gps_k = gps_kmh[k] / KMH_PER_MS
+            if isfinite(gps_k):
+                y = gps_k - v
+                gate = p.gate_sigma * math.sqrt(p00 + r)
                 # GPS back after epochs without it (an outage, a gap) is taken as it is:
                 # the filter drifted there, so disagreeing says nothing of a glitch
-                returning = k - 1 > 0 and not np.isfinite(gps[k - 1])
+                returning = k - 1 > 0 and not isfinite(gps_kmh[k - 1])
                 outside = abs(y) > gate and p.gate_max_run > 0 and not returning
-                prior_kmh = float(x[0] * KMH_PER_MS)
+                prior_kmh = v * KMH_PER_MS
                 kind = None
                 if outside and gated_run < p.gate_max_run:
                     gated_run += 1
@@ -344,42 +346,45 @@ class KalmanSpeed(SpeedMethod):
                     # reset; it says nothing about the bias, which keeps its estimate
                     gated_run = 0
                     kind = "gate_override"
-                    x = np.array([gps[k], x[1]])
-                    cov = np.diag([r, cov[1, 1]])
+                    v, p00, p01 = gps_k, r, 0.0
                     innovation[k] = y * KMH_PER_MS
                 else:
                     gated_run = 0
-                    x, cov = _update(x, cov, h, float(gps[k]), r)
+                    v, b, p00, p01, p11 = _update_speed(v, b, p00, p01, p11, gps_k, r)
                     innovation[k] = y * KMH_PER_MS
                 if kind is not None:
                     run.events.append(
                         Event(
                             k,
-                            float(time_s[k]),
+                            time_s[k],
                             kind,
                             ("KF",),
                             prior_kmh,
-                            float(x[0] * KMH_PER_MS),
-                            gps_kmh=float(gps[k] * KMH_PER_MS),
+                            v * KMH_PER_MS,
+                            gps_kmh=gps_k * KMH_PER_MS,
                             threshold_kmh=gate * KMH_PER_MS,
                         )
                     )
             if standstill is not None:
                 standing = bool(standstill[k])
                 if standing:
-                    before_kmh = float(x[0] * KMH_PER_MS)
-                    x, cov = _update(x, cov, h, 0.0, r_stop)
-                    if np.isfinite(a_k):  # a standing car reads its bias
-                        x, cov = _update(x, cov, h_bias, float(a_k), r_bias)
+                    before_kmh = v * KMH_PER_MS
+                    v, b, p00, p01, p11 = _update_speed(v, b, p00, p01, p11, 0.0, r_stop)
+                    if isfinite(a_k):  # a standing car reads its bias
+                        v, b, p00, p01, p11 = _update_bias(v, b, p00, p01, p11, a_k, r_bias)
                     if not state.standing:
                         run.events.append(
-                            Event(k, float(time_s[k]), "standstill", ("KF",), before_kmh, 0.0)
+                            Event(k, time_s[k], "standstill", ("KF",), before_kmh, 0.0)
                         )
                 state.standing = standing
-            if x[0] < 0.0:  # a car does not reverse here: never report a negative speed
-                x = np.array([0.0, x[1]])
-            state.x, state.cov, state.gated_run = x, cov, gated_run
-            self._record(run, k)
+            if v < 0.0:  # a car does not reverse here: never report a negative speed
+                v = 0.0
+            speed[k] = before[k] = v * KMH_PER_MS
+            bias_series[k] = b
+            var_series[k] = p00 * KMH_PER_MS**2
+        state.x = np.array([v, b])
+        state.cov = np.array([[p00, p01], [p01, p11]])
+        state.gated_run = gated_run
         run.epoch = max(run.epoch, stop - 1)
 
     @staticmethod
@@ -390,12 +395,37 @@ class KalmanSpeed(SpeedMethod):
         run.extras["speed_var_kmh2"][k] = float(cov[0, 0] * KMH_PER_MS**2)
 
 
-def _update(
-    x: np.ndarray, cov: np.ndarray, h: np.ndarray, z: float, r: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """One scalar measurement z = h x + noise(r), Joseph form (stays symmetric, positive)."""
-    s_var = float(h @ cov @ h + r)
-    gain = cov @ h / s_var
-    x = x + gain * (z - float(h @ x))
-    i_kh = np.eye(2) - np.outer(gain, h)
-    return x, i_kh @ cov @ i_kh.T + np.outer(gain, gain) * r
+def _update_speed(
+    v: float, b: float, p00: float, p01: float, p11: float, z: float, r: float
+) -> tuple[float, float, float, float, float]:
+    """One measurement of the speed, z = v + noise(r), in Joseph form (stays symmetric and
+    positive): P' = (I - K h) P (I - K h)^T + r K K^T with h = [1, 0]."""
+    s_var = p00 + r
+    k0, k1 = p00 / s_var, p01 / s_var
+    y = z - v
+    m = 1.0 - k0
+    return (
+        v + k0 * y,
+        b + k1 * y,
+        m * m * p00 + r * k0 * k0,
+        m * (p01 - k1 * p00) + r * k0 * k1,
+        p11 - 2.0 * k1 * p01 + k1 * k1 * p00 + r * k1 * k1,
+    )
+
+
+def _update_bias(
+    v: float, b: float, p00: float, p01: float, p11: float, z: float, r: float
+) -> tuple[float, float, float, float, float]:
+    """One measurement of the bias, z = b + noise(r) (a standing car reads its bias), in
+    Joseph form with h = [0, 1]."""
+    s_var = p11 + r
+    k0, k1 = p01 / s_var, p11 / s_var
+    y = z - b
+    m = 1.0 - k1
+    return (
+        v + k0 * y,
+        b + k1 * y,
+        p00 - 2.0 * k0 * p01 + k0 * k0 * p11 + r * k0 * k0,
+        (p01 - k0 * p11) * m + r * k0 * k1,
+        m * m * p11 + r * k1 * k1,
+    )

@@ -135,9 +135,7 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
     end_s = refit_s - EPS_S
     time_s = log.fixes.time_s
     before = time_s >= end_s  # every fix from the refit on is unknown to it
-    vector, forward, lag = ForwardCalibration(config.forward_axis, config.gps_lag_s).fit(
-        log, end_s
-    )
+    vector, forward, lag = ForwardCalibration(config.forward_axis, config.gps_lag_s).fit(log, end_s)
     if passed.grid is not None:
         lag = LagCalibration().fit(log, passed.grid, end_s)
     lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s or 0.0)

@@ -261,9 +261,7 @@ class Branches:
             )[2]
         return self._slice_score(speed[first - lo :], inputs.gps_kmh, first, last, error_m)
 
-    def _against(
-        self, branch: tuple[int, np.ndarray], first: int, last: int
-    ) -> OutageScore | None:
+    def _against(self, branch: tuple[int, np.ndarray], first: int, last: int) -> OutageScore | None:
         if self.reference is None:
             return None
         lo, speed = branch

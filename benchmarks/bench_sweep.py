@@ -1,0 +1,102 @@
+"""Benchmark: an outage sweep against a plain replay of the same log, in one run.
+
+    python benchmarks/bench_sweep.py                    # 24 h at 125 Hz, 30 s every 10 s
+    python benchmarks/bench_sweep.py --hours 1 6 --repeat 2
+
+Per size it writes the log with ``gpsg-viz simulate LOG --duration H*3600 --accel-hz 125``,
+then times, as whole processes, in turn (``--repeat`` pairs; the best of each is kept):
+
+- plain: ``gpsg-viz compare LOG --method ... --json OUT`` (every method, no outage);
+- sweep: the same with ``--outage-every 10 --outage-length 30`` (8,640 windows a day).
+
+It prints the wall and CPU seconds of each and the ratio sweep / plain; the sweep's
+target is at most 3. The machine's load at the start is printed below the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+METHODS = ["vd:1", "vd:5", "vd:9", "ad", "kf", "hold"]
+ACCEL_HZ = 125
+
+
+def gpsg(*args: str) -> list[str]:
+    return [sys.executable, "-m", "gpsg_viz", *args]
+
+
+def timed(command: list[str]) -> tuple[float, float]:
+    """(wall s, CPU s of the child) of one process run."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    started = time.perf_counter()
+    subprocess.run(command, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--hours", type=float, nargs="+", default=[24.0])
+    parser.add_argument("--every", type=float, default=10.0)
+    parser.add_argument("--length", type=float, default=30.0)
+    parser.add_argument("--repeat", type=int, default=1)
+    args = parser.parse_args()
+    methods = [part for name in METHODS for part in ("--method", name)]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for hours in args.hours:
+            log = Path(tmp) / f"drive_{hours:g}h.log"
+            subprocess.run(
+                gpsg(
+                    "simulate",
+                    str(log),
+                    "--duration",
+                    f"{hours * 3600:g}",
+                    "--accel-hz",
+                    str(ACCEL_HZ),
+                    "--seed",
+                    "15",
+                ),
+                check=True,
+                cwd=ROOT,
+                stdout=subprocess.DEVNULL,
+            )
+            out = str(Path(tmp) / "m.json")
+            plain_cmd = gpsg("compare", str(log), *methods, "--json", out)
+            sweep_cmd = [
+                *plain_cmd,
+                "--outage-every",
+                f"{args.every:g}",
+                "--outage-length",
+                f"{args.length:g}",
+            ]
+            plain, swept = [], []
+            for _ in range(args.repeat):
+                plain.append(timed(plain_cmd))
+                swept.append(timed(sweep_cmd))
+            p, s = min(plain), min(swept)
+            windows = int((hours * 3600 - args.length) // args.every)
+            rows.append((hours, windows, p, s))
+            log.unlink()
+    print("| log | windows (about) | plain wall / CPU s | sweep wall / CPU s | sweep / plain |")
+    print("|---|---|---|---|---|")
+    for hours, windows, p, s in rows:
+        print(
+            f"| {hours:g} h, {ACCEL_HZ} Hz | {windows} | {p[0]:.1f} / {p[1]:.1f} | "
+            f"{s[0]:.1f} / {s[1]:.1f} | {s[0] / p[0]:.2f} (CPU {s[1] / p[1]:.2f}) |"
+        )
+    print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
