@@ -6,7 +6,7 @@
 Per size it writes the log with ``gpsg-viz simulate LOG --duration H*3600 --accel-hz 125``,
 then times, as whole processes, in turn (``--repeat`` pairs; the best of each is kept):
 
-- plain: ``gpsg-viz compare LOG --method ... --json OUT`` (every method, no outage);
+- plain: ``gpsg-viz compare LOG --method ... --json`` (every method, no outage);
 - sweep: the same with ``--outage-every 10 --outage-length 30`` (8,640 windows a day).
 
 It prints the wall and CPU seconds of each and the ratio sweep / plain; the sweep's
@@ -71,8 +71,7 @@ def main() -> None:
                 cwd=ROOT,
                 stdout=subprocess.DEVNULL,
             )
-            out = str(Path(tmp) / "m.json")
-            plain_cmd = gpsg("compare", str(log), *methods, "--json", out)
+            plain_cmd = gpsg("compare", str(log), *methods, "--json")
             sweep_cmd = [
                 *plain_cmd,
                 "--outage-every",

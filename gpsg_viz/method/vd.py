@@ -136,14 +136,22 @@ class VelocityDifference(SpeedMethod):
         inputs = context.inputs
         if not inputs.outage.any():
             return {}
-        return plan_predictions(
-            inputs.accel_counts,
-            inputs.gps_seen_kmh,
-            inputs.outage,
-            inputs.start,
-            context.turns(),
-            context.remember(("ad_fires", self.spec), lambda: self.ad_fires(inputs)),
-            context.predictor,
+        fires = context.remember(("ad_fires", self.spec), lambda: self.ad_fires(inputs))
+        if fires is None:  # every VD threshold plans the same points: once per window
+            key = ("vd plan", context.window)
+        else:
+            key = ("ad plan", self.spec, context.window)
+        return context.remember(
+            key,
+            lambda: plan_predictions(
+                inputs.accel_counts,
+                inputs.gps_seen_kmh,
+                inputs.outage,
+                inputs.start,
+                context.turns(),
+                fires,
+                context.predictor,
+            ),
         )
 
     def _ad_step(self, k: int, accel: list[float], state: Any) -> bool:
