@@ -89,6 +89,16 @@ def forward_json(replay: Replay) -> dict:
             "reliable": replay.forward.reliable,
             "reason": replay.forward.reason,
         }
+    rotation = replay.rotation
+    if rotation is not None:  # the Kalman filter's own axis (calibrate.py, RotationCalibration)
+        finite = bool(np.all(np.isfinite(rotation.vector)))
+        block["filter"] = {
+            "label": axis_label(rotation.vector) if finite else "none",
+            "vector": [round(float(c), 4) for c in rotation.vector] if finite else None,
+            "correlation": _number(rotation.correlation),
+            "angle_sigma_deg": _number(rotation.angle_sigma_deg),
+            "reason": rotation.reason,
+        }
     return block
 
 
@@ -299,8 +309,14 @@ def calibration_summary(replay: Replay) -> str:
         lag_how = "estimated"
     else:
         lag_how = f"not estimable ({lag.reason})"
+    filter_axis = ""
+    rotation = forward_json(replay).get("filter")
+    if rotation is not None:
+        sigma_deg = replay.rotation.angle_sigma_deg
+        known = f"sigma {sigma_deg:.1f} deg" if math.isfinite(sigma_deg) else rotation["reason"]
+        filter_axis = f"; kf's {rotation['label']} (rotation fit, {known})"
     return (
-        f"forward {axis} ({how}), bias {bias.counts:+.3f} counts ({bias.how}{sigma}), "
+        f"forward {axis} ({how}{filter_axis}), bias {bias.counts:+.3f} counts ({bias.how}{sigma}), "
         f"GPS lag {replay.gps_lag_s:.2f} s ({lag_how}), grade: {replay.grade_mode}"
     )
 

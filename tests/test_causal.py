@@ -81,6 +81,10 @@ def test_a_phone_log_after_an_outage_changes_nothing_in_its_score():
     assert base.forward is not None and base.lag is not None
     np.testing.assert_array_equal(base.forward_vector, other.forward_vector)
     assert base.gps_lag_s == other.gps_lag_s
+    # the filter's own axis: from before it too
+    assert base.rotation is not None and base.filter_inputs is not None
+    np.testing.assert_array_equal(base.rotation.vector, other.rotation.vector)
+    assert base.filter_inputs.forward_sigma_deg == other.filter_inputs.forward_sigma_deg
     assert outage_scores(base, "kf") == outage_scores(other, "kf")
 
 
@@ -165,3 +169,30 @@ def test_the_filter_stops_at_a_stop_in_an_outage_and_relearns_its_bias():
         KalmanSpeed.spec(dataclasses.replace(KalmanSpeed.params_type(), zero_speed_updates=False))
     ).run(inputs)
     assert abs(plain.speed_kmh[39] - 30.0) > 3 * abs(trace.speed_kmh[39] - 30.0)
+
+
+IPHONE_SAMPLE = SHARED / "data" / "ikhyd_iphone_car" / "sample_trip.csv"
+
+
+@pytest.mark.skipif(not IPHONE_SAMPLE.exists(), reason="../shared/data is not here")
+def test_the_filter_takes_the_rotation_axis_the_thesis_methods_the_regression_one():
+    """sample_trip turns nowhere in its first 47 s: the regression's axis is 45 degrees
+    off there (r 0.95); the rotation's is within a few degrees of the one the whole drive
+    gives. The thesis's methods keep the regression's (their figures stay), the filter
+    steps along the rotation's."""
+    log = read_log(IPHONE_SAMPLE)
+    methods = (parse_method("vd:9"), parse_method("kf"))
+    whole = replay(log, ReplayConfig(methods=methods, gps_lag_s=None))
+    early = replay(log, ReplayConfig(methods=methods, gps_lag_s=None, outages=(Outage(47.1),)))
+
+    def angle_deg(u, v):
+        return math.degrees(math.acos(min(1.0, abs(float(u @ v)))))
+
+    assert angle_deg(early.forward_vector, whole.rotation.vector) > 30.0
+    assert angle_deg(early.rotation.vector, whole.rotation.vector) < 6.0
+    assert early.filter_inputs.forward_sigma_deg < 5.0  # trusted
+    kf = KalmanSpeed(KalmanSpeed.spec())
+    np.testing.assert_array_equal(
+        early.methods["kf"].trace.speed_kmh, kf.run(early.filter_inputs).speed_kmh
+    )
+    assert not np.allclose(early.inputs.accel_counts, early.filter_inputs.accel_counts)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -276,3 +277,29 @@ def test_deterministic():
     assert a.extras.keys() == b.extras.keys()
     for key in a.extras:
         np.testing.assert_array_equal(a.extras[key], b.extras[key])
+
+
+def test_an_axis_known_too_poorly_is_held_until_a_stop_then_integrated():
+    """A phone's forward axis known to 20 degrees (over max_forward_sigma_deg): through an
+    outage the filter holds its speed, as `hold` does, braking or not; once the
+    vibration says the car stood it integrates from rest, for there is nothing to
+    hold. 1 count = 1 m/s^2 here: 2 counts for 3 s from rest = 2, 4, 6 m/s."""
+    accel = [NAN, 0, 0, 0, 0, 0, -5, -5, 0, 0, 0, 2, 2, 2]
+    gps = [36.0] * 5 + [NAN] * 9
+    inputs = make_inputs(accel, gps, outage=[False] * 5 + [True] * 9, cpg=UNIT_CPG)
+    standing = np.zeros(14, dtype=bool)
+    standing[9:11] = True
+    exact = KalmanParams(
+        accel_noise_counts=0.0,
+        bias_walk_counts_per_sqrt_s=0.0,
+        initial_bias_sigma_counts=0.0,
+        standstill_speed_sigma_kmh=1e-6,
+    )
+    doubtful = dataclasses.replace(inputs, standstill=standing, forward_sigma_deg=20.0)
+    trace = run(doubtful, exact)
+    np.testing.assert_allclose(trace.speed_kmh[:9], 36.0, atol=1e-6)  # held, braking too
+    np.testing.assert_allclose(trace.speed_kmh[9:11], 0.0, atol=1e-6)  # stood
+    np.testing.assert_allclose(trace.speed_kmh[11:], [7.2, 14.4, 21.6], atol=1e-6)
+    # the axis known to 1 degree: integrated from the start, the braking included
+    sure = run(dataclasses.replace(doubtful, forward_sigma_deg=1.0), exact)
+    np.testing.assert_allclose(sure.speed_kmh[6:8], [18.0, 0.0], atol=1e-6)

@@ -15,6 +15,8 @@ from gpsg_viz.method.orientation import (
     axis_label,
     estimate_forward_and_lag,
     estimate_forward_axis,
+    estimate_forward_rotation,
+    lateral_ms2,
     nearest_axis,
     parse_forward,
     project,
@@ -372,3 +374,99 @@ def test_iphone_drive(name: str) -> None:
     assert 0.0 <= lag.lag_s < 1.0  # sample-and-hold rows trail the fix a little
     assert axis.correlation >= est.correlation - 1e-9
     assert _angle_deg(axis.vector, est.vector) < 10.0
+
+
+# --- the rotation fit (the Kalman filter's axis) ----------------------------------------
+
+
+def _course_deg(fix_t: np.ndarray, hz: int = 50, repeats: int = 2) -> np.ndarray:
+    """GPS course over ground at the fixes of `_car_drive`: its yaw rate integrated (the
+    car frame's y is left, so a positive yaw rate turns the compass course down)."""
+    yaw_rate = []
+    for _ in range(repeats):
+        for duration_s, _accel, heading_deg in MANOEUVRES:
+            yaw_rate.append(np.full(duration_s * hz, np.radians(heading_deg) / duration_s))
+    heading = np.cumsum(_smooth(np.concatenate(yaw_rate), hz)) / hz
+    t = np.arange(heading.size) / hz
+    return (-np.degrees(np.interp(fix_t, t, heading))) % 360.0
+
+
+def test_lateral_acceleration_by_hand() -> None:
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    speed = np.full(4, 36.0)  # 10 m/s
+    # RMC's course at each fix: 0, 10, 20, 20 deg -> 10 m/s * radians(10) / 1 s = 1.745 m/s^2
+    given = lateral_ms2(t, speed, np.array([0.0, 10.0, 20.0, 20.0]), centred=False)
+    np.testing.assert_allclose(given, [10 * np.radians(10), 10 * np.radians(10), 0.0])
+    # across north: 355 -> 5 deg is a 10 degree turn, not 350
+    wrapped = lateral_ms2(t[:2], speed[:2], np.array([355.0, 5.0]), centred=False)
+    np.testing.assert_allclose(wrapped, [10 * np.radians(10)])
+    # a track's bearings (fix k-1 to k): NaN, 0, 20, 40 -> course at t1 = 10, at t2 = 30,
+    # so only (t1, t2] is known: 10 m/s * radians(20) / 1 s
+    track = lateral_ms2(t, speed, np.array([np.nan, 0.0, 20.0, 40.0]), centred=True)
+    np.testing.assert_allclose(track, [np.nan, 10 * np.radians(20), np.nan])
+    # a standing car turns nothing, whatever its course says
+    still = lateral_ms2(t, np.array([0.0, 1.0, 0.0, 0.0]), np.array([0.0, 90.0, 0.0, 180.0]), False)
+    np.testing.assert_allclose(still, [0.0, 0.0, 0.0])  # mean speeds 0.14, 0.14, 0 m/s
+
+
+@pytest.mark.parametrize("name", sorted(ROTATIONS))
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_rotation_recovers_forward_axis_of_rotated_phone(name: str, sign: float) -> None:
+    rotation = ROTATIONS[name]
+    fix_t, gps, t, counts = _sensor_drive(rotation, seed=1, sign=sign)
+    lateral = lateral_ms2(fix_t, gps, _course_deg(fix_t), centred=False)
+    est = estimate_forward_rotation(fix_t, gps, lateral, t, counts, COUNTS_PER_G)
+    assert est.reliable, est.reason
+    assert _angle_deg(est.vector, sign * rotation @ np.array([1.0, 0.0, 0.0])) < 5.0
+    assert abs(est.vector @ est.gravity) < 1e-9  # in the horizontal plane
+    assert 0.0 < est.angle_sigma_deg < 3.0
+    assert est.correlation > 0.8
+
+
+def _straight_hilly_drive(seed: int, rotation: np.ndarray, hz: int = 25):
+    """The manoeuvres without their turns, on a road whose grade rises and falls (its
+    g sin(grade) along the forward axis has nothing to do with dv/dt): the drive of
+    the iPhone's first minute, which turns nowhere."""
+    rng = np.random.default_rng(seed)
+    a = _smooth(np.concatenate([np.full(d * hz, acc) for d, acc, _ in MANOEUVRES]), hz)
+    v = np.maximum(np.cumsum(a) / hz, 0.0)
+    t = np.arange(a.size) / hz
+    hill_ms2 = 0.3 * np.sin(2.0 * np.pi * t / 23.0 + seed)
+    force = np.stack([a + hill_ms2, np.zeros(a.size), np.full(a.size, G_MS2)], axis=1)
+    noise = rng.normal(0.0, [0.4, 0.3, 0.8], force.shape)
+    counts = np.rint((force + noise) @ rotation.T * COUNTS_PER_G / G_MS2)
+    fix_t = np.arange(0.0, t[-1] - 1.0, 1.0)
+    gps = np.maximum(np.interp(fix_t, t, v) * 3.6 + rng.normal(0.0, 0.3, fix_t.size), 0.0)
+    return fix_t, gps, t, counts
+
+
+def test_rotation_holds_on_a_straight_drive_where_the_regression_turns() -> None:
+    """Without turns the lateral direction barely varies: the regression weighs it by the
+    inverse of its variance and the grade's noise turns its axis by up to 40 degrees,
+    r still 0.95; a rotation has one angle to fit and stays within 2 degrees."""
+    regression, rotated = [], []
+    for seed in range(6):
+        rotation = _random_rotation(seed)
+        truth = rotation @ np.array([1.0, 0.0, 0.0])
+        fix_t, gps, t, counts = _straight_hilly_drive(seed, rotation)
+        ls = estimate_forward_axis(fix_t, gps, t, counts, COUNTS_PER_G)
+        lateral = lateral_ms2(fix_t, gps, np.zeros(fix_t.size), centred=False)
+        fit = estimate_forward_rotation(fix_t, gps, lateral, t, counts, COUNTS_PER_G)
+        assert ls.correlation > 0.9 and fit.correlation > 0.9
+        regression.append(_angle_deg(ls.vector, truth))
+        rotated.append(_angle_deg(fit.vector, truth))
+    assert max(rotated) < 2.0, rotated
+    assert max(regression) > 20.0, regression
+
+
+def test_rotation_without_enough_intervals_or_with_bad_input() -> None:
+    fix_t, gps, t, counts = _sensor_drive(FLAT_Y_FORWARD)
+    lateral = lateral_ms2(fix_t, gps, _course_deg(fix_t), centred=False)
+    unknown = np.full(lateral.size, np.nan)  # no course: no interval to fit
+    est = estimate_forward_rotation(fix_t, gps, unknown, t, counts, COUNTS_PER_G)
+    assert not est.reliable and "too few" in est.reason
+    assert np.isnan(est.angle_sigma_deg)
+    with pytest.raises(ValueError, match="one value per fix interval"):
+        estimate_forward_rotation(fix_t, gps, lateral[:-1], t, counts, COUNTS_PER_G)
+    with pytest.raises(ValueError, match="time order"):
+        estimate_forward_rotation(fix_t[::-1], gps, lateral, t, counts, COUNTS_PER_G)

@@ -29,9 +29,12 @@ from gpsg_viz.method.orientation import (
     ForwardAxis,
     estimate_forward_and_lag,
     estimate_forward_axis,
+    estimate_forward_rotation,
+    lateral_ms2,
     parse_forward,
     project,
 )
+from gpsg_viz.method.position import track_course_deg
 from gpsg_viz.units import GRAVITY_MS2
 
 if TYPE_CHECKING:
@@ -43,14 +46,22 @@ BACKFILL_MAX_M = 600.0  # the first confident grade stands for the start if it c
 
 
 def forward_pass(
-    log: Log, vector: np.ndarray, lag_grid: bool, history_end_s: float = math.inf
-) -> tuple[np.ndarray, IntegralGrid | None, SpreadSums]:
+    log: Log,
+    vector: np.ndarray,
+    lag_grid: bool,
+    history_end_s: float = math.inf,
+    others: tuple[np.ndarray, ...] = (),
+) -> tuple[np.ndarray, IntegralGrid | None, SpreadSums, tuple[np.ndarray, ...]]:
     """One pass over the raw samples, block by block (a long log keeps them on disk):
     the mean forward counts of each epoch (NaN for none), the spread of each epoch's
     samples (the car's vibration) and, for the lag estimate, the integral of the
-    forward acceleration over the samples before `history_end_s`."""
+    forward acceleration over the samples before `history_end_s`.
+
+    Last, the epoch means along each of `others` (more forward vectors: the filter's),
+    from the same pass."""
     n_epochs = len(log.fixes)
     sums, counts = np.zeros(n_epochs), np.zeros(n_epochs, dtype=np.int64)
+    other_sums = [np.zeros(n_epochs) for _ in others]
     spread = SpreadSums(n_epochs)
     grid = IntegralGrid(LAG_STEP_S) if lag_grid else None
     to_ms2 = GRAVITY_MS2 / log.counts_per_g
@@ -59,12 +70,15 @@ def forward_pass(
         block_sums, block_counts = epoch_sums(forward, block.epoch, n_epochs)
         sums += block_sums
         counts += block_counts
+        for total, other in zip(other_sums, others, strict=True):
+            total += epoch_sums(project(block.counts, other), block.epoch, n_epochs)[0]
         spread.add(block.counts, block.epoch)
         if grid is not None:
             forward *= to_ms2
             ok = np.isfinite(block.time_s) & np.isfinite(forward) & (block.time_s < history_end_s)
             grid.add(*((block.time_s, forward) if ok.all() else (block.time_s[ok], forward[ok])))
-    return means_of(sums, counts), grid, spread
+    other_means = tuple(means_of(total, counts) for total in other_sums)
+    return means_of(sums, counts), grid, spread, other_means
 
 
 def history_end_s(config: ReplayConfig) -> float:
@@ -147,6 +161,44 @@ class ForwardCalibration:
             return forward.vector, forward, lag
         fallback = log.forward_axis if log.forward_axis != "auto" else "+x"
         return parse_forward(fallback), forward, None
+
+
+@dataclass(frozen=True)
+class RotationCalibration:
+    """The forward axis of the Kalman filter: the rotation that maps GPS's horizontal
+    acceleration (forward and lateral) onto the accelerometer's (orientation.py,
+    estimate_forward_rotation), at the lag found with the shared axis.
+
+    The thesis's methods keep the regression axis (ForwardCalibration), so their
+    figures stay those of the issues that introduced it; the filter takes this one
+    because on a history without turns the regression's axis is off by tens of degrees.
+    """
+
+    def fit(self, log: Log, end_s: float, lag_s: float) -> ForwardAxis:
+        """From the log before `end_s` only: samples, speeds and positions (the course)."""
+        fixes = log.fixes
+        gps_kmh = calibration_gps_kmh(log, end_s)
+        seen = np.isfinite(gps_kmh)
+        course, centred = fixes.course_deg, False
+        if not np.isfinite(np.where(seen, course, np.nan)).any():  # phones: from the track
+            lat = np.where(seen, fixes.lat_deg, np.nan)
+            lon = np.where(seen, fixes.lon_deg, np.nan)
+            course, centred = track_course_deg(lat, lon), True
+        course = np.where(seen, course, np.nan)
+        lateral = lateral_ms2(fixes.time_s, gps_kmh, course, centred)
+        sample_time_s, sample_counts = log.accel.time_s, log.accel.counts
+        if math.isfinite(end_s):
+            before = sample_time_s < end_s
+            sample_time_s, sample_counts = sample_time_s[before], sample_counts[before]
+        return estimate_forward_rotation(
+            fixes.time_s,
+            gps_kmh,
+            lateral,
+            sample_time_s,
+            sample_counts,
+            log.counts_per_g,
+            gps_lag_s=lag_s,
+        )
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,7 @@ class EpochInputs:
     baro_height_m: np.ndarray | None = None  # barometric height per epoch, for the grade
     # how well the estimated forward axis explains the GPS speed changes (NaN: given)
     forward_correlation: float = math.nan
+    forward_sigma_deg: float = math.nan  # 1-sigma of that axis's heading (NaN: not known)
 
     @property
     def n(self) -> int:

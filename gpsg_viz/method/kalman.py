@@ -27,7 +27,8 @@ without accelerometer samples (a[k] NaN) has no input: the speed is held, as in
 the other methods, and only the process noise is added. The filter does not
 use the thesis's predicted points (section 7): `plan` is accepted and ignored.
 Its state between epochs is x, P and the count of GPS speeds rejected in a row
-(`KalmanState`), so a run resumes from any epoch.
+(`KalmanState`), so a run resumes from any epoch. On a phone the forward axis is the
+rotation fit's (calibrate.py, RotationCalibration).
 
 Why numpy and not filterpy: a 2-state filter is a dozen lines of 2x2 algebra,
 written here so every step can be checked by hand against the tests. filterpy
@@ -97,15 +98,18 @@ class KalmanParams:
       grade compensated): the integration's drift ends at every stop, in outages
       too, and the bias is re-learnt there. Off: the thesis-like filter of before.
 
-    - `min_forward_correlation`: where the forward axis was estimated (a phone) and
-      explains the GPS speed changes with a correlation below this, the filter does
-      not integrate the accelerometer at all: it holds its speed through outages,
-      as `hold` does (a stop without the start after it would be worse). Measured
-      on the iPhone drives, each outage
-      calibrated on what came before it: below r = 0.85 (72 % of the variance of
-      the speed changes) the axis was wrong enough that integrating it ended 30 s
-      outages 15-200 km/h off where holding was 4-13 km/h off; from 0.86 on, the
-      filter beat holding in most outages.
+    - `min_forward_correlation`, `max_forward_sigma_deg`: where the forward axis was
+      estimated (a phone: the rotation fit, calibrate.py) and explains the GPS speed
+      changes with a correlation below the first, or its heading is known worse than
+      the second (1 sigma), the filter does not integrate the accelerometer: it holds
+      its speed through outages, as `hold` does, until the vibration says the car
+      stood (from a stop there is nothing to hold: it integrates from there, stops
+      included). A heading 5 degrees off leaks 9 % of a turn's lateral acceleration
+      into the forward one (a 0.2 g turn of 5 s: 3 km/h); on the iPhone drives, below
+      4-5 s of turning or 40 s of history, the fit's sigma is 5-25 degrees and the axis
+      10-30 degrees off. r 0.5 is the estimator's own reliability: with the rotation
+      fit, r is held down by the road's grade more than by the axis (a hilly 100 s of
+      trip2 reads r 0.78 with the axis within 3 degrees).
     - `barometer_grade`: where the inputs carry a barometric height (a phone's
       barometer, `--grade baro` or `auto`), the filter takes the road grade from
       it against its own distance (baro_grade.py) and removes g sin(grade) from
@@ -133,7 +137,8 @@ class KalmanParams:
     standstill_speed_sigma_kmh: float = 0.2
     standstill_bias_sigma_counts: float = 0.5
     barometer_grade: bool = True
-    min_forward_correlation: float = 0.85
+    min_forward_correlation: float = 0.5
+    max_forward_sigma_deg: float = 5.0
 
     def __post_init__(self) -> None:
         if not (self.gps_noise_kmh > 0 and math.isfinite(self.gps_noise_kmh)):
@@ -214,6 +219,7 @@ class KalmanState:
     gated_run: int = 0
     standing: bool = False  # the last epoch stood (a stop's first epoch is an event)
     grade: BaroGrade | None = None  # the road grade from the barometer, where there is one
+    restarted: bool = False  # the car stood since the last GPS speed
 
 
 class KalmanSpeed(SpeedMethod):
@@ -221,6 +227,7 @@ class KalmanSpeed(SpeedMethod):
 
     kind = "kf"
     description = "Kalman filter"
+    forward_fit = "rotation"  # calibrate.py, RotationCalibration: why
     params_type = KalmanParams
     event_kinds = declare_kinds(GATED, GATE_OVERRIDE, STOP)
     series: ClassVar[Mapping[str, Series]] = {
@@ -283,18 +290,17 @@ class KalmanSpeed(SpeedMethod):
         c = GRAVITY_MS2 / inputs.counts_per_g  # m/s^2 per count
         gps = inputs.gps_seen_kmh / KMH_PER_MS  # m/s, NaN inside outages
         accel = inputs.accel_counts
-        # an estimated axis that wrong (NaN: the axis is given): no input, the speed held,
-        # and no stops either, as `hold` does (a stop seen, the start after it not)
+        # an estimated axis known that poorly (NaN: the axis is given) is not integrated
+        # until the car has stood since the last GPS speed (below)
         trusted = not inputs.forward_correlation < p.min_forward_correlation
-        if not trusted:
-            accel = np.full(inputs.n, np.nan)
+        trusted = trusted and not inputs.forward_sigma_deg > p.max_forward_sigma_deg
         time_s = inputs.time_s
         r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
         h = np.array([1.0, 0.0])
         state = run.state
         x, cov, gated_run = state.x, state.cov, state.gated_run
         innovation = run.extras["innovation_kmh"]
-        standstill = inputs.standstill if p.zero_speed_updates and trusted else None
+        standstill = inputs.standstill if p.zero_speed_updates else None
         tracker = state.grade
         height = inputs.baro_height_m
         grade_pct = run.extras.get("grade_percent")
@@ -304,7 +310,9 @@ class KalmanSpeed(SpeedMethod):
 
         for k in range(run.epoch + 1, stop):
             dt = float(time_s[k] - time_s[k - 1])
-            a_k = accel[k]
+            # an axis too poorly known is not integrated (the speed held, as `hold` does) until
+            # the car has stood since the last GPS speed: from a stop there is nothing to hold
+            a_k = accel[k] if trusted or state.restarted else math.nan
             if tracker is not None:  # gravity along the road, from the barometer
                 grade = tracker.update(float(x[0]) * dt, float(height[k]))
                 grade_pct[k] = grade * 100.0
@@ -372,6 +380,9 @@ class KalmanSpeed(SpeedMethod):
                             Event(k, float(time_s[k]), "standstill", ("KF",), before_kmh, 0.0)
                         )
                 state.standing = standing
+                state.restarted = state.restarted or standing
+            if np.isfinite(gps[k]):
+                state.restarted = False
             if x[0] < 0.0:  # a car does not reverse here: never report a negative speed
                 x = np.array([0.0, x[1]])
             state.x, state.cov, state.gated_run = x, cov, gated_run

@@ -77,6 +77,7 @@ class ForwardAxis:
     reliable: bool
     reason: str | None  # why not reliable, None when reliable
     label: str  # "+x" when within AXIS_LABEL_MAX_DEG of a sensor axis, else "(0.12, -0.99, 0.05)"
+    angle_sigma_deg: float = float("nan")  # 1-sigma of its heading in the plane (rotation fit)
 
 
 def nearest_axis(vector: np.ndarray) -> tuple[str, float]:
@@ -347,3 +348,126 @@ def estimate_forward_and_lag(
     if not lag.reliable:
         return best, lag
     return _fit(drive, lag.lag_s, min_correlation), lag
+
+
+def lateral_ms2(
+    fix_time_s: np.ndarray, speed_kmh: np.ndarray, course_deg: np.ndarray, centred: bool
+) -> np.ndarray:
+    """The car's lateral (rightward) acceleration over each fix interval (t_(k-1), t_k]:
+    speed times turn rate, v * dpsi/dt, NaN where the course is unknown at either end.
+
+    `course_deg` is the course at each fix (`centred` False: RMC's course over ground,
+    at t_k) or the bearing from fix k-1 to fix k (`centred` True: a track's, which
+    stands for the middle of that interval). The course at t_k is then the circular
+    mean of the bearings into and out of fix k, which needs fix k + 1. A car standing
+    (mean speed under 0.5 m/s) turns nothing: 0 there, whatever the course says.
+    """
+    t = np.asarray(fix_time_s, dtype=np.float64)
+    v_ms = np.asarray(speed_kmh, dtype=np.float64) / KMH_PER_MS
+    psi = np.radians(np.asarray(course_deg, dtype=np.float64))
+    if centred:  # the heading at t_k between the bearings of the intervals on either side
+        east = np.sin(psi[:-1]) + np.sin(psi[1:])
+        north = np.cos(psi[:-1]) + np.cos(psi[1:])
+        psi = np.r_[np.arctan2(east, north), np.nan]
+    turn = (np.diff(psi) + np.pi) % (2 * np.pi) - np.pi
+    mean_ms = 0.5 * (v_ms[1:] + v_ms[:-1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lateral = mean_ms * turn / np.diff(t)
+    return np.where(mean_ms < STANDING_MS, 0.0, lateral)
+
+
+STANDING_MS = 0.5  # mean speed of an interval under which the car is taken not to turn
+
+
+def estimate_forward_rotation(
+    fix_time_s: np.ndarray,
+    gps_kmh: np.ndarray,
+    lateral: np.ndarray,
+    sample_time_s: np.ndarray,
+    accel_counts: np.ndarray,
+    counts_per_g: float,
+    gps_lag_s: float = 0.0,
+    min_correlation: float = DEFAULT_MIN_CORRELATION,
+) -> ForwardAxis:
+    """The forward axis as the rotation of the horizontal plane that maps the car's
+    acceleration seen by GPS, (forward dv/dt, lateral v * dpsi/dt) per fix interval, onto
+    the accelerometer's mean horizontal reading there (orthogonal Procrustes, 2-D).
+
+    The least-squares regression of `estimate_forward_axis` weighs each horizontal
+    direction by the inverse of its variance: on a drive without turns the lateral
+    direction barely varies, so its weight is free and noise turns the axis by tens of
+    degrees (45 degrees on the first minute of the iPhone's sample_trip, which has no
+    turn) while the correlation stays high. A rotation has one parameter whatever the
+    drive: the accelerometer reads the car's horizontal acceleration turned by a fixed
+    angle (and mirrored, for a sensor that reports minus the specific force, as iOS
+    does), plus noise. With M = sum of x u^T over the intervals (x: the reading,
+    u: GPS's forward and lateral acceleration, both centred), the rotation is U V^T from
+    the SVD U S V^T of M; the forward axis is its first column lifted back to 3-D.
+    Its heading's 1-sigma, `angle_sigma_deg`, is the residual's rms per component over
+    the root of sum |u|^2: what a thin history knows of the axis.
+
+    `lateral` (lateral_ms2) has one value per fix interval, NaN where unknown; those
+    intervals are left out. The fixes must be in time order. Gravity, the plane, the lag
+    and the reliability rules are estimate_forward_axis's.
+    """
+    if not np.isfinite(gps_lag_s):
+        raise ValueError(f"gps_lag_s must be finite, got {gps_lag_s}")
+    fix_t = np.asarray(fix_time_s, dtype=np.float64)
+    gps = np.asarray(gps_kmh, dtype=np.float64)
+    side = np.asarray(lateral, dtype=np.float64)
+    if side.shape != (max(fix_t.size - 1, 0),):
+        raise ValueError("lateral must have one value per fix interval")
+    if np.any(np.diff(fix_t[np.isfinite(fix_t)]) < 0):
+        raise ValueError("the fixes must be in time order")
+    drive = _prepare(fix_t, gps, sample_time_s, accel_counts, counts_per_g)
+    if isinstance(drive, ForwardAxis):
+        return drive
+    nan3 = np.full(3, np.nan)
+
+    def unestimated(reason: str) -> ForwardAxis:
+        return ForwardAxis(nan3, drive.gravity, 0.0, False, reason, "none")
+
+    # the intervals between consecutive fixes that have a speed (as _prepare keeps them);
+    # the lateral is known for the intervals of adjacent fixes
+    idx = np.flatnonzero(np.isfinite(fix_t) & np.isfinite(gps))
+    consecutive = np.diff(idx) == 1
+    t = drive.sample_t
+    start, end = drive.fix_t[:-1] - gps_lag_s, drive.fix_t[1:] - gps_lag_s
+    gap_s = end - start
+    lo = np.searchsorted(t, start, side="right")
+    hi = np.searchsorted(t, end, side="right")
+    interval_side = np.where(consecutive, side[np.minimum(idx[:-1], side.size - 1)], np.nan)
+    keep = (gap_s > 0) & (gap_s <= MAX_PAIR_GAP_S) & (hi > lo) & np.isfinite(interval_side)
+    keep &= (start >= t[0] - _TIME_TOL_S) & (end <= t[-1] + _TIME_TOL_S)
+    if np.count_nonzero(keep) < MIN_PAIRS:
+        return unestimated(
+            f"too few GPS fix intervals overlap the accelerometer (need {MIN_PAIRS})"
+        )
+    lo, hi = lo[keep], hi[keep]
+    forward_ms2 = np.diff(drive.gps_ms)[keep] / gap_s[keep]
+    if not np.ptp(forward_ms2) > 0:
+        return unestimated("no motion in the log (GPS speed never changes between fixes)")
+    u = np.stack([forward_ms2, interval_side[keep]], axis=1)
+    x = (drive.running_ms2[hi] - drive.running_ms2[lo]) / (hi - lo)[:, None]
+    u = u - u.mean(axis=0)
+    x = x - x.mean(axis=0)
+    left, _, right = np.linalg.svd(x.T @ u)
+    rotation = left @ right
+    direction = rotation[:, 0]
+    vector = direction @ drive.basis
+    vector /= np.linalg.norm(vector)
+    residual = x - u @ rotation.T
+    dof = max(2 * len(u) - 3, 1)
+    sigma_ms2 = float(np.sqrt((residual * residual).sum() / dof))
+    spread = float(np.sqrt((u * u).sum()))
+    angle_sigma_deg = float(np.degrees(sigma_ms2 / spread)) if spread > 0 else float("inf")
+    correlation = _pearson(x @ direction, u[:, 0])
+    label = axis_label(vector)
+    reliable = correlation >= min_correlation
+    reason = None
+    if not reliable:
+        reason = (
+            f"forward acceleration explains the GPS speed changes poorly "
+            f"(r = {correlation:.2f} < {min_correlation:g})"
+        )
+    return ForwardAxis(vector, drive.gravity, correlation, reliable, reason, label, angle_sigma_deg)

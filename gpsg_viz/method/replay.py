@@ -6,6 +6,7 @@ logs on a process pool and record (or only score) the results afterwards.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -14,13 +15,14 @@ import numpy as np
 from gpsg_viz.config import ReplayConfig
 from gpsg_viz.errors import ConfigError
 from gpsg_viz.logs.model import Log
-from gpsg_viz.method.base import PlanContext, Trace
+from gpsg_viz.method.base import PlanContext, SpeedMethod, Trace
 from gpsg_viz.method.bias import BiasEstimate
 from gpsg_viz.method.calibrate import (
     BiasCalibration,
     ForwardCalibration,
     GradeCalibration,
     LagCalibration,
+    RotationCalibration,
     baro_per_epoch,
     forward_pass,
     history_end_s,
@@ -82,6 +84,8 @@ class Replay:
     grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
     reference: AlignedReference | None = None  # the reference speed on the log's epochs
     gps_reference: ReferenceScore | None = None  # GPS itself, as reported, against it
+    rotation: ForwardAxis | None = None  # the filter's forward axis (rotation fit), for `auto`
+    filter_inputs: EpochInputs | None = None  # the inputs along it, where they differ
 
 
 @dataclass(frozen=True)
@@ -97,6 +101,15 @@ class Prepared:
     grade: GradeEstimate | None  # road grade, when the log has altitude and it is wanted
     standstill: Standstill | None = None
     grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
+    # the inputs along the rotation-fitted axis, for the methods that take it (the filter)
+    rotation_inputs: EpochInputs | None = None
+    rotation: ForwardAxis | None = None  # that axis's estimate
+
+    def inputs_for(self, method: SpeedMethod) -> EpochInputs:
+        """The inputs `method` steps over: along the axis of the fit it asks for."""
+        if method.forward_fit == "rotation" and self.rotation_inputs is not None:
+            return self.rotation_inputs
+        return self.inputs
 
 
 def check_config(log: Log, config: ReplayConfig) -> None:
@@ -125,9 +138,22 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
     outage = outage_mask(time_s, config.outages)
     end_s = history_end_s(config)
     vector, forward, lag = ForwardCalibration(config.forward_axis, config.gps_lag_s).fit(log, end_s)
-    accel, grid, spread = forward_pass(
-        log, vector, lag_grid=config.gps_lag_s is None and lag is None, history_end_s=end_s
+    rotation = None
+    wants_rotation = any(make_method(m).forward_fit == "rotation" for m in config.all_methods)
+    if forward is not None and wants_rotation and (lag is not None or config.gps_lag_s is not None):
+        rotation = RotationCalibration().fit(
+            log, end_s, lag.lag_s if lag is not None else float(config.gps_lag_s)
+        )
+    estimated = rotation is not None and bool(np.all(np.isfinite(rotation.vector)))
+    accel, grid, spread, along = forward_pass(
+        log,
+        vector,
+        lag_grid=config.gps_lag_s is None and lag is None,
+        history_end_s=end_s,
+        others=(rotation.vector,) if estimated else (),
     )
+    # no rotation to be had: the filter gets the shared axis, untrusted (its correlation 0)
+    rotated = along[0] if estimated else accel
     if grid is not None:
         lag = LagCalibration().fit(log, grid, end_s)
     lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s)
@@ -137,11 +163,16 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
     grade = grading.fit(log, gps, outage, lag_s) if grade_mode == "gps" else None
     if grade is not None:
         end_epoch = int(np.searchsorted(time_s, end_s))
-        accel = accel - grading.counts(grade, log.counts_per_g, end_epoch)
+        grade_counts = grading.counts(grade, log.counts_per_g, end_epoch)
+        accel = accel - grade_counts
+        if estimated:
+            rotated = rotated - grade_counts
     start = int(np.searchsorted(time_s, config.start_s - 1e-9))
-    bias = BiasCalibration(
+    biasing = BiasCalibration(
         config.bias_counts, config.stationary_max_kmh, config.stationary_steady_counts
-    ).fit(accel, np.where(time_s < end_s, gps, np.nan), time_s, start, log.counts_per_g)
+    )
+    gps_history = np.where(time_s < end_s, gps, np.nan)
+    bias = biasing.fit(accel, gps_history, time_s, start, log.counts_per_g)
     standstill = StandstillDetector().fit(spread.spread_counts(), spread.count, log.counts_per_g)
     inputs = EpochInputs(
         time_s,
@@ -156,7 +187,30 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
         baro_height_m=baro_per_epoch(log) if grade_mode == "baro" else None,
         forward_correlation=math.nan if forward is None else float(forward.correlation),
     )
-    return Prepared(inputs, bias, lag_s, lag, vector, forward, grade, standstill, grade_mode)
+    rotation_inputs = None
+    if rotation is not None:
+        rotated_bias = biasing.fit(rotated, gps_history, time_s, start, log.counts_per_g)
+        rotation_inputs = dataclasses.replace(
+            inputs,
+            accel_counts=rotated,
+            bias_counts=rotated_bias.counts,
+            bias_sigma_counts=rotated_bias.sigma_counts,
+            forward_correlation=float(rotation.correlation),
+            forward_sigma_deg=float(rotation.angle_sigma_deg) if estimated else math.inf,
+        )
+    return Prepared(
+        inputs,
+        bias,
+        lag_s,
+        lag,
+        vector,
+        forward,
+        grade,
+        standstill,
+        grade_mode,
+        rotation_inputs,
+        rotation,
+    )
 
 
 @dataclass(frozen=True)
@@ -263,8 +317,9 @@ def replay(log: Log, config: ReplayConfig, reference: AlignedReference | None = 
     for spec in config.all_methods:
         method = make_method(spec)
         plan = method.plan(context) if has_outage else {}
-        bare = sensor if spec == config.all_methods[0] else method.run(inputs)
-        predicted = method.run(inputs, plan) if plan and config.predict else bare
+        own = prepared.inputs_for(method)
+        bare = sensor if spec == config.all_methods[0] else method.run(own)
+        predicted = method.run(own, plan) if plan and config.predict else bare
         results[spec.name] = _score(track, inputs, predicted, bare, plan, reference)
     return Replay(
         config=config,
@@ -283,6 +338,8 @@ def replay(log: Log, config: ReplayConfig, reference: AlignedReference | None = 
         grade_mode=prepared.grade_mode,
         reference=reference,
         gps_reference=None if reference is None else gps_against(log, inputs, reference),
+        rotation=prepared.rotation,
+        filter_inputs=prepared.rotation_inputs,
     )
 
 
