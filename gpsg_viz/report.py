@@ -115,9 +115,11 @@ def standstill_json(replay: Replay) -> dict | None:
 
 
 def grade_json(replay: Replay) -> dict:
-    """Whether road grade was compensated, from what, and its range over the log."""
+    """Whether road grade was compensated, from what, and its range over the log; for the
+    barometer, its noise as calibrated (NaN: not known)."""
     if replay.grade_mode == "baro":
-        return {"compensated": True, "source": "baro"}
+        inputs = replay.filter_inputs or replay.inputs
+        return {"compensated": True, "source": "baro", "noise_m": _number(inputs.baro_noise_m)}
     grade = replay.grade
     if grade is None or not np.isfinite(grade.grade).any():
         return {"compensated": False, "source": None}

@@ -47,7 +47,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from gpsg_viz.method.baro_grade import BaroGrade
+from gpsg_viz.method.baro_grade import BaroGrade, BaroGradeParams, window_for_noise
 from gpsg_viz.method.base import (
     RESET_MARKER,
     Event,
@@ -112,7 +112,8 @@ class KalmanParams:
       trip2 reads r 0.78 with the axis within 3 degrees).
     - `barometer_grade`: where the inputs carry a barometric height (a phone's
       barometer, `--grade baro` or `auto`), the filter takes the road grade from
-      it against its own distance (baro_grade.py) and removes g sin(grade) from
+      it against its own distance (baro_grade.py, over a window as short as the
+      barometer's noise allows, inputs.baro_noise_m) and removes g sin(grade) from
       the forward reading, in outages too.
     - `gate_sigma`: reject a GPS speed whose innovation exceeds this many sigma
       of S (math.inf: never gate). 5 sigma: a real GPS speed almost never trips it.
@@ -271,7 +272,9 @@ class KalmanSpeed(SpeedMethod):
         if math.isfinite(inputs.bias_sigma_counts):
             bias_sigma = max(bias_sigma, inputs.bias_sigma_counts)
         cov = np.diag([(sigma_v0 / KMH_PER_MS) ** 2, bias_sigma**2])
-        grade = BaroGrade() if self._uses_barometer(inputs) else None
+        grade = None
+        if self._uses_barometer(inputs):
+            grade = BaroGrade(BaroGradeParams(window_m=window_for_noise(inputs.baro_noise_m)))
         run.state = KalmanState(x, cov, grade=grade)
         if grade is not None:
             grade.update(0.0, float(inputs.baro_height_m[s]))
