@@ -116,10 +116,16 @@ def standstill_json(replay: Replay) -> dict | None:
 
 def grade_json(replay: Replay) -> dict:
     """Whether road grade was compensated, from what, and its range over the log; for the
-    barometer, its noise as calibrated (NaN: not known)."""
+    barometer, its delay, cabin coefficient and noise as calibrated (NaN: not known)."""
     if replay.grade_mode == "baro":
         inputs = replay.filter_inputs or replay.inputs
-        return {"compensated": True, "source": "baro", "noise_m": _number(inputs.baro_noise_m)}
+        return {
+            "compensated": True,
+            "source": "baro",
+            "delay_s": _number(inputs.baro_delay_s),
+            "cabin_kappa": _number(inputs.baro_kappa),
+            "noise_m": _number(inputs.baro_noise_m),
+        }
     grade = replay.grade
     if grade is None or not np.isfinite(grade.grade).any():
         return {"compensated": False, "source": None}

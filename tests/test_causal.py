@@ -36,8 +36,14 @@ def after(log, time_s: float, scale: float):
     late_samples = np.asarray(accel.time_s) >= time_s
     counts = np.where(late_samples[:, None], np.asarray(accel.counts) * scale, accel.counts)
     samples = AccelSamples(counts, np.asarray(accel.time_s), np.asarray(accel.epoch))
+    baro = log.barometer
+    if baro is not None:  # and a barometer that climbs `scale` times as fast from then on
+        late = baro.time_s >= time_s
+        first = baro.height_m[np.argmax(late)] if late.any() else 0.0
+        height = np.where(late, first + (baro.height_m - first) * scale, baro.height_m)
+        baro = dataclasses.replace(baro, height_m=height)
     return dataclasses.replace(
-        log, fixes=dataclasses.replace(fixes, speed_kmh=speed), accel=samples
+        log, fixes=dataclasses.replace(fixes, speed_kmh=speed), accel=samples, barometer=baro
     )
 
 
@@ -81,11 +87,17 @@ def test_a_phone_log_after_an_outage_changes_nothing_in_its_score():
     assert base.forward is not None and base.lag is not None
     np.testing.assert_array_equal(base.forward_vector, other.forward_vector)
     assert base.gps_lag_s == other.gps_lag_s
-    # the filter's own axis: from before it too
+    # the filter's own axis and the barometer's delay, cabin and noise: from before it too
     assert base.rotation is not None and base.filter_inputs is not None
     np.testing.assert_array_equal(base.rotation.vector, other.rotation.vector)
-    assert base.filter_inputs.forward_sigma_deg == other.filter_inputs.forward_sigma_deg
+    for name in ("baro_delay_s", "baro_kappa", "baro_noise_m", "forward_sigma_deg"):
+        assert getattr(base.filter_inputs, name) == getattr(other.filter_inputs, name), name
+    assert base.filter_inputs.baro_delay_s == pytest.approx(3.0, abs=0.05)  # 3 epochs late
+    assert 0.05 < base.filter_inputs.baro_kappa < 0.3
     assert outage_scores(base, "kf") == outage_scores(other, "kf")
+    # ...while the barometer's change before the outage is seen in it
+    earlier = replay(after(log, 40.0, 0.7), config)
+    assert earlier.filter_inputs.baro_noise_m != base.filter_inputs.baro_noise_m
 
 
 def test_the_lag_search_fits_the_history():

@@ -31,6 +31,7 @@ SPECS = [cls.parse(cls.example) for cls in METHODS.values()] + [
         "ad:4",
         "kf:gate_sigma=2",
         "kf:zero_speed_updates=false,barometer_grade=off",
+        "kf:baro_delay_s=2",  # settled two epochs behind, carried on to the present
     )
 ]
 N_EPOCHS = 160

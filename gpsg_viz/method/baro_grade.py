@@ -21,6 +21,17 @@ integrated), so the rule works the same with GPS and without it.
   barometer drifts with the weather and the ventilation).
 - The result is clipped to +-`max_grade` (15 %): no road is steeper, and the
   barometer jumps when a door or window opens.
+
+Two things a barometer in a car reads besides the road, both estimated from the drive
+before an outage with GPS (`estimate_baro_delay`) and undone by the filter:
+
+- Delay. A phone reports its height filtered: the iPhone's climb rate trails what
+  the accelerometer and GPS say by 3 s. A grade applied 3 s late costs g * 3 s * the
+  change of grade at each end of a hill: a 10 % hill, 10 km/h.
+- The cabin's pressure falls with the speed (the air flowing past the car draws on
+  its vents): the barometer reads a climb of kappa * v^2 / 2g as the car speeds up,
+  kappa 0.12-0.16 on the iPhone drives (1 m at 45 km/h): a phantom 1-2 % of grade
+  while accelerating from a stop, the opposite while braking.
 """
 
 from __future__ import annotations
@@ -30,6 +41,8 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 MAX_GRADE_NOISE = 0.0025  # the grade's error from the height's noise over the window
 WINDOW_RANGE_M = (10.0, 40.0)
@@ -98,3 +111,80 @@ class BaroGrade:
             grade = (height_m - behind[1]) / run_m
             self.grade = min(max(grade, -p.max_grade), p.max_grade)
         return self.grade
+
+
+MAX_DELAY_S = 8.0  # the longest barometer delay searched for
+MIN_DELAY_PAIRS = 20  # fix intervals the estimate needs
+MIN_DELAY_FIT = 0.5  # least R^2 of the barometer's climb rate on the accelerometer's
+DELAY_GAIN_RANGE = (0.5, 2.0)  # the barometer's climb over the accelerometer's: 1 in theory
+MAX_KAPPA = 0.5  # |kappa| beyond this is no cabin's: a fit that found something else
+
+
+@dataclass(frozen=True)
+class BaroDelay:
+    """How late the barometer reports the height, how much it reads the car's speed,
+    and the evidence for both (`estimate_baro_delay`)."""
+
+    delay_s: float  # NaN where it could not be estimated
+    kappa: float  # apparent height per v^2 / 2g (the cabin's pressure); NaN with delay_s
+    fit: float  # R^2 of the barometer's climb rate at that delay
+    gain: float  # the barometer's climb per metre of the accelerometer's (1 in theory)
+    pairs: int
+
+
+def estimate_baro_delay(
+    time_s: np.ndarray,
+    gps_kmh: np.ndarray,
+    accel_counts: np.ndarray,
+    height_m: np.ndarray,
+    counts_per_g: float,
+    max_delay_s: float = MAX_DELAY_S,
+) -> BaroDelay:
+    """The barometer's delay behind the road's height, and its reading of the speed,
+    from a drive with GPS (the module docstring says why).
+
+    Over each fix interval the forward reading beyond GPS's dv/dt is g sin(grade) plus
+    the bias b, so c_a = v (a - dv/dt) / g is the climb rate plus v b / g. The
+    barometer's climb rate at interval k, c_b = dh/dt, is regressed by least squares on
+    c_a, v and d(v^2 / 2g)/dt at k - d, and a constant, for every d up to
+    `max_delay_s`: c_b = gain c_a + beta v + kappa d(v^2/2g)/dt + const. The delay is
+    the d of the best fit; kappa that fit's. On the iPhone drives in ../shared/data the
+    best d is 3 s from 40 s of history on (R^2 0.7-0.9), kappa 0.12-0.16.
+
+    Not estimated (NaN) with fewer than MIN_DELAY_PAIRS intervals, a fit under
+    MIN_DELAY_FIT (a flat road says nothing of either), a gain outside
+    DELAY_GAIN_RANGE or |kappa| over MAX_KAPPA. `gps_kmh` and `height_m` must be NaN
+    wherever the methods may not see them (the history only); `accel_counts` is the
+    forward reading, counts.
+    """
+    t = np.asarray(time_s, dtype=np.float64)
+    v_ms = np.asarray(gps_kmh, dtype=np.float64) / KMH_PER_MS
+    h = np.asarray(height_m, dtype=np.float64)
+    a_ms2 = np.asarray(accel_counts, dtype=np.float64) * (GRAVITY_MS2 / counts_per_g)
+    dt = np.diff(t)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_ms = 0.5 * (v_ms[1:] + v_ms[:-1])
+        climb_accel = mean_ms * (a_ms2[1:] - np.diff(v_ms) / dt) / GRAVITY_MS2
+        climb_baro = np.diff(h) / dt
+        kinetic = np.diff(v_ms * v_ms) / (2.0 * GRAVITY_MS2) / dt
+    steps = dt[np.isfinite(dt) & (dt > 0)]
+    epoch_s = float(np.median(steps)) if steps.size else 1.0
+    best = BaroDelay(math.nan, math.nan, math.nan, math.nan, 0)
+    for d in range(int(max_delay_s / epoch_s) + 1):
+        y = climb_baro[d:]
+        columns = [x[: x.size - d] for x in (climb_accel, mean_ms, kinetic)]
+        ok = np.isfinite(y) & np.logical_and.reduce([np.isfinite(x) for x in columns])
+        n = int(np.count_nonzero(ok))
+        spread = float(np.var(y[ok])) if n else 0.0
+        if n < MIN_DELAY_PAIRS or not spread > 0:
+            continue
+        design = np.stack([x[ok] for x in columns] + [np.ones(n)], axis=1)
+        coef = np.linalg.lstsq(design, y[ok], rcond=None)[0]
+        fit = 1.0 - float(np.var(y[ok] - design @ coef)) / spread
+        if not fit <= best.fit:  # the first, or better
+            best = BaroDelay(d * epoch_s, float(coef[2]), fit, float(coef[0]), n)
+    low, high = DELAY_GAIN_RANGE
+    plausible = low <= best.gain <= high and abs(best.kappa) <= MAX_KAPPA
+    if best.fit >= MIN_DELAY_FIT and plausible:
+        return best
+    return BaroDelay(math.nan, math.nan, best.fit, best.gain, best.pairs)

@@ -44,7 +44,11 @@ class EpochInputs:
     bias_sigma_counts: float = math.nan  # how well the bias is known (NaN: not estimated)
     standstill: np.ndarray | None = None  # bool per epoch: the car stands (None: not known)
     baro_height_m: np.ndarray | None = None  # barometric height per epoch, for the grade
-    baro_noise_m: float = math.nan  # the barometer's noise (baro_grade.py; NaN: not known)
+    # the barometer (baro_grade.py): how late it reports the height, the height it reads
+    # per v^2 / 2g (the cabin's pressure), its noise; NaN: not known
+    baro_delay_s: float = math.nan
+    baro_kappa: float = math.nan
+    baro_noise_m: float = math.nan
     # how well the estimated forward axis explains the GPS speed changes (NaN: given)
     forward_correlation: float = math.nan
     forward_sigma_deg: float = math.nan  # 1-sigma of that axis's heading (NaN: not known)

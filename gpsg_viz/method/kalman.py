@@ -27,8 +27,13 @@ without accelerometer samples (a[k] NaN) has no input: the speed is held, as in
 the other methods, and only the process noise is added. The filter does not
 use the thesis's predicted points (section 7): `plan` is accepted and ignored.
 Its state between epochs is x, P and the count of GPS speeds rejected in a row
-(`KalmanState`), so a run resumes from any epoch. On a phone the forward axis is the
-rotation fit's (calibrate.py, RotationCalibration).
+(`KalmanState`), so a run resumes from any epoch.
+
+On a phone the forward axis is the rotation fit's (calibrate.py, RotationCalibration),
+and the barometer's grade is taken late: a phone reports its height seconds late,
+so the state is settled that many epochs behind the run, each epoch filtered with
+the grade of its own time, and the speed reported is that state carried on to the
+present with the latest grade known (`advance`; with no delay the two are one).
 
 Why numpy and not filterpy: a 2-state filter is a dozen lines of 2x2 algebra,
 written here so every step can be checked by hand against the tests. filterpy
@@ -98,6 +103,19 @@ class KalmanParams:
       grade compensated): the integration's drift ends at every stop, in outages
       too, and the bias is re-learnt there. Off: the thesis-like filter of before.
 
+    - `barometer_grade`: where the inputs carry a barometric height (a phone's
+      barometer, `--grade baro` or `auto`), the filter takes the road grade from
+      it against its own distance (baro_grade.py, over a window as short as the
+      barometer's noise allows, inputs.baro_noise_m) and removes g sin(grade) from
+      the forward reading, in outages too.
+    - `baro_delay_s`: how late the barometer reports the height; < 0: the
+      calibration's estimate (inputs.baro_delay_s, 0 where none). With a delay of d
+      epochs the filter's state is settled d epochs behind, each epoch filtered once
+      the height of its own time has been read, and the speed reported is that state
+      carried on with the latest grade (`advance`). 3 s on the iPhone drives.
+    - `baro_cabin`: take the cabin's pressure out of the barometric height:
+      kappa * v^2 / 2g with the calibration's kappa (inputs.baro_kappa) and the
+      filter's own speed at the time the height stands for.
     - `min_forward_correlation`, `max_forward_sigma_deg`: where the forward axis was
       estimated (a phone: the rotation fit, calibrate.py) and explains the GPS speed
       changes with a correlation below the first, or its heading is known worse than
@@ -110,11 +128,6 @@ class KalmanParams:
       10-30 degrees off. r 0.5 is the estimator's own reliability: with the rotation
       fit, r is held down by the road's grade more than by the axis (a hilly 100 s of
       trip2 reads r 0.78 with the axis within 3 degrees).
-    - `barometer_grade`: where the inputs carry a barometric height (a phone's
-      barometer, `--grade baro` or `auto`), the filter takes the road grade from
-      it against its own distance (baro_grade.py, over a window as short as the
-      barometer's noise allows, inputs.baro_noise_m) and removes g sin(grade) from
-      the forward reading, in outages too.
     - `gate_sigma`: reject a GPS speed whose innovation exceeds this many sigma
       of S (math.inf: never gate). 5 sigma: a real GPS speed almost never trips it.
     - `gate_max_run`: at most this many GPS speeds in a row are rejected (epochs
@@ -138,6 +151,8 @@ class KalmanParams:
     standstill_speed_sigma_kmh: float = 0.2
     standstill_bias_sigma_counts: float = 0.5
     barometer_grade: bool = True
+    baro_delay_s: float = -1.0
+    baro_cabin: bool = True
     min_forward_correlation: float = 0.5
     max_forward_sigma_deg: float = 5.0
 
@@ -220,7 +235,131 @@ class KalmanState:
     gated_run: int = 0
     standing: bool = False  # the last epoch stood (a stop's first epoch is an event)
     grade: BaroGrade | None = None  # the road grade from the barometer, where there is one
+    epoch: int = -1  # the epoch x and P stand at (behind the run's by the barometer's delay)
     restarted: bool = False  # the car stood since the last GPS speed
+
+    def carried(self) -> KalmanState:
+        """A copy to carry on past `epoch` (the grade tracker is not carried: shared)."""
+        return KalmanState(
+            self.x, self.cov, self.gated_run, self.standing, None, self.epoch, self.restarted
+        )
+
+
+class _Steps:
+    """One epoch of the filter (predict with the grade given, GPS update, stop updates),
+    applied to any KalmanState: the settled one and the one carried on to the present."""
+
+    def __init__(self, p: KalmanParams, inputs: EpochInputs):
+        self.p = p
+        self.c = GRAVITY_MS2 / inputs.counts_per_g  # m/s^2 per count
+        self.counts_per_g = inputs.counts_per_g
+        self.gps = inputs.gps_seen_kmh / KMH_PER_MS  # m/s, NaN inside outages
+        self.time_s = inputs.time_s
+        # an estimated axis known that poorly (NaN: the axis is given) is not integrated
+        # until the car has stood since the last GPS speed (`step`)
+        trusted = not inputs.forward_correlation < p.min_forward_correlation
+        trusted = trusted and not inputs.forward_sigma_deg > p.max_forward_sigma_deg
+        self.trusted = trusted
+        self.accel = inputs.accel_counts
+        self.standstill = inputs.standstill if p.zero_speed_updates else None
+        self.r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
+        self.r_stop = (p.standstill_speed_sigma_kmh / KMH_PER_MS) ** 2
+        self.r_bias = p.standstill_bias_sigma_counts**2
+        self.innovation: dict[int, float] = {}
+
+    def speed_at(self, state: KalmanState, k: int) -> float:
+        """The speed at epoch k predicted from `state` (at k - 1) without the grade, m/s."""
+        a_k = self.accel[k] if self.trusted or state.restarted else math.nan
+        v = float(state.x[0])
+        if math.isfinite(a_k):
+            v += (a_k - float(state.x[1])) * self.c * float(self.time_s[k] - self.time_s[k - 1])
+        return max(v, 0.0)
+
+    def step(self, state: KalmanState, k: int, grade: float, events: list | None) -> None:
+        """Epoch k on `state` (which stands at k - 1), with the road's `grade` (rise/run);
+        events go to `events` unless None."""
+        p, c = self.p, self.c
+        gps = self.gps
+        time_s = self.time_s
+        x, cov, gated_run = state.x, state.cov, state.gated_run
+        dt = float(time_s[k] - time_s[k - 1])
+        # an axis too poorly known is not integrated (the speed held, as `hold` does) until
+        # the car has stood since the last GPS speed: from a stop there is nothing to hold
+        a_k = self.accel[k] if self.trusted or state.restarted else math.nan
+        if grade:  # gravity along the road
+            a_k = a_k - grade / math.sqrt(1.0 + grade * grade) * self.counts_per_g
+        # predict: v += (a - b) * c * dt; without a sample there is no input
+        if np.isfinite(a_k):
+            f = np.array([[1.0, -c * dt], [0.0, 1.0]])
+            x = f @ x + np.array([c * dt, 0.0]) * a_k
+        else:
+            f = np.eye(2)
+            x = f @ x
+        q_speed = (c * dt * p.accel_noise_counts) ** 2  # (m/s)^2 from the accel noise
+        q_bias = p.bias_walk_counts_per_sqrt_s**2 * dt  # counts^2 from the random walk
+        cov = f @ cov @ f.T + np.diag([q_speed, q_bias])
+
+        # update with the GPS speed, unless missing (outage) or gated
+        if np.isfinite(gps[k]):
+            r = self.r
+            y = float(gps[k] - x[0])
+            s_var = float(cov[0, 0] + r)
+            gate = p.gate_sigma * math.sqrt(s_var)
+            # GPS back after epochs without it (an outage, a gap) is taken as it is:
+            # the filter drifted there, so disagreeing says nothing of a glitch
+            returning = k - 1 > 0 and not np.isfinite(gps[k - 1])
+            outside = abs(y) > gate and p.gate_max_run > 0 and not returning
+            prior_kmh = float(x[0] * KMH_PER_MS)
+            kind = None
+            if outside and gated_run < p.gate_max_run:
+                gated_run += 1
+                kind = "gated"  # rejected: the speed stays the prediction
+            elif outside:
+                # too long a disagreement: restart the speed from GPS, like a VD
+                # reset; it says nothing about the bias, which keeps its estimate
+                gated_run = 0
+                kind = "gate_override"
+                x = np.array([gps[k], x[1]])
+                cov = np.diag([r, cov[1, 1]])
+                self.innovation[k] = y * KMH_PER_MS
+            else:
+                gated_run = 0
+                x, cov = _update(x, cov, _H_SPEED, float(gps[k]), r)
+                self.innovation[k] = y * KMH_PER_MS
+            if kind is not None and events is not None:
+                events.append(
+                    Event(
+                        k,
+                        float(time_s[k]),
+                        kind,
+                        ("KF",),
+                        prior_kmh,
+                        float(x[0] * KMH_PER_MS),
+                        gps_kmh=float(gps[k] * KMH_PER_MS),
+                        threshold_kmh=gate * KMH_PER_MS,
+                    )
+                )
+        if self.standstill is not None:
+            standing = bool(self.standstill[k])
+            if standing:
+                before_kmh = float(x[0] * KMH_PER_MS)
+                x, cov = _update(x, cov, _H_SPEED, 0.0, self.r_stop)
+                if np.isfinite(a_k):  # a standing car reads its bias
+                    x, cov = _update(x, cov, _H_BIAS, float(a_k), self.r_bias)
+                if not state.standing and events is not None:
+                    stop = Event(k, float(time_s[k]), "standstill", ("KF",), before_kmh, 0.0)
+                    events.append(stop)
+            state.standing = standing
+            state.restarted = state.restarted or standing
+        if np.isfinite(gps[k]):
+            state.restarted = False
+        if x[0] < 0.0:  # a car does not reverse here: never report a negative speed
+            x = np.array([0.0, x[1]])
+        state.x, state.cov, state.gated_run, state.epoch = x, cov, gated_run, k
+
+
+_H_SPEED = np.array([1.0, 0.0])
+_H_BIAS = np.array([0.0, 1.0])
 
 
 class KalmanSpeed(SpeedMethod):
@@ -275,7 +414,7 @@ class KalmanSpeed(SpeedMethod):
         grade = None
         if self._uses_barometer(inputs):
             grade = BaroGrade(BaroGradeParams(window_m=window_for_noise(inputs.baro_noise_m)))
-        run.state = KalmanState(x, cov, grade=grade)
+        run.state = KalmanState(x, cov, grade=grade, epoch=s)
         if grade is not None:
             grade.update(0.0, float(inputs.baro_height_m[s]))
         self._record(run, s)
@@ -285,116 +424,67 @@ class KalmanSpeed(SpeedMethod):
         return self.params.barometer_grade and inputs.baro_height_m is not None
 
     def advance(self, run: Run, inputs: EpochInputs, plan: Mapping, stop: int) -> None:
-        """Filter over epochs run.epoch + 1 .. stop - 1. `plan` is ignored."""
+        """Filter over epochs run.epoch + 1 .. stop - 1. `plan` is ignored.
+
+        With a barometer that reports late (`baro_delay_s`, d epochs), the state is
+        settled d epochs behind: the height read at epoch k is the road's at k - d, so
+        epoch k - d is filtered then, with the grade it had. The speed reported at k
+        is that state carried on to k with the latest grade known (and the GPS and
+        stops of those epochs): only the last d epochs' change of grade is unknown.
+        """
         del plan  # the filter does not use the thesis's predicted correction points
         if run.state is None:
             return
-        p = self.params
-        c = GRAVITY_MS2 / inputs.counts_per_g  # m/s^2 per count
-        gps = inputs.gps_seen_kmh / KMH_PER_MS  # m/s, NaN inside outages
-        accel = inputs.accel_counts
-        # an estimated axis known that poorly (NaN: the axis is given) is not integrated
-        # until the car has stood since the last GPS speed (below)
-        trusted = not inputs.forward_correlation < p.min_forward_correlation
-        trusted = trusted and not inputs.forward_sigma_deg > p.max_forward_sigma_deg
-        time_s = inputs.time_s
-        r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
-        h = np.array([1.0, 0.0])
+        steps = _Steps(self.params, inputs)
         state = run.state
-        x, cov, gated_run = state.x, state.cov, state.gated_run
-        innovation = run.extras["innovation_kmh"]
-        standstill = inputs.standstill if p.zero_speed_updates else None
         tracker = state.grade
         height = inputs.baro_height_m
         grade_pct = run.extras.get("grade_percent")
-        r_stop = (p.standstill_speed_sigma_kmh / KMH_PER_MS) ** 2
-        r_bias = p.standstill_bias_sigma_counts**2
-        h_bias = np.array([0.0, 1.0])
-
+        lag = self._delay_epochs(inputs)
+        kappa = inputs.baro_kappa if self.params.baro_cabin else 0.0
+        kappa = kappa if math.isfinite(kappa) else 0.0  # the cabin's, per v^2 / 2g
         for k in range(run.epoch + 1, stop):
-            dt = float(time_s[k] - time_s[k - 1])
-            # an axis too poorly known is not integrated (the speed held, as `hold` does) until
-            # the car has stood since the last GPS speed: from a stop there is nothing to hold
-            a_k = accel[k] if trusted or state.restarted else math.nan
-            if tracker is not None:  # gravity along the road, from the barometer
-                grade = tracker.update(float(x[0]) * dt, float(height[k]))
-                grade_pct[k] = grade * 100.0
-                a_k = a_k - grade / math.sqrt(1.0 + grade * grade) * inputs.counts_per_g
-            # predict: v += (a - b) * c * dt; without a sample there is no input
-            if np.isfinite(a_k):
-                f = np.array([[1.0, -c * dt], [0.0, 1.0]])
-                x = f @ x + np.array([c * dt, 0.0]) * a_k
-            else:
-                f = np.eye(2)
-                x = f @ x
-            q_speed = (c * dt * p.accel_noise_counts) ** 2  # (m/s)^2 from the accel noise
-            q_bias = p.bias_walk_counts_per_sqrt_s**2 * dt  # counts^2 from the random walk
-            q = np.diag([q_speed, q_bias])
-            cov = f @ cov @ f.T + q
-
-            # update with the GPS speed, unless missing (outage) or gated
-            if np.isfinite(gps[k]):
-                y = float(gps[k] - h @ x)
-                s_var = float(h @ cov @ h + r)
-                gate = p.gate_sigma * math.sqrt(s_var)
-                # GPS back after epochs without it (an outage, a gap) is taken as it is:
-                # the filter drifted there, so disagreeing says nothing of a glitch
-                returning = k - 1 > 0 and not np.isfinite(gps[k - 1])
-                outside = abs(y) > gate and p.gate_max_run > 0 and not returning
-                prior_kmh = float(x[0] * KMH_PER_MS)
-                kind = None
-                if outside and gated_run < p.gate_max_run:
-                    gated_run += 1
-                    kind = "gated"  # rejected: the speed stays the prediction
-                elif outside:
-                    # too long a disagreement: restart the speed from GPS, like a VD
-                    # reset; it says nothing about the bias, which keeps its estimate
-                    gated_run = 0
-                    kind = "gate_override"
-                    x = np.array([gps[k], x[1]])
-                    cov = np.diag([r, cov[1, 1]])
-                    innovation[k] = y * KMH_PER_MS
-                else:
-                    gated_run = 0
-                    x, cov = _update(x, cov, h, float(gps[k]), r)
-                    innovation[k] = y * KMH_PER_MS
-                if kind is not None:
-                    run.events.append(
-                        Event(
-                            k,
-                            float(time_s[k]),
-                            kind,
-                            ("KF",),
-                            prior_kmh,
-                            float(x[0] * KMH_PER_MS),
-                            gps_kmh=float(gps[k] * KMH_PER_MS),
-                            threshold_kmh=gate * KMH_PER_MS,
-                        )
-                    )
-            if standstill is not None:
-                standing = bool(standstill[k])
-                if standing:
-                    before_kmh = float(x[0] * KMH_PER_MS)
-                    x, cov = _update(x, cov, h, 0.0, r_stop)
-                    if np.isfinite(a_k):  # a standing car reads its bias
-                        x, cov = _update(x, cov, h_bias, float(a_k), r_bias)
-                    if not state.standing:
-                        run.events.append(
-                            Event(k, float(time_s[k]), "standstill", ("KF",), before_kmh, 0.0)
-                        )
-                state.standing = standing
-                state.restarted = state.restarted or standing
-            if np.isfinite(gps[k]):
-                state.restarted = False
-            if x[0] < 0.0:  # a car does not reverse here: never report a negative speed
-                x = np.array([0.0, x[1]])
-            state.x, state.cov, state.gated_run = x, cov, gated_run
-            self._record(run, k)
+            settle = k - lag
+            if settle > state.epoch:
+                grade = 0.0
+                if tracker is not None:  # the road's height at `settle`, read at k
+                    dt = float(inputs.time_s[settle] - inputs.time_s[settle - 1])
+                    v = steps.speed_at(state, settle)  # the cabin's, at `settle`
+                    road_m = float(height[k]) - kappa * v * v / (2.0 * GRAVITY_MS2)
+                    grade = tracker.update(float(state.x[0]) * dt, road_m)
+                steps.step(state, settle, grade, None if lag else run.events)
+            if tracker is not None:
+                grade_pct[k] = tracker.grade * 100.0
+            if state.epoch == k:
+                out = state
+            else:  # carried on to k with the latest grade; only epoch k's events count
+                out = state.carried()
+                latest = tracker.grade if tracker is not None else 0.0
+                for i in range(state.epoch + 1, k + 1):
+                    steps.step(out, i, latest, run.events if i == k else None)
+            innovation = steps.innovation.pop(k, None)
+            if innovation is not None:
+                run.extras["innovation_kmh"][k] = innovation
+            steps.innovation.clear()
+            self._record(run, k, out)
         run.epoch = max(run.epoch, stop - 1)
 
+    def _delay_epochs(self, inputs: EpochInputs) -> int:
+        """The barometer's delay in epochs (0 without a barometer used)."""
+        if not self._uses_barometer(inputs):
+            return 0
+        delay_s = self.params.baro_delay_s
+        if delay_s < 0:  # the calibration's estimate, where it made one
+            delay_s = inputs.baro_delay_s if math.isfinite(inputs.baro_delay_s) else 0.0
+        steps = np.diff(inputs.time_s)
+        steps = steps[np.isfinite(steps) & (steps > 0)]
+        epoch_s = float(np.median(steps)) if steps.size else 1.0
+        return max(0, round(delay_s / epoch_s))
+
     @staticmethod
-    def _record(run: Run, k: int) -> None:
-        x, cov = run.state.x, run.state.cov
+    def _record(run: Run, k: int, state: KalmanState | None = None) -> None:
+        state = run.state if state is None else state
+        x, cov = state.x, state.cov
         run.speed_kmh[k] = run.before_kmh[k] = float(x[0] * KMH_PER_MS)
         run.extras["bias_counts"][k] = float(x[1])
         run.extras["speed_var_kmh2"][k] = float(cov[0, 0] * KMH_PER_MS**2)

@@ -15,7 +15,7 @@ import numpy as np
 from gpsg_viz.config import ReplayConfig
 from gpsg_viz.errors import ConfigError
 from gpsg_viz.logs.model import Log
-from gpsg_viz.method.baro_grade import height_noise_m
+from gpsg_viz.method.baro_grade import estimate_baro_delay, height_noise_m
 from gpsg_viz.method.base import PlanContext, SpeedMethod, Trace
 from gpsg_viz.method.bias import BiasEstimate
 from gpsg_viz.method.calibrate import (
@@ -188,10 +188,17 @@ def prepare_inputs(log: Log, config: ReplayConfig) -> Prepared:
         baro_height_m=baro_per_epoch(log) if grade_mode == "baro" else None,
         forward_correlation=math.nan if forward is None else float(forward.correlation),
     )
-    if inputs.baro_height_m is not None:  # the barometer's noise, from the history
+    if inputs.baro_height_m is not None:  # the barometer's delay and cabin, noise: history
+        along_axis = rotated if rotation is not None else accel
+        seen = np.where(time_s < end_s, inputs.baro_height_m, np.nan)
+        delay = estimate_baro_delay(time_s, gps_history, along_axis, seen, log.counts_per_g)
         baro = log.barometer
-        noise_m = height_noise_m(baro.height_m[baro.time_s < end_s])
-        inputs = dataclasses.replace(inputs, baro_noise_m=noise_m)
+        inputs = dataclasses.replace(
+            inputs,
+            baro_delay_s=delay.delay_s,
+            baro_kappa=delay.kappa,
+            baro_noise_m=height_noise_m(baro.height_m[baro.time_s < end_s]),
+        )
     rotation_inputs = None
     if rotation is not None:
         rotated_bias = biasing.fit(rotated, gps_history, time_s, start, log.counts_per_g)
