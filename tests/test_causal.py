@@ -36,8 +36,14 @@ def after(log, time_s: float, scale: float):
     late_samples = np.asarray(accel.time_s) >= time_s
     counts = np.where(late_samples[:, None], np.asarray(accel.counts) * scale, accel.counts)
     samples = AccelSamples(counts, np.asarray(accel.time_s), np.asarray(accel.epoch))
+    baro = log.barometer
+    if baro is not None:  # and a barometer that climbs `scale` times as fast from then on
+        late = baro.time_s >= time_s
+        first = baro.height_m[np.argmax(late)] if late.any() else 0.0
+        height = np.where(late, first + (baro.height_m - first) * scale, baro.height_m)
+        baro = dataclasses.replace(baro, height_m=height)
     return dataclasses.replace(
-        log, fixes=dataclasses.replace(fixes, speed_kmh=speed), accel=samples
+        log, fixes=dataclasses.replace(fixes, speed_kmh=speed), accel=samples, barometer=baro
     )
 
 
@@ -81,7 +87,17 @@ def test_a_phone_log_after_an_outage_changes_nothing_in_its_score():
     assert base.forward is not None and base.lag is not None
     np.testing.assert_array_equal(base.forward_vector, other.forward_vector)
     assert base.gps_lag_s == other.gps_lag_s
+    # the filter's own axis and the barometer's delay, cabin and noise: from before it too
+    assert base.rotation is not None and base.filter_inputs is not None
+    np.testing.assert_array_equal(base.rotation.vector, other.rotation.vector)
+    for name in ("baro_delay_s", "baro_kappa", "baro_noise_m", "forward_sigma_deg"):
+        assert getattr(base.filter_inputs, name) == getattr(other.filter_inputs, name), name
+    assert base.filter_inputs.baro_delay_s == pytest.approx(3.0, abs=0.05)  # 3 epochs late
+    assert 0.05 < base.filter_inputs.baro_kappa < 0.3
     assert outage_scores(base, "kf") == outage_scores(other, "kf")
+    # ...while the barometer's change before the outage is seen in it
+    earlier = replay(after(log, 40.0, 0.7), config)
+    assert earlier.filter_inputs.baro_noise_m != base.filter_inputs.baro_noise_m
 
 
 def test_the_lag_search_fits_the_history():
@@ -165,3 +181,30 @@ def test_the_filter_stops_at_a_stop_in_an_outage_and_relearns_its_bias():
         KalmanSpeed.spec(dataclasses.replace(KalmanSpeed.params_type(), zero_speed_updates=False))
     ).run(inputs)
     assert abs(plain.speed_kmh[39] - 30.0) > 3 * abs(trace.speed_kmh[39] - 30.0)
+
+
+IPHONE_SAMPLE = SHARED / "data" / "ikhyd_iphone_car" / "sample_trip.csv"
+
+
+@pytest.mark.skipif(not IPHONE_SAMPLE.exists(), reason="../shared/data is not here")
+def test_the_filter_takes_the_rotation_axis_the_thesis_methods_the_regression_one():
+    """sample_trip turns nowhere in its first 47 s: the regression's axis is 45 degrees
+    off there (r 0.95); the rotation's is within a few degrees of the one the whole drive
+    gives. The thesis's methods keep the regression's (their figures stay), the filter
+    steps along the rotation's."""
+    log = read_log(IPHONE_SAMPLE)
+    methods = (parse_method("vd:9"), parse_method("kf"))
+    whole = replay(log, ReplayConfig(methods=methods, gps_lag_s=None))
+    early = replay(log, ReplayConfig(methods=methods, gps_lag_s=None, outages=(Outage(47.1),)))
+
+    def angle_deg(u, v):
+        return math.degrees(math.acos(min(1.0, abs(float(u @ v)))))
+
+    assert angle_deg(early.forward_vector, whole.rotation.vector) > 30.0
+    assert angle_deg(early.rotation.vector, whole.rotation.vector) < 6.0
+    assert early.filter_inputs.forward_sigma_deg < 5.0  # trusted
+    kf = KalmanSpeed(KalmanSpeed.spec())
+    np.testing.assert_array_equal(
+        early.methods["kf"].trace.speed_kmh, kf.run(early.filter_inputs).speed_kmh
+    )
+    assert not np.allclose(early.inputs.accel_counts, early.filter_inputs.accel_counts)

@@ -17,7 +17,7 @@ import numpy as np
 
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.bias import BiasEstimate, least_squares_bias, stationary_bias
-from gpsg_viz.method.epochs import SpreadSums, shift_by_epoch
+from gpsg_viz.method.epochs import SpreadSums, shift_gps
 from gpsg_viz.method.grade import GradeEstimate, estimate_grade, grade_correction_counts
 from gpsg_viz.method.lag import (
     LAG_STEP_S,
@@ -29,9 +29,12 @@ from gpsg_viz.method.orientation import (
     ForwardAxis,
     estimate_forward_and_lag,
     estimate_forward_axis,
+    estimate_forward_rotation,
+    lateral_ms2,
     parse_forward,
     project,
 )
+from gpsg_viz.method.position import track_course_deg
 from gpsg_viz.units import GRAVITY_MS2
 
 MAX_LAG_SEARCH_S = 10.0  # the longest GPS lag searched for, with history enough
@@ -139,6 +142,44 @@ class ForwardCalibration:
 
 
 @dataclass(frozen=True)
+class RotationCalibration:
+    """The forward axis of the Kalman filter: the rotation that maps GPS's horizontal
+    acceleration (forward and lateral) onto the accelerometer's (orientation.py,
+    estimate_forward_rotation), at the lag found with the shared axis.
+
+    The thesis's methods keep the regression axis (ForwardCalibration), so their
+    figures stay those of the issues that introduced it; the filter takes this one
+    because on a history without turns the regression's axis is off by tens of degrees.
+    """
+
+    def fit(self, log: Log, end_s: float, lag_s: float) -> ForwardAxis:
+        """From the log before `end_s` only: samples, speeds and positions (the course)."""
+        fixes = log.fixes
+        gps_kmh = calibration_gps_kmh(log, end_s)
+        seen = np.isfinite(gps_kmh)
+        course, centred = fixes.course_deg, False
+        if not np.isfinite(np.where(seen, course, np.nan)).any():  # phones: from the track
+            lat = np.where(seen, fixes.lat_deg, np.nan)
+            lon = np.where(seen, fixes.lon_deg, np.nan)
+            course, centred = track_course_deg(lat, lon), True
+        course = np.where(seen, course, np.nan)
+        lateral = lateral_ms2(fixes.time_s, gps_kmh, course, centred)
+        sample_time_s, sample_counts = log.accel.time_s, log.accel.counts
+        if math.isfinite(end_s):
+            before = sample_time_s < end_s
+            sample_time_s, sample_counts = sample_time_s[before], sample_counts[before]
+        return estimate_forward_rotation(
+            fixes.time_s,
+            gps_kmh,
+            lateral,
+            sample_time_s,
+            sample_counts,
+            log.counts_per_g,
+            gps_lag_s=lag_s,
+        )
+
+
+@dataclass(frozen=True)
 class BiasCalibration:
     """The bias given, else the stationary window's, else the least-squares one (bias.py)."""
 
@@ -190,14 +231,13 @@ class GradeCalibration:
         return mode
 
     def fit(
-        self, log: Log, gps_kmh: np.ndarray, outage: np.ndarray, lags_s: np.ndarray
+        self, log: Log, gps_kmh: np.ndarray, outage: np.ndarray, lag_s: float
     ) -> GradeEstimate | None:
-        """Grade from the GPS altitude the methods may see (None: the log has no altitude);
-        `lags_s` is the lag in force at each epoch, `gps_kmh` already shifted by it."""
+        """Grade from the GPS altitude the methods may see (None: the log has no altitude)."""
         alt = log.fixes.alt_m
         if alt is None or not np.isfinite(alt).any():
             return None
-        alt_seen = np.where(outage, np.nan, shift_by_epoch(log.fixes.time_s, alt, lags_s))
+        alt_seen = np.where(outage, np.nan, shift_gps(log.fixes.time_s, alt, lag_s))
         return estimate_grade(log.fixes.time_s, np.where(outage, np.nan, gps_kmh), alt_seen)
 
     def counts(

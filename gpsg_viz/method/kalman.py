@@ -29,8 +29,14 @@ use the thesis's predicted points (section 7): `plan` is accepted and ignored.
 Its state between epochs is x, P and the count of GPS speeds rejected in a row
 (`KalmanState`), so a run resumes from any epoch.
 
-Why numpy and not filterpy: a 2-state filter is a dozen lines of 2x2 algebra,
-written here so every step can be checked by hand against the tests. filterpy
+On a phone the forward axis is the rotation fit's (calibrate.py, RotationCalibration),
+and the barometer's grade is taken late: a phone reports its height seconds late,
+so the state is settled that many epochs behind the run, each epoch filtered with
+the grade of its own time, and the speed reported is that state carried on to the
+present with the latest grade known (`advance`; with no delay the two are one).
+
+Why not filterpy: a 2-state filter is a dozen lines of 2x2 algebra, written
+out here on Python floats so every step can be checked by hand against the tests. filterpy
 would add a dependency that also pulls in scipy and matplotlib. (It was long
 unmaintained: 1.4.5, whose files are dated 2018-10-10, stayed the last release
 for years; the index this project uses now also offers a 2.0.0 wheel with files
@@ -46,7 +52,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from gpsg_viz.method.baro_grade import BaroGrade
+from gpsg_viz.method.baro_grade import BaroGrade, BaroGradeParams, window_for_noise
 from gpsg_viz.method.base import (
     RESET_MARKER,
     Event,
@@ -60,7 +66,7 @@ from gpsg_viz.method.base import (
     number_name,
     parse_params,
 )
-from gpsg_viz.method.epochs import EpochInputs, value_at
+from gpsg_viz.method.epochs import EpochInputs
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 
@@ -97,19 +103,31 @@ class KalmanParams:
       grade compensated): the integration's drift ends at every stop, in outages
       too, and the bias is re-learnt there. Off: the thesis-like filter of before.
 
-    - `min_forward_correlation`: where the forward axis was estimated (a phone) and
-      explains the GPS speed changes with a correlation below this, the filter does
-      not integrate the accelerometer at all: it holds its speed through outages,
-      as `hold` does (a stop without the start after it would be worse). Measured
-      on the iPhone drives, each outage
-      calibrated on what came before it: below r = 0.85 (72 % of the variance of
-      the speed changes) the axis was wrong enough that integrating it ended 30 s
-      outages 15-200 km/h off where holding was 4-13 km/h off; from 0.86 on, the
-      filter beat holding in most outages.
     - `barometer_grade`: where the inputs carry a barometric height (a phone's
       barometer, `--grade baro` or `auto`), the filter takes the road grade from
-      it against its own distance (baro_grade.py) and removes g sin(grade) from
+      it against its own distance (baro_grade.py, over a window as short as the
+      barometer's noise allows, inputs.baro_noise_m) and removes g sin(grade) from
       the forward reading, in outages too.
+    - `baro_delay_s`: how late the barometer reports the height; < 0: the
+      calibration's estimate (inputs.baro_delay_s, 0 where none). With a delay of d
+      epochs the filter's state is settled d epochs behind, each epoch filtered once
+      the height of its own time has been read, and the speed reported is that state
+      carried on with the latest grade (`advance`). 3 s on the iPhone drives.
+    - `baro_cabin`: take the cabin's pressure out of the barometric height:
+      kappa * v^2 / 2g with the calibration's kappa (inputs.baro_kappa) and the
+      filter's own speed at the time the height stands for.
+    - `min_forward_correlation`, `max_forward_sigma_deg`: where the forward axis was
+      estimated (a phone: the rotation fit, calibrate.py) and explains the GPS speed
+      changes with a correlation below the first, or its heading is known worse than
+      the second (1 sigma), the filter does not integrate the accelerometer: it holds
+      its speed through outages, as `hold` does, until the vibration says the car
+      stood (from a stop there is nothing to hold: it integrates from there, stops
+      included). A heading 5 degrees off leaks 9 % of a turn's lateral acceleration
+      into the forward one (a 0.2 g turn of 5 s: 3 km/h); on the iPhone drives, below
+      4-5 s of turning or 40 s of history, the fit's sigma is 5-25 degrees and the axis
+      10-30 degrees off. r 0.5 is the estimator's own reliability: with the rotation
+      fit, r is held down by the road's grade more than by the axis (a hilly 100 s of
+      trip2 reads r 0.78 with the axis within 3 degrees).
     - `gate_sigma`: reject a GPS speed whose innovation exceeds this many sigma
       of S (math.inf: never gate). 5 sigma: a real GPS speed almost never trips it.
     - `gate_max_run`: at most this many GPS speeds in a row are rejected (epochs
@@ -133,7 +151,10 @@ class KalmanParams:
     standstill_speed_sigma_kmh: float = 0.2
     standstill_bias_sigma_counts: float = 0.5
     barometer_grade: bool = True
-    min_forward_correlation: float = 0.85
+    baro_delay_s: float = -1.0
+    baro_cabin: bool = True
+    min_forward_correlation: float = 0.5
+    max_forward_sigma_deg: float = 5.0
 
     def __post_init__(self) -> None:
         if not (self.gps_noise_kmh > 0 and math.isfinite(self.gps_noise_kmh)):
@@ -206,14 +227,134 @@ STOP = EventKind("standstill", "DEBUG", Marker("stops", "stop", "square", 5.0), 
 
 @dataclass
 class KalmanState:
-    """The filter between two epochs: state x = [v m/s, b counts], covariance P, and
-    the number of GPS speeds rejected in a row."""
+    """The filter between two epochs: state x = (v m/s, b counts), covariance P as
+    (p00, p01, p11), and the number of GPS speeds rejected in a row. Python floats: 2x2
+    numpy products cost ~1 us each, and a sweep steps the filter through every window."""
 
-    x: np.ndarray
-    cov: np.ndarray
+    x: tuple[float, float]
+    cov: tuple[float, float, float]
     gated_run: int = 0
     standing: bool = False  # the last epoch stood (a stop's first epoch is an event)
     grade: BaroGrade | None = None  # the road grade from the barometer, where there is one
+    epoch: int = -1  # the epoch x and P stand at (behind the run's by the barometer's delay)
+    restarted: bool = False  # the car stood since the last GPS speed
+
+    def carried(self) -> KalmanState:
+        """A copy to carry on past `epoch` (the grade tracker is not carried: shared)."""
+        return KalmanState(
+            self.x, self.cov, self.gated_run, self.standing, None, self.epoch, self.restarted
+        )
+
+
+class _Steps:
+    """One epoch of the filter (predict with the grade given, GPS update, stop updates),
+    applied to any KalmanState: the settled one and the one carried on to the present."""
+
+    def __init__(self, p: KalmanParams, inputs: EpochInputs):
+        self.p = p
+        self.c = GRAVITY_MS2 / inputs.counts_per_g  # m/s^2 per count
+        self.counts_per_g = inputs.counts_per_g
+        lists = inputs.lists
+        self.gps_kmh = lists.gps_seen_kmh  # NaN inside outages
+        self.time_s = lists.time_s
+        # an estimated axis known that poorly (NaN: the axis is given) is not integrated
+        # until the car has stood since the last GPS speed (`step`)
+        trusted = not inputs.forward_correlation < p.min_forward_correlation
+        trusted = trusted and not inputs.forward_sigma_deg > p.max_forward_sigma_deg
+        self.trusted = trusted
+        self.accel = lists.accel_counts
+        self.standstill = inputs.standstill if p.zero_speed_updates else None
+        self.r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
+        self.r_stop = (p.standstill_speed_sigma_kmh / KMH_PER_MS) ** 2
+        self.r_bias = p.standstill_bias_sigma_counts**2
+        self.accel_var = p.accel_noise_counts**2
+        self.walk_var = p.bias_walk_counts_per_sqrt_s**2
+        self.innovation: dict[int, float] = {}
+
+    def speed_at(self, state: KalmanState, k: int) -> float:
+        """The speed at epoch k predicted from `state` (at k - 1) without the grade, m/s."""
+        a_k = self.accel[k] if self.trusted or state.restarted else math.nan
+        v, b = state.x
+        if math.isfinite(a_k):
+            v += (a_k - b) * self.c * (self.time_s[k] - self.time_s[k - 1])
+        return max(v, 0.0)
+
+    def step(self, state: KalmanState, k: int, grade: float, events: list | None) -> None:
+        """Epoch k on `state` (which stands at k - 1), with the road's `grade` (rise/run);
+        events go to `events` unless None."""
+        p, c = self.p, self.c
+        isfinite = math.isfinite
+        (v, b), (p00, p01, p11), gated_run = state.x, state.cov, state.gated_run
+        time_s = self.time_s
+        dt = time_s[k] - time_s[k - 1]
+        # an axis too poorly known is not integrated (the speed held, as `hold` does) until
+        # the car has stood since the last GPS speed: from a stop there is nothing to hold
+        a_k = self.accel[k] if self.trusted or state.restarted else math.nan
+        if grade:  # gravity along the road
+            a_k = a_k - grade / math.sqrt(1.0 + grade * grade) * self.counts_per_g
+        # predict: v += (a - b) * c * dt; without a sample there is no input
+        if isfinite(a_k):
+            f = -c * dt
+            v = v + f * b + c * dt * a_k
+            p00, p01 = p00 + 2.0 * f * p01 + f * f * p11, p01 + f * p11
+        p00 += (c * dt) ** 2 * self.accel_var  # (m/s)^2 from the accel noise
+        p11 += self.walk_var * dt  # counts^2 from the random walk
+
+        # update with the GPS speed, unless missing (outage) or gated
+        gps_k = self.gps_kmh[k] / KMH_PER_MS
+        if isfinite(gps_k):
+            r = self.r
+            y = gps_k - v
+            gate = p.gate_sigma * math.sqrt(p00 + r)
+            # GPS back after epochs without it (an outage, a gap) is taken as it is:
+            # the filter drifted there, so disagreeing says nothing of a glitch
+            returning = k - 1 > 0 and not isfinite(self.gps_kmh[k - 1])
+            outside = abs(y) > gate and p.gate_max_run > 0 and not returning
+            prior_kmh = v * KMH_PER_MS
+            kind = None
+            if outside and gated_run < p.gate_max_run:
+                gated_run += 1
+                kind = "gated"  # rejected: the speed stays the prediction
+            elif outside:
+                # too long a disagreement: restart the speed from GPS, like a VD
+                # reset; it says nothing about the bias, which keeps its estimate
+                gated_run = 0
+                kind = "gate_override"
+                v, p00, p01 = gps_k, r, 0.0
+                self.innovation[k] = y * KMH_PER_MS
+            else:
+                gated_run = 0
+                v, b, p00, p01, p11 = _update_speed(v, b, p00, p01, p11, gps_k, r)
+                self.innovation[k] = y * KMH_PER_MS
+            if kind is not None and events is not None:
+                events.append(
+                    Event(
+                        k,
+                        time_s[k],
+                        kind,
+                        ("KF",),
+                        prior_kmh,
+                        v * KMH_PER_MS,
+                        gps_kmh=gps_k * KMH_PER_MS,
+                        threshold_kmh=gate * KMH_PER_MS,
+                    )
+                )
+        if self.standstill is not None:
+            standing = bool(self.standstill[k])
+            if standing:
+                before_kmh = v * KMH_PER_MS
+                v, b, p00, p01, p11 = _update_speed(v, b, p00, p01, p11, 0.0, self.r_stop)
+                if isfinite(a_k):  # a standing car reads its bias
+                    v, b, p00, p01, p11 = _update_bias(v, b, p00, p01, p11, a_k, self.r_bias)
+                if not state.standing and events is not None:
+                    events.append(Event(k, time_s[k], "standstill", ("KF",), before_kmh, 0.0))
+            state.standing = standing
+            state.restarted = state.restarted or standing
+        if isfinite(gps_k):
+            state.restarted = False
+        if v < 0.0:  # a car does not reverse here: never report a negative speed
+            v = 0.0
+        state.x, state.cov, state.gated_run, state.epoch = (v, b), (p00, p01, p11), gated_run, k
 
 
 class KalmanSpeed(SpeedMethod):
@@ -221,6 +362,7 @@ class KalmanSpeed(SpeedMethod):
 
     kind = "kf"
     description = "Kalman filter"
+    forward_fit = "rotation"  # calibrate.py, RotationCalibration: why
     params_type = KalmanParams
     event_kinds = declare_kinds(GATED, GATE_OVERRIDE, STOP)
     series: ClassVar[Mapping[str, Series]] = {
@@ -259,14 +401,15 @@ class KalmanSpeed(SpeedMethod):
         gps_s = float(inputs.gps_seen_kmh[s]) / KMH_PER_MS
         have_gps = math.isfinite(gps_s)
         sigma_v0 = p.initial_speed_sigma_kmh if have_gps else p.initial_speed_unknown_sigma_kmh
-        x = np.array([gps_s if have_gps else 0.0, value_at(inputs.bias_counts, s)])
+        x = (gps_s if have_gps else 0.0, float(inputs.bias_counts))
         bias_sigma = p.initial_bias_sigma_counts
-        start_sigma = value_at(inputs.bias_sigma_counts, s)
-        if math.isfinite(start_sigma):
-            bias_sigma = max(bias_sigma, start_sigma)
-        cov = np.diag([(sigma_v0 / KMH_PER_MS) ** 2, bias_sigma**2])
-        grade = BaroGrade() if self._uses_barometer(inputs) else None
-        run.state = KalmanState(x, cov, grade=grade)
+        if math.isfinite(inputs.bias_sigma_counts):
+            bias_sigma = max(bias_sigma, inputs.bias_sigma_counts)
+        cov = ((sigma_v0 / KMH_PER_MS) ** 2, 0.0, bias_sigma**2)
+        grade = None
+        if self._uses_barometer(inputs):
+            grade = BaroGrade(BaroGradeParams(window_m=window_for_noise(inputs.baro_noise_m)))
+        run.state = KalmanState(x, cov, grade=grade, epoch=s)
         if grade is not None:
             grade.update(0.0, float(inputs.baro_height_m[s]))
         self._record(run, s)
@@ -278,121 +421,68 @@ class KalmanSpeed(SpeedMethod):
     def advance(self, run: Run, inputs: EpochInputs, plan: Mapping, stop: int) -> None:
         """Filter over epochs run.epoch + 1 .. stop - 1. `plan` is ignored.
 
-        The two-state algebra is written out on Python floats (`_update` is the same
-        Joseph form): 2x2 numpy products cost ~1 us each, and a sweep steps the
-        filter through every window."""
+        With a barometer that reports late (`baro_delay_s`, d epochs), the state is
+        settled d epochs behind: the height read at epoch k is the road's at k - d, so
+        epoch k - d is filtered then, with the grade it had. The speed reported at k
+        is that state carried on to k with the latest grade known (and the GPS and
+        stops of those epochs): only the last d epochs' change of grade is unknown.
+        """
         del plan  # the filter does not use the thesis's predicted correction points
         if run.state is None:
             return
-        p = self.params
-        c = GRAVITY_MS2 / inputs.counts_per_g  # m/s^2 per count
-        lists = inputs.lists
-        gps_kmh = lists.gps_seen_kmh  # NaN inside outages
-        accel = lists.accel_counts
-        time_s = lists.time_s
-        # an estimated axis that wrong (NaN: the axis is given): no input, the speed held,
-        # and no stops either, as `hold` does (a stop seen, the start after it not)
-        trusted = not value_at(inputs.forward_correlation, 0) < p.min_forward_correlation
-        r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
+        steps = _Steps(self.params, inputs)
         state = run.state
-        (v, b), cov, gated_run = state.x.tolist(), state.cov.tolist(), state.gated_run
-        p00, p01, p11 = cov[0][0], cov[0][1], cov[1][1]
-        innovation = run.extras["innovation_kmh"]
-        standstill = inputs.standstill if p.zero_speed_updates and trusted else None
         tracker = state.grade
         height = inputs.baro_height_m
         grade_pct = run.extras.get("grade_percent")
-        r_stop = (p.standstill_speed_sigma_kmh / KMH_PER_MS) ** 2
-        r_bias = p.standstill_bias_sigma_counts**2
-        speed, before = run.speed_kmh, run.before_kmh
-        bias_series, var_series = run.extras["bias_counts"], run.extras["speed_var_kmh2"]
-        accel_var = p.accel_noise_counts**2
-        walk_var = p.bias_walk_counts_per_sqrt_s**2
-        isfinite = math.isfinite
-
+        lag = self._delay_epochs(inputs)
+        kappa = inputs.baro_kappa if self.params.baro_cabin else 0.0
+        kappa = kappa if math.isfinite(kappa) else 0.0  # the cabin's, per v^2 / 2g
         for k in range(run.epoch + 1, stop):
-            dt = time_s[k] - time_s[k - 1]
-            a_k = accel[k] if trusted else math.nan
-            if tracker is not None:  # gravity along the road, from the barometer
-                grade = tracker.update(v * dt, float(height[k]))
-                grade_pct[k] = grade * 100.0
-                a_k = a_k - grade / math.sqrt(1.0 + grade * grade) * inputs.counts_per_g
-            # predict: v += (a - b) * c * dt; without a sample there is no input
-            q_speed = (c * dt) ** 2 * accel_var  # (m/s)^2 from the accel noise
-            q_bias = walk_var * dt  # counts^2 from the random walk
-            if isfinite(a_k):
-                f = -c * dt
-                v = v + f * b + c * dt * a_k
-                p00, p01 = p00 + 2.0 * f * p01 + f * f * p11, p01 + f * p11
-            p00 += q_speed
-            p11 += q_bias
-
-            # update with the GPS speed, unless missing (outage) or gated
-            gps_k = gps_kmh[k] / KMH_PER_MS
-            if isfinite(gps_k):
-                y = gps_k - v
-                gate = p.gate_sigma * math.sqrt(p00 + r)
-                # GPS back after epochs without it (an outage, a gap) is taken as it is:
-                # the filter drifted there, so disagreeing says nothing of a glitch
-                returning = k - 1 > 0 and not isfinite(gps_kmh[k - 1])
-                outside = abs(y) > gate and p.gate_max_run > 0 and not returning
-                prior_kmh = v * KMH_PER_MS
-                kind = None
-                if outside and gated_run < p.gate_max_run:
-                    gated_run += 1
-                    kind = "gated"  # rejected: the speed stays the prediction
-                elif outside:
-                    # too long a disagreement: restart the speed from GPS, like a VD
-                    # reset; it says nothing about the bias, which keeps its estimate
-                    gated_run = 0
-                    kind = "gate_override"
-                    v, p00, p01 = gps_k, r, 0.0
-                    innovation[k] = y * KMH_PER_MS
-                else:
-                    gated_run = 0
-                    v, b, p00, p01, p11 = _update_speed(v, b, p00, p01, p11, gps_k, r)
-                    innovation[k] = y * KMH_PER_MS
-                if kind is not None:
-                    run.events.append(
-                        Event(
-                            k,
-                            time_s[k],
-                            kind,
-                            ("KF",),
-                            prior_kmh,
-                            v * KMH_PER_MS,
-                            gps_kmh=gps_k * KMH_PER_MS,
-                            threshold_kmh=gate * KMH_PER_MS,
-                        )
-                    )
-            if standstill is not None:
-                standing = bool(standstill[k])
-                if standing:
-                    before_kmh = v * KMH_PER_MS
-                    v, b, p00, p01, p11 = _update_speed(v, b, p00, p01, p11, 0.0, r_stop)
-                    if isfinite(a_k):  # a standing car reads its bias
-                        v, b, p00, p01, p11 = _update_bias(v, b, p00, p01, p11, a_k, r_bias)
-                    if not state.standing:
-                        run.events.append(
-                            Event(k, time_s[k], "standstill", ("KF",), before_kmh, 0.0)
-                        )
-                state.standing = standing
-            if v < 0.0:  # a car does not reverse here: never report a negative speed
-                v = 0.0
-            speed[k] = before[k] = v * KMH_PER_MS
-            bias_series[k] = b
-            var_series[k] = p00 * KMH_PER_MS**2
-        state.x = np.array([v, b])
-        state.cov = np.array([[p00, p01], [p01, p11]])
-        state.gated_run = gated_run
+            settle = k - lag
+            if settle > state.epoch:
+                grade = 0.0
+                if tracker is not None:  # the road's height at `settle`, read at k
+                    dt = steps.time_s[settle] - steps.time_s[settle - 1]
+                    v = steps.speed_at(state, settle)  # the cabin's, at `settle`
+                    road_m = float(height[k]) - kappa * v * v / (2.0 * GRAVITY_MS2)
+                    grade = tracker.update(state.x[0] * dt, road_m)
+                steps.step(state, settle, grade, None if lag else run.events)
+            if tracker is not None:
+                grade_pct[k] = tracker.grade * 100.0
+            if state.epoch == k:
+                out = state
+            else:  # carried on to k with the latest grade; only epoch k's events count
+                out = state.carried()
+                latest = tracker.grade if tracker is not None else 0.0
+                for i in range(state.epoch + 1, k + 1):
+                    steps.step(out, i, latest, run.events if i == k else None)
+            innovation = steps.innovation.pop(k, None)
+            if innovation is not None:
+                run.extras["innovation_kmh"][k] = innovation
+            steps.innovation.clear()
+            self._record(run, k, out)
         run.epoch = max(run.epoch, stop - 1)
 
+    def _delay_epochs(self, inputs: EpochInputs) -> int:
+        """The barometer's delay in epochs (0 without a barometer used)."""
+        if not self._uses_barometer(inputs):
+            return 0
+        delay_s = self.params.baro_delay_s
+        if delay_s < 0:  # the calibration's estimate, where it made one
+            delay_s = inputs.baro_delay_s if math.isfinite(inputs.baro_delay_s) else 0.0
+        steps = np.diff(inputs.time_s)
+        steps = steps[np.isfinite(steps) & (steps > 0)]
+        epoch_s = float(np.median(steps)) if steps.size else 1.0
+        return max(0, round(delay_s / epoch_s))
+
     @staticmethod
-    def _record(run: Run, k: int) -> None:
-        x, cov = run.state.x, run.state.cov
-        run.speed_kmh[k] = run.before_kmh[k] = float(x[0] * KMH_PER_MS)
-        run.extras["bias_counts"][k] = float(x[1])
-        run.extras["speed_var_kmh2"][k] = float(cov[0, 0] * KMH_PER_MS**2)
+    def _record(run: Run, k: int, state: KalmanState | None = None) -> None:
+        state = run.state if state is None else state
+        x, cov = state.x, state.cov
+        run.speed_kmh[k] = run.before_kmh[k] = x[0] * KMH_PER_MS
+        run.extras["bias_counts"][k] = x[1]
+        run.extras["speed_var_kmh2"][k] = cov[0] * KMH_PER_MS**2
 
 
 def _update_speed(

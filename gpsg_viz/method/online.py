@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gpsg_viz.method.baro_grade import BaroDelay
 from gpsg_viz.method.bias import BiasEstimate
 from gpsg_viz.method.lag import LagEstimate
 from gpsg_viz.method.orientation import ForwardAxis
@@ -45,6 +46,12 @@ class Calibration:
     gps_lag_s: float
     lag: LagEstimate | None  # the estimate (None: given, or joint with the axis and none)
     bias: BiasEstimate
+    # the filter's own axis (calibrate.py, RotationCalibration) and the bias along it;
+    # None where the axis is given or nothing asks for it
+    rotation: ForwardAxis | None = None
+    rotation_bias: BiasEstimate | None = None
+    baro_delay: BaroDelay | None = None  # the barometer's delay and cabin (baro_grade.py)
+    baro_noise_m: float = math.nan
 
     @property
     def forward_correlation(self) -> float:

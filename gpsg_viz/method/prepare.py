@@ -10,6 +10,7 @@ refit serves from one pass (sweep.py).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -18,12 +19,15 @@ import numpy as np
 from gpsg_viz.config import ReplayConfig
 from gpsg_viz.errors import ConfigError
 from gpsg_viz.logs.model import Log
+from gpsg_viz.method.baro_grade import estimate_baro_delay, height_noise_m
+from gpsg_viz.method.base import SpeedMethod
 from gpsg_viz.method.bias import NO_BIAS_SIGMA_COUNTS, BiasEstimate
 from gpsg_viz.method.calibrate import (
     BiasCalibration,
     ForwardCalibration,
     GradeCalibration,
     LagCalibration,
+    RotationCalibration,
     baro_per_epoch,
     forward_pass,
 )
@@ -32,6 +36,7 @@ from gpsg_viz.method.grade import GradeEstimate
 from gpsg_viz.method.lag import IntegralGrid, LagEstimate
 from gpsg_viz.method.online import EPS_S, Calibration, refit_index, refresh_times_s
 from gpsg_viz.method.orientation import ForwardAxis, parse_forward
+from gpsg_viz.method.registry import make_method
 from gpsg_viz.method.standstill import Standstill, StandstillDetector
 
 
@@ -50,6 +55,15 @@ class Prepared:
     grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
     calibrated_at_s: float | None = None  # when the calibration was refitted (None: prior)
     grade_counts: np.ndarray | None = None  # per epoch, taken off the forward axis
+    # the inputs along the rotation-fitted axis, for the methods that take it (the filter)
+    rotation_inputs: EpochInputs | None = None
+    rotation: ForwardAxis | None = None  # that axis's estimate
+
+    def inputs_for(self, method: SpeedMethod) -> EpochInputs:
+        """The inputs `method` steps over: along the axis of the fit it asks for."""
+        if method.forward_fit == "rotation" and self.rotation_inputs is not None:
+            return self.rotation_inputs
+        return self.inputs
 
 
 def check_config(log: Log, config: ReplayConfig) -> None:
@@ -127,6 +141,10 @@ def _grade(
     return mode, grading.fit(log, gps, outage, lag_s) if mode == "gps" else None
 
 
+def _wants_rotation(config: ReplayConfig) -> bool:
+    return any(make_method(m).forward_fit == "rotation" for m in config.all_methods)
+
+
 def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Calibration:
     """The `index`-th refit (0: the prior), from the log before its time alone."""
     if index == 0:
@@ -134,27 +152,55 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
     refit_s = float(passed.refits_s[index - 1])
     end_s = refit_s - EPS_S
     time_s = log.fixes.time_s
-    before = time_s >= end_s  # every fix from the refit on is unknown to it
+    unseen = time_s >= end_s  # every fix from the refit on is unknown to it
+    start = start_epoch(log, config)
     vector, forward, lag = ForwardCalibration(config.forward_axis, config.gps_lag_s).fit(log, end_s)
     if passed.grid is not None:
         lag = LagCalibration().fit(log, passed.grid, end_s)
     lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s or 0.0)
     gps = shift_gps(time_s, _reported_gps(log), lag_s)
-    accel = passed.mean_counts @ vector
-    _, grade = _grade(log, config, gps, before, lag_s)
+    gps_history = np.where(unseen, np.nan, gps)
+    grading = GradeCalibration(config.grade)
+    _, grade = _grade(log, config, gps, unseen, lag_s)
+    history_grade = 0.0
     if grade is not None:
         end_epoch = int(np.searchsorted(time_s, end_s))
-        accel = accel - GradeCalibration(config.grade).counts(grade, log.counts_per_g, end_epoch)
-    bias = BiasCalibration(
+        history_grade = grading.counts(grade, log.counts_per_g, end_epoch)
+    biasing = BiasCalibration(
         config.bias_counts, config.stationary_max_kmh, config.stationary_steady_counts
-    ).fit(
-        accel,
-        np.where(before, np.nan, gps),
-        time_s,
-        start_epoch(log, config),
-        log.counts_per_g,
     )
-    return Calibration(refit_s, vector, forward, lag_s, lag, bias)
+
+    def bias_along(axis: np.ndarray) -> BiasEstimate:
+        accel = passed.mean_counts @ axis - history_grade
+        return biasing.fit(accel, gps_history, time_s, start, log.counts_per_g)
+
+    bias = bias_along(vector)
+    rotation = rotation_bias = None
+    if forward is not None and _wants_rotation(config):
+        rotation = RotationCalibration().fit(log, end_s, lag_s)
+        if np.all(np.isfinite(rotation.vector)):
+            rotation_bias = bias_along(rotation.vector)
+    baro_delay, baro_noise_m = None, math.nan
+    if grading.source(log) == "baro":  # the barometer's delay, cabin and noise: history
+        axis = rotation.vector if rotation_bias is not None else vector
+        seen_m = np.where(unseen, np.nan, baro_per_epoch(log))
+        baro_delay = estimate_baro_delay(
+            time_s, gps_history, passed.mean_counts @ axis, seen_m, log.counts_per_g
+        )
+        baro = log.barometer
+        baro_noise_m = height_noise_m(baro.height_m[baro.time_s < end_s])
+    return Calibration(
+        refit_s,
+        vector,
+        forward,
+        lag_s,
+        lag,
+        bias,
+        rotation,
+        rotation_bias,
+        baro_delay,
+        baro_noise_m,
+    )
 
 
 def build_inputs(
@@ -185,6 +231,32 @@ def build_inputs(
         baro_height_m=baro_per_epoch(log) if grade_mode == "baro" else None,
         forward_correlation=calibration.forward_correlation,
     )
+    delay = calibration.baro_delay
+    if delay is not None:
+        inputs = dataclasses.replace(
+            inputs,
+            baro_delay_s=delay.delay_s,
+            baro_kappa=delay.kappa,
+            baro_noise_m=calibration.baro_noise_m,
+        )
+    rotation_inputs = None
+    rotation = calibration.rotation
+    if rotation is not None:  # no rotation to be had: the filter gets the shared axis,
+        estimated = calibration.rotation_bias is not None  # untrusted (its correlation 0)
+        rotated_bias = calibration.rotation_bias or bias
+        rotated = accel
+        if estimated:
+            rotated = passed.mean_counts @ rotation.vector
+            if grade_counts is not None:
+                rotated = rotated - grade_counts
+        rotation_inputs = dataclasses.replace(
+            inputs,
+            accel_counts=rotated,
+            bias_counts=rotated_bias.counts,
+            bias_sigma_counts=rotated_bias.sigma_counts,
+            forward_correlation=float(rotation.correlation),
+            forward_sigma_deg=float(rotation.angle_sigma_deg) if estimated else math.inf,
+        )
     at = calibration.time_s
     return Prepared(
         inputs,
@@ -198,6 +270,8 @@ def build_inputs(
         grade_mode,
         at if math.isfinite(at) else None,
         grade_counts,
+        rotation_inputs,
+        rotation,
     )
 
 

@@ -14,7 +14,7 @@ from gpsg_viz.config import ReplayConfig
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.base import PlanContext, Trace
 from gpsg_viz.method.bias import BiasEstimate
-from gpsg_viz.method.epochs import EpochInputs, shift_by_epoch
+from gpsg_viz.method.epochs import EpochInputs, shift_gps
 from gpsg_viz.method.grade import GradeEstimate
 from gpsg_viz.method.lag import LagEstimate
 from gpsg_viz.method.metrics import OutageError, outage_error
@@ -65,6 +65,8 @@ class Replay:
     reference: AlignedReference | None = None  # the reference speed on the log's epochs
     gps_reference: ReferenceScore | None = None  # GPS itself, as reported, against it
     calibrated_at_s: float | None = None  # when the calibration was refitted (None: prior)
+    rotation: ForwardAxis | None = None  # the filter's forward axis (rotation fit), for `auto`
+    filter_inputs: EpochInputs | None = None  # the inputs along it, where they differ
 
 
 @dataclass(frozen=True)
@@ -80,18 +82,16 @@ class FixTrack:
     course_deg: np.ndarray
 
     @classmethod
-    def shifted(cls, log: Log, lags_s: float | np.ndarray) -> FixTrack:
-        """The track with the lag in force at each epoch (one value: the same everywhere)."""
+    def shifted(cls, log: Log, lag_s: float) -> FixTrack:
         fixes, t = log.fixes, log.fixes.time_s
         course = fixes.course_deg
         if not np.isfinite(course).any():  # e.g. phone exports: derive it from the track
             course = np.where(fixes.valid, track_course_deg(fixes.lat_deg, fixes.lon_deg), np.nan)
         heading = np.radians(course)  # shift the unit vector: 359 and 1 average to 0
-        east = shift_by_epoch(t, np.sin(heading), lags_s)
-        north = shift_by_epoch(t, np.cos(heading), lags_s)
+        east = shift_gps(t, np.sin(heading), lag_s)
+        north = shift_gps(t, np.cos(heading), lag_s)
         course = np.degrees(np.arctan2(east, north)) % 360.0
-        lat = shift_by_epoch(t, fixes.lat_deg, lags_s)
-        return cls(lat, shift_by_epoch(t, fixes.lon_deg, lags_s), course)
+        return cls(shift_gps(t, fixes.lat_deg, lag_s), shift_gps(t, fixes.lon_deg, lag_s), course)
 
 
 def _score(
@@ -179,8 +179,9 @@ def replay(
     for spec in config.all_methods:
         method = make_method(spec)
         plan = method.plan(context) if has_outage else {}
-        bare = sensor if spec == config.all_methods[0] else method.run(inputs)
-        predicted = method.run(inputs, plan) if plan and config.predict else bare
+        own = prepared.inputs_for(method)
+        bare = sensor if spec == config.all_methods[0] else method.run(own)
+        predicted = method.run(own, plan) if plan and config.predict else bare
         results[spec.name] = _score(track, inputs, predicted, bare, plan, reference)
     return Replay(
         config=config,
@@ -200,6 +201,8 @@ def replay(
         reference=reference,
         gps_reference=None if reference is None else gps_against(log, inputs, reference),
         calibrated_at_s=prepared.calibrated_at_s,
+        rotation=prepared.rotation,
+        filter_inputs=prepared.rotation_inputs,
     )
 
 

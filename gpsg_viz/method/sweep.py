@@ -22,7 +22,7 @@ import numpy as np
 from gpsg_viz.config import Outage, ReplayConfig
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.base import PlanContext, Run
-from gpsg_viz.method.epochs import outage_mask
+from gpsg_viz.method.epochs import EpochInputs, outage_mask
 from gpsg_viz.method.online import refit_index
 from gpsg_viz.method.position import reckon_one
 from gpsg_viz.method.predict import ls_turns
@@ -152,14 +152,13 @@ class Branches:
         self.half_epoch_s = log_half_epoch_s(inputs.time_s)
         self.specs = config.all_methods
         self.methods = [make_method(spec) for spec in self.specs]
-        self.runs = [method.start(inputs) for method in self.methods]
-        # the inputs each window sees: GPS withheld in it, everything else shared
-        self.window_inputs = withheld = dataclasses.replace(inputs, outage=inputs.outage.copy())
-        seen = inputs.gps_seen_kmh
-        lists = inputs.lists
-        withheld.__dict__["gps_seen_kmh"] = seen.copy()
-        withheld.__dict__["lists"] = lists._replace(gps_seen_kmh=list(lists.gps_seen_kmh))
-        withheld.__dict__["speed_step_kmh"] = inputs.speed_step_kmh
+        # each method's inputs (the filter has its own axis), and as each window sees them
+        own = [prepared.inputs_for(method) for method in self.methods]
+        views = {id(one): _Withheld(one) for one in own}
+        self.views = list(views.values())
+        self.own = [views[id(one)] for one in own]
+        self.runs = [method.start(one) for method, one in zip(self.methods, own, strict=True)]
+        self.window_inputs = views[id(inputs)].withheld if id(inputs) in views else None
         sensor = self.methods[0].run(inputs)  # it never reads GPS: the same in every window
         sensor_for_ls = np.where(np.arange(inputs.n) >= inputs.start, sensor.speed_kmh, np.nan)
         self.ls = ls_turns(inputs.time_s, sensor_for_ls, inputs.start, config.predictor)
@@ -182,25 +181,30 @@ class Branches:
         counts = self.grade_counts
         if counts is not None and np.any(counts[first : last + 1] != counts[first - 1]):
             return self._alone(times_s, passed)
-        inputs, withheld = self.inputs, self.window_inputs
-        for method, run in zip(self.methods, self.runs, strict=True):
-            method.advance(run, inputs, {}, first)
+        for method, run, view in zip(self.methods, self.runs, self.own, strict=True):
+            method.advance(run, view.inputs, {}, first)
         for run, scratch in zip(self.runs, self.scratch, strict=True):
             _level(scratch, run, self.level, first)
         self.level = first
         span = slice(first, last + 1)
-        withheld.outage[span] = True
-        withheld.gps_seen_kmh[span] = np.nan
-        withheld.lists.gps_seen_kmh[span] = [math.nan] * (last + 1 - first)
-        context = PlanContext(withheld, self.ls, self.config.predictor, (first, last), self.memo)
+        for view in self.views:
+            view.withhold(span)
+        context = PlanContext(
+            self.window_inputs or self.inputs,
+            self.ls,
+            self.config.predictor,
+            (first, last),
+            self.memo,
+        )
         try:
             out = {}
-            for spec, method, run, scratch in zip(
-                self.specs, self.methods, self.runs, self.scratch, strict=True
+            for spec, method, run, scratch, view in zip(
+                self.specs, self.methods, self.runs, self.scratch, self.own, strict=True
             ):
                 plan = method.plan(context) if self.config.predict else {}
-                bare = self._branch(method, run, scratch, {}, first, last)
-                predicted = self._branch(method, run, scratch, plan, first, last) if plan else bare
+                branch = (method, run, scratch, view.withheld)
+                bare = self._branch(*branch, {}, first, last)
+                predicted = self._branch(*branch, plan, first, last) if plan else bare
                 out[spec.name] = (
                     self._score(predicted, first, last),
                     self._score(bare, first, last),
@@ -208,9 +212,8 @@ class Branches:
                 )
             return out
         finally:
-            withheld.outage[span] = False
-            withheld.gps_seen_kmh[span] = inputs.gps_seen_kmh[span]
-            withheld.lists.gps_seen_kmh[span] = inputs.lists.gps_seen_kmh[span]
+            for view in self.views:
+                view.restore(span)
 
     def _alone(self, times_s: tuple[float, float], passed: LogPass) -> dict[str, tuple]:
         one = dataclasses.replace(self.config, outages=(Outage(*times_s),))
@@ -225,7 +228,7 @@ class Branches:
         }
 
     def _branch(
-        self, method, run: Run, scratch: Run, plan, first: int, last: int
+        self, method, run: Run, scratch: Run, inputs: EpochInputs, plan, first: int, last: int
     ) -> tuple[int, np.ndarray]:
         """The method's speed over lo..last, stepped from the pass's state at first - 1;
         lo is the last fix before the window, where the dead reckoning starts."""
@@ -237,7 +240,7 @@ class Branches:
             [],
             scratch.extras,
         )
-        method.advance(branch, self.window_inputs, plan, last + 1)
+        method.advance(branch, inputs, plan, last + 1)
         lo = min(first, max(0, int(self.last_fix[first - 1])))
         return lo, np.array(branch.speed_kmh[lo : last + 1], dtype=np.float64)
 
@@ -280,6 +283,31 @@ class Branches:
             half_epoch_s=self.half_epoch_s,
         )
         return dataclasses.replace(score, start_epoch=first, end_epoch=last)
+
+
+class _Withheld:
+    """One method's inputs and a copy of them that a window withholds GPS from (the
+    outage mask and the GPS seen are its own; every other array is shared)."""
+
+    def __init__(self, inputs: EpochInputs):
+        self.inputs = inputs
+        self.withheld = withheld = dataclasses.replace(inputs, outage=inputs.outage.copy())
+        lists = inputs.lists
+        withheld.__dict__["gps_seen_kmh"] = inputs.gps_seen_kmh.copy()
+        withheld.__dict__["lists"] = lists._replace(gps_seen_kmh=list(lists.gps_seen_kmh))
+        withheld.__dict__["speed_step_kmh"] = inputs.speed_step_kmh
+
+    def withhold(self, span: slice) -> None:
+        withheld = self.withheld
+        withheld.outage[span] = True
+        withheld.gps_seen_kmh[span] = np.nan
+        withheld.lists.gps_seen_kmh[span] = [math.nan] * (span.stop - span.start)
+
+    def restore(self, span: slice) -> None:
+        withheld, inputs = self.withheld, self.inputs
+        withheld.outage[span] = False
+        withheld.gps_seen_kmh[span] = inputs.gps_seen_kmh[span]
+        withheld.lists.gps_seen_kmh[span] = inputs.lists.gps_seen_kmh[span]
 
 
 def _scratch(run: Run) -> Run:
