@@ -105,6 +105,10 @@ def test_the_lag_search_fits_the_history():
     assert lag_search_s(2.0) == 1.0
     assert lag_search_s(74.0) == 10.0
     assert lag_search_s(math.inf) == 10.0
+    # fitted with the axis (a phone): an eighth
+    assert lag_search_s(20.0, joint=True) == 2.5
+    assert lag_search_s(74.0, joint=True) == 9.25
+    assert lag_search_s(math.inf) == 10.0
 
 
 def test_least_squares_bias_without_a_standstill():

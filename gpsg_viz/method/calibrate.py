@@ -59,13 +59,20 @@ def forward_pass(log: Log, vector: np.ndarray | None) -> tuple[IntegralGrid | No
     return grid, spread
 
 
-def lag_search_s(history_s: float) -> float:
-    """The lag search fits the history: a quarter of it, between 1 s and 10 s.
+def lag_search_s(history_s: float, joint: bool = False) -> float:
+    """The lag search fits the history: a quarter of it (an eighth where the forward axis
+    is fitted with it, `joint`), between 1 s and 10 s.
 
     A 10 s search needs fix intervals 10 s after the first sample, so on 20 s of
-    history it found too few pairs and fell back to 0.
+    history it found too few pairs and fell back to 0. Where the axis is fitted at
+    every candidate too (a phone), a quarter was still too much: a long candidate is
+    judged on fewer intervals, and two free axis components fit those better, so a
+    long lag won on short histories (trip2 at 35 s: 8.06 s, where every refit from 48 s
+    on finds 0.3 s). An eighth keeps seven eighths of the history in each candidate's
+    fit. With the axis given, a quarter finds the thesis device's 5 s lag from 20 s of
+    history on, as the shipped sample's first windows need.
     """
-    return float(np.clip(history_s / 4.0, 1.0, MAX_LAG_SEARCH_S))
+    return float(np.clip(history_s / (8.0 if joint else 4.0), 1.0, MAX_LAG_SEARCH_S))
 
 
 def calibration_gps_kmh(log: Log, end_s: float, withheld: np.ndarray | None = None) -> np.ndarray:
@@ -131,7 +138,7 @@ class ForwardCalibration:
             log.counts_per_g,
         )
         if self.gps_lag_s is None:
-            search_s = lag_search_s(history_s(log, end_s))
+            search_s = lag_search_s(history_s(log, end_s), joint=True)
             forward, lag = estimate_forward_and_lag(*args, max_lag_s=search_s)
         else:
             forward, lag = estimate_forward_axis(*args, gps_lag_s=self.gps_lag_s), None

@@ -10,8 +10,9 @@ The refit times depend on the log alone, never on the outages, so every window o
 sweep that one refit serves runs on the same inputs up to its start: the sweep runs
 once per refit and branches at each window (sweep.py). They are every
 `FIRST_STEP_S` for the first `DENSE_S`, then each `GROWTH` times the history of the
-one before: a day's log refits about fifty times, and the cost of all the refits
-stays a few times that of one fit on the whole log.
+one before: an hour's log refits 82 times, a day's 99, and the cost of all the refits
+stays a few times that of one fit on the whole log (the first minute's are on a
+minute of data).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from gpsg_viz.method.lag import LagEstimate
 from gpsg_viz.method.orientation import ForwardAxis
 
 EPS_S = 1e-6  # a refit at r learns from t < r - EPS_S and is in force from t >= r - EPS_S
-FIRST_STEP_S = 5.0  # refits every this many seconds at the start of the drive
+FIRST_STEP_S = 1.0  # refits every this many seconds at the start of the drive (cheap there)
 DENSE_S = 60.0  # ... for this long
 GROWTH = 1.2  # then each refit sees this much more history than the one before
 
