@@ -48,9 +48,15 @@ class LsTrace:
 
 
 def ls_turns(
-    time_s: np.ndarray, speed_kmh: np.ndarray, start: int, params: PredictorParams
+    time_s: np.ndarray,
+    speed_kmh: np.ndarray,
+    start: int,
+    params: PredictorParams,
+    stop: int | None = None,
 ) -> LsTrace:
-    """Grow the set from `start`, fit a line after each point, declare turns (module docstring)."""
+    """Grow the set from `start`, fit a line after each point, declare turns (module docstring).
+
+    Epochs from `stop` on are left out (NaN, no turn): a sweep needs them only so far."""
     n = time_s.size
     nan = math.nan
     slope, slope_diff, departure = [nan] * n, [nan] * n, [nan] * n
@@ -61,7 +67,7 @@ def ls_turns(
     # count, sum x, sum y, sum xx, sum xy with x relative to the set's start
     count = sx = sy = sxx = sxy = 0.0
     fit: tuple[float, float] | None = None  # (slope, intercept) of the set before k
-    for k in range(start, n):
+    for k in range(start, n if stop is None else min(stop, n)):
         y = speeds[k]
         if not math.isfinite(y):
             continue
@@ -105,18 +111,23 @@ class AdCounter:
 
 
 def ad_counter(
-    accel_counts: np.ndarray, start: int, steady_counts: float = 1.0, run_length: int = 3
+    accel_counts: np.ndarray,
+    start: int,
+    steady_counts: float = 1.0,
+    run_length: int = 3,
+    stop: int | None = None,
 ) -> AdCounter:
     """METHOD.md section 6/9: c += 1 while |a[k] - a[k-1]| <= steady, else 0; fire and reset at run.
 
-    It works on accelerations alone, so it runs through outages too.
+    It works on accelerations alone, so it runs through outages too. Epochs from
+    `stop` on are not counted (0, never fire): a sweep needs them only so far.
     """
     n = accel_counts.size
     count = [0] * n
     fires = [False] * n
     accel = accel_counts.tolist()  # Python floats: a per-epoch loop
     c = 0
-    for k in range(start + 1, n):
+    for k in range(start + 1, n if stop is None else min(stop, n)):
         step = accel[k] - accel[k - 1]
         c = c + 1 if math.isfinite(step) and abs(step) <= steady_counts else 0
         if c == run_length:
@@ -170,8 +181,12 @@ def plan_predictions(
     ls_points: tuple[int, ...],
     ad_fires: np.ndarray | None,
     params: PredictorParams,
+    search=None,
 ) -> dict[int, Reference]:
-    """Reference epochs for every predicted point inside an outage, before any method runs."""
+    """Reference epochs for every predicted point inside an outage, before any method runs.
+
+    `search` (a sweep's, references.WindowReferences) finds the same references as the
+    scan below without reading the whole history for each point."""
     origins: dict[int, list[str]] = {}
     for p in ls_points:
         if outage[p] and p > start:
@@ -180,15 +195,23 @@ def plan_predictions(
         for p in np.flatnonzero(ad_fires & outage):
             if p > start:
                 origins.setdefault(int(p), []).append("ad")
-    known = np.isfinite(gps_seen_kmh) & ~outage
-    known[: start + 1] = False
     plan: dict[int, Reference] = {}
+    if not origins:
+        return plan
+    known = None
+    if search is None:
+        known = np.isfinite(gps_seen_kmh) & ~outage
+        known[: start + 1] = False
     for p in sorted(origins):
-        pool = known.copy()
-        pool[p:] = False
-        if origins[p] == ["ad"] and ad_fires is not None and np.any(pool & ad_fires):
-            pool &= ad_fires
-        found = nearest_reference(accel_counts, p, np.flatnonzero(pool), params.ref_half_window)
+        ad_only = origins[p] == ["ad"] and ad_fires is not None
+        if search is not None:
+            found = search.nearest(p, ad_only)
+        else:
+            pool = known.copy()
+            pool[p:] = False
+            if ad_only and np.any(pool & ad_fires):
+                pool &= ad_fires
+            found = nearest_reference(accel_counts, p, np.flatnonzero(pool), params.ref_half_window)
         if found is not None:
             plan[p] = Reference(p, found[0], tuple(origins[p]), found[1])
     return plan

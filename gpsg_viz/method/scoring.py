@@ -68,11 +68,13 @@ def score_single_outage(
     position_error_m: np.ndarray | None = None,
     marks_s: Sequence[int] = MARKS_S,
     half_epoch_s: float | None = None,
+    mark_epochs: dict[int, int] | None = None,
 ) -> OutageScore:
     """Score the outage over epochs start_epoch..end_epoch (inclusive).
 
     `half_epoch_s` is half the log's median epoch interval; give it to score a slice of
-    the log (a sweep's window) exactly as the whole log would be.
+    the log (a sweep's window) exactly as the whole log would be; `mark_epochs`, the
+    marks' epochs as `window_marks` gives them, to score many speeds on one window.
 
     For one replay per swept window: its epochs are those with start <= t <= end,
     as `epochs.outage_mask` has them (`np.flatnonzero(mask)[[0, -1]]`).
@@ -88,8 +90,10 @@ def score_single_outage(
     mask = np.zeros(time.shape, dtype=bool)
     mask[first : last + 1] = True
     speed_error = outage_error(speed, truth, mask)
-    half = log_half_epoch_s(time) if half_epoch_s is None else half_epoch_s
-    marks = _mark_epochs(time, first, last, marks_s, half)
+    marks = mark_epochs
+    if marks is None:
+        half = log_half_epoch_s(time) if half_epoch_s is None else half_epoch_s
+        marks = _mark_epochs(time, first, last, marks_s, half)
     error_kmh = np.abs(speed - truth)
     speed_at = {t: float(error_kmh[k]) for t, k in marks.items() if np.isfinite(error_kmh[k])}
 
@@ -113,6 +117,13 @@ def score_single_outage(
         drift_m=drift_m,
         drift_at_m=drift_at,
     )
+
+
+def window_marks(
+    time_s: np.ndarray, first: int, last: int, half_epoch_s: float, marks_s: Sequence[int] = MARKS_S
+) -> dict[int, int]:
+    """The epoch of each mark in the outage first..last (`score_single_outage`'s)."""
+    return _mark_epochs(np.asarray(time_s, dtype=float), first, last, marks_s, half_epoch_s)
 
 
 def score_outages(

@@ -28,6 +28,7 @@ from gpsg_viz.method.position import reckon_one
 from gpsg_viz.method.predict import ls_turns
 from gpsg_viz.method.prepare import LogPass, Prepared, build_inputs, calibrate, check_config
 from gpsg_viz.method.reference import AlignedReference
+from gpsg_viz.method.references import GrowingReferences, WindowReferences
 from gpsg_viz.method.registry import make_method
 from gpsg_viz.method.replay import FixTrack, replay
 from gpsg_viz.method.scoring import (
@@ -37,6 +38,7 @@ from gpsg_viz.method.scoring import (
     score_single_outage,
     summarise,
     sweep_outages,
+    window_marks,
 )
 
 
@@ -111,7 +113,8 @@ def sweep(
     for index, group in sorted(groups.items()):
         calibration = calibrate(log, config, passed, index)
         prepared = build_inputs(log, base, passed, calibration)
-        branches = Branches(log, config, prepared, reference)
+        until = max(last for _, _, last in group) + 1
+        branches = Branches(log, config, prepared, reference, until)
         for i, first, last in sorted(group, key=lambda w: w[1]):
             found[i] = branches.window(first, last, windows[i], passed)
     order = sorted(found)
@@ -143,6 +146,7 @@ class Branches:
         config: ReplayConfig,
         prepared: Prepared,
         reference: AlignedReference | None,
+        until: int,
     ):
         self.log, self.config = log, config
         self.grade_counts = prepared.grade_counts
@@ -159,10 +163,17 @@ class Branches:
         self.own = [views[id(one)] for one in own]
         self.runs = [method.start(one) for method, one in zip(self.methods, own, strict=True)]
         self.window_inputs = views[id(inputs)].withheld if id(inputs) in views else None
-        sensor = self.methods[0].run(inputs)  # it never reads GPS: the same in every window
-        sensor_for_ls = np.where(np.arange(inputs.n) >= inputs.start, sensor.speed_kmh, np.nan)
-        self.ls = ls_turns(inputs.time_s, sensor_for_ls, inputs.start, config.predictor)
+        self.until = until  # the last window's end + 1: nothing after it is read
+        sensor = self.methods[0]  # it never reads GPS: the same in every window
+        sensor_run = sensor.start(inputs)
+        sensor.advance(sensor_run, inputs, {}, until)
+        speed = np.array(sensor_run.speed_kmh, dtype=np.float64)
+        sensor_for_ls = np.where(np.arange(inputs.n) >= inputs.start, speed, np.nan)
+        self.ls = ls_turns(inputs.time_s, sensor_for_ls, inputs.start, config.predictor, until)
         self.memo: dict = {}
+        self.general: GrowingReferences | None = None
+        self.known: np.ndarray | None = None
+        self.ad_searches: dict[int, GrowingReferences] = {}
         self.scratch = [_scratch(run) for run in self.runs]
         self.level = 0  # the scratch lists equal the pass's below this epoch
         finite = np.isfinite(self.track.lat_deg) & np.isfinite(self.track.lon_deg)
@@ -195,7 +206,10 @@ class Branches:
             self.config.predictor,
             (first, last),
             self.memo,
+            lambda fires: self._references(fires, first),
+            self.until,
         )
+        self.marks = window_marks(self.inputs.time_s[span], 0, last - first, self.half_epoch_s)
         try:
             out = {}
             for spec, method, run, scratch, view in zip(
@@ -214,6 +228,24 @@ class Branches:
         finally:
             for view in self.views:
                 view.restore(span)
+
+    def _references(self, fires: np.ndarray | None, first: int) -> WindowReferences:
+        """The reference search of the window from `first`: the epochs with GPS before it."""
+        inputs, w = self.inputs, self.config.predictor.ref_half_window
+        if self.general is None:
+            known = np.isfinite(inputs.gps_seen_kmh)
+            known[: inputs.start + 1] = False
+            self.known = known
+            self.general = GrowingReferences(inputs.accel_counts, known, w)
+        ad = None
+        if fires is not None:
+            key = id(fires)
+            if key not in self.ad_searches:
+                self.ad_searches[key] = GrowingReferences(
+                    inputs.accel_counts, self.known & fires, w
+                )
+            ad = self.ad_searches[key]
+        return WindowReferences(self.general, ad, first)
 
     def _alone(self, times_s: tuple[float, float], passed: LogPass) -> dict[str, tuple]:
         one = dataclasses.replace(self.config, outages=(Outage(*times_s),))
@@ -280,7 +312,7 @@ class Branches:
             0,
             last - first,
             error_m,
-            half_epoch_s=self.half_epoch_s,
+            mark_epochs=self.marks,
         )
         return dataclasses.replace(score, start_epoch=first, end_epoch=last)
 
