@@ -11,19 +11,21 @@ from gpsg_viz.method.references import GrowingReferences
 
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("half_window", [1, 2])
-def test_the_same_reference_and_distance_as_the_scan(seed, half_window):
+@pytest.mark.parametrize("merge_at", [1, 37, 10_000])  # merged at once, in batches, never
+@pytest.mark.parametrize("first_chunk", [1, 128])  # a walk of many steps, of one
+def test_the_same_reference_and_distance_as_the_scan(seed, half_window, merge_at, first_chunk):
     rng = np.random.default_rng(seed)
     n = 600
     # quantised counts, so ties are common; some NaN (epochs without a sample)
     accel = np.round(rng.normal(0.0, 3.0, n) * (2 if seed % 2 else 1)) / (2 if seed % 2 else 1)
     accel[rng.choice(n, 15, replace=False)] = np.nan
     candidates = rng.random(n) < 0.7
-    search = GrowingReferences(accel, candidates, half_window)
+    search = GrowingReferences(accel, candidates, half_window, merge_at, first_chunk)
     checked = 0
     for bound in sorted(rng.choice(np.arange(1, n), 40, replace=False).tolist()):
         search.admit(bound)
         below = np.flatnonzero(candidates[:bound])
-        for point in rng.choice(np.arange(bound, n), 5).tolist() + [0, n - 1, bound]:
+        for point in [*rng.choice(np.arange(bound, n), 5).tolist(), 0, n - 1, bound]:
             if point >= n:
                 continue
             expected = nearest_reference(accel, point, below, half_window)

@@ -4,9 +4,11 @@ acceleration window, found without a scan of the whole history per point.
 `predict.nearest_reference` compares the point's window a[p-w..p+w] with every
 candidate's: fine once per replay, but a sweep plans every window, and on a day's
 log that scan was most of its time. Here the candidates' windows are kept sorted by
-their centre value a[c]; the distance is at least |a[c] - a[p]|, so the search walks
-outward from a[p] in that order and stops once that gap exceeds the best distance
-found. The answer is the same candidate and the same distance as the scan (ties to
+their projection on the diagonal u = (1, ..., 1) / sqrt(2w + 1), along which the
+windows of a smooth acceleration lie; the distance is at least the gap between two
+projections (a projection on a unit vector never lengthens), so the search walks
+outward from the point's projection in that order and stops once that gap exceeds
+the best distance found. The answer is the same candidate and the same distance as the scan (ties to
 the latest epoch, tests/test_references.py), and the cost depends on how close the
 neighbours are, not on the length of the log.
 
@@ -22,28 +24,44 @@ import numpy as np
 
 from gpsg_viz.method.predict import nearest_reference
 
-FIRST_CHUNK = 16  # candidates taken on each side at the first step; doubled at each next
+FIRST_CHUNK = 128  # candidates taken on each side at the first step; doubled at each next
+MERGE_AT = 512  # admitted candidates kept aside (and scanned) until this many
 
 
 class GrowingReferences:
     """Candidates (a mask over epochs) admitted in index order; the nearest by window."""
 
-    def __init__(self, accel_counts: np.ndarray, candidates: np.ndarray, half_window: int):
+    def __init__(
+        self,
+        accel_counts: np.ndarray,
+        candidates: np.ndarray,
+        half_window: int,
+        merge_at: int = MERGE_AT,
+        first_chunk: int = FIRST_CHUNK,
+    ):
         self.accel = np.asarray(accel_counts, dtype=np.float64)
         self.w = int(half_window)
         self.offsets = np.arange(-self.w, self.w + 1)
+        self.diagonal = np.full(2 * self.w + 1, 1.0 / math.sqrt(2 * self.w + 1))
         n = self.accel.size
         index = np.flatnonzero(candidates)
         self.pending = index[(index - self.w >= 0) & (index + self.w < n)]  # by index
         self.every = index  # every candidate, for the points near the log's ends
         self.admitted = 0  # pending[:admitted] are in the sorted arrays
         self.bound = 0
-        self.centre = np.zeros(0)
+        self.key = np.zeros(0)
         self.windows = np.zeros((0, 2 * self.w + 1))
         self.index = np.zeros(0, dtype=np.int64)
+        self.recent_index = self.index  # admitted, not merged yet (scanned)
+        self.recent_windows = self.windows
+        self.merge_at = merge_at
+        self.first_chunk = first_chunk
 
     def admit(self, bound: int) -> None:
-        """Take in every candidate before epoch `bound` (bounds never go back)."""
+        """Take in every candidate before epoch `bound` (bounds never go back).
+
+        New candidates wait in a short list, searched by the scan, and join the sorted
+        arrays MERGE_AT at a time: an insert into those costs their whole length."""
         if bound < self.bound:
             raise ValueError("GrowingReferences: bounds must not go back")
         self.bound = bound
@@ -54,14 +72,32 @@ class GrowingReferences:
             return
         windows = self.accel[new[:, None] + self.offsets[None, :]]
         finite = np.all(np.isfinite(windows), axis=1)  # the others are never nearest
-        new, windows = new[finite], windows[finite]
-        order = np.argsort(windows[:, self.w], kind="stable")  # equal slots keep this order
-        new, windows = new[order], windows[order]
-        centre = windows[:, self.w]
-        at = np.searchsorted(self.centre, centre)
-        self.centre = np.insert(self.centre, at, centre)
+        self.recent_index = np.concatenate((self.recent_index, new[finite]))
+        self.recent_windows = np.concatenate((self.recent_windows, windows[finite]))
+        if self.recent_index.size >= self.merge_at:
+            self._merge()
+
+    def _merge(self) -> None:
+        new, windows = self.recent_index, self.recent_windows
+        self.recent_index = self.index[:0]
+        self.recent_windows = self.windows[:0]
+        key = windows @ self.diagonal
+        order = np.argsort(key, kind="stable")  # equal slots keep this order
+        new, windows, key = new[order], windows[order], key[order]
+        at = np.searchsorted(self.key, key)
+        self.key = np.insert(self.key, at, key)
         self.windows = np.insert(self.windows, at, windows, axis=0)
         self.index = np.insert(self.index, at, new)
+
+    def _scan(
+        self, target: np.ndarray, a: int, b: int, best: float, best_index: int
+    ) -> tuple[float, int]:
+        """The best so far and the sorted candidates a..b-1 (the scan's nansum: on
+        finite windows, the same sums)."""
+        if b <= a:
+            return best, best_index
+        distance = np.sqrt(((self.windows[a:b] - target) ** 2).sum(axis=1))
+        return _better(best, best_index, distance, self.index[a:b])
 
     def any_before(self, bound: int) -> bool:
         return bool(self.every.size) and int(self.every[0]) < bound
@@ -75,35 +111,47 @@ class GrowingReferences:
             # window leaves its component out: the scan's rules, on the same candidates
             candidates = self.every[self.every < self.bound]
             return nearest_reference(self.accel, point, candidates, self.w)
-        m = self.centre.size
-        if m == 0:
-            return None
-        c0 = float(target[self.w])
-        lo = hi = int(np.searchsorted(self.centre, c0))
         best, best_index = math.inf, -1
-        step = FIRST_CHUNK
+        if self.recent_index.size:  # the candidates not merged yet: a scan
+            distance = np.sqrt(((self.recent_windows - target) ** 2).sum(axis=1))
+            best, best_index = _better(best, best_index, distance, self.recent_index)
+        m = self.key.size
+        if m == 0:
+            return (best_index, best) if best_index >= 0 else None
+        c0 = float(target @ self.diagonal)
+        at = int(np.searchsorted(self.key, c0))
+        step = self.first_chunk
+        lo, hi = max(0, at - step), min(m, at + step)
+        best, best_index = self._scan(target, lo, hi, best, best_index)
         while True:
-            new_lo, new_hi = max(0, lo - step), min(m, hi + step)
-            for a, b in ((new_lo, lo), (hi, new_hi)):
-                if b > a:
-                    # (the scan's nansum: on finite windows, the same sums)
-                    distance = np.sqrt(((self.windows[a:b] - target) ** 2).sum(axis=1))
-                    i = int(np.argmin(distance))
-                    d = float(distance[i])
-                    if d <= best:  # ties: the latest epoch
-                        ties = self.index[a:b][distance == d]
-                        latest = int(ties.max())
-                        if d < best or latest > best_index:
-                            best, best_index = d, latest
-            lo, hi = new_lo, new_hi
-            gap_lo = c0 - self.centre[lo - 1] if lo > 0 else math.inf
-            gap_hi = self.centre[hi] - c0 if hi < m else math.inf
-            # past this gap every distance exceeds the best (a margin for the rounding
-            # of sqrt(gap^2 + ...), so a tie is never missed)
-            if min(gap_lo, gap_hi) > best + 1e-9 * (1.0 + best) or (lo == 0 and hi == m):
+            # past a gap beyond the best every distance exceeds it (a margin for the
+            # rounding of the projections, so a tie is never missed)
+            limit = best + 1e-9 * (1.0 + best)
+            more_lo = lo > 0 and c0 - self.key[lo - 1] <= limit
+            more_hi = hi < m and self.key[hi] - c0 <= limit
+            if not (more_lo or more_hi):
                 break
             step *= 2
+            if more_lo:
+                best, best_index = self._scan(target, max(0, lo - step), lo, best, best_index)
+                lo = max(0, lo - step)
+            if more_hi:
+                best, best_index = self._scan(target, hi, min(m, hi + step), best, best_index)
+                hi = min(m, hi + step)
         return (best_index, best) if best_index >= 0 else None
+
+
+def _better(
+    best: float, best_index: int, distance: np.ndarray, index: np.ndarray
+) -> tuple[float, int]:
+    """The best of (best, best_index) and the candidates given; ties: the latest epoch."""
+    d = float(distance.min())
+    if d > best:
+        return best, best_index
+    latest = int(index[distance == d].max())
+    if d < best or latest > best_index:
+        return d, latest
+    return best, best_index
 
 
 class WindowReferences:

@@ -24,7 +24,6 @@ from gpsg_viz.logs.model import Log
 from gpsg_viz.method.base import PlanContext, Run
 from gpsg_viz.method.epochs import EpochInputs, outage_mask
 from gpsg_viz.method.online import refit_index
-from gpsg_viz.method.position import reckon_one
 from gpsg_viz.method.predict import ls_turns
 from gpsg_viz.method.prepare import LogPass, Prepared, build_inputs, calibrate, check_config
 from gpsg_viz.method.reference import AlignedReference
@@ -35,11 +34,12 @@ from gpsg_viz.method.scoring import (
     OutageScore,
     ScoreSummary,
     log_half_epoch_s,
-    score_single_outage,
     summarise,
     sweep_outages,
     window_marks,
 )
+from gpsg_viz.method.window_scores import Track as WindowTrack
+from gpsg_viz.method.window_scores import Window, score_windows
 
 
 @dataclass(frozen=True)
@@ -116,7 +116,10 @@ def sweep(
         until = max(last for _, _, last in group) + 1
         branches = Branches(log, config, prepared, reference, until)
         for i, first, last in sorted(group, key=lambda w: w[1]):
-            found[i] = branches.window(first, last, windows[i], passed)
+            alone = branches.window(i, first, last, windows[i], passed)
+            if alone is not None:
+                found[i] = alone
+        found.update(branches.scores())
     order = sorted(found)
     return SweepResult(
         windows=tuple(windows),
@@ -171,6 +174,7 @@ class Branches:
         sensor_for_ls = np.where(np.arange(inputs.n) >= inputs.start, speed, np.nan)
         self.ls = ls_turns(inputs.time_s, sensor_for_ls, inputs.start, config.predictor, until)
         self.memo: dict = {}
+        self.pending: list[tuple[int, Window, dict]] = []  # stepped windows, to score
         self.general: GrowingReferences | None = None
         self.known: np.ndarray | None = None
         self.ad_searches: dict[int, GrowingReferences] = {}
@@ -181,14 +185,15 @@ class Branches:
         self.last_course = _last_true(np.isfinite(self.track.course_deg))
 
     def window(
-        self, first: int, last: int, times_s: tuple[float, float], passed: LogPass
-    ) -> dict[str, tuple]:
-        """Every method's scores in the window first..last (epochs), from the pass's state.
+        self, key: int, first: int, last: int, times_s: tuple[float, float], passed: LogPass
+    ) -> dict[str, tuple] | None:
+        """Every method stepped through the window first..last (epochs) from the pass's
+        state; its scores come with the others' from `scores` (None here).
 
         Where the grade from GPS altitude changes inside the window, a replay with the
         window as its outage holds it from the window's start (the altitude is withheld
         too), and so differs from the pass in the accelerations, the LS turns and the AD
-        rule: that window is replayed alone."""
+        rule: that window is replayed alone, and its scores are returned now."""
         counts = self.grade_counts
         if counts is not None and np.any(counts[first : last + 1] != counts[first - 1]):
             return self._alone(times_s, passed)
@@ -209,9 +214,8 @@ class Branches:
             lambda fires: self._references(fires, first),
             self.until,
         )
-        self.marks = window_marks(self.inputs.time_s[span], 0, last - first, self.half_epoch_s)
         try:
-            out = {}
+            speeds = {}
             for spec, method, run, scratch, view in zip(
                 self.specs, self.methods, self.runs, self.scratch, self.own, strict=True
             ):
@@ -219,15 +223,44 @@ class Branches:
                 branch = (method, run, scratch, view.withheld)
                 bare = self._branch(*branch, {}, first, last)
                 predicted = self._branch(*branch, plan, first, last) if plan else bare
-                out[spec.name] = (
-                    self._score(predicted, first, last),
-                    self._score(bare, first, last),
-                    self._against(predicted, first, last),
-                )
-            return out
+                speeds[spec.name] = (predicted, bare)
         finally:
             for view in self.views:
                 view.restore(span)
+        marks = window_marks(self.inputs.time_s[span], 0, last - first, self.half_epoch_s)
+        fix = int(self.last_fix[first - 1])
+        course = int(self.last_course[first - 1])
+        self.pending.append((key, Window(first, last, fix, course, marks), speeds))
+        return None
+
+    def scores(self) -> dict[int, dict[str, tuple]]:
+        """The scores of every window stepped so far, all at once (window_scores.py)."""
+        if not self.pending:
+            return {}
+        keys = [key for key, _, _ in self.pending]
+        windows = [window for _, window, _ in self.pending]
+        track = self.track
+        table = WindowTrack(self.inputs.time_s, track.lat_deg, track.lon_deg, track.course_deg)
+        out: dict[int, dict[str, tuple]] = {key: {} for key in keys}
+        for name in self.pending[0][2]:
+            predicted = [speeds[name][0] for _, _, speeds in self.pending]
+            bare = [speeds[name][1] for _, _, speeds in self.pending]
+            with_prediction = score_windows(table, self.inputs.gps_kmh, windows, predicted)
+            same = all(p is b for p, b in zip(predicted, bare, strict=True))
+            without = (
+                with_prediction
+                if same
+                else score_windows(table, self.inputs.gps_kmh, windows, bare)
+            )
+            against = [None] * len(windows)
+            if self.reference is not None:
+                against = score_windows(
+                    table, self.reference.speed_kmh, windows, predicted, reckon=False
+                )
+            for key, a, b, c in zip(keys, with_prediction, without, against, strict=True):
+                out[key][name] = (a, b, c)
+        self.pending = []
+        return out
 
     def _references(self, fires: np.ndarray | None, first: int) -> WindowReferences:
         """The reference search of the window from `first`: the epochs with GPS before it."""
@@ -275,46 +308,6 @@ class Branches:
         method.advance(branch, inputs, plan, last + 1)
         lo = min(first, max(0, int(self.last_fix[first - 1])))
         return lo, np.array(branch.speed_kmh[lo : last + 1], dtype=np.float64)
-
-    def _score(self, branch: tuple[int, np.ndarray], first: int, last: int) -> OutageScore:
-        lo, speed = branch
-        inputs, track = self.inputs, self.track
-        error_m = None
-        j = int(self.last_fix[first - 1])
-        c = int(self.last_course[first - 1])
-        if j >= 0 and c >= 0:
-            near = slice(lo, last + 1)  # j = lo: reckon_one reads j..last alone
-            error_m = reckon_one(
-                inputs.time_s[near],
-                speed,
-                track.lat_deg[near],
-                track.lon_deg[near],
-                float(track.course_deg[c]),
-                j - lo,
-                first - lo,
-                last - lo,
-            )[2]
-        return self._slice_score(speed[first - lo :], inputs.gps_kmh, first, last, error_m)
-
-    def _against(self, branch: tuple[int, np.ndarray], first: int, last: int) -> OutageScore | None:
-        if self.reference is None:
-            return None
-        lo, speed = branch
-        return self._slice_score(speed[first - lo :], self.reference.speed_kmh, first, last, None)
-
-    def _slice_score(self, speed, truth, first: int, last: int, error_m) -> OutageScore:
-        """`score_single_outage` on the window's epochs alone, numbered as in the log."""
-        span = slice(first, last + 1)
-        score = score_single_outage(
-            self.inputs.time_s[span],
-            speed,
-            truth[span],
-            0,
-            last - first,
-            error_m,
-            mark_epochs=self.marks,
-        )
-        return dataclasses.replace(score, start_epoch=first, end_epoch=last)
 
 
 class _Withheld:

@@ -1,0 +1,156 @@
+"""Many sweep windows scored at once: `score_single_outage` and `reckon_one`, in arrays.
+
+A day's sweep scores some 120,000 (window, method) pairs; one call each cost more in
+numpy's per-call overhead than in arithmetic. Windows of one length are stacked into
+rows and scored together, with the same operations per row as the single-window
+functions (so the same floats: tests/test_one_pass_sweep.py compares them exactly). A
+row the stacked form cannot reproduce exactly (a missing speed or GPS inside the
+window, a fix missing just before it) goes through the single-window functions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gpsg_viz.method.position import local_east_north_m, reckon_one
+from gpsg_viz.method.scoring import OutageScore, score_single_outage
+from gpsg_viz.units import KMH_PER_MS
+
+
+@dataclass(frozen=True)
+class Window:
+    """One window to score: its epochs, the fix and course dead reckoning starts from."""
+
+    first: int
+    last: int
+    fix: int  # the last fix before the window (-1: none)
+    course: int  # the last epoch with a course before it (-1: none)
+    marks: dict[int, int]  # mark s -> epoch offset in the window
+
+
+@dataclass(frozen=True)
+class Track:
+    """What the scores read of the log: times, the truth, the GPS track (lag-shifted)."""
+
+    time_s: np.ndarray
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    course_deg: np.ndarray
+
+
+def score_windows(
+    track: Track,
+    truth_kmh: np.ndarray,
+    windows: list[Window],
+    speeds: list[tuple[int, np.ndarray]],
+    reckon: bool = True,
+) -> list[OutageScore]:
+    """One score per window; `speeds[i]` is (lo, the speed over lo..last) of window i."""
+    out: list[OutageScore | None] = [None] * len(windows)
+    by_length: dict[int, list[int]] = {}
+    for i, (window, (lo, speed)) in enumerate(zip(windows, speeds, strict=True)):
+        inside = speed[window.first - lo :]
+        fast = window.fix == window.first - 1 or not reckon or window.fix < 0 or window.course < 0
+        truth = truth_kmh[window.first : window.last + 1]
+        if fast and np.isfinite(inside).all() and np.isfinite(truth).all():
+            by_length.setdefault(window.last - window.first + 1, []).append(i)
+        else:
+            out[i] = _one(track, truth_kmh, window, lo, speed, reckon)
+    for length, rows in by_length.items():
+        stacked = _stacked(track, truth_kmh, windows, speeds, rows, length, reckon)
+        for i, score in zip(rows, stacked, strict=True):
+            out[i] = score
+    return out  # type: ignore[return-value]
+
+
+def _one(track: Track, truth_kmh, window: Window, lo: int, speed, reckon: bool) -> OutageScore:
+    first, last = window.first, window.last
+    error_m = None
+    if reckon and window.fix >= 0 and window.course >= 0:
+        near = slice(lo, last + 1)  # lo = the fix: reckon_one reads fix..last alone
+        error_m = reckon_one(
+            track.time_s[near],
+            speed,
+            track.lat_deg[near],
+            track.lon_deg[near],
+            float(track.course_deg[window.course]),
+            window.fix - lo,
+            first - lo,
+            last - lo,
+        )[2]
+    span = slice(first, last + 1)
+    score = score_single_outage(
+        track.time_s[span],
+        speed[first - lo :],
+        truth_kmh[span],
+        0,
+        last - first,
+        error_m,
+        mark_epochs=window.marks,
+    )
+    return _renumbered(score, first, last)
+
+
+def _renumbered(score: OutageScore, first: int, last: int) -> OutageScore:
+    return replace(score, start_epoch=first, end_epoch=last)
+
+
+def _stacked(track: Track, truth_kmh, windows, speeds, rows, length, reckon) -> list[OutageScore]:
+    """Windows of one `length`, every speed and truth finite, the fix just before each."""
+    firsts = np.array([windows[i].first for i in rows])
+    index = firsts[:, None] + np.arange(length)[None, :]
+    speed = np.stack([speeds[i][1][windows[i].first - speeds[i][0] :] for i in rows])
+    truth = truth_kmh[index]
+    error = speed - truth
+    # as outage_error: every epoch is scored here, so each row is the same 1-D reduction
+    rmse = np.sqrt(np.mean(error**2, axis=1))
+    abs_error = np.abs(error)
+    max_abs = np.max(abs_error, axis=1)
+    position = None
+    if reckon:
+        position = _reckon_stacked(track, windows, rows, speed, index)
+    time = track.time_s
+    scores = []
+    for r, i in enumerate(rows):
+        window = windows[i]
+        marks = window.marks
+        drift_m, drift_at = None, {}
+        if position is not None and window.fix >= 0 and window.course >= 0:
+            row = position[r]
+            known = np.flatnonzero(np.isfinite(row))
+            drift_m = float(row[known[-1]]) if known.size else math.nan
+            drift_at = {t: float(row[k]) for t, k in marks.items() if np.isfinite(row[k])}
+        scores.append(
+            OutageScore(
+                start_epoch=window.first,
+                end_epoch=window.last,
+                start_s=float(time[window.first]),
+                duration_s=float(time[window.last] - time[window.first]),
+                rmse_kmh=float(rmse[r]),
+                max_abs_kmh=float(max_abs[r]),
+                end_abs_kmh=float(abs_error[r, -1]),
+                speed_error_at_kmh={t: float(abs_error[r, k]) for t, k in marks.items()},
+                drift_m=drift_m,
+                drift_at_m=drift_at,
+            )
+        )
+    return scores
+
+
+def _reckon_stacked(track: Track, windows, rows, speed, index) -> np.ndarray:
+    """`reckon_one`'s error for each row that starts from the fix just before it."""
+    time = track.time_s
+    dt_s = time[index] - time[index - 1]
+    step_m = np.nan_to_num(speed / KMH_PER_MS * dt_s)
+    travelled_m = np.cumsum(step_m, axis=1)
+    courses = np.array([max(windows[i].course, 0) for i in rows])
+    heading = np.radians(track.course_deg[courses])[:, None]
+    east = travelled_m * np.sin(heading)
+    north = travelled_m * np.cos(heading)
+    fix = index[:, :1] - 1
+    lat0, lon0 = track.lat_deg[fix], track.lon_deg[fix]
+    gps_east, gps_north = local_east_north_m(track.lat_deg[index], track.lon_deg[index], lat0, lon0)
+    return np.hypot(east - gps_east, north - gps_north)
