@@ -22,10 +22,11 @@ def test_the_same_reference_and_distance_as_the_scan(seed, half_window, merge_at
     candidates = rng.random(n) < 0.7
     search = GrowingReferences(accel, candidates, half_window, merge_at, first_chunk)
     checked = 0
+    again = rng.choice(np.arange(n // 2, n), 8).tolist()  # asked at every bound: the cache
     for bound in sorted(rng.choice(np.arange(1, n), 40, replace=False).tolist()):
         search.admit(bound)
         below = np.flatnonzero(candidates[:bound])
-        for point in [*rng.choice(np.arange(bound, n), 5).tolist(), 0, n - 1, bound]:
+        for point in [*rng.choice(np.arange(bound, n), 5).tolist(), 0, n - 1, bound, *again]:
             if point >= n:
                 continue
             expected = nearest_reference(accel, point, below, half_window)

@@ -165,7 +165,6 @@ class PlanContext:
     memo: dict = field(default_factory=dict, compare=False, repr=False)
     # the sweep's reference search for this window, given the AD fires (None: the scan)
     references: Callable[[Any], Any] | None = None
-    until: int | None = None  # no point from this epoch on is planned (None: the log's end)
 
     def turns(self) -> tuple[int, ...]:
         """The LS turns, those inside `window` only when one is given."""

@@ -10,7 +10,7 @@ The refit times depend on the log alone, never on the outages, so every window o
 sweep that one refit serves runs on the same inputs up to its start: the sweep runs
 once per refit and branches at each window (sweep.py). They are every
 `FIRST_STEP_S` for the first `DENSE_S`, then each `GROWTH` times the history of the
-one before: an hour's log refits 82 times, a day's 99, and the cost of all the refits
+one before, `LATE_GROWTH` past `LATE_S`: an hour's log refits 82 times, a day's 90, and the cost of all the refits
 stays a few times that of one fit on the whole log (the first minute's are on a
 minute of data).
 """
@@ -31,6 +31,9 @@ EPS_S = 1e-6  # a refit at r learns from t < r - EPS_S and is in force from t >=
 FIRST_STEP_S = 1.0  # refits every this many seconds at the start of the drive (cheap there)
 DENSE_S = 60.0  # ... for this long
 GROWTH = 1.2  # then each refit sees this much more history than the one before
+LATE_S = 3600.0  # past this much history...
+LATE_GROWTH = 1.5  # ... this much more (on a day's simulated drive, the sweep's mean
+# end errors moved by 0.003 km/h and less, vd9's by 0.04, and the sweep took 28 % less)
 
 
 @dataclass(frozen=True)
@@ -68,7 +71,7 @@ def refresh_times_s(first_s: float, last_s: float) -> np.ndarray:
         if history_s < DENSE_S - 1e-9:
             history_s += FIRST_STEP_S
         else:
-            history_s *= GROWTH
+            history_s *= GROWTH if history_s < LATE_S else LATE_GROWTH
     return np.asarray(times, dtype=np.float64)
 
 

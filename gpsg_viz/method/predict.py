@@ -111,23 +111,18 @@ class AdCounter:
 
 
 def ad_counter(
-    accel_counts: np.ndarray,
-    start: int,
-    steady_counts: float = 1.0,
-    run_length: int = 3,
-    stop: int | None = None,
+    accel_counts: np.ndarray, start: int, steady_counts: float = 1.0, run_length: int = 3
 ) -> AdCounter:
     """METHOD.md section 6/9: c += 1 while |a[k] - a[k-1]| <= steady, else 0; fire and reset at run.
 
-    It works on accelerations alone, so it runs through outages too. Epochs from
-    `stop` on are not counted (0, never fire): a sweep needs them only so far.
+    It works on accelerations alone, so it runs through outages too.
     """
     n = accel_counts.size
     count = [0] * n
     fires = [False] * n
     accel = accel_counts.tolist()  # Python floats: a per-epoch loop
     c = 0
-    for k in range(start + 1, n if stop is None else min(stop, n)):
+    for k in range(start + 1, n):
         step = accel[k] - accel[k - 1]
         c = c + 1 if math.isfinite(step) and abs(step) <= steady_counts else 0
         if c == run_length:

@@ -55,6 +55,7 @@ class GrowingReferences:
         self.recent_index = self.index  # admitted, not merged yet (scanned)
         self.recent_windows = self.windows
         self.merge_at = merge_at
+        self.answers: dict[int, tuple[int, float, int]] = {}  # point -> (bound, best, index)
         self.first_chunk = first_chunk
 
     def admit(self, bound: int) -> None:
@@ -65,6 +66,8 @@ class GrowingReferences:
         if bound < self.bound:
             raise ValueError("GrowingReferences: bounds must not go back")
         self.bound = bound
+        if len(self.answers) > 4096:  # a point before the bound is never asked for again
+            self.answers = {p: a for p, a in self.answers.items() if p >= bound}
         stop = int(np.searchsorted(self.pending, bound))
         new = self.pending[self.admitted : stop]
         self.admitted = stop
@@ -103,7 +106,10 @@ class GrowingReferences:
         return bool(self.every.size) and int(self.every[0]) < bound
 
     def nearest(self, point: int) -> tuple[int, float] | None:
-        """The admitted candidate nearest to `point`'s window, as `nearest_reference`."""
+        """The admitted candidate nearest to `point`'s window, as `nearest_reference`.
+
+        Windows overlap, so a point is asked for again with a later bound: the answer
+        then is the better of the last one and the candidates admitted since."""
         n = self.accel.size
         target = self.accel[point + self.offsets] if self.w <= point < n - self.w else None
         if target is None or not np.all(np.isfinite(target)):
@@ -111,13 +117,34 @@ class GrowingReferences:
             # window leaves its component out: the scan's rules, on the same candidates
             candidates = self.every[self.every < self.bound]
             return nearest_reference(self.accel, point, candidates, self.w)
+        known = self.answers.get(point)
+        if known is not None:
+            best, best_index = self._since(target, *known)
+        else:
+            best, best_index = self._search(target)
+        self.answers[point] = (self.bound, best, best_index)
+        return (best_index, best) if best_index >= 0 else None
+
+    def _since(self, target: np.ndarray, bound: int, best: float, best_index: int):
+        """The answer at `bound` brought up to the present bound."""
+        new = self.pending[np.searchsorted(self.pending, bound) : self.admitted]
+        if new.size:
+            windows = self.accel[new[:, None] + self.offsets[None, :]]
+            finite = np.all(np.isfinite(windows), axis=1)
+            if finite.any():
+                distance = np.sqrt(((windows[finite] - target) ** 2).sum(axis=1))
+                best, best_index = _better(best, best_index, distance, new[finite])
+        return best, best_index
+
+    def _search(self, target: np.ndarray) -> tuple[float, int]:
+        """The nearest of every admitted candidate: the buffer scanned, the sorted walked."""
         best, best_index = math.inf, -1
         if self.recent_index.size:  # the candidates not merged yet: a scan
             distance = np.sqrt(((self.recent_windows - target) ** 2).sum(axis=1))
             best, best_index = _better(best, best_index, distance, self.recent_index)
         m = self.key.size
         if m == 0:
-            return (best_index, best) if best_index >= 0 else None
+            return best, best_index
         c0 = float(target @ self.diagonal)
         at = int(np.searchsorted(self.key, c0))
         step = self.first_chunk
@@ -138,7 +165,7 @@ class GrowingReferences:
             if more_hi:
                 best, best_index = self._scan(target, hi, min(m, hi + step), best, best_index)
                 hi = min(m, hi + step)
-        return (best_index, best) if best_index >= 0 else None
+        return best, best_index
 
 
 def _better(

@@ -110,11 +110,15 @@ def sweep(
             groups.setdefault(refit_index(passed.refits_s, start_s), []).append((i, first, last))
     names = [spec.name for spec in config.all_methods]
     found: dict[int, dict[str, tuple[OutageScore, OutageScore, OutageScore | None]]] = {}
+    memo: dict = {}  # what depends on the accelerations alone, while they stay the same
+    accel = None
     for index, group in sorted(groups.items()):
         calibration = calibrate(log, config, passed, index)
         prepared = build_inputs(log, base, passed, calibration)
+        if accel is None or not np.array_equal(accel, prepared.inputs.accel_counts, equal_nan=True):
+            memo, accel = {}, prepared.inputs.accel_counts
         until = max(last for _, _, last in group) + 1
-        branches = Branches(log, config, prepared, reference, until)
+        branches = Branches(log, config, prepared, reference, until, memo)
         for i, first, last in sorted(group, key=lambda w: w[1]):
             alone = branches.window(i, first, last, windows[i], passed)
             if alone is not None:
@@ -150,6 +154,7 @@ class Branches:
         prepared: Prepared,
         reference: AlignedReference | None,
         until: int,
+        memo: dict,
     ):
         self.log, self.config = log, config
         self.grade_counts = prepared.grade_counts
@@ -173,7 +178,7 @@ class Branches:
         speed = np.array(sensor_run.speed_kmh, dtype=np.float64)
         sensor_for_ls = np.where(np.arange(inputs.n) >= inputs.start, speed, np.nan)
         self.ls = ls_turns(inputs.time_s, sensor_for_ls, inputs.start, config.predictor, until)
-        self.memo: dict = {}
+        self.memo = memo  # the plans' (by window) and the AD fires (on these accelerations)
         self.pending: list[tuple[int, Window, dict]] = []  # stepped windows, to score
         self.general: GrowingReferences | None = None
         self.known: np.ndarray | None = None
@@ -212,7 +217,6 @@ class Branches:
             (first, last),
             self.memo,
             lambda fires: self._references(fires, first),
-            self.until,
         )
         try:
             speeds = {}

@@ -128,17 +128,15 @@ class VelocityDifference(SpeedMethod):
     def margin_threshold_kmh(self) -> float | None:
         return self.params.threshold_kmh
 
-    def ad_fires(self, inputs: EpochInputs, stop: int | None = None) -> Any:
-        """Epochs where the AD rule fires, up to `stop` (None: this method has no AD rule)."""
+    def ad_fires(self, inputs: EpochInputs) -> Any:
+        """Epochs where the AD rule fires (None: this method has no AD rule)."""
         return None
 
     def plan(self, context: PlanContext) -> dict[int, Reference]:
         inputs = context.inputs
-        if not inputs.outage.any():
+        if context.window is None and not inputs.outage.any():
             return {}
-        fires = context.remember(
-            ("ad_fires", self.spec), lambda: self.ad_fires(inputs, context.until)
-        )
+        fires = context.remember(("ad_fires", self.spec), lambda: self.ad_fires(inputs))
         if fires is None:  # every VD threshold plans the same points: once per window
             key = ("vd plan", context.window)
         else:
@@ -229,11 +227,9 @@ class AccelDifference(VelocityDifference):
     def summary(self) -> str:
         return f"AD on VD, T={self.params.threshold_kmh:g} km/h"
 
-    def ad_fires(self, inputs: EpochInputs, stop: int | None = None) -> Any:
+    def ad_fires(self, inputs: EpochInputs) -> Any:
         p = self.params
-        return ad_counter(
-            inputs.accel_counts, inputs.start, p.steady_counts, p.run_length, stop
-        ).fires
+        return ad_counter(inputs.accel_counts, inputs.start, p.steady_counts, p.run_length).fires
 
     def _initial_state(self, inputs: EpochInputs) -> _AdState:
         return _AdState()
