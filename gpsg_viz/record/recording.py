@@ -456,7 +456,8 @@ class Recording:
         locks behind it.
         """
         self._cancel.set()
-        if self._sender is not None:
+        # (a Ctrl-C can land between the thread's creation and its start: nothing to wait for)
+        if self._sender is not None and self._sender.ident is not None:
             self._sender.join()
         self.rec.disconnect()
 
