@@ -10,9 +10,9 @@ The refit times depend on the log alone, never on the outages, so every window o
 sweep that one refit serves runs on the same inputs up to its start: the sweep runs
 once per refit and branches at each window (sweep.py). They are every
 `FIRST_STEP_S` for the first `DENSE_S`, then each `GROWTH` times the history of the
-one before, `LATE_GROWTH` past `LATE_S`: an hour's log refits 82 times, a day's 90, and the cost of all the refits
-stays a few times that of one fit on the whole log (the first minute's are on a
-minute of data).
+one before, `LATE_GROWTH` past `LATE_S`: an hour's log refits 82 times, a day's 90,
+and the cost of all the refits stays a few times that of one fit on the whole log
+(the first minute's are on a minute of data).
 """
 
 from __future__ import annotations
