@@ -242,6 +242,29 @@ def _prepare(
     return _Drive(fix_t, gps_ms, t, running, basis, gravity)
 
 
+def _fix_intervals(
+    drive: _Drive, gps_lag_s: float, usable: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | str:
+    """The fix intervals both fits compare, shifted back by the lag: the samples' index
+    range of each (lo, hi), which intervals are kept, and GPS's dv/dt over them, m/s^2;
+    or why there are too few. `usable` (per interval) narrows the kept ones."""
+    t = drive.sample_t
+    start, end = drive.fix_t[:-1] - gps_lag_s, drive.fix_t[1:] - gps_lag_s
+    gap_s = end - start
+    lo = np.searchsorted(t, start, side="right")
+    hi = np.searchsorted(t, end, side="right")
+    keep = (gap_s > 0) & (gap_s <= MAX_PAIR_GAP_S) & (hi > lo)
+    if usable is not None:
+        keep &= usable
+    keep &= (start >= t[0] - _TIME_TOL_S) & (end <= t[-1] + _TIME_TOL_S)
+    if np.count_nonzero(keep) < MIN_PAIRS:
+        return f"too few GPS fix intervals overlap the accelerometer (need {MIN_PAIRS})"
+    observed_ms2 = np.diff(drive.gps_ms)[keep] / gap_s[keep]
+    if not np.ptp(observed_ms2) > 0:
+        return "no motion in the log (GPS speed never changes between fixes)"
+    return lo[keep], hi[keep], keep, observed_ms2
+
+
 def _fit(drive: _Drive, gps_lag_s: float, min_correlation: float) -> ForwardAxis:
     """The least-squares horizontal direction for one GPS lag (see the module docstring)."""
     nan3 = np.full(3, np.nan)
@@ -249,21 +272,10 @@ def _fit(drive: _Drive, gps_lag_s: float, min_correlation: float) -> ForwardAxis
     def unestimated(reason: str) -> ForwardAxis:
         return ForwardAxis(nan3, drive.gravity, 0.0, False, reason, "none")
 
-    t = drive.sample_t
-    start, end = drive.fix_t[:-1] - gps_lag_s, drive.fix_t[1:] - gps_lag_s
-    gap_s = end - start
-    lo = np.searchsorted(t, start, side="right")
-    hi = np.searchsorted(t, end, side="right")
-    keep = (gap_s > 0) & (gap_s <= MAX_PAIR_GAP_S) & (hi > lo)
-    keep &= (start >= t[0] - _TIME_TOL_S) & (end <= t[-1] + _TIME_TOL_S)
-    if np.count_nonzero(keep) < MIN_PAIRS:
-        return unestimated(
-            f"too few GPS fix intervals overlap the accelerometer (need {MIN_PAIRS})"
-        )
-    lo, hi = lo[keep], hi[keep]
-    observed_ms2 = np.diff(drive.gps_ms)[keep] / gap_s[keep]
-    if not np.ptp(observed_ms2) > 0:
-        return unestimated("no motion in the log (GPS speed never changes between fixes)")
+    found = _fix_intervals(drive, gps_lag_s)
+    if isinstance(found, str):
+        return unestimated(found)
+    lo, hi, _, observed_ms2 = found
 
     horizontal_ms2 = (drive.running_ms2[hi] - drive.running_ms2[lo]) / (hi - lo)[:, None]
     x = horizontal_ms2 - horizontal_ms2.mean(axis=0)
@@ -431,22 +443,11 @@ def estimate_forward_rotation(
     # the lateral is known for the intervals of adjacent fixes
     idx = np.flatnonzero(np.isfinite(fix_t) & np.isfinite(gps))
     consecutive = np.diff(idx) == 1
-    t = drive.sample_t
-    start, end = drive.fix_t[:-1] - gps_lag_s, drive.fix_t[1:] - gps_lag_s
-    gap_s = end - start
-    lo = np.searchsorted(t, start, side="right")
-    hi = np.searchsorted(t, end, side="right")
     interval_side = np.where(consecutive, side[np.minimum(idx[:-1], side.size - 1)], np.nan)
-    keep = (gap_s > 0) & (gap_s <= MAX_PAIR_GAP_S) & (hi > lo) & np.isfinite(interval_side)
-    keep &= (start >= t[0] - _TIME_TOL_S) & (end <= t[-1] + _TIME_TOL_S)
-    if np.count_nonzero(keep) < MIN_PAIRS:
-        return unestimated(
-            f"too few GPS fix intervals overlap the accelerometer (need {MIN_PAIRS})"
-        )
-    lo, hi = lo[keep], hi[keep]
-    forward_ms2 = np.diff(drive.gps_ms)[keep] / gap_s[keep]
-    if not np.ptp(forward_ms2) > 0:
-        return unestimated("no motion in the log (GPS speed never changes between fixes)")
+    found = _fix_intervals(drive, gps_lag_s, np.isfinite(interval_side))
+    if isinstance(found, str):
+        return unestimated(found)
+    lo, hi, keep, forward_ms2 = found
     u = np.stack([forward_ms2, interval_side[keep]], axis=1)
     x = (drive.running_ms2[hi] - drive.running_ms2[lo]) / (hi - lo)[:, None]
     u = u - u.mean(axis=0)
