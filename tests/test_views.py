@@ -97,6 +97,10 @@ def test_header_and_properties_hold_the_resolved_values(sample_replay):
     assert metrics["input"]["sha256"] in header
     assert f"{metrics['gps_lag_s']:.2f} s (auto" in header
     assert "asked: auto" in header and "drift@30s" in header
+    # when the calibration was refitted: the refit before the outage at 74 s, at 72 s
+    refitted = metrics["calibration"]["refitted_at_s"]
+    assert 60 <= refitted <= 74 and float(run["calibration_refitted_at_s"]) == refitted
+    assert f"refitted at {refitted:g} s from the log before it (in force when" in header
 
 
 def test_the_command_line_is_the_one_typed(tmp_path):

@@ -50,6 +50,15 @@ def _requested(value: object) -> str:
     return "auto" if value is None else str(value)
 
 
+def _calibrated(replay: Replay) -> str:
+    """When the calibration used was refitted (method/online.py), in words."""
+    at = replay.calibrated_at_s
+    if at is None:
+        return "the prior: given values, else the log's axis, lag 0, bias 0 (no data yet)"
+    which = "in force when the first outage began" if replay.inputs.outage.any() else "the last"
+    return f"refitted at {at:g} s from the log before it ({which})"
+
+
 def resolved(replay: Replay) -> dict[str, str | float]:
     """The calibrations as used, beside what was asked for (the config stores `auto` as
     null): enough to rerun with every value fixed."""
@@ -66,6 +75,9 @@ def resolved(replay: Replay) -> dict[str, str | float]:
         "grade": replay.grade_mode,
         "grade_requested": config.grade,
         "start_epoch": int(replay.inputs.start),
+        "calibration_refitted_at_s": -1.0
+        if replay.calibrated_at_s is None
+        else float(replay.calibrated_at_s),
     }
 
 
@@ -162,6 +174,7 @@ def header_markdown(
         ("methods", ", ".join(m.name for m in config.all_methods)),
         ("GPS withheld", _outages(replay, run.sweep_window)),
         *([("outage sweep", _sweep(run, replay, swept))] if swept is not None else []),
+        ("calibration", _calibrated(replay)),
         ("bias", bias_text),
         ("GPS lag", lag_text),
         ("forward axis", forward_text),
