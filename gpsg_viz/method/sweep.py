@@ -170,7 +170,7 @@ class Branches:
         self.views = list(views.values())
         self.own = [views[id(one)] for one in own]
         self.runs = [method.start(one) for method, one in zip(self.methods, own, strict=True)]
-        self.window_inputs = views[id(inputs)].withheld if id(inputs) in views else None
+        self.window_inputs = views[id(inputs)].withheld  # the sensor's: the plans read them
         self.until = until  # the last window's end + 1: nothing after it is read
         sensor = self.methods[0]  # it never reads GPS: the same in every window
         sensor_run = sensor.start(inputs)
@@ -211,7 +211,7 @@ class Branches:
         for view in self.views:
             view.withhold(span)
         context = PlanContext(
-            self.window_inputs or self.inputs,
+            self.window_inputs,
             self.ls,
             self.config.predictor,
             (first, last),
