@@ -43,6 +43,7 @@ class HoldLastGps(SpeedMethod):
     """
 
     kind = "hold"
+    integrates_without_gps = False
     description = "last GPS speed"
 
     def advance(

@@ -361,6 +361,7 @@ class KalmanSpeed(SpeedMethod):
     """Speed and accelerometer bias by a linear Kalman filter (accelerometer in, GPS speed out)."""
 
     kind = "kf"
+    integrates_without_gps = False
     description = "Kalman filter"
     forward_fit = "rotation"  # calibrate.py, RotationCalibration: why
     params_type = KalmanParams

@@ -225,7 +225,10 @@ class Branches:
             ):
                 plan = method.plan(context) if self.config.predict else {}
                 branch = (method, run, scratch, view.withheld)
-                bare = self._branch(*branch, {}, first, last)
+                if method.integrates_without_gps:
+                    bare = self._integrated(run, view.withheld, first, last)
+                else:
+                    bare = self._branch(*branch, {}, first, last)
                 predicted = self._branch(*branch, plan, first, last) if plan else bare
                 speeds[spec.name] = (predicted, bare)
         finally:
@@ -295,6 +298,19 @@ class Branches:
             )
             for name, method in result.methods.items()
         }
+
+    def _integrated(
+        self, run: Run, inputs: EpochInputs, first: int, last: int
+    ) -> tuple[int, np.ndarray]:
+        """`_branch` for a method that, with no GPS and no plan, only integrates: the same
+        sums as its stepping loop, in one sequential accumulate (so the same floats)."""
+        lo = min(first, max(0, int(self.last_fix[first - 1])))
+        sums = np.empty(last + 2 - lo)
+        sums[: first - lo] = run.speed_kmh[lo:first]
+        sums[first - lo] = run.speed_kmh[first - 1]
+        sums[first - lo + 1 :] = inputs.speed_step_kmh[first : last + 1]
+        np.add.accumulate(sums[first - lo :], out=sums[first - lo :])
+        return lo, np.concatenate((sums[: first - lo], sums[first - lo + 1 :]))
 
     def _branch(
         self, method, run: Run, scratch: Run, inputs: EpochInputs, plan, first: int, last: int
