@@ -52,6 +52,7 @@ from gpsg_viz.method.lag import (
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 DEFAULT_MIN_CORRELATION = 0.5
+STANDING_MS = 0.5  # mean speed of an interval under which the car is taken not to turn
 AXIS_LABEL_MAX_DEG = 10.0  # a vector within this of a sensor axis is labelled by that axis
 GRAVITY_RANGE_G = (0.75, 1.25)  # the mean reading must be about 1 g to hold gravity
 _TIME_TOL_S = 1e-9
@@ -386,9 +387,6 @@ def lateral_ms2(
     with np.errstate(invalid="ignore", divide="ignore"):
         lateral = mean_ms * turn / np.diff(t)
     return np.where(mean_ms < STANDING_MS, 0.0, lateral)
-
-
-STANDING_MS = 0.5  # mean speed of an interval under which the car is taken not to turn
 
 
 def estimate_forward_rotation(

@@ -90,6 +90,7 @@ class LogPass:
     grid: IntegralGrid | None  # the forward integral, for the lag (axis given, lag auto)
     standstill: Standstill
     refits_s: np.ndarray  # the refit times (online.py)
+    baro_height_m: np.ndarray | None  # barometric height per epoch (None: grade not from it)
 
     @classmethod
     def of(cls, log: Log, config: ReplayConfig) -> LogPass:
@@ -100,7 +101,9 @@ class LogPass:
         )
         time_s = log.fixes.time_s
         refits_s = refresh_times_s(float(time_s[0]), float(time_s[-1]))
-        return cls(spread.mean_counts(), grid, standstill, refits_s)
+        used = GradeCalibration(config.grade).source(log) == "baro"
+        height = baro_per_epoch(log) if used else None
+        return cls(spread.mean_counts(), grid, standstill, refits_s, height)
 
 
 def start_epoch(log: Log, config: ReplayConfig) -> int:
@@ -183,7 +186,7 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
     baro_delay, baro_noise_m = None, math.nan
     if grading.source(log) == "baro":  # the barometer's delay, cabin and noise: history
         axis = rotation.vector if rotation_bias is not None else vector
-        seen_m = np.where(unseen, np.nan, baro_per_epoch(log))
+        seen_m = np.where(unseen, np.nan, passed.baro_height_m)
         baro_delay = estimate_baro_delay(
             time_s, gps_history, passed.mean_counts @ axis, seen_m, log.counts_per_g
         )
@@ -228,7 +231,7 @@ def build_inputs(
         log.counts_per_g,
         bias_sigma_counts=bias.sigma_counts,
         standstill=passed.standstill.mask,
-        baro_height_m=baro_per_epoch(log) if grade_mode == "baro" else None,
+        baro_height_m=passed.baro_height_m if grade_mode == "baro" else None,
         forward_correlation=calibration.forward_correlation,
     )
     delay = calibration.baro_delay
