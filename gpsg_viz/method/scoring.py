@@ -67,14 +67,13 @@ def score_single_outage(
     end_epoch: int,
     position_error_m: np.ndarray | None = None,
     marks_s: Sequence[int] = MARKS_S,
-    half_epoch_s: float | None = None,
     mark_epochs: dict[int, int] | None = None,
 ) -> OutageScore:
     """Score the outage over epochs start_epoch..end_epoch (inclusive).
 
-    `half_epoch_s` is half the log's median epoch interval; give it to score a slice of
-    the log (a sweep's window) exactly as the whole log would be; `mark_epochs`, the
-    marks' epochs as `window_marks` gives them, to score many speeds on one window.
+    `mark_epochs`, the marks' epochs as `window_marks` gives them (from the whole
+    log's epoch interval), scores a slice of the log (a sweep's window) exactly as the
+    whole log would be.
 
     For one replay per swept window: its epochs are those with start <= t <= end,
     as `epochs.outage_mask` has them (`np.flatnonzero(mask)[[0, -1]]`).
@@ -92,8 +91,7 @@ def score_single_outage(
     speed_error = outage_error(speed, truth, mask)
     marks = mark_epochs
     if marks is None:
-        half = log_half_epoch_s(time) if half_epoch_s is None else half_epoch_s
-        marks = _mark_epochs(time, first, last, marks_s, half)
+        marks = _mark_epochs(time, first, last, marks_s, log_half_epoch_s(time))
     error_kmh = np.abs(speed - truth)
     speed_at = {t: float(error_kmh[k]) for t, k in marks.items() if np.isfinite(error_kmh[k])}
 

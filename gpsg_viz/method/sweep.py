@@ -171,10 +171,9 @@ class Branches:
         self.own = [views[id(one)] for one in own]
         self.runs = [method.start(one) for method, one in zip(self.methods, own, strict=True)]
         self.window_inputs = views[id(inputs)].withheld  # the sensor's: the plans read them
-        self.until = until  # the last window's end + 1: nothing after it is read
         sensor = self.methods[0]  # it never reads GPS: the same in every window
         sensor_run = sensor.start(inputs)
-        sensor.advance(sensor_run, inputs, {}, until)
+        sensor.advance(sensor_run, inputs, {}, until)  # until: the last window's end + 1
         speed = np.array(sensor_run.speed_kmh, dtype=np.float64)
         sensor_for_ls = np.where(np.arange(inputs.n) >= inputs.start, speed, np.nan)
         self.ls = ls_turns(inputs.time_s, sensor_for_ls, inputs.start, config.predictor, until)
