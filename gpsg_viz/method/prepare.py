@@ -184,7 +184,7 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
         if np.all(np.isfinite(rotation.vector)):
             rotation_bias = bias_along(rotation.vector)
     baro_delay, baro_noise_m = None, math.nan
-    if grading.source(log) == "baro":  # the barometer's delay, cabin and noise: history
+    if passed.baro_height_m is not None:  # the barometer's delay, cabin and noise: history
         axis = rotation.vector if rotation_bias is not None else vector
         seen_m = np.where(unseen, np.nan, passed.baro_height_m)
         baro_delay = estimate_baro_delay(
