@@ -192,8 +192,9 @@ class SpeedMethod:
     series: ClassVar[Mapping[str, Series]] = {}  # Trace.extras key -> how it is recorded
     params_type: ClassVar[type | None] = None
     example: ClassVar[str | None] = None  # the text after `kind:` of a typical use ("9")
-    # without GPS and without predicted points its speed is the bare integration: a
-    # sweep then steps it through an outage in one accumulate (its speeds, not its state)
+    # without GPS its speed is the bare integration, set at each predicted point p of its
+    # plan to predict.virtual_sog: a sweep then takes it through an outage in one
+    # accumulate (its speeds, not its state)
     integrates_without_gps: ClassVar[bool] = True
     # an estimated forward axis by "regression" on dv/dt (the thesis's methods), or the
     # "rotation" of GPS's horizontal acceleration onto the accelerometer's (the filter)

@@ -179,9 +179,7 @@ class Branches:
         self.ls = ls_turns(inputs.time_s, sensor_for_ls, inputs.start, config.predictor, until)
         self.memo = memo  # the plans' (by window) and the AD fires (on these accelerations)
         self.pending: list[tuple[int, Window, dict]] = []  # stepped windows, to score
-        self.general: GrowingReferences | None = None
-        self.known: np.ndarray | None = None
-        self.ad_searches: dict[int, GrowingReferences] = {}
+        self.searches: _Searches | None = None
         self.scratch = [_scratch(run) for run in self.runs]
         self.level = 0  # the scratch lists equal the pass's below this epoch
         finite = np.isfinite(self.track.lat_deg) & np.isfinite(self.track.lon_deg)
@@ -225,10 +223,14 @@ class Branches:
                 plan = method.plan(context) if self.config.predict else {}
                 branch = (method, run, scratch, view.withheld)
                 if method.integrates_without_gps:
-                    bare = self._integrated(run, view.withheld, first, last)
+                    bare = self._integrated(run, view.withheld, {}, first, last)
+                    if plan:
+                        predicted = self._integrated(run, view.withheld, plan, first, last)
+                    else:
+                        predicted = bare
                 else:
                     bare = self._branch(*branch, {}, first, last)
-                predicted = self._branch(*branch, plan, first, last) if plan else bare
+                    predicted = self._branch(*branch, plan, first, last) if plan else bare
                 speeds[spec.name] = (predicted, bare)
         finally:
             for view in self.views:
@@ -269,22 +271,20 @@ class Branches:
         return out
 
     def _references(self, fires: np.ndarray | None, first: int) -> WindowReferences:
-        """The reference search of the window from `first`: the epochs with GPS before it."""
-        inputs, w = self.inputs, self.config.predictor.ref_half_window
-        if self.general is None:
-            known = np.isfinite(inputs.gps_seen_kmh)
-            known[: inputs.start + 1] = False
-            self.known = known
-            self.general = GrowingReferences(inputs.accel_counts, known, w)
-        ad = None
-        if fires is not None:
-            key = id(fires)
-            if key not in self.ad_searches:
-                self.ad_searches[key] = GrowingReferences(
-                    inputs.accel_counts, self.known & fires, w
+        """The reference search of the window from `first`: the epochs with GPS before it.
+
+        The search's index depends on the accelerations and the epochs with GPS alone, so
+        the refits that leave both alike share it (in the memo), and its answers with it."""
+        if self.searches is None:
+            known = np.isfinite(self.inputs.gps_seen_kmh)
+            known[: self.inputs.start + 1] = False
+            shared = self.memo.get(_Searches)
+            if shared is None or not np.array_equal(shared.known, known):
+                shared = self.memo[_Searches] = _Searches(
+                    self.inputs.accel_counts, known, self.config.predictor.ref_half_window
                 )
-            ad = self.ad_searches[key]
-        return WindowReferences(self.general, ad, first)
+            self.searches = shared
+        return self.searches.window(fires, first)
 
     def _alone(self, times_s: tuple[float, float], passed: LogPass) -> dict[str, tuple]:
         one = dataclasses.replace(self.config, outages=(Outage(*times_s),))
@@ -299,17 +299,25 @@ class Branches:
         }
 
     def _integrated(
-        self, run: Run, inputs: EpochInputs, first: int, last: int
+        self, run: Run, inputs: EpochInputs, plan: dict, first: int, last: int
     ) -> tuple[int, np.ndarray]:
-        """`_branch` for a method that, with no GPS and no plan, only integrates: the same
-        sums as its stepping loop, in one sequential accumulate (so the same floats)."""
+        """`_branch` for a method that, with no GPS, only integrates and takes the virtual
+        SOG at its plan's points: its stepping loop's sums alone, without its decisions
+        (v - (v_r - gps_r) is v + -(v_r - gps_r) exactly: the same floats)."""
         lo = min(first, max(0, int(self.last_fix[first - 1])))
-        sums = np.empty(last + 2 - lo)
-        sums[: first - lo] = run.speed_kmh[lo:first]
-        sums[first - lo] = run.speed_kmh[first - 1]
-        sums[first - lo + 1 :] = inputs.speed_step_kmh[first : last + 1]
-        np.add.accumulate(sums[first - lo :], out=sums[first - lo :])
-        return lo, np.concatenate((sums[: first - lo], sums[first - lo + 1 :]))
+        before, gps = run.before_kmh, inputs.lists.gps_seen_kmh  # before the window: the pass's
+        offsets = {
+            p: -(before[r] - gps[r]) for p, r in ((p, ref.reference) for p, ref in plan.items())
+        }
+        step = inputs.lists.speed_step_kmh
+        speeds = run.speed_kmh[lo:first]
+        v = speeds[-1]
+        for k in range(first, last + 1):
+            v += step[k]
+            if k in offsets:
+                v += offsets[k]
+            speeds.append(v)
+        return lo, np.array(speeds, dtype=np.float64)
 
     def _branch(
         self, method, run: Run, scratch: Run, inputs: EpochInputs, plan, first: int, last: int
@@ -327,6 +335,27 @@ class Branches:
         method.advance(branch, inputs, plan, last + 1)
         lo = min(first, max(0, int(self.last_fix[first - 1])))
         return lo, np.array(branch.speed_kmh[lo : last + 1], dtype=np.float64)
+
+
+class _Searches:
+    """The reference searches over one log's accelerations and epochs with GPS: every
+    candidate, and per AD rule those where it fired."""
+
+    def __init__(self, accel_counts: np.ndarray, known: np.ndarray, half_window: int):
+        self.accel, self.known, self.w = accel_counts, known, half_window
+        self.general = GrowingReferences(accel_counts, known, half_window)
+        self.ad: dict[int, tuple[np.ndarray, GrowingReferences]] = {}
+
+    def window(self, fires: np.ndarray | None, first: int) -> WindowReferences:
+        ad = None
+        if fires is not None:
+            if id(fires) not in self.ad:  # the fires are the memo's: the same array
+                self.ad[id(fires)] = (
+                    fires,
+                    GrowingReferences(self.accel, self.known & fires, self.w),
+                )
+            ad = self.ad[id(fires)][1]
+        return WindowReferences(self.general, ad, first)
 
 
 class _Withheld:
