@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gpsg_viz.method.predict import nearest_reference
-from gpsg_viz.method.references import GrowingReferences
+from gpsg_viz.method.references import GrowingReferences, WindowReferences
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -26,12 +26,12 @@ def test_the_same_reference_and_distance_as_the_scan(seed, half_window, merge_at
     for bound in sorted(rng.choice(np.arange(1, n), 40, replace=False).tolist()):
         search.admit(bound)
         below = np.flatnonzero(candidates[:bound])
-        for point in [*rng.choice(np.arange(bound, n), 5).tolist(), 0, n - 1, bound, *again]:
-            if point >= n:
-                continue
-            expected = nearest_reference(accel, point, below, half_window)
-            assert search.nearest(point) == expected, (bound, point)
-            checked += expected is not None
+        points = [*rng.choice(np.arange(bound, n), 5).tolist(), 0, n - 1, bound, *again]
+        points = [p for p in points if p < n]
+        expected = [nearest_reference(accel, p, below, half_window) for p in points]
+        assert search.nearest(points) == expected, bound  # all at once
+        assert search.nearest(points[::-1]) == expected[::-1], bound  # again: the answers kept
+        checked += sum(e is not None for e in expected)
     assert checked > 100
 
 
@@ -46,5 +46,21 @@ def test_ties_go_to_the_latest_epoch():
     accel = np.array([1.0, 2.0, 3.0, 9.0, 1.0, 2.0, 3.0, 9.0, 1.0, 2.0, 3.0, 0.0])
     search = GrowingReferences(accel, np.ones(12, dtype=bool), 1)
     search.admit(8)
-    assert search.nearest(9) == (5, 0.0)  # epochs 1 and 5 both match exactly: the later
+    assert search.nearest([9]) == [(5, 0.0)]  # epochs 1 and 5 both match exactly: the later
     assert nearest_reference(accel, 9, np.arange(8), 1) == (5, 0.0)
+
+
+def test_a_window_asks_the_ad_search_only_for_points_the_ad_rule_alone_found():
+    accel = np.array([1.0, 2.0, 3.0, 9.0, 1.0, 2.0, 3.0, 9.0, 1.0, 2.0, 3.0, 0.0])
+    fires = np.zeros(12, dtype=bool)
+    fires[3] = True
+    general = GrowingReferences(accel, np.ones(12, dtype=bool), 1)
+    ad = GrowingReferences(accel, fires, 1)
+    # [1, 2, 3] at 9 against [3, 9, 1] at 3: sqrt(4 + 49 + 4)
+    window = WindowReferences(general, ad, 8)
+    assert window.nearest([9, 9], [False, True]) == [(5, 0.0), (3, float(np.sqrt(57.0)))]
+    # no AD candidate before the bound: the general search answers
+    later = GrowingReferences(accel, np.ones(12, dtype=bool), 1)
+    assert WindowReferences(later, GrowingReferences(accel, fires, 1), 3).nearest([9], [True]) == [
+        (1, 0.0)
+    ]

@@ -193,20 +193,22 @@ def plan_predictions(
     plan: dict[int, Reference] = {}
     if not origins:
         return plan
-    known = None
-    if search is None:
+    points = sorted(origins)
+    ad_only = [origins[p] == ["ad"] and ad_fires is not None for p in points]
+    if search is not None:
+        found_all = search.nearest(points, ad_only)
+    else:
         known = np.isfinite(gps_seen_kmh) & ~outage
         known[: start + 1] = False
-    for p in sorted(origins):
-        ad_only = origins[p] == ["ad"] and ad_fires is not None
-        if search is not None:
-            found = search.nearest(p, ad_only)
-        else:
+        found_all = []
+        for p, only in zip(points, ad_only, strict=True):
             pool = known.copy()
             pool[p:] = False
-            if ad_only and np.any(pool & ad_fires):
+            if only and np.any(pool & ad_fires):
                 pool &= ad_fires
-            found = nearest_reference(accel_counts, p, np.flatnonzero(pool), params.ref_half_window)
+            candidates = np.flatnonzero(pool)
+            found_all.append(nearest_reference(accel_counts, p, candidates, params.ref_half_window))
+    for p, found in zip(points, found_all, strict=True):
         if found is not None:
             plan[p] = Reference(p, found[0], tuple(origins[p]), found[1])
     return plan

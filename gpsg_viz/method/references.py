@@ -57,6 +57,10 @@ class GrowingReferences:
         self.merge_at = merge_at
         self.answers: dict[int, tuple[int, float, int]] = {}  # point -> (bound, best, index)
         self.first_chunk = first_chunk
+        # every candidate with a finite window, by epoch: those admitted since a bound
+        windows = self.accel[self.pending[:, None] + self.offsets[None, :]]
+        finite = np.all(np.isfinite(windows), axis=1)
+        self.finite_epochs, self.finite_windows = self.pending[finite], windows[finite]
 
     def admit(self, bound: int) -> None:
         """Take in every candidate before epoch `bound` (bounds never go back).
@@ -105,36 +109,59 @@ class GrowingReferences:
     def any_before(self, bound: int) -> bool:
         return bool(self.every.size) and int(self.every[0]) < bound
 
-    def nearest(self, point: int) -> tuple[int, float] | None:
-        """The admitted candidate nearest to `point`'s window, as `nearest_reference`.
+    def nearest(self, points: list[int]) -> list[tuple[int, float] | None]:
+        """Per point, the admitted candidate nearest to its window and the distance, as
+        `nearest_reference` (None: no candidate).
 
         Windows overlap, so a point is asked for again with a later bound: the answer
-        then is the better of the last one and the candidates admitted since."""
-        n = self.accel.size
-        target = self.accel[point + self.offsets] if self.w <= point < n - self.w else None
-        if target is None or not np.all(np.isfinite(target)):
-            # by the ends of the log the windows are cut, and a NaN in the point's own
-            # window leaves its component out: the scan's rules, on the same candidates
-            candidates = self.every[self.every < self.bound]
-            return nearest_reference(self.accel, point, candidates, self.w)
-        known = self.answers.get(point)
-        if known is not None:
-            best, best_index = self._since(target, *known)
-        else:
-            best, best_index = self._search(target)
-        self.answers[point] = (self.bound, best, best_index)
-        return (best_index, best) if best_index >= 0 else None
+        then is the better of the last one and the candidates admitted since, for every
+        such point at once; a point asked again at the same bound has its answer."""
+        n, w = self.accel.size, self.w
+        asked = list(dict.fromkeys(points))
+        at = np.asarray(asked, dtype=np.int64)
+        inside = (at >= w) & (at < n - w)
+        targets = np.full((at.size, 2 * w + 1), np.nan)
+        targets[inside] = self.accel[at[inside][:, None] + self.offsets[None, :]]
+        inside &= np.all(np.isfinite(targets), axis=1)
+        found: dict[int, tuple[int, float] | None] = {}
+        since: dict[int, list[int]] = {}  # the bound of the last answer -> rows
+        for row, (point, fits) in enumerate(zip(asked, inside.tolist(), strict=True)):
+            known = self.answers.get(point)
+            if not fits:
+                # by the ends of the log the windows are cut, and a NaN in the point's own
+                # window leaves its component out: the scan's rules, on the same candidates
+                candidates = self.every[self.every < self.bound]
+                found[point] = nearest_reference(self.accel, point, candidates, w)
+            elif known is None:
+                self._keep(point, *self._search(targets[row]))
+            elif known[0] != self.bound:
+                since.setdefault(known[0], []).append(row)
+        for bound, rows in since.items():
+            self._since([asked[row] for row in rows], targets[rows], bound)
+        for point in asked:
+            if point not in found:
+                _, best, best_index = self.answers[point]
+                found[point] = (best_index, best) if best_index >= 0 else None
+        return [found[point] for point in points]
 
-    def _since(self, target: np.ndarray, bound: int, best: float, best_index: int):
-        """The answer at `bound` brought up to the present bound."""
-        new = self.pending[np.searchsorted(self.pending, bound) : self.admitted]
-        if new.size:
-            windows = self.accel[new[:, None] + self.offsets[None, :]]
-            finite = np.all(np.isfinite(windows), axis=1)
-            if finite.any():
-                distance = np.sqrt(((windows[finite] - target) ** 2).sum(axis=1))
-                best, best_index = _better(best, best_index, distance, new[finite])
-        return best, best_index
+    def _keep(self, point: int, best: float, best_index: int) -> None:
+        self.answers[point] = (self.bound, best, best_index)
+
+    def _since(self, points: list[int], targets: np.ndarray, bound: int) -> None:
+        """The answers at `bound` brought up to the present bound: the candidates admitted
+        since, each later than the answer, so it takes a tie."""
+        lo, hi = np.searchsorted(self.finite_epochs, [bound, self.bound])
+        if hi > lo:
+            windows, epochs = self.finite_windows[lo:hi], self.finite_epochs[lo:hi]
+            # per pair the scan's sum of squares over the window, then the root
+            distance = np.sqrt(((windows[None, :, :] - targets[:, None, :]) ** 2).sum(axis=2))
+            nearest = distance.min(axis=1)
+            latest = np.where(distance == nearest[:, None], epochs[None, :], -1).max(axis=1)
+        for r, point in enumerate(points):
+            _, best, best_index = self.answers[point]
+            if hi > lo and nearest[r] <= best:
+                best, best_index = float(nearest[r]), int(latest[r])
+            self._keep(point, best, best_index)
 
     def _search(self, target: np.ndarray) -> tuple[float, int]:
         """The nearest of every admitted candidate: the buffer scanned, the sorted walked."""
@@ -187,11 +214,18 @@ class WindowReferences:
 
     def __init__(self, general: GrowingReferences, ad: GrowingReferences | None, bound: int):
         general.admit(bound)
-        if ad is not None:
+        if ad is not None and ad.any_before(bound):
             ad.admit(bound)
+        else:
+            ad = None
         self.general, self.ad, self.bound = general, ad, bound
 
-    def nearest(self, point: int, ad_only: bool) -> tuple[int, float] | None:
-        if ad_only and self.ad is not None and self.ad.any_before(self.bound):
-            return self.ad.nearest(point)
-        return self.general.nearest(point)
+    def nearest(self, points: list[int], ad_only: list[bool]) -> list[tuple[int, float] | None]:
+        """Per point, its reference epoch and distance (None: none), as the scan finds them."""
+        use_ad = [only and self.ad is not None for only in ad_only]
+        if not any(use_ad):
+            return self.general.nearest(points)
+        general = self.general.nearest([p for p, a in zip(points, use_ad, strict=True) if not a])
+        ad = self.ad.nearest([p for p, a in zip(points, use_ad, strict=True) if a])
+        general_of, ad_of = iter(general), iter(ad)
+        return [next(ad_of) if a else next(general_of) for a in use_ad]
