@@ -57,6 +57,7 @@ LAYERS = {  # a module may import from its own layer and those below it
     "errors": 0,
     "atomic": 0,
     "sinks": 0,
+    "json_text": 0,
     "logs": 1,
     "method": 2,
     "config": 2,

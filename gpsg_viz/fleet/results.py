@@ -12,6 +12,7 @@ import json
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+from gpsg_viz import json_text
 from gpsg_viz.atomic import atomic_output
 
 OK, ERROR = "ok", "error"
@@ -58,7 +59,7 @@ def write_result(logs_dir: Path, result: TaskResult) -> list[Path]:
         (document_path(logs_dir, result.key), result.document),
     ):
         with atomic_output(path) as temporary:
-            temporary.write_text(json.dumps(content, indent=2) + "\n")
+            temporary.write_text(json_text.dumps(content) + "\n")
         written.append(path)
     return written
 

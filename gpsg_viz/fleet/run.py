@@ -7,14 +7,13 @@ The tables and run.json are written once every task is in.
 
 from __future__ import annotations
 
-import json
 import platform
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from gpsg_viz import __version__
+from gpsg_viz import __version__, json_text
 from gpsg_viz.atomic import atomic_output, check_output
 from gpsg_viz.errors import GpsgError
 
@@ -174,7 +173,7 @@ class FleetRun:
             with atomic_output(self.worst_dir / recorded.name) as temporary:
                 temporary.write_bytes(recorded.data)
         with atomic_output(self.worst_dir / "worst.json") as temporary:
-            temporary.write_text(json.dumps([w.describe() for w in worst], indent=2) + "\n")
+            temporary.write_text(json_text.dumps([w.describe() for w in worst]) + "\n")
         return worst
 
     def _write_run_json(self, outcome: FleetOutcome) -> None:
@@ -206,7 +205,7 @@ class FleetRun:
             "notes": outcome.notes,
         }
         with atomic_output(self.spec.out_dir / "run.json") as temporary:
-            temporary.write_text(json.dumps(document, indent=2, default=str) + "\n")
+            temporary.write_text(json_text.dumps(document, default=str) + "\n")
 
 
 def _described(configuration: Configuration) -> dict:

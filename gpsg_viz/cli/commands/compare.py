@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from gpsg_viz import json_text
 from gpsg_viz.config import ALL_METHODS
 
 from .. import inputs, pipeline
@@ -88,4 +88,4 @@ def compare(
             typer.echo(ranking_line(ranked))
             typer.echo("")
     if as_json:
-        typer.echo(json.dumps(documents, indent=2))
+        typer.echo(json_text.dumps(documents))

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from gpsg_viz import json_text
 from gpsg_viz.logs import read_log
 
 from ..options import InputOptions, with_option_groups
@@ -36,6 +36,6 @@ def info(
     with session(ctx).user_errors():
         summary = log_summary(read_log(log, source.log_format, options=options))
     if as_json:
-        typer.echo(json.dumps(summary, indent=2))
+        typer.echo(json_text.dumps(summary))
     else:
         typer.echo("\n".join(summary_lines(summary)))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import json
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -12,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from gpsg_viz import runtime
+from gpsg_viz import json_text, runtime
 from gpsg_viz.atomic import atomic_output, check_output
 from gpsg_viz.config import DEFAULT_METHODS, Outage, ReplayConfig, format_outage
 from gpsg_viz.errors import UsageError
@@ -290,7 +289,7 @@ def _run(
             result, str(path), sha256, log.format, sweep_result, sweep_window
         )
         with atomic_output(metrics_json) as temporary:
-            temporary.write_text(json.dumps(document, indent=2) + "\n")
+            temporary.write_text(json_text.dumps(document) + "\n")
         run.written.append(metrics_json)
     if export is not None:
         write_export(export, result, log)
