@@ -57,10 +57,17 @@ class GrowingReferences:
         self.merge_at = merge_at
         self.answers: dict[int, tuple[int, float, int]] = {}  # point -> (bound, best, index)
         self.first_chunk = first_chunk
+        # every epoch's window, and whether it is whole and finite (else the scan's rules)
+        epochs = np.arange(n)
+        whole = (epochs >= self.w) & (epochs < n - self.w)
+        self.point_windows = self.accel[
+            np.clip(epochs[:, None] + self.offsets[None, :], 0, max(0, n - 1))
+        ]
+        self.point_fits = whole & np.all(np.isfinite(self.point_windows), axis=1)
         # every candidate with a finite window, by epoch: those admitted since a bound
-        windows = self.accel[self.pending[:, None] + self.offsets[None, :]]
-        finite = np.all(np.isfinite(windows), axis=1)
-        self.finite_epochs, self.finite_windows = self.pending[finite], windows[finite]
+        finite = self.point_fits[self.pending]
+        self.finite_epochs = self.pending[finite]
+        self.finite_windows = self.point_windows[self.finite_epochs]
 
     def admit(self, bound: int) -> None:
         """Take in every candidate before epoch `bound` (bounds never go back).
@@ -77,10 +84,9 @@ class GrowingReferences:
         self.admitted = stop
         if new.size == 0:
             return
-        windows = self.accel[new[:, None] + self.offsets[None, :]]
-        finite = np.all(np.isfinite(windows), axis=1)  # the others are never nearest
-        self.recent_index = np.concatenate((self.recent_index, new[finite]))
-        self.recent_windows = np.concatenate((self.recent_windows, windows[finite]))
+        new = new[self.point_fits[new]]  # a window with a NaN is never nearest
+        self.recent_index = np.concatenate((self.recent_index, new))
+        self.recent_windows = np.concatenate((self.recent_windows, self.point_windows[new]))
         if self.recent_index.size >= self.merge_at:
             self._merge()
 
@@ -116,13 +122,9 @@ class GrowingReferences:
         Windows overlap, so a point is asked for again with a later bound: the answer
         then is the better of the last one and the candidates admitted since, for every
         such point at once; a point asked again at the same bound has its answer."""
-        n, w = self.accel.size, self.w
         asked = list(dict.fromkeys(points))
         at = np.asarray(asked, dtype=np.int64)
-        inside = (at >= w) & (at < n - w)
-        targets = np.full((at.size, 2 * w + 1), np.nan)
-        targets[inside] = self.accel[at[inside][:, None] + self.offsets[None, :]]
-        inside &= np.all(np.isfinite(targets), axis=1)
+        targets, inside = self.point_windows[at], self.point_fits[at]
         found: dict[int, tuple[int, float] | None] = {}
         since: dict[int, list[int]] = {}  # the bound of the last answer -> rows
         for row, (point, fits) in enumerate(zip(asked, inside.tolist(), strict=True)):
@@ -131,7 +133,7 @@ class GrowingReferences:
                 # by the ends of the log the windows are cut, and a NaN in the point's own
                 # window leaves its component out: the scan's rules, on the same candidates
                 candidates = self.every[self.every < self.bound]
-                found[point] = nearest_reference(self.accel, point, candidates, w)
+                found[point] = nearest_reference(self.accel, point, candidates, self.w)
             elif known is None:
                 self._keep(point, *self._search(targets[row]))
             elif known[0] != self.bound:
