@@ -326,6 +326,17 @@ def test_shift_gps_fix_at_shifted_time_is_used_despite_float_round_off():
     np.testing.assert_allclose(shifted[:4], [2, 3, 4, NAN])
 
 
+def test_shift_gps_shifts_the_columns_of_a_track_as_each_alone():
+    time_s = np.array([0.0, 0.95, 2.0, 2.95, 4.1, 5.0])
+    columns = np.array(
+        [[1.0, 10, 0.5], [2, NAN, 0.25], [4, 30, 1], [7, 40, NAN], [8, 50, 2], [9, 60, 3]]
+    )
+    for lag_s in (0.0, 0.4, 1.05, -0.7):
+        together = shift_gps(time_s, columns, lag_s)
+        for k in range(columns.shape[1]):
+            np.testing.assert_array_equal(together[:, k], shift_gps(time_s, columns[:, k], lag_s))
+
+
 # --- static bias (METHOD 2, 9) -------------------------------------------------------------
 
 

@@ -155,7 +155,8 @@ def shift_gps(time_s: np.ndarray, speed_kmh: np.ndarray, lag_s: float) -> np.nda
     """GPS speed used at t_k is the one reported at t_k + lag (METHOD.md section 9).
 
     Between two fixes the speed is interpolated linearly; where either neighbour
-    is missing, or the shifted time falls outside the log, the result is NaN.
+    is missing, or the shifted time falls outside the log, the result is NaN. Columns
+    of a 2-D `speed_kmh` (n, k) are shifted alike (position and course: one search).
     """
     if lag_s == 0:
         return speed_kmh.copy()
@@ -168,9 +169,12 @@ def shift_gps(time_s: np.ndarray, speed_kmh: np.ndarray, lag_s: float) -> np.nda
     t_left, t_right = time_s[left], time_s[right]
     span = np.where(t_right > t_left, t_right - t_left, 1.0)
     weight = np.clip((target - t_left) / span, 0.0, 1.0)
+    outside = (target < time_s[0] - 1e-9) | (target > time_s[-1] + 1e-9)
+    if speed_kmh.ndim == 2:
+        weight, on_left, on_right = weight[:, None], on_left[:, None], on_right[:, None]
+        outside = outside[:, None]
     shifted = speed_kmh[left] * (1 - weight) + speed_kmh[right] * weight
     shifted = np.where(on_left, speed_kmh[left], np.where(on_right, speed_kmh[right], shifted))
-    outside = (target < time_s[0] - 1e-9) | (target > time_s[-1] + 1e-9)
     return np.where(outside, np.nan, shifted)
 
 

@@ -88,10 +88,10 @@ class FixTrack:
         if not np.isfinite(course).any():  # e.g. phone exports: derive it from the track
             course = np.where(fixes.valid, track_course_deg(fixes.lat_deg, fixes.lon_deg), np.nan)
         heading = np.radians(course)  # shift the unit vector: 359 and 1 average to 0
-        east = shift_gps(t, np.sin(heading), lag_s)
-        north = shift_gps(t, np.cos(heading), lag_s)
+        track = np.stack((fixes.lat_deg, fixes.lon_deg, np.sin(heading), np.cos(heading)), 1)
+        lat, lon, east, north = shift_gps(t, track, lag_s).T
         course = np.degrees(np.arctan2(east, north)) % 360.0
-        return cls(shift_gps(t, fixes.lat_deg, lag_s), shift_gps(t, fixes.lon_deg, lag_s), course)
+        return cls(np.ascontiguousarray(lat), np.ascontiguousarray(lon), course)
 
 
 def _score(
