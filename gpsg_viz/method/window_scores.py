@@ -113,26 +113,37 @@ def _stacked(track: Track, truth_kmh, windows, speeds, rows, length, reckon) -> 
     if reckon:
         position = _reckon_stacked(track, windows, rows, speed, index)
     time = track.time_s
+    lasts = np.array([windows[i].last for i in rows])
+    start_s, end_s = time[firsts].tolist(), time[lasts].tolist()
+    rmse_kmh, max_abs_kmh = rmse.tolist(), max_abs.tolist()
+    abs_kmh = abs_error.tolist()  # Python floats: what float() of each element gives
+    drift_rows = None
+    if position is not None:
+        finite = np.isfinite(position)
+        # per row the last finite drift (NaN: none), as the single window's reckoning
+        last_known = np.where(finite.any(axis=1), length - 1 - np.argmax(finite[:, ::-1], 1), -1)
+        drift_last = np.where(last_known >= 0, position[np.arange(len(rows)), last_known], np.nan)
+        drift_rows = position.tolist(), drift_last.tolist()
     scores = []
     for r, i in enumerate(rows):
         window = windows[i]
         marks = window.marks
         drift_m, drift_at = None, {}
-        if position is not None and window.fix >= 0 and window.course >= 0:
-            row = position[r]
-            known = np.flatnonzero(np.isfinite(row))
-            drift_m = float(row[known[-1]]) if known.size else math.nan
-            drift_at = {t: float(row[k]) for t, k in marks.items() if np.isfinite(row[k])}
+        if drift_rows is not None and window.fix >= 0 and window.course >= 0:
+            row = drift_rows[0][r]
+            drift_m = drift_rows[1][r]
+            drift_at = {t: row[k] for t, k in marks.items() if math.isfinite(row[k])}
+        errors = abs_kmh[r]
         scores.append(
             OutageScore(
                 start_epoch=window.first,
                 end_epoch=window.last,
-                start_s=float(time[window.first]),
-                duration_s=float(time[window.last] - time[window.first]),
-                rmse_kmh=float(rmse[r]),
-                max_abs_kmh=float(max_abs[r]),
-                end_abs_kmh=float(abs_error[r, -1]),
-                speed_error_at_kmh={t: float(abs_error[r, k]) for t, k in marks.items()},
+                start_s=start_s[r],
+                duration_s=end_s[r] - start_s[r],
+                rmse_kmh=rmse_kmh[r],
+                max_abs_kmh=max_abs_kmh[r],
+                end_abs_kmh=errors[-1],
+                speed_error_at_kmh={t: errors[k] for t, k in marks.items()},
                 drift_m=drift_m,
                 drift_at_m=drift_at,
             )
