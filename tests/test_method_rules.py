@@ -335,6 +335,8 @@ def test_shift_gps_shifts_the_columns_of_a_track_as_each_alone():
         together = shift_gps(time_s, columns, lag_s)
         for k in range(columns.shape[1]):
             np.testing.assert_array_equal(together[:, k], shift_gps(time_s, columns[:, k], lag_s))
+        for stop in (0, 2, 6):  # the first epochs alone: the same values
+            np.testing.assert_array_equal(shift_gps(time_s, columns, lag_s, stop), together[:stop])
 
 
 # --- static bias (METHOD 2, 9) -------------------------------------------------------------

@@ -151,16 +151,19 @@ def means_of(sums: np.ndarray, counts: np.ndarray) -> np.ndarray:
         return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
 
 
-def shift_gps(time_s: np.ndarray, speed_kmh: np.ndarray, lag_s: float) -> np.ndarray:
+def shift_gps(
+    time_s: np.ndarray, speed_kmh: np.ndarray, lag_s: float, stop: int | None = None
+) -> np.ndarray:
     """GPS speed used at t_k is the one reported at t_k + lag (METHOD.md section 9).
 
     Between two fixes the speed is interpolated linearly; where either neighbour
     is missing, or the shifted time falls outside the log, the result is NaN. Columns
     of a 2-D `speed_kmh` (n, k) are shifted alike (position and course: one search).
+    With `stop`, only epochs before it are computed (and returned).
     """
     if lag_s == 0:
-        return speed_kmh.copy()
-    target = time_s + lag_s
+        return speed_kmh[:stop].copy()
+    target = time_s[:stop] + lag_s
     right = np.clip(np.searchsorted(time_s, target, side="left"), 0, time_s.size - 1)
     left = np.clip(right - 1, 0, time_s.size - 1)
     # a target within rounding of a fix takes that fix's speed alone (no 0-weight NaN neighbour)

@@ -82,14 +82,15 @@ class FixTrack:
     course_deg: np.ndarray
 
     @classmethod
-    def shifted(cls, log: Log, lag_s: float) -> FixTrack:
+    def shifted(cls, log: Log, lag_s: float, stop: int | None = None) -> FixTrack:
+        """The track shifted by the lag (with `stop`, the epochs before it only)."""
         fixes, t = log.fixes, log.fixes.time_s
         course = fixes.course_deg
         if not np.isfinite(course).any():  # e.g. phone exports: derive it from the track
             course = np.where(fixes.valid, track_course_deg(fixes.lat_deg, fixes.lon_deg), np.nan)
         heading = np.radians(course)  # shift the unit vector: 359 and 1 average to 0
         track = np.stack((fixes.lat_deg, fixes.lon_deg, np.sin(heading), np.cos(heading)), 1)
-        lat, lon, east, north = shift_gps(t, track, lag_s).T
+        lat, lon, east, north = shift_gps(t, track, lag_s, stop).T
         course = np.degrees(np.arctan2(east, north)) % 360.0
         return cls(np.ascontiguousarray(lat), np.ascontiguousarray(lon), course)
 

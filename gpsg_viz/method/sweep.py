@@ -160,7 +160,7 @@ class Branches:
         self.grade_counts = prepared.grade_counts
         self.inputs = inputs = prepared.inputs
         self.reference = reference
-        self.track = FixTrack.shifted(log, prepared.gps_lag_s)
+        self.track = FixTrack.shifted(log, prepared.gps_lag_s, until)  # no window reads on
         self.half_epoch_s = log_half_epoch_s(inputs.time_s)
         self.specs = config.all_methods
         self.methods = [make_method(spec) for spec in self.specs]
