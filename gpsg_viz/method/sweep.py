@@ -216,22 +216,28 @@ class Branches:
             lambda fires: self._references(fires, first),
         )
         try:
-            speeds = {}
+            speeds: dict[str, list] = {}
+            sums = []  # (name, slot, run, inputs, plan) integrated below, all at once
             for spec, method, run, scratch, view in zip(
                 self.specs, self.methods, self.runs, self.scratch, self.own, strict=True
             ):
                 plan = method.plan(context) if self.config.predict else {}
-                branch = (method, run, scratch, view.withheld)
                 if method.integrates_without_gps:
-                    bare = self._integrated(run, view.withheld, {}, first, last)
+                    speeds[spec.name] = [None, None]
+                    sums.append((spec.name, 1, run, view.withheld, {}))
                     if plan:
-                        predicted = self._integrated(run, view.withheld, plan, first, last)
-                    else:
-                        predicted = bare
-                else:
-                    bare = self._branch(*branch, {}, first, last)
-                    predicted = self._branch(*branch, plan, first, last) if plan else bare
-                speeds[spec.name] = (predicted, bare)
+                        sums.append((spec.name, 0, run, view.withheld, plan))
+                    continue
+                branch = (method, run, scratch, view.withheld)
+                bare = self._branch(*branch, {}, first, last)
+                predicted = self._branch(*branch, plan, first, last) if plan else bare
+                speeds[spec.name] = [predicted, bare]
+            integrated = self._integrated([row[2:] for row in sums], first, last)
+            for (name, slot, *_), speed in zip(sums, integrated, strict=True):
+                speeds[name][slot] = speed
+            for pair in speeds.values():
+                if pair[0] is None:  # no plan: the prediction is the bare integration
+                    pair[0] = pair[1]
         finally:
             for view in self.views:
                 view.restore(span)
@@ -298,26 +304,34 @@ class Branches:
             for name, method in result.methods.items()
         }
 
-    def _integrated(
-        self, run: Run, inputs: EpochInputs, plan: dict, first: int, last: int
-    ) -> tuple[int, np.ndarray]:
-        """`_branch` for a method that, with no GPS, only integrates and takes the virtual
-        SOG at its plan's points: its stepping loop's sums alone, without its decisions
-        (v - (v_r - gps_r) is v + -(v_r - gps_r) exactly: the same floats)."""
+    def _integrated(self, rows: list[tuple], first: int, last: int) -> list[tuple[int, np.ndarray]]:
+        """`_branch` for each (run, inputs, plan) of a method that, with no GPS, only
+        integrates and takes the virtual SOG at its plan's points: its stepping loop's
+        sums without its decisions, every method on the same inputs in one sequential
+        accumulate per row. Each epoch is its step and then its point's offset (0 where
+        there is none): v - (v_r - gps_r) is v + -(v_r - gps_r), and v + 0 is v, exactly."""
         lo = min(first, max(0, int(self.last_fix[first - 1])))
-        before, gps = run.before_kmh, inputs.lists.gps_seen_kmh  # before the window: the pass's
-        offsets = {
-            p: -(before[r] - gps[r]) for p, r in ((p, ref.reference) for p, ref in plan.items())
-        }
-        step = inputs.lists.speed_step_kmh
-        speeds = run.speed_kmh[lo:first]
-        v = speeds[-1]
-        for k in range(first, last + 1):
-            v += step[k]
-            if k in offsets:
-                v += offsets[k]
-            speeds.append(v)
-        return lo, np.array(speeds, dtype=np.float64)
+        m = last - first + 1
+        out: list = [None] * len(rows)
+        same: dict[int, list[int]] = {}
+        for i, (_, inputs, _) in enumerate(rows):
+            same.setdefault(id(inputs), []).append(i)
+        for members in same.values():
+            inputs = rows[members[0]][1]
+            gps = inputs.lists.gps_seen_kmh  # before the window: the pass's, as the run's
+            terms = np.zeros((len(members), 1 + 2 * m))
+            terms[:, 1::2] = inputs.speed_step_kmh[first : last + 1]
+            for r, i in enumerate(members):
+                run, _, plan = rows[i]
+                terms[r, 0] = run.speed_kmh[first - 1]
+                for p, reference in plan.items():  # every point inside the window
+                    e = reference.reference
+                    terms[r, 2 + 2 * (p - first)] = -(run.before_kmh[e] - gps[e])
+            np.add.accumulate(terms, axis=1, out=terms)
+            for r, i in enumerate(members):
+                prefix = np.array(rows[i][0].speed_kmh[lo:first], dtype=np.float64)
+                out[i] = (lo, np.concatenate((prefix, terms[r, 2::2])))
+        return out
 
     def _branch(
         self, method, run: Run, scratch: Run, inputs: EpochInputs, plan, first: int, last: int
