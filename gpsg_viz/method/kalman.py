@@ -45,6 +45,8 @@ dated 2026-10-26, so "unmaintained since 2018" no longer holds as such.)
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -238,6 +240,12 @@ class KalmanState:
     grade: BaroGrade | None = None  # the road grade from the barometer, where there is one
     epoch: int = -1  # the epoch x and P stand at (behind the run's by the barometer's delay)
     restarted: bool = False  # the car stood since the last GPS speed
+
+    def __deepcopy__(self, memo: dict) -> KalmanState:
+        """A branch's copy (sweep.py, at each window): every field is immutable but the
+        grade tracker; copy.deepcopy's generic walk cost more than the filter's step."""
+        grade = None if self.grade is None else copy.deepcopy(self.grade, memo)
+        return dataclasses.replace(self, grade=grade)
 
     def carried(self) -> KalmanState:
         """A copy to carry on past `epoch` (the grade tracker is not carried: shared)."""
