@@ -52,17 +52,28 @@ def score_windows(
     out: list[OutageScore | None] = [None] * len(windows)
     by_length: dict[int, list[int]] = {}
     for i, (window, (lo, speed)) in enumerate(zip(windows, speeds, strict=True)):
-        inside = speed[window.first - lo :]
         fast = window.fix == window.first - 1 or not reckon or window.fix < 0 or window.course < 0
-        truth = truth_kmh[window.first : window.last + 1]
-        if fast and np.isfinite(inside).all() and np.isfinite(truth).all():
+        if fast:
             by_length.setdefault(window.last - window.first + 1, []).append(i)
         else:
             out[i] = _one(track, truth_kmh, window, lo, speed, reckon)
     for length, rows in by_length.items():
-        stacked = _stacked(track, truth_kmh, windows, speeds, rows, length, reckon)
-        for i, score in zip(rows, stacked, strict=True):
-            out[i] = score
+        firsts = np.array([windows[i].first for i in rows])
+        index = firsts[:, None] + np.arange(length)[None, :]
+        speed = np.stack([speeds[i][1][windows[i].first - speeds[i][0] :] for i in rows])
+        truth = truth_kmh[index]
+        finite = (np.isfinite(speed).all(axis=1) & np.isfinite(truth).all(axis=1)).tolist()
+        for i, whole in zip(rows, finite, strict=True):
+            if not whole:
+                out[i] = _one(track, truth_kmh, windows[i], *speeds[i], reckon)
+        if not all(finite):
+            keep = np.flatnonzero(finite)
+            rows = [rows[k] for k in keep]
+            index, speed, truth = index[keep], speed[keep], truth[keep]
+        if rows:
+            stacked = _stacked(track, windows, rows, index, speed, truth, reckon)
+            for i, score in zip(rows, stacked, strict=True):
+                out[i] = score
     return out  # type: ignore[return-value]
 
 
@@ -98,12 +109,10 @@ def _renumbered(score: OutageScore, first: int, last: int) -> OutageScore:
     return replace(score, start_epoch=first, end_epoch=last)
 
 
-def _stacked(track: Track, truth_kmh, windows, speeds, rows, length, reckon) -> list[OutageScore]:
-    """Windows of one `length`, every speed and truth finite, the fix just before each."""
-    firsts = np.array([windows[i].first for i in rows])
-    index = firsts[:, None] + np.arange(length)[None, :]
-    speed = np.stack([speeds[i][1][windows[i].first - speeds[i][0] :] for i in rows])
-    truth = truth_kmh[index]
+def _stacked(track: Track, windows, rows, index, speed, truth, reckon) -> list[OutageScore]:
+    """Windows of one length (their epochs `index`, a row each), every speed and truth
+    finite, the fix just before each."""
+    firsts, length = index[:, 0], index.shape[1]
     error = speed - truth
     # as outage_error: every epoch is scored here, so each row is the same 1-D reduction
     rmse = np.sqrt(np.mean(error**2, axis=1))
