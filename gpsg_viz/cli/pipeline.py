@@ -60,12 +60,16 @@ def replay_and_sweep(
 ):
     """The replay (its warnings noted) and, with windows, the sweep over them; both
     scored against the `--reference` speed too where one is given."""
+    from gpsg_viz.method.prepare import LogPass
     from gpsg_viz.method.replay import replay
     from gpsg_viz.method.sweep import sweep
 
     reference = aligned_reference(session, log, reference_path)
-    result = replay(log, config, reference)
+    passed = LogPass.of(log, config)  # the samples read once for both
+    result = replay(log, config, reference, passed)
     for warning in result.warnings:
         session.note(f"{log.path}: warning: {warning}")
-    swept = None if sweep_windows is None else sweep(log, config, sweep_windows, reference)
+    swept = None
+    if sweep_windows is not None:
+        swept = sweep(log, config, sweep_windows, reference, passed)
     return result, swept

@@ -50,12 +50,16 @@ def _read(path, configuration: Configuration) -> Log:
 
 def score_log(log: Log, source: str, sha256: str, configuration: Configuration) -> tuple[dict, int]:
     """The `compare --json` document of the log under the configuration, and its windows."""
+    from gpsg_viz.method.prepare import LogPass
     from gpsg_viz.method.replay import replay
     from gpsg_viz.report import metrics_document, ranking
 
     windows = outage_windows(log, configuration)
-    result = replay(log, configuration.config)
-    swept = score_windows(log, configuration.config, windows) if windows is not None else None
+    passed = LogPass.of(log, configuration.config)  # the samples read once for both
+    result = replay(log, configuration.config, None, passed)
+    swept = None
+    if windows is not None:
+        swept = score_windows(log, configuration.config, windows, passed)
     document = metrics_document(result, source, sha256, log.format, swept)
     document["ranking"] = ranking(result, swept)
     count = len(windows) if windows is not None else len(configuration.config.outages)
@@ -80,11 +84,11 @@ def outage_windows(log: Log, configuration: Configuration) -> list | None:
     return found
 
 
-def score_windows(log: Log, config: ReplayConfig, windows: list):
+def score_windows(log: Log, config: ReplayConfig, windows: list, passed=None):
     """Every method scored in every window, in one pass per refit (method.sweep)."""
     from gpsg_viz.method.sweep import sweep
 
-    return sweep(log, config, windows)
+    return sweep(log, config, windows, passed=passed)
 
 
 def _named(exc: GpsgError, path, source: str) -> str:

@@ -95,11 +95,13 @@ def sweep(
     config: ReplayConfig,
     windows: list[tuple[float, float]],
     reference: AlignedReference | None = None,
+    passed: LogPass | None = None,
 ) -> SweepResult:
     """Every method scored in every window (the config's own outages are replaced), in one
-    pass per refit: each window's scores equal those of `replay` with that one outage."""
+    pass per refit: each window's scores equal those of `replay` with that one outage.
+    `passed`: the log's pass over its samples, where the caller's replay made it."""
     check_config(log, config)
-    passed = LogPass.of(log, config)
+    passed = LogPass.of(log, config) if passed is None else passed
     base = dataclasses.replace(config, outages=())
     time_s = log.fixes.time_s
     groups: dict[int, list[tuple[int, int, int]]] = {}  # refit -> (window, first, last epoch)
