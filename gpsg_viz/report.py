@@ -17,6 +17,9 @@ def _number(value: float) -> float | None:
     return None if value is None or not math.isfinite(value) else round(float(value), 4)
 
 
+_MARK_NAMES: dict[int, str] = {}  # 30 -> "30s": a sweep's document names marks 10^5 times
+
+
 def outage_json(result: MethodResult) -> dict | None:
     """The outage block of one method, or None when nothing was scored."""
     scored, bare = result.outage, result.outage_no_prediction
@@ -38,7 +41,14 @@ def outage_json(result: MethodResult) -> dict | None:
 
 
 def _marks(values: dict[int, float]) -> dict[str, float | None]:
-    return {f"{mark}s": _number(value) for mark, value in sorted(values.items())}
+    names = _MARK_NAMES
+    out = {}
+    for mark, value in sorted(values.items()):
+        name = names.get(mark)
+        if name is None:
+            name = names[mark] = f"{mark}s"
+        out[name] = None if value is None or not math.isfinite(value) else round(float(value), 4)
+    return out
 
 
 def score_json(score: OutageScore) -> dict:
