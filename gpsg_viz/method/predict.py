@@ -177,19 +177,22 @@ def plan_predictions(
     ad_fires: np.ndarray | None,
     params: PredictorParams,
     search=None,
+    window: tuple[int, int] | None = None,
 ) -> dict[int, Reference]:
     """Reference epochs for every predicted point inside an outage, before any method runs.
 
     `search` (a sweep's, references.WindowReferences) finds the same references as the
-    scan below without reading the whole history for each point."""
+    scan below without reading the whole history for each point; `window` (first, last
+    epoch), where the outage is the sweep's one window, spares reading the rest."""
+    lo, hi = (0, outage.size) if window is None else (window[0], window[1] + 1)
     origins: dict[int, list[str]] = {}
     for p in ls_points:
         if outage[p] and p > start:
             origins.setdefault(p, []).append("ls")
     if ad_fires is not None:
-        for p in np.flatnonzero(ad_fires & outage):
+        for p in (np.flatnonzero(ad_fires[lo:hi] & outage[lo:hi]) + lo).tolist():
             if p > start:
-                origins.setdefault(int(p), []).append("ad")
+                origins.setdefault(p, []).append("ad")
     plan: dict[int, Reference] = {}
     if not origins:
         return plan

@@ -152,6 +152,7 @@ class VelocityDifference(SpeedMethod):
                 fires,
                 context.predictor,
                 context.references(fires) if context.references is not None else None,
+                context.window,
             ),
         )
 
