@@ -10,14 +10,17 @@ from gpsg_viz.method.references import GrowingReferences, WindowReferences
 
 
 @pytest.mark.parametrize("seed", range(6))
-@pytest.mark.parametrize("half_window", [1, 2])
+@pytest.mark.parametrize("half_window", [1, 2, 4])  # 9 terms: numpy sums them pairwise
 @pytest.mark.parametrize("merge_at", [1, 37, 10_000])  # merged at once, in batches, never
-@pytest.mark.parametrize("first_chunk", [1, 128])  # a walk of many steps, of one
+@pytest.mark.parametrize("first_chunk", [1, 128])  # a poor guess (a wide band), a good one
 def test_the_same_reference_and_distance_as_the_scan(seed, half_window, merge_at, first_chunk):
     rng = np.random.default_rng(seed)
     n = 600
-    # quantised counts, so ties are common; some NaN (epochs without a sample)
-    accel = np.round(rng.normal(0.0, 3.0, n) * (2 if seed % 2 else 1)) / (2 if seed % 2 else 1)
+    # quantised counts, so ties are common, or a phone's floats, whose sums of squares
+    # differ by their order; some NaN (epochs without a sample)
+    accel = rng.normal(0.0, 3.0, n)
+    if seed % 3 < 2:
+        accel = np.round(accel * (1 + seed % 3)) / (1 + seed % 3)
     accel[rng.choice(n, 15, replace=False)] = np.nan
     candidates = rng.random(n) < 0.7
     search = GrowingReferences(accel, candidates, half_window, merge_at, first_chunk)

@@ -6,11 +6,11 @@ candidate's: fine once per replay, but a sweep plans every window, and on a day'
 log that scan was most of its time. Here the candidates' windows are kept sorted by
 their projection on the diagonal u = (1, ..., 1) / sqrt(2w + 1), along which the
 windows of a smooth acceleration lie; the distance is at least the gap between two
-projections (a projection on a unit vector never lengthens), so the search walks
-outward from the point's projection in that order and stops once that gap exceeds
-the best distance found. The answer is the same candidate and the same distance as the scan (ties to
-the latest epoch, tests/test_references.py), and the cost depends on how close the
-neighbours are, not on the length of the log.
+projections (a projection on a unit vector never lengthens), so the search guesses
+from the candidates nearest in projection, then scans those whose projections lie
+within the guess of the point's. The answer is the same candidate and the same
+distance as the scan (ties to the latest epoch, tests/test_references.py), and the
+cost depends on how close the neighbours are, not on the length of the log.
 
 A sweep's windows come in time order and a window's candidates are the epochs with
 GPS before its start, so the index grows as the windows go (`admit`).
@@ -24,7 +24,7 @@ import numpy as np
 
 from gpsg_viz.method.predict import nearest_reference
 
-FIRST_CHUNK = 128  # candidates taken on each side at the first step; doubled at each next
+FIRST_CHUNK = 32  # candidates taken on each side of the projection for the first guess
 MERGE_AT = 512  # admitted candidates kept aside (and scanned) until this many
 
 
@@ -50,10 +50,12 @@ class GrowingReferences:
         self.admitted = 0  # pending[:admitted] are in the sorted arrays
         self.bound = 0
         self.key = np.zeros(0)
-        self.windows = np.zeros((0, 2 * self.w + 1))
+        # the windows by column (one row per offset): a distance is then a few passes over
+        # contiguous rows, several times faster than numpy's sum over short rows
+        self.columns = np.zeros((2 * self.w + 1, 0))
         self.index = np.zeros(0, dtype=np.int64)
         self.recent_index = self.index  # admitted, not merged yet (scanned)
-        self.recent_windows = self.windows
+        self.recent_columns = self.columns
         self.merge_at = merge_at
         self.answers: dict[int, tuple[int, float, int]] = {}  # point -> (bound, best, index)
         self.first_chunk = first_chunk
@@ -86,31 +88,23 @@ class GrowingReferences:
             return
         new = new[self.point_fits[new]]  # a window with a NaN is never nearest
         self.recent_index = np.concatenate((self.recent_index, new))
-        self.recent_windows = np.concatenate((self.recent_windows, self.point_windows[new]))
+        self.recent_columns = np.concatenate(
+            (self.recent_columns, self.point_windows[new].T), axis=1
+        )
         if self.recent_index.size >= self.merge_at:
             self._merge()
 
     def _merge(self) -> None:
-        new, windows = self.recent_index, self.recent_windows
+        new, columns = self.recent_index, self.recent_columns
         self.recent_index = self.index[:0]
-        self.recent_windows = self.windows[:0]
-        key = windows @ self.diagonal
+        self.recent_columns = self.columns[:, :0]
+        key = self.diagonal @ columns
         order = np.argsort(key, kind="stable")  # equal slots keep this order
-        new, windows, key = new[order], windows[order], key[order]
+        new, columns, key = new[order], columns[:, order], key[order]
         at = np.searchsorted(self.key, key)
         self.key = np.insert(self.key, at, key)
-        self.windows = np.insert(self.windows, at, windows, axis=0)
+        self.columns = np.insert(self.columns, at, columns, axis=1)
         self.index = np.insert(self.index, at, new)
-
-    def _scan(
-        self, target: np.ndarray, a: int, b: int, best: float, best_index: int
-    ) -> tuple[float, int]:
-        """The best so far and the sorted candidates a..b-1 (the scan's nansum: on
-        finite windows, the same sums)."""
-        if b <= a:
-            return best, best_index
-        distance = np.sqrt(((self.windows[a:b] - target) ** 2).sum(axis=1))
-        return _better(best, best_index, distance, self.index[a:b])
 
     def any_before(self, bound: int) -> bool:
         return bool(self.every.size) and int(self.every[0]) < bound
@@ -166,35 +160,41 @@ class GrowingReferences:
             self._keep(point, best, best_index)
 
     def _search(self, target: np.ndarray) -> tuple[float, int]:
-        """The nearest of every admitted candidate: the buffer scanned, the sorted walked."""
-        best, best_index = math.inf, -1
-        if self.recent_index.size:  # the candidates not merged yet: a scan
-            distance = np.sqrt(((self.recent_windows - target) ** 2).sum(axis=1))
-            best, best_index = _better(best, best_index, distance, self.recent_index)
-        m = self.key.size
-        if m == 0:
-            return best, best_index
-        c0 = float(target @ self.diagonal)
-        at = int(np.searchsorted(self.key, c0))
+        """The nearest of every admitted candidate: a guess from the sorted candidates
+        nearest in projection, then one scan of the buffer and of the band of projections
+        within the guess's distance.
+
+        A pass costs a few numpy calls, more than its rows, hence two at most."""
         step = self.first_chunk
-        lo, hi = max(0, at - step), min(m, at + step)
-        best, best_index = self._scan(target, lo, hi, best, best_index)
-        while True:
-            # past a gap beyond the best every distance exceeds it (a margin for the
-            # rounding of the projections, so a tie is never missed)
-            limit = best + 1e-9 * (1.0 + best)
-            more_lo = lo > 0 and c0 - self.key[lo - 1] <= limit
-            more_hi = hi < m and self.key[hi] - c0 <= limit
-            if not (more_lo or more_hi):
-                break
-            step *= 2
-            if more_lo:
-                best, best_index = self._scan(target, max(0, lo - step), lo, best, best_index)
-                lo = max(0, lo - step)
-            if more_hi:
-                best, best_index = self._scan(target, hi, min(m, hi + step), best, best_index)
-                hi = min(m, hi + step)
-        return best, best_index
+        c0 = float(target @ self.diagonal)
+        at = int(self.key.searchsorted(c0))
+        lo, hi = max(0, at - step), min(self.key.size, at + step)
+        guess = math.inf
+        if hi > lo:
+            guess = math.sqrt(float(_squares(self.columns[:, lo:hi], target).min()))
+        # past a gap beyond the best every distance exceeds it (a margin for the rounding
+        # of the projections, so a tie is never missed)
+        limit = guess + 1e-9 * (1.0 + guess)
+        first, last = self.key.searchsorted((c0 - limit, c0 + limit)).tolist()
+        columns = np.concatenate((self.columns[:, first:last], self.recent_columns), axis=1)
+        if columns.shape[1] == 0:
+            return math.inf, -1
+        index = np.concatenate((self.index[first:last], self.recent_index))
+        return _better(math.inf, -1, np.sqrt(_squares(columns, target)), index)
+
+
+def _squares(columns: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Per column, the sum of squares of its difference from the target window, bit for
+    bit the scan's ((windows - target) ** 2).sum(axis=1): numpy sums fewer than 8 terms a
+    row from left to right, as here; longer rows are summed its own (pairwise) way."""
+    if columns.shape[0] >= 8:
+        return ((np.ascontiguousarray(columns.T) - target) ** 2).sum(axis=1)
+    squares = columns - target[:, None]
+    squares *= squares
+    total = squares[0]
+    for row in squares[1:]:
+        total += row
+    return total
 
 
 def _better(
