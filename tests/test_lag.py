@@ -158,6 +158,22 @@ def test_integral_grid_by_hand() -> None:
     assert centred[1] == pytest.approx(0.25 - 2.0 * 0.5)
 
 
+def test_the_integral_read_between_blocks_is_the_one_of_the_samples_so_far() -> None:
+    # the grid keeps its integral for the refits that read it; a block added after a read
+    # must show in the next read, as in a grid that never was read
+    read = lag_module.IntegralGrid(0.5)
+    read.add(np.array([0.0, 1.0]), np.array([0.0, 1.0]))
+    first = read.integral().copy()
+    read.add(np.array([2.0, 3.0, 4.0]), np.array([2.0, 3.0, 4.0]))
+    fresh = lag_module.IntegralGrid(0.5)
+    fresh.add(np.array([0.0, 1.0]), np.array([0.0, 1.0]))
+    fresh.add(np.array([2.0, 3.0, 4.0]), np.array([2.0, 3.0, 4.0]))
+    np.testing.assert_array_equal(read.integral(), fresh.integral())
+    assert first.size == 3 and read.integral().size == 9
+    with pytest.raises(ValueError):  # shared by its readers: none may write into it
+        read.integral()[0] = 1.0
+
+
 def test_integral_grid_refuses_samples_out_of_time_order() -> None:
     grid = lag_module.IntegralGrid(0.1)
     grid.add(np.array([0.0, 1.0]), np.zeros(2))

@@ -100,11 +100,13 @@ class IntegralGrid:
         self._last: tuple[float, float] | None = None  # the last sample so far
         self._values: list[np.ndarray] = []  # integral at the grid points filled so far
         self._filled = 0  # grid points filled
+        self._integral: np.ndarray | None = None  # `integral()` until the next `add`
 
     def add(self, time_s: np.ndarray, accel_ms2: np.ndarray) -> None:
         """The next samples (finite, in time order)."""
         if time_s.size == 0:
             return
+        self._integral = None
         if (self.n and time_s[0] < self.t1_s) or np.any(time_s[1:] < time_s[:-1]):
             raise ValueError("IntegralGrid: samples must come in time order")
         if self.n == 0:
@@ -135,6 +137,14 @@ class IntegralGrid:
         return self._total_ms2 / self.n if self.n else math.nan
 
     def integral(self) -> np.ndarray:
+        """`_build_integral`, kept until the next `add` (read-only): every refit of a log
+        reads the same grid, which is the whole log's once its pass is done."""
+        if self._integral is None:
+            self._integral = self._build_integral()
+            self._integral.flags.writeable = False
+        return self._integral
+
+    def _build_integral(self) -> np.ndarray:
         """The integral of a at t0 + i * step_s, up to the first point at or past the
         last sample (there the last sample's acceleration is carried on, so a constant
         bias stays a straight ramp). Each value depends on the samples before it alone:
@@ -173,9 +183,6 @@ def _correlation_curve(
     shifts = np.rint(lags_s / step_s).astype(np.int64)
     if not np.allclose(shifts * step_s, lags_s, rtol=0.0, atol=1e-9):
         raise ValueError("candidate lags must be whole multiples of step_s")
-    # one copy of the first value in front: a time a rounding error before t0 holds it
-    value = np.concatenate((integral[:1], integral))
-    rise = np.diff(value, append=value[-1])  # to the next grid point
 
     def cell(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         position = (time_s - grid_t0_s) / step_s
@@ -184,6 +191,11 @@ def _correlation_curve(
 
     end_cell, end_frac = cell(end_s)
     start_cell, start_frac = cell(start_s)
+    # one copy of the first value in front: a time a rounding error before t0 holds it;
+    # the grid as far as the last interval reads it (a refit's history, not the log)
+    top = int(max(end_cell.max(), start_cell.max())) + 2 if end_cell.size else 1
+    value = np.concatenate((integral[:1], integral[:top]))
+    rise = np.diff(value, append=value[-1])  # to the next grid point
     x = observed - observed.mean()
     xx = float(x @ x)
     gap_s = end_s - start_s
