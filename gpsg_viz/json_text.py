@@ -26,26 +26,19 @@ def dumps(value: Any, default: Callable[[Any], Any] | None = None) -> str:
 def _text(value: Any, pad: str, one_line: Callable[[Any], str]) -> str:
     inner = pad + INDENT
     if isinstance(value, dict) and value:
-        members = (
-            f"{inner}{_key(k, one_line)}: {_text(v, inner, one_line)}" for k, v in value.items()
-        )
-        return "{\n" + ",\n".join(members) + "\n" + pad + "}"
+        members = [f"{_key(k, one_line)}: {_text(v, inner, one_line)}" for k, v in value.items()]
+        return _block("{", members, inner, pad, "}")
     if isinstance(value, (list, tuple)) and value:
         if all(_is_scalar(item) for item in value):
             return one_line(value)
         if all(_is_scalar(item) or _is_record(item) for item in value):
-            return "[\n" + ",\n".join(inner + one_line(item) for item in value) + "\n" + pad + "]"
-        return (
-            "[\n"
-            + ",\n".join(inner + _text(item, inner, one_line) for item in value)
-            + "\n"
-            + pad
-            + "]"
-        )
+            return _block("[", [one_line(item) for item in value], inner, pad, "]")
+        return _block("[", [_text(item, inner, one_line) for item in value], inner, pad, "]")
     return one_line(value)
 
 
 def _block(opening: str, members: list[str], inner: str, pad: str, closing: str) -> str:
+    """Members one a line, indented by `inner`, the closing bracket back at `pad`."""
     return opening + "\n" + inner + (",\n" + inner).join(members) + "\n" + pad + closing
 
 
