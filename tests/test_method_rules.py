@@ -100,6 +100,24 @@ def test_sensor_accumulate_equals_the_stepping_loop_bit_for_bit():
     assert fast[3] == gps[3] if np.isfinite(gps[3]) else fast[3] == 0.0
 
 
+@pytest.mark.parametrize("name", [None, "vd:5", "ad", "kf", "hold"])  # None: the sensor
+def test_the_first_epochs_alone_step_every_method_the_same(name):
+    # a sweep steps each refit only as far as its last window: over the inputs' head
+    rng = np.random.default_rng(11)
+    accel = rng.normal(0.0, 6.0, 300)
+    gps = np.where(rng.random(300) < 0.8, rng.uniform(0, 90, 300), NAN)
+    times = np.cumsum(rng.uniform(0.8, 1.3, 300))
+    inputs = make_inputs(accel, gps, times=times, outage=(times > 100) & (times < 130), start=4)
+    head = inputs.head(170)
+    assert head.n == 170 and head.typical_interval_s == inputs.typical_interval_s
+    for whole, part in zip(inputs.lists, head.lists, strict=True):
+        assert np.array_equal(part, whole[:170], equal_nan=True)
+    method = make_method(SENSOR if name is None else parse_method(name))
+    assert np.array_equal(
+        method.run(head).speed_kmh, method.run(inputs).speed_kmh[:170], equal_nan=True
+    )
+
+
 # --- VD(T): strictly greater (METHOD 5, 9) ------------------------------------------------
 
 

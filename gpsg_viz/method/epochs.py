@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import NamedTuple
 
@@ -52,10 +52,39 @@ class EpochInputs:
     # how well the estimated forward axis explains the GPS speed changes (NaN: given)
     forward_correlation: float = math.nan
     forward_sigma_deg: float = math.nan  # 1-sigma of that axis's heading (NaN: not known)
+    fix_interval_s: float = math.nan  # the log's typical interval (NaN: from `time_s`)
 
     @property
     def n(self) -> int:
         return int(self.time_s.shape[0])
+
+    @cached_property
+    def typical_interval_s(self) -> float:
+        """The median interval between fixes (1 s without two fixes): epochs per second."""
+        if math.isfinite(self.fix_interval_s):
+            return self.fix_interval_s
+        steps = np.diff(self.time_s)
+        steps = steps[np.isfinite(steps) & (steps > 0)]
+        return float(np.median(steps)) if steps.size else 1.0
+
+    def head(self, stop: int) -> EpochInputs:
+        """The epochs before `stop` alone, for a sweep that steps no further: a method's
+        steps there read no later epoch, so they are the same (the typical interval
+        stays the whole log's)."""
+
+        def cut(values: np.ndarray | None) -> np.ndarray | None:
+            return None if values is None else values[:stop]
+
+        return replace(
+            self,
+            time_s=self.time_s[:stop],
+            accel_counts=self.accel_counts[:stop],
+            gps_kmh=self.gps_kmh[:stop],
+            outage=self.outage[:stop],
+            standstill=cut(self.standstill),
+            baro_height_m=cut(self.baro_height_m),
+            fix_interval_s=self.typical_interval_s,
+        )
 
     @cached_property
     def gps_seen_kmh(self) -> np.ndarray:

@@ -52,8 +52,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
-import numpy as np
-
 from gpsg_viz.method.baro_grade import BaroGrade, BaroGradeParams, window_for_noise
 from gpsg_viz.method.base import (
     RESET_MARKER,
@@ -480,10 +478,7 @@ class KalmanSpeed(SpeedMethod):
         delay_s = self.params.baro_delay_s
         if delay_s < 0:  # the calibration's estimate, where it made one
             delay_s = inputs.baro_delay_s if math.isfinite(inputs.baro_delay_s) else 0.0
-        steps = np.diff(inputs.time_s)
-        steps = steps[np.isfinite(steps) & (steps > 0)]
-        epoch_s = float(np.median(steps)) if steps.size else 1.0
-        return max(0, round(delay_s / epoch_s))
+        return max(0, round(delay_s / inputs.typical_interval_s))
 
     @staticmethod
     def _record(run: Run, k: int, state: KalmanState | None = None) -> None:

@@ -166,19 +166,26 @@ class Branches:
         self.half_epoch_s = log_half_epoch_s(inputs.time_s)
         self.specs = config.all_methods
         self.methods = [make_method(spec) for spec in self.specs]
-        # each method's inputs (the filter has its own axis), and as each window sees them
-        own = [prepared.inputs_for(method) for method in self.methods]
+        # each method's inputs (the filter has its own axis) up to the last window's end
+        # (until), which is as far as a refit steps, and as each window sees them
+        heads = {id(one): one.head(until) for one in map(prepared.inputs_for, self.methods)}
+        own = [heads[id(prepared.inputs_for(method))] for method in self.methods]
         views = {id(one): _Withheld(one) for one in own}
-        self.views = list(views.values())
         self.own = [views[id(one)] for one in own]
         self.runs = [method.start(one) for method, one in zip(self.methods, own, strict=True)]
-        self.window_inputs = views[id(inputs)].withheld  # the sensor's: the plans read them
+        # the plans read the whole log's arrays (what they remember outlives this refit)
+        plans = _Withheld(inputs, lists=False)
+        self.views = [*views.values(), plans]
+        self.window_inputs = plans.withheld
         sensor = self.methods[0]  # it never reads GPS: the same in every window
-        sensor_run = sensor.start(inputs)
-        sensor.advance(sensor_run, inputs, {}, until)  # until: the last window's end + 1
+        sensor_inputs = heads[id(inputs)]
+        sensor_run = sensor.start(sensor_inputs)
+        sensor.advance(sensor_run, sensor_inputs, {}, until)  # until: the last window's end + 1
         speed = np.array(sensor_run.speed_kmh, dtype=np.float64)
-        sensor_for_ls = np.where(np.arange(inputs.n) >= inputs.start, speed, np.nan)
-        self.ls = ls_turns(inputs.time_s, sensor_for_ls, inputs.start, config.predictor, until)
+        sensor_for_ls = np.where(np.arange(speed.size) >= inputs.start, speed, np.nan)
+        self.ls = ls_turns(
+            sensor_inputs.time_s, sensor_for_ls, inputs.start, config.predictor, until
+        )
         self.memo = memo  # the plans' (by window) and the AD fires (on these accelerations)
         self.pending: list[tuple[int, Window, dict]] = []  # stepped windows, to score
         self.searches: _Searches | None = None
@@ -378,25 +385,28 @@ class _Withheld:
     """One method's inputs and a copy of them that a window withholds GPS from (the
     outage mask and the GPS seen are its own; every other array is shared)."""
 
-    def __init__(self, inputs: EpochInputs):
-        self.inputs = inputs
+    def __init__(self, inputs: EpochInputs, lists: bool = True):
+        self.inputs, self.lists = inputs, lists
         self.withheld = withheld = dataclasses.replace(inputs, outage=inputs.outage.copy())
-        lists = inputs.lists
         withheld.__dict__["gps_seen_kmh"] = inputs.gps_seen_kmh.copy()
-        withheld.__dict__["lists"] = lists._replace(gps_seen_kmh=list(lists.gps_seen_kmh))
+        if lists:  # (the plans read arrays alone)
+            own = inputs.lists
+            withheld.__dict__["lists"] = own._replace(gps_seen_kmh=list(own.gps_seen_kmh))
         withheld.__dict__["speed_step_kmh"] = inputs.speed_step_kmh
 
     def withhold(self, span: slice) -> None:
         withheld = self.withheld
         withheld.outage[span] = True
         withheld.gps_seen_kmh[span] = np.nan
-        withheld.lists.gps_seen_kmh[span] = [math.nan] * (span.stop - span.start)
+        if self.lists:
+            withheld.lists.gps_seen_kmh[span] = [math.nan] * (span.stop - span.start)
 
     def restore(self, span: slice) -> None:
         withheld, inputs = self.withheld, self.inputs
         withheld.outage[span] = False
         withheld.gps_seen_kmh[span] = inputs.gps_seen_kmh[span]
-        withheld.lists.gps_seen_kmh[span] = inputs.lists.gps_seen_kmh[span]
+        if self.lists:
+            withheld.lists.gps_seen_kmh[span] = inputs.lists.gps_seen_kmh[span]
 
 
 def _scratch(run: Run) -> Run:
