@@ -161,13 +161,14 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
     if passed.grid is not None:
         lag = LagCalibration().fit(log, passed.grid, end_s)
     lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s or 0.0)
-    gps = shift_gps(time_s, _reported_gps(log), lag_s)
+    end_epoch = int(np.searchsorted(time_s, end_s))  # the first fix unseen
+    gps = np.full(time_s.size, np.nan)  # nothing from the refit on is read: not shifted
+    gps[:end_epoch] = shift_gps(time_s, _reported_gps(log), lag_s, end_epoch)
     gps_history = np.where(unseen, np.nan, gps)
     grading = GradeCalibration(config.grade)
     _, grade = _grade(log, config, gps, unseen, lag_s)
     history_grade = 0.0
     if grade is not None:
-        end_epoch = int(np.searchsorted(time_s, end_s))
         history_grade = grading.counts(grade, log.counts_per_g, end_epoch)
     biasing = BiasCalibration(
         config.bias_counts, config.stationary_max_kmh, config.stationary_steady_counts
