@@ -47,7 +47,7 @@ def _marks(values: dict[int, float]) -> dict[str, float | None]:
         name = names.get(mark)
         if name is None:
             name = names[mark] = f"{mark}s"
-        out[name] = None if value is None or not math.isfinite(value) else round(float(value), 4)
+        out[name] = _number(value)
     return out
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import time
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from gpsg_viz import __version__
 from gpsg_viz.config import ReplayConfig
@@ -18,6 +19,9 @@ from gpsg_viz.logs import Log, read_log
 
 from .plan import Configuration, Task
 from .results import ERROR, TaskResult
+
+if TYPE_CHECKING:  # the method layer loads in the task, not when the fleet imports
+    from gpsg_viz.method.prepare import LogPass
 from .sources import file_sha256, local_file
 
 
@@ -84,7 +88,7 @@ def outage_windows(log: Log, configuration: Configuration) -> list | None:
     return found
 
 
-def score_windows(log: Log, config: ReplayConfig, windows: list, passed=None):
+def score_windows(log: Log, config: ReplayConfig, windows: list, passed: LogPass | None = None):
     """Every method scored in every window, in one pass per refit (method.sweep)."""
     from gpsg_viz.method.sweep import sweep
 

@@ -372,7 +372,9 @@ class _Searches:
     def window(self, fires: np.ndarray | None, first: int) -> WindowReferences:
         ad = None
         if fires is not None:
-            if id(fires) not in self.ad:  # the fires are the memo's: the same array
+            # the fires are the memo's array, the same object for every refit; kept beside
+            # its search so that its id is never reused by another array
+            if id(fires) not in self.ad:
                 self.ad[id(fires)] = (
                     fires,
                     GrowingReferences(self.accel, self.known & fires, self.w),
