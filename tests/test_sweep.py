@@ -7,11 +7,14 @@ import json
 import numpy as np
 import pytest
 from conftest import SAMPLE, run_cli
+from hypothesis import given
+from hypothesis import strategies as st
 
 from gpsg_viz.config import Outage, ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
+from gpsg_viz.method.epochs import outage_mask
 from gpsg_viz.method.replay import replay
-from gpsg_viz.method.sweep import sweep, sweep_windows
+from gpsg_viz.method.sweep import _window_epochs, sweep, sweep_windows
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +40,21 @@ def test_windows_start_on_a_fix_so_the_30_s_mark_exists(sample_log):
     assert windows[0] == pytest.approx((17.95, 47.95), abs=1e-5)
     result = sweep(shifted, ReplayConfig(gps_lag_s=5.0), windows)
     assert all(30 in score.speed_error_at_kmh for score in result.methods["vd9"].scores)
+
+
+@given(
+    st.lists(st.floats(0.0, 100.0, allow_nan=False), min_size=1, max_size=40, unique=True),
+    st.lists(st.tuples(st.floats(-5.0, 105.0), st.floats(0.0, 40.0)), max_size=12),
+)
+def test_window_epochs_are_those_of_the_outage_mask(times, spans):
+    time_s = np.sort(np.asarray(times))
+    windows = [(start, start + length) for start, length in spans]
+    expected = []
+    for i, window in enumerate(windows):
+        epochs = np.flatnonzero(outage_mask(time_s, (Outage(*window),)))
+        if epochs.size:
+            expected.append((i, int(epochs[0]), int(epochs[-1])))
+    assert _window_epochs(time_s, windows) == expected
 
 
 def test_each_window_is_scored_as_if_replayed_alone(sample_log):

@@ -16,13 +16,14 @@ import copy
 import dataclasses
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from gpsg_viz.config import Outage, ReplayConfig
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.base import PlanContext, Run
-from gpsg_viz.method.epochs import EpochInputs, outage_mask
+from gpsg_viz.method.epochs import EpochInputs
 from gpsg_viz.method.online import refit_index
 from gpsg_viz.method.predict import ls_turns
 from gpsg_viz.method.prepare import LogPass, Prepared, build_inputs, calibrate, check_config
@@ -44,21 +45,24 @@ from gpsg_viz.method.window_scores import Window, score_windows
 
 @dataclass(frozen=True)
 class MethodSweep:
-    """One method's scores over every swept window, with and without prediction."""
+    """One method's scores over every swept window, with and without prediction.
+
+    The summaries are kept once made: the report, the tables and the ranking each read
+    them, and a day's sweep summarises 8,640 windows a method."""
 
     scores: tuple[OutageScore, ...]
     scores_no_prediction: tuple[OutageScore, ...]
     reference_scores: tuple[OutageScore, ...] = ()  # each window against the reference speed
 
-    @property
+    @cached_property
     def summary(self) -> ScoreSummary | None:
         return summarise(list(self.scores))
 
-    @property
+    @cached_property
     def summary_no_prediction(self) -> ScoreSummary | None:
         return summarise(list(self.scores_no_prediction))
 
-    @property
+    @cached_property
     def reference_summary(self) -> ScoreSummary | None:
         return summarise(list(self.reference_scores))
 
@@ -103,13 +107,9 @@ def sweep(
     check_config(log, config)
     passed = LogPass.of(log, config) if passed is None else passed
     base = dataclasses.replace(config, outages=())
-    time_s = log.fixes.time_s
     groups: dict[int, list[tuple[int, int, int]]] = {}  # refit -> (window, first, last epoch)
-    for i, (start_s, end_s) in enumerate(windows):
-        epochs = np.flatnonzero(outage_mask(time_s, (Outage(start_s, end_s),)))
-        if epochs.size:
-            first, last = int(epochs[0]), int(epochs[-1])
-            groups.setdefault(refit_index(passed.refits_s, start_s), []).append((i, first, last))
+    for i, first, last in _window_epochs(log.fixes.time_s, windows):
+        groups.setdefault(refit_index(passed.refits_s, windows[i][0]), []).append((i, first, last))
     names = [spec.name for spec in config.all_methods]
     found: dict[int, dict[str, tuple[OutageScore, OutageScore, OutageScore | None]]] = {}
     memo: dict = {}  # what depends on the accelerations alone, while they stay the same
@@ -138,6 +138,21 @@ def sweep(
             for name in names
         },
     )
+
+
+def _window_epochs(
+    time_s: np.ndarray, windows: list[tuple[float, float]]
+) -> list[tuple[int, int, int]]:
+    """(window, first, last epoch) of each window with an epoch: those `outage_mask` takes
+    (start <= t <= end), found by search in the fix times (strictly ascending)."""
+    if not windows:
+        return []
+    bounds = np.asarray(windows, dtype=np.float64)
+    first = np.searchsorted(time_s, bounds[:, 0], side="left")
+    stop = np.searchsorted(time_s, bounds[:, 1], side="right")
+    some = stop > first
+    keys, firsts, lasts = np.flatnonzero(some), first[some], stop[some] - 1
+    return list(zip(keys.tolist(), firsts.tolist(), lasts.tolist(), strict=True))
 
 
 class Branches:
