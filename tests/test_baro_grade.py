@@ -30,11 +30,28 @@ def test_tracker_grade_by_hand() -> None:
     assert tracker.update(10.0, 0.1) == 0.0  # 10 m: not a window yet
     assert tracker.update(10.0, 0.4) == pytest.approx(0.4 / 20.0)
     assert tracker.update(10.0, 0.9) == pytest.approx((0.9 - 0.1) / 20.0)
-    assert tracker.update(0.0, 1.3) == pytest.approx((1.3 - 0.1) / 20.0)  # standing: same pair
+    assert tracker.update(0.0, 1.3) == pytest.approx((0.9 - 0.1) / 20.0)  # standing: held
+    assert tracker.update(10.0, 1.8) == pytest.approx((1.8 - 0.4 - 0.4) / 20.0)  # less the drift
     assert BaroGrade(BaroGradeParams(window_m=1.0)).update(1.0, 1.0) == 0.0  # one reading
     steep = BaroGrade(BaroGradeParams(window_m=10.0))
     steep.update(0.0, 0.0)
     assert steep.update(10.0, 5.0) == 0.15  # clipped: no road is steeper
+
+
+def test_a_standing_cars_barometer_drift_is_no_grade() -> None:
+    """Standing (or creeping under window_m / max_epochs a step), the grade is held while
+    the height drifts; moving off, the window starts from the last height read standing,
+    so the drift is not read as a climb either."""
+    tracker = BaroGrade(BaroGradeParams(window_m=10.0, max_epochs=30))
+    for i in range(3):
+        tracker.update(0.0 if i == 0 else 5.0, 0.25 * i)  # 5 % over 10 m
+    assert tracker.grade == pytest.approx(0.05)
+    for i in range(1, 9):  # 8 s standing, the barometer up 0.04 m/s
+        assert tracker.update(0.0, 0.5 + 0.04 * i) == pytest.approx(0.05)
+    assert tracker.update(0.3, 0.9) == pytest.approx(0.05)  # creeping: 0.3 m < 10 m / 30
+    top = 0.9
+    tracker.update(5.0, top + 0.25)
+    assert tracker.update(5.0, top + 0.5) == pytest.approx(0.5 / 10.3)  # the drift left out
 
 
 def test_height_noise_and_the_window_it_allows() -> None:
@@ -180,3 +197,35 @@ def test_the_filter_takes_the_cabins_pressure_out_of_the_height() -> None:
     np.testing.assert_allclose(cabin.extras["grade_percent"][1:], 0.0, atol=1e-9)
     phantom = run(inputs, KalmanParams(**{**vars(EXACT), "baro_cabin": False}))
     assert phantom.speed_kmh[-1] < v[-1] * 3.6 - 5.0  # a climb that is not there
+
+
+def test_the_filter_holds_the_grade_through_a_stop_while_the_barometer_drifts() -> None:
+    """Up a 5 % road, a 14 s stop on it, GPS withheld from the stop on; standing, the
+    barometer drifts up 0.03 m/s (ventilation, weather): 0.42 m, which over the same run
+    would read as ~4 % more grade, and the standstill updates (the bias read as the
+    reading minus the grade) would learn it as bias. Held, grade and bias stay put."""
+    t = np.arange(0.0, 45.0)
+    v = np.interp(t, [0, 15, 25, 39, 45], [10, 10, 0, 0, 6])  # m/s
+    s = np.r_[0.0, np.cumsum(0.5 * (v[1:] + v[:-1]))]
+    standing = (v == 0.0) & (np.r_[1.0, v[:-1]] == 0.0)
+    drift = 0.03 * np.cumsum(standing)  # m, only while standing
+    accel = (np.r_[0.0, np.diff(v)] / G + math.sin(math.atan(0.05))) * CPG
+    inputs = EpochInputs(
+        t,
+        accel,
+        v * 3.6,
+        t >= 30.0,
+        0,
+        0.0,
+        CPG,
+        standstill=standing,
+        baro_height_m=0.05 * s + drift,
+        baro_delay_s=0.0,
+        baro_noise_m=0.01,
+    )
+    trace = run(inputs, KalmanParams())
+    stop = np.flatnonzero(standing)
+    grade = trace.extras["grade_percent"][stop]
+    np.testing.assert_allclose(grade, grade[0])
+    bias = trace.extras["bias_counts"]
+    assert abs(bias[stop[-1]] - bias[stop[0]]) < 0.5

@@ -16,9 +16,14 @@ integrated), so the rule works the same with GPS and without it.
   in ../shared/data), so 10 m: on those drives (30 s outages every 2 s, each
   calibrated on what came before it) the filter's mean error at the outages' end
   went 10.2 -> 8.1 km/h on trip2 and 6.3 -> 4.9 on sample_trip.
-- Slow or standing: where the last `window_m` took more than `max_epochs`, the
-  grade is held: the car has not moved enough to tell (and a standing car's
-  barometer drifts with the weather and the ventilation).
+- Slow or standing: where the last `window_m` took more than `max_epochs`, or the
+  last step was shorter than `window_m / max_epochs` (the pace at which it would),
+  the grade is held: the car has not moved enough to tell, and a standing car's
+  barometer drifts with the weather, the ventilation and the tail of its own
+  filtering. That drift is left out of the heights (`drift_m`), so it is no climb
+  moving off either. Recomputed over the same run, it became grade (trip2: 4.3 ->
+  5.1 % in 8 s standing, 0.34 m), which the filter's standstill updates, reading the
+  bias as the reading minus the grade, learnt as bias (-1.9 -> -3.3 counts).
 - The result is clipped to +-`max_grade` (15 %): no road is steeper, and the
   barometer jumps when a door or window opens.
 
@@ -89,6 +94,8 @@ class BaroGrade:
     distance_m: float = 0.0
     grade: float = 0.0
     history: deque = field(default_factory=deque)
+    drift_m: float = 0.0  # the height's change read standing, which is no road's
+    last_height_m: float = math.nan
 
     def update(self, step_m: float, height_m: float) -> float:
         """Advance by `step_m` of travel to a barometric height; the grade (rise over run)."""
@@ -96,6 +103,11 @@ class BaroGrade:
         self.distance_m += max(step_m, 0.0)
         if not math.isfinite(height_m):
             return self.grade
+        last_m, self.last_height_m = self.last_height_m, height_m
+        if step_m < p.window_m / p.max_epochs and math.isfinite(last_m):
+            self.drift_m += height_m - last_m  # standing or creeping: held
+            return self.grade
+        height_m -= self.drift_m
         history = self.history
         history.append((self.distance_m, height_m))
         while len(history) > p.max_epochs:
