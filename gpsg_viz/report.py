@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from gpsg_viz import __version__
 from gpsg_viz.method.metrics import OutageError
 from gpsg_viz.method.replay import MethodResult, Replay
-from gpsg_viz.method.scoring import OutageScore, ScoreSummary, summarise
+from gpsg_viz.method.score_columns import ScoreColumns, summarise
+from gpsg_viz.method.scoring import OutageScore, ScoreSummary
 from gpsg_viz.method.sweep import SweepResult
 
 
@@ -40,31 +42,63 @@ def outage_json(result: MethodResult) -> dict | None:
     return block
 
 
+def _mark_name(mark: int) -> str:
+    name = _MARK_NAMES.get(mark)
+    if name is None:
+        name = _MARK_NAMES[mark] = f"{mark}s"
+    return name
+
+
 def _marks(values: dict[int, float]) -> dict[str, float | None]:
-    names = _MARK_NAMES
-    out = {}
-    for mark, value in sorted(values.items()):
-        name = names.get(mark)
-        if name is None:
-            name = names[mark] = f"{mark}s"
-        out[name] = _number(value)
-    return out
+    return {_mark_name(mark): _number(value) for mark, value in sorted(values.items())}
 
 
-def score_json(score: OutageScore) -> dict:
-    """One outage of one method: where it was and how far the method went wrong."""
-    return {
-        "start_s": _number(score.start_s),
-        "duration_s": _number(score.duration_s),
-        "start_epoch": score.start_epoch,
-        "end_epoch": score.end_epoch,
-        "rmse_kmh": _number(score.rmse_kmh),
-        "max_abs_kmh": _number(score.max_abs_kmh),
-        "end_abs_kmh": _number(score.end_abs_kmh),
-        "speed_error_at_kmh": _marks(score.speed_error_at_kmh),
-        "drift_m": _number(score.drift_m) if score.drift_m is not None else None,
-        "drift_at_m": _marks(score.drift_at_m),
-    }
+_SCORE_KEYS = (  # an outage's record, in this order
+    "start_s",
+    "duration_s",
+    "start_epoch",
+    "end_epoch",
+    "rmse_kmh",
+    "max_abs_kmh",
+    "end_abs_kmh",
+    "speed_error_at_kmh",
+    "drift_m",
+    "drift_at_m",
+)
+
+
+def score_records(scores: Sequence[OutageScore]) -> list[dict]:
+    """Each outage of one method: where it was and how far the method went wrong. Made
+    by column (a day's sweep writes 60,000 of them), each value as `_number` has it."""
+    c = ScoreColumns.from_scores(scores)
+    drift = zip(_numbers(c.drift_m), c.has_drift.tolist(), strict=True)
+    values = (
+        _numbers(c.start_s),
+        _numbers(c.duration_s),
+        c.start_epoch.tolist(),
+        c.end_epoch.tolist(),
+        _numbers(c.rmse_kmh),
+        _numbers(c.max_abs_kmh),
+        _numbers(c.end_abs_kmh),
+        _mark_rows(c.marks_s, c.speed_error_at_kmh),
+        [number if has else None for number, has in drift],
+        _mark_rows(c.marks_s, c.drift_at_m),
+    )
+    return [dict(zip(_SCORE_KEYS, row, strict=True)) for row in zip(*values, strict=True)]
+
+
+def _numbers(values: np.ndarray) -> list[float | None]:
+    """`_number` of each value of a column."""
+    return [round(v, 4) if math.isfinite(v) else None for v in values.tolist()]
+
+
+def _mark_rows(marks: tuple[int, ...], values: np.ndarray) -> list[dict[str, float]]:
+    """`_marks` of each row of a mark matrix (NaN: no value at that mark)."""
+    names = [_mark_name(mark) for mark in marks]
+    return [
+        {name: round(v, 4) for name, v in zip(names, row, strict=True) if math.isfinite(v)}
+        for row in values.tolist()
+    ]
 
 
 def summary_json(summary: ScoreSummary | None) -> dict | None:
@@ -249,8 +283,8 @@ def metrics_document(
                 "corrections": result.trace.corrections,
                 "predicted": result.trace.predicted,
                 "outage": outage_json(result),
-                "outages": [score_json(score) for score in result.scores],
-                "outages_no_prediction": [score_json(s) for s in result.scores_no_prediction],
+                "outages": score_records(result.scores),
+                "outages_no_prediction": score_records(result.scores_no_prediction),
                 "summary": summary_json(summarise(list(result.scores))),
             }
             for name, result in replay.methods.items()
@@ -386,7 +420,7 @@ def sweep_json(result: SweepResult) -> dict:
             name: {
                 "summary": summary_json(method.summary),
                 "summary_no_prediction": summary_json(method.summary_no_prediction),
-                "outages": [score_json(score) for score in method.scores],
+                "outages": score_records(method.scores),
             }
             for name, method in result.methods.items()
         },

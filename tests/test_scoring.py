@@ -9,11 +9,11 @@ import pytest
 
 from gpsg_viz.config import Outage
 from gpsg_viz.method.epochs import outage_mask
+from gpsg_viz.method.score_columns import summarise
 from gpsg_viz.method.scoring import (
     OutageScore,
     score_outages,
     score_single_outage,
-    summarise,
     sweep_outages,
 )
 

@@ -157,43 +157,6 @@ class ScoreSummary:
     worst_end_abs_kmh: float = math.nan
 
 
-def _mean_worst(values: dict[int, list[float]]) -> tuple[dict[int, float], dict[int, float]]:
-    keys = sorted(values)
-    return (
-        {k: float(np.mean(values[k])) for k in keys},
-        {k: float(np.max(values[k])) for k in keys},
-    )
-
-
-def _by_mark(dicts: list[dict[int, float]]) -> dict[int, list[float]]:
-    grouped: dict[int, list[float]] = {}
-    for marks in dicts:
-        for t, value in marks.items():
-            grouped.setdefault(t, []).append(value)
-    return grouped
-
-
-def summarise(scores: list[OutageScore]) -> ScoreSummary | None:
-    """Mean and worst of the outage scores; None for no outages."""
-    if not scores:
-        return None
-    rmse = [s.rmse_kmh for s in scores if math.isfinite(s.rmse_kmh)]
-    end = [s.end_abs_kmh for s in scores if math.isfinite(s.end_abs_kmh)]
-    speed_mean, speed_worst = _mean_worst(_by_mark([s.speed_error_at_kmh for s in scores]))
-    drift_mean, drift_worst = _mean_worst(_by_mark([s.drift_at_m for s in scores]))
-    return ScoreSummary(
-        outages=len(scores),
-        mean_speed_error_at_kmh=speed_mean,
-        worst_speed_error_at_kmh=speed_worst,
-        mean_rmse_kmh=float(np.mean(rmse)) if rmse else math.nan,
-        worst_rmse_kmh=float(np.max(rmse)) if rmse else math.nan,
-        mean_drift_at_m=drift_mean,
-        worst_drift_at_m=drift_worst,
-        mean_end_abs_kmh=float(np.mean(end)) if end else math.nan,
-        worst_end_abs_kmh=float(np.max(end)) if end else math.nan,
-    )
-
-
 def sweep_outages(
     duration_s: float,
     every_s: float,

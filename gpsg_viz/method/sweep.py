@@ -15,6 +15,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -31,11 +32,11 @@ from gpsg_viz.method.reference import AlignedReference
 from gpsg_viz.method.references import GrowingReferences, WindowReferences
 from gpsg_viz.method.registry import make_method
 from gpsg_viz.method.replay import FixTrack, replay
+from gpsg_viz.method.score_columns import ScoreColumns, summarise
 from gpsg_viz.method.scoring import (
     OutageScore,
     ScoreSummary,
     log_half_epoch_s,
-    summarise,
     sweep_outages,
     window_marks,
 )
@@ -50,21 +51,21 @@ class MethodSweep:
     The summaries are kept once made: the report, the tables and the ranking each read
     them, and a day's sweep summarises 8,640 windows a method."""
 
-    scores: tuple[OutageScore, ...]
-    scores_no_prediction: tuple[OutageScore, ...]
-    reference_scores: tuple[OutageScore, ...] = ()  # each window against the reference speed
+    scores: ScoreColumns
+    scores_no_prediction: ScoreColumns
+    reference_scores: Sequence[OutageScore] = ()  # each window against the reference speed
 
     @cached_property
     def summary(self) -> ScoreSummary | None:
-        return summarise(list(self.scores))
+        return summarise(self.scores)
 
     @cached_property
     def summary_no_prediction(self) -> ScoreSummary | None:
-        return summarise(list(self.scores_no_prediction))
+        return summarise(self.scores_no_prediction)
 
     @cached_property
     def reference_summary(self) -> ScoreSummary | None:
-        return summarise(list(self.reference_scores))
+        return summarise(self.reference_scores)
 
 
 @dataclass(frozen=True)
@@ -110,8 +111,7 @@ def sweep(
     groups: dict[int, list[tuple[int, int, int]]] = {}  # refit -> (window, first, last epoch)
     for i, first, last in _window_epochs(log.fixes.time_s, windows):
         groups.setdefault(refit_index(passed.refits_s, windows[i][0]), []).append((i, first, last))
-    names = [spec.name for spec in config.all_methods]
-    found: dict[int, dict[str, tuple[OutageScore, OutageScore, OutageScore | None]]] = {}
+    found: list[_Scored] = []
     memo: dict = {}  # what depends on the accelerations alone, while they stay the same
     accel = None
     for index, group in sorted(groups.items()):
@@ -124,20 +124,35 @@ def sweep(
         for i, first, last in sorted(group, key=lambda w: w[1]):
             alone = branches.window(i, first, last, windows[i], passed)
             if alone is not None:
-                found[i] = alone
-        found.update(branches.scores())
-    order = sorted(found)
-    return SweepResult(
-        windows=tuple(windows),
-        methods={
-            name: MethodSweep(
-                tuple(found[i][name][0] for i in order),
-                tuple(found[i][name][1] for i in order),
-                tuple(found[i][name][2] for i in order if found[i][name][2] is not None),
-            )
-            for name in names
-        },
-    )
+                found.append(alone)
+        found.append(branches.scores())
+    return SweepResult(tuple(windows), _joined(found, [spec.name for spec in config.all_methods]))
+
+
+@dataclass(frozen=True)
+class _Scored:
+    """Windows scored together: their keys, and per method the columns (with prediction,
+    without, against the reference or None) of those windows in that order."""
+
+    keys: list[int]
+    methods: dict[str, tuple[ScoreColumns, ScoreColumns, ScoreColumns | None]]
+
+
+def _joined(found: list[_Scored], names: list[str]) -> dict[str, MethodSweep]:
+    """Every method's columns over all windows, in window order."""
+    found = [part for part in found if part.keys]
+    keys = np.concatenate([part.keys for part in found]) if found else np.zeros(0, np.int64)
+    order = np.argsort(keys, kind="stable")
+    methods = {}
+    for name in names:
+        pieces = [part.methods[name] for part in found]
+        against = [piece[2] for piece in pieces if piece[2] is not None]
+        methods[name] = MethodSweep(
+            ScoreColumns.joined([piece[0] for piece in pieces], order),
+            ScoreColumns.joined([piece[1] for piece in pieces], order),
+            ScoreColumns.joined(against, order) if against else (),
+        )
+    return methods
 
 
 def _window_epochs(
@@ -212,7 +227,7 @@ class Branches:
 
     def window(
         self, key: int, first: int, last: int, times_s: tuple[float, float], passed: LogPass
-    ) -> dict[str, tuple] | None:
+    ) -> _Scored | None:
         """Every method stepped through the window first..last (epochs) from the pass's
         state; its scores come with the others' from `scores` (None here).
 
@@ -222,7 +237,7 @@ class Branches:
         rule: that window is replayed alone, and its scores are returned now."""
         counts = self.grade_counts
         if counts is not None and np.any(counts[first : last + 1] != counts[first - 1]):
-            return self._alone(times_s, passed)
+            return self._alone(key, times_s, passed)
         for method, run, view in zip(self.methods, self.runs, self.own, strict=True):
             method.advance(run, view.inputs, {}, first)
         for run, scratch in zip(self.runs, self.scratch, strict=True):
@@ -271,15 +286,15 @@ class Branches:
         self.pending.append((key, Window(first, last, fix, course, marks), speeds))
         return None
 
-    def scores(self) -> dict[int, dict[str, tuple]]:
+    def scores(self) -> _Scored:
         """The scores of every window stepped so far, all at once (window_scores.py)."""
         if not self.pending:
-            return {}
+            return _Scored([], {})
         keys = [key for key, _, _ in self.pending]
         windows = [window for _, window, _ in self.pending]
         track = self.track
         table = WindowTrack(self.inputs.time_s, track.lat_deg, track.lon_deg, track.course_deg)
-        out: dict[int, dict[str, tuple]] = {key: {} for key in keys}
+        out: dict[str, tuple] = {}
         for name in self.pending[0][2]:
             predicted = [speeds[name][0] for _, _, speeds in self.pending]
             bare = [speeds[name][1] for _, _, speeds in self.pending]
@@ -290,15 +305,14 @@ class Branches:
                 if same
                 else score_windows(table, self.inputs.gps_kmh, windows, bare)
             )
-            against = [None] * len(windows)
+            against = None
             if self.reference is not None:
                 against = score_windows(
                     table, self.reference.speed_kmh, windows, predicted, reckon=False
                 )
-            for key, a, b, c in zip(keys, with_prediction, without, against, strict=True):
-                out[key][name] = (a, b, c)
+            out[name] = (with_prediction, without, against)
         self.pending = []
-        return out
+        return _Scored(keys, out)
 
     def _references(self, fires: np.ndarray | None, first: int) -> WindowReferences:
         """The reference search of the window from `first`: the epochs with GPS before it.
@@ -316,17 +330,22 @@ class Branches:
             self.searches = shared
         return self.searches.window(fires, first)
 
-    def _alone(self, times_s: tuple[float, float], passed: LogPass) -> dict[str, tuple]:
+    def _alone(self, key: int, times_s: tuple[float, float], passed: LogPass) -> _Scored:
         one = dataclasses.replace(self.config, outages=(Outage(*times_s),))
         result = replay(self.log, one, self.reference, passed)
-        return {
-            name: (
-                method.scores[0],
-                method.scores_no_prediction[0],
-                method.reference_scores[0] if self.reference is not None else None,
-            )
-            for name, method in result.methods.items()
-        }
+        return _Scored(
+            [key],
+            {
+                name: (
+                    ScoreColumns.from_scores(method.scores[:1]),
+                    ScoreColumns.from_scores(method.scores_no_prediction[:1]),
+                    ScoreColumns.from_scores(method.reference_scores[:1])
+                    if self.reference is not None
+                    else None,
+                )
+                for name, method in result.methods.items()
+            },
+        )
 
     def _integrated(self, rows: list[tuple], first: int, last: int) -> list[tuple[int, np.ndarray]]:
         """`_branch` for each (run, inputs, plan) of a method that, with no GPS, only

@@ -10,12 +10,12 @@ window, a fix missing just before it) goes through the single-window functions.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from gpsg_viz.method.position import local_east_north_m, reckon_one
+from gpsg_viz.method.score_columns import ScoreColumns
 from gpsg_viz.method.scoring import OutageScore, score_single_outage
 from gpsg_viz.units import KMH_PER_MS
 
@@ -47,34 +47,39 @@ def score_windows(
     windows: list[Window],
     speeds: list[tuple[int, np.ndarray]],
     reckon: bool = True,
-) -> list[OutageScore]:
-    """One score per window; `speeds[i]` is (lo, the speed over lo..last) of window i."""
-    out: list[OutageScore | None] = [None] * len(windows)
+) -> ScoreColumns:
+    """One score per window, in their order; `speeds[i]` is (lo, the speed over lo..last)
+    of window i."""
+    parts: list[ScoreColumns] = []
+    rows_of: list[list[int]] = []  # the windows of each part
+    alone: list[int] = []
     by_length: dict[int, list[int]] = {}
-    for i, (window, (lo, speed)) in enumerate(zip(windows, speeds, strict=True)):
+    for i, window in enumerate(windows):
         fast = window.fix == window.first - 1 or not reckon or window.fix < 0 or window.course < 0
         if fast:
             by_length.setdefault(window.last - window.first + 1, []).append(i)
         else:
-            out[i] = _one(track, truth_kmh, window, lo, speed, reckon)
+            alone.append(i)
     for length, rows in by_length.items():
         firsts = np.array([windows[i].first for i in rows])
         index = firsts[:, None] + np.arange(length)[None, :]
         speed = np.stack([speeds[i][1][windows[i].first - speeds[i][0] :] for i in rows])
         truth = truth_kmh[index]
-        finite = (np.isfinite(speed).all(axis=1) & np.isfinite(truth).all(axis=1)).tolist()
-        for i, whole in zip(rows, finite, strict=True):
-            if not whole:
-                out[i] = _one(track, truth_kmh, windows[i], *speeds[i], reckon)
-        if not all(finite):
+        finite = np.isfinite(speed).all(axis=1) & np.isfinite(truth).all(axis=1)
+        if not finite.all():
+            alone.extend(rows[k] for k in np.flatnonzero(~finite).tolist())
             keep = np.flatnonzero(finite)
-            rows = [rows[k] for k in keep]
+            rows = [rows[k] for k in keep.tolist()]
             index, speed, truth = index[keep], speed[keep], truth[keep]
         if rows:
-            stacked = _stacked(track, windows, rows, index, speed, truth, reckon)
-            for i, score in zip(rows, stacked, strict=True):
-                out[i] = score
-    return out  # type: ignore[return-value]
+            parts.append(_stacked(track, windows, rows, index, speed, truth, reckon))
+            rows_of.append(rows)
+    if alone:
+        one = [_one(track, truth_kmh, windows[i], *speeds[i], reckon) for i in alone]
+        parts.append(ScoreColumns.from_scores(one))
+        rows_of.append(alone)
+    order = np.argsort(np.concatenate(rows_of), kind="stable") if rows_of else None
+    return ScoreColumns.joined(parts, order)
 
 
 def _one(track: Track, truth_kmh, window: Window, lo: int, speed, reckon: bool) -> OutageScore:
@@ -109,7 +114,7 @@ def _renumbered(score: OutageScore, first: int, last: int) -> OutageScore:
     return replace(score, start_epoch=first, end_epoch=last)
 
 
-def _stacked(track: Track, windows, rows, index, speed, truth, reckon) -> list[OutageScore]:
+def _stacked(track: Track, windows, rows, index, speed, truth, reckon) -> ScoreColumns:
     """Windows of one length (their epochs `index`, a row each), every speed and truth
     finite, the fix just before each."""
     firsts, length = index[:, 0], index.shape[1]
@@ -118,46 +123,49 @@ def _stacked(track: Track, windows, rows, index, speed, truth, reckon) -> list[O
     rmse = np.sqrt(np.mean(error**2, axis=1))
     abs_error = np.abs(error)
     max_abs = np.max(abs_error, axis=1)
+    lasts = np.array([windows[i].last for i in rows])
+    time = track.time_s
+    start_s = time[firsts]
+    # the marks (seconds -> offset in the window), the same for most windows of a length
+    marks_of = [tuple(windows[i].marks.items()) for i in rows]
+    marks = tuple(sorted({t for row in set(marks_of) for t, _ in row}))
+    speed_at = np.full((len(rows), len(marks)), np.nan)
+    drift_at = np.full((len(rows), len(marks)), np.nan)
+    has_drift = np.zeros(len(rows), dtype=bool)
+    drift_m = np.full(len(rows), np.nan)
     position = None
     if reckon:
+        has_drift = np.array([windows[i].fix >= 0 and windows[i].course >= 0 for i in rows])
         position = _reckon_stacked(track, windows, rows, speed, index)
-    time = track.time_s
-    lasts = np.array([windows[i].last for i in rows])
-    start_s, end_s = time[firsts].tolist(), time[lasts].tolist()
-    rmse_kmh, max_abs_kmh = rmse.tolist(), max_abs.tolist()
-    abs_kmh = abs_error.tolist()  # Python floats: what float() of each element gives
-    drift_rows = None
-    if position is not None:
         finite = np.isfinite(position)
         # per row the last finite drift (NaN: none), as the single window's reckoning
         last_known = np.where(finite.any(axis=1), length - 1 - np.argmax(finite[:, ::-1], 1), -1)
         drift_last = np.where(last_known >= 0, position[np.arange(len(rows)), last_known], np.nan)
-        drift_rows = position.tolist(), drift_last.tolist()
-    scores = []
-    for r, i in enumerate(rows):
-        window = windows[i]
-        marks = window.marks
-        drift_m, drift_at = None, {}
-        if drift_rows is not None and window.fix >= 0 and window.course >= 0:
-            row = drift_rows[0][r]
-            drift_m = drift_rows[1][r]
-            drift_at = {t: row[k] for t, k in marks.items() if math.isfinite(row[k])}
-        errors = abs_kmh[r]
-        scores.append(
-            OutageScore(
-                start_epoch=window.first,
-                end_epoch=window.last,
-                start_s=start_s[r],
-                duration_s=end_s[r] - start_s[r],
-                rmse_kmh=rmse_kmh[r],
-                max_abs_kmh=max_abs_kmh[r],
-                end_abs_kmh=errors[-1],
-                speed_error_at_kmh={t: errors[k] for t, k in marks.items()},
-                drift_m=drift_m,
-                drift_at_m=drift_at,
-            )
-        )
-    return scores
+        drift_m = np.where(has_drift, drift_last, np.nan)
+    for pairs in set(marks_of):
+        at = np.array([r for r, row in enumerate(marks_of) if row == pairs])
+        columns = [marks.index(t) for t, _ in pairs]
+        offsets = [k for _, k in pairs]
+        if not columns:
+            continue
+        speed_at[np.ix_(at, columns)] = abs_error[np.ix_(at, offsets)]
+        if position is not None:
+            drifted = at[has_drift[at]]
+            drift_at[np.ix_(drifted, columns)] = position[np.ix_(drifted, offsets)]
+    return ScoreColumns(
+        firsts.astype(np.int64),
+        lasts.astype(np.int64),
+        start_s,
+        time[lasts] - start_s,
+        rmse,
+        max_abs,
+        abs_error[:, -1],
+        marks,
+        speed_at,
+        has_drift,
+        drift_m,
+        drift_at,
+    )
 
 
 def _reckon_stacked(track: Track, windows, rows, speed, index) -> np.ndarray:

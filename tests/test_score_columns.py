@@ -1,0 +1,118 @@
+"""Outage scores by column: the same scores, summaries and JSON records as the objects."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from gpsg_viz.method.score_columns import ScoreColumns, summarise
+from gpsg_viz.method.scoring import OutageScore
+from gpsg_viz.report import _marks, _number, score_records
+
+NAN = math.nan
+values = st.floats(0.0, 1e4, allow_nan=False)
+marks = st.dictionaries(st.sampled_from([10, 30, 60]), values, max_size=3)
+scores = st.builds(
+    OutageScore,
+    start_epoch=st.integers(0, 10**6),
+    end_epoch=st.integers(0, 10**6),
+    start_s=values,
+    duration_s=values,
+    rmse_kmh=values | st.just(NAN),
+    max_abs_kmh=values | st.just(NAN),
+    end_abs_kmh=values | st.just(NAN),
+    speed_error_at_kmh=marks,
+    drift_m=st.none() | values | st.just(NAN),
+    drift_at_m=marks,
+)
+
+
+def _same(a: OutageScore, b: OutageScore) -> bool:
+    """Field by field, NaN equal to NaN (dataclass equality has NaN != NaN)."""
+    for name in OutageScore.__dataclass_fields__:
+        x, y = getattr(a, name), getattr(b, name)
+        if isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y):
+            continue
+        if x != y or type(x) is not type(y):
+            return False
+    return True
+
+
+def _record(score: OutageScore) -> dict:
+    """One outage's JSON record written out field by field, as the document defines it."""
+    return {
+        "start_s": _number(score.start_s),
+        "duration_s": _number(score.duration_s),
+        "start_epoch": score.start_epoch,
+        "end_epoch": score.end_epoch,
+        "rmse_kmh": _number(score.rmse_kmh),
+        "max_abs_kmh": _number(score.max_abs_kmh),
+        "end_abs_kmh": _number(score.end_abs_kmh),
+        "speed_error_at_kmh": _marks(score.speed_error_at_kmh),
+        "drift_m": None if score.drift_m is None else _number(score.drift_m),
+        "drift_at_m": _marks(score.drift_at_m),
+    }
+
+
+@given(st.lists(scores, max_size=12))
+def test_columns_give_back_every_score(listed):
+    columns = ScoreColumns.from_scores(listed)
+    assert len(columns) == len(listed)
+    assert all(_same(a, b) for a, b in zip(columns, listed, strict=True))
+    assert columns == listed and columns == ScoreColumns.from_scores(list(columns))
+
+
+@given(st.lists(scores, max_size=12), st.lists(scores, max_size=12), st.randoms())
+def test_joined_parts_in_an_order_are_the_scores_in_that_order(a, b, random):
+    order = list(range(len(a) + len(b)))
+    random.shuffle(order)
+    joined = ScoreColumns.joined(
+        [ScoreColumns.from_scores(a), ScoreColumns.from_scores(b)], np.array(order, dtype=int)
+    )
+    both = a + b
+    assert all(_same(joined[k], both[i]) for k, i in enumerate(order))
+
+
+@given(st.lists(scores, max_size=12))
+def test_records_are_each_score_written_field_by_field(listed):
+    records = score_records(listed)
+    assert records == [_record(s) for s in listed]
+    assert [list(r) for r in records] == [list(_record(s)) for s in listed]  # the key order
+    assert score_records(ScoreColumns.from_scores(listed)) == score_records(listed)
+
+
+@given(st.lists(scores, min_size=1, max_size=12))
+def test_the_summary_is_the_mean_and_worst_of_the_listed_values(listed):
+    summary = summarise(ScoreColumns.from_scores(listed))
+    rmse = [s.rmse_kmh for s in listed if math.isfinite(s.rmse_kmh)]
+    assert summary.outages == len(listed)
+    if rmse:
+        assert summary.mean_rmse_kmh == float(np.mean(rmse))
+        assert summary.worst_rmse_kmh == max(rmse)
+    else:
+        assert math.isnan(summary.mean_rmse_kmh)
+    for mark in (10, 30, 60):
+        at = [s.speed_error_at_kmh[mark] for s in listed if mark in s.speed_error_at_kmh]
+        if at:
+            assert summary.mean_speed_error_at_kmh[mark] == float(np.mean(at))
+            assert summary.worst_speed_error_at_kmh[mark] == max(at)
+        else:
+            assert mark not in summary.mean_speed_error_at_kmh
+
+
+def test_an_index_past_the_end_and_a_slice():
+    listed = [
+        OutageScore(3, 5, 3.0, 2.0, 1.0, 2.0, 0.5, {10: 0.25}, None, {}),
+        OutageScore(8, 9, 8.0, 1.0, NAN, NAN, NAN, {}, NAN, {30: 7.0}),
+    ]
+    columns = ScoreColumns.from_scores(listed)
+    assert columns[-1].drift_at_m == {30: 7.0} and columns[-1].drift_m is not None
+    assert columns[0].drift_m is None and columns[0].speed_error_at_kmh == {10: 0.25}
+    tail = columns[1:]
+    assert len(tail) == 1 and _same(tail[0], listed[1])
+    with pytest.raises(IndexError):
+        columns[2]
