@@ -6,6 +6,7 @@ import contextlib
 import os
 import signal
 import tempfile
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -22,18 +23,34 @@ def _folder(target: Path) -> Path:
     return folder
 
 
+_HELD = (signal.SIGINT, signal.SIGTERM)
+
+
 @contextlib.contextmanager
 def _signals_held() -> Iterator[None]:
-    """SIGINT and SIGTERM wait (POSIX) while a temporary file is made and its name kept,
-    so Ctrl-C cannot fall between the two and leave the file behind."""
-    if not hasattr(signal, "pthread_sigmask"):
+    """SIGINT and SIGTERM wait while a temporary file is made and its name kept, so Ctrl-C
+    cannot fall between the two and leave the file behind.
+
+    Python runs its signal handlers in the main thread, whichever thread the OS handed
+    the signal to (any that does not block it: a Dask client's threads, in a fleet
+    run), so blocking the signal in this thread is not enough: for the moment the
+    handlers only note a signal, and it is raised again once they are back. Outside the
+    main thread no handler runs, and there is nothing to hold."""
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    caught: list[int] = []
+    previous = {number: signal.getsignal(number) for number in _HELD}
+    kept = {number: handler for number, handler in previous.items() if handler is not None}
+    for number in kept:
+        signal.signal(number, lambda number, frame: caught.append(number))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for number, handler in kept.items():
+            signal.signal(number, handler)
+        if caught:
+            signal.raise_signal(caught[0])
 
 
 def _temporary(target: Path, folder: Path) -> Path:
