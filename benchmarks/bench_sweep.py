@@ -7,10 +7,14 @@ Per size it writes the log with ``gpsg-viz simulate LOG --duration H*3600 --acce
 then times, as whole processes, in turn (``--repeat`` pairs; the best of each is kept):
 
 - plain: ``gpsg-viz compare LOG --method ... --json`` (every method, no outage);
-- sweep: the same with ``--outage-every 10 --outage-length 30`` (8,640 windows a day).
+- sweep: the same with ``--outage-every 10 --outage-length 30`` (8,640 windows a day);
+- replay: ``gpsg-viz replay LOG --method ... --save OUT.rrd``, the main job, its
+  recording included.
 
-It prints the wall and CPU seconds of each and the ratio sweep / plain; the sweep's
-target is at most 3. The machine's load at the start is printed below the table.
+It prints the wall and CPU seconds of each and the ratio sweep / plain, the sweep's
+target (at most 3): the same command and output, with and without the sweep. The
+ratio to the recorded replay is printed beside it. The machine's load at the end is
+printed below the table.
 """
 
 from __future__ import annotations
@@ -79,20 +83,28 @@ def main() -> None:
                 "--outage-length",
                 f"{args.length:g}",
             ]
-            plain, swept = [], []
+            recording = Path(tmp) / "replay.rrd"
+            replay_cmd = gpsg("replay", str(log), *methods, "--save", str(recording))
+            plain, swept, replayed = [], [], []
             for _ in range(args.repeat):
                 plain.append(timed(plain_cmd))
                 swept.append(timed(sweep_cmd))
-            p, s = min(plain), min(swept)
+                replayed.append(timed(replay_cmd))
+            p, s, r = min(plain), min(swept), min(replayed)
             windows = int((hours * 3600 - args.length) // args.every)
-            rows.append((hours, windows, p, s))
+            rows.append((hours, windows, p, s, r))
             log.unlink()
-    print("| log | windows (about) | plain wall / CPU s | sweep wall / CPU s | sweep / plain |")
-    print("|---|---|---|---|---|")
-    for hours, windows, p, s in rows:
+            recording.unlink(missing_ok=True)
+    print(
+        "| log | windows (about) | plain wall / CPU s | sweep wall / CPU s | sweep / plain "
+        "| replay --save wall s | sweep / replay --save |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for hours, windows, p, s, r in rows:
         print(
             f"| {hours:g} h, {ACCEL_HZ} Hz | {windows} | {p[0]:.1f} / {p[1]:.1f} | "
-            f"{s[0]:.1f} / {s[1]:.1f} | {s[0] / p[0]:.2f} (CPU {s[1] / p[1]:.2f}) |"
+            f"{s[0]:.1f} / {s[1]:.1f} | {s[0] / p[0]:.2f} (CPU {s[1] / p[1]:.2f}) | "
+            f"{r[0]:.1f} | {s[0] / r[0]:.2f} |"
         )
     print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
 
