@@ -150,6 +150,9 @@ class Trace:
         return [e.epoch for e in self.events if e.kind == "prediction"]
 
 
+_UNSET = object()  # a key the memo does not hold yet
+
+
 @dataclass(frozen=True)
 class PlanContext:
     """What a method may use to plan its outage predictions before it runs.
@@ -174,9 +177,10 @@ class PlanContext:
         return turns[bisect_left(turns, self.window[0]) : bisect_right(turns, self.window[1])]
 
     def remember(self, key: Any, compute: Callable[[], Any]) -> Any:
-        if key not in self.memo:
-            self.memo[key] = compute()
-        return self.memo[key]
+        value = self.memo.get(key, _UNSET)
+        if value is _UNSET:
+            value = self.memo[key] = compute()
+        return value
 
 
 class SpeedMethod:

@@ -136,11 +136,12 @@ class VelocityDifference(SpeedMethod):
         inputs = context.inputs
         if context.window is None and not inputs.outage.any():
             return {}
-        fires = context.remember(("ad_fires", self.spec), lambda: self.ad_fires(inputs))
+        # (keys by the method's name, unique in a run: a spec's hash walks its parameters)
+        fires = context.remember(("ad_fires", self.name), lambda: self.ad_fires(inputs))
         if fires is None:  # every VD threshold plans the same points: once per window
             key = ("vd plan", context.window)
         else:
-            key = ("ad plan", self.spec, context.window)
+            key = ("ad plan", self.name, context.window)
         return context.remember(
             key,
             lambda: plan_predictions(
