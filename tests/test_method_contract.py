@@ -68,7 +68,7 @@ PREDICTOR = PredictorParams(min_departure_kmh=1.0)  # turns on most drives: many
 def plan_of(method: SpeedMethod, inputs: EpochInputs):
     sensor = make_method(SENSOR).run(inputs).speed_kmh
     ls = ls_turns(inputs.time_s, sensor, inputs.start, PREDICTOR)
-    return method.plan(PlanContext(inputs, ls, PREDICTOR))
+    return method.plan(PlanContext(inputs, ls.turns, PREDICTOR))
 
 
 def same_events(a, b) -> bool:

@@ -11,6 +11,7 @@ from gpsg_viz.config import PredictorParams, parse_method
 from gpsg_viz.method.epochs import EpochInputs
 from gpsg_viz.method.predict import (
     Reference,
+    ls_turn_epochs,
     ls_turns,
     nearest_reference,
     plan_predictions,
@@ -229,6 +230,21 @@ def test_ls_turns_start_and_missing_points():
     assert trace.turns == (10, 20, 35)
     assert np.isnan(trace.slope_kmh_s[15])
     assert trace.departure_kmh[16] == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_turns_alone_are_those_of_the_trace(seed):
+    rng = np.random.default_rng(seed)
+    v = np.cumsum(rng.normal(0.0, 2.0, 400))
+    v[rng.integers(0, 400, 12)] = NAN
+    time_s = np.cumsum(rng.uniform(0.5, 1.5, 400))
+    for stop in (None, 0, 37, 250, 400):
+        expected = ls_turns(time_s, v, 3, PredictorParams(), stop).turns
+        assert ls_turn_epochs(time_s, v, 3, PredictorParams(), stop) == expected
+        if stop:  # the trace stops there too: its turns are the whole run's before it
+            assert expected == tuple(
+                t for t in ls_turns(time_s, v, 3, PredictorParams()).turns if t < stop
+            )
 
 
 # --- a full VD9 run with a plan (METHOD 7b, 9) -----------------------------------------------

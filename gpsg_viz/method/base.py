@@ -24,7 +24,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from gpsg_viz.method.epochs import EpochInputs
-from gpsg_viz.method.predict import LsTrace, Reference
+from gpsg_viz.method.predict import Reference
 
 
 class Event(NamedTuple):
@@ -162,7 +162,7 @@ class PlanContext:
     the same in every window) from one window to the next."""
 
     inputs: EpochInputs
-    ls: LsTrace  # the least-squares turns on the uncorrected integration
+    ls_turns: tuple[int, ...]  # the least-squares turns on the uncorrected integration
     predictor: Any  # config.PredictorParams
     window: tuple[int, int] | None = None
     memo: dict = field(default_factory=dict, compare=False, repr=False)
@@ -171,7 +171,7 @@ class PlanContext:
 
     def turns(self) -> tuple[int, ...]:
         """The LS turns, those inside `window` only when one is given."""
-        turns = self.ls.turns
+        turns = self.ls_turns
         if self.window is None:
             return turns
         return turns[bisect_left(turns, self.window[0]) : bisect_right(turns, self.window[1])]

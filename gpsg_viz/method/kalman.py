@@ -379,6 +379,10 @@ class KalmanSpeed(SpeedMethod):
         "grade_percent": Series("grade", "grade from the barometer, %"),
     }
 
+    def __init__(self, spec: MethodSpec):
+        super().__init__(spec)
+        self._steps_by_inputs: dict[int, tuple[EpochInputs, _Steps]] = {}
+
     @classmethod
     def name_of(cls, params: KalmanParams) -> str:
         """`kf`, or with the parameters that differ from the defaults: `kf_gate_sigma4`."""
@@ -437,7 +441,7 @@ class KalmanSpeed(SpeedMethod):
         del plan  # the filter does not use the thesis's predicted correction points
         if run.state is None:
             return
-        steps = _Steps(self.params, inputs)
+        steps = self._steps(inputs)
         state = run.state
         tracker = state.grade
         height = inputs.baro_height_m
@@ -470,6 +474,15 @@ class KalmanSpeed(SpeedMethod):
             steps.innovation.clear()
             self._record(run, k, out)
         run.epoch = max(run.epoch, stop - 1)
+
+    def _steps(self, inputs: EpochInputs) -> _Steps:
+        """The filter's step on `inputs`, made once: a sweep advances the filter twice a
+        window over the same two inputs (the pass's, the window's, whose lists a window
+        changes in place). The inputs are kept with it, so their id stays theirs."""
+        found = self._steps_by_inputs.get(id(inputs))
+        if found is None:
+            found = self._steps_by_inputs[id(inputs)] = (inputs, _Steps(self.params, inputs))
+        return found[1]
 
     def _delay_epochs(self, inputs: EpochInputs) -> int:
         """The barometer's delay in epochs (0 without a barometer used)."""

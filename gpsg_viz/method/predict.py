@@ -61,21 +61,54 @@ def ls_turns(
     nan = math.nan
     slope, slope_diff, departure = [nan] * n, [nan] * n, [nan] * n
     set_start = [-1] * n
-    times, speeds = time_s.tolist(), speed_kmh.tolist()  # Python floats: a per-epoch loop
+    turns = _grow(time_s, speed_kmh, start, params, stop, (slope, slope_diff, departure, set_start))
+    return LsTrace(
+        np.array(slope),
+        np.array(slope_diff),
+        np.array(departure),
+        np.array(set_start, dtype=np.int64),
+        turns,
+    )
+
+
+def ls_turn_epochs(
+    time_s: np.ndarray,
+    speed_kmh: np.ndarray,
+    start: int,
+    params: PredictorParams,
+    stop: int | None = None,
+) -> tuple[int, ...]:
+    """`ls_turns(...).turns` without the trace (a sweep's refits read the turns alone)."""
+    return _grow(time_s, speed_kmh, start, params, stop, None)
+
+
+def _grow(
+    time_s: np.ndarray,
+    speed_kmh: np.ndarray,
+    start: int,
+    params: PredictorParams,
+    stop: int | None,
+    trace: tuple[list, list, list, list] | None,
+) -> tuple[int, ...]:
+    """The turns of `ls_turns`, writing its per-epoch lists into `trace` where given."""
+    n = time_s.size
+    end = n if stop is None else min(stop, n)
+    times, speeds = time_s[:end].tolist(), speed_kmh[:end].tolist()  # floats: a Python loop
     turns: list[int] = []
     first = start
     # count, sum x, sum y, sum xx, sum xy with x relative to the set's start
     count = sx = sy = sxx = sxy = 0.0
     fit: tuple[float, float] | None = None  # (slope, intercept) of the set before k
-    for k in range(start, n if stop is None else min(stop, n)):
+    for k in range(start, end):
         y = speeds[k]
         if not math.isfinite(y):
             continue
         x = times[k] - times[first]
-        set_start[k] = first
         before = int(count)
-        if fit is not None:
-            departure[k] = y - (fit[0] * x + fit[1])
+        departure = y - (fit[0] * x + fit[1]) if fit is not None else math.nan
+        if trace is not None:
+            trace[3][k] = first
+            trace[2][k] = departure
         count += 1.0
         sx += x
         sy += y
@@ -84,22 +117,18 @@ def ls_turns(
         sxx_centred = sxx - sx * sx / count
         if count < 2 or sxx_centred <= 0:
             continue
-        slope[k] = (sxy - sx * sy / count) / sxx_centred  # METHOD.md eq. 4
-        if fit is not None:
-            slope_diff[k] = slope[k] - fit[0]
-        fit = (slope[k], (sy - slope[k] * sx) / count)
-        if before >= params.min_points and abs(departure[k]) >= params.min_departure_kmh:
+        slope = (sxy - sx * sy / count) / sxx_centred  # METHOD.md eq. 4
+        if trace is not None:
+            trace[0][k] = slope
+            if fit is not None:
+                trace[1][k] = slope - fit[0]
+        fit = (slope, (sy - slope * sx) / count)
+        if before >= params.min_points and abs(departure) >= params.min_departure_kmh:
             turns.append(k)
             first = k
             count, sx, sy, sxx, sxy = 1.0, 0.0, y, 0.0, 0.0
             fit = None
-    return LsTrace(
-        np.array(slope),
-        np.array(slope_diff),
-        np.array(departure),
-        np.array(set_start, dtype=np.int64),
-        tuple(turns),
-    )
+    return tuple(turns)
 
 
 @dataclass(frozen=True)

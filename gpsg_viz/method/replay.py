@@ -175,7 +175,7 @@ def replay(
     has_outage = bool(inputs.outage.any())
 
     track = FixTrack.shifted(log, prepared.gps_lag_s)
-    context = PlanContext(inputs, ls, config.predictor)
+    context = PlanContext(inputs, ls.turns, config.predictor)
     results: dict[str, MethodResult] = {}
     for spec in config.all_methods:
         method = make_method(spec)

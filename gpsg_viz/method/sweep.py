@@ -26,7 +26,7 @@ from gpsg_viz.logs.model import Log
 from gpsg_viz.method.base import PlanContext, Run
 from gpsg_viz.method.epochs import EpochInputs
 from gpsg_viz.method.online import refit_index
-from gpsg_viz.method.predict import ls_turns
+from gpsg_viz.method.predict import ls_turn_epochs
 from gpsg_viz.method.prepare import LogPass, Prepared, build_inputs, calibrate, check_config
 from gpsg_viz.method.reference import AlignedReference
 from gpsg_viz.method.references import GrowingReferences, WindowReferences
@@ -213,13 +213,17 @@ class Branches:
         sensor.advance(sensor_run, sensor_inputs, {}, until)  # until: the last window's end + 1
         speed = np.array(sensor_run.speed_kmh, dtype=np.float64)
         sensor_for_ls = np.where(np.arange(speed.size) >= inputs.start, speed, np.nan)
-        self.ls = ls_turns(
+        self.ls_turns = ls_turn_epochs(
             sensor_inputs.time_s, sensor_for_ls, inputs.start, config.predictor, until
         )
         self.memo = memo  # the plans' (by window) and the AD fires (on these accelerations)
         self.pending: list[tuple[int, Window, dict]] = []  # stepped windows, to score
         self.searches: _Searches | None = None
-        self.scratch = [_scratch(run) for run in self.runs]
+        # (a method integrated in closed form through a window writes no list: none)
+        self.scratch = [
+            None if method.integrates_without_gps else _scratch(run)
+            for method, run in zip(self.methods, self.runs, strict=True)
+        ]
         self.level = 0  # the scratch lists equal the pass's below this epoch
         finite = np.isfinite(self.track.lat_deg) & np.isfinite(self.track.lon_deg)
         self.last_fix = _last_true(finite)
@@ -241,14 +245,15 @@ class Branches:
         for method, run, view in zip(self.methods, self.runs, self.own, strict=True):
             method.advance(run, view.inputs, {}, first)
         for run, scratch in zip(self.runs, self.scratch, strict=True):
-            _level(scratch, run, self.level, first)
+            if scratch is not None:
+                _level(scratch, run, self.level, first)
         self.level = first
         span = slice(first, last + 1)
         for view in self.views:
             view.withhold(span)
         context = PlanContext(
             self.window_inputs,
-            self.ls,
+            self.ls_turns,
             self.config.predictor,
             (first, last),
             self.memo,
