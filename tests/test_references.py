@@ -11,7 +11,7 @@ from gpsg_viz.method.references import GrowingReferences, WindowReferences
 
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("half_window", [1, 2, 4])  # 9 terms: numpy sums them pairwise
-@pytest.mark.parametrize("merge_at", [1, 37, 10_000])  # merged at once, in batches, never
+@pytest.mark.parametrize("merge_at", [1, 37, 10_000, None])  # at once, in batches, never, sized
 @pytest.mark.parametrize("first_chunk", [1, 128])  # a poor guess (a wide band), a good one
 def test_the_same_reference_and_distance_as_the_scan(seed, half_window, merge_at, first_chunk):
     rng = np.random.default_rng(seed)

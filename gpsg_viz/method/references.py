@@ -25,7 +25,11 @@ import numpy as np
 from gpsg_viz.method.predict import nearest_reference
 
 FIRST_CHUNK = 32  # candidates taken on each side of the projection for the first guess
-MERGE_AT = 512  # admitted candidates kept aside (and scanned) until this many
+# admitted candidates kept aside (and scanned by every search) until this many, then
+# inserted into the sorted arrays (which costs their whole length): 1/40 of the
+# candidates, within 512..2048 (a day's 86,000 epochs with GPS: 2048; its 20,000 AD
+# fires: 518); the day's sweep spent 0.45 s admitting and merging at 512
+MERGE_FRACTION, MERGE_MIN, MERGE_MAX = 1 / 40, 512, 2048
 
 
 class GrowingReferences:
@@ -36,7 +40,7 @@ class GrowingReferences:
         accel_counts: np.ndarray,
         candidates: np.ndarray,
         half_window: int,
-        merge_at: int = MERGE_AT,
+        merge_at: int | None = None,
         first_chunk: int = FIRST_CHUNK,
     ):
         self.accel = np.asarray(accel_counts, dtype=np.float64)
@@ -54,9 +58,13 @@ class GrowingReferences:
         # contiguous rows, several times faster than numpy's sum over short rows
         self.columns = np.zeros((2 * self.w + 1, 0))
         self.index = np.zeros(0, dtype=np.int64)
-        self.recent_index = self.index  # admitted, not merged yet (scanned)
-        self.recent_columns = self.columns
-        self.merge_at = merge_at
+        if merge_at is None:
+            merge_at = int(np.clip(index.size * MERGE_FRACTION, MERGE_MIN, MERGE_MAX))
+        self.merge_at = max(1, int(merge_at))
+        # admitted, not merged yet (scanned): the first `recent` slots of a buffer
+        self._buffer_index = np.zeros(self.merge_at, dtype=np.int64)
+        self._buffer_columns = np.zeros((2 * self.w + 1, self.merge_at))
+        self.recent = 0
         self.answers: dict[int, tuple[int, float, int]] = {}  # point -> (bound, best, index)
         self.first_chunk = first_chunk
         # every epoch's window, and whether it is whole and finite (else the scan's rules)
@@ -87,17 +95,27 @@ class GrowingReferences:
         if new.size == 0:
             return
         new = new[self.point_fits[new]]  # a window with a NaN is never nearest
-        self.recent_index = np.concatenate((self.recent_index, new))
-        self.recent_columns = np.concatenate(
-            (self.recent_columns, self.point_windows[new].T), axis=1
-        )
-        if self.recent_index.size >= self.merge_at:
-            self._merge()
+        if self.recent + new.size >= self.merge_at:
+            self._merge(new)
+        elif new.size:
+            end = self.recent + new.size
+            self._buffer_index[self.recent : end] = new
+            self._buffer_columns[:, self.recent : end] = self.point_windows[new].T
+            self.recent = end
 
-    def _merge(self) -> None:
-        new, columns = self.recent_index, self.recent_columns
-        self.recent_index = self.index[:0]
-        self.recent_columns = self.columns[:, :0]
+    @property
+    def recent_index(self) -> np.ndarray:
+        return self._buffer_index[: self.recent]
+
+    @property
+    def recent_columns(self) -> np.ndarray:
+        return self._buffer_columns[:, : self.recent]
+
+    def _merge(self, new: np.ndarray) -> None:
+        """The buffer and `new` into the sorted arrays; the buffer empty again."""
+        columns = np.concatenate((self.recent_columns, self.point_windows[new].T), axis=1)
+        new = np.concatenate((self.recent_index, new))
+        self.recent = 0
         key = self.diagonal @ columns
         order = np.argsort(key, kind="stable")  # equal slots keep this order
         new, columns, key = new[order], columns[:, order], key[order]
