@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-import signal
-import tempfile
-import threading
+import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -23,43 +21,29 @@ def _folder(target: Path) -> Path:
     return folder
 
 
-_HELD = (signal.SIGINT, signal.SIGTERM)
+ATTEMPTS = 100  # names tried before giving up (each a random 48 bits: a clash is rare)
 
 
-@contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
-    """SIGINT and SIGTERM wait while a temporary file is made and its name kept, so Ctrl-C
-    cannot fall between the two and leave the file behind.
+def _temporary(target: Path, folder: Path, made: list[Path]) -> Path:
+    """A new empty file beside `target`, its name put in `made` before the file exists.
 
-    Python runs its signal handlers in the main thread, whichever thread the OS handed
-    the signal to (any that does not block it: a Dask client's threads, in a fleet
-    run), so blocking the signal in this thread is not enough: for the moment the
-    handlers only note a signal, and it is raised again once they are back. Outside the
-    main thread no handler runs, and there is nothing to hold."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous = {number: signal.getsignal(number) for number in _HELD}
-    kept = {number: handler for number, handler in previous.items() if handler is not None}
-    for number in kept:
-        signal.signal(number, lambda number, frame: caught.append(number))
-    try:
-        yield
-    finally:
-        for number, handler in kept.items():
-            signal.signal(number, handler)
-        if caught:
-            signal.raise_signal(caught[0])
-
-
-def _temporary(target: Path, folder: Path) -> Path:
-    try:
-        handle, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
-    except OSError as exc:
-        raise GpsgError(f"cannot write in {str(folder)!r}: {exc.strerror}", target) from None
-    os.close(handle)
-    return Path(name)
+    `tempfile.mkstemp` returns the name only once the file exists, and Ctrl-C may fall
+    between the two: Python raises KeyboardInterrupt in the main thread whichever
+    thread the OS handed the signal to (a Dask client's, in a fleet run), so blocking
+    it in this thread does not hold it. Named first, the caller removes what `made`
+    holds, whenever the interrupt comes."""
+    for _ in range(ATTEMPTS):
+        path = folder / f".{target.name}.{secrets.token_hex(6)}.tmp"
+        made.append(path)
+        try:
+            os.close(os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+            return path
+        except FileExistsError:
+            made.pop()  # another's file: not ours to remove
+        except OSError as exc:
+            made.pop()
+            raise GpsgError(f"cannot write in {str(folder)!r}: {exc.strerror}", target) from None
+    raise GpsgError(f"cannot make a temporary file in {str(folder)!r}", target)
 
 
 def check_output(target: Path | str) -> None:
@@ -70,13 +54,12 @@ def check_output(target: Path | str) -> None:
     """
     target = Path(target)
     folder = _folder(target)
-    temporary = None
+    made: list[Path] = []
     try:
-        with _signals_held():
-            temporary = _temporary(target, folder)
+        _temporary(target, folder, made)
     finally:
-        if temporary is not None:
-            temporary.unlink(missing_ok=True)
+        for path in made:
+            path.unlink(missing_ok=True)
 
 
 @contextlib.contextmanager
@@ -88,14 +71,13 @@ def atomic_output(target: Path | str) -> Iterator[Path]:
     """
     target = Path(target)
     folder = _folder(target)
-    temporary = None
+    made: list[Path] = []
     try:
-        with _signals_held():  # a signal waiting here is raised inside this try
-            temporary = _temporary(target, folder)
+        temporary = _temporary(target, folder, made)
         yield temporary
         os.chmod(temporary, 0o644)
         os.replace(temporary, target)
     except BaseException:
-        if temporary is not None:
-            temporary.unlink(missing_ok=True)
+        for path in made:
+            path.unlink(missing_ok=True)
         raise

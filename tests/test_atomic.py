@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import os
 import signal
-import tempfile
 import threading
 import time
 
@@ -14,22 +14,23 @@ from gpsg_viz.atomic import atomic_output
 
 
 def _ctrl_c_in_another_thread(monkeypatch) -> threading.Event:
-    """Make `mkstemp` create its file, then have SIGINT arrive at another thread of the
-    process (as the OS may pick any thread that does not block it: a Dask client's, in a
-    fleet run) before it returns. Python raises KeyboardInterrupt in the main thread at
-    its next instruction. The event stops the thread."""
+    """Make the temporary file's `os.open` create it, then have SIGINT arrive at another
+    thread of the process (the OS may pick any thread that does not block it: a Dask
+    client's, in a fleet run) before it returns: Python raises KeyboardInterrupt in
+    the main thread at its next instruction. The event stops the thread."""
     stop = threading.Event()
     helper = threading.Thread(target=stop.wait, daemon=True)
     helper.start()
-    made = tempfile.mkstemp
+    opened = os.open
 
-    def mkstemp(*args, **kwargs):
-        handle = made(*args, **kwargs)
-        signal.pthread_kill(helper.ident, signal.SIGINT)
-        time.sleep(0.05)  # the helper's C handler has run; the main thread raises next
+    def open_then_ctrl_c(path, flags, mode=0o777, *args, **kwargs):
+        handle = opened(path, flags, mode, *args, **kwargs)
+        if str(path).endswith(".tmp"):
+            signal.pthread_kill(helper.ident, signal.SIGINT)
+            time.sleep(0.05)  # the helper's C handler has run; the main thread raises next
         return handle
 
-    monkeypatch.setattr(atomic.tempfile, "mkstemp", mkstemp)
+    monkeypatch.setattr(atomic.os, "open", open_then_ctrl_c)
     return stop
 
 
@@ -47,12 +48,15 @@ def test_ctrl_c_reaching_another_thread_while_the_temporary_is_made(tmp_path, mo
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]  # no .tmp left
 
 
-def test_the_signal_handlers_are_given_back(tmp_path):
-    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+def test_a_name_taken_by_another_file_is_not_reused_nor_removed(tmp_path, monkeypatch):
+    names = iter(["aaaaaaaaaaaa", "bbbbbbbbbbbb"])
+    monkeypatch.setattr(atomic.secrets, "token_hex", lambda n: next(names))
+    other = tmp_path / ".out.txt.aaaaaaaaaaaa.tmp"
+    other.write_text("another writer's")
     with atomic_output(tmp_path / "out.txt") as temporary:
+        assert temporary.name == ".out.txt.bbbbbbbbbbbb.tmp"
         temporary.write_text("x")
-    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
-    assert (tmp_path / "out.txt").read_text() == "x"
+    assert other.read_text() == "another writer's" and (tmp_path / "out.txt").read_text() == "x"
 
 
 def test_outside_the_main_thread_the_write_is_atomic_too(tmp_path):
