@@ -88,17 +88,34 @@ def score_records(scores: Sequence[OutageScore]) -> list[dict]:
 
 
 def _numbers(values: np.ndarray) -> list[float | None]:
-    """`_number` of each value of a column."""
-    return [round(v, 4) if math.isfinite(v) else None for v in values.tolist()]
+    """`_number` of each value of an array (flattened): round(v, 4), or None.
+
+    Python's round(v, 4) is the double nearest to v's correctly rounded 4-decimal value,
+    k / 10^4; `rint(v * 10^4) / 10^4` is that same double whenever it finds the same k
+    (a correctly rounded division of two exact doubles), which is certain unless v * 10^4
+    lies within its rounding error of a half. Those few, and the huge, take round itself:
+    the same numbers, at a tenth of round's 240 ns each (a day's sweep writes a million)."""
+    flat = np.asarray(values, dtype=np.float64).ravel()
+    with np.errstate(over="ignore", invalid="ignore"):  # inf and NaN go to round below
+        scaled = flat * 1e4
+        whole = np.rint(scaled)
+        off_half = 0.5 - np.abs(scaled - whole)
+        sure = (off_half > 4.0 * np.spacing(np.abs(scaled))) & (np.abs(scaled) < 2.0**52)
+        out = (whole / 1e4).tolist()
+    for i in np.flatnonzero(~sure).tolist():
+        value = float(flat[i])
+        out[i] = round(value, 4) if math.isfinite(value) else None
+    return out
 
 
 def _mark_rows(marks: tuple[int, ...], values: np.ndarray) -> list[dict[str, float]]:
     """`_marks` of each row of a mark matrix (NaN: no value at that mark)."""
     names = [_mark_name(mark) for mark in marks]
-    return [
-        {name: round(v, 4) for name, v in zip(names, row, strict=True) if math.isfinite(v)}
-        for row in values.tolist()
-    ]
+    if not names:
+        return [{} for _ in range(values.shape[0])]
+    numbers, width = _numbers(values), len(names)
+    rows = (numbers[r : r + width] for r in range(0, len(numbers), width))
+    return [{name: v for name, v in zip(names, row, strict=True) if v is not None} for row in rows]
 
 
 def summary_json(summary: ScoreSummary | None) -> dict | None:

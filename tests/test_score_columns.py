@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from gpsg_viz.method.score_columns import ScoreColumns, summarise
 from gpsg_viz.method.scoring import OutageScore
-from gpsg_viz.report import _marks, _number, score_records
+from gpsg_viz.report import _marks, _number, _numbers, score_records
 
 NAN = math.nan
 values = st.floats(0.0, 1e4, allow_nan=False)
@@ -116,3 +116,22 @@ def test_an_index_past_the_end_and_a_slice():
     assert len(tail) == 1 and _same(tail[0], listed[1])
     with pytest.raises(IndexError):
         columns[2]
+
+
+def _halves(draw_k: int, ulps: int) -> float:
+    """A value ulps steps from the half (k + 0.5) / 10^4: where rounding is delicate."""
+    value = (draw_k + 0.5) / 1e4
+    step = math.inf if ulps > 0 else -math.inf
+    for _ in range(abs(ulps)):
+        value = math.nextafter(value, step)
+    return value
+
+
+delicate = st.builds(_halves, st.integers(-(10**7), 10**7), st.integers(-6, 6))
+any_float = st.floats(allow_nan=True, allow_infinity=True)
+
+
+@given(st.lists(any_float | delicate | values, max_size=40))
+def test_numbers_are_pythons_own_rounding(listed):
+    expected = [repr(round(v, 4)) if math.isfinite(v) else "None" for v in listed]
+    assert [repr(v) for v in _numbers(np.array(listed, dtype=np.float64))] == expected
