@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -161,9 +162,9 @@ def ad_counter(
     return AdCounter(np.array(count, dtype=np.int64), np.array(fires, dtype=bool))
 
 
-@dataclass(frozen=True)
-class Reference:
-    """Why a predicted point p takes its virtual SOG from reference epoch r."""
+class Reference(NamedTuple):
+    """Why a predicted point p takes its virtual SOG from reference epoch r (a tuple, as
+    `Event`: a day's sweep plans 100,000 of them)."""
 
     point: int
     reference: int
