@@ -196,3 +196,18 @@ def test_sweep_refuses_overlapping_or_touching_outages(every_s):
 def test_sweep_refuses_bad_arguments(args, kwargs):
     with pytest.raises(ValueError):
         sweep_outages(*args, **kwargs)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_many_windows_marks_are_each_windows_own(seed):
+    from gpsg_viz.method.scoring import window_marks, windows_marks
+
+    rng = np.random.default_rng(seed)
+    time_s = np.cumsum(rng.choice([0.5, 0.95, 1.0, 1.0, 1.05, 2.0], 400))  # gaps, jitter
+    firsts = rng.integers(0, 300, 40).tolist()
+    lasts = [f + int(rng.integers(0, 90)) for f in firsts]
+    half = 0.5
+    pairs = zip(firsts, lasts, strict=True)
+    expected = [window_marks(time_s[a : b + 1], 0, b - a, half) for a, b in pairs]
+    assert windows_marks(time_s, firsts, lasts, half) == expected
+    assert any(len(m) == 3 for m in expected) and any(len(m) < 3 for m in expected)

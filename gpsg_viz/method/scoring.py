@@ -124,6 +124,34 @@ def window_marks(
     return _mark_epochs(np.asarray(time_s, dtype=float), first, last, marks_s, half_epoch_s)
 
 
+def windows_marks(
+    time_s: np.ndarray,
+    firsts: Sequence[int],
+    lasts: Sequence[int],
+    half_epoch_s: float,
+    marks_s: Sequence[int] = MARKS_S,
+) -> list[dict[int, int]]:
+    """Per window first..last, its marks' offsets in it: `window_marks` of
+    time_s[first:last + 1] for many windows at once (a sweep's), the windows of one
+    length stacked and each row given the same operations."""
+    time = np.asarray(time_s, dtype=float)
+    out: list[dict[int, int]] = [{} for _ in firsts]
+    by_length: dict[int, list[int]] = {}
+    for i, (first, last) in enumerate(zip(firsts, lasts, strict=True)):
+        by_length.setdefault(last - first + 1, []).append(i)
+    for length, rows in by_length.items():
+        window = time[np.array([firsts[i] for i in rows])[:, None] + np.arange(length)]
+        for mark in marks_s:
+            target = window[:, 0] + mark
+            nearest = np.argmin(np.abs(window - target[:, None]), axis=1)
+            near_s = window[np.arange(len(rows)), nearest]
+            within = np.abs(near_s - target) <= half_epoch_s + 1e-9
+            kept = zip(np.flatnonzero(within).tolist(), nearest[within].tolist(), strict=True)
+            for r, offset in kept:
+                out[rows[r]][mark] = offset
+    return out
+
+
 def score_outages(
     time_s: np.ndarray,
     speed_kmh: np.ndarray,

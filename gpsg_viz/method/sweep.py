@@ -38,7 +38,7 @@ from gpsg_viz.method.scoring import (
     ScoreSummary,
     log_half_epoch_s,
     sweep_outages,
-    window_marks,
+    windows_marks,
 )
 from gpsg_viz.method.window_scores import Track as WindowTrack
 from gpsg_viz.method.window_scores import Window, score_windows
@@ -108,6 +108,7 @@ def sweep(
     check_config(log, config)
     passed = LogPass.of(log, config) if passed is None else passed
     base = dataclasses.replace(config, outages=())
+    half_epoch_s = log_half_epoch_s(log.fixes.time_s)
     groups: dict[int, list[tuple[int, int, int]]] = {}  # refit -> (window, first, last epoch)
     for i, first, last in _window_epochs(log.fixes.time_s, windows):
         groups.setdefault(refit_index(passed.refits_s, windows[i][0]), []).append((i, first, last))
@@ -121,8 +122,12 @@ def sweep(
             memo, accel = {}, prepared.inputs.accel_counts
         until = max(last for _, _, last in group) + 1
         branches = Branches(log, config, prepared, reference, until, memo)
-        for i, first, last in sorted(group, key=lambda w: w[1]):
-            alone = branches.window(i, first, last, windows[i], passed)
+        group = sorted(group, key=lambda w: w[1])
+        marks = windows_marks(
+            log.fixes.time_s, [w[1] for w in group], [w[2] for w in group], half_epoch_s
+        )
+        for (i, first, last), at in zip(group, marks, strict=True):
+            alone = branches.window(i, first, last, windows[i], passed, at)
             if alone is not None:
                 found.append(alone)
         found.append(branches.scores())
@@ -193,7 +198,6 @@ class Branches:
         self.inputs = inputs = prepared.inputs
         self.reference = reference
         self.track = FixTrack.shifted(log, prepared.gps_lag_s, until)  # no window reads on
-        self.half_epoch_s = log_half_epoch_s(inputs.time_s)
         self.specs = config.all_methods
         self.methods = [make_method(spec) for spec in self.specs]
         # each method's inputs (the filter has its own axis) up to the last window's end
@@ -230,10 +234,17 @@ class Branches:
         self.last_course = _last_true(np.isfinite(self.track.course_deg))
 
     def window(
-        self, key: int, first: int, last: int, times_s: tuple[float, float], passed: LogPass
+        self,
+        key: int,
+        first: int,
+        last: int,
+        times_s: tuple[float, float],
+        passed: LogPass,
+        marks: dict[int, int],
     ) -> _Scored | None:
         """Every method stepped through the window first..last (epochs) from the pass's
-        state; its scores come with the others' from `scores` (None here).
+        state; its scores come with the others' from `scores` (None here). `marks`: the
+        marks' offsets in the window (`windows_marks`).
 
         Where the grade from GPS altitude changes inside the window, a replay with the
         window as its outage holds it from the window's start (the altitude is withheld
@@ -285,7 +296,6 @@ class Branches:
         finally:
             for view in self.views:
                 view.restore(span)
-        marks = window_marks(self.inputs.time_s[span], 0, last - first, self.half_epoch_s)
         fix = int(self.last_fix[first - 1])
         course = int(self.last_course[first - 1])
         self.pending.append((key, Window(first, last, fix, course, marks), speeds))
