@@ -200,7 +200,7 @@ def test_sweep_refuses_bad_arguments(args, kwargs):
 
 @pytest.mark.parametrize("seed", range(3))
 def test_many_windows_marks_are_each_windows_own(seed):
-    from gpsg_viz.method.scoring import window_marks, windows_marks
+    from gpsg_viz.method.scoring import MARKS_S, _mark_epochs, windows_marks
 
     rng = np.random.default_rng(seed)
     time_s = np.cumsum(rng.choice([0.5, 0.95, 1.0, 1.0, 1.05, 2.0], 400))  # gaps, jitter
@@ -208,6 +208,9 @@ def test_many_windows_marks_are_each_windows_own(seed):
     lasts = [f + int(rng.integers(0, 90)) for f in firsts]
     half = 0.5
     pairs = zip(firsts, lasts, strict=True)
-    expected = [window_marks(time_s[a : b + 1], 0, b - a, half) for a, b in pairs]
+    # as the single outage's scoring finds them in the whole log, less the window's start
+    expected = [
+        {t: k - a for t, k in _mark_epochs(time_s, a, b, MARKS_S, half).items()} for a, b in pairs
+    ]
     assert windows_marks(time_s, firsts, lasts, half) == expected
     assert any(len(m) == 3 for m in expected) and any(len(m) < 3 for m in expected)

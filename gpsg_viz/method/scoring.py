@@ -71,7 +71,7 @@ def score_single_outage(
 ) -> OutageScore:
     """Score the outage over epochs start_epoch..end_epoch (inclusive).
 
-    `mark_epochs`, the marks' epochs as `window_marks` gives them (from the whole
+    `mark_epochs`, the marks' epochs as `windows_marks` gives them (from the whole
     log's epoch interval), scores a slice of the log (a sweep's window) exactly as the
     whole log would be.
 
@@ -117,13 +117,6 @@ def score_single_outage(
     )
 
 
-def window_marks(
-    time_s: np.ndarray, first: int, last: int, half_epoch_s: float, marks_s: Sequence[int] = MARKS_S
-) -> dict[int, int]:
-    """The epoch of each mark in the outage first..last (`score_single_outage`'s)."""
-    return _mark_epochs(np.asarray(time_s, dtype=float), first, last, marks_s, half_epoch_s)
-
-
 def windows_marks(
     time_s: np.ndarray,
     firsts: Sequence[int],
@@ -131,9 +124,9 @@ def windows_marks(
     half_epoch_s: float,
     marks_s: Sequence[int] = MARKS_S,
 ) -> list[dict[int, int]]:
-    """Per window first..last, its marks' offsets in it: `window_marks` of
-    time_s[first:last + 1] for many windows at once (a sweep's), the windows of one
-    length stacked and each row given the same operations."""
+    """Per window first..last, its marks' offsets in it: `_mark_epochs`' for many windows
+    at once (a sweep's), the windows of one length stacked and each row given the same
+    operations."""
     time = np.asarray(time_s, dtype=float)
     out: list[dict[int, int]] = [{} for _ in firsts]
     by_length: dict[int, list[int]] = {}
