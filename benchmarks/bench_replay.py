@@ -105,7 +105,7 @@ def timed(owner, name, stage, any_thread=False):
 t_start = time.perf_counter()
 import gpsg_viz.cli as cli
 import gpsg_viz.cli.inputs as inputs
-import gpsg_viz.method.replay as method_replay
+import gpsg_viz.pipeline.replay as method_replay
 import gpsg_viz.record.recording as recording
 import rerun as rr
 timed(inputs, "read_log", "read")

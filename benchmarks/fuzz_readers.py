@@ -244,7 +244,7 @@ class Soak:
             if bug is not None:
                 bug = f"invariant: {bug}"
             elif self.config is not None:
-                from gpsg_viz.method.replay import replay
+                from gpsg_viz.pipeline.replay import replay
 
                 try:
                     replay(log, self.config)

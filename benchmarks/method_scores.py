@@ -19,9 +19,9 @@ import numpy as np
 
 from gpsg_viz.config import ALL_METHODS, ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
-from gpsg_viz.method.replay import replay
-from gpsg_viz.method.sweep import sweep, sweep_windows
-from gpsg_viz.report import ranking, text_table
+from gpsg_viz.pipeline.replay import replay
+from gpsg_viz.pipeline.sweep import sweep, sweep_windows
+from gpsg_viz.replay_report import ranking, text_table
 from gpsg_viz.simulate import DriveParams, simulate_drive
 from gpsg_viz.simulate.native_writer import write_native_log
 

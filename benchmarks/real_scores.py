@@ -30,8 +30,8 @@ sys.path.insert(0, str(ROOT))
 
 from gpsg_viz.config import ALL_METHODS, ReplayConfig, parse_method  # noqa: E402
 from gpsg_viz.logs import read_log  # noqa: E402
-from gpsg_viz.method.replay import replay  # noqa: E402
-from gpsg_viz.method.sweep import sweep, sweep_windows  # noqa: E402
+from gpsg_viz.pipeline.replay import replay  # noqa: E402
+from gpsg_viz.pipeline.sweep import sweep, sweep_windows  # noqa: E402
 from gpsg_viz.simulate import DriveParams, simulate_drive  # noqa: E402
 from gpsg_viz.simulate.native_writer import write_native_log  # noqa: E402
 

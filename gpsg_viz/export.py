@@ -24,7 +24,7 @@ if TYPE_CHECKING:  # the CLI checks --export's name before pyarrow or the method
     import pyarrow as pa
 
     from gpsg_viz.logs.model import Log
-    from gpsg_viz.method.replay import Replay
+    from gpsg_viz.pipeline.replay import Replay
 
 FORMATS = {".csv": "csv", ".parquet": "parquet"}
 MARKED_KINDS = ("correction", "prediction")  # a column for each method, even with none fired
@@ -59,7 +59,7 @@ def _flags(n: int, epochs: list[int]) -> pa.Array:
 
 def calibration_metadata(replay: Replay) -> dict:
     """The calibrations as used, beside the configuration asked for."""
-    from gpsg_viz.report import bias_json, forward_json, lag_json
+    from gpsg_viz.replay_report import bias_json, forward_json, lag_json
 
     return {
         "tool": {"name": "gpsg-viz", "version": __version__},

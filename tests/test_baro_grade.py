@@ -1,4 +1,4 @@
-"""The barometer's grade (gpsg_viz.method.baro_grade) and how the filter takes it: the
+"""The barometer's grade (gpsg_viz.calibration.baro_grade) and how the filter takes it: the
 window from the height's noise, the delay and the cabin's pressure found on a drive with
 GPS, and the filter settled behind by that delay."""
 
@@ -9,14 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from gpsg_viz.method.baro_grade import (
+from gpsg_viz.calibration.baro_grade import (
     BaroGrade,
     BaroGradeParams,
     estimate_baro_delay,
     height_noise_m,
     window_for_noise,
 )
-from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.kalman import KalmanParams, KalmanSpeed
 
 G = 9.81

@@ -11,7 +11,7 @@ from conftest import SAMPLE, SHARED, run_cli
 
 from gpsg_viz.logs import ReaderOptions, read_log
 from gpsg_viz.logs.barometer import BaroReadings, place_barometer, pressure_height_m
-from gpsg_viz.logs.csv_export import read_csv
+from gpsg_viz.logs.csv.reader import read_csv
 
 DATA = Path(__file__).resolve().parent / "data"
 EXCERPT = DATA / "iphone_trip2_excerpt.csv"

@@ -14,14 +14,15 @@ import numpy as np
 import pytest
 from conftest import SAMPLE, SHARED
 
+from gpsg_viz.calibration.bias import least_squares_bias, stationary_bias
+from gpsg_viz.calibration.calibrate import lag_search_s
+from gpsg_viz.calibration.samples import SpreadSums
+from gpsg_viz.calibration.standstill import StandstillDetector
 from gpsg_viz.config import Outage, ReplayConfig, parse_method
 from gpsg_viz.logs import AccelSamples, read_log
-from gpsg_viz.method.bias import least_squares_bias, stationary_bias
-from gpsg_viz.method.calibrate import lag_search_s
-from gpsg_viz.method.epochs import EpochInputs, SpreadSums
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.kalman import KalmanSpeed
-from gpsg_viz.method.replay import replay
-from gpsg_viz.method.standstill import StandstillDetector
+from gpsg_viz.pipeline.replay import replay
 
 IPHONE = SHARED / "data" / "ikhyd_iphone_car" / "trip2_with_obd.csv"
 

@@ -13,7 +13,7 @@ import pytest
 import typer
 from conftest import SAMPLE, run_cli
 
-from gpsg_viz.logs.sentences import gacc_sentence
+from gpsg_viz.logs.native.sentences import gacc_sentence
 
 DATA = Path(__file__).parent / "data"
 RMC = "$GPRMC,080000.00,A,2447.0000,N,12100.0000,E,0.00,90.0,010309,,,A*53"

@@ -12,9 +12,10 @@ import pytest
 from faults import damage
 
 from gpsg_viz.errors import ConfigError, LogFormatError
-from gpsg_viz.logs import csv_export, gnsslogger
+from gpsg_viz.logs import gnsslogger
 from gpsg_viz.logs.assemble import assign_epochs
-from gpsg_viz.logs.csv_export import read_csv
+from gpsg_viz.logs.csv import reader as csv_export
+from gpsg_viz.logs.csv.reader import read_csv
 from gpsg_viz.logs.gaps import fill_gaps
 from gpsg_viz.logs.model import Fixes
 

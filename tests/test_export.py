@@ -15,7 +15,7 @@ from gpsg_viz.config import ReplayConfig, parse_method, parse_outage
 from gpsg_viz.errors import UsageError
 from gpsg_viz.export import epoch_table, export_format
 from gpsg_viz.logs import read_log
-from gpsg_viz.method.replay import replay
+from gpsg_viz.pipeline.replay import replay
 
 ARGS = ("--outage", "74", "--method", "kf", "--method", "vd:9", "--gps-lag", "auto")
 

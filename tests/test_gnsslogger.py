@@ -11,7 +11,8 @@ import pytest
 from faults import damage
 
 from gpsg_viz.errors import ConfigError, LogFormatError
-from gpsg_viz.logs import csv_export, gnsslogger
+from gpsg_viz.logs import gnsslogger
+from gpsg_viz.logs.csv import reader as csv_export
 from gpsg_viz.logs.gnsslogger import read_gnsslogger
 
 DATA = Path(__file__).resolve().parent / "data"

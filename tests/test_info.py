@@ -9,7 +9,7 @@ import pynmea2
 import pytest
 from conftest import SAMPLE, SHARED, run_cli
 
-from gpsg_viz.logs.sentences import gacc_sentence
+from gpsg_viz.logs.native.sentences import gacc_sentence
 from gpsg_viz.logs.summary import log_summary
 
 TRIP2 = SHARED / "data" / "ikhyd_iphone_car" / "trip2_with_obd.csv"
@@ -63,7 +63,7 @@ def test_the_readers_import_nothing_of_the_later_stages():
         "import sys, pkgutil, importlib, gpsg_viz.logs\n"
         "for m in pkgutil.walk_packages(gpsg_viz.logs.__path__, 'gpsg_viz.logs.'):\n"
         "    importlib.import_module(m.name)\n"
-        "later = ('gpsg_viz.method', 'gpsg_viz.record', 'gpsg_viz.report', 'gpsg_viz.cli',\n"
+        "later = ('gpsg_viz.method', 'gpsg_viz.record', 'gpsg_viz.replay_report', 'gpsg_viz.cli',\n"
         "         'gpsg_viz.handover', 'gpsg_viz.config', 'gpsg_viz.simulate')\n"
         "print(sorted(n for n in sys.modules if n.startswith(later)))\n"
     )
@@ -84,7 +84,7 @@ def test_info_tells_what_auto_will_do_on_the_sample():
 def test_info_agrees_with_the_replay_on_the_bias_it_suggests():
     from gpsg_viz.config import ReplayConfig
     from gpsg_viz.logs import read_log
-    from gpsg_viz.method.replay import replay
+    from gpsg_viz.pipeline.replay import replay
 
     for standing in (True, False):
         log = read_log(SAMPLE)

@@ -8,12 +8,13 @@ import math
 import numpy as np
 import pytest
 
+from gpsg_viz.calibration.bias import stationary_bias
+from gpsg_viz.calibration.samples import outage_mask, shift_gps
 from gpsg_viz.config import SENSOR, Outage, parse_method
-from gpsg_viz.method.bias import stationary_bias
-from gpsg_viz.method.epochs import EpochInputs, outage_mask, shift_gps
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.kalman import KalmanParams, KalmanSpeed
-from gpsg_viz.method.metrics import outage_error
 from gpsg_viz.method.registry import make_method
+from gpsg_viz.scoring.metrics import outage_error
 from gpsg_viz.simulate import DriveParams, simulate_drive
 
 NAN = math.nan

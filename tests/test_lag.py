@@ -1,4 +1,4 @@
-"""GPS lag estimator (gpsg_viz.method.lag) against the simulator's known lag."""
+"""GPS lag estimator (gpsg_viz.calibration.lag) against the simulator's known lag."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gpsg_viz.calibration import lag as lag_module
+from gpsg_viz.calibration.lag import LagEstimate, estimate_gps_lag
 from gpsg_viz.logs import read_log
-from gpsg_viz.method import lag as lag_module
-from gpsg_viz.method.lag import LagEstimate, estimate_gps_lag
 from gpsg_viz.simulate import DriveParams, SimulatedDrive, simulate_drive
 
 G = 9.81

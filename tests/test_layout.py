@@ -59,16 +59,19 @@ LAYERS = {  # a module may import from its own layer and those below it
     "sinks": 0,
     "json_text": 0,
     "logs": 1,
-    "method": 2,
-    "config": 2,
-    "simulate": 2,
-    "report": 3,
-    "export": 3,
-    "record": 3,
-    "fleet": 4,
-    "cli": 5,
-    "runtime": 5,
-    "__main__": 6,
+    "scoring": 2,
+    "calibration": 3,
+    "method": 4,
+    "config": 5,
+    "simulate": 5,
+    "pipeline": 6,
+    "replay_report": 7,
+    "export": 7,
+    "record": 7,
+    "fleet": 8,
+    "cli": 9,
+    "runtime": 9,
+    "__main__": 10,
 }
 
 
@@ -94,7 +97,7 @@ def module_name(file: Path) -> str:
 def test_imports_run_one_way():
     for file in PACKAGE.rglob("*.py"):
         own = module_name(file).split(".")
-        layer = LAYERS[own[1]] if len(own) > 1 else 6
+        layer = LAYERS[own[1]] if len(own) > 1 else 10
         for target in imports_of(file):
             parts = target.split(".")
             if len(parts) < 2 or parts[1] not in LAYERS:

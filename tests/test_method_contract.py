@@ -19,7 +19,7 @@ import pytest
 
 from gpsg_viz.config import PredictorParams
 from gpsg_viz.method.base import EVENT_KINDS, PlanContext, SpeedMethod, Trace
-from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import ls_turns
 from gpsg_viz.method.registry import METHODS, SENSOR, make_method, parse_method
 

@@ -7,13 +7,14 @@ import math
 import numpy as np
 import pytest
 
+from gpsg_viz.calibration.bias import stationary_bias
+from gpsg_viz.calibration.samples import outage_mask, shift_gps
 from gpsg_viz.config import SENSOR, Outage, parse_method, parse_outage
 from gpsg_viz.method.base import Event, SpeedMethod
-from gpsg_viz.method.bias import stationary_bias
-from gpsg_viz.method.epochs import EpochInputs, outage_mask, shift_gps
-from gpsg_viz.method.metrics import outage_error, outage_intervals
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import ad_counter
 from gpsg_viz.method.registry import make_method
+from gpsg_viz.scoring.metrics import outage_error, outage_intervals
 
 NAN = math.nan
 # km/h gained per count per second at 1 g = 64 counts: 9.81 / 64 * 3.6 = 0.5518125

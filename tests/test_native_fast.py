@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from gpsg_viz.errors import LogFormatError
 from gpsg_viz.logs import native, read_log
 from gpsg_viz.logs.native import fast, fixes, pipeline
-from gpsg_viz.logs.sentences import gacc_sentence
+from gpsg_viz.logs.native.sentences import gacc_sentence
 from gpsg_viz.simulate import DriveParams, simulate_drive
 from gpsg_viz.simulate.native_writer import nmea_checksum, write_native_log
 

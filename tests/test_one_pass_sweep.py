@@ -16,10 +16,10 @@ from conftest import SAMPLE, SHARED
 
 from gpsg_viz.config import ALL_METHODS, Outage, ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
-from gpsg_viz.logs.reference import read_reference
-from gpsg_viz.method.reference import align_reference
-from gpsg_viz.method.replay import replay
-from gpsg_viz.method.sweep import sweep, sweep_windows
+from gpsg_viz.logs.reference_file import read_reference
+from gpsg_viz.pipeline.replay import replay
+from gpsg_viz.pipeline.sweep import sweep, sweep_windows
+from gpsg_viz.scoring.against_reference import align_reference
 from gpsg_viz.simulate import DriveParams, simulate_drive
 from gpsg_viz.simulate.native_writer import write_native_log
 

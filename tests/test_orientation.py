@@ -1,4 +1,4 @@
-"""Forward-axis estimator (gpsg_viz.method.orientation): rotated synthetic drives, real logs."""
+"""Forward-axis estimator (gpsg_viz.calibration.orientation): rotated drives, real logs."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gpsg_viz.method.orientation import (
+from gpsg_viz.calibration.orientation import (
     ForwardAxis,
     axis_label,
     estimate_forward_and_lag,

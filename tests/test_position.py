@@ -7,12 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gpsg_viz.method.position import (
-    EARTH_RADIUS_M,
-    dead_reckon,
-    local_east_north_m,
-    to_lat_lon,
-)
+from gpsg_viz.scoring.position import EARTH_RADIUS_M, dead_reckon, local_east_north_m, to_lat_lon
 
 NAN = math.nan
 LAT0, LON0 = 52.5, 13.4
@@ -179,7 +174,7 @@ def test_no_fix_at_all_and_bad_shapes():
 
 
 def test_course_from_the_track_when_the_log_has_none():
-    from gpsg_viz.method.position import to_lat_lon, track_course_deg
+    from gpsg_viz.scoring.position import to_lat_lon, track_course_deg
 
     # north 10 m, then east 10 m, then a 1 m jitter (ignored), then south-west
     east = np.array([0.0, 0.0, 10.0, 10.5, 0.5])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gpsg_viz.config import PredictorParams, parse_method
-from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import (
     Reference,
     ls_turn_epochs,

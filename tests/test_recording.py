@@ -13,7 +13,7 @@ from conftest import SAMPLE, rerun_cli, run_cli
 
 from gpsg_viz.config import ReplayConfig, parse_method, parse_outage
 from gpsg_viz.logs import read_log
-from gpsg_viz.method.replay import replay
+from gpsg_viz.pipeline.replay import replay
 from gpsg_viz.record import save_recording
 
 REQUIRED = {

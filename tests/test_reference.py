@@ -9,8 +9,8 @@ import pytest
 from conftest import ROOT, SHARED
 
 from gpsg_viz.errors import LogFormatError
-from gpsg_viz.logs.reference import read_reference
-from gpsg_viz.method.reference import (
+from gpsg_viz.logs.reference_file import read_reference
+from gpsg_viz.scoring.against_reference import (
     align_reference,
     resample,
     score_against_reference,
@@ -192,7 +192,7 @@ def _profile_kmh(t: np.ndarray) -> np.ndarray:
 
 def _synthetic(offset_s: float, clock: str):
     """A 10 Hz reference on its own clock and the log's 1 Hz GPS of the same drive."""
-    from gpsg_viz.logs.reference import ReferenceSpeed
+    from gpsg_viz.logs.reference_file import ReferenceSpeed
 
     ref_time = offset_s - 40.0 + np.arange(0, 280.0, 0.1)  # starts 40 s before the log
     reference = ReferenceSpeed("ref", "plain", ref_time, _profile_kmh(ref_time - offset_s), clock)
@@ -223,7 +223,7 @@ def test_a_shifted_profile_recovers_its_offset(clock, guess_error_s, how):
 
 
 def test_log_clock_is_given_and_resampled_on_the_epochs():
-    from gpsg_viz.logs.reference import ReferenceSpeed
+    from gpsg_viz.logs.reference_file import ReferenceSpeed
 
     reference = ReferenceSpeed(
         "t", "truth", np.array([0.0, 1, 2, 3]), np.array([0.0, 2, 4, 6]), "log"

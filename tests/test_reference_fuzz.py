@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 from test_contract_fuzz import mutated
 
 from gpsg_viz.errors import GpsgError, LogFormatError
-from gpsg_viz.logs.reference import MAX_SPEED_KMH, ReferenceSpeed, read_reference
+from gpsg_viz.logs.reference_file import MAX_SPEED_KMH, ReferenceSpeed, read_reference
 
 FUZZ_EXAMPLES = int(os.environ.get("GPSG_FUZZ_EXAMPLES") or 150)
 SOURCES = ("truth", "obd", "plain")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gpsg_viz.method.predict import nearest_reference
-from gpsg_viz.method.references import GrowingReferences, WindowReferences
+from gpsg_viz.method.reference_epochs import GrowingReferences, WindowReferences
 
 
 @pytest.mark.parametrize("seed", range(6))

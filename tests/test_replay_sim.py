@@ -11,7 +11,7 @@ import pytest
 
 from gpsg_viz.config import ReplayConfig, parse_outage
 from gpsg_viz.logs import read_log
-from gpsg_viz.method.replay import replay
+from gpsg_viz.pipeline.replay import replay
 from gpsg_viz.simulate import DriveParams, simulate_drive
 from gpsg_viz.simulate.native_writer import write_native_log
 

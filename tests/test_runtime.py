@@ -44,7 +44,7 @@ def test_the_command_runs_with_the_short_switch_interval():
 
 def test_a_library_replay_and_recording_change_nothing_process_wide(tmp_path):
     from gpsg_viz.logs import read_log
-    from gpsg_viz.method.replay import replay
+    from gpsg_viz.pipeline.replay import replay
     from gpsg_viz.record import open_recording
 
     def process_wide() -> tuple:

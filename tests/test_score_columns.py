@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gpsg_viz.method.score_columns import ScoreColumns, summarise
-from gpsg_viz.method.scoring import OutageScore
-from gpsg_viz.report import _marks, _number, _numbers, score_records
+from gpsg_viz.replay_report import _marks, _number, _numbers, score_records
+from gpsg_viz.scoring.columns import ScoreColumns, summarise
+from gpsg_viz.scoring.outages import OutageScore
 
 NAN = math.nan
 values = st.floats(0.0, 1e4, allow_nan=False)

@@ -7,15 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from gpsg_viz.calibration.samples import outage_mask
 from gpsg_viz.config import Outage
-from gpsg_viz.method.epochs import outage_mask
-from gpsg_viz.method.score_columns import summarise
-from gpsg_viz.method.scoring import (
-    OutageScore,
-    score_outages,
-    score_single_outage,
-    sweep_outages,
-)
+from gpsg_viz.scoring.columns import summarise
+from gpsg_viz.scoring.outages import OutageScore, score_outages, score_single_outage, sweep_outages
 
 NAN = math.nan
 
@@ -200,7 +195,7 @@ def test_sweep_refuses_bad_arguments(args, kwargs):
 
 @pytest.mark.parametrize("seed", range(3))
 def test_many_windows_marks_are_each_windows_own(seed):
-    from gpsg_viz.method.scoring import MARKS_S, _mark_epochs, windows_marks
+    from gpsg_viz.scoring.outages import MARKS_S, _mark_epochs, windows_marks
 
     rng = np.random.default_rng(seed)
     time_s = np.cumsum(rng.choice([0.5, 0.95, 1.0, 1.0, 1.05, 2.0], 400))  # gaps, jitter

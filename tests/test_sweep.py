@@ -10,11 +10,11 @@ from conftest import SAMPLE, run_cli
 from hypothesis import given
 from hypothesis import strategies as st
 
+from gpsg_viz.calibration.samples import outage_mask
 from gpsg_viz.config import Outage, ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
-from gpsg_viz.method.epochs import outage_mask
-from gpsg_viz.method.replay import replay
-from gpsg_viz.method.sweep import _window_epochs, sweep, sweep_windows
+from gpsg_viz.pipeline.replay import replay
+from gpsg_viz.pipeline.sweep import _window_epochs, sweep, sweep_windows
 
 
 @pytest.fixture(scope="module")

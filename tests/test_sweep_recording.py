@@ -14,7 +14,7 @@ from conftest import SAMPLE, SWEEP, run_cli
 
 from gpsg_viz.config import ReplayConfig
 from gpsg_viz.logs import read_log
-from gpsg_viz.method.sweep import sweep_windows
+from gpsg_viz.pipeline.sweep import sweep_windows
 
 
 @pytest.fixture(scope="module")
@@ -57,8 +57,8 @@ def test_every_window_is_on_the_outage_plot_at_its_times(sweep_replay, log, wind
 
 
 def test_the_outage_plot_makes_room_for_the_windows(sweep_replay, log):
-    from gpsg_viz.method.replay import replay
-    from gpsg_viz.method.sweep import SweepResult
+    from gpsg_viz.pipeline.replay import replay
+    from gpsg_viz.pipeline.sweep import SweepResult
     from gpsg_viz.record.blueprint import OUTAGE_SHARE, outage_axis, outage_share, outage_title
     from gpsg_viz.record.recording import view_plan
 
@@ -143,8 +143,8 @@ def test_the_recorded_window_is_in_the_header_properties_and_layout(window_2, lo
 
 
 def test_the_outage_plot_names_the_recorded_window(log):
-    from gpsg_viz.method.replay import replay
-    from gpsg_viz.method.sweep import SweepResult
+    from gpsg_viz.pipeline.replay import replay
+    from gpsg_viz.pipeline.sweep import SweepResult
     from gpsg_viz.record.blueprint import outage_title
     from gpsg_viz.record.recording import view_plan
 

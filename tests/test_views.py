@@ -15,7 +15,7 @@ from conftest import SAMPLE
 from gpsg_viz import __version__
 from gpsg_viz.config import ReplayConfig, parse_method, parse_outage
 from gpsg_viz.logs import read_log
-from gpsg_viz.method.replay import replay
+from gpsg_viz.pipeline.replay import replay
 from gpsg_viz.record.blueprint import replay_blueprint
 from gpsg_viz.record.layout import legend_share, map_zoom, speed_range, time_end
 from gpsg_viz.record.recording import view_plan

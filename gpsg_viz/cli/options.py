@@ -20,6 +20,7 @@ from typing import Annotated, Any
 
 import typer
 
+from gpsg_viz.calibration.orientation import parse_forward
 from gpsg_viz.config import (
     GRADE_MODES,
     PredictorParams,
@@ -30,7 +31,6 @@ from gpsg_viz.config import (
 from gpsg_viz.errors import UsageError
 from gpsg_viz.logs import FORMATS
 from gpsg_viz.logs.options import ReaderOptions
-from gpsg_viz.method.orientation import parse_forward
 
 from .output import bad_parameter
 

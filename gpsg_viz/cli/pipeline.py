@@ -15,8 +15,8 @@ from .output import Session
 
 def windows(log: Log, config: ReplayConfig, swept: tuple[float, float] | None) -> list | None:
     """Check the configuration against the log before any work; the sweep's outage windows."""
-    from gpsg_viz.method.prepare import check_config
-    from gpsg_viz.method.sweep import sweep_windows
+    from gpsg_viz.pipeline.prepare import check_config
+    from gpsg_viz.pipeline.sweep import sweep_windows
 
     check_config(log, config)
     if swept is None:
@@ -36,8 +36,8 @@ def aligned_reference(session: Session, log: Log, path: Path | None):
     Aligned once per log: a sweep replays the log once per window."""
     if path is None:
         return None
-    from gpsg_viz.logs.reference import read_reference
-    from gpsg_viz.method.reference import align_reference, start_epoch_s
+    from gpsg_viz.logs.reference_file import read_reference
+    from gpsg_viz.scoring.against_reference import align_reference, start_epoch_s
 
     reference = read_reference(path)
     if reference.diagnostics:
@@ -60,9 +60,9 @@ def replay_and_sweep(
 ):
     """The replay (its warnings noted) and, with windows, the sweep over them; both
     scored against the `--reference` speed too where one is given."""
-    from gpsg_viz.method.prepare import LogPass
-    from gpsg_viz.method.replay import replay
-    from gpsg_viz.method.sweep import sweep
+    from gpsg_viz.pipeline.prepare import LogPass
+    from gpsg_viz.pipeline.replay import replay
+    from gpsg_viz.pipeline.sweep import sweep
 
     reference = aligned_reference(session, log, reference_path)
     passed = LogPass.of(log, config)  # the samples read once for both

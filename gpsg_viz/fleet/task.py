@@ -21,7 +21,7 @@ from .plan import Configuration, Task
 from .results import ERROR, TaskResult
 
 if TYPE_CHECKING:  # the method layer loads in the task, not when the fleet imports
-    from gpsg_viz.method.prepare import LogPass
+    from gpsg_viz.pipeline.prepare import LogPass
 from .sources import file_sha256, local_file
 
 
@@ -54,9 +54,9 @@ def _read(path, configuration: Configuration) -> Log:
 
 def score_log(log: Log, source: str, sha256: str, configuration: Configuration) -> tuple[dict, int]:
     """The `compare --json` document of the log under the configuration, and its windows."""
-    from gpsg_viz.method.prepare import LogPass
-    from gpsg_viz.method.replay import replay
-    from gpsg_viz.report import metrics_document, ranking
+    from gpsg_viz.pipeline.prepare import LogPass
+    from gpsg_viz.pipeline.replay import replay
+    from gpsg_viz.replay_report import metrics_document, ranking
 
     windows = outage_windows(log, configuration)
     passed = LogPass.of(log, configuration.config)  # the samples read once for both
@@ -72,8 +72,8 @@ def score_log(log: Log, source: str, sha256: str, configuration: Configuration) 
 
 def outage_windows(log: Log, configuration: Configuration) -> list | None:
     """The sweep's windows on this log (None without a sweep), checked as `compare` does."""
-    from gpsg_viz.method.prepare import check_config
-    from gpsg_viz.method.sweep import sweep_windows
+    from gpsg_viz.pipeline.prepare import check_config
+    from gpsg_viz.pipeline.sweep import sweep_windows
 
     check_config(log, configuration.config)
     if configuration.sweep is None:
@@ -90,7 +90,7 @@ def outage_windows(log: Log, configuration: Configuration) -> list | None:
 
 def score_windows(log: Log, config: ReplayConfig, windows: list, passed: LogPass | None = None):
     """Every method scored in every window, in one pass per refit (method.sweep)."""
-    from gpsg_viz.method.sweep import sweep
+    from gpsg_viz.pipeline.sweep import sweep
 
     return sweep(log, config, windows, passed=passed)
 

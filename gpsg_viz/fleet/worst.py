@@ -149,7 +149,7 @@ def record_outage(worst: WorstOutage) -> Recorded:
     """The .rrd bytes of the log replayed with GPS withheld in that one window (on a worker;
     the client writes them, so the output folder need not be shared)."""
     from gpsg_viz.logs import read_log
-    from gpsg_viz.method.replay import replay
+    from gpsg_viz.pipeline.replay import replay
     from gpsg_viz.record import save_recording
 
     from .task import outage_windows

@@ -7,7 +7,8 @@ from pathlib import Path
 from typing import NamedTuple
 
 from gpsg_viz.errors import LogFormatError
-from gpsg_viz.logs import csv_export, gnsslogger, native
+from gpsg_viz.logs import gnsslogger, native
+from gpsg_viz.logs.csv import reader as csv_export
 from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log, parse_axis
 from gpsg_viz.logs.options import ReaderOptions, reader_keywords
 

@@ -2,7 +2,7 @@
 
 Read from the log alone (the readers import nothing of the method), so the
 method's defaults that decide are restated here: `--start` 7 s, and the
-stationary bias window of method/bias.py (GPS at most 0.5 km/h for 3 epochs).
+stationary bias window of calibration/bias.py (GPS at most 0.5 km/h for 3 epochs).
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from gpsg_viz.errors import ConfigError, UsageError
-from gpsg_viz.logs.unit_names import ACCEL_UNITS, SPEED_UNITS, accel_unit_name, speed_unit_name
+from gpsg_viz.logs.csv.unit_names import ACCEL_UNITS, SPEED_UNITS, accel_unit_name, speed_unit_name
 
 # what each column of a CSV export may hold (`--columns ROLE=HEADER`)
 ROLES = ("time", "ax", "ay", "az", "speed", "course", "lat", "lon", "alt", "rel_alt", "pressure")

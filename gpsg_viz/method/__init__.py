@@ -1,1 +1,1 @@
-"""The thesis method and our additions, as pure functions over numpy arrays (no viewer here)."""
+"""The speed methods and their one interface, as pure estimators over per-epoch inputs."""

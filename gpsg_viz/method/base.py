@@ -23,7 +23,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import Reference
 
 

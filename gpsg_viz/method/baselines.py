@@ -8,7 +8,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from gpsg_viz.method.base import Run, SpeedMethod
-from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import Reference
 
 

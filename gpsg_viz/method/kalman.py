@@ -52,7 +52,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
-from gpsg_viz.method.baro_grade import BaroGrade, BaroGradeParams, window_for_noise
+from gpsg_viz.calibration.baro_grade import BaroGrade, BaroGradeParams, window_for_noise
 from gpsg_viz.method.base import (
     RESET_MARKER,
     Event,
@@ -66,7 +66,7 @@ from gpsg_viz.method.base import (
     number_name,
     parse_params,
 )
-from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 

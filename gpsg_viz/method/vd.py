@@ -26,7 +26,7 @@ from gpsg_viz.method.base import (
     declare_kinds,
     number_name,
 )
-from gpsg_viz.method.epochs import EpochInputs
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import Reference, ad_counter, plan_predictions, virtual_sog
 
 # the numbers that decided first, then the rule, then where (the log has an epoch column)

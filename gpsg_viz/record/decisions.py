@@ -5,7 +5,7 @@ in it, instead of once per method."""
 from __future__ import annotations
 
 from gpsg_viz.method.base import Event
-from gpsg_viz.method.replay import Replay
+from gpsg_viz.pipeline.replay import Replay
 from gpsg_viz.record import paths
 from gpsg_viz.record.writer import Writer
 

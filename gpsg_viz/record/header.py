@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 from gpsg_viz import __version__
 from gpsg_viz.config import format_outage
 from gpsg_viz.logs.model import Log
-from gpsg_viz.method.replay import Replay
-from gpsg_viz.method.sweep import SweepResult
-from gpsg_viz.report import bias_json, forward_json, grade_json, lag_json
+from gpsg_viz.pipeline.replay import Replay
+from gpsg_viz.pipeline.sweep import SweepResult
+from gpsg_viz.replay_report import bias_json, forward_json, grade_json, lag_json
 
 # what the rows of the metrics table mean, in the order the table has them
 METRIC_NOTES = (
@@ -51,7 +51,7 @@ def _requested(value: object) -> str:
 
 
 def _calibrated(replay: Replay) -> str:
-    """When the calibration used was refitted (method/online.py), in words."""
+    """When the calibration used was refitted (calibration/online.py), in words."""
     at = replay.calibrated_at_s
     if at is None:
         return "the prior: given values, else the log's axis, lag 0, bias 0 (no data yet)"

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.method.position import local_east_north_m
-from gpsg_viz.method.replay import Replay
+from gpsg_viz.pipeline.replay import Replay
+from gpsg_viz.scoring.position import local_east_north_m
 
 # the default window's time-series plots, in logical pixels (measured on screenshots):
 # the left column's, and the right column's tabs

@@ -19,9 +19,9 @@ from gpsg_viz.errors import GpsgError
 from gpsg_viz.logs.model import AXES, AccelSamples, Log
 from gpsg_viz.method.base import SpeedMethod
 from gpsg_viz.method.registry import make_method
-from gpsg_viz.method.replay import Replay
-from gpsg_viz.method.sweep import SweepResult
 from gpsg_viz.method.vd import vd_margin_kmh
+from gpsg_viz.pipeline.replay import Replay
+from gpsg_viz.pipeline.sweep import SweepResult
 from gpsg_viz.record import paths, styles
 from gpsg_viz.record.blueprint import replay_blueprint
 from gpsg_viz.record.decisions import record_ls_turns
@@ -31,7 +31,7 @@ from gpsg_viz.record.sweep import record_sweep
 from gpsg_viz.record.track import outage_ends, record_track
 from gpsg_viz.record.writer import Writer as _Writer
 from gpsg_viz.record.writer import rows_of as _rows_of
-from gpsg_viz.report import bias_json, forward_json, lag_json, markdown_table
+from gpsg_viz.replay_report import bias_json, forward_json, lag_json, markdown_table
 from gpsg_viz.sinks import DEFAULT_PORT, Sinks
 
 APP_ID = "gpsg-viz"

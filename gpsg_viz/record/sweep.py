@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from gpsg_viz.calibration.samples import outage_mask
 from gpsg_viz.config import Outage
-from gpsg_viz.method.epochs import outage_mask
 from gpsg_viz.record import paths, styles
 from gpsg_viz.record.writer import Writer
 

@@ -12,12 +12,12 @@ import numpy as np
 import rerun as rr
 
 from gpsg_viz.logs.model import Log
-from gpsg_viz.method.metrics import outage_intervals
-from gpsg_viz.method.position import local_east_north_m
-from gpsg_viz.method.replay import Replay
+from gpsg_viz.pipeline.replay import Replay
 from gpsg_viz.record import paths, styles
 from gpsg_viz.record.layout import SCALE_GAP
 from gpsg_viz.record.writer import Writer
+from gpsg_viz.scoring.metrics import outage_intervals
+from gpsg_viz.scoring.position import local_east_north_m
 
 
 def outage_ends(outage: np.ndarray) -> np.ndarray:

@@ -46,7 +46,7 @@ def compare(
 
       gpsg-viz compare a.log b.log --outage 60:90 --json > scores.json
     """
-    from gpsg_viz.report import (
+    from gpsg_viz.replay_report import (
         metrics_document,
         ranking,
         ranking_line,

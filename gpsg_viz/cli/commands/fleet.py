@@ -186,7 +186,7 @@ def _interrupted_keeps(fleet_run, out: Path):
 
 def _report(run: Session, outcome, out: Path) -> None:
     from gpsg_viz.fleet.merge import fleet_tables
-    from gpsg_viz.report import text_table
+    from gpsg_viz.replay_report import text_table
 
     run.flush_notes()
     errors = sorted({r.message for r in outcome.results if r.status != "ok"})

@@ -250,7 +250,7 @@ def _run(
     export: Path | None = None,
     sweep_window: int | None = None,
 ) -> None:
-    from gpsg_viz.report import (
+    from gpsg_viz.replay_report import (
         calibration_summary,
         metrics_document,
         summary_rows,

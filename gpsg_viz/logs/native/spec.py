@@ -21,8 +21,8 @@ from pathlib import Path
 import pynmea2
 
 from gpsg_viz.errors import LogFormatError
-from gpsg_viz.logs import sentences
 from gpsg_viz.logs.model import Diagnostic, parse_axis
+from gpsg_viz.logs.native import sentences
 from gpsg_viz.logs.native.fixes import FixBuilder
 
 MAX_LINE_BYTES = 4096

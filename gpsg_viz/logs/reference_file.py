@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from gpsg_viz.errors import LogFormatError
+from gpsg_viz.logs.csv.unit_names import speed_unit_name
 from gpsg_viz.logs.model import Diagnostic
 from gpsg_viz.logs.text import iter_lines, parse_number
-from gpsg_viz.logs.unit_names import speed_unit_name
 from gpsg_viz.units import KMH_PER_SPEED_UNIT
 
 MAX_SPEED_KMH = 500.0  # no car on a road; a larger speed is corrupt

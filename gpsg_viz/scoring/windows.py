@@ -14,9 +14,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gpsg_viz.method.position import local_east_north_m, reckon_one
-from gpsg_viz.method.score_columns import ScoreColumns
-from gpsg_viz.method.scoring import OutageScore, score_single_outage
+from gpsg_viz.scoring.columns import ScoreColumns
+from gpsg_viz.scoring.outages import OutageScore, score_single_outage
+from gpsg_viz.scoring.position import local_east_north_m, reckon_one
 from gpsg_viz.units import KMH_PER_MS
 
 

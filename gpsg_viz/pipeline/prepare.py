@@ -16,13 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.config import ReplayConfig
-from gpsg_viz.errors import ConfigError
-from gpsg_viz.logs.model import Log
-from gpsg_viz.method.baro_grade import estimate_baro_delay, height_noise_m
-from gpsg_viz.method.base import SpeedMethod
-from gpsg_viz.method.bias import NO_BIAS_SIGMA_COUNTS, BiasEstimate
-from gpsg_viz.method.calibrate import (
+from gpsg_viz.calibration.baro_grade import estimate_baro_delay, height_noise_m
+from gpsg_viz.calibration.bias import NO_BIAS_SIGMA_COUNTS, BiasEstimate
+from gpsg_viz.calibration.calibrate import (
     BiasCalibration,
     ForwardCalibration,
     GradeCalibration,
@@ -31,13 +27,18 @@ from gpsg_viz.method.calibrate import (
     baro_per_epoch,
     forward_pass,
 )
-from gpsg_viz.method.epochs import EpochInputs, outage_mask, shift_gps
-from gpsg_viz.method.grade import GradeEstimate
-from gpsg_viz.method.lag import IntegralGrid, LagEstimate
-from gpsg_viz.method.online import EPS_S, Calibration, refit_index, refresh_times_s
-from gpsg_viz.method.orientation import ForwardAxis, parse_forward
+from gpsg_viz.calibration.grade import GradeEstimate
+from gpsg_viz.calibration.lag import IntegralGrid, LagEstimate
+from gpsg_viz.calibration.online import EPS_S, Calibration, refit_index, refresh_times_s
+from gpsg_viz.calibration.orientation import ForwardAxis, parse_forward
+from gpsg_viz.calibration.samples import outage_mask, shift_gps
+from gpsg_viz.calibration.standstill import Standstill, StandstillDetector
+from gpsg_viz.config import ReplayConfig
+from gpsg_viz.errors import ConfigError
+from gpsg_viz.logs.model import Log
+from gpsg_viz.method.base import SpeedMethod
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.registry import make_method
-from gpsg_viz.method.standstill import Standstill, StandstillDetector
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from gpsg_viz.method.scoring import OutageScore, ScoreSummary
+from gpsg_viz.scoring.outages import OutageScore, ScoreSummary
 
 
 @dataclass(frozen=True, eq=False)

@@ -40,8 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.logs.model import AXES, parse_axis
-from gpsg_viz.method.lag import (
+from gpsg_viz.calibration.lag import (
     MAX_PAIR_GAP_S,
     MIN_MOTION_KMH,
     MIN_PAIRS,
@@ -49,6 +48,7 @@ from gpsg_viz.method.lag import (
     candidate_lags,
     estimate_gps_lag,
 )
+from gpsg_viz.logs.model import AXES, parse_axis
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 DEFAULT_MIN_CORRELATION = 0.5

@@ -57,7 +57,8 @@ import numpy as np
 from gpsg_viz.errors import ConfigError, LogFormatError
 from gpsg_viz.logs.assemble import FixColumns, build_log
 from gpsg_viz.logs.barometer import PRESSURE, RELATIVE_ALTITUDE, BaroReadings
-from gpsg_viz.logs.csv_columns import (
+from gpsg_viz.logs.csv.clock import EPOCH, TimeParser
+from gpsg_viz.logs.csv.columns import (
     AXES,
     auto_columns,
     baro_unit_of_name,
@@ -67,7 +68,12 @@ from gpsg_viz.logs.csv_columns import (
     speed_unit_of_name,
     time_unit_hint,
 )
-from gpsg_viz.logs.csv_time import EPOCH, TimeParser
+from gpsg_viz.logs.csv.unit_names import (
+    ACCEL_ALIASES,
+    height_unit_name,
+    pressure_unit_name,
+    speed_unit_name,
+)
 from gpsg_viz.logs.model import Diagnostic, Log
 from gpsg_viz.logs.options import ROLES
 from gpsg_viz.logs.text import (
@@ -76,12 +82,6 @@ from gpsg_viz.logs.text import (
     iter_lines,
     parse_number,
     parse_optional,
-)
-from gpsg_viz.logs.unit_names import (
-    ACCEL_ALIASES,
-    height_unit_name,
-    pressure_unit_name,
-    speed_unit_name,
 )
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_SPEED_UNIT, M_PER_FT
 

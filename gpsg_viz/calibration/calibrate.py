@@ -15,17 +15,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.logs.model import Log
-from gpsg_viz.method.bias import BiasEstimate, least_squares_bias, stationary_bias
-from gpsg_viz.method.epochs import SpreadSums, shift_gps
-from gpsg_viz.method.grade import GradeEstimate, estimate_grade, grade_correction_counts
-from gpsg_viz.method.lag import (
+from gpsg_viz.calibration.bias import BiasEstimate, least_squares_bias, stationary_bias
+from gpsg_viz.calibration.grade import GradeEstimate, estimate_grade, grade_correction_counts
+from gpsg_viz.calibration.lag import (
     LAG_STEP_S,
     IntegralGrid,
     LagEstimate,
     estimate_gps_lag_from_grid,
 )
-from gpsg_viz.method.orientation import (
+from gpsg_viz.calibration.orientation import (
     ForwardAxis,
     estimate_forward_and_lag,
     estimate_forward_axis,
@@ -34,7 +32,9 @@ from gpsg_viz.method.orientation import (
     parse_forward,
     project,
 )
-from gpsg_viz.method.position import track_course_deg
+from gpsg_viz.calibration.samples import SpreadSums, shift_gps
+from gpsg_viz.logs.model import Log
+from gpsg_viz.scoring.position import track_course_deg
 from gpsg_viz.units import GRAVITY_MS2
 
 MAX_LAG_SEARCH_S = 10.0  # the longest GPS lag searched for, with history enough

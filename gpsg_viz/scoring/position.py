@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.method.metrics import outage_intervals
+from gpsg_viz.scoring.metrics import outage_intervals
 from gpsg_viz.units import EARTH_RADIUS_M, KMH_PER_MS
 
 

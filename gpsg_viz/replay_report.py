@@ -8,11 +8,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from gpsg_viz import __version__
-from gpsg_viz.method.metrics import OutageError
-from gpsg_viz.method.replay import MethodResult, Replay
-from gpsg_viz.method.score_columns import ScoreColumns, summarise
-from gpsg_viz.method.scoring import OutageScore, ScoreSummary
-from gpsg_viz.method.sweep import SweepResult
+from gpsg_viz.pipeline.replay import MethodResult, Replay
+from gpsg_viz.pipeline.sweep import SweepResult
+from gpsg_viz.scoring.columns import ScoreColumns, summarise
+from gpsg_viz.scoring.metrics import OutageError
+from gpsg_viz.scoring.outages import OutageScore, ScoreSummary
 
 
 def _number(value: float) -> float | None:
@@ -137,7 +137,7 @@ def summary_json(summary: ScoreSummary | None) -> dict | None:
 
 def forward_json(replay: Replay) -> dict:
     """The forward axis used, and for `auto` how well it explains the GPS speed changes."""
-    from gpsg_viz.method.orientation import axis_label
+    from gpsg_viz.calibration.orientation import axis_label
 
     block = {
         "mode": "given" if replay.forward is None else "auto",

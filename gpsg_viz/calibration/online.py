@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.method.baro_grade import BaroDelay
-from gpsg_viz.method.bias import BiasEstimate
-from gpsg_viz.method.lag import LagEstimate
-from gpsg_viz.method.orientation import ForwardAxis
+from gpsg_viz.calibration.baro_grade import BaroDelay
+from gpsg_viz.calibration.bias import BiasEstimate
+from gpsg_viz.calibration.lag import LagEstimate
+from gpsg_viz.calibration.orientation import ForwardAxis
 
 EPS_S = 1e-6  # a refit at r learns from t < r - EPS_S and is in force from t >= r - EPS_S
 FIRST_STEP_S = 1.0  # refits every this many seconds at the start of the drive (cheap there)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.method.metrics import outage_error, outage_intervals
+from gpsg_viz.scoring.metrics import outage_error, outage_intervals
 
 MARKS_S = (10, 30, 60)
 
@@ -196,7 +196,7 @@ def sweep_outages(
     touching windows (touching ones share their end epoch, `outage_mask` being
     inclusive) would merge into one outage in a single mask. In one mask, windows
     also merge when less than an epoch of GPS separates them; a caller that replays
-    each window alone (`gpsg_viz.method.sweep`) may allow overlap.
+    each window alone (`gpsg_viz.pipeline.sweep`) may allow overlap.
     """
     start0_s = every_s if first_s is None else first_s
     values = {"duration_s": duration_s, "every_s": every_s, "length_s": length_s}

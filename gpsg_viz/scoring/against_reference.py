@@ -1,6 +1,6 @@
 """A reference speed put on the log's epochs, and any method's speed scored against it.
 
-The reference (truth CSV, OBD-II, a plain CSV: gpsg_viz/logs/reference.py) runs on
+The reference (truth CSV, OBD-II, a plain CSV: gpsg_viz/logs/reference_file.py) runs on
 its own clock. `offset_s` is that clock's reading at the log's time 0, so the
 reference at log epoch t is the reference at `t + offset_s`:
 
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.logs.reference import ReferenceSpeed
+from gpsg_viz.logs.reference_file import ReferenceSpeed
 
 MAX_GAP_S = 2.0  # reference samples further apart than this: no speed in between
 SEARCH_WINDOW_S = 30.0  # how far a clock may be off around its guess

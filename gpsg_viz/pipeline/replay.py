@@ -10,22 +10,27 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gpsg_viz.calibration.bias import BiasEstimate
+from gpsg_viz.calibration.grade import GradeEstimate
+from gpsg_viz.calibration.lag import LagEstimate
+from gpsg_viz.calibration.orientation import ForwardAxis
+from gpsg_viz.calibration.samples import shift_gps
+from gpsg_viz.calibration.standstill import Standstill
 from gpsg_viz.config import ReplayConfig
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.base import PlanContext, Trace
-from gpsg_viz.method.bias import BiasEstimate
-from gpsg_viz.method.epochs import EpochInputs, shift_gps
-from gpsg_viz.method.grade import GradeEstimate
-from gpsg_viz.method.lag import LagEstimate
-from gpsg_viz.method.metrics import OutageError, outage_error
-from gpsg_viz.method.orientation import ForwardAxis
-from gpsg_viz.method.position import DeadReckoning, dead_reckon, track_course_deg
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns
-from gpsg_viz.method.prepare import LogPass, prepare_inputs
-from gpsg_viz.method.reference import AlignedReference, ReferenceScore, score_against_reference
 from gpsg_viz.method.registry import make_method
-from gpsg_viz.method.scoring import OutageScore, score_outages
-from gpsg_viz.method.standstill import Standstill
+from gpsg_viz.pipeline.prepare import LogPass, prepare_inputs
+from gpsg_viz.scoring.against_reference import (
+    AlignedReference,
+    ReferenceScore,
+    score_against_reference,
+)
+from gpsg_viz.scoring.metrics import OutageError, outage_error
+from gpsg_viz.scoring.outages import OutageScore, score_outages
+from gpsg_viz.scoring.position import DeadReckoning, dead_reckon, track_course_deg
 
 
 @dataclass(frozen=True)

@@ -21,27 +21,27 @@ from functools import cached_property
 
 import numpy as np
 
+from gpsg_viz.calibration.online import refit_index
 from gpsg_viz.config import Outage, ReplayConfig
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.base import PlanContext, Run
-from gpsg_viz.method.epochs import EpochInputs
-from gpsg_viz.method.online import refit_index
+from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import ls_turn_epochs
-from gpsg_viz.method.prepare import LogPass, Prepared, build_inputs, calibrate, check_config
-from gpsg_viz.method.reference import AlignedReference
-from gpsg_viz.method.references import GrowingReferences, WindowReferences
+from gpsg_viz.method.reference_epochs import GrowingReferences, WindowReferences
 from gpsg_viz.method.registry import make_method
-from gpsg_viz.method.replay import FixTrack, replay
-from gpsg_viz.method.score_columns import ScoreColumns, summarise
-from gpsg_viz.method.scoring import (
+from gpsg_viz.pipeline.prepare import LogPass, Prepared, build_inputs, calibrate, check_config
+from gpsg_viz.pipeline.replay import FixTrack, replay
+from gpsg_viz.scoring.against_reference import AlignedReference
+from gpsg_viz.scoring.columns import ScoreColumns, summarise
+from gpsg_viz.scoring.outages import (
     OutageScore,
     ScoreSummary,
     log_half_epoch_s,
     sweep_outages,
     windows_marks,
 )
-from gpsg_viz.method.window_scores import Track as WindowTrack
-from gpsg_viz.method.window_scores import Window, score_windows
+from gpsg_viz.scoring.windows import Track as WindowTrack
+from gpsg_viz.scoring.windows import Window, score_windows
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,1 @@
+"""Calibrations: what a device learns from the log before an outage (axis, lag, bias, grade)."""

@@ -1,0 +1,1 @@
+"""Phone CSV exports: the reader, its column roles, its clock, its unit names."""

@@ -1,0 +1,110 @@
+"""What every method steps over at each epoch: the per-epoch inputs (METHOD.md section 9)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from functools import cached_property
+from typing import NamedTuple
+
+import numpy as np
+
+from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
+
+
+class EpochLists(NamedTuple):
+    """The per-epoch inputs as Python lists, for the methods' per-epoch loops.
+
+    Indexing a list is several times cheaper than indexing a numpy array one
+    element at a time; converted once per inputs, shared by every method.
+    """
+
+    time_s: list[float]
+    accel_counts: list[float]
+    gps_seen_kmh: list[float]
+    speed_step_kmh: list[float]
+
+
+@dataclass(frozen=True)
+class EpochInputs:
+    """What the methods see at each epoch k (the k-th fix).
+
+    `gps_kmh` is the GPS speed after lag compensation, NaN where there is none;
+    `outage` marks epochs where it is withheld from the methods (but still scored).
+    The derived arrays are computed once (methods read them at every epoch).
+    """
+
+    time_s: np.ndarray
+    accel_counts: np.ndarray  # mean forward counts of the epoch's samples (bias not removed)
+    gps_kmh: np.ndarray
+    outage: np.ndarray  # bool
+    start: int  # first used epoch s
+    bias_counts: float
+    counts_per_g: float
+    bias_sigma_counts: float = math.nan  # how well the bias is known (NaN: not estimated)
+    standstill: np.ndarray | None = None  # bool per epoch: the car stands (None: not known)
+    baro_height_m: np.ndarray | None = None  # barometric height per epoch, for the grade
+    # the barometer (baro_grade.py): how late it reports the height, the height it reads
+    # per v^2 / 2g (the cabin's pressure), its noise; NaN: not known
+    baro_delay_s: float = math.nan
+    baro_kappa: float = math.nan
+    baro_noise_m: float = math.nan
+    # how well the estimated forward axis explains the GPS speed changes (NaN: given)
+    forward_correlation: float = math.nan
+    forward_sigma_deg: float = math.nan  # 1-sigma of that axis's heading (NaN: not known)
+    fix_interval_s: float = math.nan  # the log's typical interval (NaN: from `time_s`)
+
+    @property
+    def n(self) -> int:
+        return int(self.time_s.shape[0])
+
+    @cached_property
+    def typical_interval_s(self) -> float:
+        """The median interval between fixes (1 s without two fixes): epochs per second."""
+        if math.isfinite(self.fix_interval_s):
+            return self.fix_interval_s
+        steps = np.diff(self.time_s)
+        steps = steps[np.isfinite(steps) & (steps > 0)]
+        return float(np.median(steps)) if steps.size else 1.0
+
+    def head(self, stop: int) -> EpochInputs:
+        """The epochs before `stop` alone, for a sweep that steps no further: a method's
+        steps there read no later epoch, so they are the same (the typical interval
+        stays the whole log's)."""
+
+        def cut(values: np.ndarray | None) -> np.ndarray | None:
+            return None if values is None else values[:stop]
+
+        return replace(
+            self,
+            time_s=self.time_s[:stop],
+            accel_counts=self.accel_counts[:stop],
+            gps_kmh=self.gps_kmh[:stop],
+            outage=self.outage[:stop],
+            standstill=cut(self.standstill),
+            baro_height_m=cut(self.baro_height_m),
+            fix_interval_s=self.typical_interval_s,
+        )
+
+    @cached_property
+    def gps_seen_kmh(self) -> np.ndarray:
+        """The GPS speed as the methods see it: NaN inside outages."""
+        return np.where(self.outage, np.nan, self.gps_kmh)
+
+    @cached_property
+    def lists(self) -> EpochLists:
+        return EpochLists(
+            self.time_s.tolist(),
+            self.accel_counts.tolist(),
+            self.gps_seen_kmh.tolist(),
+            self.speed_step_kmh.tolist(),
+        )
+
+    @cached_property
+    def speed_step_kmh(self) -> np.ndarray:
+        """Integration step per epoch, km/h: (a[k] - b) * g / counts_per_g * dt, 0 at k <= s."""
+        dt_s = np.diff(self.time_s, prepend=self.time_s[0])
+        accel_ms2 = (self.accel_counts - self.bias_counts) * GRAVITY_MS2 / self.counts_per_g
+        step = np.nan_to_num(accel_ms2 * dt_s) * KMH_PER_MS
+        step[: self.start + 1] = 0.0
+        return step

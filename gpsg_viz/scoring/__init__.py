@@ -1,0 +1,1 @@
+"""Scores: each method's error against the withheld GPS (or a reference) through its outages."""
