@@ -8,6 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from gpsg_viz import __version__
+from gpsg_viz.calibration.products import BAROMETER
 from gpsg_viz.pipeline.replay import MethodResult, Replay
 from gpsg_viz.pipeline.sweep import SweepResult
 from gpsg_viz.scoring.columns import ScoreColumns, summarise
@@ -179,13 +180,13 @@ def grade_json(replay: Replay) -> dict:
     """Whether road grade was compensated, from what, and its range over the log; for the
     barometer, its delay, cabin coefficient and noise as calibrated (NaN: not known)."""
     if replay.grade_mode == "baro":
-        inputs = replay.filter_inputs or replay.inputs
+        baro = replay.products.get(BAROMETER)
         return {
             "compensated": True,
             "source": "baro",
-            "delay_s": _number(inputs.baro_delay_s),
-            "cabin_kappa": _number(inputs.baro_kappa),
-            "noise_m": _number(inputs.baro_noise_m),
+            "delay_s": _number(math.nan if baro is None else baro.delay_s),
+            "cabin_kappa": _number(math.nan if baro is None else baro.kappa),
+            "noise_m": _number(math.nan if baro is None else baro.noise_m),
         }
     grade = replay.grade
     if grade is None or not np.isfinite(grade.grade).any():

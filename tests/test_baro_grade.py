@@ -16,6 +16,7 @@ from gpsg_viz.calibration.baro_grade import (
     height_noise_m,
     window_for_noise,
 )
+from gpsg_viz.calibration.products import BAROMETER, STANDSTILL, Barometer, Standstill
 from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.kalman import KalmanParams, KalmanSpeed
 
@@ -139,9 +140,7 @@ def grade_step_inputs(delay_s: int, theta: float = 0.05, v_ms: float = 10.0) -> 
         0,
         0.0,
         CPG,
-        baro_height_m=baro,
-        baro_delay_s=float(delay_s),
-        baro_noise_m=0.01,
+        own={BAROMETER: Barometer(baro, delay_s=float(delay_s), noise_m=0.01)},
     )
 
 
@@ -187,10 +186,7 @@ def test_the_filter_takes_the_cabins_pressure_out_of_the_height() -> None:
         0,
         0.0,
         CPG,
-        baro_height_m=baro,
-        baro_delay_s=0.0,
-        baro_kappa=0.15,
-        baro_noise_m=0.01,
+        own={BAROMETER: Barometer(baro, delay_s=0.0, kappa=0.15, noise_m=0.01)},
     )
     cabin = run(inputs, EXACT)
     np.testing.assert_allclose(cabin.speed_kmh, v * 3.6, atol=1e-9)
@@ -218,10 +214,10 @@ def test_the_filter_holds_the_grade_through_a_stop_while_the_barometer_drifts() 
         0,
         0.0,
         CPG,
-        standstill=standing,
-        baro_height_m=0.05 * s + drift,
-        baro_delay_s=0.0,
-        baro_noise_m=0.01,
+        own={
+            STANDSTILL: Standstill(standing),
+            BAROMETER: Barometer(0.05 * s + drift, delay_s=0.0, noise_m=0.01),
+        },
     )
     trace = run(inputs, KalmanParams())
     stop = np.flatnonzero(standing)

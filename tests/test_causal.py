@@ -16,6 +16,7 @@ from conftest import SAMPLE, SHARED
 
 from gpsg_viz.calibration.bias import least_squares_bias, stationary_bias
 from gpsg_viz.calibration.calibrate import lag_search_s
+from gpsg_viz.calibration.products import AXIS, BAROMETER, STANDSTILL, Standstill
 from gpsg_viz.calibration.samples import SpreadSums
 from gpsg_viz.calibration.standstill import StandstillDetector
 from gpsg_viz.config import Outage, ReplayConfig, parse_method
@@ -89,16 +90,18 @@ def test_a_phone_log_after_an_outage_changes_nothing_in_its_score():
     np.testing.assert_array_equal(base.forward_vector, other.forward_vector)
     assert base.gps_lag_s == other.gps_lag_s
     # the filter's own axis and the barometer's delay, cabin and noise: from before it too
-    assert base.rotation is not None and base.filter_inputs is not None
+    assert base.rotation is not None
     np.testing.assert_array_equal(base.rotation.vector, other.rotation.vector)
-    for name in ("baro_delay_s", "baro_kappa", "baro_noise_m", "forward_sigma_deg"):
-        assert getattr(base.filter_inputs, name) == getattr(other.filter_inputs, name), name
-    assert base.filter_inputs.baro_delay_s == pytest.approx(3.0, abs=0.05)  # 3 epochs late
-    assert 0.05 < base.filter_inputs.baro_kappa < 0.3
+    baro, other_baro = base.products[BAROMETER], other.products[BAROMETER]
+    for name in ("delay_s", "kappa", "noise_m"):
+        assert getattr(baro, name) == getattr(other_baro, name), name
+    assert base.products[AXIS].sigma_deg == other.products[AXIS].sigma_deg
+    assert baro.delay_s == pytest.approx(3.0, abs=0.05)  # 3 epochs late
+    assert 0.05 < baro.kappa < 0.3
     assert outage_scores(base, "kf") == outage_scores(other, "kf")
     # ...while the barometer's change before the outage is seen in it
     earlier = replay(after(log, 40.0, 0.7), config)
-    assert earlier.filter_inputs.baro_noise_m != base.filter_inputs.baro_noise_m
+    assert earlier.products[BAROMETER].noise_m != baro.noise_m
 
 
 def test_the_lag_search_fits_the_history():
@@ -175,7 +178,8 @@ def test_the_filter_stops_at_a_stop_in_an_outage_and_relearns_its_bias():
     outage = time_s >= 10
     standstill = np.zeros(n, dtype=bool)
     standstill[20:30] = True
-    inputs = EpochInputs(time_s, accel, gps, outage, 0, true_bias - 1.0, 64.0, 0.1, standstill)
+    own = {STANDSTILL: Standstill(standstill)}
+    inputs = EpochInputs(time_s, accel, gps, outage, 0, true_bias - 1.0, 64.0, 0.1, own=own)
     trace = KalmanSpeed(KalmanSpeed.spec()).run(inputs)
     assert np.all(trace.speed_kmh >= 0.0)
     assert np.all(np.abs(trace.speed_kmh[20:30]) < 0.5)  # held at the stop
@@ -207,9 +211,9 @@ def test_the_filter_takes_the_rotation_axis_the_thesis_methods_the_regression_on
 
     assert angle_deg(early.forward_vector, whole.rotation.vector) > 30.0
     assert angle_deg(early.rotation.vector, whole.rotation.vector) < 6.0
-    assert early.filter_inputs.forward_sigma_deg < 5.0  # trusted
+    assert early.products[AXIS].sigma_deg < 5.0  # trusted
     kf = KalmanSpeed(KalmanSpeed.spec())
-    np.testing.assert_array_equal(
-        early.methods["kf"].trace.speed_kmh, kf.run(early.filter_inputs).speed_kmh
-    )
-    assert not np.allclose(early.inputs.accel_counts, early.filter_inputs.accel_counts)
+    own = early.inputs_of("kf")
+    np.testing.assert_array_equal(early.methods["kf"].trace.speed_kmh, kf.run(own).speed_kmh)
+    assert not np.allclose(early.inputs.accel_counts, own.accel_counts)
+    assert early.inputs_of("vd9") is early.inputs  # the thesis's methods: the shared inputs

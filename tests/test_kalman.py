@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from gpsg_viz.calibration.bias import stationary_bias
+from gpsg_viz.calibration.products import AXIS, STANDSTILL, AxisFit, Standstill
 from gpsg_viz.calibration.samples import outage_mask, shift_gps
 from gpsg_viz.config import SENSOR, Outage, parse_method
 from gpsg_viz.method.inputs import EpochInputs
@@ -296,11 +297,14 @@ def test_an_axis_known_too_poorly_is_held_until_a_stop_then_integrated():
         initial_bias_sigma_counts=0.0,
         standstill_speed_sigma_kmh=1e-6,
     )
-    doubtful = dataclasses.replace(inputs, standstill=standing, forward_sigma_deg=20.0)
+    axis = AxisFit(inputs.accel_counts, inputs.bias_counts, 0.0, sigma_deg=20.0)
+    own = {STANDSTILL: Standstill(standing), AXIS: axis}
+    doubtful = dataclasses.replace(inputs, own=own)
     trace = run(doubtful, exact)
     np.testing.assert_allclose(trace.speed_kmh[:9], 36.0, atol=1e-6)  # held, braking too
     np.testing.assert_allclose(trace.speed_kmh[9:11], 0.0, atol=1e-6)  # stood
     np.testing.assert_allclose(trace.speed_kmh[11:], [7.2, 14.4, 21.6], atol=1e-6)
     # the axis known to 1 degree: integrated from the start, the braking included
-    sure = run(dataclasses.replace(doubtful, forward_sigma_deg=1.0), exact)
+    sure_axis = dataclasses.replace(axis, sigma_deg=1.0)
+    sure = run(dataclasses.replace(doubtful, own={**own, AXIS: sure_axis}), exact)
     np.testing.assert_allclose(sure.speed_kmh[6:8], [18.0, 0.0], atol=1e-6)

@@ -17,6 +17,7 @@ import pickle
 import numpy as np
 import pytest
 
+from gpsg_viz.calibration.products import BAROMETER, STANDSTILL, Barometer, Standstill
 from gpsg_viz.config import PredictorParams
 from gpsg_viz.method.base import EVENT_KINDS, PlanContext, SpeedMethod, Trace
 from gpsg_viz.method.inputs import EpochInputs
@@ -59,7 +60,8 @@ def drive(seed: int) -> EpochInputs:
     standstill = np.repeat(rng.random(N_EPOCHS // 8) < 0.3, 8)  # stops of 8 epochs
     start = int(rng.integers(0, 10))
     baro_height_m = np.cumsum(rng.normal(0.0, 0.3, N_EPOCHS))  # hills, for the filter's grade
-    return EpochInputs(time_s, accel, gps, outage, start, 0.3, 64.0, 0.4, standstill, baro_height_m)
+    own = {STANDSTILL: Standstill(standstill), BAROMETER: Barometer(baro_height_m)}
+    return EpochInputs(time_s, accel, gps, outage, start, 0.3, 64.0, 0.4, own=own)
 
 
 PREDICTOR = PredictorParams(min_departure_kmh=1.0)  # turns on most drives: many predictions
@@ -174,6 +176,24 @@ def test_events_are_declared_drawn_and_described(method, seed):
         assert text.endswith(f"epoch {event.epoch}, t={event.time_s:.1f} s)")
         assert text[0] in "|vwr", text
     assert set(trace.extras) <= set(method.series)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_its_own_way_through_an_outage_equals_a_run_with_that_outage(method, seed):
+    """What a sweep asks of a method at each window: from a copy of a run without GPS
+    withheld, standing at the window's first epoch - 1, `through_outage` gives the speeds a
+    run with that outage has there, with its plan and without (the run being discarded
+    afterwards, as the sweep does, on lists it may write over)."""
+    inputs = drive(seed)
+    first, last = OUTAGE.start, OUTAGE.stop - 1
+    seen = dataclasses.replace(inputs, outage=np.zeros(N_EPOCHS, dtype=bool))
+    passed = method.start(seen)
+    method.advance(passed, seen, {}, first)
+    for plan in (plan_of(method, inputs), {}):
+        branch = copy.deepcopy(passed)
+        inside = method.through_outage(branch, inputs, plan, first, last)
+        expected = method.run(inputs, plan).speed_kmh[first : last + 1]
+        np.testing.assert_array_equal(inside, expected)
 
 
 def test_a_method_sets_nothing_before_its_start(method):

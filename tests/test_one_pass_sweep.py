@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 from conftest import SAMPLE, SHARED
 
-from gpsg_viz.config import ALL_METHODS, Outage, ReplayConfig, parse_method
+from gpsg_viz.config import Outage, ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
 from gpsg_viz.logs.reference_file import read_reference
+from gpsg_viz.method.registry import METHODS, SENSOR
 from gpsg_viz.pipeline.replay import replay
 from gpsg_viz.pipeline.sweep import sweep, sweep_windows
 from gpsg_viz.scoring.against_reference import align_reference
@@ -24,7 +25,11 @@ from gpsg_viz.simulate import DriveParams, simulate_drive
 from gpsg_viz.simulate.native_writer import write_native_log
 
 IPHONE = SHARED / "data" / "ikhyd_iphone_car"
-EVERY_METHOD = tuple(parse_method(name) for name in ALL_METHODS)
+# every registered method at its example (a method added to the registry is swept here with
+# no other change), and the thesis's other thresholds
+EVERY_METHOD = tuple(
+    cls.parse(cls.example) for kind, cls in METHODS.items() if kind != SENSOR.kind
+) + tuple(parse_method(name) for name in ("vd:1", "vd:5"))
 
 
 def _assert_same_as_alone(log, config, windows, reference=None, names=None):
@@ -64,6 +69,10 @@ def test_every_window_equals_a_replay_with_that_one_outage(
     # windows of every refit: the dense ones at the start and the growing ones later
     windows = sweep_windows(log, config, every_s=13.0, length_s=30.0)
     _assert_same_as_alone(log, config, windows)
+
+
+def test_every_registered_method_is_swept_here():
+    assert {spec.kind for spec in EVERY_METHOD} | {SENSOR.kind} == set(METHODS)
 
 
 def test_the_sample_with_its_truth_as_reference(tmp_path):

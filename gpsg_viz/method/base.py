@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_left, bisect_right
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -166,8 +166,9 @@ class PlanContext:
     predictor: Any  # config.PredictorParams
     window: tuple[int, int] | None = None
     memo: dict = field(default_factory=dict, compare=False, repr=False)
-    # the sweep's reference search for this window, given the AD fires (None: the scan)
-    references: Callable[[Any], Any] | None = None
+    # the sweep's reference search for this window, given an AD rule's key and its fires
+    # (None: the scan)
+    references: Callable[[Any, Any], Any] | None = None
 
     def turns(self) -> tuple[int, ...]:
         """The LS turns, those inside `window` only when one is given."""
@@ -196,13 +197,8 @@ class SpeedMethod:
     series: ClassVar[Mapping[str, Series]] = {}  # Trace.extras key -> how it is recorded
     params_type: ClassVar[type | None] = None
     example: ClassVar[str | None] = None  # the text after `kind:` of a typical use ("9")
-    # without GPS its speed is the bare integration, set at each predicted point p of its
-    # plan to predict.virtual_sog: a sweep then takes it through an outage in one
-    # accumulate (its speeds, not its state)
-    integrates_without_gps: ClassVar[bool] = True
-    # an estimated forward axis by "regression" on dv/dt (the thesis's methods), or the
-    # "rotation" of GPS's horizontal acceleration onto the accelerometer's (the filter)
-    forward_fit: ClassVar[str] = "regression"
+    # the calibration products it steps over beyond the shared inputs (calibration/products.py)
+    calibrations: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, spec: MethodSpec):
         self.spec = spec
@@ -259,6 +255,12 @@ class SpeedMethod:
         """Predicted points inside outages and their reference epochs (none by default)."""
         return {}
 
+    def own_inputs(self, shared: EpochInputs, products: Mapping[str, Any]) -> EpochInputs:
+        """The inputs this method steps over: the shared ones, with the products of the
+        calibrations it declares (`calibrations`) in their `own`."""
+        own = {name: products[name] for name in self.calibrations if name in products}
+        return replace(shared, own=own) if own else shared
+
     # --- stepping ----------------------------------------------------------------------
 
     def start(self, inputs: EpochInputs) -> Run:
@@ -309,6 +311,19 @@ class SpeedMethod:
         """The method's decision at epoch k, from the speeds before any reset and the GPS seen."""
         return None
 
+    def through_outage(
+        self, run: Run, inputs: EpochInputs, plan: Mapping[int, Reference], first: int, last: int
+    ) -> np.ndarray:
+        """The speed at epochs first..last, where `inputs` withholds GPS, stepped from `run`.
+
+        `run` stands at epoch first - 1 and is the caller's to discard: its state is a
+        copy, its lists scratch. This is how a sweep takes the method through each
+        window. The default is the plain path, `advance`; a method may override it with
+        an equivalent of its own, which the contract test holds equal to this.
+        """
+        self.advance(run, inputs, plan, last + 1)
+        return np.array(run.speed_kmh[first : last + 1], dtype=np.float64)
+
     def trace(self, run: Run) -> Trace:
         """The finished run as a Trace."""
         return Trace(
@@ -323,6 +338,25 @@ class SpeedMethod:
         run = self.start(inputs)
         self.advance(run, inputs, plan or {}, inputs.n)
         return self.trace(run)
+
+
+def integrate_through(
+    run: Run, inputs: EpochInputs, plan: Mapping[int, Reference], first: int, last: int
+) -> np.ndarray:
+    """`through_outage` for a method that, without GPS, only integrates and takes the
+    virtual SOG at its plan's points: the stepping loop's sums without its decisions, in
+    one sequential accumulate. Each epoch is its step, then its point's offset (0 where
+    there is none): v - (v_r - gps_r) is v + -(v_r - gps_r), and v + 0 is v, exactly."""
+    m = last - first + 1
+    terms = np.zeros(1 + 2 * m)
+    terms[0] = run.speed_kmh[first - 1]
+    terms[1::2] = inputs.speed_step_kmh[first : last + 1]
+    gps = inputs.lists.gps_seen_kmh  # before the window: as the run saw it
+    for p, reference in plan.items():  # every point inside the window
+        e = reference.reference
+        terms[2 + 2 * (p - first)] = -(run.before_kmh[e] - gps[e])
+    np.add.accumulate(terms, out=terms)
+    return terms[2::2]
 
 
 def number_name(value: float) -> str:

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from gpsg_viz.method.base import Run, SpeedMethod
+from gpsg_viz.method.base import Run, SpeedMethod, integrate_through
 from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import Reference
 
@@ -34,6 +34,12 @@ class SensorOnly(SpeedMethod):
         run.before_kmh[first + 1 : stop] = values
         run.epoch = stop - 1
 
+    def through_outage(
+        self, run: Run, inputs: EpochInputs, plan: Mapping[int, Reference], first: int, last: int
+    ) -> np.ndarray:
+        """It never reads GPS: an outage is its plain integration."""
+        return integrate_through(run, inputs, {}, first, last)
+
 
 class HoldLastGps(SpeedMethod):
     """`hold`: the last GPS speed held through each outage, no accelerometer at all.
@@ -43,7 +49,6 @@ class HoldLastGps(SpeedMethod):
     """
 
     kind = "hold"
-    integrates_without_gps = False
     description = "last GPS speed"
 
     def advance(

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -27,11 +28,12 @@ class EpochLists(NamedTuple):
 
 @dataclass(frozen=True)
 class EpochInputs:
-    """What the methods see at each epoch k (the k-th fix).
+    """What a method sees at each epoch k (the k-th fix).
 
     `gps_kmh` is the GPS speed after lag compensation, NaN where there is none;
     `outage` marks epochs where it is withheld from the methods (but still scored).
-    The derived arrays are computed once (methods read them at every epoch).
+    The derived arrays are computed once (methods read them at every epoch). Every
+    method shares these fields; what one method needs beyond them is in `own`.
     """
 
     time_s: np.ndarray
@@ -42,17 +44,10 @@ class EpochInputs:
     bias_counts: float
     counts_per_g: float
     bias_sigma_counts: float = math.nan  # how well the bias is known (NaN: not estimated)
-    standstill: np.ndarray | None = None  # bool per epoch: the car stands (None: not known)
-    baro_height_m: np.ndarray | None = None  # barometric height per epoch, for the grade
-    # the barometer (baro_grade.py): how late it reports the height, the height it reads
-    # per v^2 / 2g (the cabin's pressure), its noise; NaN: not known
-    baro_delay_s: float = math.nan
-    baro_kappa: float = math.nan
-    baro_noise_m: float = math.nan
-    # how well the estimated forward axis explains the GPS speed changes (NaN: given)
-    forward_correlation: float = math.nan
-    forward_sigma_deg: float = math.nan  # 1-sigma of that axis's heading (NaN: not known)
     fix_interval_s: float = math.nan  # the log's typical interval (NaN: from `time_s`)
+    # what the calibrations this method declared give it (calibration/products.py), by name:
+    # one method's inputs, never read by another
+    own: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def n(self) -> int:
@@ -71,19 +66,14 @@ class EpochInputs:
         """The epochs before `stop` alone, for a sweep that steps no further: a method's
         steps there read no later epoch, so they are the same (the typical interval
         stays the whole log's)."""
-
-        def cut(values: np.ndarray | None) -> np.ndarray | None:
-            return None if values is None else values[:stop]
-
         return replace(
             self,
             time_s=self.time_s[:stop],
             accel_counts=self.accel_counts[:stop],
             gps_kmh=self.gps_kmh[:stop],
             outage=self.outage[:stop],
-            standstill=cut(self.standstill),
-            baro_height_m=cut(self.baro_height_m),
             fix_interval_s=self.typical_interval_s,
+            own={name: product.head(stop) for name, product in self.own.items()},
         )
 
     @cached_property

@@ -50,9 +50,10 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from gpsg_viz.calibration.baro_grade import BaroGrade, BaroGradeParams, window_for_noise
+from gpsg_viz.calibration.products import AXIS, BAROMETER, STANDSTILL, Barometer
 from gpsg_viz.method.base import (
     RESET_MARKER,
     Event,
@@ -253,8 +254,9 @@ class KalmanState:
 
 
 class _Steps:
-    """One epoch of the filter (predict with the grade given, GPS update, stop updates),
-    applied to any KalmanState: the settled one and the one carried on to the present."""
+    """One epoch of the filter on any KalmanState (the settled one, and the one carried on
+    to the present): the input, `predict`, the GPS speed through the `gate` to `update_speed`
+    or `restart`, then `zero_speed_update` where the car stands."""
 
     def __init__(self, p: KalmanParams, inputs: EpochInputs):
         self.p = p
@@ -264,12 +266,15 @@ class _Steps:
         self.gps_kmh = lists.gps_seen_kmh  # NaN inside outages
         self.time_s = lists.time_s
         # an estimated axis known that poorly (NaN: the axis is given) is not integrated
-        # until the car has stood since the last GPS speed (`step`)
-        trusted = not inputs.forward_correlation < p.min_forward_correlation
-        trusted = trusted and not inputs.forward_sigma_deg > p.max_forward_sigma_deg
-        self.trusted = trusted
+        # until the car has stood since the last GPS speed (`accel_at`)
+        axis = inputs.own.get(AXIS)
+        correlation = math.nan if axis is None else axis.correlation
+        sigma_deg = math.nan if axis is None else axis.sigma_deg
+        trusted = not correlation < p.min_forward_correlation
+        self.trusted = trusted and not sigma_deg > p.max_forward_sigma_deg
         self.accel = lists.accel_counts
-        self.standstill = inputs.standstill if p.zero_speed_updates else None
+        stops = inputs.own.get(STANDSTILL)
+        self.standstill = stops.mask if p.zero_speed_updates and stops is not None else None
         self.r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
         self.r_stop = (p.standstill_speed_sigma_kmh / KMH_PER_MS) ** 2
         self.r_bias = p.standstill_bias_sigma_counts**2
@@ -277,9 +282,15 @@ class _Steps:
         self.walk_var = p.bias_walk_counts_per_sqrt_s**2
         self.innovation: dict[int, float] = {}
 
+    def accel_at(self, state: KalmanState, k: int) -> float:
+        """The forward counts the filter integrates at epoch k: none (NaN) from an axis too
+        poorly known, until the car has stood since the last GPS speed (from a stop there is
+        nothing to hold)."""
+        return self.accel[k] if self.trusted or state.restarted else math.nan
+
     def speed_at(self, state: KalmanState, k: int) -> float:
         """The speed at epoch k predicted from `state` (at k - 1) without the grade, m/s."""
-        a_k = self.accel[k] if self.trusted or state.restarted else math.nan
+        a_k = self.accel_at(state, k)
         v, b = state.x
         if math.isfinite(a_k):
             v += (a_k - b) * self.c * (self.time_s[k] - self.time_s[k - 1])
@@ -288,49 +299,34 @@ class _Steps:
     def step(self, state: KalmanState, k: int, grade: float, events: list | None) -> None:
         """Epoch k on `state` (which stands at k - 1), with the road's `grade` (rise/run);
         events go to `events` unless None."""
-        p, c = self.p, self.c
-        isfinite = math.isfinite
-        (v, b), (p00, p01, p11), gated_run = state.x, state.cov, state.gated_run
         time_s = self.time_s
-        dt = time_s[k] - time_s[k - 1]
-        # an axis too poorly known is not integrated (the speed held, as `hold` does) until
-        # the car has stood since the last GPS speed: from a stop there is nothing to hold
-        a_k = self.accel[k] if self.trusted or state.restarted else math.nan
+        a_k = self.accel_at(state, k)
         if grade:  # gravity along the road
             a_k = a_k - grade / math.sqrt(1.0 + grade * grade) * self.counts_per_g
-        # predict: v += (a - b) * c * dt; without a sample there is no input
-        if isfinite(a_k):
-            f = -c * dt
-            v = v + f * b + c * dt * a_k
-            p00, p01 = p00 + 2.0 * f * p01 + f * f * p11, p01 + f * p11
-        p00 += (c * dt) ** 2 * self.accel_var  # (m/s)^2 from the accel noise
-        p11 += self.walk_var * dt  # counts^2 from the random walk
-
-        # update with the GPS speed, unless missing (outage) or gated
+        dt = time_s[k] - time_s[k - 1]
+        v, b, p00, p01, p11 = predict(
+            *state.x, *state.cov, a_k, self.c * dt, self.accel_var, self.walk_var * dt
+        )
+        gated_run = state.gated_run
         gps_k = self.gps_kmh[k] / KMH_PER_MS
-        if isfinite(gps_k):
+        if math.isfinite(gps_k):
             r = self.r
             y = gps_k - v
-            gate = p.gate_sigma * math.sqrt(p00 + r)
+            threshold = self.p.gate_sigma * math.sqrt(p00 + r)
             # GPS back after epochs without it (an outage, a gap) is taken as it is:
             # the filter drifted there, so disagreeing says nothing of a glitch
-            returning = k - 1 > 0 and not isfinite(self.gps_kmh[k - 1])
-            outside = abs(y) > gate and p.gate_max_run > 0 and not returning
+            returning = k - 1 > 0 and not math.isfinite(self.gps_kmh[k - 1])
+            kind = gate(abs(y), threshold, gated_run, self.p.gate_max_run, returning)
             prior_kmh = v * KMH_PER_MS
-            kind = None
-            if outside and gated_run < p.gate_max_run:
+            if kind == "gated":  # rejected: the speed stays the prediction
                 gated_run += 1
-                kind = "gated"  # rejected: the speed stays the prediction
-            elif outside:
-                # too long a disagreement: restart the speed from GPS, like a VD
-                # reset; it says nothing about the bias, which keeps its estimate
+            elif kind == "gate_override":  # too long a disagreement, like a VD reset
                 gated_run = 0
-                kind = "gate_override"
-                v, p00, p01 = gps_k, r, 0.0
+                v, p00, p01 = restart(gps_k, r)
                 self.innovation[k] = y * KMH_PER_MS
             else:
                 gated_run = 0
-                v, b, p00, p01, p11 = _update_speed(v, b, p00, p01, p11, gps_k, r)
+                v, b, p00, p01, p11 = update_speed(v, b, p00, p01, p11, gps_k, r)
                 self.innovation[k] = y * KMH_PER_MS
             if kind is not None and events is not None:
                 events.append(
@@ -342,21 +338,21 @@ class _Steps:
                         prior_kmh,
                         v * KMH_PER_MS,
                         gps_kmh=gps_k * KMH_PER_MS,
-                        threshold_kmh=gate * KMH_PER_MS,
+                        threshold_kmh=threshold * KMH_PER_MS,
                     )
                 )
         if self.standstill is not None:
             standing = bool(self.standstill[k])
             if standing:
                 before_kmh = v * KMH_PER_MS
-                v, b, p00, p01, p11 = _update_speed(v, b, p00, p01, p11, 0.0, self.r_stop)
-                if isfinite(a_k):  # a standing car reads its bias
-                    v, b, p00, p01, p11 = _update_bias(v, b, p00, p01, p11, a_k, self.r_bias)
+                v, b, p00, p01, p11 = zero_speed_update(
+                    v, b, p00, p01, p11, a_k, self.r_stop, self.r_bias
+                )
                 if not state.standing and events is not None:
                     events.append(Event(k, time_s[k], "standstill", ("KF",), before_kmh, 0.0))
             state.standing = standing
             state.restarted = state.restarted or standing
-        if isfinite(gps_k):
+        if math.isfinite(gps_k):
             state.restarted = False
         if v < 0.0:  # a car does not reverse here: never report a negative speed
             v = 0.0
@@ -367,9 +363,9 @@ class KalmanSpeed(SpeedMethod):
     """Speed and accelerometer bias by a linear Kalman filter (accelerometer in, GPS speed out)."""
 
     kind = "kf"
-    integrates_without_gps = False
     description = "Kalman filter"
-    forward_fit = "rotation"  # calibrate.py, RotationCalibration: why
+    # its own forward axis (calibrate.py, RotationCalibration: why), the barometer, the stops
+    calibrations = (AXIS, BAROMETER, STANDSTILL)
     params_type = KalmanParams
     event_kinds = declare_kinds(GATED, GATE_OVERRIDE, STOP)
     series: ClassVar[Mapping[str, Series]] = {
@@ -378,10 +374,6 @@ class KalmanSpeed(SpeedMethod):
         "innovation_kmh": Series("innovation", "GPS innovation, km/h"),
         "grade_percent": Series("grade", "grade from the barometer, %"),
     }
-
-    def __init__(self, spec: MethodSpec):
-        super().__init__(spec)
-        self._steps_by_inputs: dict[int, tuple[EpochInputs, _Steps]] = {}
 
     @classmethod
     def name_of(cls, params: KalmanParams) -> str:
@@ -398,12 +390,25 @@ class KalmanSpeed(SpeedMethod):
         """`kf`, or `kf:NAME=VALUE,...` with KalmanParams' field names."""
         return cls.spec(parse_params(KalmanParams, argument))
 
+    def own_inputs(self, shared: EpochInputs, products: Mapping[str, Any]) -> EpochInputs:
+        """The shared inputs along its own axis, where it has one, with its products."""
+        inputs = super().own_inputs(shared, products)
+        axis = inputs.own.get(AXIS)
+        if axis is None:
+            return inputs
+        return dataclasses.replace(
+            inputs,
+            accel_counts=axis.accel_counts,
+            bias_counts=axis.bias_counts,
+            bias_sigma_counts=axis.bias_sigma_counts,
+        )
+
     def start(self, inputs: EpochInputs) -> Run:
         n, s = inputs.n, inputs.start
         nan = [math.nan] * n
         run = Run(s, None, list(nan), list(nan))
         series = [key for key in self.series if key != "grade_percent"]
-        if self._uses_barometer(inputs):
+        if self._barometer(inputs) is not None:
             series.append("grade_percent")
         run.extras = {key: list(nan) for key in series}
         if s >= n:
@@ -418,16 +423,18 @@ class KalmanSpeed(SpeedMethod):
             bias_sigma = max(bias_sigma, inputs.bias_sigma_counts)
         cov = ((sigma_v0 / KMH_PER_MS) ** 2, 0.0, bias_sigma**2)
         grade = None
-        if self._uses_barometer(inputs):
-            grade = BaroGrade(BaroGradeParams(window_m=window_for_noise(inputs.baro_noise_m)))
+        baro = self._barometer(inputs)
+        if baro is not None:
+            grade = BaroGrade(BaroGradeParams(window_m=window_for_noise(baro.noise_m)))
         run.state = KalmanState(x, cov, grade=grade, epoch=s)
         if grade is not None:
-            grade.update(0.0, float(inputs.baro_height_m[s]))
+            grade.update(0.0, float(baro.height_m[s]))
         self._record(run, s)
         return run
 
-    def _uses_barometer(self, inputs: EpochInputs) -> bool:
-        return self.params.barometer_grade and inputs.baro_height_m is not None
+    def _barometer(self, inputs: EpochInputs) -> Barometer | None:
+        """The barometer, where the inputs have one and the filter takes its grade."""
+        return inputs.own.get(BAROMETER) if self.params.barometer_grade else None
 
     def advance(self, run: Run, inputs: EpochInputs, plan: Mapping, stop: int) -> None:
         """Filter over epochs run.epoch + 1 .. stop - 1. `plan` is ignored.
@@ -441,13 +448,14 @@ class KalmanSpeed(SpeedMethod):
         del plan  # the filter does not use the thesis's predicted correction points
         if run.state is None:
             return
-        steps = self._steps(inputs)
+        steps = _Steps(self.params, inputs)
         state = run.state
         tracker = state.grade
-        height = inputs.baro_height_m
+        baro = self._barometer(inputs)
+        height = None if baro is None else baro.height_m
         grade_pct = run.extras.get("grade_percent")
         lag = self._delay_epochs(inputs)
-        kappa = inputs.baro_kappa if self.params.baro_cabin else 0.0
+        kappa = baro.kappa if baro is not None and self.params.baro_cabin else 0.0
         kappa = kappa if math.isfinite(kappa) else 0.0  # the cabin's, per v^2 / 2g
         for k in range(run.epoch + 1, stop):
             settle = k - lag
@@ -475,22 +483,14 @@ class KalmanSpeed(SpeedMethod):
             self._record(run, k, out)
         run.epoch = max(run.epoch, stop - 1)
 
-    def _steps(self, inputs: EpochInputs) -> _Steps:
-        """The filter's step on `inputs`, made once: a sweep advances the filter twice a
-        window over the same two inputs (the pass's, the window's, whose lists a window
-        changes in place). The inputs are kept with it, so their id stays theirs."""
-        found = self._steps_by_inputs.get(id(inputs))
-        if found is None:
-            found = self._steps_by_inputs[id(inputs)] = (inputs, _Steps(self.params, inputs))
-        return found[1]
-
     def _delay_epochs(self, inputs: EpochInputs) -> int:
         """The barometer's delay in epochs (0 without a barometer used)."""
-        if not self._uses_barometer(inputs):
+        baro = self._barometer(inputs)
+        if baro is None:
             return 0
         delay_s = self.params.baro_delay_s
         if delay_s < 0:  # the calibration's estimate, where it made one
-            delay_s = inputs.baro_delay_s if math.isfinite(inputs.baro_delay_s) else 0.0
+            delay_s = baro.delay_s if math.isfinite(baro.delay_s) else 0.0
         return max(0, round(delay_s / inputs.typical_interval_s))
 
     @staticmethod
@@ -502,7 +502,66 @@ class KalmanSpeed(SpeedMethod):
         run.extras["speed_var_kmh2"][k] = cov[0] * KMH_PER_MS**2
 
 
-def _update_speed(
+def predict(
+    v: float,
+    b: float,
+    p00: float,
+    p01: float,
+    p11: float,
+    a_counts: float,
+    c_dt: float,
+    accel_var: float,
+    walk_var_dt: float,
+) -> tuple[float, float, float, float, float]:
+    """x <- F x + B a, P <- F P F^T + Q: v += (a - b) * c * dt (c * dt = `c_dt`, m/s per
+    count); without a sample (a NaN) there is no input, only the noise is added.
+    Q = diag((c dt accel_noise)^2, bias_walk^2 dt)."""
+    if math.isfinite(a_counts):
+        f = -c_dt
+        v = v + f * b + c_dt * a_counts
+        p00, p01 = p00 + 2.0 * f * p01 + f * f * p11, p01 + f * p11
+    p00 += c_dt**2 * accel_var  # (m/s)^2 from the accel noise
+    p11 += walk_var_dt  # counts^2 from the random walk
+    return v, b, p00, p01, p11
+
+
+def gate(
+    innovation: float, threshold: float, gated_run: int, max_run: int, returning: bool
+) -> str | None:
+    """What the innovation gate makes of a GPS speed |y| = `innovation` (m/s) off the
+    prediction: None (taken), "gated" (rejected: at most `max_run` in a row; 0: never
+    gate) or "gate_override" (one rejection too many: restart from GPS). GPS `returning`
+    after epochs without it is always taken."""
+    if not (innovation > threshold and max_run > 0 and not returning):
+        return None
+    return "gated" if gated_run < max_run else "gate_override"
+
+
+def restart(gps_ms: float, r: float) -> tuple[float, float, float]:
+    """v := gps, var(v) := R, no speed/bias covariance (v, p00, p01): a gross disagreement
+    says nothing of the bias, which keeps its estimate and variance."""
+    return gps_ms, r, 0.0
+
+
+def zero_speed_update(
+    v: float,
+    b: float,
+    p00: float,
+    p01: float,
+    p11: float,
+    a_counts: float,
+    r_stop: float,
+    r_bias: float,
+) -> tuple[float, float, float, float, float]:
+    """A standing car: its speed measured as 0 (variance `r_stop`), and its forward
+    reading, where it has one, as its bias (variance `r_bias`)."""
+    v, b, p00, p01, p11 = update_speed(v, b, p00, p01, p11, 0.0, r_stop)
+    if math.isfinite(a_counts):
+        v, b, p00, p01, p11 = update_bias(v, b, p00, p01, p11, a_counts, r_bias)
+    return v, b, p00, p01, p11
+
+
+def update_speed(
     v: float, b: float, p00: float, p01: float, p11: float, z: float, r: float
 ) -> tuple[float, float, float, float, float]:
     """One measurement of the speed, z = v + noise(r), in Joseph form (stays symmetric and
@@ -520,7 +579,7 @@ def _update_speed(
     )
 
 
-def _update_bias(
+def update_bias(
     v: float, b: float, p00: float, p01: float, p11: float, z: float, r: float
 ) -> tuple[float, float, float, float, float]:
     """One measurement of the bias, z = b + noise(r) (a standing car reads its bias), in

@@ -22,8 +22,10 @@ from gpsg_viz.method.base import (
     Marker,
     MethodSpec,
     PlanContext,
+    Run,
     SpeedMethod,
     declare_kinds,
+    integrate_through,
     number_name,
 )
 from gpsg_viz.method.inputs import EpochInputs
@@ -137,7 +139,8 @@ class VelocityDifference(SpeedMethod):
         if context.window is None and not inputs.outage.any():
             return {}
         # (keys by the method's name, unique in a run: a spec's hash walks its parameters)
-        fires = context.remember(("ad_fires", self.name), lambda: self.ad_fires(inputs))
+        rule = ("ad_fires", self.name)
+        fires = context.remember(rule, lambda: self.ad_fires(inputs))
         if fires is None:  # every VD threshold plans the same points: once per window
             key = ("vd plan", context.window)
         else:
@@ -152,10 +155,18 @@ class VelocityDifference(SpeedMethod):
                 context.turns(),
                 fires,
                 context.predictor,
-                context.references(fires) if context.references is not None else None,
+                context.references(rule, fires) if context.references is not None else None,
                 context.window,
             ),
         )
+
+    def through_outage(
+        self, run: Run, inputs: EpochInputs, plan: Mapping[int, Reference], first: int, last: int
+    ) -> np.ndarray:
+        """Without GPS neither rule can fire (both reset to it), so through an outage the
+        speed is the bare integration, set to the virtual SOG at the plan's points (the
+        AD counter runs on, but what it counts is seen only once GPS is back)."""
+        return integrate_through(run, inputs, plan, first, last)
 
     def _ad_step(self, k: int, accel: list[float], state: Any) -> bool:
         return False

@@ -10,12 +10,14 @@ refit serves from one pass (sweep.py).
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from gpsg_viz.calibration import products as products_of
 from gpsg_viz.calibration.baro_grade import estimate_baro_delay, height_noise_m
 from gpsg_viz.calibration.bias import NO_BIAS_SIGMA_COUNTS, BiasEstimate
 from gpsg_viz.calibration.calibrate import (
@@ -31,6 +33,7 @@ from gpsg_viz.calibration.grade import GradeEstimate
 from gpsg_viz.calibration.lag import IntegralGrid, LagEstimate
 from gpsg_viz.calibration.online import EPS_S, Calibration, refit_index, refresh_times_s
 from gpsg_viz.calibration.orientation import ForwardAxis, parse_forward
+from gpsg_viz.calibration.products import AXIS, BAROMETER, STANDSTILL
 from gpsg_viz.calibration.samples import outage_mask, shift_gps
 from gpsg_viz.calibration.standstill import Standstill, StandstillDetector
 from gpsg_viz.config import ReplayConfig
@@ -56,15 +59,13 @@ class Prepared:
     grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
     calibrated_at_s: float | None = None  # when the calibration was refitted (None: prior)
     grade_counts: np.ndarray | None = None  # per epoch, taken off the forward axis
-    # the inputs along the rotation-fitted axis, for the methods that take it (the filter)
-    rotation_inputs: EpochInputs | None = None
-    rotation: ForwardAxis | None = None  # that axis's estimate
+    rotation: ForwardAxis | None = None  # the rotation fit's axis, for the methods that ask
+    # what the calibrations the methods declare give them, by name (calibration/products.py)
+    products: Mapping[str, Any] = field(default_factory=dict)
 
     def inputs_for(self, method: SpeedMethod) -> EpochInputs:
-        """The inputs `method` steps over: along the axis of the fit it asks for."""
-        if method.forward_fit == "rotation" and self.rotation_inputs is not None:
-            return self.rotation_inputs
-        return self.inputs
+        """The inputs `method` steps over: the shared ones with its own products."""
+        return method.own_inputs(self.inputs, self.products)
 
 
 def check_config(log: Log, config: ReplayConfig) -> None:
@@ -145,8 +146,8 @@ def _grade(
     return mode, grading.fit(log, gps, outage, lag_s) if mode == "gps" else None
 
 
-def _wants_rotation(config: ReplayConfig) -> bool:
-    return any(make_method(m).forward_fit == "rotation" for m in config.all_methods)
+def _wants_own_axis(config: ReplayConfig) -> bool:
+    return any(AXIS in make_method(m).calibrations for m in config.all_methods)
 
 
 def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Calibration:
@@ -181,7 +182,7 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
 
     bias = bias_along(vector)
     rotation = rotation_bias = None
-    if forward is not None and _wants_rotation(config):
+    if forward is not None and _wants_own_axis(config):
         rotation = RotationCalibration().fit(log, end_s, lag_s)
         if np.all(np.isfinite(rotation.vector)):
             rotation_bias = bias_along(rotation.vector)
@@ -232,35 +233,18 @@ def build_inputs(
         bias.counts,
         log.counts_per_g,
         bias_sigma_counts=bias.sigma_counts,
-        standstill=passed.standstill.mask,
-        baro_height_m=passed.baro_height_m if grade_mode == "baro" else None,
-        forward_correlation=calibration.forward_correlation,
     )
-    delay = calibration.baro_delay
-    if delay is not None:
-        inputs = dataclasses.replace(
-            inputs,
-            baro_delay_s=delay.delay_s,
-            baro_kappa=delay.kappa,
-            baro_noise_m=calibration.baro_noise_m,
-        )
-    rotation_inputs = None
-    rotation = calibration.rotation
-    if rotation is not None:  # no rotation to be had: the filter gets the shared axis,
-        estimated = calibration.rotation_bias is not None  # untrusted (its correlation 0)
-        rotated_bias = calibration.rotation_bias or bias
-        rotated = accel
-        if estimated:
-            rotated = passed.mean_counts @ rotation.vector
-            if grade_counts is not None:
-                rotated = rotated - grade_counts
-        rotation_inputs = dataclasses.replace(
-            inputs,
-            accel_counts=rotated,
-            bias_counts=rotated_bias.counts,
-            bias_sigma_counts=rotated_bias.sigma_counts,
-            forward_correlation=float(rotation.correlation),
-            forward_sigma_deg=float(rotation.angle_sigma_deg) if estimated else math.inf,
+    products: dict[str, Any] = {
+        STANDSTILL: products_of.Standstill(passed.standstill.mask),
+        AXIS: _own_axis(passed, calibration, inputs, grade_counts),
+    }
+    if grade_mode == "baro" and passed.baro_height_m is not None:
+        delay = calibration.baro_delay
+        products[BAROMETER] = products_of.Barometer(
+            passed.baro_height_m,
+            math.nan if delay is None else delay.delay_s,
+            math.nan if delay is None else delay.kappa,
+            calibration.baro_noise_m if delay is not None else math.nan,
         )
     at = calibration.time_s
     return Prepared(
@@ -275,8 +259,46 @@ def build_inputs(
         grade_mode,
         at if math.isfinite(at) else None,
         grade_counts,
-        rotation_inputs,
-        rotation,
+        calibration.rotation,
+        products,
+    )
+
+
+def _own_axis(
+    passed: LogPass,
+    calibration: Calibration,
+    inputs: EpochInputs,
+    grade_counts: np.ndarray | None,
+) -> products_of.AxisFit:
+    """The axis a method that asks for its own steps along: the rotation fit's, where it
+    was made and found (else the shared axis, untrusted: sigma inf), or the shared one
+    where none was asked for or the axis is given."""
+    rotation = calibration.rotation
+    if rotation is None:
+        return products_of.AxisFit(
+            inputs.accel_counts,
+            inputs.bias_counts,
+            inputs.bias_sigma_counts,
+            calibration.forward_correlation,
+        )
+    fitted = calibration.rotation_bias
+    if fitted is None:  # no rotation to be had: the shared axis, untrusted (correlation 0)
+        return products_of.AxisFit(
+            inputs.accel_counts,
+            inputs.bias_counts,
+            inputs.bias_sigma_counts,
+            float(rotation.correlation),
+            math.inf,
+        )
+    rotated = passed.mean_counts @ rotation.vector
+    if grade_counts is not None:
+        rotated = rotated - grade_counts
+    return products_of.AxisFit(
+        rotated,
+        fitted.counts,
+        fitted.sigma_counts,
+        float(rotation.correlation),
+        float(rotation.angle_sigma_deg),
     )
 
 

@@ -6,7 +6,9 @@ logs on a process pool and record (or only score) the results afterwards.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -21,7 +23,7 @@ from gpsg_viz.logs.model import Log
 from gpsg_viz.method.base import PlanContext, Trace
 from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import LsTrace, Reference, ad_counter, ls_turns
-from gpsg_viz.method.registry import make_method
+from gpsg_viz.method.registry import SENSOR, make_method
 from gpsg_viz.pipeline.prepare import LogPass, prepare_inputs
 from gpsg_viz.scoring.against_reference import (
     AlignedReference,
@@ -71,7 +73,13 @@ class Replay:
     gps_reference: ReferenceScore | None = None  # GPS itself, as reported, against it
     calibrated_at_s: float | None = None  # when the calibration was refitted (None: prior)
     rotation: ForwardAxis | None = None  # the filter's forward axis (rotation fit), for `auto`
-    filter_inputs: EpochInputs | None = None  # the inputs along it, where they differ
+    # what the calibrations the methods declare gave them (calibration/products.py)
+    products: Mapping[str, Any] = field(default_factory=dict)
+
+    def inputs_of(self, name: str) -> EpochInputs:
+        """The inputs the method of that name stepped over (its own products with them)."""
+        spec = next(spec for spec in self.config.all_methods if spec.name == name)
+        return make_method(spec).own_inputs(self.inputs, self.products)
 
 
 @dataclass(frozen=True)
@@ -173,7 +181,7 @@ def replay(
     if empty:
         warnings.append(f"{empty} used epochs have no accelerometer sample: speed held there")
 
-    sensor = make_method(config.all_methods[0]).run(inputs)
+    sensor = make_method(SENSOR).run(inputs)  # the uncorrected integration: LS and baseline
     sensor_for_ls = np.where(np.arange(inputs.n) >= inputs.start, sensor.speed_kmh, np.nan)
     ls = ls_turns(inputs.time_s, sensor_for_ls, inputs.start, config.predictor)
     counter = ad_counter(inputs.accel_counts, inputs.start)
@@ -186,7 +194,7 @@ def replay(
         method = make_method(spec)
         plan = method.plan(context) if has_outage else {}
         own = prepared.inputs_for(method)
-        bare = sensor if spec == config.all_methods[0] else method.run(own)
+        bare = sensor if spec == SENSOR else method.run(own)
         predicted = method.run(own, plan) if plan and config.predict else bare
         results[spec.name] = _score(track, inputs, predicted, bare, plan, reference)
     return Replay(
@@ -208,7 +216,7 @@ def replay(
         gps_reference=None if reference is None else gps_against(log, inputs, reference),
         calibrated_at_s=prepared.calibrated_at_s,
         rotation=prepared.rotation,
-        filter_inputs=prepared.rotation_inputs,
+        products=prepared.products,
     )
 
 

@@ -28,7 +28,7 @@ from gpsg_viz.method.base import PlanContext, Run
 from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import ls_turn_epochs
 from gpsg_viz.method.reference_epochs import GrowingReferences, WindowReferences
-from gpsg_viz.method.registry import make_method
+from gpsg_viz.method.registry import SENSOR, make_method
 from gpsg_viz.pipeline.prepare import LogPass, Prepared, build_inputs, calibrate, check_config
 from gpsg_viz.pipeline.replay import FixTrack, replay
 from gpsg_viz.scoring.against_reference import AlignedReference
@@ -42,6 +42,8 @@ from gpsg_viz.scoring.outages import (
 )
 from gpsg_viz.scoring.windows import Track as WindowTrack
 from gpsg_viz.scoring.windows import Window, score_windows
+
+SENSOR_METHOD = make_method(SENSOR)
 
 
 @dataclass(frozen=True)
@@ -200,34 +202,38 @@ class Branches:
         self.track = FixTrack.shifted(log, prepared.gps_lag_s, until)  # no window reads on
         self.specs = config.all_methods
         self.methods = [make_method(spec) for spec in self.specs]
-        # each method's inputs (the filter has its own axis) up to the last window's end
-        # (until), which is as far as a refit steps, and as each window sees them
-        heads = {id(one): one.head(until) for one in map(prepared.inputs_for, self.methods)}
-        own = [heads[id(prepared.inputs_for(method))] for method in self.methods]
-        views = {id(one): _Withheld(one) for one in own}
-        self.own = [views[id(one)] for one in own]
-        self.runs = [method.start(one) for method, one in zip(self.methods, own, strict=True)]
+        # each method's inputs up to the last window's end (until), which is as far as a
+        # refit steps, and a copy of them that each window withholds GPS from; methods on
+        # the same inputs (the thesis's: the shared ones) share both
+        self.own: list[_Withheld] = []
+        for method in self.methods:
+            one = prepared.inputs_for(method)
+            view = next((v for v in self.own if v.source is one), None)
+            self.own.append(view or _Withheld(one, one.head(until)))
+        self.runs = [
+            method.start(view.inputs) for method, view in zip(self.methods, self.own, strict=True)
+        ]
         # the plans read the whole log's arrays (what they remember outlives this refit)
-        plans = _Withheld(inputs, lists=False)
-        self.views = [*views.values(), plans]
+        plans = _Withheld(inputs, inputs, lists=False)
+        unique: list[_Withheld] = []
+        for view in self.own:
+            if not any(view is seen for seen in unique):
+                unique.append(view)
+        self.views = [*unique, plans]
         self.window_inputs = plans.withheld
-        sensor = self.methods[0]  # it never reads GPS: the same in every window
-        sensor_inputs = heads[id(inputs)]
-        sensor_run = sensor.start(sensor_inputs)
-        sensor.advance(sensor_run, sensor_inputs, {}, until)  # until: the last window's end + 1
+        # the uncorrected integration never reads GPS: its LS turns serve every window
+        shared = next((v.inputs for v in self.own if v.source is inputs), inputs.head(until))
+        sensor_run = SENSOR_METHOD.start(shared)
+        SENSOR_METHOD.advance(sensor_run, shared, {}, until)  # until: the last window's end + 1
         speed = np.array(sensor_run.speed_kmh, dtype=np.float64)
         sensor_for_ls = np.where(np.arange(speed.size) >= inputs.start, speed, np.nan)
         self.ls_turns = ls_turn_epochs(
-            sensor_inputs.time_s, sensor_for_ls, inputs.start, config.predictor, until
+            shared.time_s, sensor_for_ls, inputs.start, config.predictor, until
         )
         self.memo = memo  # the plans' (by window) and the AD fires (on these accelerations)
         self.pending: list[tuple[int, Window, dict]] = []  # stepped windows, to score
         self.searches: _Searches | None = None
-        # (a method integrated in closed form through a window writes no list: none)
-        self.scratch = [
-            None if method.integrates_without_gps else _scratch(run)
-            for method, run in zip(self.methods, self.runs, strict=True)
-        ]
+        self.scratch = [_scratch(run) for run in self.runs]  # lists a window writes over
         self.level = 0  # the scratch lists equal the pass's below this epoch
         finite = np.isfinite(self.track.lat_deg) & np.isfinite(self.track.lon_deg)
         self.last_fix = _last_true(finite)
@@ -256,8 +262,7 @@ class Branches:
         for method, run, view in zip(self.methods, self.runs, self.own, strict=True):
             method.advance(run, view.inputs, {}, first)
         for run, scratch in zip(self.runs, self.scratch, strict=True):
-            if scratch is not None:
-                _level(scratch, run, self.level, first)
+            _level(scratch, run, self.level, first)
         self.level = first
         span = slice(first, last + 1)
         for view in self.views:
@@ -268,31 +273,20 @@ class Branches:
             self.config.predictor,
             (first, last),
             self.memo,
-            lambda fires: self._references(fires, first),
+            lambda rule, fires: self._references(rule, fires, first),
         )
+        lo = min(first, max(0, int(self.last_fix[first - 1])))  # where the reckoning starts
         try:
             speeds: dict[str, list] = {}
-            sums = []  # (name, slot, run, inputs, plan) integrated below, all at once
             for spec, method, run, scratch, view in zip(
                 self.specs, self.methods, self.runs, self.scratch, self.own, strict=True
             ):
                 plan = method.plan(context) if self.config.predict else {}
-                if method.integrates_without_gps:
-                    speeds[spec.name] = [None, None]
-                    sums.append((spec.name, 1, run, view.withheld, {}))
-                    if plan:
-                        sums.append((spec.name, 0, run, view.withheld, plan))
-                    continue
-                branch = (method, run, scratch, view.withheld)
-                bare = self._branch(*branch, {}, first, last)
-                predicted = self._branch(*branch, plan, first, last) if plan else bare
+                before = np.array(run.speed_kmh[lo:first], dtype=np.float64)  # the pass's
+                branch = (method, run, scratch, view.withheld, before, first, last)
+                bare = (lo, self._through(*branch, {}))
+                predicted = (lo, self._through(*branch, plan)) if plan else bare
                 speeds[spec.name] = [predicted, bare]
-            integrated = self._integrated([row[2:] for row in sums], first, last)
-            for (name, slot, *_), speed in zip(sums, integrated, strict=True):
-                speeds[name][slot] = speed
-            for pair in speeds.values():
-                if pair[0] is None:  # no plan: the prediction is the bare integration
-                    pair[0] = pair[1]
         finally:
             for view in self.views:
                 view.restore(span)
@@ -329,7 +323,7 @@ class Branches:
         self.pending = []
         return _Scored(keys, out)
 
-    def _references(self, fires: np.ndarray | None, first: int) -> WindowReferences:
+    def _references(self, key, fires: np.ndarray | None, first: int) -> WindowReferences:
         """The reference search of the window from `first`: the epochs with GPS before it.
 
         The search's index depends on the accelerations and the epochs with GPS alone, so
@@ -343,7 +337,7 @@ class Branches:
                     self.inputs.accel_counts, known, self.config.predictor.ref_half_window
                 )
             self.searches = shared
-        return self.searches.window(fires, first)
+        return self.searches.window(key, fires, first)
 
     def _alone(self, key: int, times_s: tuple[float, float], passed: LogPass) -> _Scored:
         one = dataclasses.replace(self.config, outages=(Outage(*times_s),))
@@ -362,40 +356,21 @@ class Branches:
             },
         )
 
-    def _integrated(self, rows: list[tuple], first: int, last: int) -> list[tuple[int, np.ndarray]]:
-        """`_branch` for each (run, inputs, plan) of a method that, with no GPS, only
-        integrates and takes the virtual SOG at its plan's points: its stepping loop's
-        sums without its decisions, every method on the same inputs in one sequential
-        accumulate per row. Each epoch is its step and then its point's offset (0 where
-        there is none): v - (v_r - gps_r) is v + -(v_r - gps_r), and v + 0 is v, exactly."""
-        lo = min(first, max(0, int(self.last_fix[first - 1])))
-        m = last - first + 1
-        out: list = [None] * len(rows)
-        same: dict[int, list[int]] = {}
-        for i, (_, inputs, _) in enumerate(rows):
-            same.setdefault(id(inputs), []).append(i)
-        for members in same.values():
-            inputs = rows[members[0]][1]
-            gps = inputs.lists.gps_seen_kmh  # before the window: the pass's, as the run's
-            terms = np.zeros((len(members), 1 + 2 * m))
-            terms[:, 1::2] = inputs.speed_step_kmh[first : last + 1]
-            for r, i in enumerate(members):
-                run, _, plan = rows[i]
-                terms[r, 0] = run.speed_kmh[first - 1]
-                for p, reference in plan.items():  # every point inside the window
-                    e = reference.reference
-                    terms[r, 2 + 2 * (p - first)] = -(run.before_kmh[e] - gps[e])
-            np.add.accumulate(terms, axis=1, out=terms)
-            for r, i in enumerate(members):
-                prefix = np.array(rows[i][0].speed_kmh[lo:first], dtype=np.float64)
-                out[i] = (lo, np.concatenate((prefix, terms[r, 2::2])))
-        return out
-
-    def _branch(
-        self, method, run: Run, scratch: Run, inputs: EpochInputs, plan, first: int, last: int
-    ) -> tuple[int, np.ndarray]:
-        """The method's speed over lo..last, stepped from the pass's state at first - 1;
-        lo is the last fix before the window, where the dead reckoning starts."""
+    @staticmethod
+    def _through(
+        method,
+        run: Run,
+        scratch: Run,
+        inputs: EpochInputs,
+        before: np.ndarray,
+        first: int,
+        last: int,
+        plan,
+    ) -> np.ndarray:
+        """The method's speed from the last fix before the window (`before`: the pass's
+        speeds from there, where the dead reckoning starts) to its last epoch, taken
+        through the window its own way (`through_outage`) from a copy of the pass's state
+        at first - 1, on the scratch lists."""
         branch = Run(
             first - 1,
             copy.deepcopy(run.state),
@@ -404,9 +379,7 @@ class Branches:
             [],
             scratch.extras,
         )
-        method.advance(branch, inputs, plan, last + 1)
-        lo = min(first, max(0, int(self.last_fix[first - 1])))
-        return lo, np.array(branch.speed_kmh[lo : last + 1], dtype=np.float64)
+        return np.concatenate((before, method.through_outage(branch, inputs, plan, first, last)))
 
 
 class _Searches:
@@ -416,48 +389,43 @@ class _Searches:
     def __init__(self, accel_counts: np.ndarray, known: np.ndarray, half_window: int):
         self.accel, self.known, self.w = accel_counts, known, half_window
         self.general = GrowingReferences(accel_counts, known, half_window)
-        self.ad: dict[int, tuple[np.ndarray, GrowingReferences]] = {}
+        self.ad: dict[object, GrowingReferences] = {}  # by the AD rule's key
 
-    def window(self, fires: np.ndarray | None, first: int) -> WindowReferences:
+    def window(self, key, fires: np.ndarray | None, first: int) -> WindowReferences:
+        """The search of the window from `first`; with an AD rule's `fires` (`key`: the
+        rule's, the same for every window of these accelerations), also among its fires."""
         ad = None
         if fires is not None:
-            # the fires are the memo's array, the same object for every refit; kept beside
-            # its search so that its id is never reused by another array
-            if id(fires) not in self.ad:
-                self.ad[id(fires)] = (
-                    fires,
-                    GrowingReferences(self.accel, self.known & fires, self.w),
-                )
-            ad = self.ad[id(fires)][1]
+            found = self.ad.get(key)
+            if found is None:
+                found = self.ad[key] = GrowingReferences(self.accel, self.known & fires, self.w)
+            ad = found
         return WindowReferences(self.general, ad, first)
 
 
 class _Withheld:
-    """One method's inputs and a copy of them that a window withholds GPS from (the
-    outage mask and the GPS seen are its own; every other array is shared)."""
+    """One method's inputs (`source`, cut to `inputs`) and a copy of those that a window
+    withholds GPS from, in place: the copy's outage mask is its own array, and so are the
+    GPS speeds it derives from it (`gps_seen_kmh`, its lists); the rest is shared."""
 
-    def __init__(self, inputs: EpochInputs, lists: bool = True):
-        self.inputs, self.lists = inputs, lists
-        self.withheld = withheld = dataclasses.replace(inputs, outage=inputs.outage.copy())
-        withheld.__dict__["gps_seen_kmh"] = inputs.gps_seen_kmh.copy()
-        if lists:  # (the plans read arrays alone)
-            own = inputs.lists
-            withheld.__dict__["lists"] = own._replace(gps_seen_kmh=list(own.gps_seen_kmh))
-        withheld.__dict__["speed_step_kmh"] = inputs.speed_step_kmh
+    def __init__(self, source: EpochInputs, inputs: EpochInputs, lists: bool = True):
+        self.source, self.inputs, self.lists = source, inputs, lists
+        self.withheld = dataclasses.replace(inputs, outage=inputs.outage.copy())
+        self.gps_seen_kmh = self.withheld.gps_seen_kmh
+        self.gps_list = self.withheld.lists.gps_seen_kmh if lists else None
 
     def withhold(self, span: slice) -> None:
-        withheld = self.withheld
-        withheld.outage[span] = True
-        withheld.gps_seen_kmh[span] = np.nan
-        if self.lists:
-            withheld.lists.gps_seen_kmh[span] = [math.nan] * (span.stop - span.start)
+        self.withheld.outage[span] = True
+        self.gps_seen_kmh[span] = np.nan
+        if self.gps_list is not None:
+            self.gps_list[span] = [math.nan] * (span.stop - span.start)
 
     def restore(self, span: slice) -> None:
-        withheld, inputs = self.withheld, self.inputs
-        withheld.outage[span] = False
-        withheld.gps_seen_kmh[span] = inputs.gps_seen_kmh[span]
-        if self.lists:
-            withheld.lists.gps_seen_kmh[span] = inputs.lists.gps_seen_kmh[span]
+        inputs = self.inputs
+        self.withheld.outage[span] = False
+        self.gps_seen_kmh[span] = inputs.gps_seen_kmh[span]
+        if self.gps_list is not None:
+            self.gps_list[span] = inputs.lists.gps_seen_kmh[span]
 
 
 def _scratch(run: Run) -> Run:

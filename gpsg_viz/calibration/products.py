@@ -1,0 +1,63 @@
+"""What the calibrations a method declares give it, beside the shared per-epoch inputs.
+
+A method names the products it steps over (`SpeedMethod.calibrations`); the pipeline
+fits them on each refit and hands each method its own inputs, with its products in
+`EpochInputs.own` under these names. The shared record knows none of them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+AXIS = "axis"  # the forward axis the method steps along, and how well it is known
+BAROMETER = "barometer"  # the barometric height per epoch, its delay, cabin and noise
+STANDSTILL = "standstill"  # per epoch: the vibration says the car stands
+
+
+@dataclass(frozen=True)
+class AxisFit:
+    """A method's own forward axis (calibrate.py's RotationCalibration for the filter): the
+    epochs' mean forward counts along it, the bias along it, and how well it is known."""
+
+    accel_counts: np.ndarray  # mean forward counts per epoch (bias not removed)
+    bias_counts: float
+    bias_sigma_counts: float
+    correlation: float = math.nan  # how well it explains the GPS speed changes (NaN: given)
+    sigma_deg: float = math.nan  # 1-sigma of its heading (NaN: not known, inf: no fit)
+
+    def head(self, stop: int) -> AxisFit:
+        return AxisFit(
+            self.accel_counts[:stop],
+            self.bias_counts,
+            self.bias_sigma_counts,
+            self.correlation,
+            self.sigma_deg,
+        )
+
+
+@dataclass(frozen=True)
+class Barometer:
+    """The barometer as calibrated (baro_grade.py): the height per epoch, how late it is
+    reported, the height it reads per v^2 / 2g (the cabin's pressure), its noise; NaN:
+    not known."""
+
+    height_m: np.ndarray
+    delay_s: float = math.nan
+    kappa: float = math.nan
+    noise_m: float = math.nan
+
+    def head(self, stop: int) -> Barometer:
+        return Barometer(self.height_m[:stop], self.delay_s, self.kappa, self.noise_m)
+
+
+@dataclass(frozen=True)
+class Standstill:
+    """Per epoch, whether the accelerometer's vibration says the car stands."""
+
+    mask: np.ndarray  # bool
+
+    def head(self, stop: int) -> Standstill:
+        return Standstill(self.mask[:stop])
