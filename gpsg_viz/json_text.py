@@ -1,8 +1,8 @@
 """The JSON documents' text: indented by structure, one line per record.
 
 `json.dumps(..., indent=2)` puts every number of a list on its own line and runs in
-Python: a day's sweep document (8,640 windows, 7 methods, 33 MB) took 1.3 s of a 21 s
-`compare --json`, and its window pairs took four lines each. Here objects are indented,
+Python: a long sweep's document was a sizeable share of `compare --json`
+(benchmarks/bench_sweep.py), and its window pairs took four lines each. Here objects are indented,
 a list of numbers or strings is one line, and a list of records (objects or lists whose
 members hold scalars, or lists or objects of scalars) is one record per line, each
 written by the json module's C encoder. The text parses to the same value.

@@ -70,7 +70,7 @@ _SCORE_KEYS = (  # an outage's record, in this order
 
 def score_records(scores: Sequence[OutageScore]) -> list[dict]:
     """Each outage of one method: where it was and how far the method went wrong. Made
-    by column (a day's sweep writes 60,000 of them), each value as `_number` has it."""
+    by column (a sweep writes one per window and method), each value as `_number` has it."""
     c = ScoreColumns.from_scores(scores)
     drift = zip(_numbers(c.drift_m), c.has_drift.tolist(), strict=True)
     values = (
@@ -95,7 +95,8 @@ def _numbers(values: np.ndarray) -> list[float | None]:
     k / 10^4; `rint(v * 10^4) / 10^4` is that same double whenever it finds the same k
     (a correctly rounded division of two exact doubles), which is certain unless v * 10^4
     lies within its rounding error of a half. Those few, and the huge, take round itself:
-    the same numbers, at a tenth of round's 240 ns each (a day's sweep writes a million)."""
+    the same numbers without a Python call per value (a sweep writes one per window,
+    method and field; benchmarks/bench_sweep.py)."""
     flat = np.asarray(values, dtype=np.float64).ravel()
     with np.errstate(over="ignore", invalid="ignore"):  # inf and NaN go to round below
         scaled = flat * 1e4

@@ -30,9 +30,8 @@ from gpsg_viz.method.predict import Reference
 class Event(NamedTuple):
     """One decision of a method at one epoch, with its evidence.
 
-    A NamedTuple rather than a frozen dataclass: a day at 1 Hz makes ~100k of
-    them, and a frozen dataclass takes ~2 us to build (one `object.__setattr__`
-    per field), this ~0.6 us.
+    A NamedTuple rather than a frozen dataclass: a long log makes one per decision,
+    and a frozen dataclass pays an `object.__setattr__` per field to build.
     """
 
     epoch: int

@@ -229,8 +229,9 @@ STOP = EventKind("standstill", "DEBUG", Marker("stops", "stop", "square", 5.0), 
 @dataclass
 class KalmanState:
     """The filter between two epochs: state x = (v m/s, b counts), covariance P as
-    (p00, p01, p11), and the number of GPS speeds rejected in a row. Python floats: 2x2
-    numpy products cost ~1 us each, and a sweep steps the filter through every window."""
+    (p00, p01, p11), and the number of GPS speeds rejected in a row. Python floats, not
+    2x2 numpy products: a sweep steps the filter through every window, and numpy's
+    per-call overhead dwarfs a 2x2 product."""
 
     x: tuple[float, float]
     cov: tuple[float, float, float]

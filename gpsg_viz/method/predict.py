@@ -164,7 +164,7 @@ def ad_counter(
 
 class Reference(NamedTuple):
     """Why a predicted point p takes its virtual SOG from reference epoch r (a tuple, as
-    `Event`: a day's sweep plans 100,000 of them)."""
+    `Event`: a sweep plans one per point of every window)."""
 
     point: int
     reference: int

@@ -55,7 +55,7 @@ class GrowingReferences:
         self.bound = 0
         self.key = np.zeros(0)
         # the windows by column (one row per offset): a distance is then a few passes over
-        # contiguous rows, several times faster than numpy's sum over short rows
+        # contiguous rows, where numpy's sum over short rows pays per row
         self.columns = np.zeros((2 * self.w + 1, 0))
         self.index = np.zeros(0, dtype=np.int64)
         if merge_at is None:

@@ -46,7 +46,8 @@ _PREDICTION_TEXT = (
 
 
 def _describe_correction(e: Event) -> str:
-    """One %-template per rule set: one `%` of a tuple is ~1.5x faster than an f-string."""
+    """One %-template per rule set: a sweep describes every event it keeps, and one `%`
+    of a tuple is cheaper than an f-string (benchmarks/bench_replay.py)."""
     before, gps = e.speed_before_kmh, e.gps_kmh
     if e.rules == ("VD",):
         return _VD_TEXT % (abs(before - gps), e.threshold_kmh, before, gps, "VD", e.epoch, e.time_s)

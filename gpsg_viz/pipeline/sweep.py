@@ -51,7 +51,7 @@ class MethodSweep:
     """One method's scores over every swept window, with and without prediction.
 
     The summaries are kept once made: the report, the tables and the ranking each read
-    them, and a day's sweep summarises 8,640 windows a method."""
+    them, and each summarises every window of the method."""
 
     scores: ScoreColumns
     scores_no_prediction: ScoreColumns

@@ -9,8 +9,8 @@ import rerun as rr
 def rows_of(values: np.ndarray) -> rr.ComponentColumnList:
     """Scalars columns with one row of `values.shape[1]` series per time.
 
-    The row lengths go to `partition` as a numpy array: a list of 100k ints
-    costs Rerun ~3 ms to convert per block, the array ~0.3 ms.
+    The row lengths go to `partition` as a numpy array: Rerun converts a Python list
+    of ints element by element (benchmarks/bench_replay.py times the recording).
     """
     rows, width = values.shape
     return rr.Scalars.columns(scalars=values).partition(np.full(rows, width, dtype=np.int32))
