@@ -1,5 +1,5 @@
-"""The input log as the commands take it: read with a progress bar, skipped lines noted,
-its SHA-256 computed beside the read."""
+"""The inputs as the commands take them: the log read with a progress bar, skipped lines
+noted, its SHA-256 computed beside the read; the `--reference` speed, its skipped rows noted."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import sys
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gpsg_viz import runtime
 from gpsg_viz.errors import GpsgError
@@ -17,8 +18,12 @@ from gpsg_viz.logs.options import ReaderOptions
 
 from .output import Session
 
+if TYPE_CHECKING:
+    from gpsg_viz.logs.reference_file import ReferenceSpeed
+
 HASH_READ_BYTES = 8 << 20  # read size of the input's hash (see file_sha256)
 SKIPPED_SHOWN = 5  # skipped lines listed on stderr; the recording lists them all
+REFERENCE_SKIPPED_SHOWN = 3  # skipped reference rows listed on stderr
 
 
 def file_sha256(path: Path) -> str:
@@ -104,3 +109,20 @@ def read(session: Session, path: Path, log_format: str | None, options: ReaderOp
             more = len(log.diagnostics) - SKIPPED_SHOWN
             session.note(f"  ... and {more} more (listed under /diagnostics)")
     return log
+
+
+def read_reference(session: Session, path: Path | None) -> ReferenceSpeed | None:
+    """The `--reference` speed (None without one), its skipped rows noted (the first few).
+
+    The commands read it per log after `plan_log`: a refusal of the options comes before
+    one of the reference file."""
+    if path is None:
+        return None
+    from gpsg_viz.logs.reference_file import read_reference as read_speed
+
+    reference = read_speed(path)
+    if reference.diagnostics:
+        session.note(f"{path}: {len(reference.diagnostics)} reference rows skipped")
+        for diagnostic in reference.diagnostics[:REFERENCE_SKIPPED_SHOWN]:
+            session.note(f"  line {diagnostic.line}: {diagnostic.reason}")
+    return reference

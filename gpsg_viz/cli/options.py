@@ -31,10 +31,28 @@ from gpsg_viz.config import (
 from gpsg_viz.errors import UsageError
 from gpsg_viz.logs import FORMATS
 from gpsg_viz.logs.options import ReaderOptions
+from gpsg_viz.sinks import Sinks, connect_url
 
 from .output import bad_parameter
 
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
+# the outage options compare's group and the fleet's share, declared once for both
+OutageOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--outage",
+        help="Withhold GPS from START[:END] seconds (no END = to the end); repeatable.",
+    ),
+]
+OutageEveryOption = Annotated[
+    float | None,
+    typer.Option(
+        "--outage-every",
+        min=0.0,
+        help="Sweep: an outage every this many seconds, each replayed alone and scored "
+        "(with --outage-length).",
+    ),
+]
 
 
 @dataclass(frozen=True)
@@ -101,22 +119,8 @@ class MethodOptions:
 class OutageOptions:
     """Where GPS is withheld from the methods: given windows, or a sweep of them."""
 
-    outage: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--outage",
-            help="Withhold GPS from START[:END] seconds (no END = to the end); repeatable.",
-        ),
-    ] = None
-    outage_every: Annotated[
-        float | None,
-        typer.Option(
-            "--outage-every",
-            min=0.0,
-            help="Sweep: an outage every this many seconds, each replayed alone and scored "
-            "(with --outage-length).",
-        ),
-    ] = None
+    outage: OutageOption = None
+    outage_every: OutageEveryOption = None
     outage_length: Annotated[
         float | None,
         typer.Option("--outage-length", min=0.0, help="Sweep: each outage's length, s."),
@@ -137,6 +141,41 @@ class OutageOptions:
                 "both must be more than 0 seconds", param_hint="--outage-every"
             )
         return every, length
+
+
+@dataclass(frozen=True)
+class FleetOutageOptions:
+    """compare's outage options, with a list of sweep lengths: each length one configuration."""
+
+    outage: OutageOption = None
+    outage_every: OutageEveryOption = None
+    outage_length: Annotated[
+        str | None,
+        typer.Option(
+            "--outage-length",
+            help="Sweep: each outage's length, s; a comma-separated list (10,30,60) makes one "
+            "configuration per length.",
+        ),
+    ] = None
+
+    def lengths_s(self) -> list[float]:
+        """The sweep's lengths, each checked as compare checks its one."""
+        if self.outage_length is None:
+            OutageOptions(self.outage, self.outage_every, None).sweep()
+            return []
+        lengths = []
+        for text in self.outage_length.split(","):
+            try:
+                length = float(text)
+            except ValueError:
+                raise typer.BadParameter(
+                    f"expected seconds or a list of them (10,30,60), got {text.strip()!r}",
+                    param_hint="--outage-length",
+                ) from None
+            OutageOptions(self.outage, self.outage_every, length).sweep()
+            if length not in lengths:
+                lengths.append(length)
+        return lengths
 
 
 @dataclass(frozen=True)
@@ -178,6 +217,71 @@ class PredictorOptions:
 
     def params(self) -> PredictorParams:
         return PredictorParams(self.ls_min_points, self.ls_min_departure, self.ref_half_window)
+
+
+@dataclass(frozen=True)
+class RecordingOptions:
+    """Where `replay`'s recording goes: a file, a viewer spawned or running, standard output."""
+
+    save: Annotated[
+        Path | None, typer.Option("--save", help="Write the Rerun recording here (.rrd).")
+    ] = None
+    spawn: Annotated[
+        bool, typer.Option("--spawn", help="Open a Rerun viewer and stream the recording to it.")
+    ] = False
+    connect: Annotated[
+        str | None,
+        typer.Option(
+            "--connect",
+            metavar="ADDR",
+            help="Stream the recording to a viewer running at HOST:PORT (or its rerun+http "
+            "URL); with --save, both.",
+        ),
+    ] = None
+    stdout: Annotated[
+        bool,
+        typer.Option("--stdout", help="Write the recording to standard output, for `rerun -`."),
+    ] = False
+
+    def sinks(self) -> Sinks:
+        """The recording's sinks; a pair Rerun cannot serve is a usage error (exit 2)."""
+        try:
+            url = None if self.connect is None else connect_url(self.connect)
+            sinks = Sinks(save=self.save, connect=url, spawn=self.spawn, stdout=self.stdout)
+            sinks.check_usage()
+        except UsageError as exc:
+            raise bad_parameter(exc) from None
+        return sinks
+
+
+@dataclass(frozen=True)
+class ReplayFileOptions:
+    """The files `replay` writes beside its recording: the metrics, one row per epoch."""
+
+    metrics_json: Annotated[
+        Path | None,
+        typer.Option("--metrics-json", help="Write the metrics as JSON here (or --json)."),
+    ] = None
+    export: Annotated[
+        Path | None,
+        typer.Option(
+            "--export",
+            metavar="OUT.csv|OUT.parquet",
+            help="Write one row per epoch (GPS, every method's speed and flags, the filter's "
+            "state, the calibrations) as CSV or Parquet, by the extension.",
+        ),
+    ] = None
+    json_path: Annotated[  # compare's name for it; hidden, so --help's columns stay as they are
+        Path | None, typer.Option("--json", hidden=True, help="Same as --metrics-json.")
+    ] = None
+
+    def metrics_path(self) -> Path | None:
+        """Where the metrics go, by either name; two different places is a usage error."""
+        if self.json_path is None:
+            return self.metrics_json
+        if self.metrics_json is not None and self.metrics_json != self.json_path:
+            raise typer.BadParameter("give --metrics-json or --json, not both", param_hint="--json")
+        return self.json_path
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,11 @@ class Session:
         (a refusal is one line)."""
         self.notes.append(message)
 
+    def note_warnings(self, path: str, warnings: tuple[str, ...]) -> None:
+        """A run's warnings on the log at `path`, each a note naming it."""
+        for warning in warnings:
+            self.note(f"{path}: warning: {warning}")
+
     def flush_notes(self) -> None:
         while self.notes:
             self.say(self.notes.pop(0))

@@ -10,18 +10,14 @@ from __future__ import annotations
 import contextlib
 import time
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
 from gpsg_viz import __version__
-from gpsg_viz.config import ReplayConfig
-from gpsg_viz.errors import ConfigError, GpsgError
+from gpsg_viz.errors import GpsgError
 from gpsg_viz.logs import Log, read_log
+from gpsg_viz.pipeline.orchestrate import Window, plan_log, run_log  # loads no method layer
 
 from .plan import Configuration, Task
 from .results import ERROR, TaskResult
-
-if TYPE_CHECKING:  # the method layer loads in the task, not when the fleet imports
-    from gpsg_viz.pipeline.prepare import LogPass
 from .sources import file_sha256, local_file
 
 
@@ -54,45 +50,19 @@ def _read(path, configuration: Configuration) -> Log:
 
 def score_log(log: Log, source: str, sha256: str, configuration: Configuration) -> tuple[dict, int]:
     """The `compare --json` document of the log under the configuration, and its windows."""
-    from gpsg_viz.pipeline.prepare import LogPass
-    from gpsg_viz.pipeline.replay import replay
     from gpsg_viz.replay_report import metrics_document, ranking
 
-    windows = outage_windows(log, configuration)
-    passed = LogPass.of(log, configuration.config)  # the samples read once for both
-    result = replay(log, configuration.config, None, passed)
-    swept = None
-    if windows is not None:
-        swept = score_windows(log, configuration.config, windows, passed)
-    document = metrics_document(result, source, sha256, log.format, swept)
-    document["ranking"] = ranking(result, swept)
+    outcome = run_log(plan_log(log, configuration.config, configuration.sweep))
+    document = metrics_document(outcome.replay, source, sha256, log.format, outcome.sweep)
+    document["ranking"] = ranking(outcome.replay, outcome.sweep)
+    windows = outcome.windows
     count = len(windows) if windows is not None else len(configuration.config.outages)
     return document, count
 
 
-def outage_windows(log: Log, configuration: Configuration) -> list | None:
+def outage_windows(log: Log, configuration: Configuration) -> tuple[Window, ...] | None:
     """The sweep's windows on this log (None without a sweep), checked as `compare` does."""
-    from gpsg_viz.pipeline.prepare import check_config
-    from gpsg_viz.pipeline.sweep import sweep_windows
-
-    check_config(log, configuration.config)
-    if configuration.sweep is None:
-        return None
-    every_s, length_s = configuration.sweep
-    found = sweep_windows(log, configuration.config, every_s, length_s)
-    if not found:
-        raise ConfigError(
-            f"no {length_s:g} s outage fits in the log after --start ({log.duration_s:g} s long)",
-            log.path,
-        )
-    return found
-
-
-def score_windows(log: Log, config: ReplayConfig, windows: list, passed: LogPass | None = None):
-    """Every method scored in every window, in one pass per refit (method.sweep)."""
-    from gpsg_viz.pipeline.sweep import sweep
-
-    return sweep(log, config, windows, passed=passed)
+    return plan_log(log, configuration.config, configuration.sweep).windows
 
 
 def _named(exc: GpsgError, path, source: str) -> str:

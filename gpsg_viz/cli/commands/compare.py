@@ -9,8 +9,9 @@ import typer
 
 from gpsg_viz import json_text
 from gpsg_viz.config import ALL_METHODS
+from gpsg_viz.pipeline.orchestrate import plan_log, run_log
 
-from .. import inputs, pipeline
+from .. import inputs
 from ..options import (
     InputOptions,
     MethodOptions,
@@ -68,10 +69,10 @@ def compare(
             )
         for path in logs:
             log = inputs.read(run, path, source.log_format, options)
-            windows = pipeline.windows(log, config, swept)
-            result, sweep_result = pipeline.replay_and_sweep(
-                run, log, config, windows, scoring.reference
-            )
+            plan = plan_log(log, config, swept)
+            outcome = run_log(plan, inputs.read_reference(run, scoring.reference))
+            run.note_warnings(log.path, outcome.warnings)
+            result, sweep_result = outcome.replay, outcome.sweep
             run.flush_notes()
             ranked = ranking(result, sweep_result)
             if as_json:

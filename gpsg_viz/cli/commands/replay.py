@@ -6,6 +6,7 @@ import contextlib
 import dataclasses
 import sys
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -16,17 +17,19 @@ from gpsg_viz.atomic import atomic_output, check_output
 from gpsg_viz.config import DEFAULT_METHODS, Outage, ReplayConfig, format_outage
 from gpsg_viz.errors import UsageError
 from gpsg_viz.export import export_format, write_export
-from gpsg_viz.logs import Log
 from gpsg_viz.logs.options import ReaderOptions
-from gpsg_viz.sinks import Sinks, connect_url
+from gpsg_viz.pipeline.orchestrate import LogPlan, plan_log, run_log
+from gpsg_viz.sinks import Sinks
 
-from .. import inputs, pipeline
+from .. import inputs
 from ..options import (
     InputOptions,
     MethodOptions,
     OutageOptions,
     PredictorOptions,
     Quiet,
+    RecordingOptions,
+    ReplayFileOptions,
     ScoringOptions,
     build_config,
     with_option_groups,
@@ -37,30 +40,41 @@ if TYPE_CHECKING:
     from gpsg_viz.record import Recording
 
 
+@dataclass(frozen=True)
+class ReplayJob:
+    """What one replay does: the log and how it is read, the configuration, the sweep (and
+    its window to replay and record), the reference speed."""
+
+    path: Path
+    log_format: str | None
+    reader: ReaderOptions
+    config: ReplayConfig
+    sweep: tuple[float, float] | None = None
+    sweep_window: int | None = None
+    reference: Path | None = None
+
+
+@dataclass(frozen=True)
+class ReplayOutputs:
+    """Where one replay goes: the recording's sinks, the metrics JSON, the per-epoch export."""
+
+    sinks: Sinks
+    metrics_json: Path | None = None
+    export: Path | None = None
+
+    def files(self) -> tuple[Path, ...]:
+        """The files this replay writes (recording, metrics, export), each checked before the
+        work."""
+        named = (self.sinks.save, self.metrics_json, self.export)
+        return tuple(target for target in named if target is not None)
+
+
 @with_option_groups
 def replay(
     ctx: typer.Context,
     log: Annotated[Path, typer.Argument(metavar="LOG", help="Device log to replay.")],
     *,
-    save: Annotated[
-        Path | None, typer.Option("--save", help="Write the Rerun recording here (.rrd).")
-    ] = None,
-    spawn: Annotated[
-        bool, typer.Option("--spawn", help="Open a Rerun viewer and stream the recording to it.")
-    ] = False,
-    connect: Annotated[
-        str | None,
-        typer.Option(
-            "--connect",
-            metavar="ADDR",
-            help="Stream the recording to a viewer running at HOST:PORT (or its rerun+http "
-            "URL); with --save, both.",
-        ),
-    ] = None,
-    stdout: Annotated[
-        bool,
-        typer.Option("--stdout", help="Write the recording to standard output, for `rerun -`."),
-    ] = False,
+    recording: RecordingOptions,
     methods: MethodOptions,
     outages: OutageOptions,
     sweep_window: Annotated[
@@ -73,22 +87,7 @@ def replay(
             "START:END for it; the sweep is scored whole as ever.",
         ),
     ] = None,
-    metrics_json: Annotated[
-        Path | None,
-        typer.Option("--metrics-json", help="Write the metrics as JSON here (or --json)."),
-    ] = None,
-    export: Annotated[
-        Path | None,
-        typer.Option(
-            "--export",
-            metavar="OUT.csv|OUT.parquet",
-            help="Write one row per epoch (GPS, every method's speed and flags, the filter's "
-            "state, the calibrations) as CSV or Parquet, by the extension.",
-        ),
-    ] = None,
-    json_path: Annotated[  # compare's name for it; hidden, so --help's columns stay as they are
-        Path | None, typer.Option("--json", hidden=True, help="Same as --metrics-json.")
-    ] = None,
+    files: ReplayFileOptions,
     source: InputOptions,
     scoring: ScoringOptions,
     predictor: PredictorOptions,
@@ -114,30 +113,16 @@ def replay(
     """
     run = session(ctx)
     run.quiet = quiet
-    if json_path is not None:
-        if metrics_json is not None and metrics_json != json_path:
-            raise typer.BadParameter("give --metrics-json or --json, not both", param_hint="--json")
-        metrics_json = json_path
-    sinks = _sinks(save, connect, spawn, stdout)
-    _check_targets(save, metrics_json, stdout, export)
+    metrics_json = files.metrics_path()
+    outputs = ReplayOutputs(recording.sinks(), metrics_json, files.export)
+    _check_targets(outputs)
     options = source.reader_options()
     config = build_config(methods, outages, predictor, default_methods=DEFAULT_METHODS)
     swept = outages.sweep()
     _check_sweep_window(sweep_window, swept, outages)
+    job = ReplayJob(log, source.log_format, options, config, swept, sweep_window, scoring.reference)
     with run.user_errors():
-        _run(
-            run,
-            log,
-            config,
-            swept,
-            sinks,
-            metrics_json,
-            source.log_format,
-            options,
-            scoring.reference,
-            export,
-            sweep_window,
-        )
+        _run(run, job, outputs)
 
 
 def _check_sweep_window(
@@ -158,38 +143,25 @@ def _check_sweep_window(
     raise typer.BadParameter(why, param_hint="--sweep-window")
 
 
-def _window_config(config: ReplayConfig, windows: list, number: int) -> ReplayConfig:
-    """The replay's configuration with GPS withheld in the sweep's window `number` (from 1),
-    as the sweep replays it."""
+def _window_plan(plan: LogPlan, number: int) -> LogPlan:
+    """The plan with GPS withheld in the sweep's window `number` (from 1) alone, as the sweep
+    replays it (the sweep itself is planned whole)."""
+    windows = plan.windows or ()
     if number > len(windows):
         raise UsageError(
             f"this log has {len(windows)} sweep windows, not {number}",
             "--sweep-window",
         )
-    return dataclasses.replace(config, outages=(Outage(*windows[number - 1]),))
+    config = dataclasses.replace(plan.config, outages=(Outage(*windows[number - 1]),))
+    return dataclasses.replace(plan, config=config)
 
 
-def _sinks(save: Path | None, connect: str | None, spawn: bool, stdout: bool) -> Sinks:
-    """The recording's sinks from the options; a pair Rerun cannot serve is a usage error."""
-    try:
-        url = None if connect is None else connect_url(connect)
-        sinks = Sinks(save=save, connect=url, spawn=spawn, stdout=stdout)
-        sinks.check_usage()
-    except UsageError as exc:
-        raise bad_parameter(exc) from None
-    return sinks
-
-
-def _check_targets(
-    save: Path | None,
-    metrics_json: Path | None,
-    stdout: bool = False,
-    export: Path | None = None,
-) -> None:
+def _check_targets(outputs: ReplayOutputs) -> None:
     """Outputs that cannot both be written are a usage error, before any work (exit 2)."""
+    save, metrics_json, export = outputs.sinks.save, outputs.metrics_json, outputs.export
     for option, target in (("--save", save), ("--metrics-json", metrics_json)):
         if target is not None and str(target) == "-":
-            if stdout:
+            if outputs.sinks.stdout:
                 why = "standard output carries the recording (--stdout)"
             elif option == "--save":
                 why = "use --stdout to stream the recording for `rerun -`"
@@ -214,14 +186,7 @@ def _check_targets(
 
 @contextlib.contextmanager
 def _recording(
-    sinks: Sinks,
-    log: Log,
-    config: ReplayConfig,
-    sha256: str,
-    input_name: str,
-    options: ReaderOptions,
-    sweep: tuple[float, float] | None = None,
-    sweep_window: int | None = None,
+    job: ReplayJob, plan: LogPlan, sinks: Sinks, sha256: str
 ) -> Iterator[Recording | None]:
     """The recording being written or streamed, or None without a sink."""
     if not sinks.any:
@@ -230,26 +195,15 @@ def _recording(
     from gpsg_viz.record import open_recording
     from gpsg_viz.record.header import RunInfo
 
-    run = RunInfo(tuple(sys.argv), input_name, sha256, options.to_dict(), sweep, sweep_window)
+    name = job.path.name
+    run = RunInfo(tuple(sys.argv), name, sha256, job.reader.to_dict(), job.sweep, job.sweep_window)
     with open_recording(
-        sinks.save, log, config.to_json(), sha256, input_name, run, sinks=sinks
+        sinks.save, plan.log, plan.config.to_json(), sha256, name, run, sinks=sinks
     ) as recording:
         yield recording
 
 
-def _run(
-    run: Session,
-    path: Path,
-    config: ReplayConfig,
-    swept: tuple[float, float] | None,
-    sinks: Sinks,
-    metrics_json: Path | None,
-    log_format: str | None,
-    options: ReaderOptions,
-    reference: Path | None = None,
-    export: Path | None = None,
-    sweep_window: int | None = None,
-) -> None:
+def _run(run: Session, job: ReplayJob, outputs: ReplayOutputs) -> None:
     from gpsg_viz.replay_report import (
         calibration_summary,
         metrics_document,
@@ -258,35 +212,34 @@ def _run(
         text_table,
     )
 
-    save = sinks.save
-    for target in (save, metrics_json, export):  # before the work: a second output failing late
-        if target is not None:  # would leave the first one written
-            check_output(target)
+    sinks, metrics_json, export = outputs.sinks, outputs.metrics_json, outputs.export
+    for target in outputs.files():  # before the work: a second output failing late
+        check_output(target)  # would leave the first one written
     sinks.check_reachable()
-    pending_sha256 = inputs.sha256_in_background(path)
+    pending_sha256 = inputs.sha256_in_background(job.path)
     if sinks.any:
         # Rerun's import (~0.3 s, one CPU) while the input is hashed, rather than
         # after the read, whose workers already keep both CPUs busy
         import gpsg_viz.record  # noqa: F401
-    log = inputs.read(run, path, log_format, options)
+    log = inputs.read(run, job.path, job.log_format, job.reader)
     sha256 = pending_sha256()
-    windows = pipeline.windows(log, config, swept)
-    if sweep_window is not None:
-        config = _window_config(config, windows, sweep_window)
-    with _recording(
-        sinks, log, config, sha256, path.name, options, swept, sweep_window
-    ) as recording:
+    plan = plan_log(log, job.config, job.sweep)
+    if job.sweep_window is not None:
+        plan = _window_plan(plan, job.sweep_window)
+    with _recording(job, plan, sinks, sha256) as recording:
         if recording is not None:
             recording.record_samples()  # Rerun writes them while the method runs
-        result, sweep_result = pipeline.replay_and_sweep(run, log, config, windows, reference)
+        outcome = run_log(plan, inputs.read_reference(run, job.reference))
+        run.note_warnings(log.path, outcome.warnings)
+        result, sweep_result = outcome.replay, outcome.sweep
         runtime.check_interrupted()
         if recording is not None:
             recording.record_replay(result, sweep_result)
-    if save is not None:
-        run.written.append(save)
+    if sinks.save is not None:
+        run.written.append(sinks.save)
     if metrics_json is not None:
         document = metrics_document(
-            result, str(path), sha256, log.format, sweep_result, sweep_window
+            result, str(job.path), sha256, log.format, sweep_result, job.sweep_window
         )
         with atomic_output(metrics_json) as temporary:
             temporary.write_text(json_text.dumps(document) + "\n")
@@ -298,16 +251,17 @@ def _run(
     if not run.quiet:
         aside = sinks.stdout  # standard output holds the recording: the tables go to stderr
         typer.echo(text_table(*summary_rows(result)), err=aside)
-        if sweep_result is not None:
-            windows_line = f"\noutage sweep: {len(sweep_result.windows)} windows of {swept[1]:g} s"
+        if sweep_result is not None and job.sweep is not None:
+            length_s = job.sweep[1]
+            windows_line = f"\noutage sweep: {len(sweep_result.windows)} windows of {length_s:g} s"
             typer.echo(windows_line, err=aside)
             typer.echo(text_table(*sweep_rows(sweep_result)), err=aside)
-            if sweep_window is not None:
+            if job.sweep_window is not None:
                 done = "replayed and recorded" if sinks.any else "replayed (the first table)"
                 typer.echo(
-                    f"{done} with GPS withheld: window {sweep_window} of "
+                    f"{done} with GPS withheld: window {job.sweep_window} of "
                     f"{len(sweep_result.windows)} (the same as --outage "
-                    f"{format_outage(config.outages[0])})",
+                    f"{format_outage(plan.config.outages[0])})",
                     err=aside,
                 )
         run.say(f"{len(log.fixes)} epochs; {calibration_summary(result)}; {sinks.described()}")
