@@ -1,6 +1,8 @@
 """`gpsg-viz fleet`: the table is the same bytes on a cluster as in-process, whatever order tasks
 finish in; bad logs are rows, a dying worker loses nothing, Ctrl-C keeps what finished, and a
-second run runs nothing.
+second run runs nothing. And what a careful operator tried: a FIFO is never opened, a damaged
+cache entry is scored again, one --out takes one run, a bad --scheduler is a usage error, the
+cluster stays on loopback, and credentials in a URL are written nowhere.
 
 Logs are simulated at 25 Hz for 80-100 s (a task takes a fraction of a second); the Dask
 tests share one LocalCluster of 2 worker processes, as CI has 2 cores.
@@ -8,13 +10,17 @@ tests share one LocalCluster of 2 worker processes, as CI has 2 cores.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import random
+import re
 import shutil
 import signal
+import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -25,9 +31,11 @@ from conftest import ROOT, run_cli
 
 from gpsg_viz import __version__
 from gpsg_viz.errors import GpsgError
-from gpsg_viz.fleet.engine import DaskEngine, SerialEngine
+from gpsg_viz.fleet.engine import DaskEngine, SerialEngine, TlsFiles, connection_security
 from gpsg_viz.fleet.merge import COLUMNS
 from gpsg_viz.fleet.plan import configurations
+from gpsg_viz.fleet.redact import redact
+from gpsg_viz.fleet.results import entry_digest
 from gpsg_viz.fleet.run import FleetRun, FleetSpec
 from gpsg_viz.fleet.task import run_task
 
@@ -83,12 +91,18 @@ def serial(drives, bad, tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def cluster():
-    """One LocalCluster of 2 worker processes for the module (its address: --scheduler)."""
+def local_engine():
+    """One LocalCluster of 2 worker processes for the module, started."""
     engine = DaskEngine(2)
     engine._start()
-    yield engine._cluster.scheduler_address
+    yield engine
     engine.close()
+
+
+@pytest.fixture(scope="module")
+def cluster(local_engine) -> str:
+    """The module's LocalCluster's address (what --scheduler takes)."""
+    return local_engine._cluster.scheduler_address
 
 
 def _spec(inputs, out: Path, lengths=(10.0, 30.0)) -> FleetSpec:
@@ -387,3 +401,351 @@ def test_ctrl_c_keeps_every_finished_log_and_the_same_command_resumes(workers, t
     assert done.returncode == 0, done.stderr
     run = json.loads((out / "run.json").read_text())
     assert run["tasks"]["reused"] == len(kept) and run["tasks"]["scored"] == 8 - len(kept)
+
+
+# ---- what a careful operator found -------------------------------------------------------------
+
+QUICK = ("--outage-every", "20", "--outage-length", "30", "--method", "vd:9", "--method", "hold",
+         "--worst", "0")  # fmt: skip
+
+
+def _plain(output: str) -> str:
+    """A usage error's text without click's box and its line breaks."""
+    return " ".join(re.sub("[\u2500-\u257f]", " ", output).split())
+
+
+class ReaderWatch:
+    """While the block runs, opens the FIFO's write end again and again: that succeeds only
+    while something holds the FIFO open for reading, which is counted and then let go (it
+    reads the end of the file), so a reader that opened it cannot hang the test."""
+
+    def __init__(self, fifo: Path):
+        self.fifo = fifo
+        self.readers = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._watch, daemon=True)
+
+    def _watch(self) -> None:
+        while not self._stop.is_set():
+            try:
+                descriptor = os.open(self.fifo, os.O_WRONLY | os.O_NONBLOCK)
+            except OSError:  # ENXIO: nobody reads it
+                time.sleep(0.002)
+                continue
+            self.readers += 1
+            os.close(descriptor)
+
+    def __enter__(self) -> ReaderWatch:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def test_fifos_and_sockets_in_a_folder_are_passed_over_named_and_never_opened(tmp_path):
+    folder = tmp_path / "d"
+    _simulate(folder / "a.log", 1, 60.0)
+    fifo, sock = folder / "feed.log", folder / "s"
+    os.mkfifo(fifo)
+    listener = socket.socket(socket.AF_UNIX)
+    listener.bind(str(sock))
+    out = tmp_path / "o"
+    try:
+        with ReaderWatch(fifo) as watch:
+            result = run_cli("fleet", folder, "--out", out, *QUICK, "--workers", "0")
+    finally:
+        listener.close()
+    assert watch.readers == 0
+    assert result.exit_code == 0, result.output
+    assert (
+        f"{folder}: 2 entries that are no regular file passed over, never opened: "
+        f"{fifo} (FIFO), {sock} (socket)"
+    ) in result.stderr
+    assert {r["log"] for r in _csv_rows(out)} == {str(folder / "a.log")}
+
+
+def test_a_fifo_named_outright_is_an_error_row_on_two_workers(cluster, drives, tmp_path):
+    fifo = tmp_path / "feed.log"
+    os.mkfifo(fifo)
+    out = tmp_path / "out"
+    spec = dataclasses.replace(_spec([fifo, drives / "a.log"], out, lengths=(30.0,)), worst=0)
+    with ReaderWatch(fifo) as watch, DaskEngine(scheduler=cluster) as engine:
+        FleetRun(spec, engine, show_progress=False).run()
+    assert watch.readers == 0
+    rows = {r["log"]: r for r in _csv_rows(out) if r["method"] in ("", "hold")}
+    assert rows[str(drives / "a.log")]["status"] == "ok"
+    assert rows[str(fifo)]["status"] == "error" and rows[str(fifo)]["sha256"] == ""
+    assert rows[str(fifo)]["message"].startswith(f"{fifo}: is not a regular file")
+
+
+@pytest.fixture(scope="module")
+def one_log(drives, tmp_path_factory) -> Path:
+    """A run's output on one log under one configuration, to damage copies of."""
+    out = tmp_path_factory.mktemp("one") / "out"
+    result = run_cli("fleet", drives / "a.log", "--out", out, *QUICK, "--workers", "0")
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def _drop_methods(document: dict) -> None:
+    del document["methods"]
+
+
+def _change_a_score(document: dict) -> None:
+    document["sweep"]["methods"]["vd9"]["summary"]["mean_end_abs_kmh"] += 5.0
+
+
+def _a_string_for_a_score(document: dict) -> None:
+    document["sweep"]["methods"]["vd9"]["summary"]["mean_end_abs_kmh"] = "1.5"
+
+
+@pytest.mark.parametrize(
+    ("damage", "digest", "reason"),
+    [
+        (_drop_methods, "kept", "changed since it was written (its digest does not match)"),
+        (_change_a_score, "kept", "changed since it was written (its digest does not match)"),
+        (_drop_methods, "made anew", "methods: missing"),
+        (
+            _a_string_for_a_score,
+            "made anew",
+            "sweep.methods.vd9.summary.mean_end_abs_kmh: a number expected, found '1.5'",
+        ),
+        (_change_a_score, "none", "no entry_sha256 in its metadata"),
+    ],
+)
+def test_a_damaged_cache_entry_is_scored_again_with_a_note(
+    one_log, drives, tmp_path, damage, digest, reason
+):
+    out = tmp_path / "out"
+    shutil.copytree(one_log, out)
+    (path,) = _documents(out / "logs")
+    meta_path = path.with_name(path.name.replace(".json", ".meta.json"))
+    document, meta = json.loads(path.read_text()), json.loads(meta_path.read_text())
+    damage(document)
+    path.write_text(json.dumps(document))
+    if digest == "made anew":  # as a writer's bug would leave it: the digest says nothing
+        meta["entry_sha256"] = entry_digest(meta, path.read_bytes())
+    elif digest == "none":  # as written before entries had one
+        del meta["entry_sha256"]
+    meta_path.write_text(json.dumps(meta))
+    result = run_cli("fleet", drives / "a.log", "--out", out, *QUICK, "--workers", "0")
+    assert result.exit_code == 0, result.output
+    assert f"{path}: cached result unusable, scored again: {reason}" in result.stderr
+    assert (out / "fleet.csv").read_bytes() == (one_log / "fleet.csv").read_bytes()
+    assert _files(out / "logs") == _files(one_log / "logs")  # the entry written anew
+    run = json.loads((out / "run.json").read_text())
+    assert (run["tasks"]["scored"], run["tasks"]["reused"]) == (1, 0)
+    if digest == "none":  # an entry of before digests, written anew, is trusted next time
+        again = run_cli("fleet", drives / "a.log", "--out", out, *QUICK, "--workers", "0")
+        assert "unusable" not in again.stderr
+        assert json.loads((out / "run.json").read_text())["tasks"]["reused"] == 1
+
+
+HOLDER = """
+import fcntl, os, socket, sys, time
+handle = open(sys.argv[1], "a+")
+fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+handle.truncate(0)
+handle.write(f"pid {os.getpid()} on {socket.gethostname()}\\n")
+handle.flush()
+print("held", flush=True)
+time.sleep(60)
+"""
+
+
+def test_one_out_is_one_runs_and_a_dead_runs_lock_is_taken_over(tmp_path):
+    folder = tmp_path / "d"
+    _simulate(folder / "a.log", 1, 60.0)
+    out = tmp_path / "out"
+    out.mkdir()
+    lock = out / ".fleet.lock"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLDER, str(lock)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout.readline() == "held\n"
+        result = run_cli("fleet", folder, "--out", out, *QUICK, "--workers", "0")
+    finally:
+        holder.kill()
+        holder.wait(timeout=10)
+    owner = f"pid {holder.pid} on {socket.gethostname()}"
+    assert result.exit_code == 1
+    (line,) = result.stderr.strip().splitlines()
+    assert line == (
+        f"gpsg-viz: error: {out}: another fleet run ({owner}) is writing here; wait for it, "
+        "or give another --out"
+    )
+    assert [p.name for p in out.iterdir()] == [".fleet.lock"]  # nothing written
+    result = run_cli("fleet", folder, "--out", out, *QUICK, "--workers", "0")
+    assert result.exit_code == 0, result.output
+    assert f"{lock}: took over the lock of {owner}, which ended without removing it" in (
+        result.stderr
+    )
+    assert (out / "fleet.csv").is_file() and not lock.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (("--scheduler", "notaurl"), "'--scheduler': notaurl: expected tcp://HOST:PORT"),
+        (("--scheduler", "tcp://127.0.0.1"), "tcp://127.0.0.1: expected tcp://HOST:PORT"),
+        (("--scheduler", "tcp://127.0.0.1:99999"), "expected tcp://HOST:PORT"),
+        (("--scheduler", "http://127.0.0.1:8786"), "unknown protocol 'http'"),
+        (
+            ("--scheduler", "tcp://fleet:hunter2@127.0.0.1:8786"),
+            "tcp://***@127.0.0.1:8786: a Dask address takes no user or password",
+        ),
+        (("--scheduler", "tls://127.0.0.1:8786"), "TLS needs --tls-ca and --tls-cert"),
+        (
+            ("--scheduler", "tcp://127.0.0.1:8786", "--tls-ca", "ca.pem"),
+            "'--tls-ca': is only for a tls:// --scheduler",
+        ),
+        (("--workers", "0", "--tls-cert", "c.pem"), "'--tls-cert': is only for a tls://"),
+        (
+            ("--scheduler", "tls://127.0.0.1:8786", "--tls-ca", "nothing.pem"),
+            "'--tls-ca': nothing.pem: no such file",
+        ),
+        (
+            ("--scheduler", "tls://127.0.0.1:8786", "--tls-ca", "ca.pem", "--tls-cert", "ca.pem"),
+            "'--tls-ca': ca.pem: no CA certificate",
+        ),
+    ],
+)
+def test_a_bad_scheduler_or_tls_option_is_a_usage_error(
+    drives, tmp_path, monkeypatch, args, needle
+):
+    monkeypatch.chdir(tmp_path)
+    Path("ca.pem").write_text("not a certificate\n")
+    Path("c.pem").write_text("not a certificate\n")
+    result = run_cli("fleet", drives, "--out", "o", *QUICK, *args)
+    assert result.exit_code == 2, result.output
+    assert needle in _plain(result.output)
+    assert "hunter2" not in result.output and "Traceback" not in result.output
+    assert not Path("o").exists()  # refused before any work
+
+
+def _certificates(folder: Path) -> dict[str, Path]:
+    """A CA and one certificate it signed (the scheduler's, its workers' and the client's)."""
+    folder.mkdir()
+    key = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes"]
+    signed = ["-CAcreateserial", "-out", "node.pem", "-days", "1"]
+
+    def subject(name: str) -> list[str]:
+        return ["-days", "1", "-subj", f"/CN={name}"]
+
+    for command in (
+        ["req", "-x509", *key, "-keyout", "ca.key", "-out", "ca.pem", *subject("fleet-test-ca")],
+        ["req", *key, "-keyout", "node.key", "-out", "node.csr", "-subj", "/CN=node"],
+        ["x509", "-req", "-in", "node.csr", "-CA", "ca.pem", "-CAkey", "ca.key", *signed],
+    ):
+        subprocess.run(["openssl", *command], cwd=folder, check=True, capture_output=True)
+    return {name: folder / f"{name}.pem" for name in ("ca", "node")} | {"key": folder / "node.key"}
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs openssl for certificates")
+def test_a_tls_scheduler_is_reached_with_the_tls_options(drives, tmp_path):
+    from distributed import LocalCluster
+    from distributed.security import Security
+
+    files = _certificates(tmp_path / "tls")
+    node = {"cert": str(files["node"]), "key": str(files["key"])}
+    server = Security(
+        tls_ca_file=str(files["ca"]),
+        **{f"tls_{role}_{part}": path for role in ("scheduler", "worker", "client")
+           for part, path in node.items()},
+        require_encryption=True,
+    )  # fmt: skip
+    with LocalCluster(
+        n_workers=1, processes=False, threads_per_worker=1, security=server,
+        protocol="tls://", host="127.0.0.1", dashboard_address=None,
+    ) as tls_cluster:  # fmt: skip
+        address = tls_cluster.scheduler_address
+        options = ["--tls-ca", files["ca"], "--tls-cert", files["node"], "--tls-key", files["key"]]
+        out = tmp_path / "o"
+        result = run_cli(
+            "fleet", drives / "a.log", "--out", out, *QUICK, "--scheduler", address, *options
+        )
+        assert result.exit_code == 0, result.output
+        other = _certificates(tmp_path / "other")  # a CA the cluster does not know
+        untrusted = TlsFiles(other["ca"], other["node"], other["key"])
+        engine = DaskEngine(
+            scheduler=address, security=connection_security(address, untrusted), connect_timeout_s=1
+        )
+        with pytest.raises(GpsgError, match="cannot reach the Dask scheduler at tls://"):
+            engine._start()
+    run = json.loads((out / "run.json").read_text())
+    assert run["engine"]["scheduler"] == address and run["engine"]["tls"] is True
+    assert {r["status"] for r in _csv_rows(out)} == {"ok"}
+
+
+def test_the_local_cluster_listens_on_loopback_alone(local_engine):
+    scheduler = local_engine._cluster.scheduler
+    assert scheduler.address.startswith("tcp://127.0.0.1:")
+    http = {s.getsockname()[0] for s in scheduler.http_server._sockets.values()}
+    assert http == {"127.0.0.1"}  # was 0.0.0.0: the dashboard's port open to the network
+    workers = local_engine._client.scheduler_info(n_workers=-1)["workers"]
+    assert workers and all(a.startswith("tcp://127.0.0.1:") for a in workers)
+
+
+def test_credentials_in_a_url_are_masked_in_every_output(drives, tmp_path):
+    import fsspec
+
+    secret = "AKIAFLEETTEST:s3cr3t-pa55"
+    url = f"memory://{secret}@fleet-bucket/drive.log"
+    missing = f"memory://{secret}@fleet-bucket/missing.log"
+    with fsspec.open(url, "wb") as handle:
+        handle.write((drives / "a.log").read_bytes())
+    out = tmp_path / "o"
+    args = ("fleet", url, missing, "--out", out, *QUICK[:-1], "1", "--workers", "0")
+    for _ in range(2):  # the second run reuses the log scored: its files name it masked
+        result = run_cli(*args)
+        assert result.exit_code == 0, result.output
+        assert "s3cr3t" not in result.output and "AKIAFLEETTEST" not in result.output
+    shown = {r["log"]: r for r in _csv_rows(out)}
+    assert (
+        set(shown)
+        == {redact(url), redact(missing)}
+        == {
+            "memory://***@fleet-bucket/drive.log",
+            "memory://***@fleet-bucket/missing.log",
+        }
+    )
+    assert shown[redact(url)]["status"] == "ok"
+    assert shown[redact(missing)]["message"].startswith(f"{redact(missing)}: ")
+    written = [p for p in out.rglob("*") if p.is_file()]
+    assert len(list((out / "worst").glob("*.rrd"))) == 1  # recorded from the URL itself
+    assert [
+        p for p in written if b"s3cr3t" in p.read_bytes() or b"AKIAFLEET" in p.read_bytes()
+    ] == []
+    run = json.loads((out / "run.json").read_text())
+    assert run["inputs"] == [redact(url), redact(missing)] and run["tasks"]["reused"] == 1
+
+
+@pytest.mark.parametrize(
+    ("text", "shown"),
+    [
+        ("s3://KEY:SECRET@bucket/a.log", "s3://***@bucket/a.log"),
+        ("tcp://user:p@ss@host:8786", "tcp://***@host:8786"),
+        ("https://h/a.log?X-Amz-Signature=abc&part=1", "https://h/a.log?X-Amz-Signature=***&part=1"),
+        ("s3://bucket/a.log: no such file", "s3://bucket/a.log: no such file"),
+        ("drives/me@home/a.log", "drives/me@home/a.log"),
+    ],
+)  # fmt: skip
+def test_redact_masks_credentials_and_nothing_else(text, shown):
+    assert redact(text) == shown
+
+
+def test_a_resume_with_every_log_reused_starts_no_cluster(drives, tmp_path):
+    spec = dataclasses.replace(
+        _spec([drives / "a.log"], tmp_path / "out", lengths=(30.0,)), worst=1
+    )
+    with SerialEngine() as engine:
+        first = FleetRun(spec, engine, show_progress=False).run()
+    assert first.worst  # so the resume has recordings to keep, too
+    engine = DaskEngine(2)
+    with engine:
+        outcome = FleetRun(spec, engine, show_progress=False).run()
+        assert engine._client is None and engine._cluster is None
+    assert outcome.results and all(r.reused for r in outcome.results)

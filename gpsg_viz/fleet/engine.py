@@ -1,8 +1,12 @@
 """Where tasks run: Dask worker processes (a LocalCluster, or a scheduler's), or in-process.
 
 Every engine maps a function over items and yields (item, result) as each finishes, so
-the caller has one loop whatever runs the work. The cluster starts on the first map:
-a run that has nothing to do (all reused) starts none.
+the caller has one loop whatever runs the work. The cluster starts on the first map
+with items: a run that has nothing to do (all reused) starts none.
+
+Dask's protocol unpickles what it receives, so whoever reaches a scheduler or a worker
+runs code as its user: the LocalCluster listens on 127.0.0.1 alone, its dashboard off,
+and a scheduler elsewhere is reached over tls:// with certificates (`--tls-*`).
 """
 
 from __future__ import annotations
@@ -11,11 +15,20 @@ import contextlib
 import logging
 import os
 import signal
+import ssl
+import urllib.parse
 from collections.abc import Callable, Iterable, Iterator
-from typing import Any, Protocol
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
 
 from gpsg_viz import __version__
-from gpsg_viz.errors import GpsgError
+from gpsg_viz.errors import GpsgError, UsageError
+
+from .redact import redact
+
+if TYPE_CHECKING:  # distributed loads when a cluster is wanted, not with the CLI
+    from distributed.security import Security
 
 # Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in every worker so that freed memory goes
 # back to the system at once; setting it at all also stops glibc from raising its mmap
@@ -30,6 +43,9 @@ WORKER_ENVIRON = {
 }
 WORKER_PRELOAD = "gpsg_viz.runtime"  # its dask_setup: a local worker ignores SIGINT
 QUIET_LOGGERS = ("distributed", "tornado", "bokeh")  # their lines would break the progress line
+LOOPBACK = "127.0.0.1"  # where a LocalCluster listens: nobody else on the network reaches it
+SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")  # Dask's protocols between machines
+TLS_SCHEMES = ("tls", "wss")
 
 
 class Engine(Protocol):
@@ -79,10 +95,12 @@ class DaskEngine:
         workers: int | None = None,
         scheduler: str | None = None,
         *,
+        security: Security | None = None,
         malloc_trim: bool = False,
         connect_timeout_s: float = 10.0,
     ):
         self.scheduler = scheduler
+        self.security = security  # distributed.security.Security for tls://, else None
         self.connect_timeout_s = connect_timeout_s
         self.workers = workers or (0 if scheduler else default_workers())
         self.malloc_trim = malloc_trim  # Dask's default environment, for the benchmark
@@ -103,14 +121,17 @@ class DaskEngine:
                 self._client = Client(self._cluster, set_as_default=False)
             else:
                 self._client = Client(
-                    self.scheduler, timeout=self.connect_timeout_s, set_as_default=False
+                    self.scheduler,
+                    timeout=self.connect_timeout_s,
+                    set_as_default=False,
+                    security=self.security,
                 )
         except OSError as exc:
             self.close()
-            where = self.scheduler or "a local cluster"
-            raise GpsgError(f"cannot reach the Dask scheduler at {where}: {exc}") from None
+            where = redact(self.scheduler or "a local cluster")
+            raise GpsgError(redact(f"cannot reach the Dask scheduler at {where}: {exc}")) from None
         try:
-            check_versions(self._client, self.scheduler or "the local cluster")
+            check_versions(self._client, redact(self.scheduler or "the local cluster"))
         except BaseException:
             self.close()
             raise
@@ -132,7 +153,11 @@ class DaskEngine:
                 n_workers=self.workers,
                 threads_per_worker=1,
                 processes=True,
-                dashboard_address=":0",  # a free port: 8787 may be another cluster's
+                host=LOOPBACK,
+                dashboard_address=None,  # no dashboard: it would show anyone the tasks
+                # the scheduler's HTTP routes (health, metrics) stay up: on loopback, a free
+                # port (8787 may be another cluster's)
+                scheduler_kwargs={"dashboard_address": f"{LOOPBACK}:0"},
                 scheduler_port=0,
                 silence_logs=logging.ERROR,
                 preload=[WORKER_PRELOAD],
@@ -143,6 +168,9 @@ class DaskEngine:
 
         from distributed import KilledWorker
 
+        items = list(items)
+        if not items:  # nothing to run: no cluster started for it
+            return
         self._start()
         futures = {self._executor.submit(fn, item): item for item in items}
         try:
@@ -155,7 +183,7 @@ class DaskEngine:
                 except Exception as exc:  # tasks return their errors: this is the cluster's
                     where = self.scheduler or "the local cluster"
                     raise GpsgError(
-                        f"the Dask cluster at {where} failed: {type(exc).__name__}: {exc}"
+                        redact(f"the Dask cluster at {where} failed: {type(exc).__name__}: {exc}")
                     ) from None
                 yield item, outcome
         finally:
@@ -172,7 +200,8 @@ class DaskEngine:
             "engine": self.name,
             "workers": self.workers,
             "threads_per_worker": self.threads[0] if len(self.threads) == 1 else self.threads,
-            "scheduler": self.scheduler or "LocalCluster",
+            "scheduler": redact(self.scheduler) if self.scheduler else "LocalCluster",
+            "tls": self.security is not None,
             "dask": dask.__version__,
             "distributed": distributed.__version__,
             "malloc_trim_threshold": self._malloc_trim_note(),
@@ -268,8 +297,120 @@ def _quiet_dask_logs() -> None:
         logging.getLogger(name).setLevel(logging.ERROR)
 
 
-def make_engine(workers: int | None, scheduler: str | None) -> Engine:
-    """`--workers 0`: in-process; `--scheduler`: that cluster; else a LocalCluster."""
-    if scheduler is None and workers == 0:
+@dataclass(frozen=True)
+class TlsFiles:
+    """`--tls-ca`, `--tls-cert`, `--tls-key`: the client's side of a tls:// scheduler."""
+
+    ca: Path | None = None
+    cert: Path | None = None
+    key: Path | None = None
+
+    def given(self) -> list[tuple[str, Path]]:
+        named = (("--tls-ca", self.ca), ("--tls-cert", self.cert), ("--tls-key", self.key))
+        return [(option, path) for option, path in named if path is not None]
+
+
+def scheduler_address(text: str) -> str:
+    """`--scheduler` as Dask takes it (`HOST:PORT` is tcp://, as in Dask), or a UsageError in
+    one line: Dask's own errors for a bad address come late, as a ValueError or a TypeError."""
+    shown = redact(text)
+    scheme, separator, rest = text.partition("://")
+    if not separator:
+        scheme, rest = "tcp", text
+    scheme = scheme.lower()
+    expected = "expected tcp://HOST:PORT or tls://HOST:PORT"
+    if scheme not in SCHEMES:
+        raise UsageError(f"{shown}: unknown protocol {scheme!r} ({expected})", "--scheduler")
+    parts = urllib.parse.urlsplit(f"{scheme}://{rest}")
+    if "@" in parts.netloc:
+        raise UsageError(
+            f"{shown}: a Dask address takes no user or password (the scheduler authenticates "
+            "by TLS certificates: tls:// with --tls-ca, --tls-cert and --tls-key)",
+            "--scheduler",
+        )
+    try:
+        port = parts.port
+    except ValueError:
+        port = None
+    if not parts.hostname or not port or parts.path not in ("", "/") or parts.query:
+        raise UsageError(f"{shown}: {expected}", "--scheduler")
+    host = f"[{parts.hostname}]" if ":" in parts.hostname else parts.hostname
+    return f"{scheme}://{host}:{port}"
+
+
+def connection_security(address: str | None, tls: TlsFiles) -> Security | None:
+    """Dask's Security for a tls:// scheduler (the files named, or Dask's own configuration),
+    None for any other; a UsageError when TLS files and address do not go together. The files
+    are loaded here, so a bad one is named before any work."""
+    given = tls.given()
+    scheme = address.split("://", 1)[0] if address is not None else None
+    if scheme not in TLS_SCHEMES:
+        if given:
+            raise UsageError(
+                "is only for a tls:// --scheduler (a LocalCluster stays on this machine)",
+                given[0][0],
+            )
+        return None
+    for option, path in given:
+        if not path.is_file():
+            what = "no such file" if not path.exists() else "is not a regular file"
+            raise UsageError(f"{path}: {what}", option)
+    from distributed.security import Security
+
+    if given:
+        missing = [o for o, p in (("--tls-ca", tls.ca), ("--tls-cert", tls.cert)) if p is None]
+        if missing:
+            raise UsageError(f"a tls:// scheduler needs {' and '.join(missing)} too", missing[0])
+        files = {"tls_ca_file": str(tls.ca), "tls_client_cert": str(tls.cert)}
+        if tls.key is not None:
+            files["tls_client_key"] = str(tls.key)
+        security = Security(require_encryption=True, **files)
+    else:
+        security = Security()  # Dask's configuration: distributed.comm.tls.*
+        if not (security.tls_ca_file and security.tls_client_cert):
+            raise UsageError(
+                f"{redact(address)}: TLS needs --tls-ca and --tls-cert (and --tls-key unless "
+                "the certificate's file holds the key), or Dask's distributed.comm.tls settings",
+                "--scheduler",
+            )
+    if given:
+        _check_tls_files(tls)
+    try:  # Dask's context from them, as the client will make it
+        security.get_connection_args("client")
+    except (ssl.SSLError, OSError, ValueError) as exc:
+        option = "--tls-cert" if given else "--scheduler"
+        raise UsageError(f"cannot use the TLS files: {_tls_reason(exc)}", option) from None
+    return security
+
+
+def _check_tls_files(tls: TlsFiles) -> None:
+    """Each file loaded on its own, so the one line names the one that is wrong."""
+    try:
+        ssl.create_default_context(ssl.Purpose.SERVER_AUTH, cafile=str(tls.ca))
+    except (ssl.SSLError, OSError, ValueError) as exc:
+        raise UsageError(f"{tls.ca}: no CA certificate ({_tls_reason(exc)})", "--tls-ca") from None
+    try:
+        ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT).load_cert_chain(
+            str(tls.cert), None if tls.key is None else str(tls.key)
+        )
+    except (ssl.SSLError, OSError, ValueError) as exc:
+        files = f"{tls.cert}" + ("" if tls.key is None else f" with {tls.key}")
+        option = "--tls-key" if tls.key is not None and "KEY" in str(exc).upper() else "--tls-cert"
+        raise UsageError(f"{files}: no certificate and key ({_tls_reason(exc)})", option) from None
+
+
+def _tls_reason(exc: BaseException) -> str:
+    """OpenSSL's reason ("key values mismatch"), without its source file and line."""
+    if isinstance(exc, ssl.SSLError) and exc.reason:
+        return exc.reason.replace("_", " ").lower()
+    return getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+
+
+def make_engine(workers: int | None, scheduler: str | None, tls: TlsFiles | None = None) -> Engine:
+    """`--workers 0`: in-process; `--scheduler`: that cluster (checked now: a bad address or
+    TLS file is a usage error before any work); else a LocalCluster."""
+    address = scheduler_address(scheduler) if scheduler is not None else None
+    security = connection_security(address, tls or TlsFiles())
+    if address is None and workers == 0:
         return SerialEngine()
-    return DaskEngine(workers, scheduler)
+    return DaskEngine(workers, address, security=security)

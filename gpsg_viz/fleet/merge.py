@@ -14,6 +14,7 @@ from pathlib import Path
 from gpsg_viz.atomic import atomic_output
 
 from .plan import Configuration
+from .redact import redact
 from .results import OK, TaskResult
 
 # (column, arrow type name): the table's interface, in its order
@@ -55,7 +56,7 @@ def rows(result: TaskResult, configuration: Configuration | None) -> list[dict]:
         configuration.sweep if configuration is not None and configuration.sweep else (None, None)
     )
     common = {
-        "log": result.source,
+        "log": redact(result.source),  # as every output names it: credentials masked
         "sha256": result.sha256,
         "format": result.log_format,
         "duration_s": result.duration_s,
@@ -63,7 +64,7 @@ def rows(result: TaskResult, configuration: Configuration | None) -> list[dict]:
         "outage_every_s": every,
         "outage_length_s": length,
         "status": result.status,
-        "message": result.message,
+        "message": redact(result.message),
     }
     if result.status != OK or result.document is None:
         return [{**dict.fromkeys(name for name, _ in COLUMNS), **common, "method": ""}]

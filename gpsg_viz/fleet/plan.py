@@ -12,7 +12,7 @@ import hashlib
 import json
 import re
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from gpsg_viz import __version__
@@ -20,7 +20,8 @@ from gpsg_viz.config import ReplayConfig
 from gpsg_viz.errors import GpsgError
 from gpsg_viz.logs.options import ReaderOptions
 
-from .results import TaskResult, read_result
+from .redact import redact
+from .results import TaskResult, document_path, load_result
 from .sources import source_sha256
 
 KEY_HASH_CHARS = 8
@@ -57,6 +58,7 @@ class Plan:
     tasks: tuple[Task, ...]  # to run
     reused: tuple[TaskResult, ...]  # done by an earlier run with the same log and options
     logs: int  # sources planned
+    notes: tuple[str, ...] = ()  # cached entries found unusable, so scored again
 
 
 def configurations(
@@ -100,8 +102,9 @@ def configuration_key(
 
 def log_key(source: str) -> str:
     """A file name for the source: its name, and a hash of the whole source (two folders may
-    hold the same name)."""
-    stem = source.rstrip("/").rsplit("/", 1)[-1] or "log"
+    hold the same name). The name is taken with credentials masked: a URL's last part may be
+    its `user:password@host`."""
+    stem = redact(source).rstrip("/").rsplit("/", 1)[-1] or "log"
     stem = _UNSAFE.sub("_", stem)[:60].strip("._") or "log"
     return f"{stem}-{hashlib.sha256(source.encode()).hexdigest()[:KEY_HASH_CHARS]}"
 
@@ -110,26 +113,32 @@ def make_plan(
     sources: Iterable[str], configs: Sequence[Configuration], logs_dir: Path | None
 ) -> Plan:
     """The tasks; with `logs_dir` an earlier run's result is reused where its per-log files
-    name the same source, configuration and tool version and the file's SHA-256 still matches.
+    are intact (results.load_result), name the same source, configuration and tool version,
+    and the file's SHA-256 still matches. An entry found damaged is scored again, with a note.
     """
     tasks: list[Task] = []
     reused: list[TaskResult] = []
+    notes: list[str] = []
     hashes: dict[str, str | None] = {}
     sources = list(sources)
     for source in sources:
         for configuration in configs:
             task = Task(source, log_key(source), configuration)
-            earlier = read_result(logs_dir, task.key) if logs_dir is not None else None
+            cached = load_result(logs_dir, task.key) if logs_dir is not None else None
+            earlier = cached.result if cached is not None else None
+            if cached is not None and cached.problem is not None:
+                where = document_path(logs_dir, task.key)
+                notes.append(f"{where}: cached result unusable, scored again: {cached.problem}")
             if earlier is not None and _still_valid(earlier, task, hashes):
-                reused.append(earlier)
+                reused.append(replace(earlier, source=task.source))  # the files mask credentials
             else:
                 tasks.append(task)
-    return Plan(tuple(tasks), tuple(reused), len(sources))
+    return Plan(tuple(tasks), tuple(reused), len(sources), tuple(notes))
 
 
 def _still_valid(earlier: TaskResult, task: Task, hashes: dict[str, str | None]) -> bool:
     if (earlier.source, earlier.configuration, earlier.version) != (
-        task.source,
+        redact(task.source),
         task.configuration.key,
         task.version,
     ):

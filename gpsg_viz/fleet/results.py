@@ -2,12 +2,15 @@
 
 `<key>.json` is exactly the `compare --json` document of that log and configuration;
 `<key>.meta.json` holds what the table needs besides (the log's length, the source,
-the tool version). The document is written last, so it marks the pair as complete.
+the tool version) and `entry_sha256`, a digest of both files' contents, so an entry
+edited or damaged since is scored again rather than trusted. The document is written
+last, so it marks the pair as complete. Credentials in the source's URL are masked
+in both (redact.py).
 """
 
 from __future__ import annotations
 
-import contextlib
+import hashlib
 import json
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -15,7 +18,12 @@ from pathlib import Path
 from gpsg_viz import json_text
 from gpsg_viz.atomic import atomic_output
 
+from .redact import redact_all
+from .schema import Unusable, check_document, check_meta
+
 OK, ERROR = "ok", "error"
+DIGEST = "entry_sha256"
+SCORES = ("methods", "sweep")  # the document's bulk: method names and numbers, no URL
 
 
 @dataclass(frozen=True)
@@ -53,33 +61,93 @@ def write_result(logs_dir: Path, result: TaskResult) -> list[Path]:
     meta = asdict(replace(result, document=None))
     for transient in ("document", "elapsed_s", "reused"):
         meta.pop(transient)
+    meta = redact_all(meta)
+    text = json_text.dumps(redact_document(result.document)) + "\n"
+    meta[DIGEST] = entry_digest(meta, text.encode())
     written = []
     for path, content in (
-        (meta_path(logs_dir, result.key), meta),
-        (document_path(logs_dir, result.key), result.document),
+        (meta_path(logs_dir, result.key), json_text.dumps(meta) + "\n"),
+        (document_path(logs_dir, result.key), text),
     ):
         with atomic_output(path) as temporary:
-            temporary.write_text(json_text.dumps(content) + "\n")
+            temporary.write_text(content)
         written.append(path)
     return written
 
 
+def redact_document(document: dict) -> dict:
+    """The document with credentials masked wherever a URL may stand (not in the scores)."""
+    return {k: v if k in SCORES else redact_all(v) for k, v in document.items()}
+
+
+def entry_digest(meta: dict, document_bytes: bytes) -> str:
+    """SHA-256 of the meta's values (canonical JSON, the digest itself left out) and of the
+    document's bytes: any change to either since it was written shows."""
+    values = {k: v for k, v in meta.items() if k != DIGEST}
+    canonical = json.dumps(values, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    digest = hashlib.sha256(canonical.encode())
+    digest.update(b"\n")
+    digest.update(document_bytes)
+    return digest.hexdigest()
+
+
+@dataclass(frozen=True)
+class Cached:
+    """An earlier run's entry under a key: its result, or why it cannot be used (`problem`);
+    both None when there is no complete entry (never written, or interrupted before the
+    document)."""
+
+    result: TaskResult | None = None
+    problem: str | None = None
+
+
+def load_result(logs_dir: Path, key: str) -> Cached:
+    """The entry under `key`, checked: its digest, then the shape of both files."""
+    try:
+        document_bytes = document_path(logs_dir, key).read_bytes()
+    except FileNotFoundError:
+        return Cached()
+    except OSError as exc:
+        return Cached(problem=f"cannot read it: {exc.strerror}")
+    try:
+        meta_bytes = meta_path(logs_dir, key).read_bytes()
+    except FileNotFoundError:
+        return Cached(problem=f"no {meta_path(logs_dir, key).name} beside it")
+    except OSError as exc:
+        return Cached(problem=f"cannot read its metadata: {exc.strerror}")
+    try:
+        meta = check_meta(_json(meta_bytes, "meta"))
+        expected = meta.get(DIGEST)
+        if not isinstance(expected, str):
+            raise Unusable(f"no {DIGEST} in its metadata")
+        if expected != entry_digest(meta, document_bytes):
+            raise Unusable("changed since it was written (its digest does not match)")
+        document = check_document(_json(document_bytes, "document"))
+        values = {k: v for k, v in meta.items() if k != DIGEST}
+        result = TaskResult(**values, document=document, reused=True)
+    except Unusable as exc:
+        return Cached(problem=str(exc))
+    except TypeError as exc:  # a field TaskResult does not have
+        return Cached(problem=f"meta: {exc}")
+    tool, given = document["tool"], document["input"]
+    if result.key != key or result.status != OK:
+        return Cached(problem=f"meta: key {result.key!r}, status {result.status!r}")
+    if (tool["version"], given["sha256"], given["path"]) != (
+        result.version,
+        result.sha256,
+        result.source,
+    ):
+        return Cached(problem="its metadata and document disagree (version, SHA-256 or path)")
+    return Cached(result)
+
+
+def _json(data: bytes, what: str):
+    try:
+        return json.loads(data)
+    except ValueError as exc:
+        raise Unusable(f"{what}: not JSON ({exc})") from None
+
+
 def read_result(logs_dir: Path, key: str) -> TaskResult | None:
     """An earlier run's result under `key`, or None when either file is missing or unusable."""
-    try:
-        meta = json.loads(meta_path(logs_dir, key).read_text())
-        document = json.loads(document_path(logs_dir, key).read_text())
-    except (OSError, ValueError):
-        return None
-    with contextlib.suppress(TypeError, KeyError, AttributeError):
-        result = TaskResult(**meta, document=document, reused=True)
-        tool, source = document["tool"], document["input"]
-        if (
-            result.key == key
-            and result.status == OK
-            and tool.get("version") == result.version
-            and source.get("sha256") == result.sha256
-            and source.get("path") == result.source
-        ):
-            return result
-    return None
+    return load_result(logs_dir, key).result

@@ -2,11 +2,14 @@
 
 Each per-log result is written as soon as it arrives, so an interrupted run keeps
 everything finished and the next run with the same options picks up from there.
-The tables and run.json are written once every task is in.
+The tables and run.json are written once every task is in. One run at a time holds
+the output folder (lock.py); what it writes names sources with their credentials
+masked (redact.py).
 """
 
 from __future__ import annotations
 
+import json
 import platform
 import time
 from collections.abc import Callable
@@ -18,9 +21,11 @@ from gpsg_viz.atomic import atomic_output, check_output
 from gpsg_viz.errors import GpsgError
 
 from .engine import Engine, WorkerLost
+from .lock import locked_out
 from .merge import all_rows, write_tables
 from .plan import Configuration, Plan, Task, make_plan
 from .progress import Progress
+from .redact import redact, redact_all
 from .results import ERROR, OK, TaskResult, write_result
 from .sources import Found, find_logs
 from .task import run_task
@@ -82,11 +87,17 @@ class FleetRun:
 
     def run(self) -> FleetOutcome:
         started = time.monotonic()
+        self._make_out()
+        lock_notes: list[str] = []
+        with locked_out(self.spec.out_dir, lock_notes):
+            return self._run(started, lock_notes)
+
+    def _run(self, started: float, lock_notes: list[str]) -> FleetOutcome:
         self._prepare_out()
         found = find_logs(self.spec.inputs, exclude=self.spec.out_dir)
         if not found.sources:
             where = ", ".join(self.spec.inputs) + "".join(f"; {n}" for n in found.notes)
-            raise GpsgError(f"no log found in {where}")
+            raise GpsgError(redact(f"no log found in {where}"))
         self.timings["find_s"] = time.monotonic() - started
         mark = time.monotonic()
         plan = make_plan(found.sources, self.spec.configurations, self.logs_dir)
@@ -100,7 +111,8 @@ class FleetRun:
         write_tables(rows, self.spec.out_dir)
         self.timings["merge_s"] = time.monotonic() - mark
         mark = time.monotonic()
-        outcome = FleetOutcome(found, plan, results, rows, [], list(found.notes))
+        notes = [redact(n) for n in (*lock_notes, *found.notes, *plan.notes)]
+        outcome = FleetOutcome(found, plan, results, rows, [], notes)
         outcome.worst = self._record_worst(results, configurations, outcome.notes)
         self.timings["worst_s"] = time.monotonic() - mark
         self.timings["total_s"] = time.monotonic() - started
@@ -118,12 +130,20 @@ class FleetRun:
         except GpsgError as exc:
             outcome.notes.append(f"no report.html: {exc}")
 
-    def _prepare_out(self) -> None:
+    def _make_out(self) -> None:
+        """DIR itself, which holds the lock (its own folder must exist, as any output's must)."""
         out = self.spec.out_dir
         if out.exists() and not out.is_dir():
             raise GpsgError("is not a folder, cannot write the fleet's outputs there", out)
-        try:  # DIR's own folder must exist, as any output's must
-            for folder in (out, self.logs_dir, self.worst_dir):
+        try:
+            out.mkdir(exist_ok=True)
+        except OSError as exc:
+            raise GpsgError(f"cannot make the folder: {exc.strerror}", exc.filename) from None
+
+    def _prepare_out(self) -> None:
+        out = self.spec.out_dir
+        try:
+            for folder in (self.logs_dir, self.worst_dir):
                 folder.mkdir(exist_ok=True)
         except OSError as exc:
             raise GpsgError(f"cannot make the folder: {exc.strerror}", exc.filename) from None
@@ -132,12 +152,15 @@ class FleetRun:
 
     def _score(self, plan: Plan) -> list[TaskResult]:
         results: list[TaskResult] = []
+        if not plan.tasks:  # all reused: no cluster is started for nothing
+            return results
         progress = Progress(len(plan.tasks), enabled=self.show_progress)
         self.submitted += len(plan.tasks)
         try:
             for task, outcome in self.engine.map_unordered(self.execute, plan.tasks):
                 self.between_tasks()
                 result = _lost(task, outcome) if isinstance(outcome, WorkerLost) else outcome
+                result = replace(result, message=redact(result.message))
                 write_result(self.logs_dir, result)
                 self.finished += result.status == OK
                 results.append(result)
@@ -163,12 +186,12 @@ class FleetRun:
         self.submitted += len(todo)
         if todo:
             self.say(f"fleet: recording {len(todo)} of the worst outages in {self.worst_dir}")
-        for item, recorded in self.engine.map_unordered(self.record, todo):
+        for item, recorded in self.engine.map_unordered(self.record, todo) if todo else ():
             self.between_tasks()
             if isinstance(recorded, WorkerLost) or recorded.data is None:
                 reason = str(recorded) if isinstance(recorded, WorkerLost) else recorded.message
                 where = f"{item.source}: no recording of the outage at {item.start_s:g} s"
-                notes.append(f"{where}: {reason}")
+                notes.append(redact(f"{where}: {reason}"))
                 continue
             with atomic_output(self.worst_dir / recorded.name) as temporary:
                 temporary.write_bytes(recorded.data)
@@ -204,8 +227,9 @@ class FleetRun:
             "worst": [w.describe() for w in outcome.worst],
             "notes": outcome.notes,
         }
+        document = redact_all(json.loads(json.dumps(document, default=str)))
         with atomic_output(self.spec.out_dir / "run.json") as temporary:
-            temporary.write_text(json_text.dumps(document, default=str) + "\n")
+            temporary.write_text(json_text.dumps(document) + "\n")
 
 
 def _described(configuration: Configuration) -> dict:

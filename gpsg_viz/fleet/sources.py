@@ -4,6 +4,10 @@ A source is a string: a local path as found, or a URL (`file://` ones are read i
 place). Files named outright, or matched by a glob, are always taken, so a broken
 one shows as an error row; inside a folder only files whose first bytes one of the
 readers recognises are logs (a folder holds READMEs, exports, recordings too).
+
+Nothing but a regular file is ever opened: opening a FIFO for reading waits for a
+writer that may never come (a run would hang on it), and a device may never end. In a
+folder such entries are passed over and named; named outright, the reader refuses them.
 """
 
 from __future__ import annotations
@@ -13,16 +17,19 @@ import glob
 import hashlib
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 from gpsg_viz.errors import GpsgError
 from gpsg_viz.logs import FORMATS, SNIFF_BYTES
 
 GLOB_CHARS = frozenset("*?[")
 HASH_READ_BYTES = 8 << 20  # few large reads: the hash is then bound by the disk alone
+SPECIALS_NAMED = 5  # entries that are no regular file named in a folder's note, at most
 
 
 @dataclass(frozen=True)
@@ -78,27 +85,54 @@ def _local(text: str, exclude: Path | None) -> tuple[list[str], str | None]:
         if not matches:
             return [], f"{text}: matched nothing"
         found: list[str] = []
+        specials: list[tuple[str, str]] = []
         for match in matches:
             if os.path.isdir(match):
-                found += _folder(Path(match), exclude)[0]
+                logs, _, passed_specials = _folder(Path(match), exclude)
+                found += logs
+                specials += passed_specials
             else:
                 found.append(match)
-        return found, None
+        return found, _specials_note(text, specials)
     if path.is_dir():
-        found, passed = _folder(path, exclude)
+        found, passed, specials = _folder(path, exclude)
         note = f"{text}: {passed} files of no known log format passed over" if passed else None
         if not found:
             note = f"{text}: no log of a known format in this folder"
-        return found, note
+        return found, "; ".join(n for n in (note, _specials_note(text, specials)) if n) or None
     return [text], None  # a file, or a name that is not there: its row says what is wrong
 
 
-def _folder(folder: Path, exclude: Path | None) -> tuple[list[str], int]:
-    """Logs under `folder` (recursively; hidden entries and `exclude` left out), and how many
-    other files were passed over."""
+def special_kind(mode: int) -> str | None:
+    """What an entry that is neither a regular file nor a folder is, or None."""
+    for test, kind in (
+        (stat.S_ISFIFO, "FIFO"),
+        (stat.S_ISSOCK, "socket"),
+        (stat.S_ISCHR, "character device"),
+        (stat.S_ISBLK, "block device"),
+    ):
+        if test(mode):
+            return kind
+    return None if stat.S_ISREG(mode) or stat.S_ISDIR(mode) else "special file"
+
+
+def _specials_note(text: str, specials: list[tuple[str, str]]) -> str | None:
+    if not specials:
+        return None
+    named = ", ".join(f"{path} ({kind})" for path, kind in specials[:SPECIALS_NAMED])
+    more = f" and {len(specials) - SPECIALS_NAMED} more" if len(specials) > SPECIALS_NAMED else ""
+    what = "1 entry that is" if len(specials) == 1 else f"{len(specials)} entries that are"
+    return f"{text}: {what} no regular file passed over, never opened: {named}{more}"
+
+
+def _folder(folder: Path, exclude: Path | None) -> tuple[list[str], int, list[tuple[str, str]]]:
+    """Logs under `folder` (recursively; hidden entries and `exclude` left out), how many
+    other files were passed over, and the FIFOs, sockets and devices among them (each with
+    its kind: never opened)."""
     excluded = exclude.resolve() if exclude is not None else None
     found: list[str] = []
     passed = 0
+    specials: list[tuple[str, str]] = []
     for root, folders, files in os.walk(folder):
         folders[:] = sorted(
             f
@@ -109,19 +143,46 @@ def _folder(folder: Path, exclude: Path | None) -> tuple[list[str], int]:
             if name.startswith("."):
                 continue
             path = os.path.join(root, name)
-            if _local_head_is_log(path):
+            try:
+                kind = special_kind(os.stat(path).st_mode)
+            except OSError:
+                kind = None  # gone, or a dangling link: the open below says no
+            if kind is not None:
+                specials.append((path, kind))
+            elif _local_head_is_log(path):
                 found.append(path)
             else:
                 passed += 1
-    return found, passed
+    return found, passed, specials
 
 
 def _local_head_is_log(path: str) -> bool:
     try:
-        with open(path, "rb") as handle:
+        with open_regular(path) as handle:
             return is_log(handle.read(SNIFF_BYTES))
-    except OSError:
-        return False  # unreadable, a socket, gone: no log to score
+    except (OSError, GpsgError):
+        return False  # unreadable, gone, no longer a regular file: no log to score
+
+
+def open_regular(path: Path | str) -> BinaryIO:
+    """`path` opened for reading in binary, unbuffered; a GpsgError, before any open, when it
+    is not a regular file. The open is non-blocking and checked again on the descriptor, so
+    an entry swapped for a FIFO in between cannot hang it either."""
+    _check_regular(os.stat(path).st_mode, path)
+    descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        _check_regular(os.fstat(descriptor).st_mode, path)
+        os.set_blocking(descriptor, True)
+        return os.fdopen(descriptor, "rb", buffering=0)
+    except BaseException:
+        os.close(descriptor)
+        raise
+
+
+def _check_regular(mode: int, path: Path | str) -> None:
+    if not stat.S_ISREG(mode):
+        kind = "folder" if stat.S_ISDIR(mode) else special_kind(mode)
+        raise GpsgError(f"is not a regular file (a {kind}): not read", path)
 
 
 def _remote(text: str) -> tuple[list[str], str | None]:
@@ -185,7 +246,7 @@ def file_sha256(path: Path) -> str:
     """The file's SHA-256 (a GpsgError when it cannot be read)."""
     digest = hashlib.sha256()
     try:
-        with open(path, "rb", buffering=0) as handle:
+        with open_regular(path) as handle:
             for block in _blocks(handle):
                 digest.update(block)
     except OSError as exc:

@@ -22,6 +22,7 @@ from gpsg_viz.errors import GpsgError
 
 from .merge import BASELINE
 from .plan import Configuration
+from .redact import redact
 from .results import OK, TaskResult
 from .sources import file_sha256, local_file
 
@@ -62,7 +63,7 @@ class WorstOutage:
     def describe(self) -> dict:
         return {
             "file": self.name,
-            "log": self.source,
+            "log": redact(self.source),
             "configuration": self.configuration.key,
             "start_s": self.start_s,
             "worst_for": [
@@ -169,11 +170,13 @@ def record_outage(worst: WorstOutage) -> Recorded:
         folder = tempfile.mkdtemp(prefix="gpsg-fleet-rrd-")
         target = Path(folder) / "outage.rrd"
         try:
-            save_recording(target, log, result, sha256, worst.source.rsplit("/", 1)[-1])
+            name = redact(worst.source).rsplit("/", 1)[-1]
+            save_recording(target, log, result, sha256, name)
             data = target.read_bytes()
         finally:
             target.unlink(missing_ok=True)
             os.rmdir(folder)
     except GpsgError as exc:
-        return Recorded(worst.name, None, " ".join(str(exc).split()), time.monotonic() - started)
+        message = redact(" ".join(str(exc).split()))
+        return Recorded(worst.name, None, message, time.monotonic() - started)
     return Recorded(worst.name, data, "", time.monotonic() - started)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
@@ -14,9 +13,9 @@ from gpsg_viz import runtime
 from gpsg_viz.config import ALL_METHODS
 
 from ..options import (
+    FleetOutageOptions,
     InputOptions,
     MethodOptions,
-    OutageOptions,
     PredictorOptions,
     Quiet,
     build_config,
@@ -26,45 +25,30 @@ from ..output import Session, session
 
 ERRORS_SHOWN = 5  # logs not scored listed on stderr; fleet.csv has them all
 
-# compare's own --outage and --outage-every, declared once in options.py
-_OUTAGE_HINTS = typing.get_type_hints(OutageOptions, include_extras=True)
-Outage = _OUTAGE_HINTS["outage"]
-OutageEvery = _OUTAGE_HINTS["outage_every"]
-
 
 @dataclass(frozen=True)
-class FleetOutageOptions:
-    """compare's outage options, with a list of sweep lengths: each length one configuration."""
+class SchedulerTlsOptions:
+    """The client's certificates for a tls:// --scheduler (Dask's Security)."""
 
-    outage: Outage = None
-    outage_every: OutageEvery = None
-    outage_length: Annotated[
-        str | None,
+    tls_ca: Annotated[
+        Path | None,
+        typer.Option("--tls-ca", help="tls:// scheduler: the cluster's CA certificate (PEM)."),
+    ] = None
+    tls_cert: Annotated[
+        Path | None,
+        typer.Option("--tls-cert", help="tls:// scheduler: this client's certificate (PEM)."),
+    ] = None
+    tls_key: Annotated[
+        Path | None,
         typer.Option(
-            "--outage-length",
-            help="Sweep: each outage's length, s; a comma-separated list (10,30,60) makes one "
-            "configuration per length.",
+            "--tls-key", help="tls:// scheduler: the certificate's key (PEM), unless in --tls-cert."
         ),
     ] = None
 
-    def lengths_s(self) -> list[float]:
-        """The sweep's lengths, each checked as compare checks its one."""
-        if self.outage_length is None:
-            OutageOptions(self.outage, self.outage_every, None).sweep()
-            return []
-        lengths = []
-        for text in self.outage_length.split(","):
-            try:
-                length = float(text)
-            except ValueError:
-                raise typer.BadParameter(
-                    f"expected seconds or a list of them (10,30,60), got {text.strip()!r}",
-                    param_hint="--outage-length",
-                ) from None
-            OutageOptions(self.outage, self.outage_every, length).sweep()
-            if length not in lengths:
-                lengths.append(length)
-        return lengths
+    def files(self):
+        from gpsg_viz.fleet.engine import TlsFiles
+
+        return TlsFiles(self.tls_ca, self.tls_cert, self.tls_key)
 
 
 @with_option_groups
@@ -101,6 +85,7 @@ def fleet(
             "--scheduler", help="Use the Dask cluster of this scheduler (tcp://HOST:8786)."
         ),
     ] = None,
+    tls: SchedulerTlsOptions,
     worst: Annotated[
         int,
         typer.Option("--worst", min=0, help="Record each method's N worst outages (against hold)."),
@@ -148,7 +133,7 @@ def fleet(
     with run.user_errors():
         if not outages.outage and not lengths:
             run.note("no --outage or --outage-every given: nothing will be scored")
-        engine = make_engine(workers, scheduler)
+        engine = make_engine(workers, scheduler, tls.files())
         fleet_run = FleetRun(
             spec,
             engine,
