@@ -34,10 +34,10 @@ from gpsg_viz.errors import GpsgError
 from gpsg_viz.fleet.engine import DaskEngine, SerialEngine, TlsFiles, connection_security
 from gpsg_viz.fleet.merge import COLUMNS
 from gpsg_viz.fleet.plan import configurations
-from gpsg_viz.fleet.redact import redact
 from gpsg_viz.fleet.results import entry_digest
 from gpsg_viz.fleet.run import FleetRun, FleetSpec
 from gpsg_viz.fleet.task import run_task
+from gpsg_viz.redact import redact
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # KillOnce runs on the workers
 

@@ -61,6 +61,7 @@ LAYERS = {
     "units": 0,
     "errors": 0,
     "json_text": 0,
+    "redact": 0,  # credentials out of URLs: imports nothing of gpsg_viz
     "runtime": 0,  # process-wide settings: imports nothing of gpsg_viz (the CLI reads it)
     "atomic": 1,
     "sinks": 1,

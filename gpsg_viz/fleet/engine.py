@@ -24,8 +24,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 from gpsg_viz import __version__
 from gpsg_viz.errors import GpsgError, UsageError
-
-from .redact import redact
+from gpsg_viz.redact import redact
 
 if TYPE_CHECKING:  # distributed loads when a cluster is wanted, not with the CLI
     from distributed.security import Security

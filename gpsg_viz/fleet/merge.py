@@ -12,9 +12,9 @@ from itertools import groupby
 from pathlib import Path
 
 from gpsg_viz.atomic import atomic_output
+from gpsg_viz.redact import redact
 
 from .plan import Configuration
-from .redact import redact
 from .results import OK, TaskResult
 
 # (column, arrow type name): the table's interface, in its order

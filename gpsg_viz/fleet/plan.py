@@ -19,8 +19,8 @@ from gpsg_viz import __version__
 from gpsg_viz.config import ReplayConfig
 from gpsg_viz.errors import GpsgError
 from gpsg_viz.logs.options import ReaderOptions
+from gpsg_viz.redact import redact
 
-from .redact import redact
 from .results import TaskResult, document_path, load_result
 from .sources import source_sha256
 

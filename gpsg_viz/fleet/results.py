@@ -17,8 +17,8 @@ from pathlib import Path
 
 from gpsg_viz import json_text
 from gpsg_viz.atomic import atomic_output
+from gpsg_viz.redact import redact_all
 
-from .redact import redact_all
 from .schema import Unusable, check_document, check_meta
 
 OK, ERROR = "ok", "error"

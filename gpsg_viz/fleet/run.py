@@ -19,13 +19,13 @@ from pathlib import Path
 from gpsg_viz import __version__, json_text
 from gpsg_viz.atomic import atomic_output, check_output
 from gpsg_viz.errors import GpsgError
+from gpsg_viz.redact import redact, redact_all
 
 from .engine import Engine, WorkerLost
 from .lock import locked_out
 from .merge import all_rows, write_tables
 from .plan import Configuration, Plan, Task, make_plan
 from .progress import Progress
-from .redact import redact, redact_all
 from .results import ERROR, OK, TaskResult, write_result
 from .sources import Found, find_logs
 from .task import run_task

@@ -19,10 +19,10 @@ from pathlib import Path
 from gpsg_viz import __version__
 from gpsg_viz.config import Outage
 from gpsg_viz.errors import GpsgError
+from gpsg_viz.redact import redact
 
 from .merge import BASELINE
 from .plan import Configuration
-from .redact import redact
 from .results import OK, TaskResult
 from .sources import file_sha256, local_file
 

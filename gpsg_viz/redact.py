@@ -1,9 +1,9 @@
-"""Credentials taken out of URLs before the fleet writes them anywhere.
+"""Credentials taken out of URLs before anything is written that others may read.
 
 A source may be `s3://KEY:SECRET@bucket/drive.log` or a signed `https://...?X-Amz-Signature=`
-URL; the table, the per-log documents, run.json, worst.json and the lines on stderr are
-shared and attached to reports, so they show `s3://***@bucket/drive.log`. The task keeps
-the URL itself: the worker needs it to fetch the log.
+URL; a fleet's table, per-log documents, run.json, worst.json and the lines on stderr, and
+a recording's command line, are shared and attached to reports, so they show
+`s3://***@bucket/drive.log`. What fetches the log keeps the URL itself.
 """
 
 from __future__ import annotations
