@@ -16,6 +16,7 @@ from gpsg_viz.simulate.drive import (
     GRADE_PROFILES,
     DriveParams,
     GradeProfileError,
+    Mount,
     SimulatedDrive,
     accel_bias_counts,
     road_grade_rad,
@@ -456,7 +457,7 @@ def test_bad_csv_names_the_line_and_missing_files_are_reported(tmp_path: Path) -
     (tmp_path / "latin1.csv").write_bytes(b"distance_m,grade_percent\n0,1 \xb0\n")
     with pytest.raises(ValueError, match="UTF-8"):
         DriveParams(grade=str(tmp_path / "latin1.csv"))
-    assert set(GRADE_PROFILES) == {"flat", "hills", "steady", "descent"}
+    assert set(GRADE_PROFILES) == {"flat", "hills", "steady", "descent", "rolling"}
 
 
 def test_truth_csv_gains_altitude_columns_on_a_graded_road(tmp_path: Path) -> None:
@@ -469,3 +470,103 @@ def test_truth_csv_gains_altitude_columns_on_a_graded_road(tmp_path: Path) -> No
     data = np.loadtxt(path, delimiter=",", skiprows=1)
     np.testing.assert_allclose(data[:, 4], drive.true_alt_m, atol=5e-4)
     np.testing.assert_allclose(data[:, 5], 2.0, atol=1e-9)
+
+
+# --- other drives and sensors (the device classes' building blocks) ---------------------------
+
+
+def test_rolling_grade_stays_within_five_percent_and_repeats() -> None:
+    params = DriveParams(grade="rolling")
+    s = np.linspace(0.0, 2 * 12_600.0, 252_001)
+    grade_pct = 100 * np.tan(road_grade_rad(s, params))
+    assert 4.0 < grade_pct.max() <= 4.5 and -4.5 <= grade_pct.min() < -4.0
+    assert grade_pct[0] == 0.0  # starts level
+    np.testing.assert_allclose(grade_pct[s >= 12_600][:5000], grade_pct[:5000], atol=1e-9)
+
+
+def test_cycle_start_enters_the_cycle_there_with_the_distance_from_the_log_start() -> None:
+    base, later = DriveParams(), DriveParams(cycle_start_s=25.0)
+    t = np.linspace(-1.0, 400.0, 4011)
+    a0, v0, x0 = true_motion(t + 25.0, base)
+    a1, v1, x1 = true_motion(t, later)
+    np.testing.assert_allclose(v1, v0, atol=1e-12)
+    np.testing.assert_allclose(a1, a0, atol=1e-12)
+    np.testing.assert_allclose(x1, x0 - true_motion(np.array([25.0]), base)[2], atol=1e-9)
+    assert true_motion(np.array([0.0]), later)[2][0] == pytest.approx(0.0, abs=1e-12)
+    assert v1[t == 0.0][0] > 5.0  # moving at the first fix
+
+
+def test_highway_cycle_never_stops_and_cruises_on_before_the_log() -> None:
+    params = DriveParams(cycle="highway", cruise_speed_kmh=100.0)
+    t = np.linspace(-10.0, 1000.0, 10_101)
+    accel, speed, dist = true_motion(t, params)
+    speed_kmh = speed * 3.6
+    assert speed_kmh.min() == pytest.approx(90.0) and speed_kmh.max() == pytest.approx(110.0)
+    assert np.abs(accel).max() < 0.5  # gentle highway changes
+    before = t < 0
+    np.testing.assert_allclose(dist[before], t[before] * 100.0 / 3.6, atol=1e-9)
+    # the distance integrates the speed (trapezoid on a 0.1 s grid)
+    numeric = np.concatenate([[0.0], np.cumsum((speed[1:] + speed[:-1]) / 2 * np.diff(t))])
+    np.testing.assert_allclose(dist - dist[0], numeric, atol=1e-3)
+
+
+def test_stopgo_cycle_stands_a_third_of_the_time() -> None:
+    params = DriveParams(cycle="stopgo", cruise_speed_kmh=30.0)
+    t = np.arange(0.0, 900.0, 0.1)
+    _, speed, _ = true_motion(t, params)
+    assert 0.3 < np.mean(speed == 0.0) < 0.37
+    assert speed.max() * 3.6 == pytest.approx(30.0)
+    assert np.all(np.diff(true_motion(t, params)[2]) > -1e-9)  # never reverses (round-off)
+
+
+def test_unknown_cycle_and_bad_mounts_are_refused() -> None:
+    with pytest.raises(ValueError, match="unknown drive cycle 'rally'"):
+        DriveParams(cycle="rally")
+    with pytest.raises(ValueError, match="cycle_start_s"):
+        DriveParams(cycle_start_s=-1.0)
+    mirror = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0))
+    with pytest.raises(ValueError, match="right-handed"):
+        Mount(mirror)
+    with pytest.raises(ValueError, match="orthonormal"):
+        Mount(((1.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
+    with pytest.raises(ValueError, match="both"):
+        Mount(slip_s=10.0)
+
+
+def test_a_mount_turns_the_readings_and_a_slip_turns_them_again() -> None:
+    quiet = {"accel_noise_standing_counts": 0.0, "accel_noise_driving_counts": 0.0}
+    car = simulate_drive(DriveParams(seed=5, accel_hz=5, integer_counts=False, **quiet))
+    flat = ((0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0))  # x right, y forward, z up
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    yawed = tuple(tuple(r) for r in np.asarray(flat) @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]))
+    mount = Mount(flat, slip_s=60.0, slipped=yawed)
+    phone = simulate_drive(
+        DriveParams(seed=5, accel_hz=5, integer_counts=False, mount=mount, **quiet)
+    )
+    assert phone.accel_counts.dtype == np.float64 and car.accel_counts.dtype == np.float64
+    before = car.accel_time_s < 60.0
+    np.testing.assert_allclose(
+        phone.accel_counts[before], car.accel_counts[before] @ np.asarray(flat).T
+    )
+    np.testing.assert_allclose(
+        phone.accel_counts[~before], car.accel_counts[~before] @ np.asarray(yawed).T
+    )
+    np.testing.assert_allclose(
+        phone.accel_counts[before, 1], car.accel_counts[before, 0]
+    )  # y forward
+    np.testing.assert_allclose(phone.true_speed_mps, car.true_speed_mps)
+    with pytest.raises(ValueError, match="whole counts"):
+        write_native_log(Path("never.log"), phone, DriveParams(integer_counts=False, mount=mount))
+
+
+def test_gps_noise_at_rest_only_adds_jitter_where_the_car_stands() -> None:
+    still = simulate_drive(DriveParams(seed=6, accel_hz=2))
+    jittery = simulate_drive(DriveParams(seed=6, accel_hz=2, gps_noise_at_rest=True))
+    standing = still.gps_speed_mps == 0
+    assert standing.sum() > 20
+    assert np.all(still.gps_east_m[:10] == 0.0) and np.ptp(jittery.gps_east_m[:10]) > 0.1
+    assert np.all(np.diff(jittery.gps_alt_m[standing]) != 0)
+    moving = ~standing
+    np.testing.assert_array_equal(jittery.gps_east_m[moving], still.gps_east_m[moving])
+    np.testing.assert_array_equal(jittery.gps_speed_mps, still.gps_speed_mps)
+    np.testing.assert_array_equal(jittery.accel_counts, still.accel_counts)

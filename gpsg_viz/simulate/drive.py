@@ -20,6 +20,12 @@ so a car standing on an uphill slope reads +g sin(theta) forward: the road's
 reaction holding it (normal force plus braking friction) points straight up,
 and the forward axis, tilted nose-up by theta, sees +g sin(theta) of it. On a
 downhill slope the reading is negative; on the flat z reads +1 g.
+
+Other devices (devices.py) reuse the same motion: another drive cycle (`DRIVE_CYCLES`,
+entered anywhere with `cycle_start_s`), a sensor turned in the car (`Mount`, which may
+slip once), readings kept as floats (a phone's, `integer_counts=False`) and a GPS whose
+position jitters at rest too (`gps_noise_at_rest`). Their defaults are the thesis board's,
+and leave its logs byte for byte as they were.
 """
 
 from __future__ import annotations
@@ -48,6 +54,81 @@ _PHASES: tuple[tuple[float, float, float, float, float], ...] = (
     (80.0, 1.0, 5.5, 6.5, +1.0),  # 80-93 s: ~1.37 m/s^2
     (109.0, 1.5, 6.0, 3.0, -1.0),  # 109-119.5 s: brake ~1.53 m/s^2; GPS reads 0 by 125 s
 )
+
+
+@dataclass(frozen=True)
+class DriveCycle:
+    """One repeating cycle of a drive: a piecewise-linear acceleration of trapezoids.
+
+    `phases` are (start_s, ramp_up_s, hold_s, ease_off_s, speed change as a fraction of
+    the cruise speed), in time order within [0, period_s); the changes sum to zero so the
+    cycle repeats. The car enters the cycle at `start_fraction` of the cruise speed
+    (0: standing) and, before it (t < 0 with no `cycle_start_s`), keeps that speed.
+    """
+
+    period_s: float
+    phases: tuple[tuple[float, float, float, float, float], ...]
+    start_fraction: float = 0.0
+
+
+DRIVE_CYCLES: dict[str, DriveCycle] = {
+    "thesis": DriveCycle(CYCLE_S, _PHASES),
+    # cruising at the cruise speed, then +10 %, -20 %, +10 % (100 km/h: 110, 90, 100),
+    # gently (0.2-0.3 m/s^2), never stopping
+    "highway": DriveCycle(
+        240.0,
+        ((20.0, 4.0, 8.0, 6.0, +0.1), (80.0, 4.0, 14.0, 6.0, -0.2), (170.0, 4.0, 8.0, 6.0, +0.1)),
+        start_fraction=1.0,
+    ),
+    # city traffic: stand 0-8 s, go to the cruise speed, stop at 37 s, stand to 48 s, go
+    # to 70 % of it, stop at 79 s, stand to 90 s: a third of the time standing
+    "stopgo": DriveCycle(
+        90.0,
+        (
+            (8.0, 1.5, 3.0, 3.5, +1.0),
+            (30.0, 1.0, 3.5, 2.5, -1.0),
+            (48.0, 1.5, 2.5, 3.0, +0.7),
+            (73.0, 1.0, 3.0, 2.0, -0.7),
+        ),
+    ),
+}
+
+Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+CAR_AXES: Matrix3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+@dataclass(frozen=True)
+class Mount:
+    """How the sensor sits in the car, so a phone's axes need not be the car's.
+
+    The rows of `rotation` are the sensor's x, y and z axes in the car's (forward, left,
+    up) axes: a sensor reading is `rotation @ specific_force_in_car_axes`. From `slip_s`
+    on (the phone slipped in its mount), `slipped` holds instead.
+    """
+
+    rotation: Matrix3 = CAR_AXES
+    slip_s: float | None = None
+    slipped: Matrix3 | None = None
+
+    def __post_init__(self) -> None:
+        if (self.slip_s is None) != (self.slipped is None):
+            raise ValueError("a mount that slips needs both slip_s and slipped")
+        for matrix in (self.rotation, self.slipped):
+            if matrix is None:
+                continue
+            m = np.asarray(matrix, dtype=np.float64)
+            if m.shape != (3, 3) or not np.allclose(m @ m.T, np.eye(3), atol=1e-9):
+                raise ValueError("a mount's rotation must be a 3x3 orthonormal matrix")
+            if np.linalg.det(m) < 0:
+                raise ValueError("a mount's rotation must keep the axes right-handed")
+
+    def apply(self, t_s: np.ndarray, car: np.ndarray) -> np.ndarray:
+        """Readings (n, 3) in the sensor's axes of vectors (n, 3) in the car's, at times t_s."""
+        out = car @ np.asarray(self.rotation, dtype=np.float64).T
+        if self.slip_s is not None:
+            after = np.asarray(t_s) >= self.slip_s
+            out[after] = car[after] @ np.asarray(self.slipped, dtype=np.float64).T
+        return out
 
 
 class GradeProfileError(GpsgError, ValueError):
@@ -169,6 +250,29 @@ HILLS_WAVELENGTHS_M = (400.0, 300.0)  # rolling hills: 2 % and 1 % sines, repeat
 HILLS_AMPLITUDES_PERCENT = (2.0, 1.0)
 HILLS_PERIOD_M = 1200.0
 HILLS_KNOT_SPACING_M = 5.0
+# highway grades: 3 % and 1.5 % sines, within +-4.5 %, repeating every 12.6 km
+ROLLING_WAVELENGTHS_M = (1800.0, 700.0)
+ROLLING_AMPLITUDES_PERCENT = (3.0, 1.5)
+ROLLING_PERIOD_M = 12600.0
+ROLLING_KNOT_SPACING_M = 10.0
+
+
+def _sine_profile(
+    name: str,
+    amplitudes_percent: tuple[float, ...],
+    wavelengths_m: tuple[float, ...],
+    period_m: float,
+    spacing_m: float,
+) -> GradeProfile:
+    """A sum of sines tabulated every `spacing_m`, level at the period's ends so it repeats."""
+    n_knots = round(period_m / spacing_m) + 1
+    s = np.linspace(0.0, period_m, n_knots)
+    g = sum(
+        a * np.sin(2 * np.pi * s / w)
+        for a, w in zip(amplitudes_percent, wavelengths_m, strict=True)
+    )
+    g[-1] = g[0] = 0.0  # exact zeros at the period's ends, so the table repeats seamlessly
+    return GradeProfile(name, s, np.round(g, 12), period_m=period_m)
 
 
 @functools.cache
@@ -180,18 +284,25 @@ def _named_profile(name: str) -> GradeProfile:
     if name == "descent":
         return GradeProfile("descent", [0.0], [-2.0])
     if name == "hills":
-        n_knots = round(HILLS_PERIOD_M / HILLS_KNOT_SPACING_M) + 1
-        s = np.linspace(0.0, HILLS_PERIOD_M, n_knots)
-        g = sum(
-            a * np.sin(2 * np.pi * s / w)
-            for a, w in zip(HILLS_AMPLITUDES_PERCENT, HILLS_WAVELENGTHS_M, strict=True)
+        return _sine_profile(
+            "hills",
+            HILLS_AMPLITUDES_PERCENT,
+            HILLS_WAVELENGTHS_M,
+            HILLS_PERIOD_M,
+            HILLS_KNOT_SPACING_M,
         )
-        g[-1] = g[0] = 0.0  # exact zeros at the period's ends, so the table repeats seamlessly
-        return GradeProfile("hills", s, np.round(g, 12), period_m=HILLS_PERIOD_M)
+    if name == "rolling":
+        return _sine_profile(
+            "rolling",
+            ROLLING_AMPLITUDES_PERCENT,
+            ROLLING_WAVELENGTHS_M,
+            ROLLING_PERIOD_M,
+            ROLLING_KNOT_SPACING_M,
+        )
     raise KeyError(name)
 
 
-GRADE_PROFILES = ("flat", "hills", "steady", "descent")
+GRADE_PROFILES = ("flat", "hills", "steady", "descent", "rolling")
 
 
 def load_grade_csv(path: str | os.PathLike[str]) -> GradeProfile:
@@ -277,6 +388,9 @@ def grade_profile(spec: str | os.PathLike[str]) -> GradeProfile:
       for testing a grade estimate on a steady slope: forward counts at rest are
       offset by 64 * sin(atan 0.02) = 1.28, altitude rises 0.019996 m per metre.
     - "descent": a constant -2 % (the mirror of "steady").
+    - "rolling": highway grades, 3 % * sin(2 pi s / 1800 m) + 1.5 % * sin(2 pi s / 700 m),
+      within +-4.5 %, repeating every 12.6 km (tabulated every 10 m). Starts level;
+      at 100 km/h a 30 s outage crosses most of a 700 m wave.
 
     Constant slopes run on for the whole drive (an hour of "steady" climbs ~490 m).
 
@@ -328,6 +442,11 @@ class DriveParams:
     start_alt_m: float = 100.0  # true altitude (m above MSL) at the start
     gps_alt_noise_m: float = 1.5  # GPS vertical noise sigma, only while moving
     gga: bool | None = None  # write GGA (altitude) sentences; None = when grade != "flat"
+    cycle: str = "thesis"  # the drive cycle that repeats: a name of DRIVE_CYCLES
+    cycle_start_s: float = 0.0  # how far into the (repeating) cycle the log begins
+    mount: Mount | None = None  # the sensor's axes in the car; None: x forward, y left, z up
+    integer_counts: bool = True  # whole counts in 8 bits (the MMA7455L); False: a phone's floats
+    gps_noise_at_rest: bool = False  # position and altitude jitter at rest too (a phone's GPS)
     profile: GradeProfile = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -349,6 +468,14 @@ class DriveParams:
             raise ValueError(f"counts_per_g must be > 0, got {self.counts_per_g}")
         if self.gps_lag_s < 0:
             raise ValueError(f"gps_lag_s must be >= 0, got {self.gps_lag_s}")
+        if self.cycle not in DRIVE_CYCLES:
+            raise ValueError(
+                f"unknown drive cycle {self.cycle!r}: give one of {', '.join(DRIVE_CYCLES)}"
+            )
+        if not (math.isfinite(self.cycle_start_s) and self.cycle_start_s >= 0):
+            raise ValueError(f"cycle_start_s must be >= 0, got {self.cycle_start_s}")
+        if self.mount is not None and not isinstance(self.mount, Mount):
+            raise ValueError(f"mount must be a Mount or None, got {self.mount!r}")
 
     @property
     def n_epochs(self) -> int:
@@ -382,7 +509,9 @@ class SimulatedDrive:
     true_grade_rad: np.ndarray  # (n_epochs,) road pitch under the car, uphill > 0
     true_alt_m: np.ndarray  # (n_epochs,) altitude above MSL
     gps_alt_m: np.ndarray  # (n_epochs,) delayed like the other GPS values, noisy while moving
-    accel_counts: np.ndarray  # (n_samples, 3) int16, x forward, y lateral, z up
+    # (n_samples, 3) in the sensor's axes (no mount: x forward, y left, z up); int16 whole
+    # counts, or float64 counts (1/counts_per_g g) where params.integer_counts is False
+    accel_counts: np.ndarray
     accel_tick_ms: np.ndarray  # (n_samples,) int64 device tick, 1000 at t = 0
     samples_per_epoch: int
 
@@ -403,9 +532,10 @@ class SimulatedDrive:
 def _cycle_knots(params: DriveParams) -> tuple[np.ndarray, np.ndarray]:
     """Knot times and accelerations (m/s^2) of one cycle's piecewise-linear acceleration."""
     cruise_mps = params.cruise_speed_kmh / KMH_PER_MS
+    cycle = DRIVE_CYCLES[params.cycle]
     times = [0.0]
     accels = [0.0]
-    for start_s, up_s, hold_s, ease_s, dv_frac in _PHASES:
+    for start_s, up_s, hold_s, ease_s, dv_frac in cycle.phases:
         # trapezoid area = peak * (up/2 + hold + ease/2) must equal the speed change
         peak_mps2 = dv_frac * cruise_mps / (up_s / 2 + hold_s + ease_s / 2)
         times += [
@@ -415,7 +545,7 @@ def _cycle_knots(params: DriveParams) -> tuple[np.ndarray, np.ndarray]:
             start_s + up_s + hold_s + ease_s,
         ]
         accels += [0.0, peak_mps2, peak_mps2, 0.0]
-    times.append(CYCLE_S)
+    times.append(cycle.period_s)
     accels.append(0.0)
     return np.asarray(times), np.asarray(accels)
 
@@ -423,28 +553,45 @@ def _cycle_knots(params: DriveParams) -> tuple[np.ndarray, np.ndarray]:
 def true_motion(t_s: np.ndarray, params: DriveParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """True (acceleration m/s^2, speed m/s, distance m) at times t_s, in closed form.
 
-    Before t = 0 the car stands at the start. Exact integration of the
-    piecewise-linear acceleration keeps 24 h drives drift-free and vectorised.
+    The log's t = 0 falls `cycle_start_s` into the drive cycle, and the distance counts
+    from there. Before the cycle's own start the car stands (a standing start) or
+    cruises on at its entry speed. Exact integration of the piecewise-linear
+    acceleration keeps 24 h drives drift-free and vectorised.
     """
-    t_s = np.asarray(t_s, dtype=np.float64)
+    accel, speed, dist = _cycle_motion(
+        np.asarray(t_s, dtype=np.float64) + params.cycle_start_s, params
+    )
+    if params.cycle_start_s:
+        dist = dist - _cycle_motion(np.array([params.cycle_start_s]), params)[2][0]
+    return accel, speed, dist
+
+
+def _cycle_motion(
+    tau_s: np.ndarray, params: DriveParams
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`true_motion` at times tau_s on the cycle's own clock (0 at its first start)."""
     knot_t, knot_a = _cycle_knots(params)
+    period_s = DRIVE_CYCLES[params.cycle].period_s
+    v0 = DRIVE_CYCLES[params.cycle].start_fraction * params.cruise_speed_kmh / KMH_PER_MS
     dt_knot = np.diff(knot_t)
     slope = np.divide(np.diff(knot_a), dt_knot, out=np.zeros_like(dt_knot), where=dt_knot > 0)
     # speed and distance at each knot, exact for linear acceleration between knots
-    knot_v = np.concatenate([[0.0], np.cumsum((knot_a[:-1] + knot_a[1:]) / 2 * dt_knot)])
+    knot_v = np.concatenate([[v0], v0 + np.cumsum((knot_a[:-1] + knot_a[1:]) / 2 * dt_knot)])
     dx = knot_v[:-1] * dt_knot + knot_a[:-1] * dt_knot**2 / 2 + slope * dt_knot**3 / 6
     knot_x = np.concatenate([[0.0], np.cumsum(dx)])
     cycle_m = knot_x[-1]
 
-    t_pos = np.maximum(t_s, 0.0)
-    n_cycle = np.floor(t_pos / CYCLE_S)
-    tau = t_pos - n_cycle * CYCLE_S
+    t_pos = np.maximum(tau_s, 0.0)
+    n_cycle = np.floor(t_pos / period_s)
+    tau = t_pos - n_cycle * period_s
     seg = np.clip(np.searchsorted(knot_t, tau, side="right") - 1, 0, len(dt_knot) - 1)
     d = tau - knot_t[seg]
     a0, j = knot_a[seg], slope[seg]
     accel = a0 + j * d
     speed = knot_v[seg] + a0 * d + j * d**2 / 2
     dist = n_cycle * cycle_m + knot_x[seg] + knot_v[seg] * d + a0 * d**2 / 2 + j * d**3 / 6
+    if v0:  # before the cycle the car cruises at its entry speed
+        dist = dist + v0 * np.minimum(tau_s, 0.0)
     # float round-off must not leave a standing car creeping
     speed = np.where(speed < 1e-9, 0.0, speed)
     accel = np.where(speed == 0.0, np.maximum(accel, 0.0), accel)
@@ -498,16 +645,17 @@ def simulate_drive(params: DriveParams) -> SimulatedDrive:
     _, lag_v, lag_x = true_motion(epoch_t - params.gps_lag_s, params)
 
     moving = lag_v > 0
+    jitters = moving | params.gps_noise_at_rest  # where position and altitude are noisy
     gps_v = lag_v + gps_rng.normal(0.0, params.gps_speed_noise_kmh / KMH_PER_MS, n_ep)
     gps_v = np.where(moving, np.maximum(gps_v, 0.0), 0.0)
-    gps_x = lag_x + np.where(moving, gps_rng.normal(0.0, params.gps_position_noise_m, n_ep), 0.0)
+    gps_x = lag_x + np.where(jitters, gps_rng.normal(0.0, params.gps_position_noise_m, n_ep), 0.0)
     true_alt = true_altitude_m(true_x, params)
     alt_noise = alt_rng.normal(0.0, params.gps_alt_noise_m, n_ep)
-    gps_alt = true_altitude_m(lag_x, params) + np.where(moving, alt_noise, 0.0)
+    gps_alt = true_altitude_m(lag_x, params) + np.where(jitters, alt_noise, 0.0)
 
     hz = int(params.accel_hz)
     n_s = n_ep * hz
-    counts = np.empty((n_s, 3), dtype=np.int16)
+    counts = np.empty((n_s, 3), dtype=np.int16 if params.integer_counts else np.float64)
     # tick in ms: epoch k's j-th sample at t = k - 1 + (j+1)/hz, tick = 1000 * (t + 1)
     sub_ms = (np.arange(1, hz + 1, dtype=np.int64) * 1000 + hz // 2) // hz
     tick = (np.arange(n_ep, dtype=np.int64)[:, None] * 1000 + sub_ms[None, :]).ravel()
@@ -524,11 +672,14 @@ def simulate_drive(params: DriveParams) -> SimulatedDrive:
         noise = accel_rng.standard_normal((hi - lo, 3)) * sigma[:, None]
         fx = (a + GRAVITY_MS2 * np.sin(grade)) / GRAVITY_MS2 * cpg + accel_bias_counts(t, params)
         fz = np.cos(grade) * cpg
-        block = noise
+        block = noise  # in the car's axes (isotropic, so it may be turned with the signal)
         block[:, 0] += fx
         block[:, 2] += fz
-        np.rint(block, out=block)
-        np.clip(block, COUNTS_MIN, COUNTS_MAX, out=block)
+        if params.mount is not None:
+            block = params.mount.apply(t, block)
+        if params.integer_counts:
+            np.rint(block, out=block)
+            np.clip(block, COUNTS_MIN, COUNTS_MAX, out=block)
         counts[lo:hi] = block
 
     lat = np.full(n_ep, params.start_lat_deg)

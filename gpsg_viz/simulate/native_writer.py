@@ -12,7 +12,7 @@ renamed over the target).
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
@@ -154,8 +154,8 @@ def _gga_lines(drive: SimulatedDrive, params: DriveParams, lo: int, hi: int) -> 
     return _checksummed(bodies)
 
 
-def _header(params: DriveParams) -> bytes:
-    meta = {
+def _header(params: DriveParams, extra: Mapping[str, object] | None = None) -> bytes:
+    meta: dict[str, object] = {
         "format": "gpsg-native/1",
         "counts_per_g": params.counts_per_g,
         "forward_axis": "+x",
@@ -167,22 +167,34 @@ def _header(params: DriveParams) -> bytes:
     if params.grade != "flat":  # flat headers stay as they were
         meta["grade"] = params.grade.replace("\n", " ").replace("\r", " ")
         meta["start_alt_m"] = params.start_alt_m
+    for key, value in (extra or {}).items():  # after the simulator's own keys
+        meta[key] = str(value).replace("\n", " ").replace("\r", " ")
     return "".join(f"# {k}: {v}\n" for k, v in meta.items()).encode()
 
 
 def write_native_log(
-    path: str | os.PathLike[str], drive: SimulatedDrive, params: DriveParams
+    path: str | os.PathLike[str],
+    drive: SimulatedDrive,
+    params: DriveParams,
+    *,
+    metadata: Mapping[str, object] | None = None,
 ) -> None:
     """Write `drive` as a gpsg-native/1 log: header, then per epoch its samples, then its RMC
-    (and its GGA when `params.writes_gga`).
+    (and its GGA when `params.writes_gga`). `metadata` adds `# key: value` lines to the
+    header (a device class's name, say).
+
+    The format's `$PGACC` carries whole counts on the sensor's x forward: a drive of
+    float readings or a turned mount is a phone's, for phone_writer.
     """
     hz = drive.samples_per_epoch
     n_ep = len(drive.epoch_time_s)
     if len(drive.accel_tick_ms) != n_ep * hz:
         raise ValueError("drive must carry samples_per_epoch samples for every epoch")
+    if not np.issubdtype(drive.accel_counts.dtype, np.integer) or params.mount is not None:
+        raise ValueError("a native log holds whole counts with x forward: no mount, integer_counts")
     epochs_per_block = max(1, _LINES_PER_BLOCK // hz)
     with _atomic_open(path) as f:
-        f.write(_header(params))
+        f.write(_header(params, metadata))
         for lo in range(0, n_ep, epochs_per_block):
             hi = min(lo + epochs_per_block, n_ep)
             s_lo, s_hi = lo * hz, hi * hz

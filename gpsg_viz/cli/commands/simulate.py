@@ -1,4 +1,5 @@
-"""`gpsg-viz simulate`: a seeded synthetic drive, written as a native log."""
+"""`gpsg-viz simulate`: a seeded synthetic drive, written as a native log or as a device
+class's log (gpsg_viz.simulate.devices)."""
 
 from __future__ import annotations
 
@@ -8,19 +9,51 @@ from typing import Annotated
 import typer
 
 from gpsg_viz.errors import GpsgError
+from gpsg_viz.simulate.devices import DEVICE_CLASSES, NATIVE, device_class
 
 from ..output import session
+
+USAGE_EXIT = 2  # click's exit status for a usage error
+_SET_BY_CLASS = {"accel_hz": "--accel-hz", "gps_lag": "--gps-lag", "grade": "--grade"}
+
+
+def _usage_error(message: str) -> typer.Exit:
+    """A usage error as one line on stderr (exit 2), where click's box would wrap it."""
+    typer.echo(f"gpsg-viz: error: {message}", err=True)
+    return typer.Exit(USAGE_EXIT)
+
+
+def _given(ctx: typer.Context, name: str) -> bool:
+    """Whether the option was given (command line or environment), not left at its default.
+
+    By the source's name: typer's click and the click package have their own enums."""
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
+
+
+def _check_folders(out: Path, truth: Path | None) -> None:
+    for target in [out] + ([truth] if truth else []):
+        if not (target.parent if str(target.parent) else Path(".")).is_dir():
+            raise GpsgError("the folder does not exist", target)
 
 
 def simulate(
     ctx: typer.Context,
     out: Annotated[
         Path,
-        typer.Argument(metavar="OUT", help="Where to write the synthetic log (native format)."),
+        typer.Argument(
+            metavar="OUT",
+            help="Where to write the synthetic log (native format, or the device class's).",
+        ),
     ],
     seed: Annotated[int, typer.Option("--seed", help="Random seed; same seed, same log.")] = 2009,
     duration: Annotated[
-        float, typer.Option("--duration", min=1.0, help="Seconds of log; the drive repeats.")
+        float,
+        typer.Option(
+            "--duration",
+            min=1.0,
+            help="Seconds of log; the drive repeats. With --device: the class's own unless given.",
+        ),
     ] = 125.0,
     accel_hz: Annotated[
         int, typer.Option("--accel-hz", min=1, max=1000, help="Accelerometer samples per second.")
@@ -35,10 +68,21 @@ def simulate(
         str,
         typer.Option(
             "--grade",
-            help="Road grade: flat, hills, steady (+2 %), descent (-2 %), or a CSV of "
-            "distance_m,grade_percent. Graded roads add GGA sentences with altitude.",
+            help="Road grade: flat, hills, steady (+2 %), descent (-2 %), rolling (highway, "
+            "within +-4.5 %), or a CSV of distance_m,grade_percent. Graded roads add GGA "
+            "sentences with altitude.",
         ),
     ] = "flat",
+    device: Annotated[
+        str | None,
+        typer.Option(
+            "--device",
+            metavar="NAME",
+            help="Emulate a device class (listed above) instead: its log format, sensor, "
+            "mount and drive; --accel-hz, --gps-lag and --grade are the class's. "
+            "Default: the thesis replica, native.",
+        ),
+    ] = None,
 ) -> None:
     """Write a seeded synthetic drive like the thesis's (stand, accelerate, cruise, brake, twice).
 
@@ -47,18 +91,40 @@ def simulate(
       gpsg-viz simulate drive.log --seed 7 --accel-hz 125 --truth drive_truth.csv
 
       gpsg-viz simulate hilly.log --grade hills --duration 600
+
+      gpsg-viz simulate dash.csv --device dash --seed 3 --truth dash_truth.csv
     """
     from gpsg_viz.simulate import DriveParams, simulate_drive
     from gpsg_viz.simulate.native_writer import write_native_log, write_truth_csv
 
+    cls = None
+    if device is not None:
+        if device not in DEVICE_CLASSES:
+            known = ", ".join(DEVICE_CLASSES)
+            raise _usage_error(f"--device: unknown device class {device!r}; known: {known}")
+        clash = [flag for name, flag in _SET_BY_CLASS.items() if _given(ctx, name)]
+        if clash:
+            them = "them" if len(clash) > 1 else "it"
+            raise _usage_error(f"{', '.join(clash)}: set by --device {device}; leave {them} out")
+        cls = device_class(device, seed, duration if _given(ctx, "duration") else None)
+    kind = "native format" if cls is None or cls.writes == NATIVE else cls.writes
     if out.suffix.lower() in (".rrd", ".rbl"):  # a text log would be written under that name
         raise typer.BadParameter(
-            f"{out} would hold a text log (native format), not a Rerun recording: name it "
+            f"{out} would hold a text log ({kind}), not a Rerun recording: name it "
             "e.g. drive.log, and replay it with --save drive.rrd",
             param_hint="OUT",
         )
     run = session(ctx)
     with run.user_errors():
+        if cls is not None:
+            _check_folders(out, truth)
+            params = cls.params()
+            cls.write(out, truth)
+            run.say(
+                f"wrote {out} (device {cls.name}: {kind}, {params.duration_s:g} s, "
+                f"accelerometer {params.accel_hz} Hz, seed {seed})"
+            )
+            return
         try:
             params = DriveParams(
                 seed=seed, duration_s=duration, accel_hz=accel_hz, gps_lag_s=gps_lag, grade=grade
@@ -68,10 +134,15 @@ def simulate(
         except ValueError as exc:
             raise typer.BadParameter(str(exc), param_hint="--grade") from None
         drive = simulate_drive(params)
-        for target in [out] + ([truth] if truth else []):
-            if not (target.parent if str(target.parent) else Path(".")).is_dir():
-                raise GpsgError("the folder does not exist", target)
+        _check_folders(out, truth)
         write_native_log(out, drive, params)
         if truth is not None:
             write_truth_csv(truth, drive)
         run.say(f"wrote {out} ({duration:g} s, accelerometer {accel_hz} Hz, seed {seed})")
+
+
+simulate.__doc__ = (
+    (simulate.__doc__ or "")
+    + "\n    Device classes (--device NAME):\n\n"
+    + "\n\n".join(f"      {name}: {cls.summary}" for name, cls in DEVICE_CLASSES.items())
+)
