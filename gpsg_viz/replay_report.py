@@ -166,13 +166,16 @@ def forward_json(replay: Replay) -> dict:
 
 
 def standstill_json(replay: Replay) -> dict | None:
-    """How many epochs the vibration says the car stood (None: too few samples to tell)."""
+    """How many epochs the vibration says the car stood, the detector's threshold, and
+    why it is on or off (too few samples, a vibration that cannot tell stops apart)."""
     standstill = replay.standstill
-    if standstill is None or not np.isfinite(standstill.spread_counts).any():
+    if standstill is None:
         return None
     return {
+        "detector": "on" if standstill.on else "off",
+        "reason": standstill.reason,
         "epochs": int(standstill.mask.sum()),
-        "fraction": _number(float(standstill.mask.mean())),
+        "fraction": _number(float(standstill.mask.mean())) if standstill.mask.size else None,
         "threshold_counts": _number(standstill.threshold_counts),
     }
 

@@ -113,7 +113,10 @@ def test_grade_is_estimated_within_half_a_percent_on_a_steady_slope(steady_climb
 
 
 def test_grade_compensation_cuts_the_kalman_filter_outage_error(tmp_path):
-    """A flat start, then a 3 % climb: the bias measured at rest knows nothing of the climb."""
+    """A flat start, then a 3 % climb: the bias measured at rest knows nothing of the climb.
+    The grade from GPS altitude takes it out; without it, the filter that learns how the
+    reading beyond GPS wanders (learn_bias_walk) follows the climb as bias: either cuts
+    the error of the filter that does neither."""
     from gpsg_viz.config import parse_method
 
     profile = SAMPLE.parent / "grade_ramp.csv"
@@ -121,16 +124,18 @@ def test_grade_compensation_cuts_the_kalman_filter_outage_error(tmp_path):
     params = DriveParams(seed=4, grade=str(profile), duration_s=1000.0)
     write_native_log(path, simulate_drive(params), params)
     log = read_log(path)
-    config = ReplayConfig(methods=(parse_method("kf"),), gps_lag_s=5.0)
     windows = [(s, s + 30.0) for s in range(300, 700, 40)]  # on the climb
-    errors = {}
-    for grade in (True, False):
-        runs = [
-            replay(log, dataclasses.replace(config, grade=grade, outages=(Outage(*w),)))
-            for w in windows
-        ]
-        errors[grade] = np.mean([run.methods["kf"].outage.rmse_kmh for run in runs])
-    assert errors[True] < 0.8 * errors[False]
+
+    def error(method: str, grade: bool) -> float:
+        config = ReplayConfig(methods=(parse_method(method),), gps_lag_s=5.0, grade=grade)
+        runs = [replay(log, dataclasses.replace(config, outages=(Outage(*w),))) for w in windows]
+        name = config.methods[0].name
+        return float(np.mean([run.methods[name].outage.rmse_kmh for run in runs]))
+
+    neither = error("kf:learn_bias_walk=off", False)
+    assert error("kf:learn_bias_walk=off", True) < 0.8 * neither
+    assert error("kf", True) < 0.8 * neither
+    assert error("kf", False) < 0.8 * neither
     metrics = tmp_path / "m.json"
     assert run_cli("replay", path, "--outage", "300:330", "--metrics-json", metrics).exit_code == 0
     assert json.loads(metrics.read_text())["grade"]["compensated"] is True

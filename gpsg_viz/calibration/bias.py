@@ -19,7 +19,7 @@ import numpy as np
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 NO_BIAS_SIGMA_COUNTS = 5.0  # how little a bias of 0, used for want of any estimate, is known
-MIN_LS_INTERVALS = 10  # fix intervals the least-squares bias needs
+MIN_LS_INTERVALS = 5  # fix intervals the least-squares bias needs (a 5 s history at 1 Hz)
 
 
 @dataclass(frozen=True)
@@ -95,3 +95,51 @@ def least_squares_bias(
     sigma = float(np.std(values, ddof=1) / math.sqrt(values.size))
     first, last = start + 1 + int(ok[0]), start + 1 + int(ok[-1])
     return BiasEstimate(float(values.mean()), first, last, None, sigma, "least squares")
+
+
+WALK_HORIZON_S = 30.0  # the span over which the bias's wander is measured: an outage's
+
+
+def bias_walk(
+    accel_counts: np.ndarray,
+    gps_seen_kmh: np.ndarray,
+    time_s: np.ndarray,
+    start: int,
+    counts_per_g: float,
+    horizon_s: float = WALK_HORIZON_S,
+) -> float:
+    """How fast the reading beyond the GPS speed changes wanders, counts/sqrt(s) (NaN: too
+    little history): a random walk's rate fitted to the change of its mean from one
+    `horizon_s` span to the next, less what the reading's own noise gives.
+
+    Where nothing measures the road's grade, g sin(grade) is in that reading: the bias
+    the filter learns before an outage is then the grade there, and it wanders as the
+    road does. A filter told the bias walks 0.02 counts/sqrt(s) on a hilly road is sure
+    of a bias that is 4 counts off 30 s on (the phone highway class of the device
+    matrix): this is the rate it can honestly claim."""
+    counts_per_ms2 = counts_per_g / GRAVITY_MS2
+    t = time_s[start:]
+    dt = np.diff(t)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dv_counts = np.diff(gps_seen_kmh[start:]) / KMH_PER_MS / dt * counts_per_ms2
+    residual = accel_counts[start + 1 :] - dv_counts
+    ok = np.isfinite(residual) & (dt > 0)
+    if ok.sum() < 4:
+        return math.nan
+    at, values = t[1:][ok], residual[ok]
+    span = np.floor((at - at[0]) / horizon_s).astype(np.int64)
+    count = np.bincount(span)
+    sums = np.bincount(span, weights=values)
+    full = count >= max(3, int(0.5 * horizon_s / max(float(np.median(dt[dt > 0])), 1e-9)))
+    if full.sum() < 2:
+        return math.nan
+    means = sums[full] / count[full]
+    spans = np.flatnonzero(full)
+    consecutive = np.diff(spans) == 1
+    if not consecutive.any():
+        return math.nan
+    change = np.diff(means)[consecutive]
+    noise_var = float(np.var(np.diff(values))) / 2.0  # white noise: var(r1 - r0) = 2 var
+    per_mean = noise_var / float(np.median(count[full]))
+    wander = float(np.mean(change * change)) - 2.0 * per_mean
+    return math.sqrt(max(wander, 0.0) / horizon_s)

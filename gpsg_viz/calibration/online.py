@@ -24,6 +24,7 @@ import numpy as np
 
 from gpsg_viz.calibration.baro_grade import BaroDelay
 from gpsg_viz.calibration.bias import BiasEstimate
+from gpsg_viz.calibration.hold_growth import HoldGrowth
 from gpsg_viz.calibration.lag import LagEstimate
 from gpsg_viz.calibration.orientation import ForwardAxis
 
@@ -56,6 +57,11 @@ class Calibration:
     rotation_bias: BiasEstimate | None = None
     baro_delay: BaroDelay | None = None  # the barometer's delay and cabin (baro_grade.py)
     baro_noise_m: float = math.nan
+    # the standstill detector's threshold from the vibration of the stops and the motion
+    # seen before (counts, NaN: off; None: the prior's) and why
+    standstill_threshold: tuple[float, str] | None = None
+    bias_walk: float = math.nan  # the wander of the reading beyond GPS (bias.py's bias_walk)
+    hold: HoldGrowth | None = None  # how far the speed moves in t s here (None: no history)
 
     @property
     def forward_correlation(self) -> float:

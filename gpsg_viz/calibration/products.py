@@ -8,13 +8,14 @@ fits them on each refit and hands each method its own inputs, with its products 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 AXIS = "axis"  # the forward axis the method steps along, and how well it is known
 BAROMETER = "barometer"  # the barometric height per epoch, its delay, cabin and noise
 STANDSTILL = "standstill"  # per epoch: the vibration says the car stands
+HOLD = "hold"  # how far the speed moves in t seconds on this drive (hold_growth.py)
 
 
 @dataclass(frozen=True)
@@ -27,15 +28,12 @@ class AxisFit:
     bias_sigma_counts: float
     correlation: float = math.nan  # how well it explains the GPS speed changes (NaN: given)
     sigma_deg: float = math.nan  # 1-sigma of its heading (NaN: not known, inf: no fit)
+    # how fast the reading beyond the GPS speed changes wanders along it (bias.py's
+    # bias_walk), counts/sqrt(s): the bias and, where nothing measures it, the grade
+    walk_counts_per_sqrt_s: float = math.nan
 
     def head(self, stop: int) -> AxisFit:
-        return AxisFit(
-            self.accel_counts[:stop],
-            self.bias_counts,
-            self.bias_sigma_counts,
-            self.correlation,
-            self.sigma_deg,
-        )
+        return replace(self, accel_counts=self.accel_counts[:stop])
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,8 @@ class Event(NamedTuple):
     reference_epoch: int = -1
     reference_distance_counts: float = math.nan
     offset_kmh: float = math.nan  # v_mode[r] - v_gps[r]
+    sigma_kmh: float = math.nan  # a filter's own 1-sigma of its speed, where that decided
+    held_s: float = math.nan  # how long GPS had been missing, where that decided
 
     @property
     def difference_kmh(self) -> float:

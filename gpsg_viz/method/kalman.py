@@ -53,7 +53,8 @@ from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
 from gpsg_viz.calibration.baro_grade import BaroGrade, BaroGradeParams, window_for_noise
-from gpsg_viz.calibration.products import AXIS, BAROMETER, STANDSTILL, Barometer
+from gpsg_viz.calibration.hold_growth import HoldGrowth
+from gpsg_viz.calibration.products import AXIS, BAROMETER, HOLD, STANDSTILL, Barometer
 from gpsg_viz.method.base import (
     RESET_MARKER,
     Event,
@@ -103,7 +104,23 @@ class KalmanParams:
       sigma `standstill_bias_sigma_counts` (a standing car's reading is its bias,
       grade compensated): the integration's drift ends at every stop, in outages
       too, and the bias is re-learnt there. Off: the thesis-like filter of before.
+      The vibration never overrules what is known of the speed: no stop where a GPS
+      speed above `standstill_max_gps_kmh` is seen, and inside an outage only where
+      the filter's own speed is under `standstill_max_speed_kmh` or 3 sigma of it (a
+      smooth car's vibration can read as a stop's: the thesis's device, 64 counts/g,
+      spreads 0.9 counts at 30 km/h). The bound is wide: a filter 30 s into an outage
+      may have drifted 15-20 km/h off when a real stop comes (trip2), and that stop is
+      what ends its drift.
 
+    - `learn_bias_walk`: without a barometer, the bias the filter learns is the bias
+      plus g sin(grade), and it wanders as the road does: the walk is then at least
+      the calibration's measure of that wander (bias.py's bias_walk, from the
+      history), so that the filter is as unsure through an outage as it should be.
+    - `hold_when_unsure`: through an outage, where the filter's own 1-sigma exceeds
+      the error holding the last GPS speed would make after as long (the log's own
+      history: hold_growth.py), it reports that speed instead, as `hold` would (its
+      state goes on: a stop, read from the vibration, gives it back the lead). The
+      switch is an event (kind "held") with both numbers.
     - `barometer_grade`: where the inputs carry a barometric height (a phone's
       barometer, `--grade baro` or `auto`), the filter takes the road grade from
       it against its own distance (baro_grade.py, over a window as short as the
@@ -151,6 +168,10 @@ class KalmanParams:
     zero_speed_updates: bool = True
     standstill_speed_sigma_kmh: float = 0.2
     standstill_bias_sigma_counts: float = 0.5
+    standstill_max_gps_kmh: float = 3.0
+    standstill_max_speed_kmh: float = 25.0
+    learn_bias_walk: bool = True
+    hold_when_unsure: bool = True
     barometer_grade: bool = True
     baro_delay_s: float = -1.0
     baro_cabin: bool = True
@@ -168,6 +189,8 @@ class KalmanParams:
             "initial_bias_sigma_counts",
             "standstill_speed_sigma_kmh",
             "standstill_bias_sigma_counts",
+            "standstill_max_gps_kmh",
+            "standstill_max_speed_kmh",
             "min_forward_correlation",
         ):
             value = getattr(self, name)
@@ -222,6 +245,27 @@ def _describe_stop(e: Event) -> str:
     return _STOP_TEXT % (e.speed_before_kmh, e.speed_after_kmh, e.epoch, e.time_s)
 
 
+_HELD_TEXT = (
+    "v-sigma %.2f > holding's %.2f km/h after %.0f s without GPS: v %.2f -> %.2f km/h, "
+    "the last GPS speed held (KF hold-over; " + _WHERE + ")"
+)
+
+
+def _describe_held(e: Event) -> str:
+    return _HELD_TEXT % (
+        e.sigma_kmh,
+        e.threshold_kmh,
+        e.held_s,
+        e.speed_before_kmh,
+        e.speed_after_kmh,
+        e.epoch,
+        e.time_s,
+    )
+
+
+# the filter less sure of itself than holding GPS would be: it holds (INFO: by design)
+HELD = EventKind("held", "INFO", Marker("held", "holds GPS", "up", 6.0), _describe_held)
+
 # the first epoch of each stop, where the zero-speed updates begin: bookkeeping (DEBUG)
 STOP = EventKind("standstill", "DEBUG", Marker("stops", "stop", "square", 5.0), _describe_stop)
 
@@ -240,6 +284,9 @@ class KalmanState:
     grade: BaroGrade | None = None  # the road grade from the barometer, where there is one
     epoch: int = -1  # the epoch x and P stand at (behind the run's by the barometer's delay)
     restarted: bool = False  # the car stood since the last GPS speed
+    last_gps_kmh: float = math.nan  # the last GPS speed seen, and when (hold's speed)
+    last_gps_s: float = math.nan
+    holding: bool = False  # the speed reported is the last GPS speed, held
 
     def __deepcopy__(self, memo: dict) -> KalmanState:
         """A branch's copy (sweep.py, at each window): every field is immutable but the
@@ -249,9 +296,7 @@ class KalmanState:
 
     def carried(self) -> KalmanState:
         """A copy to carry on past `epoch` (the grade tracker is not carried: shared)."""
-        return KalmanState(
-            self.x, self.cov, self.gated_run, self.standing, None, self.epoch, self.restarted
-        )
+        return dataclasses.replace(self, grade=None)
 
 
 class _Steps:
@@ -280,7 +325,12 @@ class _Steps:
         self.r_stop = (p.standstill_speed_sigma_kmh / KMH_PER_MS) ** 2
         self.r_bias = p.standstill_bias_sigma_counts**2
         self.accel_var = p.accel_noise_counts**2
-        self.walk_var = p.bias_walk_counts_per_sqrt_s**2
+        walk = p.bias_walk_counts_per_sqrt_s
+        learnt = math.nan if axis is None else axis.walk_counts_per_sqrt_s
+        no_vertical = not (p.barometer_grade and BAROMETER in inputs.own)
+        if p.learn_bias_walk and no_vertical and learnt > walk:
+            walk = learnt
+        self.walk_var = walk**2
         self.innovation: dict[int, float] = {}
 
     def accel_at(self, state: KalmanState, k: int) -> float:
@@ -288,6 +338,19 @@ class _Steps:
         poorly known, until the car has stood since the last GPS speed (from a stop there is
         nothing to hold)."""
         return self.accel[k] if self.trusted or state.restarted else math.nan
+
+    def stop_believed(self, gps_ms: float, v_ms: float, var_v: float, a_counts: float) -> bool:
+        """Whether a stop the vibration says fits what is known of the speed: the GPS
+        speed seen (m/s), else the filter's own prediction and its variance, where it
+        integrates (holding, `a_counts` NaN, it knows nothing of a stop: the vibration
+        is all there is)."""
+        if math.isfinite(gps_ms):
+            return gps_ms * KMH_PER_MS <= self.p.standstill_max_gps_kmh
+        if not math.isfinite(a_counts):
+            return True
+        sigma_kmh = math.sqrt(max(var_v, 0.0)) * KMH_PER_MS
+        limit_kmh = max(self.p.standstill_max_speed_kmh, 3.0 * sigma_kmh)
+        return v_ms * KMH_PER_MS <= limit_kmh
 
     def speed_at(self, state: KalmanState, k: int) -> float:
         """The speed at epoch k predicted from `state` (at k - 1) without the grade, m/s."""
@@ -313,7 +376,8 @@ class _Steps:
         if math.isfinite(gps_k):
             r = self.r
             y = gps_k - v
-            threshold = self.p.gate_sigma * math.sqrt(p00 + r)
+            # (max: a mutated log whose time runs back made the variance negative)
+            threshold = self.p.gate_sigma * math.sqrt(max(p00 + r, 0.0))
             # GPS back after epochs without it (an outage, a gap) is taken as it is:
             # the filter drifted there, so disagreeing says nothing of a glitch
             returning = k - 1 > 0 and not math.isfinite(self.gps_kmh[k - 1])
@@ -343,7 +407,7 @@ class _Steps:
                     )
                 )
         if self.standstill is not None:
-            standing = bool(self.standstill[k])
+            standing = bool(self.standstill[k]) and self.stop_believed(gps_k, v, p00, a_k)
             if standing:
                 before_kmh = v * KMH_PER_MS
                 v, b, p00, p01, p11 = zero_speed_update(
@@ -355,6 +419,7 @@ class _Steps:
             state.restarted = state.restarted or standing
         if math.isfinite(gps_k):
             state.restarted = False
+            state.last_gps_kmh, state.last_gps_s = gps_k * KMH_PER_MS, time_s[k]
         if v < 0.0:  # a car does not reverse here: never report a negative speed
             v = 0.0
         state.x, state.cov, state.gated_run, state.epoch = (v, b), (p00, p01, p11), gated_run, k
@@ -366,14 +431,15 @@ class KalmanSpeed(SpeedMethod):
     kind = "kf"
     description = "Kalman filter"
     # its own forward axis (calibrate.py, RotationCalibration: why), the barometer, the stops
-    calibrations = (AXIS, BAROMETER, STANDSTILL)
+    calibrations = (AXIS, BAROMETER, STANDSTILL, HOLD)
     params_type = KalmanParams
-    event_kinds = declare_kinds(GATED, GATE_OVERRIDE, STOP)
+    event_kinds = declare_kinds(GATED, GATE_OVERRIDE, STOP, HELD)
     series: ClassVar[Mapping[str, Series]] = {
         "bias_counts": Series("bias", "bias estimate, counts"),
         "speed_var_kmh2": Series("speed_var", "speed variance, (km/h)^2"),
         "innovation_kmh": Series("innovation", "GPS innovation, km/h"),
         "grade_percent": Series("grade", "grade from the barometer, %"),
+        "hold_sigma_kmh": Series("hold_sigma", "holding's expected error, km/h"),
     }
 
     @classmethod
@@ -450,6 +516,7 @@ class KalmanSpeed(SpeedMethod):
         if run.state is None:
             return
         steps = _Steps(self.params, inputs)
+        hold = inputs.own.get(HOLD) if self.params.hold_when_unsure else None
         state = run.state
         tracker = state.grade
         baro = self._barometer(inputs)
@@ -482,7 +549,43 @@ class KalmanSpeed(SpeedMethod):
                 run.extras["innovation_kmh"][k] = innovation
             steps.innovation.clear()
             self._record(run, k, out)
+            if hold is not None:
+                self._hold_over(run, state, out, k, steps, hold)
         run.epoch = max(run.epoch, stop - 1)
+
+    @staticmethod
+    def _hold_over(
+        run: Run, state: KalmanState, out: KalmanState, k: int, steps: _Steps, hold: HoldGrowth
+    ) -> None:
+        """Without GPS at k, the last GPS speed held where holding is expected to err less
+        than the filter's own 1-sigma says it does (`hold_when_unsure`)."""
+        if math.isfinite(steps.gps_kmh[k]) or not math.isfinite(out.last_gps_s):
+            state.holding = False
+            return
+        held_s = steps.time_s[k] - out.last_gps_s
+        hold_kmh = hold.at(held_s)
+        sigma_kmh = math.sqrt(max(out.cov[0], 0.0)) * KMH_PER_MS
+        run.extras["hold_sigma_kmh"][k] = hold_kmh
+        if not sigma_kmh > hold_kmh:
+            state.holding = False
+            return
+        speed = out.last_gps_kmh
+        if not state.holding:
+            event = Event(
+                k,
+                steps.time_s[k],
+                "held",
+                ("KF",),
+                run.speed_kmh[k],
+                speed,
+                gps_kmh=speed,
+                threshold_kmh=hold_kmh,
+                sigma_kmh=sigma_kmh,
+                held_s=held_s,
+            )
+            run.events.append(event)
+        state.holding = True
+        run.speed_kmh[k] = run.before_kmh[k] = speed
 
     def _delay_epochs(self, inputs: EpochInputs) -> int:
         """The barometer's delay in epochs (0 without a barometer used)."""

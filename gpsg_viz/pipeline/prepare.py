@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from gpsg_viz.calibration import products as products_of
 from gpsg_viz.calibration.baro_grade import estimate_baro_delay, height_noise_m
-from gpsg_viz.calibration.bias import NO_BIAS_SIGMA_COUNTS, BiasEstimate
+from gpsg_viz.calibration.bias import NO_BIAS_SIGMA_COUNTS, BiasEstimate, bias_walk
 from gpsg_viz.calibration.calibrate import (
     BiasCalibration,
     ForwardCalibration,
@@ -30,10 +30,11 @@ from gpsg_viz.calibration.calibrate import (
     forward_pass,
 )
 from gpsg_viz.calibration.grade import GradeEstimate
+from gpsg_viz.calibration.hold_growth import hold_growth
 from gpsg_viz.calibration.lag import IntegralGrid, LagEstimate
 from gpsg_viz.calibration.online import EPS_S, Calibration, refit_index, refresh_times_s
 from gpsg_viz.calibration.orientation import ForwardAxis, parse_forward
-from gpsg_viz.calibration.products import AXIS, BAROMETER, STANDSTILL
+from gpsg_viz.calibration.products import AXIS, BAROMETER, HOLD, STANDSTILL
 from gpsg_viz.calibration.samples import outage_mask, shift_gps
 from gpsg_viz.calibration.standstill import Standstill, StandstillDetector
 from gpsg_viz.config import ReplayConfig
@@ -90,7 +91,8 @@ class LogPass:
 
     mean_counts: np.ndarray  # (n, 3) mean reading per epoch: any forward axis projects it
     grid: IntegralGrid | None  # the forward integral, for the lag (axis given, lag auto)
-    standstill: Standstill
+    spread_counts: np.ndarray  # per epoch, the samples' spread: the car's vibration
+    sample_count: np.ndarray  # per epoch, the samples the spread is of
     refits_s: np.ndarray  # the refit times (online.py)
     baro_height_m: np.ndarray | None  # barometric height per epoch (None: grade not from it)
 
@@ -98,14 +100,19 @@ class LogPass:
     def of(cls, log: Log, config: ReplayConfig) -> LogPass:
         given = parse_forward(config.forward_axis or log.forward_axis)
         grid, spread = forward_pass(log, given if config.gps_lag_s is None else None)
-        standstill = StandstillDetector().fit(
-            spread.spread_counts(), spread.count, log.counts_per_g
-        )
         time_s = log.fixes.time_s
         refits_s = refresh_times_s(float(time_s[0]), float(time_s[-1]))
         used = GradeCalibration(config.grade).source(log) == "baro"
         height = baro_per_epoch(log) if used else None
-        return cls(spread.mean_counts(), grid, standstill, refits_s, height)
+        return cls(
+            spread.mean_counts(), grid, spread.spread_counts(), spread.count, refits_s, height
+        )
+
+    def standstill(self, log: Log, calibration: Calibration) -> Standstill:
+        """The standing epochs on the refit's threshold."""
+        detector = StandstillDetector()
+        threshold = calibration.standstill_threshold
+        return detector.fit(self.spread_counts, self.sample_count, log.counts_per_g, threshold)
 
 
 def start_epoch(log: Log, config: ReplayConfig) -> int:
@@ -195,6 +202,18 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
         )
         baro = log.barometer
         baro_noise_m = height_noise_m(baro.height_m[baro.time_s < end_s])
+    standstill = StandstillDetector().threshold(
+        passed.spread_counts, passed.sample_count, gps_history, log.counts_per_g
+    )
+    own_axis = rotation.vector if rotation_bias is not None else vector
+    walk = bias_walk(
+        passed.mean_counts @ own_axis - history_grade,
+        gps_history,
+        time_s,
+        start,
+        log.counts_per_g,
+    )
+    interval_s = float(np.median(np.diff(time_s))) if time_s.size > 1 else 1.0
     return Calibration(
         refit_s,
         vector,
@@ -206,6 +225,9 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
         rotation_bias,
         baro_delay,
         baro_noise_m,
+        standstill,
+        walk,
+        hold_growth(time_s, gps_history, interval_s),
     )
 
 
@@ -224,6 +246,7 @@ def build_inputs(
         grade_counts = GradeCalibration(config.grade).counts(grade, log.counts_per_g, end_epoch)
         accel = accel - grade_counts
     bias = calibration.bias
+    standstill = passed.standstill(log, calibration)
     inputs = EpochInputs(
         time_s,
         accel,
@@ -235,9 +258,15 @@ def build_inputs(
         bias_sigma_counts=bias.sigma_counts,
     )
     products: dict[str, Any] = {
-        STANDSTILL: products_of.Standstill(passed.standstill.mask),
-        AXIS: _own_axis(passed, calibration, inputs, grade_counts),
+        STANDSTILL: products_of.Standstill(standstill.mask),
+        AXIS: replace(
+            _own_axis(passed, calibration, inputs, grade_counts),
+            # the grade's wander is what a grade source takes out: learnt where there is none
+            walk_counts_per_sqrt_s=calibration.bias_walk if grade_mode == "off" else math.nan,
+        ),
     }
+    if calibration.hold is not None:
+        products[HOLD] = calibration.hold
     if grade_mode == "baro" and passed.baro_height_m is not None:
         delay = calibration.baro_delay
         products[BAROMETER] = products_of.Barometer(
@@ -255,7 +284,7 @@ def build_inputs(
         calibration.forward_vector,
         calibration.forward,
         grade,
-        passed.standstill,
+        standstill,
         grade_mode,
         at if math.isfinite(at) else None,
         grade_counts,

@@ -59,6 +59,16 @@ def _calibrated(replay: Replay) -> str:
     return f"refitted at {at:g} s from the log before it ({which})"
 
 
+def _standstill(replay: Replay) -> str:
+    """The stop detector's threshold and why it is what it is (or why it is off)."""
+    found = replay.standstill
+    if found is None:
+        return "not known"
+    if not found.on:
+        return found.reason
+    return f"{found.threshold_counts:.2f} counts: {found.reason}; {int(found.mask.sum())} epochs"
+
+
 def resolved(replay: Replay) -> dict[str, str | float]:
     """The calibrations as used, beside what was asked for (the config stores `auto` as
     null): enough to rerun with every value fixed."""
@@ -179,6 +189,7 @@ def header_markdown(
         ("GPS lag", lag_text),
         ("forward axis", forward_text),
         ("road grade", grade_text),
+        ("standstill", _standstill(replay)),
         ("prediction", "on" if config.predict else "off (--no-predict)"),
         ("reader options", json.dumps(run.reader_options, sort_keys=True) or "{}"),
         ("skipped lines", f"{len(log.diagnostics)} of {log.lines_read} (tab Diagnostics)"),

@@ -1,0 +1,65 @@
+"""How far the speed moves in t seconds on this drive: the error holding GPS makes.
+
+Holding the last GPS speed through an outage is wrong by v(t0 + t) - v(t0). How large
+that is depends on the drive (a highway at a steady 100 km/h, a city street of stops),
+and the log's own GPS history says it: the RMS of v(t + lag) - v(t) over the speeds seen
+before the refit, at lags of 1 s to 2 min. A method that knows its own error can then
+tell when holding would do better (the Kalman filter does: kalman.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+LAGS_S = (1.0, 2.0, 4.0, 8.0, 15.0, 30.0, 60.0, 120.0)  # the horizons measured
+RECENT_S = 1800.0  # the history looked at: the last half hour before the refit
+MIN_PAIRS = 10  # speed pairs a lag needs to be measured
+
+
+@dataclass(frozen=True)
+class HoldGrowth:
+    """The RMS error of a held GPS speed against the time held (NaN: not measured)."""
+
+    lags_s: np.ndarray
+    rms_kmh: np.ndarray
+
+    def at(self, held_s: float) -> float:
+        """The RMS error after `held_s` seconds (NaN where nothing was measured): linear
+        between the lags measured, growing as sqrt past the last, linearly before the first."""
+        known = np.isfinite(self.rms_kmh)
+        if not known.any() or not held_s > 0:
+            return math.nan if not known.any() else 0.0
+        lags, rms = self.lags_s[known], self.rms_kmh[known]
+        if held_s <= lags[0]:
+            return float(rms[0] * held_s / lags[0])
+        if held_s >= lags[-1]:
+            return float(rms[-1] * math.sqrt(held_s / lags[-1]))
+        return float(np.interp(held_s, lags, rms))
+
+    def head(self, stop: int) -> HoldGrowth:
+        return self  # learnt from the history alone: no epoch to cut
+
+
+def hold_growth(time_s: np.ndarray, gps_seen_kmh: np.ndarray, interval_s: float) -> HoldGrowth:
+    """From the GPS speeds seen (NaN: not seen, or after the refit) on epochs `interval_s`
+    apart: per lag, the RMS change of the speed over it, from the last `RECENT_S`."""
+    seen = np.flatnonzero(np.isfinite(gps_seen_kmh))
+    lags = np.asarray(LAGS_S)
+    rms = np.full(lags.size, np.nan)
+    if seen.size < MIN_PAIRS or not interval_s > 0:
+        return HoldGrowth(lags, rms)
+    last_s = float(time_s[seen[-1]])
+    first = int(np.searchsorted(time_s, last_s - RECENT_S))
+    speed = gps_seen_kmh[first : seen[-1] + 1]
+    for i, lag_s in enumerate(lags):
+        step = max(1, round(lag_s / interval_s))
+        if step >= speed.size:
+            break
+        change = speed[step:] - speed[:-step]
+        change = change[np.isfinite(change)]
+        if change.size >= MIN_PAIRS:
+            rms[i] = math.sqrt(float(np.mean(change * change)))
+    return HoldGrowth(lags, rms)

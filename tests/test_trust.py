@@ -1,0 +1,173 @@
+"""Knowing when not to trust itself: the stop detector against the log's own history, stops
+that never contradict the speed known, the bias's honest wander, and the filter holding
+GPS where holding is expected to err less than it does."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gpsg_viz.calibration.bias import bias_walk
+from gpsg_viz.calibration.hold_growth import LAGS_S, HoldGrowth, hold_growth
+from gpsg_viz.calibration.products import AXIS, HOLD, STANDSTILL, AxisFit, Standstill
+from gpsg_viz.calibration.standstill import StandstillDetector
+from gpsg_viz.method.inputs import EpochInputs
+from gpsg_viz.method.kalman import KalmanParams, KalmanSpeed
+
+UNIT_CPG = 9.81  # 1 count = 1 m/s^2
+
+
+DEFAULTS = KalmanParams()
+
+
+def run(inputs: EpochInputs, params: KalmanParams = DEFAULTS):
+    return KalmanSpeed(KalmanSpeed.spec(params)).run(inputs)
+
+
+# --- the stop detector's threshold, from the history -------------------------------------
+
+
+def vibration(standing: int, moving: int, stand_counts: float, move_counts: float, seed=0):
+    """Per-epoch spreads of `standing` then `moving` epochs, and their GPS speeds."""
+    rng = np.random.default_rng(seed)
+    spread = np.r_[rng.normal(stand_counts, 0.05, standing), rng.normal(move_counts, 0.05, moving)]
+    gps = np.r_[np.zeros(standing), np.full(moving, 30.0)]
+    return spread, np.full(spread.size, 10), gps
+
+
+def test_the_prior_stays_where_the_motion_lies_above_it():
+    spread, count, gps = vibration(20, 60, 0.7, 3.0)
+    threshold, reason = StandstillDetector().threshold(spread, count, gps, 64.0)
+    assert threshold == pytest.approx(1.28)
+    assert "under the motion's" in reason
+
+
+def test_a_smooth_car_on_a_coarse_sensor_turns_the_detector_off():
+    """The thesis's device: moving at 0.9 counts of spread, under the 1.28 of 0.02 g, and
+    no stop seen: nothing tells a stop apart, the detector is off and says why."""
+    spread, count, gps = vibration(0, 60, 0.0, 0.9)
+    threshold, reason = StandstillDetector().threshold(spread, count, gps, 64.0)
+    assert math.isnan(threshold) and reason.startswith("off:")
+    found = StandstillDetector().fit(spread, count, 64.0, (threshold, reason))
+    assert not found.mask.any() and not found.on
+
+
+def test_the_threshold_drops_to_the_motions_quietest_where_the_stops_lie_below():
+    spread, count, gps = vibration(30, 60, 0.3, 0.9)
+    threshold, _ = StandstillDetector().threshold(spread, count, gps, 64.0)
+    assert threshold == pytest.approx(np.quantile(spread[30:], 0.05))
+    assert 0.3 < threshold < 0.9
+
+
+def test_too_few_samples_per_epoch_say_so():
+    spread, _, gps = vibration(20, 60, 0.7, 3.0)
+    threshold, reason = StandstillDetector().threshold(spread, np.ones(80), gps, 64.0)
+    assert math.isnan(threshold) and "samples per epoch" in reason
+
+
+# --- stops that never contradict the speed known -----------------------------------------
+
+
+def inputs_with(accel, gps, standing, outage=None, own=None, cpg=UNIT_CPG):
+    n = len(accel)
+    mask = np.zeros(n, dtype=bool) if outage is None else np.asarray(outage)
+    products = {STANDSTILL: Standstill(np.asarray(standing, dtype=bool)), **(own or {})}
+    return EpochInputs(
+        np.arange(float(n)),
+        np.asarray(accel, float),
+        np.asarray(gps, float),
+        mask,
+        0,
+        0.0,
+        cpg,
+        own=products,
+    )
+
+
+def test_no_zero_speed_update_where_gps_sees_the_car_move():
+    """The vibration says standing at 33 km/h (a smooth car): GPS says it moves, so the
+    filter neither stops nor rejects the next GPS speeds (it did: "GPS 27.78 rejected")."""
+    n = 12
+    inputs = inputs_with([0.0] * n, [33.0] * n, [False] * 3 + [True] * 9)
+    trace = run(inputs)
+    assert not [e for e in trace.events if e.kind in ("standstill", "gated")]
+    np.testing.assert_allclose(trace.speed_kmh, 33.0, atol=0.01)
+
+
+def test_inside_an_outage_a_stop_needs_a_speed_that_fits_one():
+    """GPS withheld at a steady 60 km/h: the vibration's "stop" is not believed where the
+    filter's own speed is far above `standstill_max_speed_kmh` and 3 sigma; at a real
+    stop (the speed integrated down to 0) it is."""
+    n = 20
+    outage = [False] * 5 + [True] * 15
+    gps = [60.0] * 5 + [math.nan] * 15
+    cruising = inputs_with([0.0] * n, gps, [False] * 8 + [True] * 12, outage, cpg=64.0)
+    params = KalmanParams(hold_when_unsure=False)
+    assert run(cruising, params).speed_kmh[-1] == pytest.approx(60.0, abs=0.5)
+    braking = [0.0] * 5 + [-60 / 3.6 / 5 * 64 / 9.81] * 5 + [0.0] * 10  # 60 -> 0 in 5 s
+    stopping = inputs_with(braking, gps, [False] * 11 + [True] * 9, outage, cpg=64.0)
+    trace = run(stopping, params)
+    assert [e.epoch for e in trace.events if e.kind == "standstill"] == [11]
+    assert abs(trace.speed_kmh[-1]) < 0.5
+
+
+# --- how far the speed moves in t seconds, and the filter holding ------------------------
+
+
+def test_hold_growth_is_the_rms_change_of_the_speed_over_each_lag():
+    """A speed rising 1 km/h a second: over a lag of L s it changes by L km/h exactly."""
+    time_s = np.arange(200.0)
+    growth = hold_growth(time_s, time_s * 1.0, 1.0)
+    measured = np.isfinite(growth.rms_kmh)
+    np.testing.assert_allclose(growth.rms_kmh[measured], np.asarray(LAGS_S)[measured])
+    assert growth.at(3.0) == pytest.approx(3.0)  # between the lags: linear
+    assert growth.at(0.5) == pytest.approx(0.5)
+    last = float(np.asarray(LAGS_S)[measured][-1])
+    assert growth.at(4 * last) == pytest.approx(2 * last)  # past the last: as sqrt
+
+
+def test_hold_growth_sees_only_the_history():
+    time_s = np.arange(100.0)
+    seen = np.where(time_s < 50, 40.0, np.nan)  # a steady 40 km/h, then the refit
+    growth = hold_growth(time_s, seen, 1.0)
+    assert np.nanmax(growth.rms_kmh) == 0.0
+
+
+def test_the_bias_walk_is_the_wander_of_what_gps_does_not_explain():
+    """Reading the GPS speed changes exactly, plus a bias that steps 2 counts every 30 s:
+    changes of 2 over 30 s spans, a walk of 2 / sqrt(30); no wander, no walk."""
+    time_s = np.arange(181.0)
+    gps_kmh = np.full(time_s.size, 50.0)
+    steady = np.full(time_s.size, 0.5)
+    assert bias_walk(steady, gps_kmh, time_s, 0, UNIT_CPG) == pytest.approx(0.0, abs=1e-9)
+    stepping = 0.5 + 2.0 * np.floor((time_s - 1) / 30.0)
+    walk = bias_walk(stepping, gps_kmh, time_s, 0, UNIT_CPG)
+    assert walk == pytest.approx(2.0 / math.sqrt(30.0), rel=0.02)
+
+
+def test_the_filter_holds_gps_where_holding_errs_less_than_it_would():
+    """Through an outage on a steady road (holding errs 0.5 km/h at any lag) where the
+    reading moves by a count (a grade the filter learnt as bias, now changed), the
+    filter, unsure of a bias that wanders, reports the last GPS speed from the epoch its
+    own sigma passes holding's, and says so once, with both numbers."""
+    n = 40
+    outage = [False] * 10 + [True] * 30
+    growth = HoldGrowth(np.asarray(LAGS_S), np.full(len(LAGS_S), 0.5))
+    axis = AxisFit(np.full(n, 0.3), 0.0, 1.0, walk_counts_per_sqrt_s=0.5)
+    accel = [0.3] * 10 + [1.3] * 30
+    own = {HOLD: growth, AXIS: axis}
+    inputs = inputs_with(accel, [72.0] * 10 + [math.nan] * 30, [False] * n, outage, own)
+    trace = run(inputs)
+    held = [e for e in trace.events if e.kind == "held"]
+    assert len(held) == 1
+    first = held[0]
+    assert first.sigma_kmh > first.threshold_kmh == pytest.approx(0.5)
+    assert first.epoch >= 10 and first.held_s > 0
+    np.testing.assert_allclose(trace.speed_kmh[first.epoch :], 72.0)
+    assert trace.speed_kmh[first.epoch - 1] != 72.0  # the filter's own before it
+    assert "the last GPS speed held" in first.describe()
+    sure = run(inputs, KalmanParams(hold_when_unsure=False))
+    assert abs(sure.speed_kmh[-1] - 72.0) > 50.0  # the count integrated for 30 s
+    assert not [e for e in sure.events if e.kind == "held"]
