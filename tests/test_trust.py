@@ -4,6 +4,7 @@ GPS where holding is expected to err less than it does."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -39,32 +40,32 @@ def vibration(standing: int, moving: int, stand_counts: float, move_counts: floa
 
 def test_the_prior_stays_where_the_motion_lies_above_it():
     spread, count, gps = vibration(20, 60, 0.7, 3.0)
-    threshold, reason = StandstillDetector().threshold(spread, count, gps, 64.0)
-    assert threshold == pytest.approx(1.28)
-    assert "under the motion's" in reason
+    found = StandstillDetector().threshold(spread, count, gps, 64.0)
+    assert found.counts == pytest.approx(1.28) and found.sure
+    assert "under the motion's" in found.reason
 
 
 def test_a_smooth_car_on_a_coarse_sensor_turns_the_detector_off():
     """The thesis's device: moving at 0.9 counts of spread, under the 1.28 of 0.02 g, and
     no stop seen: nothing tells a stop apart, the detector is off and says why."""
     spread, count, gps = vibration(0, 60, 0.0, 0.9)
-    threshold, reason = StandstillDetector().threshold(spread, count, gps, 64.0)
-    assert math.isnan(threshold) and reason.startswith("off:")
-    found = StandstillDetector().fit(spread, count, 64.0, (threshold, reason))
+    threshold = StandstillDetector().threshold(spread, count, gps, 64.0)
+    assert math.isnan(threshold.counts) and threshold.reason.startswith("off:")
+    found = StandstillDetector().fit(spread, count, 64.0, threshold)
     assert not found.mask.any() and not found.on
 
 
 def test_the_threshold_drops_to_the_motions_quietest_where_the_stops_lie_below():
     spread, count, gps = vibration(30, 60, 0.3, 0.9)
-    threshold, _ = StandstillDetector().threshold(spread, count, gps, 64.0)
-    assert threshold == pytest.approx(np.quantile(spread[30:], 0.05))
-    assert 0.3 < threshold < 0.9
+    threshold = StandstillDetector().threshold(spread, count, gps, 64.0)
+    assert threshold.counts == pytest.approx(np.quantile(spread[30:], 0.05))
+    assert 0.3 < threshold.counts < 0.9 and not threshold.sure  # a doubtful detector
 
 
 def test_too_few_samples_per_epoch_say_so():
     spread, _, gps = vibration(20, 60, 0.7, 3.0)
-    threshold, reason = StandstillDetector().threshold(spread, np.ones(80), gps, 64.0)
-    assert math.isnan(threshold) and "samples per epoch" in reason
+    threshold = StandstillDetector().threshold(spread, np.ones(80), gps, 64.0)
+    assert math.isnan(threshold.counts) and "samples per epoch" in threshold.reason
 
 
 # --- stops that never contradict the speed known -----------------------------------------
@@ -113,6 +114,22 @@ def test_inside_an_outage_a_stop_needs_a_speed_that_fits_one():
     assert abs(trace.speed_kmh[-1]) < 0.5
 
 
+def test_a_detector_the_history_does_not_vouch_for_needs_a_speed_near_a_stop():
+    """The thesis's smooth car: the detector's threshold is the motion's own quietest, and
+    it calls the car standing at 22 km/h in an outage. Vouched for, a stop under 25 km/h
+    is believed (a drifted filter meeting a real stop); doubtful, only under 5 km/h."""
+    n = 12
+    outage = [False] * 4 + [True] * 8
+    gps = [22.0] * 4 + [math.nan] * 8
+    standing = np.array([False] * 6 + [True] * 6)
+    params = KalmanParams(hold_when_unsure=False)
+    sure = inputs_with([0.0] * n, gps, standing, outage, cpg=64.0)
+    assert run(sure, params).speed_kmh[-1] == pytest.approx(0.0, abs=0.5)
+    doubtful = inputs_with([0.0] * n, gps, standing, outage, cpg=64.0)
+    doubtful = dataclasses.replace(doubtful, own={STANDSTILL: Standstill(standing, sure=False)})
+    assert run(doubtful, params).speed_kmh[-1] == pytest.approx(22.0, abs=0.5)
+
+
 # --- how far the speed moves in t seconds, and the filter holding ------------------------
 
 
@@ -125,7 +142,16 @@ def test_hold_growth_is_the_rms_change_of_the_speed_over_each_lag():
     assert growth.at(3.0) == pytest.approx(3.0)  # between the lags: linear
     assert growth.at(0.5) == pytest.approx(0.5)
     last = float(np.asarray(LAGS_S)[measured][-1])
-    assert growth.at(4 * last) == pytest.approx(2 * last)  # past the last: as sqrt
+    assert math.isnan(growth.at(2 * last))  # past the last lag measured: not known
+
+
+def test_a_short_history_measures_no_long_hold():
+    """20 s standing: holding errs 0 over 1-8 s, and nothing is known of 30 s (the car may
+    pull away): a filter must not yield to a hold the history cannot vouch for."""
+    time_s = np.arange(20.0)
+    growth = hold_growth(time_s, np.zeros(20), 1.0)
+    assert growth.at(1.0) == 0.0
+    assert math.isnan(growth.at(30.0))
 
 
 def test_hold_growth_sees_only_the_history():

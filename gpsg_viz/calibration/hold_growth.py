@@ -27,16 +27,19 @@ class HoldGrowth:
     rms_kmh: np.ndarray
 
     def at(self, held_s: float) -> float:
-        """The RMS error after `held_s` seconds (NaN where nothing was measured): linear
-        between the lags measured, growing as sqrt past the last, linearly before the first."""
+        """The RMS error after `held_s` seconds: linear between the lags measured and
+        before the first; NaN past the last (a history of 10 s standing says nothing of
+        what 30 s hold: the car may pull away)."""
         known = np.isfinite(self.rms_kmh)
-        if not known.any() or not held_s > 0:
-            return math.nan if not known.any() else 0.0
+        if not known.any():
+            return math.nan
+        if not held_s > 0:
+            return 0.0
         lags, rms = self.lags_s[known], self.rms_kmh[known]
+        if held_s > lags[-1] + 1e-9:
+            return math.nan
         if held_s <= lags[0]:
             return float(rms[0] * held_s / lags[0])
-        if held_s >= lags[-1]:
-            return float(rms[-1] * math.sqrt(held_s / lags[-1]))
         return float(np.interp(held_s, lags, rms))
 
     def head(self, stop: int) -> HoldGrowth:

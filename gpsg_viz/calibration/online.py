@@ -27,6 +27,7 @@ from gpsg_viz.calibration.bias import BiasEstimate
 from gpsg_viz.calibration.hold_growth import HoldGrowth
 from gpsg_viz.calibration.lag import LagEstimate
 from gpsg_viz.calibration.orientation import ForwardAxis
+from gpsg_viz.calibration.standstill import Threshold
 
 EPS_S = 1e-6  # a refit at r learns from t < r - EPS_S and is in force from t >= r - EPS_S
 FIRST_STEP_S = 1.0  # refits every this many seconds at the start of the drive (cheap there)
@@ -59,7 +60,7 @@ class Calibration:
     baro_noise_m: float = math.nan
     # the standstill detector's threshold from the vibration of the stops and the motion
     # seen before (counts, NaN: off; None: the prior's) and why
-    standstill_threshold: tuple[float, str] | None = None
+    standstill_threshold: Threshold | None = None
     bias_walk: float = math.nan  # the wander of the reading beyond GPS (bias.py's bias_walk)
     hold: HoldGrowth | None = None  # how far the speed moves in t s here (None: no history)
 

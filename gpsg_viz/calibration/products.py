@@ -53,9 +53,11 @@ class Barometer:
 
 @dataclass(frozen=True)
 class Standstill:
-    """Per epoch, whether the accelerometer's vibration says the car stands."""
+    """Per epoch, whether the accelerometer's vibration says the car stands, and whether
+    the history vouches for the detector (standstill.py's Threshold.sure)."""
 
     mask: np.ndarray  # bool
+    sure: bool = True
 
     def head(self, stop: int) -> Standstill:
-        return Standstill(self.mask[:stop])
+        return Standstill(self.mask[:stop], self.sure)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -48,10 +49,21 @@ class Standstill:
     spread_counts: np.ndarray  # per-epoch spread of the samples, NaN with too few
     threshold_counts: float
     reason: str = ""
+    sure: bool = False  # the motion seen lies clear above the threshold (Threshold.sure)
 
     @property
     def on(self) -> bool:
         return math.isfinite(self.threshold_counts)
+
+
+class Threshold(NamedTuple):
+    """The detector's threshold (counts, NaN: off), why, and whether the history vouches
+    for it: the motion seen lies clear above it, so a moving car is rarely called
+    standing. Where it is the motion's own quietest, or not yet checked, it is not."""
+
+    counts: float
+    reason: str
+    sure: bool = False
 
 
 @dataclass(frozen=True)
@@ -70,32 +82,39 @@ class StandstillDetector:
         sample_count: np.ndarray,
         gps_kmh: np.ndarray,
         counts_per_g: float,
-    ) -> tuple[float, str]:
+    ) -> Threshold:
         """The threshold (counts, NaN: off) and why, from the epochs whose GPS speed is
         known (`gps_kmh`, NaN elsewhere: what a refit may not see)."""
         prior = self.max_spread_g * counts_per_g
         enough = sample_count >= self.min_samples
         if not enough.any():
-            return math.nan, f"off: fewer than {self.min_samples} samples per epoch"
+            return Threshold(math.nan, f"off: fewer than {self.min_samples} samples per epoch")
         with np.errstate(invalid="ignore"):
             known = enough & np.isfinite(spread_counts) & np.isfinite(gps_kmh)
             standing = spread_counts[known & (gps_kmh <= STANDING_MAX_KMH)]
             moving = spread_counts[known & (gps_kmh >= MOVING_MIN_KMH)]
         if moving.size < MIN_MOVING:
-            return prior, f"{self.max_spread_g:g} g: too little motion seen yet to check it"
+            return Threshold(prior, f"{self.max_spread_g:g} g: too little motion seen to check it")
         low = float(np.quantile(moving, FALSE_STOPS))  # the motion's quietest
         seen = f"{standing.size} standing and {moving.size} moving epochs seen"
         if prior <= low:
-            return prior, f"{self.max_spread_g:g} g, under the motion's {low:.2f} counts ({seen})"
+            reason = f"{self.max_spread_g:g} g, under the motion's {low:.2f} counts ({seen})"
+            return Threshold(prior, reason, True)
         caught = float(np.mean(standing < low)) if standing.size >= MIN_STOPS else 0.0
         if caught >= MIN_CAUGHT:
-            return low, (
-                f"{low:.2f} counts, the motion's quietest, under which {caught:.0%} of the "
-                f"stops lie ({seen})"
+            return Threshold(
+                low,
+                (
+                    f"{low:.2f} counts, the motion's quietest, under which {caught:.0%} of the "
+                    f"stops lie ({seen})"
+                ),
             )
-        return math.nan, (
-            f"off: the motion's vibration ({low:.2f} counts) is under {prior:.2f} and "
-            f"tells no stop apart ({seen})"
+        return Threshold(
+            math.nan,
+            (
+                f"off: the motion's vibration ({low:.2f} counts) is under {prior:.2f} and "
+                f"tells no stop apart ({seen})"
+            ),
         )
 
     def fit(
@@ -103,15 +122,19 @@ class StandstillDetector:
         spread_counts: np.ndarray,
         sample_count: np.ndarray,
         counts_per_g: float,
-        threshold: tuple[float, str] | None = None,
+        threshold: Threshold | None = None,
     ) -> Standstill:
-        """The standing epochs with `threshold` (counts and why; None: the prior)."""
+        """The standing epochs with `threshold` (None: the prior, unchecked)."""
         enough = sample_count >= self.min_samples
         if threshold is None:
-            threshold = (self.max_spread_g * counts_per_g, f"{self.max_spread_g:g} g (prior)")
+            threshold = Threshold(
+                self.max_spread_g * counts_per_g, f"{self.max_spread_g:g} g (prior)"
+            )
             if not enough.any():
-                threshold = (math.nan, f"off: fewer than {self.min_samples} samples per epoch")
-        limit, reason = threshold
+                threshold = Threshold(
+                    math.nan, f"off: fewer than {self.min_samples} samples per epoch"
+                )
+        limit, reason, sure = threshold
         spread = np.where(enough, spread_counts, np.nan)
         with np.errstate(invalid="ignore"):
             still = enough & (spread < limit)  # NaN: never
@@ -119,4 +142,4 @@ class StandstillDetector:
         for back in range(1, self.min_epochs):  # and the epochs before it
             mask[back:] &= still[:-back]
             mask[:back] = False
-        return Standstill(mask, spread, limit, reason)
+        return Standstill(mask, spread, limit, reason, sure)

@@ -108,9 +108,12 @@ class KalmanParams:
       speed above `standstill_max_gps_kmh` is seen, and inside an outage only where
       the filter's own speed is under `standstill_max_speed_kmh` or 3 sigma of it (a
       smooth car's vibration can read as a stop's: the thesis's device, 64 counts/g,
-      spreads 0.9 counts at 30 km/h). The bound is wide: a filter 30 s into an outage
-      may have drifted 15-20 km/h off when a real stop comes (trip2), and that stop is
-      what ends its drift.
+      spreads 0.9 counts at 30 km/h). The bound is wide where the history vouches for
+      the detector (the motion seen lies clear above its threshold): a filter 30 s into
+      an outage may have drifted 15-20 km/h off when a real stop comes (trip2), and
+      that stop is what ends its drift. Where it does not (the threshold is the motion's
+      own quietest, or not yet checked), it is `standstill_doubtful_max_speed_kmh`: on
+      the thesis's device class the detector then called a car at 22 km/h standing.
 
     - `learn_bias_walk`: without a barometer, the bias the filter learns is the bias
       plus g sin(grade), and it wanders as the road does: the walk is then at least
@@ -170,6 +173,7 @@ class KalmanParams:
     standstill_bias_sigma_counts: float = 0.5
     standstill_max_gps_kmh: float = 3.0
     standstill_max_speed_kmh: float = 25.0
+    standstill_doubtful_max_speed_kmh: float = 5.0
     learn_bias_walk: bool = True
     hold_when_unsure: bool = True
     barometer_grade: bool = True
@@ -191,6 +195,7 @@ class KalmanParams:
             "standstill_bias_sigma_counts",
             "standstill_max_gps_kmh",
             "standstill_max_speed_kmh",
+            "standstill_doubtful_max_speed_kmh",
             "min_forward_correlation",
         ):
             value = getattr(self, name)
@@ -321,6 +326,9 @@ class _Steps:
         self.accel = lists.accel_counts
         stops = inputs.own.get(STANDSTILL)
         self.standstill = stops.mask if p.zero_speed_updates and stops is not None else None
+        self.stop_max_kmh = p.standstill_max_speed_kmh
+        if stops is not None and not stops.sure:  # a detector the history does not vouch for
+            self.stop_max_kmh = p.standstill_doubtful_max_speed_kmh
         self.r = (p.gps_noise_kmh / KMH_PER_MS) ** 2
         self.r_stop = (p.standstill_speed_sigma_kmh / KMH_PER_MS) ** 2
         self.r_bias = p.standstill_bias_sigma_counts**2
@@ -349,7 +357,7 @@ class _Steps:
         if not math.isfinite(a_counts):
             return True
         sigma_kmh = math.sqrt(max(var_v, 0.0)) * KMH_PER_MS
-        limit_kmh = max(self.p.standstill_max_speed_kmh, 3.0 * sigma_kmh)
+        limit_kmh = max(self.stop_max_kmh, 3.0 * sigma_kmh)
         return v_ms * KMH_PER_MS <= limit_kmh
 
     def speed_at(self, state: KalmanState, k: int) -> float:

@@ -258,7 +258,7 @@ def build_inputs(
         bias_sigma_counts=bias.sigma_counts,
     )
     products: dict[str, Any] = {
-        STANDSTILL: products_of.Standstill(standstill.mask),
+        STANDSTILL: products_of.Standstill(standstill.mask, standstill.sure),
         AXIS: replace(
             _own_axis(passed, calibration, inputs, grade_counts),
             # the grade's wander is what a grade source takes out: learnt where there is none
