@@ -197,3 +197,20 @@ def test_the_filter_holds_gps_where_holding_errs_less_than_it_would():
     sure = run(inputs, KalmanParams(hold_when_unsure=False))
     assert abs(sure.speed_kmh[-1] - 72.0) > 50.0  # the count integrated for 30 s
     assert not [e for e in sure.events if e.kind == "held"]
+
+
+def test_the_bias_from_a_short_history_of_a_drive_that_starts_moving():
+    """The first window of a drive that starts moving had 9 fix intervals behind it and ran
+    on bias 0 with a 5-count sigma (10 were needed): 1.3 counts for 30 s is 21.5 km/h. Five
+    intervals now give the least-squares bias, with the sigma of their spread."""
+    from gpsg_viz.calibration.bias import least_squares_bias
+
+    rng = np.random.default_rng(3)
+    time_s = np.arange(7.0)
+    gps_kmh = 30.0 + 3.6 * np.cumsum(np.r_[0.0, rng.normal(0.0, 0.3, 6)])  # m/s steps
+    dv_counts = np.r_[np.nan, np.diff(gps_kmh) / 3.6 * 64.0 / 9.81]
+    accel = 1.3 + dv_counts + rng.normal(0.0, 0.2, 7)
+    found = least_squares_bias(accel, gps_kmh, time_s, 0, 64.0)
+    assert found is not None and found.how == "least squares"
+    assert abs(found.counts - 1.3) < 3 * found.sigma_counts < 0.6
+    assert least_squares_bias(accel[:5], gps_kmh[:5], time_s[:5], 0, 64.0) is None  # 4
