@@ -137,11 +137,11 @@ def test_hold_growth_is_the_rms_change_of_the_speed_over_each_lag():
     """A speed rising 1 km/h a second: over a lag of L s it changes by L km/h exactly."""
     time_s = np.arange(200.0)
     growth = hold_growth(time_s, time_s * 1.0, 1.0)
-    measured = np.isfinite(growth.rms_kmh)
-    np.testing.assert_allclose(growth.rms_kmh[measured], np.asarray(LAGS_S)[measured])
+    assert growth.lags_s == LAGS_S[: len(growth.lags_s)] and len(growth.lags_s) >= 6
+    np.testing.assert_allclose(growth.rms_kmh, growth.lags_s)
     assert growth.at(3.0) == pytest.approx(3.0)  # between the lags: linear
     assert growth.at(0.5) == pytest.approx(0.5)
-    last = float(np.asarray(LAGS_S)[measured][-1])
+    last = growth.lags_s[-1]
     assert math.isnan(growth.at(2 * last))  # past the last lag measured: not known
 
 
@@ -158,7 +158,7 @@ def test_hold_growth_sees_only_the_history():
     time_s = np.arange(100.0)
     seen = np.where(time_s < 50, 40.0, np.nan)  # a steady 40 km/h, then the refit
     growth = hold_growth(time_s, seen, 1.0)
-    assert np.nanmax(growth.rms_kmh) == 0.0
+    assert growth.rms_kmh and max(growth.rms_kmh) == 0.0
 
 
 def test_the_bias_walk_is_the_wander_of_what_gps_does_not_explain():
@@ -180,7 +180,7 @@ def test_the_filter_holds_gps_where_holding_errs_less_than_it_would():
     own sigma passes holding's, and says so once, with both numbers."""
     n = 40
     outage = [False] * 10 + [True] * 30
-    growth = HoldGrowth(np.asarray(LAGS_S), np.full(len(LAGS_S), 0.5))
+    growth = HoldGrowth(LAGS_S, (0.5,) * len(LAGS_S))
     axis = AxisFit(np.full(n, 0.3), 0.0, 1.0, walk_counts_per_sqrt_s=0.5)
     accel = [0.3] * 10 + [1.3] * 30
     own = {HOLD: growth, AXIS: axis}

@@ -10,6 +10,7 @@ tell when holding would do better (the Kalman filter does: kalman.py).
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,26 +22,31 @@ MIN_PAIRS = 10  # speed pairs a lag needs to be measured
 
 @dataclass(frozen=True)
 class HoldGrowth:
-    """The RMS error of a held GPS speed against the time held (NaN: not measured)."""
+    """The RMS error of a held GPS speed against the time held, at the lags the history
+    measured (ascending; none: nothing measured). Python floats: the filter asks at every
+    epoch of every outage."""
 
-    lags_s: np.ndarray
-    rms_kmh: np.ndarray
+    lags_s: tuple[float, ...] = ()
+    rms_kmh: tuple[float, ...] = ()
 
     def at(self, held_s: float) -> float:
         """The RMS error after `held_s` seconds: linear between the lags measured and
         before the first; NaN past the last (a history of 10 s standing says nothing of
         what 30 s hold: the car may pull away)."""
-        known = np.isfinite(self.rms_kmh)
-        if not known.any():
+        lags, rms = self.lags_s, self.rms_kmh
+        if not lags:
             return math.nan
         if not held_s > 0:
             return 0.0
-        lags, rms = self.lags_s[known], self.rms_kmh[known]
         if held_s > lags[-1] + 1e-9:
             return math.nan
-        if held_s <= lags[0]:
-            return float(rms[0] * held_s / lags[0])
-        return float(np.interp(held_s, lags, rms))
+        i = bisect_left(lags, held_s)
+        if i == 0:
+            return rms[0] * held_s / lags[0]
+        if i == len(lags):
+            return rms[-1]
+        w = (held_s - lags[i - 1]) / (lags[i] - lags[i - 1])
+        return rms[i - 1] + w * (rms[i] - rms[i - 1])
 
     def head(self, stop: int) -> HoldGrowth:
         return self  # learnt from the history alone: no epoch to cut
@@ -50,19 +56,20 @@ def hold_growth(time_s: np.ndarray, gps_seen_kmh: np.ndarray, interval_s: float)
     """From the GPS speeds seen (NaN: not seen, or after the refit) on epochs `interval_s`
     apart: per lag, the RMS change of the speed over it, from the last `RECENT_S`."""
     seen = np.flatnonzero(np.isfinite(gps_seen_kmh))
-    lags = np.asarray(LAGS_S)
-    rms = np.full(lags.size, np.nan)
     if seen.size < MIN_PAIRS or not interval_s > 0:
-        return HoldGrowth(lags, rms)
+        return HoldGrowth()
     last_s = float(time_s[seen[-1]])
     first = int(np.searchsorted(time_s, last_s - RECENT_S))
     speed = gps_seen_kmh[first : seen[-1] + 1]
-    for i, lag_s in enumerate(lags):
+    lags: list[float] = []
+    rms: list[float] = []
+    for lag_s in LAGS_S:
         step = max(1, round(lag_s / interval_s))
         if step >= speed.size:
             break
         change = speed[step:] - speed[:-step]
         change = change[np.isfinite(change)]
         if change.size >= MIN_PAIRS:
-            rms[i] = math.sqrt(float(np.mean(change * change)))
-    return HoldGrowth(lags, rms)
+            lags.append(lag_s)
+            rms.append(math.sqrt(float(np.mean(change * change))))
+    return HoldGrowth(tuple(lags), tuple(rms))

@@ -372,7 +372,7 @@ class _Steps:
         """Epoch k on `state` (which stands at k - 1), with the road's `grade` (rise/run);
         events go to `events` unless None."""
         time_s = self.time_s
-        a_k = self.accel_at(state, k)
+        a_k = self.accel[k] if self.trusted or state.restarted else math.nan  # (accel_at)
         if grade:  # gravity along the road
             a_k = a_k - grade / math.sqrt(1.0 + grade * grade) * self.counts_per_g
         dt = time_s[k] - time_s[k - 1]
@@ -557,8 +557,10 @@ class KalmanSpeed(SpeedMethod):
                 run.extras["innovation_kmh"][k] = innovation
             steps.innovation.clear()
             self._record(run, k, out)
-            if hold is not None:
+            if hold is not None and not math.isfinite(steps.gps_kmh[k]):
                 self._hold_over(run, state, out, k, steps, hold)
+            else:
+                state.holding = False
         run.epoch = max(run.epoch, stop - 1)
 
     @staticmethod
@@ -567,7 +569,7 @@ class KalmanSpeed(SpeedMethod):
     ) -> None:
         """Without GPS at k, the last GPS speed held where holding is expected to err less
         than the filter's own 1-sigma says it does (`hold_when_unsure`)."""
-        if math.isfinite(steps.gps_kmh[k]) or not math.isfinite(out.last_gps_s):
+        if not math.isfinite(out.last_gps_s):
             state.holding = False
             return
         held_s = steps.time_s[k] - out.last_gps_s
