@@ -31,8 +31,9 @@ class HoldGrowth:
 
     def at(self, held_s: float) -> float:
         """The RMS error after `held_s` seconds: linear between the lags measured and
-        before the first; NaN past the last (a history of 10 s standing says nothing of
-        what 30 s hold: the car may pull away)."""
+        before the first; NaN past the last. A short history says nothing of longer holds:
+        10 s standing, or 10 s pulling away, then the car stops or pulls away again (the
+        device matrix's thesis class: extrapolated, the filter held through it)."""
         lags, rms = self.lags_s, self.rms_kmh
         if not lags:
             return math.nan

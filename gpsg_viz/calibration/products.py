@@ -31,6 +31,7 @@ class AxisFit:
     # how fast the reading beyond the GPS speed changes wanders along it (bias.py's
     # bias_walk), counts/sqrt(s): the bias and, where nothing measures it, the grade
     walk_counts_per_sqrt_s: float = math.nan
+    graded: bool = False  # a grade source (GPS altitude, the barometer) took the grade out
 
     def head(self, stop: int) -> AxisFit:
         return replace(self, accel_counts=self.accel_counts[:stop])

@@ -336,8 +336,11 @@ class _Steps:
         walk = p.bias_walk_counts_per_sqrt_s
         learnt = math.nan if axis is None else axis.walk_counts_per_sqrt_s
         no_vertical = not (p.barometer_grade and BAROMETER in inputs.own)
-        if p.learn_bias_walk and no_vertical and learnt > walk:
-            walk = learnt
+        if p.learn_bias_walk and no_vertical and axis is not None and not axis.graded:
+            # (NaN: too little history to tell; a prior walk there made the filter follow
+            # the noise of its first minute: the device matrix's thesis class, 1.15 ->
+            # 1.31 km/h mean, 24 -> 43 worst)
+            walk = max(walk, learnt) if math.isfinite(learnt) else walk
         self.walk_var = walk**2
         self.innovation: dict[int, float] = {}
 

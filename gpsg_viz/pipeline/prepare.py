@@ -263,6 +263,7 @@ def build_inputs(
             _own_axis(passed, calibration, inputs, grade_counts),
             # the grade's wander is what a grade source takes out: learnt where there is none
             walk_counts_per_sqrt_s=calibration.bias_walk if grade_mode == "off" else math.nan,
+            graded=grade_mode != "off",
         ),
     }
     if calibration.hold is not None:
