@@ -1,5 +1,6 @@
 """The house's rules that no single module can check: entity paths declared once and true
-to the README; imports running one way with no cycle, and rerun imported by record/ only."""
+to the docs' table of views; imports running one way with no cycle, and rerun imported by
+record/ only."""
 
 from __future__ import annotations
 
@@ -18,10 +19,13 @@ from gpsg_viz.record import paths
 PACKAGE = ROOT / "gpsg_viz"
 
 
-def readme_view_paths() -> set[str]:
-    """The entity paths the README's table of views names (its second column)."""
-    text = (ROOT / "README.md").read_text()
-    table = text.split("## Opening the recording", 1)[1].split("\n\n## ", 1)[0]
+VIEWS_PAGE = ROOT / "docs" / "reference" / "views.md"
+
+
+def documented_view_paths() -> set[str]:
+    """The entity paths the docs' table of views names (its second column)."""
+    text = VIEWS_PAGE.read_text()
+    table = text.split("\n## The views\n", 1)[1].split("\n## ", 1)[0]
     found: set[str] = set()
     for line in table.splitlines():
         cells = line.split(" | ")
@@ -39,8 +43,8 @@ def matches(path: str, template: str) -> bool:
     return re.fullmatch(pattern, path) is not None
 
 
-def test_the_readme_table_names_every_declared_path_and_no_other():
-    named = readme_view_paths()
+def test_the_views_table_names_every_declared_path_and_no_other():
+    named = documented_view_paths()
     assert set(paths.DOCUMENTED) <= named
     for path in named:
         assert any(matches(path, t) for t in paths.DOCUMENTED), path
