@@ -6,7 +6,8 @@
 Per size it writes the log with ``gpsg-viz simulate LOG --duration H*3600 --accel-hz 125``,
 then times, as whole processes, in turn (``--repeat`` pairs; the best of each is kept):
 
-- plain: ``gpsg-viz compare LOG --method ... --json`` (every method, no outage);
+- plain: ``gpsg-viz replay LOG --method ... --metrics-json OUT`` (every method, no outage,
+  no recording: compare without outage options now sweeps by default);
 - sweep: the same with ``--outage-every 10 --outage-length 30`` (8,640 windows a day);
 - replay: ``gpsg-viz replay LOG --method ... --save OUT.rrd``, the main job, its
   recording included.
@@ -75,9 +76,13 @@ def main() -> None:
                 cwd=ROOT,
                 stdout=subprocess.DEVNULL,
             )
-            plain_cmd = gpsg("compare", str(log), *methods, "--json")
+            # compare without outage options sweeps by default: the plain run is the
+            # replay with its metrics document and no recording, the same work compare
+            # did before the sweep (read, calibrate, every method once, the document)
+            metrics = Path(tmp) / "plain.json"
+            plain_cmd = gpsg("replay", str(log), *methods, "--metrics-json", str(metrics))
             sweep_cmd = [
-                *plain_cmd,
+                *gpsg("compare", str(log), *methods, "--json"),
                 "--outage-every",
                 f"{args.every:g}",
                 "--outage-length",

@@ -14,6 +14,7 @@ from gpsg_viz.pipeline.sweep import SweepResult
 from gpsg_viz.scoring.columns import ScoreColumns, summarise
 from gpsg_viz.scoring.metrics import OutageError
 from gpsg_viz.scoring.outages import OutageScore, ScoreSummary
+from gpsg_viz.scoring.paired import CONFIDENCE, PairedDifference, paired_differences, tied
 
 
 def _number(value: float) -> float | None:
@@ -65,6 +66,7 @@ _SCORE_KEYS = (  # an outage's record, in this order
     "speed_error_at_kmh",
     "drift_m",
     "drift_at_m",
+    "speed_error_by_s_kmh",
 )
 
 
@@ -84,8 +86,16 @@ def score_records(scores: Sequence[OutageScore]) -> list[dict]:
         _mark_rows(c.marks_s, c.speed_error_at_kmh),
         [number if has else None for number, has in drift],
         _mark_rows(c.marks_s, c.drift_at_m),
+        _second_rows(c.seconds, c.speed_error_by_s_kmh),
     )
     return [dict(zip(_SCORE_KEYS, row, strict=True)) for row in zip(*values, strict=True)]
+
+
+def _second_rows(seconds: np.ndarray, values: np.ndarray) -> list[list[float | None]]:
+    """Each outage's error by second as a list (item s - 1: s s in; None: no value there)."""
+    width = values.shape[1]
+    numbers = _numbers(values) if width else []
+    return [numbers[r * width : r * width + n] for r, n in enumerate(seconds.tolist())]
 
 
 def _numbers(values: np.ndarray) -> list[float | None]:
@@ -121,20 +131,29 @@ def _mark_rows(marks: tuple[int, ...], values: np.ndarray) -> list[dict[str, flo
 
 
 def summary_json(summary: ScoreSummary | None) -> dict | None:
-    """Mean and worst over all outages of one method."""
+    """Mean and worst over all outages of one method, each mean beside its count of outages
+    (`*_outages`: those with a value there, of `outages`)."""
     if summary is None:
         return None
     return {
         "outages": summary.outages,
         "mean_speed_error_at_kmh": _marks(summary.mean_speed_error_at_kmh),
+        "speed_error_at_outages": _counts(summary.speed_error_at_outages),
         "worst_speed_error_at_kmh": _marks(summary.worst_speed_error_at_kmh),
         "mean_end_abs_kmh": _number(summary.mean_end_abs_kmh),
+        "end_abs_outages": summary.end_abs_outages,
         "worst_end_abs_kmh": _number(summary.worst_end_abs_kmh),
         "mean_rmse_kmh": _number(summary.mean_rmse_kmh),
+        "rmse_outages": summary.rmse_outages,
         "worst_rmse_kmh": _number(summary.worst_rmse_kmh),
         "mean_drift_at_m": _marks(summary.mean_drift_at_m),
+        "drift_at_outages": _counts(summary.drift_at_outages),
         "worst_drift_at_m": _marks(summary.worst_drift_at_m),
     }
+
+
+def _counts(counts: dict[int, int]) -> dict[str, int]:
+    return {_mark_name(mark): n for mark, n in sorted(counts.items())}
 
 
 def forward_json(replay: Replay) -> dict:
@@ -323,33 +342,52 @@ def _cell(error: OutageError | None, field: str) -> str:
     return "-" if error is None else f"{getattr(error, field):.2f}"
 
 
-def _mark_cell(summary: ScoreSummary | None, field: str, mark: int) -> str:
-    value = None if summary is None else getattr(summary, field).get(mark)
-    return "-" if value is None or not math.isfinite(value) else f"{value:.2f}"
+def _mean_cell(value: float | None, count: int, outages: int) -> str:
+    """A mean, with its n where it is over fewer outages than the row's `outages` column."""
+    if value is None or not math.isfinite(value):
+        return "-"
+    return f"{value:.2f}" if count == outages else f"{value:.2f} (n={count})"
+
+
+def _mark_mean(summary: ScoreSummary | None, mark: int, drift: bool = False) -> str:
+    """The mean speed error (or drift) at a mark, with its n."""
+    if summary is None:
+        return "-"
+    means, counts = (
+        (summary.mean_drift_at_m, summary.drift_at_outages)
+        if drift
+        else (summary.mean_speed_error_at_kmh, summary.speed_error_at_outages)
+    )
+    return _mean_cell(means.get(mark), counts.get(mark, 0), summary.outages)
 
 
 def summary_rows(replay: Replay) -> tuple[list[str], list[list[str]]]:
-    """Header and rows of the per-method summary, shared by the terminal and the recording."""
+    """Header and rows of the per-method summary, shared by the terminal and the recording.
+
+    With outages: how many, the error at their end (the mean over them: what ranks the
+    methods), then the RMSE and max over all outage epochs together; the means at 10 and
+    30 s say their n where it is not every outage's."""
     has_outage = bool(replay.inputs.outage.any())
     header = ["method", "corrections", "predicted"]
     if has_outage:
-        header += ["outage RMSE km/h", "max abs km/h", "end abs km/h", "RMSE w/o pred. km/h"]
-        header += ["err@10s km/h", "err@30s km/h", "drift@30s m"]
+        header += ["outages", "err@end km/h", "outage RMSE km/h", "max abs km/h"]
+        header += ["RMSE w/o pred. km/h", "err@10s km/h", "err@30s km/h", "drift@30s m"]
     rows = []
     for name, result in replay.methods.items():
         row = [name, str(len(result.trace.corrections)), str(len(result.trace.predicted))]
         if has_outage:
+            summary = summarise(list(result.scores))
+            outages = 0 if summary is None else summary.outages
+            end = None if summary is None else summary.mean_end_abs_kmh
             row += [
+                str(outages),
+                _mean_cell(end, 0 if summary is None else summary.end_abs_outages, outages),
                 _cell(result.outage, "rmse_kmh"),
                 _cell(result.outage, "max_abs_kmh"),
-                _cell(result.outage, "end_abs_kmh"),
                 _cell(result.outage_no_prediction, "rmse_kmh"),
-            ]
-            summary = summarise(list(result.scores))
-            row += [
-                _mark_cell(summary, "mean_speed_error_at_kmh", 10),
-                _mark_cell(summary, "mean_speed_error_at_kmh", 30),
-                _mark_cell(summary, "mean_drift_at_m", 30),
+                _mark_mean(summary, 10),
+                _mark_mean(summary, 30),
+                _mark_mean(summary, 30, drift=True),
             ]
         rows.append(row)
     return header, rows
@@ -450,15 +488,22 @@ def sweep_json(result: SweepResult) -> dict:
 
 
 def _at(values: dict[int, float], mark: int) -> str:
-    value = values.get(mark)
+    return _value(values.get(mark))
+
+
+def _value(value: float | None) -> str:
     return "-" if value is None or not math.isfinite(value) else f"{value:.2f}"
 
 
 def sweep_rows(result: SweepResult) -> tuple[list[str], list[list[str]]]:
-    """Per method over all swept outages: mean and worst speed error at 10 s and 30 s, drift."""
+    """Per method over all swept outages: their number, the mean and worst error at their end
+    (what ranks the methods), the speed error at 10 s and 30 s and the drift; a mean over
+    fewer outages than the `outages` column says its n."""
     header = [
         "method",
         "outages",
+        "mean@end km/h",
+        "worst@end km/h",
         "mean@10s km/h",
         "worst@10s km/h",
         "mean@30s km/h",
@@ -473,17 +518,20 @@ def sweep_rows(result: SweepResult) -> tuple[list[str], list[list[str]]]:
         if summary is None:
             rows.append([name, "0", *["-"] * (len(header) - 2)])
             continue
+        n = summary.outages
         rows.append(
             [
                 name,
-                str(summary.outages),
-                _at(summary.mean_speed_error_at_kmh, 10),
+                str(n),
+                _mean_cell(summary.mean_end_abs_kmh, summary.end_abs_outages, n),
+                _value(summary.worst_end_abs_kmh),
+                _mark_mean(summary, 10),
                 _at(summary.worst_speed_error_at_kmh, 10),
-                _at(summary.mean_speed_error_at_kmh, 30),
+                _mark_mean(summary, 30),
                 _at(summary.worst_speed_error_at_kmh, 30),
-                _at(summary.mean_drift_at_m, 30),
+                _mark_mean(summary, 30, drift=True),
                 _at(summary.worst_drift_at_m, 30),
-                "-" if bare is None else _at(bare.mean_speed_error_at_kmh, 30),
+                _mark_mean(bare, 30),
             ]
         )
     return header, rows
@@ -539,29 +587,77 @@ def text_table(header: list[str], rows: list[list[str]]) -> str:
 RANK_MIN_OUTAGES = 3  # a ranking over fewer outages would be one or two points
 
 
+def _scored(replay: Replay, swept: SweepResult | None, against: str) -> dict[str, Sequence]:
+    """Each method's outage scores the ranking reads: the sweep's when there is one, else the
+    replay's; against the reference where `against` says so. Aligned: entry i is the same
+    outage for every method."""
+    if swept is not None:
+        if against == "reference":
+            return {name: m.reference_scores for name, m in swept.methods.items()}
+        return {name: m.scores for name, m in swept.methods.items()}
+    if against == "reference":
+        return {name: r.reference_scores for name, r in replay.methods.items()}
+    return {name: r.scores for name, r in replay.methods.items()}
+
+
+def _summary(swept: SweepResult | None, name: str, scores: Sequence, against: str):
+    if swept is not None:  # the sweep's summaries are kept once made
+        method = swept.methods[name]
+        return method.reference_summary if against == "reference" else method.summary
+    return summarise(list(scores))
+
+
+def _interval(low: float, high: float) -> list[float | None]:
+    return [_number(low), _number(high)]
+
+
+def _versus(best: str, difference: PairedDifference | None) -> dict:
+    """The `vs_best` block of a ranking entry: this method minus the best, outage by outage,
+    and on what the two cannot be told apart (`tied_on`: "mean", "worst")."""
+    if difference is None:
+        return {"method": best, "outages": 0, "tied_on": ["mean"]}
+    tied_on = [] if difference.mean_apart else ["mean"]
+    tied_on += ["worst"] if difference.best_worst_is_worse else []
+    return {
+        "method": best,
+        "outages": difference.outages,
+        "mean_diff_kmh": _number(difference.mean_kmh),
+        "mean_diff_interval_kmh": _interval(difference.mean_low_kmh, difference.mean_high_kmh),
+        "worst_diff_kmh": _number(difference.worst_kmh),
+        "worst_diff_interval_kmh": _interval(difference.worst_low_kmh, difference.worst_high_kmh),
+        "tied_on": tied_on,
+    }
+
+
 def ranking(replay: Replay, swept: SweepResult | None = None) -> list[dict]:
-    """Methods from best to worst by the mean error at the outages' end, over every outage.
+    """Methods from best to worst by the mean error at the outages' end, over every outage,
+    and which of them cannot be told apart from the first.
 
     Ties (to 0.01 km/h) go to the lower mean RMSE. The sweep's outages are used when
     there is one, else the replay's own; the errors are against the reference speed
     where one was given (`against`: "reference"), else against the withheld GPS.
     Each entry has `rank` (1 = best), or None for all when fewer than
     RANK_MIN_OUTAGES outages were scored: too few to rank.
-    `speed_error_kmh` and `drift_m` are the mean errors 30 s into the outages.
+    `speed_error_kmh` and `drift_m` are the mean errors 30 s into the outages; each mean has
+    its n beside it (`end_abs_outages`, `speed_error_outages`, `drift_outages`).
+
+    Every method is scored on the same outages, so each is compared with the first outage by
+    outage (scoring.paired: a paired bootstrap over the outages every ranked method has a
+    value in, seeded): `vs_best` holds its difference from the first in the mean and in the
+    worst with their 95 % intervals. The first is `verdict` "best" only if every other is
+    behind it on the mean with an interval excluding 0 and its own worst is not worse than
+    theirs beyond the interval; else "tied", with those it cannot be told from in `tied_with`
+    (their `verdict` "tied", the rest "behind"). With too few outages, None and [].
     """
     against = "reference" if replay.reference is not None else "gps"
-    if swept is not None and against == "reference":
-        summaries = {name: m.reference_summary for name, m in swept.methods.items()}
-    elif swept is not None:
-        summaries = {name: method.summary for name, method in swept.methods.items()}
-    elif against == "reference":
-        summaries = {n: summarise(list(r.reference_scores)) for n, r in replay.methods.items()}
-    else:
-        summaries = {name: summarise(list(r.scores)) for name, r in replay.methods.items()}
+    scored = _scored(replay, swept, against)
     entries = []
-    for name, summary in summaries.items():
+    ends: dict[str, np.ndarray] = {}
+    for name, scores in scored.items():
+        summary = _summary(swept, name, scores, against)
         if summary is None or not math.isfinite(summary.mean_end_abs_kmh):
             continue
+        ends[name] = np.asarray(ScoreColumns.from_scores(scores).end_abs_kmh, dtype=float)
         speed_30 = summary.mean_speed_error_at_kmh.get(30)
         drift_30 = summary.mean_drift_at_m.get(30)
         entries.append(
@@ -570,10 +666,13 @@ def ranking(replay: Replay, swept: SweepResult | None = None) -> list[dict]:
                 "against": against,
                 "outages": summary.outages,
                 "end_abs_kmh_mean": _number(summary.mean_end_abs_kmh),
+                "end_abs_outages": summary.end_abs_outages,
                 "end_abs_kmh_worst": _number(summary.worst_end_abs_kmh),
                 "rmse_kmh_mean": _number(summary.mean_rmse_kmh),
                 "speed_error_kmh": None if speed_30 is None else _number(speed_30),
+                "speed_error_outages": summary.speed_error_at_outages.get(30, 0),
                 "drift_m": None if drift_30 is None else _number(drift_30),
+                "drift_outages": summary.drift_at_outages.get(30, 0),
             }
         )
     entries.sort(
@@ -585,12 +684,32 @@ def ranking(replay: Replay, swept: SweepResult | None = None) -> list[dict]:
     enough = bool(entries) and min(e["outages"] for e in entries) >= RANK_MIN_OUTAGES
     for number, entry in enumerate(entries, start=1):
         entry["rank"] = number if enough else None
+        entry |= {"verdict": None, "tied_with": [], "vs_best": None}
+    if not enough:
+        return entries
+    best, others = entries[0], entries[1:]
+    differences = paired_differences(
+        ends[best["method"]], {e["method"]: ends[e["method"]] for e in others}
+    )
+    level = []
+    for entry in others:
+        difference = differences[entry["method"]]
+        entry["vs_best"] = _versus(best["method"], difference)
+        if tied(difference):
+            level.append(entry["method"])
+            entry |= {"verdict": "tied", "tied_with": [best["method"]]}
+        else:
+            entry["verdict"] = "behind"
+    best |= {"verdict": "tied" if level else "best", "tied_with": level}
     return entries
 
 
 def ranking_line(entries: list[dict]) -> str:
     """`best by the mean error at the outages' end (12 outages): kf 3.21 km/h (worst 9.80,
-    RMSE 2.10); hold 15.30 km/h (worst 32.50, RMSE 9.12)`, or why there is no ranking."""
+    RMSE 2.10), ahead of vd9 by +1.10 km/h (95 % interval +0.40 to +1.90, paired over 12
+    outages); baseline hold 15.30 km/h (worst 32.50, RMSE 9.12)`; `no clear best ...: kf ...
+    tied with hold ...` where the intervals cannot tell them apart; or why there is no
+    ranking."""
     if not entries:
         return "no method was scored in an outage: nothing to rank"
 
@@ -613,9 +732,66 @@ def ranking_line(entries: list[dict]) -> str:
         )
     best = entries[0]
     against = " against the reference" if best.get("against") == "reference" else ""
-    line = (
-        f"best by the mean error at the outages' end{against} ({outages} outages): {describe(best)}"
-    )
-    if hold is not None and hold is not best:
+    percent = f"{CONFIDENCE * 100:g} %"
+    shown_with = {best["method"]}
+    if best["verdict"] == "best" and len(entries) > 1:
+        following = entries[1]
+        line = (
+            f"best by the mean error at the outages' end{against} ({outages} outages): "
+            f"{describe(best)}, ahead of {following['method']} by "
+            f"{_apart(following.get('vs_best'), percent)}"
+        )
+        shown_with.add(following["method"])
+    elif best["verdict"] == "best":
+        line = (
+            f"best by the mean error at the outages' end{against} ({outages} outages): "
+            f"{describe(best)}"
+        )
+    else:
+        level = [e for e in entries if e["method"] in best["tied_with"]]
+        line = (
+            f"no clear best by the mean error at the outages' end{against} ({outages} outages): "
+            f"{describe(best)} tied with "
+            + ", ".join(_tie(e, percent) for e in level)
+            + f"; differences from {best['method']} over the same outages, paired bootstrap"
+        )
+        shown_with.update(e["method"] for e in level)
+    if hold is not None and hold["method"] not in shown_with:
         line += f"; baseline {describe(hold)}"
     return line
+
+
+def _signed(value: float | None) -> str:
+    return "-" if value is None else f"{value:+.2f}"
+
+
+def _apart(versus: dict | None, percent: str) -> str:
+    """`+1.10 km/h (95 % interval +0.40 to +1.90, paired over 12 outages)`."""
+    if not versus or versus.get("mean_diff_kmh") is None:
+        return "- (no outage in common)"
+    low, high = versus["mean_diff_interval_kmh"]
+    return (
+        f"{_signed(versus['mean_diff_kmh'])} km/h ({percent} interval {_signed(low)} to "
+        f"{_signed(high)}, paired over {versus['outages']} outages)"
+    )
+
+
+def _tie(entry: dict, percent: str) -> str:
+    """`hold 14.65 km/h (mean +0.67 km/h, 95 % interval -1.20 to +2.50; its worst -3.51 km/h,
+    -9.10 to -0.40)`: the worst is shown where it is what ties them."""
+    versus = entry.get("vs_best") or {}
+    head = f"{entry['method']} {entry['end_abs_kmh_mean']:.2f} km/h"
+    if versus.get("mean_diff_kmh") is None:
+        return head + " (no outage in common)"
+    low, high = versus["mean_diff_interval_kmh"]
+    text = (
+        f"{head} (mean {_signed(versus['mean_diff_kmh'])} km/h, {percent} interval "
+        f"{_signed(low)} to {_signed(high)}"
+    )
+    if "worst" in versus.get("tied_on", ()):
+        worst_low, worst_high = versus["worst_diff_interval_kmh"]
+        text += (
+            f"; its worst {_signed(versus['worst_diff_kmh'])} km/h, {_signed(worst_low)} to "
+            f"{_signed(worst_high)}"
+        )
+    return text + ")"

@@ -298,3 +298,39 @@ def test_simulate_refuses_a_recording_name(tmp_path):
     done = run_cli("simulate", tmp_path / "sim.rrd")
     assert done.exit_code == 2 and "Invalid value for OUT" in done.output
     assert not (tmp_path / "sim.rrd").exists()
+
+
+# ---- compare without outage options: the default sweep ---------------------------------------
+
+
+def test_compare_without_outage_options_sweeps_30_s_outages_every_10_s():
+    result = run_cli("compare", SAMPLE)
+    assert result.exit_code == 0, result.output
+    assert (
+        "no --outage or --outage-every given: sweeping 30 s outages every 10 s "
+        "(--outage-every 10 --outage-length 30)"
+    ) in result.stderr.splitlines()
+    assert "outage sweep: 8 windows" in result.stdout
+    ranked = result.stdout.strip().splitlines()[-1]
+    assert "best by the mean error at the outages' end (8 outages)" in ranked
+    explicit = run_cli("compare", SAMPLE, "--outage-every", "10", "--outage-length", "30")
+    assert explicit.stdout == result.stdout and "sweeping" not in explicit.stderr
+    document = json.loads(run_cli("compare", SAMPLE, "--json").stdout)[0]
+    assert document["sweep"].pop("default") == {"every_s": 10.0, "length_s": 30.0}
+    swept = json.loads(
+        run_cli("compare", SAMPLE, "--outage-every", "10", "--outage-length", "30", "--json").stdout
+    )[0]
+    assert document == swept  # the same scores as asked for outright, the key aside
+
+
+def test_a_default_sweep_that_fits_no_log_is_refused_before_any_work(tmp_path):
+    short = tmp_path / "short.log"
+    lines = SAMPLE.read_text().splitlines(keepends=True)
+    fixes = [i for i, line in enumerate(lines) if line.startswith("$GPRMC")]
+    short.write_text("".join(lines[: fixes[40]]))  # 40 s: no 30 s window after --start 7 + 10
+    result = run_cli("compare", SAMPLE, short)
+    assert result.exit_code == 1
+    assert result.stdout == ""  # the first log was not replayed either
+    assert result.stderr.strip().splitlines() == [
+        f"gpsg-viz: error: {short}: no 30 s outage fits in the log after --start (39 s long)"
+    ]

@@ -749,3 +749,21 @@ def test_a_resume_with_every_log_reused_starts_no_cluster(drives, tmp_path):
         outcome = FleetRun(spec, engine, show_progress=False).run()
         assert engine._client is None and engine._cluster is None
     assert outcome.results and all(r.reused for r in outcome.results)
+
+
+def test_no_outage_options_run_compares_default_sweep(drives, tmp_path):
+    out = tmp_path / "o"
+    methods = ("--method", "vd:9", "--method", "hold", "--worst", "0", "--workers", "0")
+    result = run_cli("fleet", drives / "a.log", "--out", out, *methods)
+    assert result.exit_code == 0, result.output
+    assert (
+        "no --outage or --outage-every given: sweeping 30 s outages every 10 s "
+        "(--outage-every 10 --outage-length 30)"
+    ) in result.stderr.splitlines()
+    rows = _csv_rows(out)
+    assert {r["method"] for r in rows} == {"sensor", "vd9", "hold"}
+    assert all(r["configuration"].startswith("every10s-len30s-") for r in rows)
+    assert all((r["outage_every_s"], r["outage_length_s"]) == (10.0, 30.0) for r in rows)
+    compared = run_cli("compare", drives / "a.log", "--method", "vd:9", "--method", "hold")
+    windows = int(re.search(r"outage sweep: (\d+) windows", compared.stdout).group(1))
+    assert windows >= 3 and all(r["outages"] == windows for r in rows)

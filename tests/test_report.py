@@ -15,6 +15,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import run_cli
 
@@ -169,3 +170,58 @@ def test_the_page_renders_in_a_browser_with_the_network_off(fleet, tmp_path):
         stat = ImageStat.Stat(image.convert("L"))
         colours = len(image.convert("RGB").getcolors(1 << 20) or [])
     assert stat.var[0] > 200 and colours > 50  # charts and text, not a blank page
+
+
+def test_the_error_against_time_counts_every_outage_at_every_second(fleet):
+    from gpsg_viz.fleet.report.data import load_report_data
+
+    data = load_report_data(fleet)
+    for outages in data.configurations:
+        assert outages.by_s_kmh and outages.seconds == int(outages.length_s)
+        for method, by_s in outages.by_s_kmh.items():
+            # one row an outage (as the end errors count them), one column a second up to the
+            # length; each outage has a value at every second of it, but where the lag-shifted
+            # GPS it is scored against runs out at the log's end (a last window's last seconds)
+            assert by_s.shape == (len(outages.end_abs_kmh[method]), outages.seconds)
+            known = np.isfinite(by_s)
+            assert (~known.all(axis=1)).sum() <= 2  # at most each log's last window
+            assert (np.sort(known, axis=1)[:, ::-1] == known).all()  # NaN at a row's end only
+            marks = outages.at_kmh[method]
+            for mark in ("10s", "30s"):
+                if _s(mark) <= outages.seconds:  # the marks are those seconds' values
+                    column = by_s[:, _s(mark) - 1]
+                    expected = column[np.isfinite(column)].tolist()
+                    assert marks[mark] == pytest.approx(expected, abs=1e-4)
+
+
+def _s(mark: str) -> int:
+    return int(mark.rstrip("s"))
+
+
+def test_the_curve_cannot_fall_because_outages_drop_out():
+    from gpsg_viz.fleet.report.charts import _curve
+    from gpsg_viz.fleet.report.data import _by_second
+
+    # ten 30 s outages, each drifting at its own rate; the large drifters' logs lack the 30 s
+    # mark (as marks that skipped outages whose fixes ended 29 s in left them)
+    records = [
+        {
+            "end_abs_kmh": 3.0 * k,
+            "speed_error_at_kmh": {"10s": 1.0 * k} | ({"30s": 3.0 * k} if k <= 2 else {}),
+            "speed_error_by_s_kmh": [0.1 * k * s for s in range(1, 31)],
+        }
+        for k in range(1, 11)
+    ]
+    outages = Outages("every10s-len30s-x", 10.0, 30.0)
+    outages.end_abs_kmh["sensor"] = [r["end_abs_kmh"] for r in records]
+    outages.at_kmh["sensor"] = {
+        m: [r["speed_error_at_kmh"][m] for r in records if m in r["speed_error_at_kmh"]]
+        for m in ("10s", "30s")
+    }
+    marks_only = _curve(outages, "sensor")
+    assert marks_only[1] == [5.5, 4.5]  # by the marks it falls: 10 outages at 10 s, 2 at 30 s
+    outages.by_s_kmh["sensor"] = _by_second(records, outages.seconds)
+    seconds, medians, p90 = _curve(outages, "sensor")
+    assert seconds == list(range(1, 31))
+    assert medians == sorted(medians) and p90 == sorted(p90)  # it grows as every outage does
+    assert medians[9] == pytest.approx(5.5) and medians[29] == pytest.approx(16.5)

@@ -16,6 +16,7 @@ from gpsg_viz.scoring.outages import OutageScore
 NAN = math.nan
 values = st.floats(0.0, 1e4, allow_nan=False)
 marks = st.dictionaries(st.sampled_from([10, 30, 60]), values, max_size=3)
+by_second = st.lists(st.none() | values, max_size=8).map(tuple)
 scores = st.builds(
     OutageScore,
     start_epoch=st.integers(0, 10**6),
@@ -28,6 +29,7 @@ scores = st.builds(
     speed_error_at_kmh=marks,
     drift_m=st.none() | values | st.just(NAN),
     drift_at_m=marks,
+    speed_error_by_s_kmh=by_second,
 )
 
 
@@ -55,6 +57,9 @@ def _record(score: OutageScore) -> dict:
         "speed_error_at_kmh": _marks(score.speed_error_at_kmh),
         "drift_m": None if score.drift_m is None else _number(score.drift_m),
         "drift_at_m": _marks(score.drift_at_m),
+        "speed_error_by_s_kmh": [
+            None if v is None else _number(v) for v in score.speed_error_by_s_kmh
+        ],
     }
 
 
@@ -95,13 +100,17 @@ def test_the_summary_is_the_mean_and_worst_of_the_listed_values(listed):
         assert summary.worst_rmse_kmh == max(rmse)
     else:
         assert math.isnan(summary.mean_rmse_kmh)
+    assert summary.rmse_outages == len(rmse)
+    assert summary.end_abs_outages == sum(math.isfinite(s.end_abs_kmh) for s in listed)
     for mark in (10, 30, 60):
         at = [s.speed_error_at_kmh[mark] for s in listed if mark in s.speed_error_at_kmh]
         if at:
             assert summary.mean_speed_error_at_kmh[mark] == float(np.mean(at))
             assert summary.worst_speed_error_at_kmh[mark] == max(at)
+            assert summary.speed_error_at_outages[mark] == len(at)  # the n of that mean
         else:
             assert mark not in summary.mean_speed_error_at_kmh
+            assert mark not in summary.speed_error_at_outages
 
 
 def test_an_index_past_the_end_and_a_slice():

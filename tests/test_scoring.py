@@ -202,10 +202,101 @@ def test_many_windows_marks_are_each_windows_own(seed):
     firsts = rng.integers(0, 300, 40).tolist()
     lasts = [f + int(rng.integers(0, 90)) for f in firsts]
     half = 0.5
-    pairs = zip(firsts, lasts, strict=True)
-    # as the single outage's scoring finds them in the whole log, less the window's start
-    expected = [
-        {t: k - a for t, k in _mark_epochs(time_s, a, b, MARKS_S, half).items()} for a, b in pairs
+    pairs = list(zip(firsts, lasts, strict=True))
+    # nominal windows that start on the first epoch and last a whole number of seconds
+    windows = [(time_s[a], time_s[a] + int(rng.integers(1, 95))) for a, _ in pairs]
+    windows = [(s, e) for (s, e), (a, b) in zip(windows, pairs, strict=True)]
+    for marks in (MARKS_S, None):
+        # as the single outage's scoring finds them in the whole log, less the window's start
+        expected = [
+            {t: k - a for t, k in _mark_epochs(time_s, a, b, marks, half).items()} for a, b in pairs
+        ]
+        assert windows_marks(time_s, firsts, lasts, half, marks) == expected
+        lengths = [e - s for s, e in windows]
+        expected = [
+            {t: k - a for t, k in _mark_epochs(time_s, a, b, marks, half, length).items()}
+            for (a, b), length in zip(pairs, lengths, strict=True)
+        ]
+        assert windows_marks(time_s, firsts, lasts, half, marks, windows) == expected
+    found = windows_marks(time_s, firsts, lasts, half, MARKS_S)
+    assert any(len(m) == 3 for m in found) and any(len(m) < 3 for m in found)
+
+
+# --- the mark at an outage's length: its last epoch ---------------------------------------------
+
+
+def _x95(n: int = 200):
+    """A 1 Hz log whose fixes fall at x.95 s, as phones log them; error 0.1 km/h per s."""
+    time_s = np.arange(float(n)) + 0.95
+    truth = np.full(n, 50.0)
+    return time_s, truth + 0.1 * time_s, truth
+
+
+def test_a_30_s_outage_whose_fixes_end_29_s_in_has_its_30_s_mark_at_its_last_epoch():
+    time_s, speed, truth = _x95()
+    window = (60.0, 90.0)  # --outage 60:90: fixes 60.95 .. 89.95, the last 29 s in
+    mask = outage_mask(time_s, (Outage(*window),))
+    (bare,) = score_outages(time_s, speed, truth, mask)  # a mask alone: 29 s long
+    assert 30 not in bare.speed_error_at_kmh and len(bare.speed_error_by_s_kmh) == 29
+    (score,) = score_outages(time_s, speed, truth, mask, windows_s=[window])
+    assert (score.start_s, score.duration_s) == pytest.approx((60.95, 29.0))
+    assert score.speed_error_at_kmh[30] == score.end_abs_kmh == pytest.approx(0.1 * 89.95)
+    assert score.speed_error_at_kmh[10] == pytest.approx(0.1 * 70.95)  # 10 s in, as ever
+    assert len(score.speed_error_by_s_kmh) == 30
+    assert score.speed_error_by_s_kmh[29] == score.speed_error_at_kmh[30]
+
+
+def test_the_mark_where_a_fix_falls_on_it_and_shorter_outages_are_as_before():
+    time_s = np.arange(200.0)
+    truth = np.full(200, 50.0)
+    speed = truth + 0.1 * time_s
+    for window, expected in (((60.0, 90.0), 90), ((60.0, 89.0), None), ((60.0, 89.5), None)):
+        mask = outage_mask(time_s, (Outage(*window),))
+        (score,) = score_outages(time_s, speed, truth, mask, windows_s=[window])
+        (bare,) = score_outages(time_s, speed, truth, mask)
+        assert score == bare  # a fix 30 s in, or an outage shorter than 30 s: the epochs say it
+        if expected is None:  # 29 s (or 29.5 s) long: no 30 s mark, and 29 s of error by second
+            assert 30 not in score.speed_error_at_kmh and len(score.speed_error_by_s_kmh) == 29
+        else:
+            assert score.speed_error_at_kmh[30] == pytest.approx(0.1 * expected)
+
+
+def test_every_second_of_an_outage_has_its_error_up_to_its_length():
+    time_s, speed, truth = _x95()
+    window = (40.0, 100.0)
+    mask = outage_mask(time_s, (Outage(*window),))
+    truth = truth.copy()
+    truth[69] = NAN  # 29 s in (69.95 - 40.95): no value there, the others still count
+    (score,) = score_outages(time_s, speed, truth, mask, windows_s=[window])
+    by_s = score.speed_error_by_s_kmh
+    assert len(by_s) == 60 and by_s[28] is None
+    assert [v is None for v in by_s].count(True) == 1
+    for second in (10, 30, 60):
+        assert by_s[second - 1] == score.speed_error_at_kmh[second]
+    assert by_s[59] == pytest.approx(0.1 * 99.95)  # 60 s: the last fix, 59 s in
+
+
+def test_how_long_an_outage_lasts_from_its_windows():
+    from gpsg_viz.scoring.metrics import outage_intervals
+    from gpsg_viz.scoring.outages import outage_lengths_s
+
+    time_s = np.arange(100.0) + 0.5
+    windows = [(10.0, 20.0), (20.2, 30.0), (50.0, None), (95.0, 120.0), (40.1, 40.2)]
+    runs = outage_intervals(outage_mask(time_s, tuple(Outage(*w) for w in windows)))
+    assert runs == [(10, 29), (50, 99)]  # touching windows are one run; 40.1-40.2 has no fix
+    # 10-30: the two windows; from 50 to the end, and 95-120, end at the log's last fix
+    assert outage_lengths_s(time_s, runs, windows) == pytest.approx([20.0, 49.5])
+    assert outage_lengths_s(time_s, [(0, 3)], windows) == [None]
+
+
+def test_summary_counts_the_outages_behind_each_mean():
+    scores = [
+        _score(1.0, {10: 2.0, 30: 4.0}, {10: 5.0}),
+        _score(3.0, {10: 4.0}, {10: 15.0, 30: 40.0}),
+        _score(NAN, {}, {}),
     ]
-    assert windows_marks(time_s, firsts, lasts, half) == expected
-    assert any(len(m) == 3 for m in expected) and any(len(m) < 3 for m in expected)
+    summary = summarise(scores)
+    assert summary.outages == 3
+    assert summary.speed_error_at_outages == {10: 2, 30: 1}
+    assert summary.drift_at_outages == {10: 2, 30: 1}
+    assert summary.rmse_outages == 2 and summary.end_abs_outages == 2

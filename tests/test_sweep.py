@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
-from conftest import SAMPLE, run_cli
+from conftest import SAMPLE, SHARED, run_cli
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -161,9 +162,123 @@ def test_compare_ranks_methods_by_the_mean_end_error_with_hold_as_the_baseline()
         assert sweep["summary"]["mean_end_abs_kmh"] == entry["end_abs_kmh_mean"]
     text = run_cli("compare", SAMPLE, "--outage-every", "10", "--outage-length", "30")
     windows = len(document["sweep"]["windows_s"])
-    best = f"best by the mean error at the outages' end ({windows} outages): {names[0]} "
-    assert best in text.stdout
-    assert "baseline hold " in text.stdout or names[0] == "hold"
+    line = text.stdout.strip().splitlines()[-1]
+    clear = "best" if ranked[0]["verdict"] == "best" else "no clear best"
+    assert line.startswith(f"{clear} by the mean error at the outages' end ({windows} outages): ")
+    assert line.split(": ", 1)[1].startswith(f"{names[0]} ")
+    assert all(f"{name} " in line for name in ranked[0]["tied_with"])
+    assert "hold " in line
+
+
+def _jittered(log):
+    """The sample with its fixes at x.95 s, each up to 60 ms early or late: a phone's clock.
+    Of a window that starts on a fix, the fix 30 s later falls outside it about half the time."""
+    import dataclasses
+
+    rng = np.random.default_rng(3)
+    time_s = log.fixes.time_s + 0.95 + rng.uniform(-0.06, 0.06, log.fixes.time_s.size)
+    return dataclasses.replace(log, fixes=dataclasses.replace(log.fixes, time_s=time_s))
+
+
+def test_every_30_s_window_has_its_30_s_mark_so_the_mean_is_over_all(sample_log):
+    log = _jittered(sample_log)
+    windows = sweep_windows(log, ReplayConfig(), every_s=10.0, length_s=30.0)
+    epochs = _window_epochs(log.fixes.time_s, windows)
+    short = [log.fixes.time_s[b] - log.fixes.time_s[a] < 29.5 for _, a, b in epochs]
+    assert any(short) and not all(short)  # some windows' fixes end 29 s in
+    result = sweep(log, ReplayConfig(gps_lag_s=5.0), windows)
+    for method in result.methods.values():
+        columns = method.scores
+        summary = method.summary
+        assert summary.outages == len(windows)
+        assert summary.speed_error_at_outages[30] == summary.outages
+        ends = columns.end_abs_kmh
+        at_30 = [score.speed_error_at_kmh[30] for score in columns]
+        assert at_30 == pytest.approx(ends.tolist())  # a 30 s outage's 30 s mark: its end
+        assert summary.mean_speed_error_at_kmh[30] == pytest.approx(float(np.mean(ends)))
+        assert set(columns.seconds.tolist()) == {30}  # every second, to the 30th, in each
+
+
+def test_means_say_over_how_many_outages_in_json_and_tables():
+    args = ("compare", SAMPLE, "--outage-every", "10", "--outage-length", "30")
+    document = json.loads(run_cli(*args, "--json").stdout)[0]
+    windows = len(document["sweep"]["windows_s"])
+    for method in document["sweep"]["methods"].values():
+        summary = method["summary"]
+        assert summary["outages"] == summary["end_abs_outages"] == windows
+        assert summary["speed_error_at_outages"] == {"10s": windows, "30s": windows}
+        assert set(summary["drift_at_outages"]) == set(summary["mean_drift_at_m"])
+        keys = list(summary)  # each count beside its mean
+        assert keys.index("end_abs_outages") == keys.index("mean_end_abs_kmh") + 1
+        for outage in method["outages"]:
+            by_s = outage["speed_error_by_s_kmh"]
+            assert len(by_s) == 30 and by_s[29] == outage["speed_error_at_kmh"]["30s"]
+    for entry in document["ranking"]:
+        assert entry["end_abs_outages"] == entry["outages"] == windows
+    text = run_cli(*args).stdout.splitlines()
+    header = next(line for line in text if line.lstrip().startswith("method  outages"))
+    assert "mean@end km/h" in header and "worst@end km/h" in header
+    columns = header.split()
+    kf = next(line for line in text if line.split()[:2] == ["kf", str(windows)])
+    mean_end = kf.split()[columns.index("mean@end")]
+    kf_entry = next(e for e in document["ranking"] if e["method"] == "kf")
+    assert mean_end == f"{kf_entry['end_abs_kmh_mean']:.2f}"  # the table shows what ranks
+
+
+def _table(text: str) -> list[list[str]]:
+    """The first printed table after the `==` line: header and rows, cell by cell."""
+    lines = text.splitlines()
+    return [re.split(r"\s{2,}", line.strip()) for line in lines[1:9]]
+
+
+def test_a_replay_table_shows_the_mean_end_error_and_its_n():
+    args = ("compare", SAMPLE, "--outage", "20:40", "--outage", "50:70")
+    header, *rows = _table(run_cli(*args).stdout)
+    document = json.loads(run_cli(*args, "--json").stdout)[0]
+    assert header[3:5] == ["outages", "err@end km/h"]
+    for row in rows:
+        summary = document["methods"][row[0]]["summary"]
+        assert summary["outages"] == 2
+        assert row[3:5] == ["2", f"{summary['mean_end_abs_kmh']:.2f}"]  # the mean over both
+        assert row[header.index("err@30s km/h")] == "-"  # no 30 s mark in a 20 s outage
+    # a mean over fewer outages than the row's says its n: 30 s into 20:55, not into 60:70
+    header, *rows = _table(
+        run_cli("compare", SAMPLE, "--outage", "20:55", "--outage", "60:70").stdout
+    )
+    assert all(row[header.index("err@30s km/h")].endswith(" (n=1)") for row in rows)
+
+
+IPHONE = SHARED / "data" / "ikhyd_iphone_car"
+TRIP2 = IPHONE / "trip2_with_obd.csv"
+
+
+@pytest.mark.skipif(not TRIP2.is_file(), reason="../shared/data is absent")
+def test_trip2_outage_60_to_90_has_its_30_s_marks():
+    """The phone logs its fixes off the whole second: its last fix in 60:90 is 29 s in."""
+    result = run_cli("compare", TRIP2, "--outage", "60:90")
+    assert result.exit_code == 0, result.output
+    header, *rows = _table(result.stdout)
+    assert len(rows) == 7
+    for row in rows:
+        at_30, drift_30 = row[header.index("err@30s km/h")], row[header.index("drift@30s m")]
+        assert at_30 != "-" and drift_30 != "-" and "(n=" not in at_30, row
+    document = json.loads(run_cli("compare", TRIP2, "--outage", "60:90", "--json").stdout)[0]
+    for method in document["methods"].values():
+        (outage,) = method["outages"]
+        assert outage["duration_s"] < 29.5  # its fixes end before 30 s in
+        assert outage["speed_error_at_kmh"]["30s"] == outage["end_abs_kmh"]
+        assert len(outage["speed_error_by_s_kmh"]) == 30
+
+
+@pytest.mark.skipif(not TRIP2.is_file(), reason="../shared/data is absent")
+def test_trip2_sweep_means_at_30_s_are_over_every_window():
+    log = read_log(TRIP2)
+    config = ReplayConfig(gps_lag_s=None)
+    windows = sweep_windows(log, config, every_s=10.0, length_s=30.0)
+    result = sweep(log, config, windows)
+    for method in result.methods.values():
+        summary = method.summary
+        assert summary.speed_error_at_outages[30] == summary.outages == len(windows)
 
 
 def test_one_outage_is_too_few_to_rank():

@@ -115,9 +115,11 @@ def _score(
     bare: Trace,
     plan: dict[int, Reference],
     reference: AlignedReference | None = None,
+    windows_s: tuple[tuple[float, float | None], ...] = (),
 ) -> MethodResult:
     """Speed errors against the withheld GPS, and position by dead reckoning through outages;
-    against the reference speed too, where one is given (over the whole drive and per outage)."""
+    against the reference speed too, where one is given (over the whole drive and per outage).
+    `windows_s`: the outages' (start, end), which say how long each lasts."""
     against = {}
     if reference is not None:
         against = {
@@ -125,7 +127,13 @@ def _score(
                 inputs.time_s, trace.speed_kmh, reference.speed_kmh, inputs.outage
             ),
             "reference_scores": tuple(
-                score_outages(inputs.time_s, trace.speed_kmh, reference.speed_kmh, inputs.outage)
+                score_outages(
+                    inputs.time_s,
+                    trace.speed_kmh,
+                    reference.speed_kmh,
+                    inputs.outage,
+                    windows_s=windows_s,
+                )
             ),
         }
     if not inputs.outage.any():
@@ -138,7 +146,14 @@ def _score(
 
     def scores(speed_kmh: np.ndarray, drift: DeadReckoning) -> tuple[OutageScore, ...]:
         return tuple(
-            score_outages(inputs.time_s, speed_kmh, inputs.gps_kmh, inputs.outage, drift.error_m)
+            score_outages(
+                inputs.time_s,
+                speed_kmh,
+                inputs.gps_kmh,
+                inputs.outage,
+                drift.error_m,
+                windows_s=windows_s,
+            )
         )
 
     dead = position(trace.speed_kmh)
@@ -189,6 +204,7 @@ def replay(
 
     track = FixTrack.shifted(log, prepared.gps_lag_s)
     context = PlanContext(inputs, ls.turns, config.predictor)
+    windows_s = tuple((outage.start_s, outage.end_s) for outage in config.outages)
     results: dict[str, MethodResult] = {}
     for spec in config.all_methods:
         method = make_method(spec)
@@ -196,7 +212,7 @@ def replay(
         own = prepared.inputs_for(method)
         bare = sensor if spec == SENSOR else method.run(own)
         predicted = method.run(own, plan) if plan and config.predict else bare
-        results[spec.name] = _score(track, inputs, predicted, bare, plan, reference)
+        results[spec.name] = _score(track, inputs, predicted, bare, plan, reference, windows_s)
     return Replay(
         config=config,
         inputs=inputs,

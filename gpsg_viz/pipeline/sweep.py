@@ -126,7 +126,11 @@ def sweep(
         branches = Branches(log, config, prepared, reference, until, memo)
         group = sorted(group, key=lambda w: w[1])
         marks = windows_marks(
-            log.fixes.time_s, [w[1] for w in group], [w[2] for w in group], half_epoch_s
+            log.fixes.time_s,
+            [w[1] for w in group],
+            [w[2] for w in group],
+            half_epoch_s,
+            windows_s=[windows[w[0]] for w in group],
         )
         for (i, first, last), at in zip(group, marks, strict=True):
             alone = branches.window(i, first, last, windows[i], passed, at)

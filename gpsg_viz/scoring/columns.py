@@ -26,7 +26,9 @@ class ScoreColumns(Sequence[OutageScore]):
 
     The mark dicts are matrices, a column per mark of `marks_s`, NaN where the outage
     has no value at that mark (the dicts hold finite values only); `has_drift` says
-    where `drift_m` is a number (it may be NaN) rather than None."""
+    where `drift_m` is a number (it may be NaN) rather than None. The error at every
+    second is a matrix too, a column per second from 1 s, NaN past each outage's
+    `seconds` (its length) and where it has no value."""
 
     start_epoch: np.ndarray  # int64
     end_epoch: np.ndarray  # int64
@@ -40,6 +42,8 @@ class ScoreColumns(Sequence[OutageScore]):
     has_drift: np.ndarray  # bool
     drift_m: np.ndarray  # NaN where there is none
     drift_at_m: np.ndarray  # (outages, marks)
+    seconds: np.ndarray  # int64: how many seconds each outage's error by second covers
+    speed_error_by_s_kmh: np.ndarray  # (outages, seconds): column s - 1 is s s in
 
     @classmethod
     def from_scores(cls, scores: Sequence[OutageScore]) -> ScoreColumns:
@@ -54,6 +58,12 @@ class ScoreColumns(Sequence[OutageScore]):
             return np.array([getattr(s, name) for s in scores], dtype=dtype)
 
         shape = (len(scores), len(marks))
+        seconds = [len(s.speed_error_by_s_kmh) for s in scores]
+        by_s = np.full((len(scores), max(seconds, default=0)), np.nan)
+        for row, score in enumerate(scores):
+            by_s[row, : seconds[row]] = [
+                math.nan if v is None else v for v in score.speed_error_by_s_kmh
+            ]
         return cls(
             column("start_epoch", np.int64),
             column("end_epoch", np.int64),
@@ -67,12 +77,15 @@ class ScoreColumns(Sequence[OutageScore]):
             np.array([s.drift_m is not None for s in scores], dtype=bool),
             np.array([math.nan if s.drift_m is None else s.drift_m for s in scores], np.float64),
             np.array([at(s.drift_at_m) for s in scores], dtype=np.float64).reshape(shape),
+            np.array(seconds, dtype=np.int64),
+            by_s,
         )
 
     @classmethod
     def joined(cls, parts: Sequence[ScoreColumns], order: np.ndarray | None = None) -> ScoreColumns:
         """The parts one after the other (their marks merged), rows then taken in `order`."""
         marks = tuple(sorted({t for part in parts for t in part.marks_s}))
+        width = max((part.speed_error_by_s_kmh.shape[1] for part in parts), default=0)
         values = {}
         for f in fields(cls):
             if f.name == "marks_s":
@@ -83,6 +96,8 @@ class ScoreColumns(Sequence[OutageScore]):
                     _widened(piece, part.marks_s, marks)
                     for piece, part in zip(pieces, parts, strict=True)
                 ]
+            if f.name == "speed_error_by_s_kmh":
+                pieces = [_padded(piece, width) for piece in pieces]
             joined = np.concatenate(pieces) if pieces else _empty(f.name, len(marks))
             values[f.name] = joined if order is None else joined[order]
         return cls(marks_s=marks, **values)
@@ -110,6 +125,10 @@ class ScoreColumns(Sequence[OutageScore]):
             speed_error_at_kmh=_marks(self.marks_s, self.speed_error_at_kmh[i].tolist()),
             drift_m=float(self.drift_m[i]) if self.has_drift[i] else None,
             drift_at_m=_marks(self.marks_s, self.drift_at_m[i].tolist()),
+            speed_error_by_s_kmh=tuple(
+                v if math.isfinite(v) else None
+                for v in self.speed_error_by_s_kmh[i, : self.seconds[i]].tolist()
+            ),
         )
 
     def __iter__(self) -> Iterator[OutageScore]:
@@ -121,8 +140,14 @@ class ScoreColumns(Sequence[OutageScore]):
         other = ScoreColumns.from_scores(other)
         if other.marks_s != self.marks_s:
             return False
+        width = max(self.seconds.max(initial=0), other.seconds.max(initial=0))
+
+        def value(columns: ScoreColumns, name: str) -> np.ndarray:
+            found = getattr(columns, name)
+            return _padded(found, width)[:, :width] if name == "speed_error_by_s_kmh" else found
+
         return all(
-            np.array_equal(getattr(self, f.name), getattr(other, f.name), equal_nan=True)
+            np.array_equal(value(self, f.name), value(other, f.name), equal_nan=True)
             for f in fields(self)
             if f.name != "marks_s"
         )
@@ -131,8 +156,8 @@ class ScoreColumns(Sequence[OutageScore]):
 
 
 def summarise(scores: Sequence[OutageScore]) -> ScoreSummary | None:
-    """Mean and worst of the outage scores; each mark over the outages that reach it; None
-    for no outages."""
+    """Mean and worst of the outage scores, and over how many outages each is; each mark
+    over the outages that reach it; None for no outages."""
     columns = ScoreColumns.from_scores(scores)
     if not len(columns):
         return None
@@ -150,7 +175,17 @@ def summarise(scores: Sequence[OutageScore]) -> ScoreSummary | None:
         worst_drift_at_m=drift_worst,
         mean_end_abs_kmh=end_mean,
         worst_end_abs_kmh=end_worst,
+        speed_error_at_outages=_counts(columns.marks_s, columns.speed_error_at_kmh),
+        drift_at_outages=_counts(columns.marks_s, columns.drift_at_m),
+        rmse_outages=int(np.isfinite(columns.rmse_kmh).sum()),
+        end_abs_outages=int(np.isfinite(columns.end_abs_kmh).sum()),
     )
+
+
+def _counts(marks: tuple[int, ...], values: np.ndarray) -> dict[int, int]:
+    """Per mark with a value anywhere, how many outages have one: the n of `_by_mark`'s mean."""
+    found = np.isfinite(values).sum(axis=0).tolist()
+    return {mark: n for mark, n in zip(marks, found, strict=True) if n}
 
 
 def _mean_worst(values: np.ndarray) -> tuple[float, float]:
@@ -185,9 +220,20 @@ def _widened(values: np.ndarray, have: tuple[int, ...], marks: tuple[int, ...]) 
     return out
 
 
+def _padded(values: np.ndarray, width: int) -> np.ndarray:
+    """An error-by-second matrix widened to `width` columns with NaN."""
+    if values.shape[1] >= width:
+        return values
+    out = np.full((values.shape[0], width), np.nan)
+    out[:, : values.shape[1]] = values
+    return out
+
+
 def _empty(name: str, marks: int) -> np.ndarray:
     if name in ("speed_error_at_kmh", "drift_at_m"):
         return np.zeros((0, marks))
-    if name in ("start_epoch", "end_epoch"):
+    if name == "speed_error_by_s_kmh":
+        return np.zeros((0, 0))
+    if name in ("start_epoch", "end_epoch", "seconds"):
         return np.zeros(0, dtype=np.int64)
     return np.zeros(0, dtype=bool if name == "has_drift" else np.float64)

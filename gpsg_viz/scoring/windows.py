@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gpsg_viz.scoring.columns import ScoreColumns
-from gpsg_viz.scoring.outages import OutageScore, score_single_outage
+from gpsg_viz.scoring.outages import MARKS_S, OutageScore, score_single_outage
 from gpsg_viz.scoring.position import local_east_north_m, reckon_one
 from gpsg_viz.units import KMH_PER_MS
 
@@ -28,7 +28,9 @@ class Window:
     last: int
     fix: int  # the last fix before the window (-1: none)
     course: int  # the last epoch with a course before it (-1: none)
-    marks: dict[int, int]  # mark s -> epoch offset in the window
+    # second s -> epoch offset in the window, for every whole second that has one
+    # (`windows_marks`; the marks MARKS_S among them)
+    marks: dict[int, int]
 
 
 @dataclass(frozen=True)
@@ -126,14 +128,25 @@ def _stacked(track: Track, windows, rows, index, speed, truth, reckon) -> ScoreC
     lasts = np.array([windows[i].last for i in rows])
     time = track.time_s
     start_s = time[firsts]
-    # the marks (seconds -> offset in the window), the same for most windows of a length
-    marks_of = [tuple(windows[i].marks.items()) for i in rows]
-    marks = tuple(sorted({t for row in set(marks_of) for t, _ in row}))
-    speed_at = np.full((len(rows), len(marks)), np.nan)
+    # the epoch offset of every second into each window (-1: none), from its marks
+    width = max((max(windows[i].marks, default=0) for i in rows), default=0)
+    offsets = np.full((len(rows), width), -1, dtype=np.int64)
+    for r, i in enumerate(rows):
+        found = windows[i].marks
+        if found:
+            offsets[r, np.fromiter(found, np.int64, len(found)) - 1] = list(found.values())
+    has = offsets >= 0
+    taken = np.maximum(offsets, 0)
+    by_s = np.where(has, np.take_along_axis(abs_error, taken, axis=1), np.nan)
+    seconds = np.zeros(len(rows), dtype=np.int64)  # each row's last second with an epoch
+    if width:
+        seconds = np.where(has.any(axis=1), width - np.argmax(has[:, ::-1], axis=1), 0)
+    marks = tuple(t for t in MARKS_S if 1 <= t <= width and has[:, t - 1].any())
+    columns = [t - 1 for t in marks]
+    speed_at = by_s[:, columns]
     drift_at = np.full((len(rows), len(marks)), np.nan)
     has_drift = np.zeros(len(rows), dtype=bool)
     drift_m = np.full(len(rows), np.nan)
-    position = None
     if reckon:
         has_drift = np.array([windows[i].fix >= 0 and windows[i].course >= 0 for i in rows])
         position = _reckon_stacked(track, windows, rows, speed, index)
@@ -142,16 +155,8 @@ def _stacked(track: Track, windows, rows, index, speed, truth, reckon) -> ScoreC
         last_known = np.where(finite.any(axis=1), length - 1 - np.argmax(finite[:, ::-1], 1), -1)
         drift_last = np.where(last_known >= 0, position[np.arange(len(rows)), last_known], np.nan)
         drift_m = np.where(has_drift, drift_last, np.nan)
-    for pairs in set(marks_of):
-        at = np.array([r for r, row in enumerate(marks_of) if row == pairs])
-        columns = [marks.index(t) for t, _ in pairs]
-        offsets = [k for _, k in pairs]
-        if not columns:
-            continue
-        speed_at[np.ix_(at, columns)] = abs_error[np.ix_(at, offsets)]
-        if position is not None:
-            drifted = at[has_drift[at]]
-            drift_at[np.ix_(drifted, columns)] = position[np.ix_(drifted, offsets)]
+        at = np.take_along_axis(position, taken[:, columns], axis=1)
+        drift_at = np.where(has[:, columns] & has_drift[:, None], at, np.nan)
     return ScoreColumns(
         firsts.astype(np.int64),
         lasts.astype(np.int64),
@@ -165,6 +170,8 @@ def _stacked(track: Track, windows, rows, index, speed, truth, reckon) -> ScoreC
         has_drift,
         drift_m,
         drift_at,
+        seconds.astype(np.int64),
+        by_s,
     )
 
 

@@ -22,6 +22,22 @@ from ..options import (
 )
 from ..output import session
 
+# Without outage options, compare (and fleet) sweep 30 s outages every 10 s: the sweep the
+# published scores use (benchmarks/real_scores.py, the README's real drives and
+# docs/device_matrix.md), 30 s being the thesis's outage and mark, and 10 s apart giving
+# enough outages to rank on a two-minute drive (8 on the shipped sample); each window is
+# replayed alone, so they may overlap.
+DEFAULT_SWEEP: tuple[float, float] = (10.0, 30.0)  # (every_s, length_s)
+
+
+def default_sweep_line() -> str:
+    """The one line that says a default sweep is run, and the options that ask for it."""
+    every_s, length_s = DEFAULT_SWEEP
+    return (
+        f"no --outage or --outage-every given: sweeping {length_s:g} s outages every "
+        f"{every_s:g} s (--outage-every {every_s:g} --outage-length {length_s:g})"
+    )
+
 
 @with_option_groups
 def compare(
@@ -38,8 +54,8 @@ def compare(
 ) -> None:
     """Replay each LOG with every method and print the scores; no recording is written.
 
-    Default methods: vd:1 vd:5 vd:9 ad kf hold (plus the uncorrected sensor). For regression
-    checks in scripts.
+    Default methods: vd:1 vd:5 vd:9 ad kf hold (plus the uncorrected sensor). Without
+    --outage or --outage-every: 30 s outages every 10 s. For regression checks in scripts.
 
     Examples:
 
@@ -61,16 +77,24 @@ def compare(
     options = source.reader_options()
     config = build_config(methods, outages, default_methods=ALL_METHODS)
     swept = outages.sweep()
+    default = not outages.outage and swept is None
+    if default:
+        swept = DEFAULT_SWEEP
     documents = []
     with run.user_errors():
-        if not outages.outage and swept is None:
-            run.note(
-                "no --outage or --outage-every given: nothing will be scored against withheld GPS"
-            )
+        # every log read and checked (its windows found) before any is replayed: a log no
+        # window fits is refused before the work on the others
+        planned = []
         for path in logs:
             log = inputs.read(run, path, source.log_format, options)
-            plan = plan_log(log, config, swept)
-            outcome = run_log(plan, inputs.read_reference(run, scoring.reference))
+            planned.append((path, log, plan_log(log, config, swept), list(run.notes)))
+            run.notes.clear()
+        if default:
+            planned[0][3].insert(0, default_sweep_line())
+        reference = inputs.read_reference(run, scoring.reference)
+        for path, log, plan, notes in planned:
+            run.notes.extend(notes)
+            outcome = run_log(plan, reference)
             run.note_warnings(log.path, outcome.warnings)
             result, sweep_result = outcome.replay, outcome.sweep
             run.flush_notes()
@@ -78,6 +102,9 @@ def compare(
             if as_json:
                 sha256 = inputs.file_sha256(path)
                 document = metrics_document(result, str(path), sha256, log.format, sweep_result)
+                if default:
+                    every_s, length_s = DEFAULT_SWEEP
+                    document["sweep"]["default"] = {"every_s": every_s, "length_s": length_s}
                 document["ranking"] = ranked
                 documents.append(document)
                 continue

@@ -22,6 +22,7 @@ from ..options import (
     with_option_groups,
 )
 from ..output import Session, session
+from .compare import DEFAULT_SWEEP, default_sweep_line
 
 ERRORS_SHOWN = 5  # logs not scored listed on stderr; fleet.csv has them all
 
@@ -103,7 +104,8 @@ def fleet(
     Writes OUT/fleet.parquet and OUT/fleet.csv (one row per log, configuration and method),
     OUT/logs/KEY.json (each log's `compare --json` document), OUT/worst/*.rrd, OUT/run.json and
     OUT/report.html (one page over it all; `gpsg-viz report OUT` rebuilds it).
-    Running again with the same options reuses every log already scored.
+    Running again with the same options reuses every log already scored. Without --outage
+    or --outage-every: compare's 30 s outages every 10 s.
 
     Examples:
 
@@ -123,16 +125,21 @@ def fleet(
     options = source.reader_options()
     config = build_config(methods, outages, predictor, default_methods=ALL_METHODS)
     lengths = outages.lengths_s()
+    every = outages.outage_every
+    default = not outages.outage and not lengths
+    if default:  # compare's default sweep: the fleet scores what compare would
+        every, length = DEFAULT_SWEEP
+        lengths = [length]
     spec = FleetSpec(
         tuple(inputs),
         out,
-        tuple(configurations(config, outages.outage_every, lengths, source.log_format, options)),
+        tuple(configurations(config, every, lengths, source.log_format, options)),
         worst,
         stills,
     )
     with run.user_errors():
-        if not outages.outage and not lengths:
-            run.note("no --outage or --outage-every given: nothing will be scored")
+        if default:
+            run.note(default_sweep_line())  # held: a refusal stays one line
         engine = make_engine(workers, scheduler, tls.files())
         fleet_run = FleetRun(
             spec,

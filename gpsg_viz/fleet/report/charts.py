@@ -97,26 +97,30 @@ def distribution(outages: Outages) -> str:
 
 
 def error_in_time(configurations: Sequence[Outages]) -> str:
-    """Median (solid) and 90th percentile (dashed) error against time into the outage,
-    one panel per swept outage length."""
+    """Median (solid) and 90th percentile (dashed) error against time into the outage, at every
+    second, one panel per swept outage length. Each outage counts at every second it lasts
+    (its last epoch standing for its end), so the curve never changes which outages it is
+    over; documents without the error by second give their marks (10, 30, 60 s) instead."""
     import matplotlib
 
-    shown = [c for c in configurations if any(c.at_kmh.values())]
+    shown = [c for c in configurations if c.by_s_kmh or any(c.at_kmh.values())]
     with matplotlib.rc_context(STYLE):
         figure = _figure(max(4.5, 3.4 * len(shown)), 3.0)
         panels = figure.subplots(1, max(1, len(shown)), sharey=True, squeeze=False)[0]
         for axes, outages in zip(panels, shown, strict=False):
             methods = methods_of(outages)
             for method in methods:
-                marks = sorted(outages.at_kmh.get(method, {}).items(), key=lambda m: _mark(m[0]))
-                if not marks:
+                curve = _curve(outages, method)
+                if curve is None:
                     continue
-                seconds = [_mark(m) for m, _ in marks]
-                medians = [float(np.median(v)) for _, v in marks]
-                p90 = [float(np.percentile(v, 90)) for _, v in marks]
+                seconds, medians, p90 = curve
+                marked = [i for i, s in enumerate(seconds) if s in MARKED_S] or None
                 tint = colour(method, methods)
                 width = 2.2 if method == BASELINE else 1.4
-                axes.plot(seconds, medians, "-o", color=tint, lw=width, ms=3, label=method)
+                axes.plot(
+                    seconds, medians, "-o", color=tint, lw=width, ms=3, label=method,
+                    markevery=marked if len(seconds) > len(MARKED_S) else None,
+                )  # fmt: skip
                 axes.plot(seconds, p90, "--", color=tint, lw=1.0, alpha=0.8)
             length = f"{outages.length_s:g} s outages" if outages.length_s else outages.key
             axes.set_title(length, fontsize=9)
@@ -128,6 +132,33 @@ def error_in_time(configurations: Sequence[Outages]) -> str:
             handles, labels = panels[-1].get_legend_handles_labels()
             figure.legend(handles, labels, loc="outside right upper", fontsize=7, frameon=False)
         return _svg(figure)
+
+
+MARKED_S = (10, 30, 60)  # the seconds the curve marks with a dot (the tables' marks)
+
+
+def _curve(outages: Outages, method: str) -> tuple[list[float], list[float], list[float]] | None:
+    """(seconds, median, 90th percentile) of the method's error: at every second with a value
+    where the documents give it, else at the marks."""
+    by_s = outages.by_s_kmh.get(method)
+    if by_s is not None and by_s.size:
+        counted = np.isfinite(by_s).any(axis=0)
+        columns = np.flatnonzero(counted)
+        if columns.size:
+            values = by_s[:, columns].astype(np.float64)
+            return (
+                (columns + 1).astype(float).tolist(),
+                np.nanmedian(values, axis=0).tolist(),
+                np.nanpercentile(values, 90, axis=0).tolist(),
+            )
+    marks = sorted(outages.at_kmh.get(method, {}).items(), key=lambda m: _mark(m[0]))
+    if not marks:
+        return None
+    return (
+        [_mark(m) for m, _ in marks],
+        [float(np.median(v)) for _, v in marks],
+        [float(np.percentile(v, 90)) for _, v in marks],
+    )
 
 
 def _mark(text: str) -> float:

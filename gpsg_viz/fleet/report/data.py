@@ -9,8 +9,11 @@ ignored, so the page always agrees with fleet.csv.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from gpsg_viz.errors import GpsgError
 
@@ -29,6 +32,18 @@ class Outages:
     end_abs_kmh: dict[str, list[float]] = field(default_factory=dict)
     # per method, per mark ("10s"): the error that far into each outage
     at_kmh: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+    # per method, the error at every second into each outage: row an outage, column s - 1
+    # s s in (NaN past its length or where it has no value); empty for documents of a
+    # version that did not write it
+    by_s_kmh: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def seconds(self) -> int | None:
+        """The seconds an outage of this configuration lasts (None: the --outage windows, of
+        their own lengths): the curve stops there, where every outage still counts."""
+        if not self.length_s:
+            return None
+        return math.floor(self.length_s + 1e-6)
 
     @property
     def count(self) -> int:
@@ -100,6 +115,35 @@ def _outages(document: dict) -> dict[str, list[dict]]:
     return {m: v.get("outages") or [] for m, v in (scored.get("methods") or {}).items()}
 
 
+def _by_second(outages: list[dict], seconds: int | None) -> np.ndarray | None:
+    """One log's outages' error at every second (those with an end error, as the rest of the
+    page counts them), cut at `seconds`; None where the document has none."""
+    rows = [
+        o.get("speed_error_by_s_kmh")
+        for o in outages
+        if o.get("end_abs_kmh") is not None and isinstance(o.get("speed_error_by_s_kmh"), list)
+    ]
+    if not rows:
+        return None
+    width = seconds if seconds is not None else max(len(row) for row in rows)
+    padded = [row[:width] + [None] * (width - len(row[:width])) for row in rows]
+    try:
+        return np.array(padded, dtype=np.float32).reshape(len(rows), width)
+    except (TypeError, ValueError):  # a hand-edited document: its curve is left out
+        return None
+
+
+def _joined(blocks: list[np.ndarray]) -> np.ndarray:
+    """Blocks of outages by second one under the other, NaN where one is shorter."""
+    width = max(block.shape[1] for block in blocks)
+    out = np.full((sum(block.shape[0] for block in blocks), width), np.nan, dtype=np.float32)
+    row = 0
+    for block in blocks:
+        out[row : row + block.shape[0], : block.shape[1]] = block
+        row += block.shape[0]
+    return out
+
+
 def _failures(rows: list[dict]) -> list[tuple[str, list[str]]]:
     """Logs not scored, grouped by their message with the log's own name taken off."""
     groups: dict[str, set[str]] = {}
@@ -142,6 +186,7 @@ def load_report_data(out_dir: Path) -> ReportData:
             key = row["configuration"]
             configurations[key] = Outages(key, row["outage_every_s"], row["outage_length_s"])
     windows: dict[tuple[str, str, float], dict[str, float]] = {}
+    curves: dict[str, dict[str, list[np.ndarray]]] = {}  # configuration -> method -> blocks
     for path in sorted((out_dir / "logs").glob("*.json")):
         if path.name.endswith(".meta.json"):
             continue
@@ -154,6 +199,9 @@ def load_report_data(out_dir: Path) -> ReportData:
             continue
         target = configurations[configuration]
         for method, outages in _outages(document).items():
+            block = _by_second(outages, target.seconds)
+            if block is not None:
+                curves.setdefault(configuration, {}).setdefault(method, []).append(block)
             for outage in outages:
                 end = outage.get("end_abs_kmh")
                 if end is None:
@@ -164,6 +212,10 @@ def load_report_data(out_dir: Path) -> ReportData:
                 for mark, error in (outage.get("speed_error_at_kmh") or {}).items():
                     if error is not None:
                         marks.setdefault(mark, []).append(error)
+    for configuration, methods in curves.items():
+        configurations[configuration].by_s_kmh = {
+            method: _joined(blocks) for method, blocks in sorted(methods.items())
+        }
     listed = _json(out_dir / "worst" / "worst.json")
     worst = [
         Worst(

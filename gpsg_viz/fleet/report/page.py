@@ -150,12 +150,14 @@ def _methods(data: ReportData) -> str:
         )
         classes = ["hold" if row[0] == BASELINE else "" for row in body]
         parts.append(_table(header, body, classes) + "</div></div>")
-    if any(c.at_kmh for c in data.configurations):
+    if any(c.at_kmh or c.by_s_kmh for c in data.configurations):
         parts.append("<h3>Error against time into the outage</h3><figure>")
         parts.append(charts.error_in_time(data.configurations))
         parts.append(
             "<figcaption>Median (solid) and 90th percentile (dashed) of the |speed error| "
-            "that far into the outage, over every outage; hold in grey.</figcaption></figure>"
+            "at every second into the outage, each outage counted at every second up to its "
+            "length (its last epoch standing for its end), so every point is over the same "
+            "outages; dots at 10, 30 and 60 s; hold in grey.</figcaption></figure>"
         )
         parts.append(_marks_table(data))
     return "".join(parts)
