@@ -1,21 +1,29 @@
-"""Reference speed: reading the three formats, the clock offset, and scoring against it."""
+"""Reference speed: reading the three formats (a plain CSV's date-times, elapsed seconds and
+chosen columns too), the clock offset, and scoring against it."""
 
 from __future__ import annotations
 
+import datetime as dt
 import math
 
 import numpy as np
 import pytest
 from conftest import ROOT, SHARED
 
-from gpsg_viz.errors import LogFormatError
-from gpsg_viz.logs.reference_file import read_reference
+from gpsg_viz.errors import LogFormatError, UsageError
+from gpsg_viz.logs.options import RefutedOptionError
+from gpsg_viz.logs.reference_file import (
+    ReferenceColumns,
+    parse_reference_columns,
+    read_reference,
+)
 from gpsg_viz.scoring.against_reference import (
     align_reference,
     resample,
     score_against_reference,
     start_epoch_s,
 )
+from gpsg_viz.units import KMH_PER_MPH, KMH_PER_MS
 
 IPHONE = SHARED / "data" / "ikhyd_iphone_car"
 needs_iphone = pytest.mark.skipif(not IPHONE.is_dir(), reason=f"{IPHONE} absent")
@@ -171,6 +179,306 @@ def test_missing_path_and_directory_are_refused(tmp_path):
         read_reference(tmp_path / "missing.csv")
     with pytest.raises(LogFormatError, match="is a directory"):
         read_reference(tmp_path)
+
+
+# ---- plain CSV: date-times, elapsed seconds under any name, columns chosen by name -----------
+
+UNIX_S = 1_700_000_000.25  # 2023-11-14T22:13:20.250Z
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "2023-11-14 22:13:20.250",  # a space, no zone: UTC
+        "2023-11-14T22:13:20.25",
+        "2023-11-14T22:13:20.250Z",
+        "2023-11-15T00:13:20.250000+02:00",
+        "2023-11-14T17:13:20.250-0500",
+        "2023-11-15 00:13:20.250 +02:00",  # a space before the zone, as SensorLog writes
+        "2023-11-14 17:13:20.25 -0500",
+        "2023-11-14T22:13:20.2500000Z",  # 7 digits: a .NET export
+    ],
+)
+def test_a_date_time_column_gives_unix_seconds(tmp_path, text):
+    ref = read_reference(_write(tmp_path, f"Time,speed_kmh\n{text},10\n"))
+    assert (ref.kind, ref.clock, ref.time_column, ref.speed_column) == (
+        "plain",
+        "epoch_ms",
+        "Time",
+        "speed_kmh",
+    )
+    assert ref.time_s[0] == pytest.approx(UNIX_S, abs=1e-6)
+
+
+def test_date_times_keep_their_microseconds(tmp_path):
+    rows = "".join(
+        f"2018-04-08 10:31:{37 + i // 4:02d}.{250_000 * (i % 4) + 5628:06d},10\n" for i in range(8)
+    )
+    ref = read_reference(_write(tmp_path, "timestamp,speed_mph\n" + rows))
+    np.testing.assert_allclose(np.diff(ref.time_s), 0.25, atol=1e-6)
+    start = dt.datetime(2018, 4, 8, 10, 31, 37, 5628, tzinfo=dt.UTC).timestamp()
+    assert ref.time_s[0] == pytest.approx(start, abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("header", "s_per_unit"),
+    [
+        ("Seconds", 1.0),
+        ("elapsed_s", 1.0),
+        ("t", 1.0),
+        ("time (s)", 1.0),
+        ("Time [sec]", 1.0),
+        ("secs", 1.0),
+        ("ms", 1e-3),
+        ("Elapsed time (ms)", 1e-3),
+        ("t_ms", 1e-3),
+    ],
+)
+def test_elapsed_time_under_any_name_that_says_so(tmp_path, header, s_per_unit):
+    text = f"{header},Speed (km/h)\n0,0\n500,10\n1500,20\n"
+    ref = read_reference(_write(tmp_path, text))
+    assert (ref.clock, ref.time_column) == ("seconds", header)
+    np.testing.assert_allclose(ref.time_s, np.array([0.0, 500.0, 1500.0]) * s_per_unit)
+
+
+@pytest.mark.parametrize(
+    ("header", "kmh_per_unit"),
+    [
+        ("Speed (MPH)", KMH_PER_MPH),
+        ("speed_kmh", 1.0),
+        ("km/h", 1.0),
+        ("m/s", KMH_PER_MS),
+        ("mph", KMH_PER_MPH),
+        ("knots", 1.852),
+        ("Vehicle Speed [km/h]", 1.0),
+    ],
+)
+def test_the_speed_unit_comes_from_the_header(tmp_path, header, kmh_per_unit):
+    ref = read_reference(_write(tmp_path, f"Time,{header}\n2023-11-14T22:13:20.25Z,10\n"))
+    assert ref.speed_column == header
+    assert ref.speed_kmh[0] == pytest.approx(10 * kmh_per_unit)
+
+
+@pytest.mark.parametrize(
+    ("header", "needle"),
+    [
+        ("Time,Speed", "the speed column 'Speed' does not name its unit"),
+        ("Time,Speed (furlongs)", "names the unit 'furlongs', not one of m/s, km/h"),
+        ("Time,Seconds,rpm", "its fields: 'Time', 'Seconds', 'rpm'"),
+        ("Zeit,Speed (MPH)", "its fields: 'Zeit', 'Speed (MPH)'"),
+    ],
+)
+def test_a_header_without_a_usable_speed_or_time_is_refused_naming_what_it_has(
+    tmp_path, header, needle
+):
+    path = _write(tmp_path, f"{header}\n2023-11-14T22:13:20Z,1,10\n")
+    with pytest.raises(LogFormatError) as caught:
+        read_reference(path)
+    assert needle in caught.value.message
+    assert (caught.value.path, caught.value.line) == (str(path), 1)
+    assert "\n" not in str(caught.value)
+
+
+def test_rows_whose_date_time_does_not_read_are_skipped(tmp_path):
+    text = (
+        "Time,Speed (MPH)\n"
+        "2023-11-14T22:13:20Z,10\n"
+        "2023-11-14T22:13:21Z,11\n"
+        "2023-02-30T22:13:22Z,12\n"  # no such day
+        "1700000003,13\n"  # a number among date-times
+        "2023-11-14T22:13:24+25:00,14\n"  # no such zone
+        "2023-11-14T22:13:25Z,15\n"
+    )
+    ref = read_reference(_write(tmp_path, text))
+    np.testing.assert_allclose(ref.time_s - ref.time_s[0], [0, 1, 5])
+    reasons = {d.line: d.reason for d in ref.diagnostics}
+    assert sorted(reasons) == [4, 5, 6]
+    assert all(r.startswith("time is not an ISO 8601 date-time") for r in reasons.values())
+
+
+def test_a_date_time_column_is_read_before_an_elapsed_one_and_says_why(tmp_path):
+    text = (
+        "Seconds,Time,Speed (MPH)\n0.0,2023-11-14 22:13:20.25,10\n0.5,2023-11-14 22:13:20.75,11\n"
+    )
+    ref = read_reference(_write(tmp_path, text))
+    assert (ref.time_column, ref.clock) == ("Time", "epoch_ms")
+    assert ref.time_s[0] == pytest.approx(UNIX_S)
+    assert ref.time_choice.startswith("time from 'Time' (ISO 8601 date-times, UTC where")
+    assert "not 'Seconds'" in ref.time_choice and "--reference-columns time=" in ref.time_choice
+    chosen = read_reference(ref.path, parse_reference_columns("time=SECONDS"))
+    assert (chosen.time_column, chosen.clock, chosen.time_choice) == ("Seconds", "seconds", "")
+    np.testing.assert_array_equal(chosen.time_s, [0.0, 0.5])
+
+
+def test_a_unix_time_column_is_read_before_an_elapsed_one(tmp_path):
+    text = "elapsed_s,timestamp_ms,speed_kmh\n0,1700000000250,10\n1,1700000001250,11\n"
+    ref = read_reference(_write(tmp_path, text))
+    assert (ref.time_column, ref.clock) == ("timestamp_ms", "epoch_ms")
+    assert ref.time_s[0] == pytest.approx(UNIX_S)
+    assert "(Unix times), not 'elapsed_s'" in ref.time_choice
+
+
+def test_a_time_column_that_does_not_read_gives_way_to_one_that_does(tmp_path):
+    text = "Time,Seconds,Speed (MPH)\n10:31:37.005,0,10\n10:31:37.255,0.25,11\n"  # time of day
+    ref = read_reference(_write(tmp_path, text))
+    assert (ref.time_column, ref.clock) == ("Seconds", "seconds")
+    np.testing.assert_array_equal(ref.time_s, [0.0, 0.25])
+    assert ref.time_choice.startswith("time from 'Seconds', not 'Time', whose rows hold neither")
+
+
+def test_one_time_column_makes_no_choice_to_report(tmp_path):
+    ref = read_reference(_write(tmp_path, "time_s,speed_kmh\n0,1\n1,2\n"))
+    assert ref.time_choice == ""
+
+
+def test_columns_chosen_by_name_in_any_case(tmp_path):
+    text = "Zeit (s);Tempo;v_gps_kmh\n0;10;99\n1;20;99\n"
+    columns = parse_reference_columns("time=zeit (S), speed=TEMPO, unit=mph")
+    assert columns == ReferenceColumns("zeit (S)", "TEMPO", "mph")
+    ref = read_reference(_write(tmp_path, text), columns)
+    assert (ref.time_column, ref.speed_column, ref.clock) == ("Zeit (s)", "Tempo", "seconds")
+    np.testing.assert_allclose(ref.speed_kmh, np.array([10, 20]) * KMH_PER_MPH)
+
+
+def test_a_unit_given_for_a_speed_column_found_by_its_header(tmp_path):
+    path = _write(tmp_path, "time_s,speed\n0,10\n1,20\n")
+    ref = read_reference(path, parse_reference_columns("unit=m/s"))
+    np.testing.assert_allclose(ref.speed_kmh, np.array([10, 20]) * KMH_PER_MS)
+    with pytest.raises(
+        RefutedOptionError, match=r"unit=km/h, but the speed column 'Speed \(MPH\)'"
+    ):
+        read_reference(
+            _write(tmp_path, "t,Speed (MPH)\n0,1\n", "mph.csv"), parse_reference_columns("unit=kph")
+        )
+
+
+@pytest.mark.parametrize(
+    ("content", "columns", "needle"),
+    [
+        (
+            "Time,Seconds,Speed (MPH)\n0,0,1\n",
+            "time=clock",
+            "no column 'clock' for the time in the header; its columns: 'Time', 'Seconds', "
+            "'Speed (MPH)'",
+        ),
+        ("t,speed_kmh\n0,1\n", "speed=vel", "no column 'vel' for the speed in the header"),
+        (OBD, "time=t", "the file is an OBD-II log"),
+    ],
+)
+def test_a_column_the_file_lacks_is_one_line_naming_its_columns(tmp_path, content, columns, needle):
+    path = _write(tmp_path, content)
+    with pytest.raises(RefutedOptionError) as caught:
+        read_reference(path, parse_reference_columns(columns))
+    error = caught.value
+    assert needle in error.message and error.option == "--reference-columns"
+    assert error.path == str(path) and "\n" not in str(error)
+
+
+def test_a_long_header_is_listed_in_part(tmp_path):
+    header = ",".join(f"c{i}" for i in range(40)) + ",Seconds,Speed (MPH)"
+    path = _write(tmp_path, header + "\n" + ",".join(["0"] * 42) + "\n")
+    with pytest.raises(RefutedOptionError, match=r"'c23', \.\.\. \(42 in all\)$"):
+        read_reference(path, parse_reference_columns("time=nope"))
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("time", "expected ROLE=NAME"),
+        ("time=", "expected ROLE=NAME"),
+        ("clock=Time", "unknown role 'clock'"),
+        ("time=a,time=b", "'time' is given twice"),
+        ("unit=furlongs", "unit 'furlongs' is not a speed unit"),
+        ("time=Speed,speed=speed", "time and speed name the same column"),
+    ],
+)
+def test_reference_columns_that_cannot_be_right(text, needle):
+    with pytest.raises(UsageError) as caught:
+        parse_reference_columns(text)
+    assert needle in caught.value.message and caught.value.option == "--reference-columns"
+
+
+def _can_export(path, params, clock_error_s: float, zone_s: float, lead_s: float) -> None:
+    """A car's CAN export of the simulated drive, as loggers write it: `Time` the local wall
+    clock without a zone (`zone_s` east of UTC, the logger's clock `clock_error_s` fast),
+    `Seconds` since the logger started `lead_s` before the log, `Speed (MPH)` at 4 Hz."""
+    from gpsg_viz.simulate.drive import true_motion
+
+    n = 400
+    since_start_s = 0.25 * np.arange(n) + 0.004 * (np.arange(n) % 7)
+    _, speed_mps, _ = true_motion(since_start_s - lead_s, params)
+    start = dt.datetime.fromisoformat(params.start_utc)
+    rows = ["Time,Seconds,Speed (MPH)"]
+    for elapsed_s, mps in zip(since_start_s.tolist(), speed_mps.tolist(), strict=True):
+        wall = start + dt.timedelta(seconds=elapsed_s - lead_s + clock_error_s + zone_s)
+        rows.append(
+            f"{wall:%Y-%m-%d %H:%M:%S.%f},{elapsed_s:.3f},{mps * KMH_PER_MS / KMH_PER_MPH:.2f}"
+        )
+    path.write_text("\n".join(rows) + "\n")
+
+
+@pytest.mark.parametrize("log_start_known", [False, True])
+def test_a_can_export_in_mph_with_date_times_and_seconds_aligns_with_a_simulated_log(
+    tmp_path, log_start_known
+):
+    """The CAN export once refused (`time is not a number`): its date-time clock is read, a
+    local wall clock 2 h east of UTC and 7.3 s fast, and the offset is found."""
+    from gpsg_viz.logs import read_log
+    from gpsg_viz.simulate import DriveParams, simulate_drive
+    from gpsg_viz.simulate.native_writer import write_native_log
+
+    params = DriveParams(seed=11, duration_s=150.0, gps_lag_s=0.0, start_utc="2018-04-08T08:31:00")
+    log_path, can_path = tmp_path / "drive.log", tmp_path / "can.csv"
+    write_native_log(log_path, simulate_drive(params), params)
+    _can_export(can_path, params, clock_error_s=7.3, zone_s=7200.0, lead_s=15.0)
+    assert can_path.read_text().splitlines()[1].startswith("2018-04-08 10:30:52.300000,0.000,")
+    log = read_log(log_path)
+    reference = read_reference(can_path)
+    assert (reference.kind, reference.clock, reference.diagnostics) == ("plain", "epoch_ms", ())
+    assert (reference.time_column, reference.speed_column) == ("Time", "Speed (MPH)")
+    assert len(reference.time_s) == 400 and "not 'Seconds'" in reference.time_choice
+    utc_start_s = start_epoch_s({"start_time": params.start_utc})
+    start = utc_start_s if log_start_known else start_epoch_s(log.metadata)
+    aligned = align_reference(reference, log.fixes.time_s, log.fixes.speed_kmh, start)
+    assert aligned.how == ("log_start_zone" if log_start_known else "search")
+    assert abs(aligned.offset_s - (utc_start_s + 7200.0 + 7.3)) <= 0.1
+    score = score_against_reference(log.fixes.time_s, log.fixes.speed_kmh, aligned.speed_kmh, None)
+    assert score.drive.epochs >= 80 and score.drive.rmse_kmh < 1.0
+    # the elapsed column instead: no absolute clock, the whole overlap searched
+    elapsed = read_reference(can_path, parse_reference_columns("time=seconds"))
+    assert elapsed.clock == "seconds"
+    aligned = align_reference(elapsed, log.fixes.time_s, log.fixes.speed_kmh, start)
+    assert aligned.how == "search" and abs(aligned.offset_s - 15.0) <= 0.1
+
+
+def test_inputs_note_the_time_column_chosen_and_pass_the_columns(tmp_path):
+    from gpsg_viz.cli import inputs
+    from gpsg_viz.cli.output import Session
+
+    path = _write(tmp_path, "Time,Seconds,Speed (MPH)\n2023-11-14T22:13:20Z,0,10\n")
+    session = Session()
+    assert inputs.read_reference(session, path).time_column == "Time"
+    assert session.notes == [f"{path}: " + read_reference(path).time_choice]
+    session = Session()
+    assert inputs.read_reference(session, path, "time=Seconds").time_column == "Seconds"
+    assert session.notes == []
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--reference-columns", "time=Seconds"], "needs --reference"),
+        (["--reference", "REF", "--reference-columns", "time"], "expected ROLE=NAME"),
+    ],
+)
+def test_reference_columns_refused_before_any_work(tmp_path, args, needle):
+    from conftest import SAMPLE, run_cli
+
+    ref = _write(tmp_path, "Time,Speed (MPH)\n2023-11-14T22:13:20Z,10\n")
+    for command in ("replay", "compare"):
+        result = run_cli(command, SAMPLE, *[ref if a == "REF" else a for a in args])
+        assert result.exit_code == 2 and needle in result.stderr
+        assert "--reference-columns" in result.stderr and "Traceback" not in result.output
 
 
 # ---- alignment -------------------------------------------------------------------------------

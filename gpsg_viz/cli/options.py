@@ -192,6 +192,29 @@ class ScoringOptions:
             "to the log is estimated. compare ranks by it when given.",
         ),
     ] = None
+    reference_columns: Annotated[
+        str | None,
+        typer.Option(
+            "--reference-columns",
+            metavar="ROLE=NAME,...",
+            help="--reference CSV: the header's names (any case) of its time and speed "
+            "columns, and the speed's unit where the header does not name it "
+            "('time=Seconds,speed=Speed (MPH)', 'speed=vel,unit=km/h').",
+        ),
+    ] = None
+
+    def __post_init__(self) -> None:
+        """A --reference-columns that cannot be right is a usage error before any work."""
+        if self.reference_columns is None:
+            return
+        if self.reference is None:
+            raise typer.BadParameter("needs --reference", param_hint=["--reference-columns"])
+        from gpsg_viz.logs.reference_file import parse_reference_columns
+
+        try:
+            parse_reference_columns(self.reference_columns)
+        except UsageError as exc:
+            raise bad_parameter(exc) from None
 
 
 @dataclass(frozen=True)
