@@ -120,20 +120,26 @@ def epoch_table(replay: Replay, log: Log) -> pa.Table:
 def write_export(target: Path | str, replay: Replay, log: Log) -> Path:
     """The table at `target` (CSV or Parquet by its extension), written atomically."""
     kind = export_format(target)
+    with atomic_output(target) as temporary:
+        write_table(temporary, kind, replay, log)
+    return Path(target)
+
+
+def write_table(path: Path | str, kind: str, replay: Replay, log: Log) -> None:
+    """The table written to `path` as it is (`kind`: "csv" or "parquet"): for a caller that
+    renames it into place itself, with a run's other outputs."""
     table = epoch_table(replay, log)
     metadata = {b"gpsg_viz": json.dumps(calibration_metadata(replay), sort_keys=True).encode()}
-    with atomic_output(target) as temporary:
-        if kind == "parquet":
-            import pyarrow.parquet as pq
+    if kind == "parquet":
+        import pyarrow.parquet as pq
 
-            pq.write_table(table.replace_schema_metadata(metadata), temporary)
-        else:
-            import pyarrow.csv as pacsv
+        pq.write_table(table.replace_schema_metadata(metadata), path)
+    else:
+        import pyarrow.csv as pacsv
 
-            # numbers only, and the names bare (pyarrow would quote them): PlotJuggler reads
-            # the header as it is
-            with open(temporary, "wb") as handle:
-                handle.write((",".join(table.column_names) + "\n").encode())
-                options = pacsv.WriteOptions(include_header=False, quoting_style="none")
-                pacsv.write_csv(table, handle, write_options=options)
-    return Path(target)
+        # numbers only, and the names bare (pyarrow would quote them): PlotJuggler reads
+        # the header as it is
+        with open(path, "wb") as handle:
+            handle.write((",".join(table.column_names) + "\n").encode())
+            options = pacsv.WriteOptions(include_header=False, quoting_style="none")
+            pacsv.write_csv(table, handle, write_options=options)

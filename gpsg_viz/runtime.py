@@ -13,14 +13,26 @@ frozen or not; CPU time of the command -0.05 to +0.03 s).
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import select
 import signal
 import sys
-from collections.abc import Callable
-from typing import NoReturn
+import threading
+import time
+import traceback
+from collections.abc import Callable, Iterator
+from typing import NoReturn, TypeVar
 
 INTERRUPTED_EXIT = 130  # the shell's code for "ended by SIGINT"; SIGTERM exits with it too
 INTERRUPTED_LINE = "gpsg-viz: interrupted; no output was changed"
+# a reader that went away (`gpsg-viz compare ... | head -1`): the status a shell gives a tool
+# that SIGPIPE ended (128 + 13), so `set -o pipefail` and $PIPESTATUS read it as they would
+# for `cat` or `yes`; quietly, as those tools do. 0 would tell a script that all was written.
+BROKEN_PIPE_EXIT = 141
+NO_SPACE = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+
+T = TypeVar("T")
 
 # The reader's numpy workers, the input's hashing thread and the thread sending
 # samples to Rerun drop the GIL for their work but take it back at every call,
@@ -37,12 +49,37 @@ SWITCH_INTERVAL_S = 1e-4
 # 1.3 CPU-s less and 1.0 to 1.4 s sooner (a day, before: 1.3 CPU-s, 0.5 s).
 OPENBLAS_THREADS = "1"
 
+# Under an address-space limit (`ulimit -v`, RLIMIT_AS) what counts is address space
+# reserved, not memory used: Rerun's allocator (mimalloc) reserves a 1 GiB arena when
+# Rerun is imported, glibc 64 MiB per thread that allocates, OpenBLAS a buffer (~40 MiB)
+# per thread that first calls it. Where that buffer cannot be mapped OpenBLAS ends the
+# process itself, from C ("Memory allocation still failed after 10 retries, giving up":
+# exit 1, or an abort), so no Python handler runs and the temporary output stays (the next
+# run removes it, atomic.remove_stale); elsewhere it is a MemoryError or "can't start new
+# thread", one line. With `ulimit -v 2000000` the sample replay failed 8 times in 8; with
+# the arena reserved in 64 MiB pieces and glibc held to two arenas (only where a limit is
+# set) it passed 12 in 12 (the sample and a 40-minute log) and the 40-minute log replays
+# under `ulimit -v 800000`: VmPeak 3.1 GiB -> 0.7 GiB, resident peak the same (0.25 GiB),
+# wall time within the noise of 4 paired runs.
+LIMITED_ARENA_RESERVE = "64MiB"
+LIMITED_MALLOC_ARENAS = 2
+_M_ARENA_MAX = -8  # glibc's mallopt parameter number
+
+# Rerun's own log lines (gRPC retries, "Broken pipe", file-writer errors) on stderr, several
+# to a failure the command already names in one line: off unless the user sets RUST_LOG
+# (or runs with --debug).
+RERUN_LOG_DEFAULT = "off"
+
+WAIT_SLICE_S = 0.1  # a bounded wait looks for a signal this often
+
 
 class _Interruption:
     """The one record of a SIGINT or SIGTERM: whether it came and whether it was told."""
 
     signalled = False  # stays set where a library swallows the KeyboardInterrupt
     told = False  # its one line is on stderr
+    deferring = False  # inside `signals_deferred`: noted, raised at its end
+    held = False  # one came while deferring
 
 
 def _on_signal(_signum: int, _frame: object) -> None:
@@ -53,6 +90,9 @@ def _on_signal(_signum: int, _frame: object) -> None:
     `check_interrupted` raises it again before any output is written.
     """
     _Interruption.signalled = True
+    if _Interruption.deferring:
+        _Interruption.held = True
+        return
     raise KeyboardInterrupt
 
 
@@ -60,6 +100,151 @@ def check_interrupted() -> None:
     """Raise KeyboardInterrupt again if a signal came and was swallowed since."""
     if _Interruption.signalled:
         raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """SIGINT and SIGTERM held back for the block (the renames that commit a run's outputs
+    together), then raised at its end: a signal between two renames would leave some
+    outputs new and some old. Python runs the handler in the main thread whichever thread
+    the OS handed the signal to, so blocking it with pthread_sigmask would not hold it.
+    Nothing changes where the command's handler is not installed (a library call)."""
+    if _Interruption.deferring or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _Interruption.deferring = True
+    try:
+        yield
+    finally:
+        _Interruption.deferring = False
+    if _Interruption.held:  # one that came meanwhile; an earlier one was the caller's to handle
+        _Interruption.held = False
+        raise KeyboardInterrupt
+
+
+def wait_bounded(
+    call: Callable[[], T],
+    limit_s: float,
+    name: str = "gpsg-wait",
+    check: Callable[[], None] | None = None,
+    check_every_s: float = 1.0,
+) -> T:
+    """`call()` on a daemon thread, waited for at most `limit_s`, in slices so that SIGINT
+    and SIGTERM end the wait (KeyboardInterrupt) within WAIT_SLICE_S; `check()` is called
+    every `check_every_s` of waiting and may raise to end it sooner.
+
+    For native calls that can block on a peer with no timeout of their own (Rerun's
+    set_sinks, disconnect and spawn on a viewer that went away): the main thread must
+    not sit inside them, as Python runs signal handlers only between instructions.
+    Past `limit_s` raises TimeoutError; the call is left to finish on its own.
+    """
+    found: dict[str, object] = {}
+    done = threading.Event()
+
+    def work() -> None:
+        try:
+            found["value"] = call()
+        except BaseException as exc:  # handed to the waiting thread
+            found["error"] = exc
+        finally:
+            done.set()
+
+    threading.Thread(target=work, name=name, daemon=True).start()
+    started = time.monotonic()
+    deadline, checked = started + limit_s, started
+    while not done.wait(WAIT_SLICE_S):
+        check_interrupted()
+        if check is not None and time.monotonic() - checked >= check_every_s:
+            checked = time.monotonic()
+            check()
+        if time.monotonic() >= deadline:
+            raise TimeoutError(f"no answer in {limit_s:g} s")
+    if "error" in found:
+        raise found["error"]  # type: ignore[misc]
+    return found["value"]  # type: ignore[return-value]
+
+
+def stdout_closed(fd: int = 1) -> bool:
+    """Whether `fd` is a pipe or socket whose reader has gone (poll says POLLERR or POLLHUP),
+    as opposed to a write error of another kind."""
+    try:
+        poller = select.poll()
+        poller.register(fd, select.POLLOUT)
+        return any(events & (select.POLLERR | select.POLLHUP) for _, events in poller.poll(0))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def quiet_stdout() -> None:
+    """Standard output onto /dev/null: a closed pipe must not raise again at the exit's flush."""
+    with contextlib.suppress(OSError):
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)
+        os.close(null)
+
+
+def _from_echo(exc: BaseException) -> bool:
+    """Whether the error came out of click's `echo` (what the commands print with)."""
+    return any(
+        frame.f_code.co_name == "echo" and "click" in frame.f_code.co_filename
+        for frame, _ in traceback.walk_tb(exc.__traceback__)
+    )
+
+
+def os_error_line(exc: OSError) -> str | None:
+    """A write error a user can act on, in words: a full disk or standard output that takes
+    no more; None for others (a bug of ours, reported as such)."""
+    if exc.errno in NO_SPACE:
+        where = exc.filename or ("standard output" if _from_echo(exc) else "an output")
+        return f"no space left on device writing {where}"
+    if _from_echo(exc):
+        return f"cannot write to standard output: {exc.strerror or exc}"
+    return None
+
+
+def _address_space_limit() -> int | None:
+    """RLIMIT_AS's soft limit in bytes (`ulimit -v`), or None when unlimited."""
+    try:
+        import resource
+    except ImportError:  # not POSIX
+        return None
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    return None if soft == resource.RLIM_INFINITY else soft
+
+
+def out_of_memory(exc: BaseException) -> bool:
+    """A MemoryError, or what running out of address space looks like elsewhere: a thread
+    that cannot start, a library that cannot be mapped."""
+    if isinstance(exc, MemoryError):
+        return True
+    text = str(exc)
+    if isinstance(exc, RuntimeError):
+        return "can't start new thread" in text
+    if isinstance(exc, (ImportError, OSError)):
+        return "failed to map segment" in text or "Cannot allocate memory" in text
+    return False
+
+
+def out_of_memory_line(exc: BaseException) -> str:
+    """The one line for `out_of_memory(exc)`, with the address-space limit where one is set."""
+    detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    limit = _address_space_limit()
+    if limit is not None:
+        detail += f"; the address-space limit (ulimit -v) is {limit / 2**20:.0f} MiB"
+    return f"out of memory ({detail})"
+
+
+def _limited_address_space() -> None:
+    """Reserve address space in small pieces where RLIMIT_AS is set (see LIMITED_ARENA_RESERVE)."""
+    if _address_space_limit() is None:
+        return
+    os.environ.setdefault("MIMALLOC_ARENA_RESERVE", LIMITED_ARENA_RESERVE)  # before Rerun loads
+    with contextlib.suppress(OSError, AttributeError):
+        import ctypes
+
+        libc = ctypes.CDLL(None)
+        if hasattr(libc, "mallopt"):
+            libc.mallopt(_M_ARENA_MAX, LIMITED_MALLOC_ARENAS)
 
 
 def tell_interrupted(line: str = INTERRUPTED_LINE) -> None:
@@ -87,6 +272,9 @@ def set_up() -> None:
     signal.signal(signal.SIGTERM, _on_signal)
     sys.unraisablehook = _unraisable
     os.environ.setdefault("OPENBLAS_NUM_THREADS", OPENBLAS_THREADS)  # before numpy loads
+    if "--debug" not in sys.argv[1:]:
+        os.environ.setdefault("RUST_LOG", RERUN_LOG_DEFAULT)  # read when Rerun loads
+    _limited_address_space()
     sys.setswitchinterval(SWITCH_INTERVAL_S)
 
 
@@ -114,10 +302,48 @@ def run(load_main: Callable[[], Callable[[], object]]) -> NoReturn:
     except SystemExit as exc:  # how a typer app ends, whatever the outcome
         if exc.code == INTERRUPTED_EXIT:  # the command's, or typer's while parsing
             _exit_interrupted()
+        code = exc.code
+        if code == 1 and type(sys.stdout).__name__ == "PacifyFlushWrapper":
+            code = BROKEN_PIPE_EXIT  # typer's own exit on EPIPE (it wraps stdout so)
         _ignore_signals()  # the run is over: a signal now would only hide its exit status
-        _exit_at_once(exc.code)
+        _exit_at_once(code)
+    except BrokenPipeError:  # printed outside a command's own handling
+        _exit_broken_pipe()
+    except Exception as exc:  # outside the command's handling: still one line, no traceback
+        _exit_failed(exc)
     _ignore_signals()
     _exit_at_once(0)
+
+
+def _exit_failed(exc: BaseException) -> NoReturn:
+    """One line for an error no command handled (while importing the CLI, or printing the
+    result after the command's own handling), exit 1; the traceback with --debug only."""
+    _ignore_signals()
+    if out_of_memory(exc):
+        line = f"gpsg-viz: error: {out_of_memory_line(exc)}"
+    elif isinstance(exc, OSError) and (said := os_error_line(exc)) is not None:
+        line = f"gpsg-viz: error: {said}"
+    else:
+        line = (
+            f"gpsg-viz: internal error: {type(exc).__name__}: {exc} "
+            "(run with --debug for the traceback, and please report it)"
+        )
+    with contextlib.suppress(Exception):
+        if "--debug" in sys.argv[1:]:
+            traceback.print_exception(exc)
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+    quiet_stdout()  # what could not be written must not be tried again
+    os._exit(1)
+
+
+def _exit_broken_pipe() -> NoReturn:
+    """The reader of standard output went away: exit BROKEN_PIPE_EXIT quietly."""
+    _ignore_signals()
+    quiet_stdout()
+    with contextlib.suppress(Exception):
+        sys.stderr.flush()
+    os._exit(BROKEN_PIPE_EXIT)
 
 
 def _exit_interrupted() -> NoReturn:
@@ -143,15 +369,23 @@ def _exit_at_once(code: object) -> NoReturn:
     By now every output is closed and renamed into place, the samples' temporary
     file is unlinked and Rerun's stream is flushed and disconnected; the teardown
     would only collect and free every object left: 0.25 to 0.32 CPU-s and 0.27 s
-    after a 6 h replay. Where stdout or stderr
-    cannot be flushed (a closed pipe), or the code is a message, Python's own
-    exit handles it as it always has.
+    after a 6 h replay. Nor its exit handlers: Rerun's would wait, with no bound, on a
+    viewer that went away. A message for a code is printed, as Python would, exit 1;
+    a standard output whose reader went away is BROKEN_PIPE_EXIT, one that is full
+    after a success is one line, exit 1.
     """
     if code is not None and not isinstance(code, int):
-        raise SystemExit(code)
+        with contextlib.suppress(Exception):
+            sys.stderr.write(f"{code}\n")
+        code = 1
     try:
         sys.stdout.flush()
+    except BrokenPipeError:
+        _exit_broken_pipe()
+    except OSError as exc:  # a full disk under a redirected stdout
+        if code == 0:
+            _exit_failed(exc)
+        quiet_stdout()
+    with contextlib.suppress(Exception):
         sys.stderr.flush()
-    except BaseException:
-        raise SystemExit(code) from None
     os._exit(code or 0)

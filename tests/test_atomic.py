@@ -51,10 +51,11 @@ def test_ctrl_c_reaching_another_thread_while_the_temporary_is_made(tmp_path, mo
 def test_a_name_taken_by_another_file_is_not_reused_nor_removed(tmp_path, monkeypatch):
     names = iter(["aaaaaaaaaaaa", "bbbbbbbbbbbb"])
     monkeypatch.setattr(atomic.secrets, "token_hex", lambda n: next(names))
-    other = tmp_path / ".out.txt.aaaaaaaaaaaa.tmp"
+    pid = os.getpid()
+    other = tmp_path / f".out.txt.{pid}.aaaaaaaaaaaa.tmp"  # a live writer's, newer than this run
     other.write_text("another writer's")
     with atomic_output(tmp_path / "out.txt") as temporary:
-        assert temporary.name == ".out.txt.bbbbbbbbbbbb.tmp"
+        assert temporary.name == f".out.txt.{pid}.bbbbbbbbbbbb.tmp"
         temporary.write_text("x")
     assert other.read_text() == "another writer's" and (tmp_path / "out.txt").read_text() == "x"
 

@@ -197,9 +197,9 @@ class ScoringOptions:
         typer.Option(
             "--reference-columns",
             metavar="ROLE=NAME,...",
-            help="--reference CSV: the header's names (any case) of its time and speed "
-            "columns, and the speed's unit where the header does not name it "
-            "('time=Seconds,speed=Speed (MPH)', 'speed=vel,unit=km/h').",
+            help="--reference CSV: its time and speed columns by header name (any case), "
+            "and the speed unit where the header names none, e.g. time=Seconds or "
+            "speed=vel,unit=km/h.",
         ),
     ] = None
 

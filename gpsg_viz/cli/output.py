@@ -56,6 +56,12 @@ class Session:
         while self.notes:
             self.say(self.notes.pop(0))
 
+    def _written_aside(self) -> str:
+        """A failure after the outputs were complete (printing the tables) says they were."""
+        if not self.written:
+            return ""
+        return f" (already written: {', '.join(map(str, self.written))})"
+
     def interrupted_line(self) -> str:
         if self.written:  # the signal came after an output was complete: say so
             return f"gpsg-viz: interrupted; already written: {', '.join(map(str, self.written))}"
@@ -76,7 +82,7 @@ class Session:
             self.notes.clear()
             if self.debug:
                 traceback.print_exc()
-            typer.echo(f"gpsg-viz: error: {exc}", err=True)
+            typer.echo(f"gpsg-viz: error: {exc}{self._written_aside()}", err=True)
             raise typer.Exit(1) from None
         except KeyboardInterrupt:
             self.notes.clear()
@@ -87,15 +93,27 @@ class Session:
             raise  # usage errors (exit 2) and deliberate exits pass through
         except Exception as exc:  # a bug of ours: still one line, the traceback behind --debug
             self.notes.clear()
+            if isinstance(exc, BrokenPipeError) and runtime.stdout_closed():
+                # the reader of the tables went away (`| head -1`): quietly, as `cat` would
+                runtime.quiet_stdout()
+                raise typer.Exit(runtime.BROKEN_PIPE_EXIT) from None
             if self.debug:
                 traceback.print_exc()
-            typer.echo(
-                f"gpsg-viz: internal error: {type(exc).__name__}: {exc} "
-                "(run with --debug for the traceback, and please report it)",
-                err=True,
-            )
+            typer.echo(f"gpsg-viz: {_failure_line(exc)}{self._written_aside()}", err=True)
             raise typer.Exit(1) from None
         self.flush_notes()
+
+
+def _failure_line(exc: Exception) -> str:
+    """What failed, in one line: out of memory, a full disk or standard output, else a bug."""
+    if runtime.out_of_memory(exc):
+        return f"error: {runtime.out_of_memory_line(exc)}"
+    if isinstance(exc, OSError) and (said := runtime.os_error_line(exc)) is not None:
+        return f"error: {said}"
+    return (
+        f"internal error: {type(exc).__name__}: {exc} "
+        "(run with --debug for the traceback, and please report it)"
+    )
 
 
 def session(ctx: typer.Context) -> Session:

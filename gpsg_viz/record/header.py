@@ -16,6 +16,7 @@ from gpsg_viz.config import format_outage
 from gpsg_viz.logs.model import Log
 from gpsg_viz.pipeline.replay import Replay
 from gpsg_viz.pipeline.sweep import SweepResult
+from gpsg_viz.redact import redact
 from gpsg_viz.replay_report import bias_json, forward_json, grade_json, lag_json
 
 # what the rows of the metrics table mean, in the order the table has them
@@ -42,8 +43,14 @@ class RunInfo:
     sweep_window: int | None = None  # --sweep-window: the window (from 1) the replay withheld
 
     @property
+    def shown_argv(self) -> list[str]:
+        """The arguments as a recording keeps them: credentials in URLs masked (a recording is
+        attached to reports; `--connect rerun+http://user:secret@host/proxy` must not be)."""
+        return [redact(arg) for arg in self.argv]
+
+    @property
     def command_line(self) -> str:
-        return shlex.join(self.argv)
+        return shlex.join(self.shown_argv)
 
 
 def _requested(value: object) -> str:
@@ -98,7 +105,7 @@ def properties(
     sweep its period, length and windows, and the window recorded (with its `--outage`)."""
     fields: dict[str, str | float] = {
         "command_line": run.command_line,
-        "argv": json.dumps(list(run.argv)),
+        "argv": json.dumps(run.shown_argv),
         "reader_options": json.dumps(run.reader_options, sort_keys=True),
         **resolved(replay),
     }

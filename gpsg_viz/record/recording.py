@@ -6,6 +6,7 @@ import contextlib
 import hashlib
 import os
 import threading
+import time
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -13,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from gpsg_viz import __version__
+from gpsg_viz import __version__, runtime
 from gpsg_viz.atomic import atomic_output
 from gpsg_viz.errors import GpsgError
 from gpsg_viz.logs.model import AXES, AccelSamples, Log
@@ -32,7 +33,7 @@ from gpsg_viz.record.track import outage_ends, record_track
 from gpsg_viz.record.writer import Writer as _Writer
 from gpsg_viz.record.writer import rows_of as _rows_of
 from gpsg_viz.replay_report import bias_json, forward_json, lag_json, markdown_table
-from gpsg_viz.sinks import DEFAULT_PORT, Sinks
+from gpsg_viz.sinks import DEFAULT_PORT, Sinks, StdoutPipe, check_viewer, viewer_gone
 
 APP_ID = "gpsg-viz"
 BLOCK_ROWS = 100_000  # Rerun writes fastest in columns of about this many rows
@@ -42,6 +43,62 @@ RRD_END_MAGIC = b"RRF2FOOT"
 RRD_END_BYTES = len(RRD_END_MAGIC) + 4
 SAMPLE_FLUSH_BLOCKS = 20  # raw-sample columns (2 M rows) Rerun may hold before writing them
 
+# Every wait on a sink is bounded, and the main thread never sits in a Rerun call that can
+# block on a peer: Python runs the SIGINT/SIGTERM handler only between instructions, and
+# Rerun 0.41 waits for ever where a viewer went away (disconnect and set_sinks wait on
+# the gRPC stream's flush: "will keep waiting..."). flush() takes a timeout: it is called in
+# slices, so a signal ends the wait within one. The limits are for a sink that stopped
+# taking data: a flush carries at most SAMPLE_FLUSH_BLOCKS columns (~50 MB), written to a
+# local viewer in about a second.
+FLUSH_SLICE_S = 0.25
+FLUSH_LIMIT_S = 60.0
+ATTACH_LIMIT_S = 15.0  # set_sinks / save: the first connection to the viewer
+SPAWN_LIMIT_S = 30.0  # Rerun's spawn waits up to ~6 s for the viewer's port itself
+DISCONNECT_LIMIT_S = 30.0  # after a flush that succeeded: the file's footer
+ABORT_LIMIT_S = 3.0  # stopping a failed recording's thread and stream
+PIPE_CLOSE_S = 10.0  # standard output's copy taking what Rerun wrote last
+NO_SPACE_LEFT_BYTES = 1 << 20  # a failed write with less than this free: the disk is full
+# a wait on a viewer that lasts: is anything still listening at its address? (Rerun's client
+# retries a viewer that was killed for ever; a refused connection says it is gone)
+PEER_CHECK_S = 2.0
+SPAWNED_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
+# streams given up on while a sink still blocks them: kept referenced, so that their
+# finaliser (which flushes and disconnects) never runs in the main thread
+_abandoned: list[rr.RecordingStream] = []
+
+
+def flush_within(
+    rec: rr.RecordingStream,
+    where: str,
+    limit_s: float | None = None,
+    cancel: threading.Event | None = None,
+    peers: tuple[str, ...] = (),
+) -> None:
+    """Wait for Rerun to hand everything logged to its sinks, at most `limit_s` (default
+    FLUSH_LIMIT_S); return early once `cancel` is set. A sink that failed, a viewer of
+    `peers` gone (checked every PEER_CHECK_S of waiting) or a sink that took nothing in
+    time is the GpsgError naming `where`."""
+    limit_s = FLUSH_LIMIT_S if limit_s is None else limit_s
+    started = time.monotonic()
+    deadline, checked = started + limit_s, started
+    while True:
+        try:
+            rec.flush(timeout_sec=FLUSH_SLICE_S)
+            return
+        except RuntimeError as exc:
+            if "timed out" not in str(exc).lower():
+                raise GpsgError(f"{where} failed: {_first_line(exc)}; nothing was saved") from None
+        if cancel is not None and cancel.is_set():
+            return
+        if peers and time.monotonic() - checked >= PEER_CHECK_S:
+            checked = time.monotonic()
+            _check_peers(where, peers)
+        if time.monotonic() >= deadline:
+            raise GpsgError(
+                f"{where} did not take the recording within {limit_s:g} s (is it still "
+                "running?); nothing was saved"
+            )
+
 
 def recording_id(sha256: str, config_json: str) -> str:
     """Same input and options -> same recording id (content-identical recordings)."""
@@ -49,17 +106,25 @@ def recording_id(sha256: str, config_json: str) -> str:
     return str(uuid.UUID(bytes=digest[:16]))
 
 
+def _check_peers(where: str, peers: tuple[str, ...]) -> None:
+    """The GpsgError for a viewer of `peers` where nothing listens any more."""
+    if any(viewer_gone(url) for url in peers):
+        raise GpsgError(f"{where} went away (nothing listens there any more); nothing was saved")
+
+
 def record_samples(
     rec: rr.RecordingStream,
     accel: AccelSamples,
     flush_every: int | None = None,
     cancel: threading.Event | None = None,
+    where: str = "the recording's sink",
+    peers: tuple[str, ...] = (),
 ) -> None:
     """Every raw sample, on the `time` timeline only, in columns of BLOCK_ROWS rows.
 
     With `flush_every`, waits for Rerun to write what it has every that many
-    columns, so that it never holds more than those in memory. Stops between two
-    columns once `cancel` is set.
+    columns (at most FLUSH_LIMIT_S: a GpsgError naming `where`), so that it never
+    holds more than those in memory. Stops between two columns once `cancel` is set.
     """
     rec.log(
         paths.ACCEL_RAW,
@@ -80,7 +145,7 @@ def record_samples(
             columns=_rows_of(block.counts),
         )
         if flush_every and number % flush_every == 0:
-            rec.flush()
+            flush_within(rec, where, cancel=cancel, peers=peers)
 
 
 def record_log(w: _Writer, log: Log, replay: Replay) -> None:
@@ -423,13 +488,22 @@ class Recording:
     """
 
     def __init__(
-        self, rec: rr.RecordingStream, log: Log, run: RunInfo | None = None, live: bool = False
+        self,
+        rec: rr.RecordingStream,
+        log: Log,
+        run: RunInfo | None = None,
+        live: bool = False,
+        where: str = "the recording's sink",
+        peers: tuple[str, ...] = (),
     ):
         self.rec = rec
         self.live = live  # a viewer watches: the layout becomes its active one
         self.log = log
         self.run = run or RunInfo()
+        self.where = where  # the sink, as an error names it
+        self.peers = peers  # the viewers' URLs: a wait on them asks whether they are still there
         self.complete = False
+        self.closed = False  # disconnected: the stream is done with
         self._sender: threading.Thread | None = None
         self._sender_error: BaseException | None = None
         self._cancel = threading.Event()
@@ -441,7 +515,14 @@ class Recording:
 
         def send() -> None:
             try:
-                record_samples(self.rec, self.log.accel, SAMPLE_FLUSH_BLOCKS, self._cancel)
+                record_samples(
+                    self.rec,
+                    self.log.accel,
+                    SAMPLE_FLUSH_BLOCKS,
+                    self._cancel,
+                    self.where,
+                    self.peers,
+                )
             except BaseException as exc:  # handed to the thread that waits for it
                 self._sender_error = exc
 
@@ -453,13 +534,35 @@ class Recording:
 
         Left running, the thread went on sending to a stream whose file was already
         removed, and a later recording in the same process could wait on Rerun's
-        locks behind it.
+        locks behind it. Each wait is bounded (ABORT_LIMIT_S): a stream whose viewer
+        stopped answering is given up on, not waited for.
         """
         self._cancel.set()
         # (a Ctrl-C can land between the thread's creation and its start: nothing to wait for)
         if self._sender is not None and self._sender.ident is not None:
-            self._sender.join()
-        self.rec.disconnect()
+            self._sender.join(ABORT_LIMIT_S)
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            runtime.wait_bounded(self.rec.disconnect, ABORT_LIMIT_S, "gpsg-rrd-disconnect")
+        except TimeoutError:
+            _abandoned.append(self.rec)
+        except RuntimeError:
+            pass  # the stream failed already: that failure is the one reported
+
+    def close(self) -> None:
+        """Flush and disconnect, each bounded: the sinks have everything, the file its footer."""
+        flush_within(self.rec, self.where, peers=self.peers)
+        try:
+            runtime.wait_bounded(self.rec.disconnect, DISCONNECT_LIMIT_S, "gpsg-rrd-disconnect")
+        except TimeoutError:
+            _abandoned.append(self.rec)
+            self.closed = True
+            raise GpsgError(
+                f"{self.where} did not finish within {DISCONNECT_LIMIT_S:g} s; nothing was saved"
+            ) from None
+        self.closed = True
 
     def _samples_sent(self) -> None:
         """Wait for the samples (sent here and now if `record_samples` was not called)."""
@@ -505,15 +608,19 @@ def open_recording(
     run: RunInfo | None = None,
     *,
     sinks: Sinks | None = None,
+    temporary: Path | None = None,
 ) -> Iterator[Recording]:
     """A `Recording` written to a temporary file, renamed over `out` once the block has
     called `record_replay` and Rerun has flushed: a failure leaves any `out` untouched.
 
     `sinks` adds a viewer (spawned or running) or standard output; `out` may then be None.
+    With `temporary` (a file beside `out` the caller made), the recording is written there
+    and the rename is the caller's: a run's outputs are renamed together.
     """
     sinks = sinks or Sinks()
     with contextlib.ExitStack() as stack:
-        temporary = None if out is None else stack.enter_context(atomic_output(out))
+        if temporary is None and out is not None:
+            temporary = stack.enter_context(atomic_output(out))
         rec = rr.RecordingStream(
             APP_ID, recording_id=recording_id(sha256, config_json), send_properties=False
         )
@@ -521,72 +628,162 @@ def open_recording(
             raise GpsgError("Rerun logging is disabled (is RERUN=off set?): nothing would be saved")
         rec.set_log_time_enabled(False)  # no wall clock in the data: same input, same content
         rec.set_log_tick_enabled(False)
-        _attach_sinks(rec, temporary, sinks, out)
-        rec.send_property(
-            "tool",
-            rr.AnyValues(
-                name=APP_ID,
-                version=__version__,
-                input_name=input_name,
-                input_sha256=sha256,
-                input_format=log.format,
-                config=config_json,
-            ),
-        )
         run = run or RunInfo(input_name=input_name, sha256=sha256)
-        recording = Recording(rec, log, run, live=sinks.live)
+        viewers = [SPAWNED_URL] if sinks.spawn else []
+        viewers += [] if sinks.connect is None else [sinks.connect]
+        peers = tuple(dict.fromkeys(viewers))
+        recording = Recording(rec, log, run, live=sinks.live, where=_where(sinks, out), peers=peers)
+        pipe: StdoutPipe | None = None
         try:
+            pipe = _attach_sinks(rec, temporary, sinks, out, recording)
+            rec.send_property(
+                "tool",
+                rr.AnyValues(
+                    name=APP_ID,
+                    version=__version__,
+                    input_name=input_name,
+                    input_sha256=sha256,
+                    input_format=log.format,
+                    config=config_json,
+                ),
+            )
             yield recording
             if not recording.complete:
                 raise RuntimeError("open_recording: the block ended without record_replay")
+            if pipe is not None:
+                pipe.check()  # a reader gone already: no need to wait for the flush
+            try:
+                recording.close()
+            except GpsgError:
+                if temporary is not None and _disk_full(temporary):
+                    raise GpsgError(f"no space left on device writing {out}") from None
+                raise
+            if pipe is not None:
+                pipe.close(PIPE_CLOSE_S)
+                pipe.check()
         except BaseException:
             recording.abort()
+            if pipe is not None:
+                pipe.close(0.0)
             raise
-        try:
-            rec.flush()
-        except RuntimeError as exc:  # a viewer that went away: gRPC gives up after a few seconds
-            rec.disconnect()
-            raise GpsgError(
-                f"Rerun could not send the whole recording ({_first_line(exc)})"
-            ) from None
-        rec.disconnect()
         if temporary is not None and not written_whole(temporary):
+            if _disk_full(temporary):
+                raise GpsgError(f"no space left on device writing {out}")
             raise GpsgError(
                 "Rerun could not write the whole recording (is the disk full?); nothing was saved",
                 out,
             )
 
 
+def _where(sinks: Sinks, out: Path | str | None) -> str:
+    """The sink an error names: the viewer, standard output, else the file."""
+    if sinks.connect is not None:
+        return f"--connect: the viewer at {sinks.connect}"
+    if sinks.spawn:
+        return "--spawn: the viewer"
+    if sinks.stdout:
+        return "--stdout: standard output"
+    return f"writing {out}"
+
+
+def _disk_full(path: Path) -> bool:
+    """Whether the file system holding `path` has (almost) no room left."""
+    try:
+        found = os.statvfs(path.parent if str(path.parent) else ".")
+    except OSError:
+        return False
+    return found.f_bavail * found.f_frsize < NO_SPACE_LEFT_BYTES
+
+
 def _first_line(exc: BaseException) -> str:
     return (str(exc).strip().splitlines() or [type(exc).__name__])[0].rstrip(". ")
 
 
+def _spawn_viewer(rec: rr.RecordingStream) -> str:
+    """Start a viewer on our own port (Rerun's `spawn` uses one already there) and return its
+    URL once it answers; a viewer that cannot start (no screen) is the GpsgError saying so.
+
+    `recording=rec`: without it Rerun looks for a global recording, finds none, prints
+    "Rerun is disabled - spawn() call ignored" and starts nothing.
+    """
+    url = SPAWNED_URL
+    try:
+        runtime.wait_bounded(
+            lambda: rr.spawn(
+                port=DEFAULT_PORT, connect=False, hide_welcome_screen=True, recording=rec
+            ),
+            SPAWN_LIMIT_S,
+            "gpsg-rerun-spawn",
+        )
+        check_viewer(url)
+    except (RuntimeError, TimeoutError, GpsgError) as exc:
+        reason = _first_line(exc) if isinstance(exc, RuntimeError) else "it does not answer"
+        raise GpsgError(
+            f"--spawn: no viewer could start here ({reason}); use --save OUT.rrd"
+        ) from None
+    return url
+
+
 def _attach_sinks(
-    rec: rr.RecordingStream, temporary: Path | None, sinks: Sinks, out: Path | str | None
-) -> None:
-    """The stream's sinks: a file alone through `save` (as ever), standard output alone,
-    else a file and viewers teed by `set_sinks`."""
+    rec: rr.RecordingStream,
+    temporary: Path | None,
+    sinks: Sinks,
+    out: Path | str | None,
+    recording: Recording,
+) -> StdoutPipe | None:
+    """The stream's sinks: a file alone through `save` (as ever), standard output alone
+    (through a pipe of ours, `StdoutPipe`), else a file and viewers teed by `set_sinks`.
+    Each attached on a thread of its own, waited for at most ATTACH_LIMIT_S."""
     viewers = []
     if sinks.spawn:
-        try:  # our own port's viewer (Rerun's `spawn` connects to one already there)
-            rr.spawn(port=DEFAULT_PORT, connect=False, hide_welcome_screen=True)
-        except RuntimeError as exc:
-            raise GpsgError(f"--spawn: cannot start a viewer: {_first_line(exc)}") from None
-        viewers.append(f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy")
+        viewers.append(_spawn_viewer(rec))
     if sinks.connect is not None:
         viewers.append(sinks.connect)
     viewers = list(dict.fromkeys(viewers))  # --spawn and --connect to it: one sink
-    try:
-        if sinks.stdout:
+    pipe = None
+    if sinks.stdout and not StdoutPipe.available():  # no /dev/fd (Windows): Rerun's own sink
+
+        def attach() -> None:
             rec.stdout()
-        elif not viewers:
-            if temporary is not None:
-                rec.save(temporary)
-        else:
-            files = [] if temporary is None else [rr.FileSink(temporary)]
+    elif sinks.stdout:
+        pipe = StdoutPipe(on_stop=recording._cancel.set)
+        target = pipe.path
+
+        def attach() -> None:
+            rec.save(target)
+    elif not viewers:
+        if temporary is None:
+            return None
+
+        def attach() -> None:
+            rec.save(temporary)
+    else:
+        files = [] if temporary is None else [rr.FileSink(temporary)]
+
+        def attach() -> None:
             rec.set_sinks(*files, *(rr.GrpcSink(url) for url in viewers))
+
+    try:
+        runtime.wait_bounded(
+            attach,
+            ATTACH_LIMIT_S,
+            "gpsg-rerun-attach",
+            check=lambda: _check_peers(recording.where, recording.peers),
+            check_every_s=PEER_CHECK_S,
+        )
+    except TimeoutError:
+        _abandoned.append(rec)
+        raise GpsgError(
+            f"{recording.where} did not take the stream within {ATTACH_LIMIT_S:g} s (did it go "
+            "away?); nothing was saved"
+        ) from None
     except RuntimeError as exc:  # Rerun's error for a file it cannot start (a full disk)
-        raise GpsgError(f"Rerun cannot write the recording ({exc})", out) from None
+        if pipe is not None:
+            pipe.close(0.0)
+        if temporary is not None and _disk_full(temporary):
+            raise GpsgError(f"no space left on device writing {out}") from None
+        raise GpsgError(f"Rerun cannot write the recording ({_first_line(exc)})", out) from None
+    return pipe
 
 
 def written_whole(path: Path | str) -> bool:

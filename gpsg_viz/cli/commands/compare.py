@@ -86,13 +86,13 @@ def compare(
         # window fits is refused before the work on the others
         planned = []
         for path in logs:
-            log = inputs.read(run, path, source.log_format, options)
-            planned.append((path, log, plan_log(log, config, swept), list(run.notes)))
+            log, sha256 = inputs.read_hashed(run, path, source.log_format, options)
+            planned.append((path, log, sha256, plan_log(log, config, swept), list(run.notes)))
             run.notes.clear()
         if default:
-            planned[0][3].insert(0, default_sweep_line())
-        reference = inputs.read_reference(run, scoring.reference)
-        for path, log, plan, notes in planned:
+            planned[0][4].insert(0, default_sweep_line())
+        reference = inputs.read_reference(run, scoring.reference, scoring.reference_columns)
+        for path, log, sha256, plan, notes in planned:
             run.notes.extend(notes)
             outcome = run_log(plan, reference)
             run.note_warnings(log.path, outcome.warnings)
@@ -100,7 +100,6 @@ def compare(
             run.flush_notes()
             ranked = ranking(result, sweep_result)
             if as_json:
-                sha256 = inputs.file_sha256(path)
                 document = metrics_document(result, str(path), sha256, log.format, sweep_result)
                 if default:
                     every_s, length_s = DEFAULT_SWEEP

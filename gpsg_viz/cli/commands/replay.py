@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import os
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -13,12 +14,13 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from gpsg_viz import json_text, runtime
-from gpsg_viz.atomic import atomic_output, check_output
+from gpsg_viz.atomic import Outputs, check_output, no_space_named
 from gpsg_viz.config import DEFAULT_METHODS, Outage, ReplayConfig, format_outage
 from gpsg_viz.errors import UsageError
-from gpsg_viz.export import export_format, write_export
+from gpsg_viz.export import export_format, write_table
 from gpsg_viz.logs.options import ReaderOptions
 from gpsg_viz.pipeline.orchestrate import LogPlan, plan_log, run_log
+from gpsg_viz.redact import MASK, redact
 from gpsg_viz.sinks import Sinks
 
 from .. import inputs
@@ -52,6 +54,7 @@ class ReplayJob:
     sweep: tuple[float, float] | None = None
     sweep_window: int | None = None
     reference: Path | None = None
+    reference_columns: str | None = None  # --reference-columns: its columns by header name
 
 
 @dataclass(frozen=True)
@@ -116,11 +119,21 @@ def replay(
     metrics_json = files.metrics_path()
     outputs = ReplayOutputs(recording.sinks(), metrics_json, files.export)
     _check_targets(outputs)
+    _check_not_inputs(outputs, (("LOG", log), ("--reference", scoring.reference)))
     options = source.reader_options()
     config = build_config(methods, outages, predictor, default_methods=DEFAULT_METHODS)
     swept = outages.sweep()
     _check_sweep_window(sweep_window, swept, outages)
-    job = ReplayJob(log, source.log_format, options, config, swept, sweep_window, scoring.reference)
+    job = ReplayJob(
+        log,
+        source.log_format,
+        options,
+        config,
+        swept,
+        sweep_window,
+        scoring.reference,
+        scoring.reference_columns,
+    )
     with run.user_errors():
         _run(run, job, outputs)
 
@@ -184,11 +197,57 @@ def _check_targets(outputs: ReplayOutputs) -> None:
                 )
 
 
+def _same_file(output: Path, source: Path) -> bool:
+    """Whether writing `output` would replace `source`: the same path once resolved, or the
+    same file (device and inode) under another name, a symbolic or a hard link."""
+    with contextlib.suppress(OSError):
+        if output.resolve() == source.resolve():
+            return True
+    try:
+        return os.path.samefile(output, source)
+    except OSError:  # one of them does not exist (yet)
+        return False
+
+
+def _check_not_inputs(outputs: ReplayOutputs, sources: tuple[tuple[str, Path | None], ...]) -> None:
+    """An output that is an input (`--save drive.log` for LOG drive.log) is a usage error,
+    before any work (exit 2): it would be replaced by what is made from it."""
+    named = (
+        ("--save", outputs.sinks.save),
+        ("--metrics-json", outputs.metrics_json),
+        ("--export", outputs.export),
+    )
+    for option, target in named:
+        if target is None:
+            continue
+        for what, source in sources:
+            if source is not None and _same_file(target, source):
+                raise typer.BadParameter(
+                    f"{target} is the input {what}: it would be overwritten; give another path",
+                    param_hint=option,
+                )
+
+
+def recorded_argv(argv: list[str]) -> tuple[str, ...]:
+    """The command line as the recording keeps it: credentials masked, in URLs (`redact`) and
+    in a --connect address given without a scheme (`user:secret@host:9876`)."""
+    shown = []
+    after_connect = False
+    for arg in argv:
+        prefix, value = ("", arg) if after_connect else ("--connect=", arg[len("--connect=") :])
+        if (after_connect or arg.startswith(prefix)) and "@" in value and "://" not in value:
+            arg = f"{prefix}{MASK}@{value.rpartition('@')[2]}"
+        after_connect = arg == "--connect"
+        shown.append(redact(arg))
+    return tuple(shown)
+
+
 @contextlib.contextmanager
 def _recording(
-    job: ReplayJob, plan: LogPlan, sinks: Sinks, sha256: str
+    job: ReplayJob, plan: LogPlan, sinks: Sinks, sha256: str, temporary: Path | None
 ) -> Iterator[Recording | None]:
-    """The recording being written or streamed, or None without a sink."""
+    """The recording being written (to `temporary`, renamed by the caller) or streamed, or
+    None without a sink."""
     if not sinks.any:
         yield None
         return
@@ -196,11 +255,24 @@ def _recording(
     from gpsg_viz.record.header import RunInfo
 
     name = job.path.name
-    run = RunInfo(tuple(sys.argv), name, sha256, job.reader.to_dict(), job.sweep, job.sweep_window)
+    argv = recorded_argv(sys.argv)
+    run = RunInfo(argv, name, sha256, job.reader.to_dict(), job.sweep, job.sweep_window)
     with open_recording(
-        sinks.save, plan.log, plan.config.to_json(), sha256, name, run, sinks=sinks
+        sinks.save,
+        plan.log,
+        plan.config.to_json(),
+        sha256,
+        name,
+        run,
+        sinks=sinks,
+        temporary=temporary,
     ) as recording:
         yield recording
+
+
+def _import_recorder() -> None:
+    """Import the recorder (and Rerun) ahead of its use, to overlap the input's hashing."""
+    import gpsg_viz.record  # noqa: F401
 
 
 def _run(run: Session, job: ReplayJob, outputs: ReplayOutputs) -> None:
@@ -216,37 +288,42 @@ def _run(run: Session, job: ReplayJob, outputs: ReplayOutputs) -> None:
     for target in outputs.files():  # before the work: a second output failing late
         check_output(target)  # would leave the first one written
     sinks.check_reachable()
-    pending_sha256 = inputs.sha256_in_background(job.path)
-    if sinks.any:
-        # Rerun's import (~0.3 s, one CPU) while the input is hashed, rather than
-        # after the read, whose workers already keep both CPUs busy
-        import gpsg_viz.record  # noqa: F401
-    log = inputs.read(run, job.path, job.log_format, job.reader)
-    sha256 = pending_sha256()
+    # Rerun's import (~0.3 s, one CPU) while the input is hashed, rather than after the
+    # read, whose workers already keep both CPUs busy
+    meanwhile = _import_recorder if sinks.any else None
+    log, sha256 = inputs.read_hashed(run, job.path, job.log_format, job.reader, meanwhile)
     plan = plan_log(log, job.config, job.sweep)
     if job.sweep_window is not None:
         plan = _window_plan(plan, job.sweep_window)
-    with _recording(job, plan, sinks, sha256) as recording:
-        if recording is not None:
-            recording.record_samples()  # Rerun writes them while the method runs
-        outcome = run_log(plan, inputs.read_reference(run, job.reference))
-        run.note_warnings(log.path, outcome.warnings)
-        result, sweep_result = outcome.replay, outcome.sweep
+    staged = Outputs()  # every output written to its temporary file, then all renamed
+    try:
+        recorded = None if sinks.save is None else staged.stage(sinks.save)
+        with _recording(job, plan, sinks, sha256, recorded) as recording:
+            if recording is not None:
+                recording.record_samples()  # Rerun writes them while the method runs
+            reference = inputs.read_reference(run, job.reference, job.reference_columns)
+            outcome = run_log(plan, reference)
+            run.note_warnings(log.path, outcome.warnings)
+            result, sweep_result = outcome.replay, outcome.sweep
+            runtime.check_interrupted()
+            if recording is not None:
+                recording.record_replay(result, sweep_result)
+        if metrics_json is not None:
+            document = metrics_document(
+                result, str(job.path), sha256, log.format, sweep_result, job.sweep_window
+            )
+            temporary = staged.stage(metrics_json)
+            with no_space_named(metrics_json):
+                temporary.write_text(json_text.dumps(document) + "\n")
+        if export is not None:
+            temporary = staged.stage(export)
+            with no_space_named(export):
+                write_table(temporary, export_format(export), result, log)
         runtime.check_interrupted()
-        if recording is not None:
-            recording.record_replay(result, sweep_result)
-    if sinks.save is not None:
-        run.written.append(sinks.save)
-    if metrics_json is not None:
-        document = metrics_document(
-            result, str(job.path), sha256, log.format, sweep_result, job.sweep_window
-        )
-        with atomic_output(metrics_json) as temporary:
-            temporary.write_text(json_text.dumps(document) + "\n")
-        run.written.append(metrics_json)
-    if export is not None:
-        write_export(export, result, log)
-        run.written.append(export)
+        staged.commit()
+    finally:
+        run.written.extend(staged.committed)
+        staged.discard()
     run.flush_notes()
     if not run.quiet:
         aside = sinks.stdout  # standard output holds the recording: the tables go to stderr
