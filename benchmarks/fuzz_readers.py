@@ -10,13 +10,16 @@ tests/data/gnsslogger_sample.txt); each input is one of them with one to three
 faults (a cut at a random byte, byte flips, inserted random bytes, NUL bytes,
 non-UTF-8 bytes, a line of about 1 MB, swapped/duplicated/deleted lines, CRLF or
 mixed line ends, a number made extreme with the NMEA checksum made right half
-the time, the whole file emptied). Plain `random` with a seed: the same
+the time, a fix's date made empty, years off or jumping, accelerometer values
+beyond 100 g, a cut after whole lines or inside one, a time field made extreme,
+the whole file emptied: tests/faults.py). Plain `random` with a seed: the same
 seed and count give the same inputs, and input i of a run can be written again
 with --only i.
 
 For every input: `read_log` either returns a `Log` (accepted; the Log's
-invariants are checked: fixes strictly increasing from 0 and finite, samples
-finite and tagged with an epoch in 0..len(fixes)) or raises a GpsgError
+invariants are checked, faults.broken_invariant: fixes strictly increasing from
+0, finite and never more than 12 h apart, samples finite, within 100 g and
+tagged with an epoch in 0..len(fixes), a barometer sound) or raises a GpsgError
 (refused). Any other exception, or a broken invariant, is a bug: it is
 counted by where it was raised, and the first input of each kind is written to
 --crashes (default benchmarks/out/fuzz_crashes/) for reproduction. With --replay
@@ -37,7 +40,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import math
 import os
 import random
 import sys
@@ -47,13 +49,21 @@ import traceback
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))  # the fault vocabulary the suite uses
 
-from faults import EXTREMES, KINDS, NON_UTF8, NUMBER, SET_BYTES, with_checksum  # noqa: E402
+from faults import (  # noqa: E402
+    EXTREMES,
+    KINDS,
+    NON_UTF8,
+    NUMBER,
+    SET_BYTES,
+    TIME_FAULTS,
+    chooser_of_rng,
+    with_checksum,
+)
+from faults import broken_invariant as invariants  # noqa: E402
 
 from gpsg_viz.errors import GpsgError  # noqa: E402
 from gpsg_viz.logs import read_log  # noqa: E402
@@ -95,6 +105,8 @@ def apply(rng: random.Random, kind: str, data: bytes) -> bytes:
     """One fault of `kind` applied to `data` (the same kinds as tests/test_contract_fuzz.py)."""
     if kind == "empty":
         return b""
+    if kind in TIME_FAULTS:
+        return TIME_FAULTS[kind](data, chooser_of_rng(rng))
     if kind == "cut":
         return data[: rng.randint(0, len(data))]
     if kind == "flip":
@@ -170,28 +182,6 @@ def case(seed: int, index: int, seeds: dict[str, bytes]) -> tuple[str, tuple[str
     source = rng.choice(sorted(seeds))
     kinds, data = mutate(rng, seeds[source])
     return source, kinds, data
-
-
-def invariants(log) -> str | None:
-    """What is wrong with an accepted Log, or None."""
-    t = np.asarray(log.fixes.time_s)
-    n = len(log.fixes)
-    if n == 0 or len(log.accel) == 0:
-        return "accepted with no fix or no sample"
-    if not np.all(np.isfinite(t)) or t[0] != 0 or np.any(np.diff(t) <= 0):
-        return "fix times not finite, not from 0 or not strictly increasing"
-    valid = np.asarray(log.fixes.valid, dtype=bool)
-    speed = np.asarray(log.fixes.speed_kmh)[valid]
-    if not np.all(np.isfinite(speed)) or np.any(speed < 0):
-        return "a valid fix has a non-finite or negative speed"
-    if not np.all(np.isfinite(log.accel.counts)) or not np.all(np.isfinite(log.accel.time_s)):
-        return "sample counts or times not finite"
-    epoch = np.asarray(log.accel.epoch)
-    if epoch.min() < 0 or epoch.max() > n or np.any(np.diff(epoch) < 0):
-        return "sample epochs outside 0..len(fixes) or not in order"
-    if not (math.isfinite(log.counts_per_g) and log.counts_per_g > 0):
-        return "counts_per_g not a positive number"
-    return None
 
 
 def _where(exc: BaseException) -> str:

@@ -10,13 +10,23 @@ Every run of a well-formed command on any bytes must:
 
 The inputs are the shipped recordings/thesis_drive.log, a short 125 Hz simulated
 native log, the iPhone CSV excerpt (its barometer: the relative altitude), the
-same excerpt with the barometer as a pressure in hPa only (`csv_pressure`) and
+same excerpt with the barometer as a pressure in hPa only (`csv_pressure`), a short
+phone CSV in SensorLog's columns from the simulator's `stopgo` device class (`phone`) and
 the GnssLogger sample (with its Pressure rows), each mutated by one
 to three faults: a cut at a random byte, byte flips, inserted garbage (random
 bytes, NUL bytes, non-UTF-8 bytes, a line of about 1 MB), swapped, duplicated or
 deleted lines, CRLF or mixed line ends, a number of a line made extreme (1e308,
-nan, -1, an int64 overflow, ...; NMEA checksums made right half the time), or
-the whole file emptied (faults after it then build a file from nothing).
+nan, -1, an int64 overflow, ...; NMEA checksums made right half the time), a fix's
+date made empty, years or days off, or jumping from one fix on (`date`),
+accelerometer values beyond 100 g (`huge_counts`), the log cut after whole lines
+or inside one (`cut_lines`: a barometer log cut short), a time field made extreme
+(`clock`: elapsedRealtimeNanos -1e308, a tick of int64's bounds, a year 9999; these
+four are tests/faults.py's, shared with the soak), or the whole file emptied
+(faults after it then build a file from nothing). Half the replays start from the
+first fix (`--start 0`), so that a log cut short is replayed rather than refused.
+
+The readers alone take the same mutated logs of every source: each Log they accept
+must keep its promises (`faults.broken_invariant`).
 
 The same mutated logs, a few at a time in one folder, go through `gpsg-viz fleet FOLDER
 --out OUT` (in-process, `--workers 0`, the worst outage recorded): exit 0 with every
@@ -48,7 +58,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import ROOT, SAMPLE, rerun_cli, run_cli
-from faults import EXTREMES, KINDS, NON_UTF8, NUMBER, SET_BYTES, with_checksum
+from faults import (
+    EXTREMES,
+    KINDS,
+    NON_UTF8,
+    NUMBER,
+    SET_BYTES,
+    TIME_FAULTS,
+    Chooser,
+    broken_invariant,
+    chooser_of_rng,
+    with_checksum,
+)
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from rerun.chunk import RrdReader
@@ -57,7 +78,7 @@ DATA = ROOT / "tests" / "data"
 EARLIER_OUT = b"an earlier recording, not to be touched\n"
 FUZZ_DEFAULT_EXAMPLES = 80
 FUZZ_EXAMPLES = int(os.environ.get("GPSG_FUZZ_EXAMPLES") or FUZZ_DEFAULT_EXAMPLES)
-SOURCES = ("thesis", "sim125", "csv", "gnsslogger", "csv_pressure")
+SOURCES = ("thesis", "sim125", "csv", "gnsslogger", "csv_pressure", "phone")
 FLEET_EXAMPLES = max(4, FUZZ_EXAMPLES // 4)  # each a folder of up to three logs
 
 
@@ -83,17 +104,21 @@ def csv_pressure_only() -> bytes:
 def fuzz_sources(tmp_path_factory) -> dict[str, bytes]:
     """The valid logs the mutations start from; the 125 Hz native log is simulated once."""
     from gpsg_viz.simulate import DriveParams, simulate_drive
+    from gpsg_viz.simulate.devices import device_class
     from gpsg_viz.simulate.native_writer import write_native_log
 
     params = DriveParams(seed=11, duration_s=40.0, accel_hz=125)
     sim = tmp_path_factory.mktemp("fuzz_sources") / "sim125.log"
     write_native_log(sim, simulate_drive(params), params)
+    phone = sim.with_name("phone.csv")
+    device_class("stopgo", seed=11, duration_s=20.0).write(phone)
     return {
         "thesis": SAMPLE.read_bytes(),
         "sim125": sim.read_bytes(),
         "csv": (DATA / "iphone_trip2_excerpt.csv").read_bytes(),
         "gnsslogger": (DATA / "gnsslogger_sample.txt").read_bytes(),
         "csv_pressure": csv_pressure_only(),
+        "phone": phone.read_bytes(),
     }
 
 
@@ -125,9 +150,24 @@ def _insert(draw, data: bytes, blob: bytes) -> bytes:
     return data[:at] + blob + data[at:]
 
 
+class _Drawn(Chooser):
+    """The shared faults' choices (faults.TIME_FAULTS) drawn by hypothesis."""
+
+    def __init__(self, draw) -> None:
+        self.draw = draw
+
+    def integer(self, low: int, high: int) -> int:
+        return self.draw(st.integers(low, high))
+
+    def pick(self, options):
+        return self.draw(st.sampled_from(options))
+
+
 def _apply(draw, kind: str, data: bytes) -> bytes:
     if kind == "empty":
         return b""
+    if kind in TIME_FAULTS:
+        return TIME_FAULTS[kind](data, _Drawn(draw))
     if kind == "cut":
         return data[: draw(st.integers(0, len(data)))]
     if kind == "flip":
@@ -251,6 +291,7 @@ _SUFFIX = {
     "csv": ".csv",
     "gnsslogger": ".txt",
     "csv_pressure": ".csv",
+    "phone": ".csv",
 }
 
 
@@ -263,6 +304,9 @@ _SUFFIX = {
 @given(data=st.data())
 def test_mutated_logs_hold_the_contract(source, fuzz_sources, tmp_path_factory, data):
     kinds, content = data.draw(mutated(fuzz_sources[source]), label="faults, bytes")
+    # from the first fix, half the time: a log cut short is then replayed, not refused for
+    # its --start (a barometer's delay fit on 7 fixes once broke the replay)
+    start = data.draw(st.sampled_from([(), ("--start", "0")]), label="start")
     for kind in dict.fromkeys(kinds):
         GENERATED[f"{source} {kind}"] += 1
         event(f"fault: {kind}")
@@ -271,7 +315,7 @@ def test_mutated_logs_hold_the_contract(source, fuzz_sources, tmp_path_factory, 
         log, out = _prepare(folder, f"{source}{_SUFFIX[source]}", content)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            result = run_cli("replay", log, "--save", out)
+            result = run_cli("replay", log, "--save", out, *start)
         warned = tuple(sorted({f"{w.category.__name__}: {w.message}" for w in caught}))
         OUTCOMES[f"{source} exit {result.exit_code}"] += 1
         event(f"exit {result.exit_code}")
@@ -283,21 +327,23 @@ def test_mutated_logs_hold_the_contract(source, fuzz_sources, tmp_path_factory, 
         shutil.rmtree(folder, ignore_errors=True)
 
 
-@pytest.mark.parametrize("source", ("csv", "csv_pressure", "gnsslogger"))
+@pytest.mark.parametrize("source", SOURCES)
 @settings(
     max_examples=FUZZ_EXAMPLES,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
 @given(data=st.data())
-def test_mutated_barometer_logs_raise_only_our_errors(source, fuzz_sources, tmp_path_factory, data):
-    """The readers on mutated logs with a barometer: a Log whose barometer keeps its promises
-    (finite heights, increasing times at least MIN_BARO_INTERVAL_S apart), or a GpsgError."""
+def test_mutated_logs_read_into_sound_logs_or_our_errors(
+    source, fuzz_sources, tmp_path_factory, data
+):
+    """The readers on mutated logs: a Log that keeps its promises (faults.broken_invariant:
+    no fixes years apart, no sample beyond 100 g, a barometer of finite heights at
+    increasing times at least MIN_BARO_INTERVAL_S apart, ...), or a GpsgError."""
     from gpsg_viz.errors import GpsgError
     from gpsg_viz.logs import read_log
-    from gpsg_viz.logs.barometer import MIN_BARO_INTERVAL_S
 
-    _, content = data.draw(mutated(fuzz_sources[source]), label="faults, bytes")
+    kinds, content = data.draw(mutated(fuzz_sources[source]), label="faults, bytes")
     folder = Path(tempfile.mkdtemp(dir=tmp_path_factory.getbasetemp()))
     try:
         path = folder / f"{source}{_SUFFIX[source]}"
@@ -306,12 +352,8 @@ def test_mutated_barometer_logs_raise_only_our_errors(source, fuzz_sources, tmp_
             log = read_log(path)
         except GpsgError:
             return
-        baro = log.barometer
-        if baro is not None:
-            assert len(baro) and baro.time_s.shape == baro.height_m.shape
-            assert np.isfinite(baro.time_s).all() and np.isfinite(baro.height_m).all()
-            assert np.all(np.diff(baro.time_s) >= MIN_BARO_INTERVAL_S - 1e-9)
-            assert baro.source in ("relative altitude", "pressure")
+        broken = broken_invariant(log)
+        assert broken is None, f"{broken} (faults {kinds})"
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
@@ -371,6 +413,8 @@ def _seeded_cases(fuzz_sources: dict[str, bytes]) -> list[tuple[str, str, bytes]
             data = b"".join(lines)
         elif kind == "empty":
             data = b""
+        elif kind in TIME_FAULTS:
+            data = TIME_FAULTS[kind](data, chooser_of_rng(rng))
         cases.append((source, kind, data))
     return cases
 
@@ -670,6 +714,35 @@ REGRESSIONS = {
     "native_last_tick_9e18": _native(30, moving=True)
     + _nmea("PGACC,0,0,64,9000000000000000000")
     + _rmc(30),
+    # native: a first RMC (no fix yet) without a date made the log 9 years long
+    "native_first_rmc_undated": _native(30, moving=True).replace(
+        _rmc(0, speed="0.00"), _nmea("GPRMC,080000.00,V,,,,,,,,,,N"), 1
+    ),
+    # native: a last RMC of 2035, and one in the middle (which refused the 15 after it)
+    "native_last_rmc_2035": _native(30, moving=True) + _rmc(30, date="010335"),
+    "native_rmc_2015_midway": _native(15, moving=True)
+    + _rmc(15, date="010315")
+    + b"".join(_nmea(f"PGACC,0,0,64,{1000 * i}") + _rmc(i, speed="5.00") for i in range(16, 31)),
+    # csv: the clock 12 years on from a row on
+    "csv_twelve_years_on": b"\n".join(
+        line.replace(b"-2019 ", b"-2031 ", 1) if number > 250 else line
+        for number, line in enumerate((DATA / "iphone_trip2_excerpt.csv").read_bytes().split(b"\n"))
+    ),
+    # gnsslogger: a Fix row's elapsedRealtimeNanos of -1e308 (OverflowError in gaps.py)
+    "gnss_elapsed_minus_1e308": (DATA / "gnsslogger_sample.txt")
+    .read_bytes()
+    .replace(b",1700000001000,0.5,,5001000000000,", b",1700000001000,0.5,,-1e308,", 1),
+    # gnsslogger: cut after 500 lines, a barometer of 5 readings (ValueError in baro_grade.py)
+    "gnss_cut_after_500_lines": b"\n".join(
+        (DATA / "gnsslogger_sample.txt").read_bytes().split(b"\n")[:500]
+    )
+    + b"\n",
+    # native: counts of 10^23 every 9th sample (a bias of +1.2e22 counts, exit 0)
+    "native_counts_1e23": b"".join(
+        _nmea(f"PGACC,{10**23 if i % 9 == 0 else 0},0,64,{1000 * i}")
+        + _rmc(i, speed=f"{i % 20}.00")
+        for i in range(30)
+    ),
 }
 KNOWN_BUGS: dict[str, str] = {}  # inputs found to break the contract and not yet fixed
 
@@ -685,12 +758,21 @@ KNOWN_BUGS: dict[str, str] = {}  # inputs found to break the contract and not ye
 )
 def test_found_inputs_hold_the_contract(name, tmp_path):
     content = REGRESSIONS[name]
-    log, out = _prepare(tmp_path, f"{name}.csv" if "csv" in name else f"{name}.log", content)
+    suffix = ".csv" if "csv" in name else ".txt" if "gnss" in name else ".log"
+    log, out = _prepare(tmp_path, f"{name}{suffix}", content)
     start = "7" if name == "skipped_lines_then_refused" else "0"  # 7: past this one's end
     result = run_cli("replay", log, "--save", out, "--start", start)
     check_contract(result.exit_code, result.stdout, result.stderr, log, out, content)
     if name == "skipped_lines_then_refused":
         assert result.exit_code == 1 and "past the end" in result.stderr
+    else:
+        assert result.exit_code == 0, result.stderr
+    if name.startswith(("native_", "csv_twelve", "gnss_elapsed")):
+        from gpsg_viz.logs import read_log
+
+        read = read_log(log)
+        assert broken_invariant(read) is None
+        assert read.duration_s < 60  # none of these drives is a minute long: never years
 
 
 def test_absurd_csv_values_are_skipped_with_a_reason(tmp_path):
@@ -706,7 +788,9 @@ def test_absurd_csv_values_are_skipped_with_a_reason(tmp_path):
     log.write_bytes(REGRESSIONS["csv_fix_three_days_later"])
     read = read_log(log)
     assert len(read.fixes) < 100  # the 3-day gap is not filled with 257k invalid fixes
-    assert "too long to fill" in read.metadata["gps_gaps"]
+    # nor kept: a time 3 days from the log's other fixes cannot be, the line is skipped
+    assert read.metadata["gps_gaps"] == "none" and read.duration_s < 20
+    assert [d.line for d in read.diagnostics if d.reason.startswith("fix time is not")] == [393]
 
 
 # ---- reader options: one rule for every format ------------------------------------------------

@@ -353,3 +353,29 @@ def test_sniffers_claim_only_their_own_format():
     assert not gnsslogger.sniff(b"")
     assert gnsslogger.sniff(OLD_HEADER.encode())
     assert gnsslogger.sniff(b"# \r\n# Header Description:\r\n")
+
+
+@pytest.mark.parametrize("n_lines", [300, 500, 600])
+def test_a_log_cut_short_with_a_barometer_replays(tmp_path, lines, n_lines):
+    """Cut after 500 lines the sample has 7 fixes and 5 pressure readings: the barometer's
+    delay fit (calibration/baro_grade.py) paired 0 barometer intervals with 5 others at
+    delays past the log's end (`ValueError: operands could not be broadcast`)."""
+    from conftest import run_cli
+
+    cut = write(tmp_path, b"\n".join(lines[:n_lines]) + b"\n", "cut.txt")
+    log = read_gnsslogger(cut)
+    baro = log.barometer
+    assert baro is not None and baro.time_s.shape == baro.height_m.shape
+    assert len(log.fixes) < 9  # fewer fix intervals than the delays searched (8 s at 1 Hz)
+    result = run_cli("replay", cut, "--save", tmp_path / "out.rrd", "--start", "0")
+    assert result.exit_code == 0, result.stderr
+    assert "grade: baro" in result.stdout + result.stderr
+
+
+def test_the_barometer_delay_of_fewer_intervals_than_delays_is_not_estimated():
+    from gpsg_viz.calibration.baro_grade import MAX_DELAY_S, estimate_baro_delay
+
+    for n in range(0, int(MAX_DELAY_S) + 3):
+        t = np.arange(n, dtype=np.float64)
+        found = estimate_baro_delay(t, 20.0 + t, np.zeros(n), 0.1 * t, 64.0)
+        assert np.isnan(found.delay_s) and found.pairs <= max(n - 1, 0)

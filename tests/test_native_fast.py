@@ -232,7 +232,8 @@ def test_fields_parse_like_python_int(tmp_path):
     lines = [gacc_sentence(*row).encode() for row in rows]
     rmc = nmea("GPRMC,080000.00,A,2447.0000,N,12100.0000,E,1.0,90.0,010309,,,A")
     path = tmp_path / "wide.log"
-    path.write_bytes(b"\n".join([*lines, rmc]) + b"\n")
+    # counts this wide are beyond 100 g at 64 counts per g: a sensor this fine takes them
+    path.write_bytes(b"\n".join([b"# counts_per_g: 1e15", *lines, rmc]) + b"\n")
     log = native.read_native(path)
     assert_same_log(log, native.read_native(path, fast=False))
     expected = np.array([row[:3] for row in rows], dtype=np.float64)

@@ -182,7 +182,9 @@ def estimate_baro_delay(
     steps = dt[np.isfinite(dt) & (dt > 0)]
     epoch_s = float(np.median(steps)) if steps.size else 1.0
     best = BaroDelay(math.nan, math.nan, math.nan, math.nan, 0)
-    for d in range(int(max_delay_s / epoch_s) + 1):
+    # a delay of d epochs pairs the last dt.size - d intervals: no more delays than
+    # intervals (a log shorter than max_delay_s; also a rate too fast to loop over)
+    for d in range(min(int(max_delay_s / epoch_s) + 1, dt.size)):
         y = climb_baro[d:]
         columns = [x[: x.size - d] for x in (climb_accel, mean_ms, kinetic)]
         ok = np.isfinite(y) & np.logical_and.reduce([np.isfinite(x) for x in columns])

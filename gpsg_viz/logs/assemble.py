@@ -2,6 +2,10 @@
 
 A reader parses; `assemble_fixes` then applies, in this order:
 
+0. time: a fix more than timeline.MAX_FIX_GAP_S from the log's main group of
+   fixes has a time that cannot be (a date years off, a clock that jumped): it is
+   dropped with a diagnostic, wherever it is in the log (timeline.py; the native
+   reader has done it already, in file order).
 1. order: fixes sorted by time (stable); a fix at the same time as an earlier
    one is dropped with a diagnostic. (The native reader already refuses a fix
    that does not come after the one before it: its samples are placed by the
@@ -34,6 +38,7 @@ from gpsg_viz.errors import LogFormatError
 from gpsg_viz.logs.barometer import BaroReadings, place_barometer
 from gpsg_viz.logs.gaps import GapReport, fill_gaps_placed
 from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log
+from gpsg_viz.logs.timeline import far_from_main, far_reason
 from gpsg_viz.units import EARTH_RADIUS_M, KMH_PER_MS
 
 MAX_SPEED_KMH = 500.0  # a "valid" fix faster than this is a receiver glitch
@@ -156,7 +161,9 @@ def assemble_fixes(
     `fixes.time_s` may be absolute and in any unit (`time_scale` seconds each);
     `speed_label` names the speed in the plausibility diagnostic ("RMC speed").
     """
-    ordered, first, last, out_of_order = _ordered(fixes, diagnostics)
+    ordered, first, last, out_of_order = _ordered(
+        _in_time(fixes, diagnostics, time_scale), diagnostics
+    )
     checked = _plausible(ordered, diagnostics, float(time_scale), speed_label)
     if fill:
         filled, gaps, position = fill_gaps_placed(checked)
@@ -164,6 +171,27 @@ def assemble_fixes(
         filled, gaps, position = checked, GapReport(0, 0.0, 0, 0, math.nan), None
     epochs = None if position is None or not gaps.inserted else EpochMap.of(position, filled.time_s)
     return Assembled(filled, checked, gaps, first, last, out_of_order, epochs)
+
+
+def _in_time(fixes: Fixes, diagnostics: list[Diagnostic], time_scale: float) -> Fixes:
+    """The fixes without those whose time is far from the log's others (timeline.py)."""
+    offset_s = far_from_main(fixes.time_s, time_scale)
+    far = offset_s != 0
+    if not far.any():
+        return fixes
+    for i in np.flatnonzero(far).tolist():
+        diagnostics.append(Diagnostic(int(fixes.line[i]), far_reason(float(offset_s[i]))))
+    return _take(fixes, np.flatnonzero(~far))
+
+
+def _take(fixes: Fixes, index: np.ndarray) -> Fixes:
+    """These fixes only, every per-fix column."""
+    columns = {
+        column.name: None if values is None else values[index]
+        for column in dataclasses.fields(Fixes)
+        for values in (getattr(fixes, column.name),)
+    }
+    return Fixes(**columns)
 
 
 def _ordered(fixes: Fixes, diagnostics: list[Diagnostic]) -> tuple[Fixes, float, float, int]:
@@ -437,5 +465,9 @@ def _drop_far_samples(
     for i in np.flatnonzero(far).tolist():
         side = "before the first" if sample_time[i] < first else "after the last"
         offset = abs(sample_time[i] - (first if sample_time[i] < first else last)) * time_scale
-        diagnostics.append(Diagnostic(int(lines[i]), f"sample {offset:.3g} s {side} fix: dropped"))
+        diagnostics.append(
+            Diagnostic(
+                int(lines[i]), f"sample far outside the fixes ({offset:.3g} s {side} fix): dropped"
+            )
+        )
     return sample_time[~far], counts[~far]

@@ -70,8 +70,11 @@ def fill_gaps_placed(
     if t.size < 3:
         report = GapReport(0, 0.0, 0, 0, float(np.diff(t)[0]) if t.size == 2 else math.nan)
         return fixes, report, None
-    interval = np.diff(t)
+    with np.errstate(over="ignore", invalid="ignore"):
+        interval = np.diff(t)
     median = float(np.median(interval))
+    if not (math.isfinite(median) and median > 0):  # no rate to fill at (times too coarse)
+        return fixes, GapReport(0, 0.0, 0, 0, median), None
     gaps = np.flatnonzero(interval > factor * median)
     if not gaps.size:
         return fixes, GapReport(0, 0.0, 0, 0, median), None
@@ -79,7 +82,11 @@ def fill_gaps_placed(
     budget = min(MAX_GAP_FIXES, max(MIN_GAP_BUDGET, GAP_BUDGET_PER_FIX * t.size))
     unfilled = 0
     for i in gaps.tolist():
-        n = max(1, round(interval[i] / median)) - 1
+        ratio = interval[i] / median
+        if not ratio <= budget + 1:  # also an infinite gap: a time that overflowed
+            unfilled += 1
+            continue
+        n = max(1, round(ratio)) - 1
         if n > budget:
             unfilled += 1
             continue

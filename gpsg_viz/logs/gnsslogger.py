@@ -47,6 +47,7 @@ from gpsg_viz.logs.barometer import PRESSURE, BaroReadings
 from gpsg_viz.logs.model import Diagnostic, Log
 from gpsg_viz.logs.options import PROVIDERS
 from gpsg_viz.logs.text import MAX_ACCEL, check_counts_per_g, iter_lines, parse_optional
+from gpsg_viz.logs.timeline import far_from_main
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 FORMAT_NAME = "gnsslogger"
@@ -495,6 +496,10 @@ class _State:
                 f"{t} {n}" for t, n in sorted(self.other_field_count.items())
             )
         finite = fix_utc[np.isfinite(fix_utc)]
+        finite = finite[far_from_main(finite, 1e-3) == 0]  # not a clock years off the others
         if finite.size:
-            start = dt.datetime(1970, 1, 1) + dt.timedelta(milliseconds=float(finite.min()))
+            try:
+                start = dt.datetime(1970, 1, 1) + dt.timedelta(milliseconds=float(finite.min()))
+            except (OverflowError, ValueError):  # beyond the years datetime can hold
+                return
             md["start_time"] = start.isoformat(timespec="milliseconds") + "Z"

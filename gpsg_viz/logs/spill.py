@@ -159,10 +159,18 @@ class SampleSpill:
         """Drop the file (for a read that failed: no samples will be made of it)."""
         self._file.close()
 
-    def samples(self, fix_time_s: np.ndarray, epochs: EpochMap | None = None) -> SpilledSamples:
+    def samples(
+        self,
+        fix_time_s: np.ndarray,
+        epochs: EpochMap | None = None,
+        renumber: np.ndarray | None = None,
+    ) -> SpilledSamples:
         """The samples written so far, placed on the timeline of these fixes (the log's own).
 
-        `epochs` moves them into the epochs of the fixes that fill GPS gaps (assemble.py).
+        `renumber[k]` is the epoch that the samples appended with epoch k take: the
+        reader refused fixes after reading them (native/fixes.py), and the samples
+        of a refused fix join the next fix kept. `epochs` then moves them into the
+        epochs of the fixes that fill GPS gaps (assemble.py).
         """
         try:
             self._file.flush()
@@ -170,11 +178,17 @@ class SampleSpill:
             raise _no_room(exc) from None
         run_epoch = _joined(self._run_epoch)
         run_first = _joined(self._run_first)
-        run_size = np.diff(np.append(run_first, self.n))
         has_ticks = self.missing_ticks == 0 and self.n > 0
         last_tick = None
         if has_ticks and self._ticks_rise:
             last_tick = _joined([*self._closed_tick, np.array([self._open_tick])])
+        if renumber is not None and run_epoch.size:
+            run_epoch = renumber[run_epoch]
+            first_of_run = np.concatenate(([True], run_epoch[1:] != run_epoch[:-1]))
+            run_epoch, run_first = run_epoch[first_of_run], run_first[first_of_run]
+            if last_tick is not None:  # a run joined to the next ends where the next does
+                last_tick = last_tick[np.append(first_of_run[1:], True)]
+        run_size = np.diff(np.append(run_first, self.n))
         clock = SampleClock(
             fix_time_s,
             run_epoch,

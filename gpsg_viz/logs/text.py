@@ -9,8 +9,11 @@ from typing import BinaryIO
 from gpsg_viz.errors import ConfigError
 from gpsg_viz.units import GRAVITY_MS2
 
-# no accelerometer in a car reads 100 g: a larger value (in g or in m/s^2) is corrupt
-MAX_ACCEL = 100 * GRAVITY_MS2
+# no accelerometer in a car reads 100 g: a larger value is corrupt. MAX_ACCEL is in
+# m/s^2, so it holds for a value in either unit as read; a value in g is held to
+# MAX_ACCEL_G once the unit is known
+MAX_ACCEL_G = 100.0
+MAX_ACCEL = MAX_ACCEL_G * GRAVITY_MS2
 MAX_LINE_BYTES = 64 * 1024  # a longer line is measured and skipped, never held
 
 

@@ -78,11 +78,13 @@ from gpsg_viz.logs.model import Diagnostic, Log
 from gpsg_viz.logs.options import ROLES
 from gpsg_viz.logs.text import (
     MAX_ACCEL,
+    MAX_ACCEL_G,
     check_counts_per_g,
     iter_lines,
     parse_number,
     parse_optional,
 )
+from gpsg_viz.logs.timeline import far_from_main
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_SPEED_UNIT, M_PER_FT
 
 FORMAT_NAME = "csv"
@@ -424,6 +426,7 @@ class _Rows:
         metadata: dict[str, str] = {"source": "CSV export"}
         self._drop_leading_hold(metadata)
         acc = np.frombuffer(self.acc, dtype=np.float64).reshape(-1, 3)
+        kept = np.ones(acc.shape[0], dtype=bool)  # the samples kept (`_within_g`)
         unit, source = _unit_choice(
             accel_unit,
             self.accel_suffix,
@@ -439,6 +442,8 @@ class _Rows:
                 unit = "m/s^2" if norm > 3.0 else "g"
                 source = f"guessed from median |a| = {norm:.3g}"
         factor = counts_per_g if unit == "g" else counts_per_g / GRAVITY_MS2
+        if unit == "g":
+            acc, kept = self._within_g(acc)
         metadata["columns"] = ", ".join(
             f"{role}={self.header[i]!r}" for role, i in sorted(self.found.items(), key=role_order)
         )
@@ -453,17 +458,23 @@ class _Rows:
         )
         metadata["rows"] = f"{self.data_rows} data rows, {self.rows_used} used"
         metadata["delimiter"] = repr(self.delimiter)
-        if len(self.fixes):
-            start = min(self.fixes.time) * self.time.scale
+        fix_time = np.asarray(self.fixes.time, dtype=np.float64)
+        fix_time = fix_time[far_from_main(fix_time, self.time.scale) == 0]  # no time years off
+        if fix_time.size:
+            start = float(fix_time.min()) * self.time.scale
             if self.time.kind != "number" or start > 1e8:  # absolute times
-                moment = EPOCH + dt.timedelta(seconds=start)
-                metadata["start_time"] = moment.isoformat(timespec="milliseconds")
+                try:
+                    moment = EPOCH + dt.timedelta(seconds=start)
+                except OverflowError:  # beyond the years datetime can hold
+                    moment = None
+                if moment is not None:
+                    metadata["start_time"] = moment.isoformat(timespec="milliseconds")
         return build_log(
             path=path,
             format_name=FORMAT_NAME,
             fixes=self.fixes,
-            sample_time=np.frombuffer(self.t, dtype=np.float64),
-            sample_line=np.frombuffer(self.t_line, dtype=np.int64),
+            sample_time=np.frombuffer(self.t, dtype=np.float64)[kept],
+            sample_line=np.frombuffer(self.t_line, dtype=np.int64)[kept],
             counts=acc * factor,
             diagnostics=self.diagnostics,
             metadata=metadata,
@@ -472,6 +483,33 @@ class _Rows:
             time_scale=self.time.scale,
             barometer=self.baro,
         )
+
+    def _within_g(self, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The samples in g without those beyond MAX_ACCEL_G (which become Diagnostics),
+        and which were kept.
+
+        A row is checked against MAX_ACCEL (m/s^2) as it is read, before the unit is
+        known; in g, that lets values up to 981 g through. Their rows' GPS values
+        were used: only the sample is dropped.
+        """
+        beyond = np.abs(acc) > MAX_ACCEL_G
+        rows = np.flatnonzero(beyond.any(axis=1))
+        kept = np.ones(acc.shape[0], dtype=bool)
+        if not rows.size:
+            return acc, kept
+        line = np.frombuffer(self.t_line, dtype=np.int64)
+        for i in rows.tolist():
+            axis = int(np.argmax(beyond[i]))
+            name = self.header[self.accel_idx[axis]]
+            self.diagnostics.append(
+                Diagnostic(
+                    int(line[i]),
+                    f"accelerometer value is out of range ({name!r}: {acc[i, axis]:g} g, "
+                    f"beyond {MAX_ACCEL_G:g} g): sample not used",
+                )
+            )
+        kept[rows] = False
+        return acc[kept], kept
 
     def _drop_leading_hold(self, metadata: dict[str, str]) -> None:
         """Drop the fix held from before the log if the next follows within half an interval."""

@@ -61,20 +61,22 @@ def _log(path: Path, state: ReadState) -> Log:
     """The `Log` of a whole read, or the LogFormatError of a log that has no drive in it."""
     if state.line_no == 0:
         raise LogFormatError("the file is empty", path)
-    read_fixes = state.fixes.build()
+    diagnostics = state.diagnostics
+    read_fixes, renumber = state.fixes.build(diagnostics)
     if len(read_fixes) == 0:
         raise LogFormatError("no RMC fix in the log: GPS is required", path)
     if state.spill.n == 0:
         raise LogFormatError("no $PGACC accelerometer sample in the log", path)
     counts_per_g, forward_axis = device_metadata(state.metadata, path)
-    diagnostics = state.diagnostics
     assembled = assemble_fixes(read_fixes, diagnostics, speed_label="RMC speed")
     diagnostics.sort(key=lambda d: d.line)  # stable: those of a line stay in their order
     metadata = state.metadata
     if assembled.gaps.n_gaps:
         metadata["gps_gaps"] = assembled.gaps.describe()
     # the samples are placed on the log's own fixes, then moved into the gaps' epochs
-    accel = state.spill.samples(assembled.checked.time_s, epochs=assembled.epochs)
+    accel = state.spill.samples(
+        assembled.checked.time_s, epochs=assembled.epochs, renumber=renumber
+    )
     return Log(
         path=str(path),
         format=FORMAT_NAME,

@@ -1,10 +1,12 @@
 """RMC (and GGA) sentences of a native log -> `Fixes`, in file order.
 
 The fixes are the epochs: a sample belongs to the fix that follows it in the file
-(METHOD.md section 9), so a fix that does not come after the one before it
-cannot be placed and is refused here, with the reason. Whether a fix the
-receiver calls valid is plausible is decided later, by every format's rules
-(assemble.py). The field access is pynmea2's own typing, with its table looked
+(METHOD.md section 9), so the fixes must come in time order, and a fix whose time
+cannot be (a date years off) must not stretch the log: `FixBuilder.build` keeps
+the fixes whose times agree with the others (timeline.py) and refuses the rest,
+with the reason; the samples of a refused fix join the next fix kept. Whether a
+fix the receiver calls valid is plausible is decided later, by every format's
+rules (assemble.py). The field access is pynmea2's own typing, with its table looked
 up once (`typed`): at 86 400 fixes a day, `msg.name` costs more than the answer.
 """
 
@@ -16,8 +18,12 @@ import math
 import numpy as np
 import pynmea2
 
-from gpsg_viz.logs.model import Fixes
+from gpsg_viz.logs.model import Diagnostic, Fixes
+from gpsg_viz.logs.timeline import far_from_main, far_reason, increasing
 from gpsg_viz.units import KMH_PER_KNOT
+
+_HALF_DAY = dt.timedelta(hours=12)
+_UNDATED = dt.date(2000, 1, 1)  # the date of fixes before the log's first date, until it comes
 
 
 class FixBuilder:
@@ -34,6 +40,8 @@ class FixBuilder:
         self.alt_m: list[float] = []
         self._gga_alt: dict[dt.time, float] = {}  # altitude by UTC time, GGA seen before its RMC
         self._last_date: dt.date | None = None
+        self._undated = 0  # the first fixes, read before any RMC with a date
+        self._dates_seen = False
         self._dates: dict[str, object] = {}  # raw ddmmyy -> msg.datestamp (strptime is slow)
 
     def add(self, msg: pynmea2.RMC, line_no: int) -> str | None:
@@ -51,13 +59,15 @@ class FixBuilder:
             datestamp = self._dates[raw_date] = typed(msg.data, _DATE_PLAN)[0]
         date = datestamp if isinstance(datestamp, dt.date) else None
         if date is None:
-            date = self._last_date or dt.date(2000, 1, 1)
-            if self.utc and time_of_day < self.utc[-1].time():
+            date = self._last_date or _UNDATED
+            if self.utc and _seconds(time_of_day) < _seconds(self.utc[-1].time()) - 43_200:
                 date += dt.timedelta(days=1)  # midnight rollover without a date field
+            if not self._dates_seen:
+                self._undated = len(self.utc) + 1  # dated once the log's first date comes
+        else:
+            self._dates_seen = True
         self._last_date = date
         utc = dt.datetime.combine(date, time_of_day)
-        if self.utc and utc <= self.utc[-1]:
-            return f"fix at {utc.isoformat()} does not come after the previous fix"
         valid = status == "A" and mode != "N"  # as the receiver says: see assemble.py
         self.utc.append(utc)
         self.valid.append(valid)
@@ -89,21 +99,98 @@ class FixBuilder:
         else:
             self._gga_alt[time_of_day] = altitude
 
-    def build(self) -> Fixes:
-        t0 = self.utc[0] if self.utc else None
-        time_s = np.array([(u - t0).total_seconds() for u in self.utc], dtype=np.float64)
-        return Fixes(
-            time_s=time_s,
-            valid=np.array(self.valid, dtype=bool),
-            speed_kmh=np.array(self.speed_kmh, dtype=np.float64),
-            course_deg=np.array(self.course_deg, dtype=np.float64),
-            lat_deg=np.array(self.lat_deg, dtype=np.float64),
-            lon_deg=np.array(self.lon_deg, dtype=np.float64),
-            line=np.array(self.line, dtype=np.int64),
-            alt_m=np.array(self.alt_m, dtype=np.float64)
-            if any(math.isfinite(a) for a in self.alt_m)
-            else None,
+    def build(self, diagnostics: list[Diagnostic]) -> tuple[Fixes, np.ndarray | None]:
+        """The fixes whose times can be, in file order, and where the samples go.
+
+        A fix is refused (a Diagnostic) when its time is more than MAX_FIX_GAP_S
+        from the log's main group of fixes, or when it is not in the longest run
+        of fixes whose times increase in file order (timeline.py). Returns the
+        Fixes kept, times from the first, and per epoch as read (number of fixes
+        read before a sample, 0..n) the epoch it becomes: the fixes kept before
+        it (None when every fix is kept).
+        """
+        utc = self._dated()
+        time_s = _seconds_since(utc)
+        keep = np.ones(time_s.size, dtype=bool)
+        reasons: dict[int, str] = {}
+        while True:  # each pass refuses a fix or ends: refusing one may leave another apart
+            index = np.flatnonzero(keep)
+            offset = far_from_main(time_s[index])
+            far = offset != 0
+            for i, off in zip(index[far].tolist(), offset[far].tolist(), strict=True):
+                reasons[i] = far_reason(off, utc[i].isoformat())
+            index = index[offset == 0]
+            order = increasing(time_s[index])
+            if index.size == np.count_nonzero(keep) and order.all():
+                break
+            # the latest time kept before each fix says which way a refused one is wrong
+            latest = np.maximum.accumulate(np.where(order, time_s[index], -math.inf))
+            latest = np.concatenate(([-math.inf], latest[:-1]))
+            for j in np.flatnonzero(~order).tolist():
+                i = int(index[j])
+                at = utc[i].isoformat()
+                if time_s[i] <= latest[j]:
+                    reasons[i] = f"fix does not come after the previous fix (at {at})"
+                else:
+                    reasons[i] = f"fix is later than the fixes after it (at {at})"
+            keep[:] = False
+            keep[index[order]] = True
+        for i in sorted(reasons):
+            diagnostics.append(Diagnostic(self.line[i], reasons[i]))
+        epochs = None if keep.all() else np.concatenate(([0], np.cumsum(keep))).astype(np.int64)
+        kept = np.flatnonzero(keep)
+        if kept.size and kept[0] != 0:  # from the first kept, as exactly as from the first
+            time_s = _seconds_since([utc[i] for i in kept.tolist()])
+        else:
+            time_s = time_s[kept]
+        alt_m = np.array(self.alt_m, dtype=np.float64)[kept]
+        return (
+            Fixes(
+                time_s=time_s,
+                valid=np.array(self.valid, dtype=bool)[kept],
+                speed_kmh=np.array(self.speed_kmh, dtype=np.float64)[kept],
+                course_deg=np.array(self.course_deg, dtype=np.float64)[kept],
+                lat_deg=np.array(self.lat_deg, dtype=np.float64)[kept],
+                lon_deg=np.array(self.lon_deg, dtype=np.float64)[kept],
+                line=np.array(self.line, dtype=np.int64)[kept],
+                alt_m=alt_m if np.isfinite(alt_m).any() else None,
+            ),
+            epochs,
         )
+
+    def _dated(self) -> list[dt.datetime]:
+        """The fixes' UTC times, those read before the log's first date given that date.
+
+        A receiver sends its first RMC sentences before it knows the date (an empty
+        field): they take the date of the first that has one, so that they sit just
+        before it rather than years before (the date assumed until then is _UNDATED).
+        """
+        n = self._undated
+        if n == 0 or n >= len(self.utc):
+            return self.utc
+        first_dated = self.utc[n]
+        shift = dt.datetime.combine(first_dated.date(), dt.time()) - dt.datetime.combine(
+            _UNDATED, dt.time()
+        )
+        last_undated = self.utc[n - 1] + shift
+        if last_undated - first_dated > _HALF_DAY:
+            shift -= dt.timedelta(days=1)  # the date changed at midnight between them
+        elif first_dated - last_undated > _HALF_DAY:
+            shift += dt.timedelta(days=1)
+        return [u + shift for u in self.utc[:n]] + self.utc[n:]
+
+
+def _seconds(time_of_day: dt.time) -> int:
+    """Whole seconds since midnight."""
+    return time_of_day.hour * 3600 + time_of_day.minute * 60 + time_of_day.second
+
+
+def _seconds_since(utc: list[dt.datetime]) -> np.ndarray:
+    """Seconds of each time since the first (float64, exact to the microsecond over years)."""
+    if not utc:
+        return np.zeros(0)
+    t0 = utc[0]
+    return np.array([(u - t0).total_seconds() for u in utc], dtype=np.float64)
 
 
 def _as_float(value: object) -> float:

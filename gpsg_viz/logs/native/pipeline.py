@@ -26,7 +26,13 @@ import numpy as np
 from gpsg_viz.logs.model import Diagnostic
 from gpsg_viz.logs.native.fast import Prepared, in_row_order, prepare
 from gpsg_viz.logs.native.fixes import FixBuilder
-from gpsg_viz.logs.native.spec import MAX_LINE_BYTES, Sample, parse_line
+from gpsg_viz.logs.native.spec import (
+    MAX_LINE_BYTES,
+    Sample,
+    accel_limit,
+    beyond_range,
+    parse_line,
+)
 from gpsg_viz.logs.spill import SampleSpill
 
 BLOCK_BYTES = 4 << 20  # bytes read per block: ~160k lines of 125 Hz log (see _read_blocks)
@@ -152,6 +158,10 @@ class ReadState:
         slow[fast] = False
         slow &= newline > starts  # a bare "\\n" is an empty line: counted, nothing to read
         slow_at = np.flatnonzero(slow)
+        # the counts_per_g in force at each row: it changes only at a metadata line
+        per_g_text = self.metadata.get("counts_per_g")
+        per_g_rows: list[int] = []
+        per_g_texts = [per_g_text]
         for row, begin, stop, checked in zip(
             slow_at.tolist(),
             starts[slow_at].tolist(),
@@ -173,7 +183,14 @@ class ReadState:
                 slow_samples.append(sample)
             elif len(self.fixes.utc) > n_fixes:
                 fix_rows.append(row)
+            elif self.metadata.get("counts_per_g") is not per_g_text:
+                per_g_text = self.metadata.get("counts_per_g")
+                per_g_rows.append(row)
+                per_g_texts.append(per_g_text)
         self.line_no += newline.size
+        fast, counts, tick, has_tick = self._in_range(
+            first_line, fast, counts, tick, has_tick, per_g_rows, per_g_texts
+        )
 
         rows = fast
         if slow_samples:
@@ -182,6 +199,35 @@ class ReadState:
             rows, counts, tick, has_tick = in_row_order([fast_part, slow_part])
         fix_at = np.array(fix_rows, dtype=np.int64)
         self._to_spill(_spill_block, self.spill, counts, tick, has_tick, rows, fix_at, fixes_before)
+
+    def _in_range(
+        self,
+        first_line: int,
+        rows: np.ndarray,
+        counts: np.ndarray,
+        tick: np.ndarray,
+        has_tick: np.ndarray,
+        per_g_rows: list[int],
+        per_g_texts: list[str | None],
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The block pass's samples without those beyond 100 g, which become Diagnostics.
+
+        As the per-line parser judges them (spec.accel_limit): at the counts_per_g
+        declared before each row, `per_g_texts[j]` from row `per_g_rows[j - 1]` on.
+        """
+        if not rows.size:
+            return rows, counts, tick, has_tick
+        limits = np.array([accel_limit(text) for text in per_g_texts])
+        biggest = np.abs(counts).max(axis=1)
+        which = np.searchsorted(np.asarray(per_g_rows, dtype=np.int64), rows, side="right")
+        beyond = biggest > limits[which, 0]
+        if not beyond.any():
+            return rows, counts, tick, has_tick
+        for i in np.flatnonzero(beyond).tolist():
+            reason = beyond_range(float(biggest[i]), float(limits[which[i], 1]))
+            self.diagnostics.append(Diagnostic(first_line + int(rows[i]), reason))
+        kept = ~beyond
+        return rows[kept], counts[kept], tick[kept], has_tick[kept]
 
     def close(self) -> None:
         """Every sample in the spill (raising the writer thread's first error)."""

@@ -5,6 +5,8 @@ reference the block pass (fast.py) is tested against. A line is one of:
 
 - `# key: value`: metadata (`counts_per_g`, `forward_axis`, anything else kept);
 - `$PGACC,<x>,<y>,<z>[,<tick_ms>]*hh`: one accelerometer sample (sentences.py);
+  one with a count beyond MAX_ACCEL_G at the `counts_per_g` declared before it
+  (64 until then) is corrupt: no accelerometer in a car reads 100 g;
 - `$GPRMC,...`: a fix, the end of an epoch (fixes.py); `$GPGGA,...`: its altitude;
 - any other well-formed NMEA sentence: ignored; blank: ignored;
 - anything else (bad checksum, NUL or non-ASCII bytes, over MAX_LINE_BYTES, not
@@ -14,6 +16,7 @@ reference the block pass (fast.py) is tested against. A line is one of:
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from pathlib import Path
@@ -24,6 +27,7 @@ from gpsg_viz.errors import LogFormatError
 from gpsg_viz.logs.model import Diagnostic, parse_axis
 from gpsg_viz.logs.native import sentences
 from gpsg_viz.logs.native.fixes import FixBuilder
+from gpsg_viz.logs.text import MAX_ACCEL_G
 
 MAX_LINE_BYTES = 4096
 _INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
@@ -77,7 +81,7 @@ def parse_line(
         diagnostics.append(Diagnostic(line_no, f"unparsable sentence ({exc.args[0]})"))
         return None
     if isinstance(msg, sentences.GACC):
-        sample, reason = _sample(msg)
+        sample, reason = _sample(msg, metadata.get("counts_per_g"))
         if reason:
             diagnostics.append(Diagnostic(line_no, reason))
         return sample
@@ -120,7 +124,31 @@ def _checksum_reason(exc: pynmea2.ChecksumError, text: str) -> str:
     return f"bad checksum ({message})"
 
 
-def _sample(msg: sentences.GACC) -> tuple[Sample | None, str | None]:
+@functools.lru_cache(maxsize=64)  # one value a log, asked for every sample
+def accel_limit(counts_per_g: str | None) -> tuple[float, float]:
+    """(largest |count| of a sample, counts per g) under a `counts_per_g` metadata value.
+
+    The value declared so far, or 64 (the default) where none or no positive number
+    is: a log with a bad one is refused at its end anyway.
+    """
+    try:
+        per_g = float(counts_per_g if counts_per_g is not None else "64")
+    except ValueError:
+        per_g = 64.0
+    if not (per_g > 0 and math.isfinite(per_g)):
+        per_g = 64.0
+    return MAX_ACCEL_G * per_g, per_g
+
+
+def beyond_range(biggest: float, counts_per_g: float) -> str:
+    """The Diagnostic of a sample whose largest count is beyond MAX_ACCEL_G."""
+    return (
+        f"$PGACC counts are beyond {MAX_ACCEL_G:g} g ({biggest:g} counts at "
+        f"{counts_per_g:g} counts per g): not used"
+    )
+
+
+def _sample(msg: sentences.GACC, counts_per_g: str | None) -> tuple[Sample | None, str | None]:
     """(x, y, z, tick or None) of a GACC sentence, or the reason it cannot be used."""
     values = (msg.x_counts, msg.y_counts, msg.z_counts)
     if len(msg.data) < 4 or not all(isinstance(v, int) for v in values):
@@ -131,9 +159,12 @@ def _sample(msg: sentences.GACC) -> tuple[Sample | None, str | None]:
     if tick is not None and not _INT64_MIN <= tick <= _INT64_MAX:
         tick = None  # no int64 tick: the log's samples are then spread over their epochs
     try:
-        [float(v) for v in values]
+        biggest = max(abs(float(v)) for v in values)
     except OverflowError:
         return None, "$PGACC counts are out of range"
+    limit, per_g = accel_limit(counts_per_g)
+    if biggest > limit:
+        return None, beyond_range(biggest, per_g)
     return (*values, tick), None
 
 
