@@ -9,8 +9,8 @@ import pynmea2
 import pytest
 from conftest import SAMPLE, SHARED, run_cli
 
+from gpsg_viz.logs.info.summary import log_summary
 from gpsg_viz.logs.native.sentences import gacc_sentence
-from gpsg_viz.logs.summary import log_summary
 
 TRIP2 = SHARED / "data" / "ikhyd_iphone_car" / "trip2_with_obd.csv"
 
@@ -77,13 +77,16 @@ def test_info_tells_what_auto_will_do_on_the_sample():
     assert 800 < summary["distance_m"] < 900 and summary["distance_from"] == "positions"
     assert summary["extent"]["east_west_m"] > 800 and summary["altitude"] is None
     assert summary["start_time"] is None
-    options = [tip["option"] for tip in summary["suggested_options"]]
-    assert options == ["--forward +x", "--bias auto"]
+    assert summary["suggested_options"] == []  # only non-defaults with reason to help here
+    warnings = summary["calibration"]["warnings"]
+    assert any("fewer than 4 samples per epoch" in line for line in warnings)  # 1 Hz
+    assert any("no vertical reference" in line for line in warnings)
 
 
-def test_info_agrees_with_the_replay_on_the_bias_it_suggests():
+def test_info_agrees_with_the_replay_on_the_bias_it_reports():
     from gpsg_viz.config import ReplayConfig
     from gpsg_viz.logs import read_log
+    from gpsg_viz.pipeline.health import calibration_health
     from gpsg_viz.pipeline.replay import replay
 
     for standing in (True, False):
@@ -91,11 +94,29 @@ def test_info_agrees_with_the_replay_on_the_bias_it_suggests():
         if not standing:  # the same drive moving from its first fix: no standstill to use
             log.fixes.speed_kmh[:] = np.maximum(log.fixes.speed_kmh, 5.0)
         summary = log_summary(log)
-        bias = replay(log, ReplayConfig(gps_lag_s=0.0)).bias
+        bias = replay(log, ReplayConfig(gps_lag_s=None)).bias  # no outage: the last refit
+        health = calibration_health(log)
         assert summary["standstill_at_start"]["from_start"] is standing
         assert (bias.how == "stationary") is standing
-        tips = " ".join(tip["why"] for tip in summary["suggested_options"])
-        assert ("least squares" in tips) is not standing
+        assert health["bias_how"] == bias.how
+        assert health["bias_counts"] == round(bias.counts, 4)
+
+
+def test_info_suggests_a_bias_only_where_none_can_be_estimated(tmp_path):
+    from gpsg_viz.logs import read_log
+
+    short = tmp_path / "short.log"
+    lines = SAMPLE.read_text().splitlines()
+    cut = [i for i, line in enumerate(lines) if line.startswith("$GPRMC")][12]
+    short.write_text("\n".join(lines[:cut]) + "\n")  # 12 fixes: ends before --start + 5
+    moving = read_log(short)
+    moving.fixes.speed_kmh[:] = np.maximum(moving.fixes.speed_kmh, 5.0)
+    from gpsg_viz.pipeline.health import calibration_health
+
+    health = calibration_health(moving)
+    assert health["bias_how"] == "none"
+    assert [tip["option"] for tip in health["suggested"]] == ["--bias COUNTS"]
+    assert any(line.startswith("bias:") for line in health["warnings"])
 
 
 @pytest.mark.skipif(not TRIP2.exists(), reason="the shared iPhone drive is not here")
@@ -105,7 +126,69 @@ def test_info_on_a_phone_log_with_a_barometer_and_a_short_standstill():
     assert summary["altitude"]["fixes"] == 137
     standstill = summary["standstill_at_start"]
     assert standstill["from_start"] is False and 8 < standstill["standing_s"] < 10
-    options = [tip["option"] for tip in summary["suggested_options"]]
-    assert options == ["--forward auto", "--start 0", "--grade auto --method kf"]
+    # --start 0 and --grade gps were measured to hurt; the defaults are not suggestions
+    assert summary["suggested_options"] == []
+    assert summary["calibration"]["warnings"] == []  # a barometer, an axis, a detector
+    assert summary["calibration"]["grade"] == "baro"
     text = run_cli("info", TRIP2).stdout
-    assert "suggested" in text and "--start 0" in text and "stands for the first" in text
+    assert "--start 0" not in text and "warning" not in text
+
+
+def _shifted_sample(from_fix: int, seconds: int, date: str | None = None) -> str:
+    """The sample with its fixes from `from_fix` on `seconds` later (and their samples' ticks),
+    or with that one fix's date set to `date`."""
+    out, seen = [], 0
+    for line in SAMPLE.read_text().splitlines():
+        body = line[1 : line.index("*")] if line.startswith("$") else None
+        if body is not None and body.startswith("GPRMC"):
+            seen += 1
+            fields = body.split(",")
+            if date is not None and seen == from_fix + 1:
+                fields[9] = date
+            elif date is None and seen > from_fix:
+                stamp = int(fields[1][:2]) * 3600 + int(fields[1][2:4]) * 60 + int(fields[1][4:6])
+                stamp += seconds
+                fields[1] = f"{stamp // 3600:02d}{stamp // 60 % 60:02d}{stamp % 60:02d}.00"
+            body = ",".join(fields)
+        elif body is not None and body.startswith("PGACC") and date is None and seen >= from_fix:
+            fields = body.split(",")
+            fields[4] = str(int(fields[4]) + 1000 * seconds)
+            body = ",".join(fields)
+        out.append(line if body is None else f"${body}*{pynmea2.NMEASentence.checksum(body):02X}")
+    return "\n".join(out) + "\n"
+
+
+def test_info_lists_a_gap_too_long_to_fill_as_the_metadata_counts_it(tmp_path):
+    """Two hours off in a two-minute log: more than gaps.py fills. `info` said `GPS gaps 0`
+    beside `meta gps_gaps 1 gap, ...`: the gap is listed, with no epoch in it."""
+    log = tmp_path / "two_hours_off.log"
+    log.write_text(_shifted_sample(60, 7200))
+    info = json.loads(run_cli("info", log, "--json").stdout)
+    assert info["metadata"]["gps_gaps"] == (
+        "1 gap, 7201 s, 0 invalid fixes inserted, 1 too long to fill"
+    )
+    assert info["gps_gaps"] == [{"start_s": 59.0, "end_s": 7260.0, "epochs": 0, "unfilled": True}]
+    assert info["duration_s"] == 7325 and info["lines_skipped"] == 0
+    text = run_cli("info", log).stdout
+    assert "GPS gaps           1\n    59-7260 s (too long to fill: no epoch in it)" in text
+    # twenty minutes is filled: epochs without a fix, as the metadata says
+    log.write_text(_shifted_sample(60, 1200))
+    info = json.loads(run_cli("info", log, "--json").stdout)
+    assert info["metadata"]["gps_gaps"] == "1 gap, 1201 s, 1200 invalid fixes inserted"
+    assert info["gps_gaps"] == [{"start_s": 60.0, "end_s": 1259.0, "epochs": 1200}]
+
+
+@pytest.mark.parametrize("fix, date", [(0, ""), (125, "010335"), (60, "010335")])
+def test_info_on_a_bad_date_is_the_drive_and_a_skipped_line(tmp_path, fix, date):
+    """An empty first date made the sample 2.89e8 s long; a last one of 2035, 8.2e8 s."""
+    log = tmp_path / "dated.log"
+    log.write_text(_shifted_sample(fix, 0, date))
+    info = json.loads(run_cli("info", log, "--json").stdout)
+    skipped = 0 if date == "" else 1
+    assert info["lines_skipped"] == skipped
+    assert info["duration_s"] == (124 if fix == 125 else 125)
+    assert "gps_gaps" not in info["metadata"] or fix == 60
+    assert len(info["gps_gaps"]) == (1 if fix == 60 else 0)  # the fix skipped: an empty epoch
+    if skipped:
+        reason = info["first_skipped"][0]["reason"]
+        assert reason.startswith("fix time is not within 12 h of the log's other fixes (2035")

@@ -262,6 +262,40 @@ def test_no_import_cycle():
     assert import_cycles(PACKAGE) == []
 
 
+MAX_MODULES = 12  # a room a reader takes in at a glance; past it, a room of its own inside
+
+
+def crowded_rooms(root: Path) -> list[str]:
+    """Every folder of the package with more than MAX_MODULES modules (its __init__ too),
+    and every folder without the one-line docstring that says its job."""
+    found = []
+    for folder in [root, *(d for d in root.rglob("*") if d.is_dir())]:
+        modules = sorted(folder.glob("*.py"))
+        if not modules:
+            continue
+        if len(modules) > MAX_MODULES:
+            found.append(f"{folder.relative_to(root.parent)}: {len(modules)} modules")
+        face = folder / "__init__.py"
+        if not (face.exists() and ast.get_docstring(ast.parse(face.read_text()))):
+            found.append(f"{folder.relative_to(root.parent)}: no docstring saying its job")
+    return found
+
+
+def test_every_room_holds_at_most_a_dozen_modules_and_says_its_job():
+    assert crowded_rooms(PACKAGE) == []
+
+
+def test_a_crowded_room_is_found(tmp_path):
+    room = tmp_path / "plant" / "busy"
+    room.mkdir(parents=True)
+    (tmp_path / "plant" / "__init__.py").write_text('"""The plant."""\n')
+    (room / "__init__.py").write_text("")
+    for i in range(MAX_MODULES):
+        (room / f"m{i}.py").write_text("")
+    found = crowded_rooms(tmp_path / "plant")
+    assert found == ["plant/busy: 13 modules", "plant/busy: no docstring saying its job"]
+
+
 # A small package planted under tmp_path, clean until a test plants one fault in it: each
 # test then expects exactly that fault, so a checker that misses it, or flags more, fails.
 PLANT_LAYERS = {key: LAYERS[key] for key in ("__init__", "units", "logs", "record", "cli")}

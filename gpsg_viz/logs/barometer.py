@@ -144,10 +144,13 @@ def place_barometer(
             )
         time, height, line = time[~bad], value[~bad], line[~bad]
         described = f"relative altitude {readings.column!r} (in {readings.unit}, {how})"
-    keep = _kept(time * time_scale, height, line, readings.source, diagnostics)
+    # from the first fix: at an absolute time of 9e18 (a clock gone wrong), adding
+    # MIN_BARO_INTERVAL_S changes nothing and every reading was kept
+    time_s = (time - first) * time_scale
+    keep = _kept(time_s, height, line, readings.source, diagnostics)
     if not keep.size:
         return None
-    time_s = (time[keep] - first) * time_scale
+    time_s = time_s[keep]
     metadata["barometer"] = f"{described}: {keep.size} of {len(readings)} readings kept"
     return Barometer(time_s=time_s, height_m=height[keep], source=readings.source)
 

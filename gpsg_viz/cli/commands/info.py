@@ -22,7 +22,8 @@ def info(
     source: InputOptions,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
-    """Describe LOG: format, duration, fixes and samples, rates, GPS gaps, skipped lines.
+    """Describe LOG: format, duration, fixes and samples, rates, GPS gaps, skipped lines,
+    and what its calibrations cannot do (warnings).
 
     Examples:
 
@@ -30,12 +31,19 @@ def info(
 
       gpsg-viz info drive.csv --json | jq .gps_gaps
     """
-    from gpsg_viz.logs.summary import log_summary, summary_lines
+    from gpsg_viz.logs.info.summary import log_summary, summary_lines
+    from gpsg_viz.pipeline.health import calibration_health
 
     options = source.reader_options()
-    with session(ctx).user_errors():
-        summary = log_summary(read_log(log, source.log_format, options=options))
-    if as_json:
-        typer.echo(json_text.dumps(summary))
-    else:
-        typer.echo("\n".join(summary_lines(summary)))
+    with session(ctx).user_errors():  # the printing too: a full or closed stdout is one line
+        read = read_log(log, source.log_format, options=options)
+        summary = log_summary(read)
+        health = calibration_health(read)
+        summary["suggested_options"] = health.pop("suggested")
+        summary["calibration"] = health
+        if as_json:
+            typer.echo(json_text.dumps(summary))
+        else:
+            lines = summary_lines(summary)
+            lines += [f"warning: {line}" for line in summary["calibration"]["warnings"]]
+            typer.echo("\n".join(lines))

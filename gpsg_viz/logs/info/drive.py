@@ -1,4 +1,4 @@
-"""What `info` tells a user to do with a log: the standstill, the track, and the options to use.
+"""What `info` reads of a log's drive: the standstill at its start, the track, the altitude.
 
 Read from the log alone (the readers import nothing of the method), so the
 method's defaults that decide are restated here: `--start` 7 s, and the
@@ -92,72 +92,3 @@ def altitude(log: Log) -> dict | None:
         "fixes": int(finite.size),
         "range_m": [round(float(finite.min()), 2), round(float(finite.max()), 2)],
     }
-
-
-def suggested_options(log: Log, standstill: dict, has_altitude: bool) -> list[dict]:
-    """The options that matter for this log, each with why (what `auto` will do, or what to
-    change); `replay` needs none of them to run."""
-    phone = log.format != "native"
-    tips: list[dict] = []
-    if phone:
-        tips.append(
-            {
-                "option": "--forward auto",
-                "why": "a phone log says nothing of its mount: the forward axis is estimated "
-                "from the GPS speed changes (the default for this format)",
-            }
-        )
-    else:
-        tips.append(
-            {"option": f"--forward {log.forward_axis}", "why": "the log names its forward axis"}
-        )
-    start_s = standstill["start_s"]
-    if standstill["from_start"]:
-        tips.append(
-            {
-                "option": "--bias auto",
-                "why": f"the car stands from {start_s:g} s: the bias is that standstill's mean",
-            }
-        )
-    elif standstill["standing_s"] > 0 and _standing_epochs(log) >= STANDING_EPOCHS:
-        tips.append(
-            {
-                "option": "--start 0",
-                "why": f"the car stands only for the first {standstill['standing_s']:g} s, "
-                f"too little after --start {start_s:g}: from 0 --bias auto can use the "
-                "standstill instead of least squares",
-            }
-        )
-    else:
-        tips.append(
-            {
-                "option": "--bias auto",
-                "why": "the drive starts moving: the bias comes from least squares against the "
-                "GPS speed changes before the first outage (give --bias COUNTS if known)",
-            }
-        )
-    if log.barometer is not None and len(log.barometer):
-        tips.append(
-            {
-                "option": "--grade auto --method kf",
-                "why": "the log has a barometer: --grade auto gives it to the Kalman filter "
-                "as the road grade",
-            }
-        )
-    elif has_altitude and not phone:
-        tips.append(
-            {"option": "--grade auto", "why": "the grade comes from the GPS altitude (gps)"}
-        )
-    elif has_altitude:
-        tips.append(
-            {
-                "option": "--grade gps",
-                "why": "no barometer; --grade auto takes none from a phone's GPS altitude "
-                "(it wanders by metres): ask for it only on hilly drives",
-            }
-        )
-    return tips
-
-
-def _standing_epochs(log: Log) -> int:
-    return _standing_run(log.fixes, 0) if len(log.fixes) else 0

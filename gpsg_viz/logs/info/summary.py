@@ -6,7 +6,8 @@ from collections import Counter
 
 import numpy as np
 
-from gpsg_viz.logs import advice
+from gpsg_viz.logs.gaps import GAP_FACTOR
+from gpsg_viz.logs.info import drive
 from gpsg_viz.logs.model import Log
 
 
@@ -14,6 +15,41 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Runs of True as (first, last) indices, inclusive: here, the epochs without a fix."""
     edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True))
+
+
+def _gaps(time_s: np.ndarray, valid: np.ndarray) -> list[dict]:
+    """The epochs without a fix (runs of invalid fixes: receiver outages and the gaps
+    filled), and the gaps too long to fill (consecutive fixes more than GAP_FACTOR x
+    the median interval apart, no epoch between them), in time order."""
+    gaps = [
+        {
+            "start_s": round(float(time_s[a]), 3),
+            "end_s": round(float(time_s[b]), 3),
+            "epochs": int(b - a + 1),
+        }
+        for a, b in _runs(~valid)
+    ]
+    interval = np.diff(time_s)
+    median = float(np.median(interval)) if time_s.size > 2 else 0.0  # as gaps.py has it
+    if median > 0:
+        for i in np.flatnonzero(interval > GAP_FACTOR * median).tolist():
+            gaps.append(
+                {
+                    "start_s": round(float(time_s[i]), 3),
+                    "end_s": round(float(time_s[i + 1]), 3),
+                    "epochs": 0,
+                    "unfilled": True,
+                }
+            )
+        gaps.sort(key=lambda gap: (gap["start_s"], gap["epochs"] == 0))
+    return gaps
+
+
+def _gap_line(gap: dict) -> str:
+    span = f"\n    {gap['start_s']:g}-{gap['end_s']:g} s"
+    if gap.get("unfilled"):
+        return f"{span} (too long to fill: no epoch in it)"
+    return f"{span} ({gap['epochs']} epochs without a fix)"
 
 
 def _rate_hz(time_s: np.ndarray) -> float | None:
@@ -80,19 +116,12 @@ def _standstill_line(standstill: dict) -> str:
 def log_summary(log: Log, first_diagnostics: int = 5) -> dict:
     """A JSON-ready description of the log; the same dict backs the table and `--json`."""
     fixes, accel = log.fixes, log.accel
-    gaps = [
-        {
-            "start_s": round(float(fixes.time_s[a]), 3),
-            "end_s": round(float(fixes.time_s[b]), 3),
-            "epochs": int(b - a + 1),
-        }
-        for a, b in _runs(~fixes.valid)
-    ]
+    gaps = _gaps(fixes.time_s, fixes.valid)
     reasons = Counter(d.reason.split(" (")[0] for d in log.diagnostics)
     valid_speed = fixes.speed_kmh[fixes.valid & np.isfinite(fixes.speed_kmh)]
-    standstill = advice.standstill_at_start(log)
-    height = advice.altitude(log)
-    distance, distance_from = advice.distance_m(log)
+    standstill = drive.standstill_at_start(log)
+    height = drive.altitude(log)
+    distance, distance_from = drive.distance_m(log)
     return {
         "path": log.path,
         "format": log.format,
@@ -121,10 +150,9 @@ def log_summary(log: Log, first_diagnostics: int = 5) -> dict:
         "start_time": log.metadata.get("start_time"),
         "distance_m": round(distance, 1),
         "distance_from": distance_from,
-        "extent": advice.extent(log),
+        "extent": drive.extent(log),
         "altitude": height,
         "standstill_at_start": standstill,
-        "suggested_options": advice.suggested_options(log, standstill, height is not None),
     }
 
 
@@ -147,11 +175,7 @@ def summary_lines(summary: dict) -> list[str]:
         ("GPS speed", f"{speed['min']} to {speed['max']} km/h"),
         (
             "GPS gaps",
-            f"{len(summary['gps_gaps'])}"
-            + "".join(
-                f"\n    {g['start_s']:g}-{g['end_s']:g} s ({g['epochs']} epochs without a fix)"
-                for g in summary["gps_gaps"][:10]
-            ),
+            f"{len(summary['gps_gaps'])}" + "".join(map(_gap_line, summary["gps_gaps"][:10])),
         ),
         ("start time", summary["start_time"] or "not in the log"),
         ("distance", f"{summary['distance_m'] / 1000:.3g} km (from {summary['distance_from']})"),
@@ -168,7 +192,9 @@ def summary_lines(summary: dict) -> list[str]:
         ("forward axis", summary["forward_axis"]),
     ]
     rows += [(f"meta {key}", value) for key, value in summary["metadata"].items()]
-    rows += [("suggested", "options for replay (it runs without them)")]
-    rows += [(f"  {tip['option']}", tip["why"]) for tip in summary["suggested_options"]]
+    tips = summary.get("suggested_options") or []  # info's, from the calibrations
+    if tips:
+        rows += [("suggested", "options for replay (it runs without them)")]
+        rows += [(f"  {tip['option']}", tip["why"]) for tip in tips]
     width = max(len(key) for key, _ in rows)
     return [f"{key.ljust(width)}  {value}" for key, value in rows]

@@ -1,0 +1,1 @@
+"""What `info` says of a log before any replay: its summary, and what its drive reads."""

@@ -1,0 +1,78 @@
+"""How far a log's calibrations can be trusted, before any replay: what `info` warns of.
+
+The calibrations a replay would use at the log's end (the last refit, on the whole
+history) are fitted as a replay fits them, and each weakness that measurably costs a
+method is said in one line: a bias that could not be estimated, a forward axis that
+explains the GPS speed changes poorly, a stop detector that cannot tell stops from
+motion, no vertical reference (the road's grade is then learnt as bias), a log too short
+to learn much from. Each is what the replay itself will meet; none is a guess.
+"""
+
+from __future__ import annotations
+
+import math
+
+from gpsg_viz.config import ReplayConfig
+from gpsg_viz.logs.model import Log
+
+SHORT_LOG_S = 120.0  # a log this short refits on a minute or two of history at most
+WEAK_AXIS_R = 0.5  # the filter's min_forward_correlation: under it, it holds, not integrates
+
+
+def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
+    """The calibrations at the log's end, the warnings they give (`warnings`: lines) and
+    the options that differ from the defaults with reason to help here (`suggested`).
+
+    None of those `info` once suggested qualified: `--forward auto`, `--bias auto` and
+    `--grade auto` are defaults; `--start 0` on a drive that stands only before 7 s took
+    kf on trip2 from 5.21 / 14.26 to 6.99 / 26.18 km/h; `--grade gps` on a hilly phone
+    drive without a barometer from 14.75 to 18.96 (benchmarks/real_scores.py)."""
+    from gpsg_viz.pipeline.prepare import LogPass, calibrate
+
+    config = config or ReplayConfig(gps_lag_s=None)
+    warnings: list[str] = []
+    suggested: list[dict] = []
+    if len(log.fixes) < 2:
+        return {"warnings": ["too few fixes to calibrate anything"], "suggested": []}
+    passed = LogPass.of(log, config)
+    last = calibrate(log, config, passed, len(passed.refits_s))
+    bias = last.bias
+    if bias.how == "none":
+        warnings.append("bias: no standstill after --start and too few fix intervals: 0 used")
+        suggested.append(
+            {
+                "option": "--bias COUNTS",
+                "why": "the bias cannot be estimated on this log: give it where it is known",
+            }
+        )
+    forward = last.rotation or last.forward
+    correlation = math.nan if forward is None else float(forward.correlation)
+    if forward is not None and not correlation >= WEAK_AXIS_R:
+        warnings.append(
+            f"forward axis: it explains the GPS speed changes poorly (r {correlation:.2f} < "
+            f"{WEAK_AXIS_R:g}): the filter holds the last GPS speed through outages"
+        )
+    threshold = last.standstill_threshold
+    if threshold is not None and not math.isfinite(threshold.counts):
+        warnings.append(f"standstill: detector {threshold.reason}")
+    from gpsg_viz.calibration.calibrate import GradeCalibration
+
+    grade = GradeCalibration(config.grade).source(log)
+    if grade == "off":
+        warnings.append(
+            "no vertical reference (no barometer, and no GPS altitude used): a grade is "
+            "learnt as bias; the filter holds where it is less sure than holding GPS"
+        )
+    if log.duration_s < SHORT_LOG_S:
+        warnings.append(
+            f"a short log ({log.duration_s:.0f} s): every calibration has little history"
+        )
+    return {
+        "bias_counts": round(bias.counts, 4),
+        "bias_how": bias.how,
+        "forward_correlation": None if math.isnan(correlation) else round(correlation, 4),
+        "standstill": None if threshold is None else threshold.reason,
+        "grade": grade,
+        "warnings": warnings,
+        "suggested": suggested,
+    }
