@@ -1,1 +1,1 @@
-"""A log's way through the methods: its inputs prepared, one replay, the one-pass sweep."""
+"""A log's way through the methods: inputs prepared, replay, one-pass sweep, orchestration."""
