@@ -279,11 +279,16 @@ def set_up() -> None:
 
 
 def dask_setup(_worker: object) -> None:
-    """A `gpsg-viz fleet` LocalCluster worker process, set up before any task (Dask's preload
-    of this module): SIGINT ignored. Ctrl-C in a terminal reaches the workers too; the
-    command alone decides what it does (keeps what finished, stops the workers at once),
-    and without this each worker printed a traceback of its event loop."""
+    """A `gpsg-viz fleet` worker process, set up before any task (Dask's preload of this
+    module; `dask worker --preload gpsg_viz.runtime` sets up a scheduler's the same).
+
+    SIGINT ignored: Ctrl-C in a terminal reaches the workers too; the command alone decides
+    what it does (keeps what finished, stops the workers at once), and without this each
+    worker printed a traceback of its event loop. The entry point's switch interval, which
+    the reader's threads are timed with. OPENBLAS_NUM_THREADS is in the environment the
+    worker starts with (fleet/engine.py), before numpy loads."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
 
 
 def run(load_main: Callable[[], Callable[[], object]]) -> NoReturn:

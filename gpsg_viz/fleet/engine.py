@@ -4,6 +4,12 @@ Every engine maps a function over items and yields (item, result) as each finish
 the caller has one loop whatever runs the work. The cluster starts on the first map
 with items: a run that has nothing to do (all reused) starts none.
 
+A LocalCluster costs little beside the work itself (benchmarks/bench_fleet.py measures it,
+the whole process tree's CPU time): its workers are forked from one server process that
+imported what a task needs (DASK_SETTINGS, FORKSERVER_PRELOAD), rather than each a new
+interpreter importing Dask, numpy and the replay, and Dask's housekeeping that nobody reads
+here (no dashboard) wakes seldom.
+
 Dask's protocol unpickles what it receives, so whoever reaches a scheduler or a worker
 runs code as its user: the LocalCluster listens on 127.0.0.1 alone, its dashboard off,
 and a scheduler elsewhere is reached over tls:// with certificates (`--tls-*`).
@@ -13,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import multiprocessing
 import os
 import signal
 import ssl
@@ -40,7 +47,35 @@ WORKER_ENVIRON = {
     "OMP_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
 }
-WORKER_PRELOAD = "gpsg_viz.runtime"  # its dask_setup: a local worker ignores SIGINT
+# Dask's own (distributed.nanny.pre-spawn-environ), for DaskEngine(malloc_trim=True)
+DASK_WORKER_ENVIRON = {**WORKER_ENVIRON, "MALLOC_TRIM_THRESHOLD_": "65536"}
+WORKER_PRELOAD = "gpsg_viz.runtime"  # its dask_setup: the entry point's settings
+# Dask's defaults against these, a LocalCluster of 2 workers left idle 10 s, the process
+# tree's CPU time: 1.3 CPU-s against 0.17. Each worker's profiler samples the task thread's
+# stack every 10 ms; the tick wakes every scheduler, nanny and worker 50 times a second to
+# time its own event loop; the system monitor polls psutil twice a second. The memory
+# monitor (spill, pause, the nanny's restart at 95 %) still looks every second.
+DASK_SETTINGS: dict[str, object] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+# A spawned worker is a new interpreter that imports Dask, numpy and the replay before its
+# first task: 1.5 CPU-s each, measured. Forked from a server that imported them once, two
+# workers cost what one did. Not `fork` from this process, whose threads (the cluster's event
+# loop) may hold a lock at the fork that the child then waits on for ever.
+START_METHOD = "forkserver"
+# what a task imports, the lazy imports of its first replay too (0.14 CPU-s a worker); a
+# module left out is imported by each worker, one that is gone is passed over
+FORKSERVER_PRELOAD = (
+    "distributed",
+    WORKER_PRELOAD,
+    "gpsg_viz.fleet.task",
+    "gpsg_viz.pipeline.replay",
+    "gpsg_viz.pipeline.sweep",
+    "gpsg_viz.replay_report",
+)
 QUIET_LOGGERS = ("distributed", "tornado", "bokeh")  # their lines would break the progress line
 LOOPBACK = "127.0.0.1"  # where a LocalCluster listens: nobody else on the network reaches it
 SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")  # Dask's protocols between machines
@@ -56,6 +91,15 @@ class Engine(Protocol):
     ) -> Iterator[tuple[Any, Any]]: ...
 
     def describe(self) -> dict: ...
+
+    @property
+    def local_files(self) -> bool:
+        """Whether the tasks run where this process's files are (so may write DIR)."""
+        ...
+
+    def abandon(self) -> None:
+        """Stop every task at once (the run is ending: nothing more is wanted of them)."""
+        ...
 
     def __enter__(self) -> Engine: ...
 
@@ -75,6 +119,13 @@ class SerialEngine:
 
     def describe(self) -> dict:
         return {"engine": self.name, "workers": 0}
+
+    @property
+    def local_files(self) -> bool:
+        return True
+
+    def abandon(self) -> None:
+        pass  # nothing runs beside the caller
 
     def __enter__(self) -> SerialEngine:
         return self
@@ -107,11 +158,14 @@ class DaskEngine:
         self._cluster = None
         self._client = None
         self._executor = None
+        self._settings = None  # dask.config.set of a LocalCluster of ours, while it lives
 
     def _start(self):
         if self._client is not None:
             return self._client
         _quiet_dask_logs()
+        if self.scheduler is None:
+            _start_forkserver(DASK_WORKER_ENVIRON if self.malloc_trim else WORKER_ENVIRON)
         from distributed import Client
 
         try:
@@ -147,20 +201,25 @@ class DaskEngine:
 
         environ = {} if self.malloc_trim else WORKER_ENVIRON
         settings = {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in environ.items()}
-        with dask.config.set(settings):
-            return LocalCluster(
-                n_workers=self.workers,
-                threads_per_worker=1,
-                processes=True,
-                host=LOOPBACK,
-                dashboard_address=None,  # no dashboard: it would show anyone the tasks
-                # the scheduler's HTTP routes (health, metrics) stay up: on loopback, a free
-                # port (8787 may be another cluster's)
-                scheduler_kwargs={"dashboard_address": f"{LOOPBACK}:0"},
-                scheduler_port=0,
-                silence_logs=logging.ERROR,
-                preload=[WORKER_PRELOAD],
-            )
+        settings |= DASK_SETTINGS
+        if START_METHOD in multiprocessing.get_all_start_methods():
+            settings["distributed.worker.multiprocessing-method"] = START_METHOD
+        # for the cluster's life, not its start: a worker Dask starts again after one died
+        # reads them then (a spawned interpreter with Dask's defaults, else)
+        self._settings = dask.config.set(settings)
+        return LocalCluster(
+            n_workers=self.workers,
+            threads_per_worker=1,
+            processes=True,
+            host=LOOPBACK,
+            dashboard_address=None,  # no dashboard: it would show anyone the tasks
+            # the scheduler's HTTP routes (health, metrics) stay up: on loopback, a free
+            # port (8787 may be another cluster's)
+            scheduler_kwargs={"dashboard_address": f"{LOOPBACK}:0"},
+            scheduler_port=0,
+            silence_logs=logging.ERROR,
+            preload=[WORKER_PRELOAD],
+        )
 
     def map_unordered(self, fn, items):
         from concurrent.futures import as_completed
@@ -204,7 +263,24 @@ class DaskEngine:
             "dask": dask.__version__,
             "distributed": distributed.__version__,
             "malloc_trim_threshold": self._malloc_trim_note(),
+            "start_method": self._start_note(),
         }
+
+    def _start_note(self) -> str:
+        if self.scheduler is not None:
+            return "the workers' own"
+        if START_METHOD in multiprocessing.get_all_start_methods():
+            return START_METHOD
+        return "dask default"
+
+    @property
+    def local_files(self) -> bool:
+        return self.scheduler is None  # a scheduler's workers may be other machines
+
+    def abandon(self) -> None:
+        _silence_dask_logs()
+        self._kill_local_workers()
+        self.close()
 
     def _malloc_trim_note(self) -> str:
         if self.scheduler is not None:
@@ -218,8 +294,7 @@ class DaskEngine:
         """Close the client and any cluster of ours; on Ctrl-C stop our workers at once (a
         graceful close waits seconds for a busy worker, and its result is not wanted)."""
         if kind is not None and issubclass(kind, KeyboardInterrupt):
-            _silence_dask_logs()
-            self._kill_local_workers()
+            self.abandon()
         self.close()
 
     def _kill_local_workers(self) -> None:
@@ -239,6 +314,9 @@ class DaskEngine:
                 with contextlib.suppress(Exception):
                     closing.close()
         self._client = self._cluster = self._executor = None
+        if self._settings is not None:  # Dask's settings as they were before the cluster
+            self._settings.__exit__(None, None, None)
+            self._settings = None
 
 
 class WorkerLost(Exception):
@@ -248,6 +326,23 @@ class WorkerLost(Exception):
     def __init__(self, item: Any, reason: str):
         self.item = item
         super().__init__(reason)
+
+
+def _start_forkserver(environ: dict[str, str | None]) -> None:
+    """Start the fork server now, before this process imports Dask, so that the two import
+    at once (the cluster is up 0.4 s sooner on two cores). It gets the environment a worker
+    starts with, as the nanny gives a spawned one (a value the user set stays; numpy reads
+    OPENBLAS_NUM_THREADS as it loads), and what to import first (FORKSERVER_PRELOAD). A
+    server already running, an earlier LocalCluster's in this process, is kept."""
+    if START_METHOD not in multiprocessing.get_all_start_methods():
+        return
+    from multiprocessing import forkserver
+
+    for name, value in environ.items():
+        if value is not None:
+            os.environ.setdefault(name, value)
+    multiprocessing.get_context(START_METHOD).set_forkserver_preload(list(FORKSERVER_PRELOAD))
+    forkserver.ensure_running()
 
 
 def default_workers() -> int:
