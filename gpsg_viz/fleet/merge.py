@@ -96,8 +96,13 @@ def _scores(summary: dict | None) -> dict:
 def all_rows(
     results: Iterable[TaskResult], configurations: Mapping[str, Configuration]
 ) -> list[dict]:
-    """Every row, sorted: the order of the table whatever order the results came in."""
-    found = [row for r in results for row in rows(r, configurations.get(r.configuration))]
+    """Every row, sorted: the order of the table whatever order the results came in. A result
+    that came back without its document brings its rows, made by `rows` where it was."""
+    found = [
+        row
+        for r in results
+        for row in (r.rows if r.rows is not None else rows(r, configurations.get(r.configuration)))
+    ]
     found.sort(key=lambda row: (row["log"], row["configuration"], row["method"]))
     return found
 

@@ -2,10 +2,15 @@
 
 `<key>.json` is exactly the `compare --json` document of that log and configuration;
 `<key>.meta.json` holds what the table needs besides (the log's length, the source,
-the tool version) and `entry_sha256`, a digest of both files' contents, so an entry
-edited or damaged since is scored again rather than trusted. The document is written
-last, so it marks the pair as complete. Credentials in the source's URL are masked
-in both (redact.py).
+the tool version), the log's identity (size, times and inode: a later run that finds them
+unchanged need not read the log again) and `entry_sha256`, a digest of both files'
+contents, so an entry edited or damaged since is scored again rather than trusted. The
+document is written last, so it marks the pair as complete. Credentials in the source's
+URL are masked in both (redact.py).
+
+Where the workers see this machine's files (in-process, a LocalCluster), the task writes
+both files itself and gives back only its table rows and outage errors (`rows`,
+`outage_ends`): the document stays where it was made.
 """
 
 from __future__ import annotations
@@ -24,6 +29,9 @@ from .schema import Unusable, check_document, check_meta
 OK, ERROR = "ok", "error"
 DIGEST = "entry_sha256"
 SCORES = ("methods", "sweep")  # the document's bulk: method names and numbers, no URL
+TRANSIENT = ("document", "elapsed_s", "reused", "rows", "outage_ends")  # never in the meta
+
+OutageEnds = dict[str, tuple[tuple[float | None, float | None], ...]]
 
 
 @dataclass(frozen=True)
@@ -43,6 +51,23 @@ class TaskResult:
     elapsed_s: float = 0.0  # the task's own time, for run.json (never in the table)
     document: dict | None = field(default=None, repr=False)
     reused: bool = False
+    identity: dict[str, int | str] | None = None  # sources.source_identity, as scored
+    # without the document (written where it was made): its rows and each method's
+    # (start_s, end_abs_kmh) per outage, all that the table and the worst outages read
+    rows: tuple[dict, ...] | None = field(default=None, repr=False)
+    outage_ends: OutageEnds | None = field(default=None, repr=False)
+
+
+def outage_ends(document: dict) -> OutageEnds:
+    """Each method's (start_s, end_abs_kmh) per outage scored (the sweep's, else the
+    `--outage` ones): what the worst outages are chosen from (worst.py), small enough to
+    travel back from a worker instead of the document."""
+    scored = document["sweep"]["methods"] if document.get("sweep") is not None else None
+    ends = {}
+    for method in document["methods"]:
+        found = (scored if scored is not None else document["methods"]).get(method, {})
+        ends[method] = tuple((o["start_s"], o["end_abs_kmh"]) for o in found.get("outages", []))
+    return ends
 
 
 def document_path(logs_dir: Path, key: str) -> Path:
@@ -58,8 +83,8 @@ def write_result(logs_dir: Path, result: TaskResult) -> list[Path]:
     (the next run tries the log again)."""
     if result.status != OK or result.document is None:
         return []
-    meta = asdict(replace(result, document=None))
-    for transient in ("document", "elapsed_s", "reused"):
+    meta = asdict(replace(result, document=None, rows=None, outage_ends=None))
+    for transient in TRANSIENT:
         meta.pop(transient)
     meta = redact_all(meta)
     text = json_text.dumps(redact_document(result.document)) + "\n"
@@ -99,6 +124,7 @@ class Cached:
 
     result: TaskResult | None = None
     problem: str | None = None
+    written_ns: int = 0  # when the metadata was written (its file's modification time)
 
 
 def load_result(logs_dir: Path, key: str) -> Cached:
@@ -111,6 +137,7 @@ def load_result(logs_dir: Path, key: str) -> Cached:
         return Cached(problem=f"cannot read it: {exc.strerror}")
     try:
         meta_bytes = meta_path(logs_dir, key).read_bytes()
+        written_ns = meta_path(logs_dir, key).stat().st_mtime_ns
     except FileNotFoundError:
         return Cached(problem=f"no {meta_path(logs_dir, key).name} beside it")
     except OSError as exc:
@@ -124,6 +151,9 @@ def load_result(logs_dir: Path, key: str) -> Cached:
             raise Unusable("changed since it was written (its digest does not match)")
         document = check_document(_json(document_bytes, "document"))
         values = {k: v for k, v in meta.items() if k != DIGEST}
+        for name in TRANSIENT:
+            if name in values:
+                raise Unusable(f"meta.{name}: not a field of the metadata")
         result = TaskResult(**values, document=document, reused=True)
     except Unusable as exc:
         return Cached(problem=str(exc))
@@ -138,7 +168,7 @@ def load_result(logs_dir: Path, key: str) -> Cached:
         result.source,
     ):
         return Cached(problem="its metadata and document disagree (version, SHA-256 or path)")
-    return Cached(result)
+    return Cached(result, written_ns=written_ns)
 
 
 def _json(data: bytes, what: str):

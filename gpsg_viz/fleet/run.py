@@ -1,10 +1,11 @@
 """A fleet run from start to end: find, plan, score on the engine, merge, record the worst.
 
-Each per-log result is written as soon as it arrives, so an interrupted run keeps
-everything finished and the next run with the same options picks up from there.
-The tables and run.json are written once every task is in. One run at a time holds
-the output folder (lock.py); what it writes names sources with their credentials
-masked (redact.py).
+Each per-log result is written as soon as it is scored (by the task itself where the
+workers see DIR, else here as it arrives), so an interrupted run keeps everything
+finished and the next run with the same options picks up from there. The tables and
+run.json are written once every task is in. One run at a time holds the output folder
+(lock.py), so temporary files left in it by a worker killed mid-write are this run's to
+remove; what it writes names sources with their credentials masked (redact.py).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ class FleetSpec:
     configurations: tuple[Configuration, ...]
     worst: int = 5  # recordings of each method's worst outages
     stills: bool = False  # pictures of the worst recordings in report.html (the viewer)
+    rehash: bool = False  # resuming: hash every log, whatever its identity says
 
 
 @dataclass
@@ -100,7 +102,11 @@ class FleetRun:
             raise GpsgError(redact(f"no log found in {where}"))
         self.timings["find_s"] = time.monotonic() - started
         mark = time.monotonic()
-        plan = make_plan(found.sources, self.spec.configurations, self.logs_dir)
+        plan = make_plan(
+            found.sources, self.spec.configurations, self.logs_dir, rehash=self.spec.rehash
+        )
+        for result in plan.restamped:  # hashed and found the same: not again next time
+            write_result(self.logs_dir, result)
         self.timings["plan_s"] = time.monotonic() - mark
         mark = time.monotonic()
         results = list(plan.reused) + self._score(plan)
@@ -149,6 +155,7 @@ class FleetRun:
             raise GpsgError(f"cannot make the folder: {exc.strerror}", exc.filename) from None
         for target in (out / "fleet.csv", self.logs_dir / "x.json", self.worst_dir / "x.rrd"):
             check_output(target)  # before any work: a read-only place is found out now
+        remove_temporaries(self.logs_dir)  # of a run killed mid-write: we hold the lock
 
     def _score(self, plan: Plan) -> list[TaskResult]:
         results: list[TaskResult] = []
@@ -156,15 +163,23 @@ class FleetRun:
             return results
         progress = Progress(len(plan.tasks), enabled=self.show_progress)
         self.submitted += len(plan.tasks)
+        # the workers see DIR: each task writes its files, and its document stays there
+        write_to = str(self.logs_dir.resolve()) if self.engine.local_files else None
+        tasks = [replace(task, write_to=write_to) for task in plan.tasks]
         try:
-            for task, outcome in self.engine.map_unordered(self.execute, plan.tasks):
+            for task, outcome in self.engine.map_unordered(self.execute, tasks):
                 self.between_tasks()
                 result = _lost(task, outcome) if isinstance(outcome, WorkerLost) else outcome
                 result = replace(result, message=redact(result.message))
-                write_result(self.logs_dir, result)
+                write_result(self.logs_dir, result)  # a document that came back whole
                 self.finished += result.status == OK
                 results.append(result)
                 progress.add(result)
+        except BaseException:
+            if write_to is not None:  # no worker may be left writing what is removed
+                self.engine.abandon()
+                remove_temporaries(self.logs_dir)
+            raise
         finally:
             progress.finish()
         return results
@@ -220,6 +235,7 @@ class FleetRun:
                 "scored": sum(r.status == OK for r in fresh),
                 "errors": sum(r.status == ERROR for r in outcome.results),
                 "reused": len(outcome.plan.reused),
+                "hashed": outcome.plan.hashed,  # logs read again to check an earlier result
                 "windows": sum(r.windows for r in fresh),
             },
             "timings_s": {k: round(v, 3) for k, v in self.timings.items()}
@@ -230,6 +246,13 @@ class FleetRun:
         document = redact_all(json.loads(json.dumps(document, default=str)))
         with atomic_output(self.spec.out_dir / "run.json") as temporary:
             temporary.write_text(json_text.dumps(document) + "\n")
+
+
+def remove_temporaries(folder: Path) -> None:
+    """atomic_output's temporary files in `folder` (`.NAME.RANDOM.tmp`), which a process
+    killed mid-write leaves behind."""
+    for path in folder.glob(".*.tmp"):
+        path.unlink(missing_ok=True)
 
 
 def _described(configuration: Configuration) -> dict:

@@ -23,7 +23,7 @@ from gpsg_viz.redact import redact
 
 from .merge import BASELINE
 from .plan import Configuration
-from .results import OK, TaskResult
+from .results import OK, TaskResult, outage_ends
 from .sources import file_sha256, local_file
 
 NOT_RANKED = ("sensor", BASELINE)  # the uncorrected integration and the baseline itself
@@ -87,12 +87,6 @@ class Recorded:
     elapsed_s: float = 0.0
 
 
-def _outages(document: dict, method: str) -> list[dict]:
-    if document.get("sweep") is not None:
-        return document["sweep"]["methods"].get(method, {}).get("outages", [])
-    return document["methods"].get(method, {}).get("outages", [])
-
-
 def worst_outages(
     results: Iterable[TaskResult], configurations: dict[str, Configuration], count: int
 ) -> list[WorstOutage]:
@@ -102,14 +96,18 @@ def worst_outages(
     candidates: dict[str, list[tuple]] = {}
     windows: dict[tuple[str, float], TaskResult] = {}
     for result in results:
-        if result.status != OK or result.document is None or count <= 0:
+        if result.status != OK or count <= 0:
             continue
-        baseline = {o["start_s"]: o["end_abs_kmh"] for o in _outages(result.document, BASELINE)}
-        for method in result.document["methods"]:
+        ends = result.outage_ends
+        if ends is None:
+            if result.document is None:
+                continue
+            ends = outage_ends(result.document)
+        baseline = dict(ends.get(BASELINE, ()))
+        for method, outages in ends.items():
             if method in NOT_RANKED:
                 continue
-            for outage in _outages(result.document, method):
-                start, error = outage["start_s"], outage["end_abs_kmh"]
+            for start, error in outages:
                 if start is None or error is None:
                     continue
                 held = baseline.get(start)
