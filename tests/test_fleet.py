@@ -689,6 +689,54 @@ def test_the_local_cluster_listens_on_loopback_alone(local_engine):
     assert workers and all(a.startswith("tcp://127.0.0.1:") for a in workers)
 
 
+def _worker_state() -> dict:
+    import dask
+
+    return {
+        "parent": os.getppid(),
+        "switch_interval_s": sys.getswitchinterval(),
+        "sigint_ignored": signal.getsignal(signal.SIGINT) == signal.SIG_IGN,
+        "profile": dask.config.get("distributed.worker.profile.enabled"),
+        "tick": dask.config.get("distributed.admin.tick.interval"),
+        "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
+    }
+
+
+def test_the_local_clusters_workers_are_set_up_as_the_command_and_quiet(local_engine):
+    from gpsg_viz.runtime import SWITCH_INTERVAL_S
+
+    found = list(local_engine._client.run(_worker_state).values())
+    parents = {state.pop("parent") for state in found}  # one that died was started again
+    assert len(parents) == 1 and os.getpid() not in parents  # as the others: forked
+    expected = {
+        "switch_interval_s": pytest.approx(SWITCH_INTERVAL_S),
+        "sigint_ignored": True,
+        "profile": False,
+        "tick": "1s",
+        "blas_threads": "1",
+    }
+    assert found == [expected, expected]
+
+
+def test_the_local_clusters_workers_are_forked_and_dasks_settings_restored_after():
+    """A worker's parent is the fork server (a spawned one's would be this process); Dask's
+    own settings are back as they were once the cluster is closed."""
+    import dask
+
+    callers = {
+        "distributed.worker.multiprocessing-method": "spawn",
+        "distributed.admin.tick.interval": "30ms",
+    }
+    with dask.config.set(callers):
+        with DaskEngine(1) as engine:
+            engine._start()
+            (state,) = engine._client.run(_worker_state).values()
+            assert state["parent"] != os.getpid()
+            assert engine.describe()["start_method"] == "forkserver"
+            assert [dask.config.get(k) for k in callers] == ["forkserver", "1s"]  # while it lives
+        assert [dask.config.get(k) for k in callers] == list(callers.values())
+
+
 def test_credentials_in_a_url_are_masked_in_every_output(drives, tmp_path):
     import fsspec
 

@@ -22,7 +22,7 @@ from gpsg_viz.logs.options import ReaderOptions
 from gpsg_viz.redact import redact
 
 from .results import TaskResult, document_path, load_result
-from .sources import source_sha256
+from .sources import settled, source_identity, source_sha256
 
 KEY_HASH_CHARS = 8
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
@@ -47,6 +47,9 @@ class Task:
     log_key: str
     configuration: Configuration
     version: str = __version__  # a worker of another version refuses it
+    # DIR/logs (absolute) when the worker sees this machine's files: it writes the per-log
+    # files there itself and gives back only its rows; None: the whole document comes back
+    write_to: str | None = None
 
     @property
     def key(self) -> str:
@@ -59,6 +62,10 @@ class Plan:
     reused: tuple[TaskResult, ...]  # done by an earlier run with the same log and options
     logs: int  # sources planned
     notes: tuple[str, ...] = ()  # cached entries found unusable, so scored again
+    # reused entries whose log was hashed again and found the same, with its identity now:
+    # their metadata is written anew, so the next run need not hash it
+    restamped: tuple[TaskResult, ...] = ()
+    hashed: int = 0  # sources read to be hashed
 
 
 def configurations(
@@ -110,16 +117,25 @@ def log_key(source: str) -> str:
 
 
 def make_plan(
-    sources: Iterable[str], configs: Sequence[Configuration], logs_dir: Path | None
+    sources: Iterable[str],
+    configs: Sequence[Configuration],
+    logs_dir: Path | None,
+    *,
+    rehash: bool = False,
 ) -> Plan:
     """The tasks; with `logs_dir` an earlier run's result is reused where its per-log files
     are intact (results.load_result), name the same source, configuration and tool version,
-    and the file's SHA-256 still matches. An entry found damaged is scored again, with a note.
+    and the log is the same bytes. An entry found damaged is scored again, with a note.
+
+    The same bytes: the identity the entry keeps (size, times and inode) is the log's now,
+    as git's index trusts a file's stat; else (or with `rehash`) its SHA-256 matches, read
+    once a log for all its configurations.
     """
     tasks: list[Task] = []
     reused: list[TaskResult] = []
+    restamped: list[TaskResult] = []
     notes: list[str] = []
-    hashes: dict[str, str | None] = {}
+    checks: dict[str, _Check] = {}
     sources = list(sources)
     for source in sources:
         for configuration in configs:
@@ -129,23 +145,57 @@ def make_plan(
             if cached is not None and cached.problem is not None:
                 where = document_path(logs_dir, task.key)
                 notes.append(f"{where}: cached result unusable, scored again: {cached.problem}")
-            if earlier is not None and _still_valid(earlier, task, hashes):
-                reused.append(replace(earlier, source=task.source))  # the files mask credentials
-            else:
+            if earlier is None or not _same_entry(earlier, task):
                 tasks.append(task)
-    return Plan(tuple(tasks), tuple(reused), len(sources), tuple(notes))
+                continue
+            if source not in checks:  # looked up once for all its configurations
+                checks[source] = _Check(source)
+            check = checks[source]
+            trusted = not rehash and settled(earlier.identity, cached.written_ns)
+            if not check.same_bytes(earlier, trusted):
+                tasks.append(task)
+                continue
+            result = replace(earlier, source=task.source)  # the files mask credentials
+            if check.hashed and check.identity is not None:  # not hashed again next time
+                result = replace(result, identity=check.identity)
+                restamped.append(result)
+            reused.append(result)
+    hashed = sum(c.hashed for c in checks.values())
+    return Plan(tuple(tasks), tuple(reused), len(sources), tuple(notes), tuple(restamped), hashed)
 
 
-def _still_valid(earlier: TaskResult, task: Task, hashes: dict[str, str | None]) -> bool:
-    if (earlier.source, earlier.configuration, earlier.version) != (
+def _same_entry(earlier: TaskResult, task: Task) -> bool:
+    return (earlier.source, earlier.configuration, earlier.version) == (
         redact(task.source),
         task.configuration.key,
         task.version,
-    ):
-        return False
-    if task.source not in hashes:  # hashed once for all its configurations, only when needed
-        try:
-            hashes[task.source] = source_sha256(task.source)
-        except GpsgError:
-            hashes[task.source] = None
-    return hashes[task.source] == earlier.sha256
+    )
+
+
+class _Check:
+    """Whether a source is still the bytes an entry was scored on: its identity looked up
+    once, its SHA-256 read once and only when the identity does not say."""
+
+    def __init__(self, source: str):
+        self.source = source
+        self.identity = source_identity(source)
+        self._sha256: str | None = None
+        self.hashed = False
+
+    def sha256(self) -> str | None:
+        if not self.hashed:
+            self.hashed = True
+            try:
+                self._sha256 = source_sha256(self.source)
+            except GpsgError:
+                self._sha256 = None
+            if source_identity(self.source) != self.identity:  # changed while hashed
+                self.identity = None
+        return self._sha256
+
+    def same_bytes(self, earlier: TaskResult, trusted: bool) -> bool:
+        """Whether the source is the bytes `earlier` was scored on: by its identity, when that
+        is unchanged and `trusted`, else by its SHA-256."""
+        if trusted and self.identity is not None and earlier.identity == self.identity:
+            return True
+        return self.sha256() == earlier.sha256

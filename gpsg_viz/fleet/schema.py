@@ -82,7 +82,20 @@ def check_meta(meta: Any) -> dict:
         if not isinstance(value, kinds) or isinstance(value, bool):
             raise Unusable(f"meta.{name}: a {kinds[0].__name__} expected, found {_shown(value)}")
     _number(_field(meta, "duration_s", "meta."), "meta.duration_s")
+    _identity(meta.get("identity"))
     return meta
+
+
+def _identity(identity: Any) -> None:
+    """None (hash the log to know it), or what sources.source_identity gives: names to whole
+    numbers or strings. Written before identities were kept, a meta has none."""
+    if identity is None:
+        return
+    for name, value in _mapping(identity, "meta.identity").items():
+        if isinstance(value, bool) or not isinstance(value, (int, str)):
+            raise Unusable(
+                f"meta.identity.{name}: a whole number or a string expected, found {_shown(value)}"
+            )
 
 
 def check_document(document: Any) -> dict:

@@ -30,6 +30,12 @@ from gpsg_viz.logs import FORMATS, SNIFF_BYTES
 GLOB_CHARS = frozenset("*?[")
 HASH_READ_BYTES = 8 << 20  # few large reads: the hash is then bound by the disk alone
 SPECIALS_NAMED = 5  # entries that are no regular file named in a folder's note, at most
+# A file modified this close to when its entry was written may have been modified again
+# within the same tick of its file system's clock (2 s on FAT, 1 s on some network file
+# systems), keeping its size and time: such an identity is not trusted, and the log is hashed
+# (git's "racily clean" entries).
+SETTLED_S = 2.0
+REMOTE_TAGS = ("ETag", "etag", "md5Hash", "crc32c")  # what fsspec's stores say changes with content
 
 
 @dataclass(frozen=True)
@@ -239,6 +245,8 @@ def local_file(source: str) -> Iterator[Path]:
 def _reason(exc: BaseException) -> str:
     if isinstance(exc, FileNotFoundError):
         return "no such file"
+    if isinstance(exc, PermissionError) and not exc.strerror:  # a store's 403: its words
+        return f"access refused ({str(exc) or 'no reason given'})"
     return getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
 
 
@@ -268,6 +276,48 @@ def source_sha256(source: str) -> str:
     except (OSError, ValueError, ImportError) as exc:
         raise GpsgError(f"cannot fetch: {_reason(exc)}", source) from None
     return digest.hexdigest()
+
+
+def source_identity(source: str) -> dict[str, int | str] | None:
+    """What says a source is unchanged without reading it: a local file's size, modification
+    and change times (ns) and inode, as git's index keeps them; an object's size and ETag.
+    None when there is none to be had (no such file, a store without tags): it is hashed."""
+    if is_local(source):
+        try:
+            found = os.stat(local_path(source))
+        except OSError:
+            return None
+        if not stat.S_ISREG(found.st_mode):
+            return None
+        return {
+            "size": found.st_size,
+            "mtime_ns": found.st_mtime_ns,
+            "ctime_ns": found.st_ctime_ns,
+            "inode": found.st_ino,
+        }
+    import fsspec
+
+    try:
+        fs, path = fsspec.core.url_to_fs(source)
+        info = fs.info(path)
+    except (OSError, ValueError, ImportError):
+        return None
+    tag = next((str(info[k]) for k in REMOTE_TAGS if info.get(k)), None)
+    if tag is None or not isinstance(info.get("size"), int):
+        return None
+    return {"size": info["size"], "tag": tag}
+
+
+def settled(identity: dict[str, int | str] | None, written_ns: int) -> bool:
+    """Whether an identity found unchanged can be trusted: its file last changed SETTLED_S or
+    more before its entry was written at `written_ns` (a tag, which changes with the content,
+    always can)."""
+    if identity is None:
+        return False
+    if "tag" in identity:
+        return True
+    newest = max(int(identity.get("mtime_ns", 0)), int(identity.get("ctime_ns", 0)))
+    return written_ns - newest >= SETTLED_S * 1e9
 
 
 def _blocks(handle) -> Iterable[bytes]:

@@ -97,6 +97,14 @@ def fleet(
             "--stills", help="Picture the worst recordings in report.html (the headless viewer)."
         ),
     ] = False,
+    rehash: Annotated[
+        bool,
+        typer.Option(
+            "--rehash",
+            help="Resuming: hash every log to check it, even one whose size, times and inode "
+            "are those its result was scored on.",
+        ),
+    ] = False,
     quiet: Quiet = False,
 ) -> None:
     """Score every method on every INPUT log under each configuration, on a Dask cluster.
@@ -136,6 +144,7 @@ def fleet(
         tuple(configurations(config, every, lengths, source.log_format, options)),
         worst,
         stills,
+        rehash=rehash,
     )
     with run.user_errors():
         if default:
