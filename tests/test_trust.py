@@ -214,3 +214,26 @@ def test_the_bias_from_a_short_history_of_a_drive_that_starts_moving():
     assert found is not None and found.how == "least squares"
     assert abs(found.counts - 1.3) < 3 * found.sigma_counts < 0.6
     assert least_squares_bias(accel[:5], gps_kmh[:5], time_s[:5], 0, 64.0) is None  # 4
+
+
+def test_the_axis_heading_sigma_enters_the_speed_variance_as_the_lateral_leak():
+    """In an outage, a heading known to sigma reads sin(sigma) of the lateral acceleration as
+    forward: a steady 2 m/s^2 bend for 20 s at 3 degrees adds (sin 3deg * 2 * 20)^2 (m/s)^2
+    to var(v) on top of the filter's own, summed with its sign (a bend back cancels it), and
+    a GPS speed takes it away."""
+    n, sigma_deg = 31, 3.0
+    outage = [False] * 11 + [True] * 20
+    gps = [50.0] * 11 + [math.nan] * 20
+    lateral = np.r_[np.zeros(11), np.full(20, 2.0)]  # counts = m/s^2 (UNIT_CPG)
+    axis = AxisFit(np.zeros(n), 0.0, 0.1, sigma_deg=sigma_deg)
+    plain = run(inputs_with(np.zeros(n), gps, [False] * n, outage, {AXIS: axis}))
+    leaky = dataclasses.replace(axis, lateral_counts=lateral)
+    bend = run(inputs_with(np.zeros(n), gps, [False] * n, outage, {AXIS: leaky}))
+    leak_ms = math.sin(math.radians(sigma_deg)) * 2.0 * 20.0
+    own = plain.extras["speed_var_kmh2"][-1]
+    assert bend.extras["speed_var_kmh2"][-1] == pytest.approx(own + (leak_ms * 3.6) ** 2)
+    assert bend.extras["speed_var_kmh2"][10] == pytest.approx(plain.extras["speed_var_kmh2"][10])
+    back = dataclasses.replace(axis, lateral_counts=np.r_[np.zeros(11), [2.0, -2.0] * 10])
+    there_and_back = run(inputs_with(np.zeros(n), gps, [False] * n, outage, {AXIS: back}))
+    assert there_and_back.extras["speed_var_kmh2"][-1] == pytest.approx(own)
+    np.testing.assert_allclose(bend.speed_kmh, plain.speed_kmh)  # the variance alone moves

@@ -32,9 +32,13 @@ class AxisFit:
     # bias_walk), counts/sqrt(s): the bias and, where nothing measures it, the grade
     walk_counts_per_sqrt_s: float = math.nan
     graded: bool = False  # a grade source (GPS altitude, the barometer) took the grade out
+    # mean counts per epoch along the horizontal axis square to it (None: not known): a
+    # heading off by d reads sin(d) of it as forward, the leak of `sigma_deg`
+    lateral_counts: np.ndarray | None = None
 
     def head(self, stop: int) -> AxisFit:
-        return replace(self, accel_counts=self.accel_counts[:stop])
+        lateral = None if self.lateral_counts is None else self.lateral_counts[:stop]
+        return replace(self, accel_counts=self.accel_counts[:stop], lateral_counts=lateral)
 
 
 @dataclass(frozen=True)

@@ -143,7 +143,10 @@ class KalmanParams:
       the second (1 sigma), the filter does not integrate the accelerometer: it holds
       its speed through outages, as `hold` does, until the vibration says the car
       stood (from a stop there is nothing to hold: it integrates from there, stops
-      included). A heading 5 degrees off leaks 9 % of a turn's lateral acceleration
+      included). Within it, the heading's sigma enters the filter's speed variance: the
+      lateral reading integrated since the last speed measured, times sin(sigma)
+      (`KalmanState.leak_ms`; a systematic error, so summed with its sign, not as noise).
+      A heading 5 degrees off leaks 9 % of a turn's lateral acceleration
       into the forward one (a 0.2 g turn of 5 s: 3 km/h); on the iPhone drives, below
       4-5 s of turning or 40 s of history, the fit's sigma is 5-25 degrees and the axis
       10-30 degrees off. r 0.5 is the estimator's own reliability: with the rotation
@@ -292,6 +295,14 @@ class KalmanState:
     last_gps_kmh: float = math.nan  # the last GPS speed seen, and when (hold's speed)
     last_gps_s: float = math.nan
     holding: bool = False  # the speed reported is the last GPS speed, held
+    # the speed error a heading off by its 1-sigma has added since the last speed measured
+    # (m/s): sin(sigma) times the lateral reading integrated, its sign kept
+    leak_ms: float = 0.0
+
+    @property
+    def speed_var(self) -> float:
+        """var(v), (m/s)^2: the filter's own and the axis's leak."""
+        return self.cov[0] + self.leak_ms * self.leak_ms
 
     def __deepcopy__(self, memo: dict) -> KalmanState:
         """A branch's copy (sweep.py, at each window): every field is immutable but the
@@ -323,6 +334,10 @@ class _Steps:
         sigma_deg = math.nan if axis is None else axis.sigma_deg
         trusted = not correlation < p.min_forward_correlation
         self.trusted = trusted and not sigma_deg > p.max_forward_sigma_deg
+        lateral = None if axis is None else axis.lateral_counts
+        leak = math.sin(math.radians(sigma_deg)) if math.isfinite(sigma_deg) else 0.0
+        self.lateral = lateral if lateral is not None and leak > 0.0 else None
+        self.leak_per_count_s = leak * self.c  # m/s per count-second of lateral reading
         self.accel = lists.accel_counts
         stops = inputs.own.get(STANDSTILL)
         self.standstill = stops.mask if p.zero_speed_updates and stops is not None else None
@@ -382,6 +397,9 @@ class _Steps:
         v, b, p00, p01, p11 = predict(
             *state.x, *state.cov, a_k, self.c * dt, self.accel_var, self.walk_var * dt
         )
+        leak_ms = state.leak_ms
+        if self.lateral is not None and math.isfinite(a_k):
+            leak_ms += self.leak_per_count_s * float(self.lateral[k]) * dt
         gated_run = state.gated_run
         gps_k = self.gps_kmh[k] / KMH_PER_MS
         if math.isfinite(gps_k):
@@ -397,11 +415,11 @@ class _Steps:
             if kind == "gated":  # rejected: the speed stays the prediction
                 gated_run += 1
             elif kind == "gate_override":  # too long a disagreement, like a VD reset
-                gated_run = 0
+                gated_run, leak_ms = 0, 0.0
                 v, p00, p01 = restart(gps_k, r)
                 self.innovation[k] = y * KMH_PER_MS
             else:
-                gated_run = 0
+                gated_run, leak_ms = 0, 0.0
                 v, b, p00, p01, p11 = update_speed(v, b, p00, p01, p11, gps_k, r)
                 self.innovation[k] = y * KMH_PER_MS
             if kind is not None and events is not None:
@@ -418,8 +436,10 @@ class _Steps:
                     )
                 )
         if self.standstill is not None:
-            standing = bool(self.standstill[k]) and self.stop_believed(gps_k, v, p00, a_k)
+            var_v = p00 + leak_ms * leak_ms
+            standing = bool(self.standstill[k]) and self.stop_believed(gps_k, v, var_v, a_k)
             if standing:
+                leak_ms = 0.0
                 before_kmh = v * KMH_PER_MS
                 v, b, p00, p01, p11 = zero_speed_update(
                     v, b, p00, p01, p11, a_k, self.r_stop, self.r_bias
@@ -434,6 +454,7 @@ class _Steps:
         if v < 0.0:  # a car does not reverse here: never report a negative speed
             v = 0.0
         state.x, state.cov, state.gated_run, state.epoch = (v, b), (p00, p01, p11), gated_run, k
+        state.leak_ms = leak_ms
 
 
 class KalmanSpeed(SpeedMethod):
@@ -577,7 +598,7 @@ class KalmanSpeed(SpeedMethod):
             return
         held_s = steps.time_s[k] - out.last_gps_s
         hold_kmh = hold.at(held_s)
-        sigma_kmh = math.sqrt(max(out.cov[0], 0.0)) * KMH_PER_MS
+        sigma_kmh = math.sqrt(max(out.speed_var, 0.0)) * KMH_PER_MS
         run.extras["hold_sigma_kmh"][k] = hold_kmh
         if not sigma_kmh > hold_kmh:
             state.holding = False
@@ -613,10 +634,10 @@ class KalmanSpeed(SpeedMethod):
     @staticmethod
     def _record(run: Run, k: int, state: KalmanState | None = None) -> None:
         state = run.state if state is None else state
-        x, cov = state.x, state.cov
+        x = state.x
         run.speed_kmh[k] = run.before_kmh[k] = x[0] * KMH_PER_MS
         run.extras["bias_counts"][k] = x[1]
-        run.extras["speed_var_kmh2"][k] = cov[0] * KMH_PER_MS**2
+        run.extras["speed_var_kmh2"][k] = state.speed_var * KMH_PER_MS**2
 
 
 def predict(

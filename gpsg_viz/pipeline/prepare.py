@@ -329,7 +329,21 @@ def _own_axis(
         fitted.sigma_counts,
         float(rotation.correlation),
         float(rotation.angle_sigma_deg),
+        lateral_counts=_lateral_counts(passed.mean_counts, rotation.vector, rotation.gravity),
     )
+
+
+def _lateral_counts(
+    mean_counts: np.ndarray, forward: np.ndarray, gravity: np.ndarray
+) -> np.ndarray | None:
+    """Each epoch's mean reading along the horizontal axis square to `forward` (the sign
+    does not matter: only its square and its sum through an outage do); None where the
+    axes give none."""
+    lateral = np.cross(np.asarray(gravity, dtype=np.float64), np.asarray(forward, dtype=np.float64))
+    norm = float(np.linalg.norm(lateral))
+    if not (math.isfinite(norm) and norm > 1e-6):
+        return None
+    return mean_counts @ (lateral / norm)
 
 
 def prepare_inputs(log: Log, config: ReplayConfig, passed: LogPass | None = None) -> Prepared:
