@@ -35,6 +35,22 @@ validation:
     absolute_links: warn
     unrecognized_links: warn
 
+plugins:
+  - search
+  # the Python API's reference (docs/guide/api.md), from the docstrings of gpsg_viz/api/
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: google
+            docstring_options:
+              returns_multiple_items: false  # a Returns paragraph is one value
+            show_source: false
+            show_signature_annotations: true
+            separate_signature: true
+            members_order: source
+
 markdown_extensions:
   - admonition
   - attr_list
@@ -55,7 +71,7 @@ nav:
       - Replay and read a recording: guide/replay.md
       - Compare methods: guide/compare.md
       - A fleet of logs: guide/fleet.md
-      - Python API (planned): guide/python-api.md
+      - The Python API: guide/api.md
   - Reference:
       - Views and entities: reference/views.md
       - Options: reference/options.md

@@ -120,3 +120,38 @@ def test_an_export_beside_another_output_or_in_a_missing_folder_is_refused_first
     done = run_cli("replay", SAMPLE, "--metrics-json", metrics, "--export", missing)
     assert done.exit_code == 1 and "does not exist" in done.stderr
     assert not metrics.exists()
+
+
+PHONE = SAMPLE.parent.parent / "tests" / "data" / "iphone_trip2_excerpt.csv"
+SCHEMA_METHODS = ("--method", "kf", "--method", "vd:9", "--method", "hold", "--method", "ad")
+
+
+def test_the_same_methods_give_the_same_columns_on_every_log(tmp_path):
+    simulated = tmp_path / "simulated.log"
+    assert run_cli("simulate", simulated, "--duration", "120", "--seed", "5").exit_code == 0
+    tables = {}
+    for log in (SAMPLE, simulated, PHONE):
+        out = tmp_path / f"{log.stem}.csv"
+        done = run_cli("replay", log, *SCHEMA_METHODS, "--export", out, "-q")
+        assert done.exit_code == 0, done.output
+        tables[log] = pacsv.read_csv(out)
+    headers = {log: table.column_names for log, table in tables.items()}
+    assert headers[SAMPLE] == headers[simulated] == headers[PHONE]
+    # every kind of event and series the filter declares, whether this log has it or not
+    for column in ("kf_gated", "kf_gate_override", "kf_standstill", "kf_held"):
+        assert column in headers[SAMPLE]
+    # the barometer's grade: kept on the phone log, empty on the native logs (none there)
+    assert np.isfinite(_column(tables[PHONE], "kf_grade_percent")).any()
+    assert not np.isfinite(_column(tables[SAMPLE], "kf_grade_percent")).any()
+    assert not np.isfinite(_column(tables[simulated], "kf_grade_percent")).any()
+
+
+def test_every_column_is_one_field_of_one_topic(expected):
+    from gpsg_viz.export import export_topics
+
+    columns = epoch_table(expected, read_log(SAMPLE)).column_names
+    fields = [column for topic in export_topics(expected) for _, column in topic.fields]
+    assert sorted(fields) == sorted(columns) and len(fields) == len(set(fields))
+    topics = [topic.name for topic in export_topics(expected)]
+    assert len(set(topics)) == len(topics)
+    assert {"/gps/speed", "/method/kf/speed", "/method/kf/state", "/calibration"} <= set(topics)

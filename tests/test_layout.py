@@ -79,6 +79,7 @@ LAYERS = {
     "replay_report": 9,
     "export": 10,
     "record": 10,
+    "api": 11,  # the Python API: pipeline, export and record for notebooks
     "fleet": 11,
     "cli": 12,
     "__main__": 13,
