@@ -9,10 +9,11 @@ Every run of a well-formed command on any bytes must:
 - never modify the input.
 
 The inputs are the shipped recordings/thesis_drive.log, a short 125 Hz simulated
-native log, the iPhone CSV excerpt (its barometer: the relative altitude), the
-same excerpt with the barometer as a pressure in hPa only (`csv_pressure`), a short
-phone CSV in SensorLog's columns from the simulator's `stopgo` device class (`phone`) and
-the GnssLogger sample (with its Pressure rows), each mutated by one
+native log, the iPhone CSV excerpt (its barometer: the relative altitude; its gyroscope
+and attitude columns), the same excerpt with the barometer as a pressure in hPa only
+(`csv_pressure`), a short phone CSV in SensorLog's columns from the simulator's `stopgo`
+device class (`phone`, with its gyroscope) and the GnssLogger sample (with its Pressure
+rows, and Gyro and UncalGyro rows beside every 4th sample), each mutated by one
 to three faults: a cut at a random byte, byte flips, inserted garbage (random
 bytes, NUL bytes, non-UTF-8 bytes, a line of about 1 MB), swapped, duplicated or
 deleted lines, CRLF or mixed line ends, a number of a line made extreme (1e308,
@@ -26,7 +27,12 @@ four are tests/faults.py's, shared with the soak), or the whole file emptied
 first fix (`--start 0`), so that a log cut short is replayed rather than refused.
 
 The readers alone take the same mutated logs of every source: each Log they accept
-must keep its promises (`faults.broken_invariant`).
+must keep its promises (`faults.broken_invariant`, and `broken_sensors` for a gyroscope
+and an attitude).
+
+A Sensor Logger export (the `stopgo` drive with a barometer) goes through both too, fewer
+times (SENSORLOGGER_EXAMPLES): one of its files mutated as above, or missing, or the .zip
+of it mutated, replayed as the folder or the .zip.
 
 The same mutated logs, a few at a time in one folder, go through `gpsg-viz fleet FOLDER
 --out OUT` (in-process, `--workers 0`, the worst outage recorded): exit 0 with every
@@ -73,13 +79,16 @@ from faults import (
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from rerun.chunk import RrdReader
+from test_gnsslogger import with_gyro_rows
 
 DATA = ROOT / "tests" / "data"
+EXPORT_ZIP = "export.zip"  # export_source's key of the export's .zip
 EARLIER_OUT = b"an earlier recording, not to be touched\n"
 FUZZ_DEFAULT_EXAMPLES = 80
 FUZZ_EXAMPLES = int(os.environ.get("GPSG_FUZZ_EXAMPLES") or FUZZ_DEFAULT_EXAMPLES)
 SOURCES = ("thesis", "sim125", "csv", "gnsslogger", "csv_pressure", "phone")
 FLEET_EXAMPLES = max(4, FUZZ_EXAMPLES // 4)  # each a folder of up to three logs
+SENSORLOGGER_EXAMPLES = max(4, FUZZ_EXAMPLES // 8)  # each an export of six files
 
 
 GENERATED: Counter[str] = Counter()  # "source kind" -> examples that applied the fault
@@ -112,14 +121,32 @@ def fuzz_sources(tmp_path_factory) -> dict[str, bytes]:
     write_native_log(sim, simulate_drive(params), params)
     phone = sim.with_name("phone.csv")
     device_class("stopgo", seed=11, duration_s=20.0).write(phone)
+    gnss = with_gyro_rows((DATA / "gnsslogger_sample.txt").read_bytes(), every=4)
     return {
         "thesis": SAMPLE.read_bytes(),
         "sim125": sim.read_bytes(),
         "csv": (DATA / "iphone_trip2_excerpt.csv").read_bytes(),
-        "gnsslogger": (DATA / "gnsslogger_sample.txt").read_bytes(),
+        "gnsslogger": gnss,
         "csv_pressure": csv_pressure_only(),
         "phone": phone.read_bytes(),
     }
+
+
+@pytest.fixture(scope="session")
+def export_source(tmp_path_factory) -> dict[str, bytes]:
+    """A Sensor Logger export's files (the stopgo drive, with a barometer), and its .zip
+    under EXPORT_ZIP."""
+    from gpsg_viz.simulate import simulate_drive
+    from gpsg_viz.simulate.devices import device_class
+    from gpsg_viz.simulate.sensorlogger_writer import write_sensorlogger
+
+    params = device_class("stopgo", seed=11, duration_s=20.0).params()
+    drive = simulate_drive(params)
+    folder = tmp_path_factory.mktemp("fuzz_export") / "export"
+    write_sensorlogger(folder, drive, params, barometer=True)
+    write_sensorlogger(folder.with_suffix(".zip"), drive, params, barometer=True)
+    files = {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+    return {**files, EXPORT_ZIP: folder.with_suffix(".zip").read_bytes()}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -263,7 +290,7 @@ def check_contract(
     for text in (stdout, stderr):
         assert "Traceback" not in text, text
     assert "internal error" not in stderr, f"a bug reached the internal-error net: {stderr}"
-    assert log.read_bytes() == log_bytes, "the input was modified"
+    assert contents(log) == log_bytes, "the input was modified"
     left = sorted(p.name for p in out.parent.iterdir())
     assert left == sorted([log.name, out.name]), f"stray files beside OUT: {left}"
     if code == 1:
@@ -276,6 +303,45 @@ def check_contract(
     else:
         assert out.read_bytes() != EARLIER_OUT, "exit 0 but OUT was not replaced"
         assert RrdReader(str(out)).recordings(), "exit 0 but OUT holds no recording"
+
+
+def contents(log: Path) -> bytes | dict[str, bytes]:
+    """A log's bytes; an export folder's, file by file."""
+    if log.is_dir():
+        return {p.name: p.read_bytes() for p in sorted(log.iterdir())}
+    return log.read_bytes()
+
+
+def broken_sensors(log) -> str | None:
+    """What is wrong with an accepted Log's gyroscope or attitude, or None: times finite
+    and strictly increasing, within timeline.MAX_OUTSIDE_S of the fixes, rates finite
+    within MAX_GYRO_RAD_S, quaternions of unit norm, an accel_sign of +-1 or None."""
+    from gpsg_viz.logs.assemble import MAX_OUTSIDE_S
+    from gpsg_viz.logs.model import MAX_GYRO_RAD_S
+
+    span = (-MAX_OUTSIDE_S, log.duration_s + MAX_OUTSIDE_S)
+    for name, sensor, values in (
+        ("gyroscope", log.gyro, None if log.gyro is None else log.gyro.rate_rad_s),
+        ("attitude", log.attitude, None if log.attitude is None else log.attitude.quaternion),
+    ):
+        if sensor is None:
+            continue
+        t = sensor.time_s
+        if not len(sensor) or values.shape[0] != t.size:
+            return f"{name} empty, or its times and values of different lengths"
+        if not (np.isfinite(t).all() and np.isfinite(values).all()):
+            return f"{name} times or values not finite"
+        if np.any(np.diff(t) <= 0):
+            return f"{name} times not strictly increasing"
+        if t[0] < span[0] or t[-1] > span[1]:
+            return f"{name} reading far outside the fixes ({t[0]:g} to {t[-1]:g} s)"
+        if name == "gyroscope" and np.abs(values).max() > MAX_GYRO_RAD_S:
+            return f"gyroscope rate beyond {MAX_GYRO_RAD_S:g} rad/s"
+        if name == "attitude" and np.abs(np.linalg.norm(values, axis=1) - 1).max() > 1e-9:
+            return "attitude quaternion not of unit norm"
+    if log.gyro is not None and log.gyro.accel_sign not in (None, 1.0, -1.0):
+        return f"accel_sign {log.gyro.accel_sign!r}"
+    return None
 
 
 def _prepare(folder: Path, name: str, content: bytes) -> tuple[Path, Path]:
@@ -352,10 +418,119 @@ def test_mutated_logs_read_into_sound_logs_or_our_errors(
             log = read_log(path)
         except GpsgError:
             return
-        broken = broken_invariant(log)
+        broken = broken_invariant(log) or broken_sensors(log)
         assert broken is None, f"{broken} (faults {kinds})"
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+@st.composite
+def mutated_export(draw, files: dict[str, bytes]) -> tuple[tuple[str, ...], dict[str, bytes]]:
+    """(the faults applied; the export's files, or {EXPORT_ZIP: bytes}) of a valid export:
+    one file mutated by `mutated`, one file missing, or the .zip mutated."""
+    how = draw(st.sampled_from(["file", "file", "file", "missing", "zip"]))
+    if how == "zip":
+        kinds, data = draw(mutated(files[EXPORT_ZIP]))
+        return tuple(f"zip {k}" for k in kinds), {EXPORT_ZIP: data}
+    export = {name: data for name, data in files.items() if name != EXPORT_ZIP}
+    name = draw(st.sampled_from(sorted(export)))
+    if how == "missing":
+        return (f"no {name}",), {n: data for n, data in export.items() if n != name}
+    kinds, data = draw(mutated(export[name]))
+    return tuple(f"{name} {k}" for k in kinds), {**export, name: data}
+
+
+def _write_export(folder: Path, files: dict[str, bytes]) -> Path:
+    """The export as its .zip, or as a folder of its files, under `folder`."""
+    if EXPORT_ZIP in files:
+        (folder / EXPORT_ZIP).write_bytes(files[EXPORT_ZIP])
+        return folder / EXPORT_ZIP
+    export = folder / "export"
+    export.mkdir()
+    for name, data in files.items():
+        (export / name).write_bytes(data)
+    return export
+
+
+@settings(
+    max_examples=SENSORLOGGER_EXAMPLES,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+@given(data=st.data())
+def test_mutated_sensorlogger_exports_hold_the_contract(export_source, tmp_path_factory, data):
+    kinds, files = data.draw(mutated_export(export_source), label="faults, files")
+    start = data.draw(st.sampled_from([(), ("--start", "0")]), label="start")
+    for kind in kinds:
+        GENERATED[f"sensorlogger {kind}"] += 1
+        event(f"fault: {kind.split(' ', 1)[-1]}")
+    folder = Path(tempfile.mkdtemp(dir=tmp_path_factory.getbasetemp()))
+    try:
+        log = _write_export(folder, files)
+        out = folder / "out.rrd"
+        out.write_bytes(EARLIER_OUT)
+        before = contents(log)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = run_cli("replay", log, "--save", out, *start)
+        warned = tuple(sorted({f"{w.category.__name__}: {w.message}" for w in caught}))
+        OUTCOMES[f"sensorlogger exit {result.exit_code}"] += 1
+        event(f"exit {result.exit_code}")
+        check_contract(result.exit_code, result.stdout, result.stderr, log, out, before, warned)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+@settings(
+    max_examples=SENSORLOGGER_EXAMPLES,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+@given(data=st.data())
+def test_mutated_sensorlogger_exports_read_into_sound_logs_or_our_errors(
+    export_source, tmp_path_factory, data
+):
+    from gpsg_viz.errors import GpsgError
+    from gpsg_viz.logs import read_log
+
+    kinds, files = data.draw(mutated_export(export_source), label="faults, files")
+    folder = Path(tempfile.mkdtemp(dir=tmp_path_factory.getbasetemp()))
+    try:
+        log_path = _write_export(folder, files)
+        try:
+            log = read_log(log_path)
+        except GpsgError:
+            return
+        broken = broken_invariant(log) or broken_sensors(log)
+        assert broken is None, f"{broken} (faults {kinds})"
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def test_the_export_source_and_the_gnss_source_carry_their_gyroscopes(
+    export_source, fuzz_sources, tmp_path
+):
+    """The unmutated sources have what the fuzz is meant to mutate."""
+    from gpsg_viz.logs import read_log
+
+    folder = tmp_path / "export"
+    folder.mkdir()
+    log = read_log(
+        _write_export(folder, {k: v for k, v in export_source.items() if k != EXPORT_ZIP})
+    )
+    assert log.gyro is not None and log.attitude is not None and log.barometer is not None
+    zipped = read_log(_write_export(tmp_path, {EXPORT_ZIP: export_source[EXPORT_ZIP]}))
+    np.testing.assert_array_equal(zipped.gyro.rate_rad_s, log.gyro.rate_rad_s)
+    for source, kind in (
+        ("gnsslogger", "Gyro"),
+        ("phone", "'gyroRotationX(rad/s)'"),
+        ("csv", "'gyroX"),
+    ):
+        path = tmp_path / f"{source}{_SUFFIX[source]}"
+        path.write_bytes(fuzz_sources[source])
+        read = read_log(path)
+        assert read.gyro is not None and read.gyro.source.startswith(kind), source
+        assert broken_sensors(read) is None
 
 
 def test_the_barometer_sources_have_the_barometer_they_stand_for(fuzz_sources, tmp_path):
@@ -732,7 +907,7 @@ REGRESSIONS = {
     "gnss_elapsed_minus_1e308": (DATA / "gnsslogger_sample.txt")
     .read_bytes()
     .replace(b",1700000001000,0.5,,5001000000000,", b",1700000001000,0.5,,-1e308,", 1),
-    # gnsslogger: cut after 500 lines, a barometer of 5 readings (ValueError in baro_grade.py)
+    # gnsslogger: cut after 500 lines, a barometer of 5 readings (ValueError in grade/barometer.py)
     "gnss_cut_after_500_lines": b"\n".join(
         (DATA / "gnsslogger_sample.txt").read_bytes().split(b"\n")[:500]
     )

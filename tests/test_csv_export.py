@@ -465,3 +465,80 @@ def test_time_format_option(tmp_path):
     log = read_csv(write(tmp_path, csv_text("time,ax,ay,az,speed", rows)), time_format="ms")
     assert log.fixes.time_s.tolist() == [0.0, 0.001, 0.002]
     assert log.metadata["time_column"] == "number in ms (unit from option)"
+
+
+# ---- the gyroscope and the attitude ------------------------------------------------------------
+
+
+def test_excerpt_gyroscope_and_attitude_are_every_row():
+    """The iPhone's gyroX/Y/Z(rad/s) as written, at the rows' times; its Roll/Pitch/Yaw a
+    Core Motion attitude whose up is where the accelerometer reads -1 g (iOS's sign)."""
+    header, rows = excerpt_rows()
+    log = read_csv(EXCERPT)
+    gyro = np.array([[float(r[header.index(f"gyro{a}(rad/s)")]) for a in "XYZ"] for r in rows])
+    np.testing.assert_array_equal(log.gyro.rate_rad_s, gyro)
+    np.testing.assert_array_equal(log.gyro.time_s, log.accel.time_s)
+    assert log.gyro.source == "'gyroX(rad/s)', 'gyroY(rad/s)', 'gyroZ(rad/s)'"
+    assert log.metadata["gyroscope_columns"].endswith("(rad/s: header)")
+    assert len(log.attitude) == len(rows) and log.gyro.accel_sign == -1.0
+    up = log.attitude.up()
+    reading = log.accel.counts / np.linalg.norm(log.accel.counts, axis=1, keepdims=True)
+    assert np.median(np.einsum("ij,ij->i", up, reading)) < -0.99  # flat, face up: -1 g on z
+
+
+def test_the_attitude_follows_core_motion_on_the_shared_drive():
+    """On a real iPhone drive the attitude's up agrees with the low-passed accelerometer
+    (within a few degrees) and its yaw's change with the gyroscope's z rate: the order and
+    signs of Core Motion's angles, read right."""
+    path = SHARED_IPHONE / "trip2_with_obd.csv"
+    if not path.is_file():
+        pytest.skip("../shared/data/ikhyd_iphone_car absent")
+    log = read_csv(path)
+    kernel = np.ones(51) / 51
+    smooth = np.stack([np.convolve(c, kernel, mode="same") for c in log.accel.counts.T], axis=1)
+    smooth = smooth[100:-100] / np.linalg.norm(smooth[100:-100], axis=1, keepdims=True)
+    angle = np.degrees(
+        np.arccos(np.clip(-np.einsum("ij,ij->i", log.attitude.up()[100:-100], smooth), -1, 1))
+    )
+    assert np.median(angle) < 3.0
+    with path.open(encoding="utf-8") as handle:
+        yaw = np.unwrap([float(r[12]) for r in list(csv.reader(handle))[1:]])
+    yaw_rate = np.gradient(yaw, log.gyro.time_s)
+    assert np.corrcoef(yaw_rate, log.gyro.rate_rad_s[:, 2])[0, 1] > 0.95
+
+
+SENSORLOG = (
+    "loggingTime(txt),accelerometerAccelerationX(G),accelerometerAccelerationY(G),"
+    "accelerometerAccelerationZ(G),locationSpeed(m/s),gyroRotationX(rad/s),"
+    "gyroRotationY(rad/s),gyroRotationZ(rad/s),motionRotationRateX(deg/s),"
+    "motionRotationRateY(deg/s),motionRotationRateZ(deg/s)"
+)
+
+
+def test_the_phone_bias_free_rate_comes_first_and_degrees_are_converted(tmp_path):
+    rows = [
+        f"2019-05-24 18:11:{s:02d}.000 +0000,0,0,-1,{s},0.5,0.5,0.5,{s},-90,180" for s in range(4)
+    ]
+    log = read_csv(write(tmp_path, csv_text(SENSORLOG, rows)))
+    assert log.gyro.source.startswith("'motionRotationRateX(deg/s)'")
+    np.testing.assert_allclose(log.gyro.rate_rad_s[:, 1:], [[-np.pi / 2, np.pi]] * 4)
+    np.testing.assert_allclose(log.gyro.rate_rad_s[:, 0], np.radians(np.arange(4)))
+    assert log.attitude is None and log.gyro.accel_sign is None  # no attitude: not said
+
+
+def test_a_bad_gyroscope_cell_costs_that_reading_not_the_row(tmp_path):
+    rows = [f"{t},0,0,1,{t},0.1,0.2,0.3" for t in range(6)]
+    rows[2] = "2,0,0,1,2,0.1,abc,0.3"
+    rows[3] = "3,0,0,1,3,0.1,,0.3"
+    rows[4] = "4,0,0,1,4,0.1,200,0.3"
+    log = read_csv(write(tmp_path, csv_text("time,ax,ay,az,speed,gyro_x,gyro_y,gyro_z", rows)))
+    assert len(log.accel) == 6 and len(log.fixes) == 6  # the rows were used
+    assert len(log.gyro) == 3
+    assert [(d.line, d.reason) for d in log.diagnostics] == [
+        (4, "gyroscope value is not a number ('gyro_y': 'abc'): not used"),
+        (5, "gyroscope value is missing ('gyro_y': ''): not used"),
+        (6, "gyroscope value is out of range ('gyro_y': '200'): not used"),
+    ]
+    header = "time,ax,ay,az,speed,gyro_x,gyro_y,gyro_z"
+    empty = read_csv(write(tmp_path, csv_text(header, [f"{t},0,0,1,{t},,," for t in range(4)])))
+    assert empty.gyro is None and empty.diagnostics == ()  # empty cells: no gyroscope at all

@@ -358,7 +358,7 @@ def test_sniffers_claim_only_their_own_format():
 @pytest.mark.parametrize("n_lines", [300, 500, 600])
 def test_a_log_cut_short_with_a_barometer_replays(tmp_path, lines, n_lines):
     """Cut after 500 lines the sample has 7 fixes and 5 pressure readings: the barometer's
-    delay fit (calibration/baro_grade.py) paired 0 barometer intervals with 5 others at
+    delay fit (calibration/grade/barometer.py) paired 0 barometer intervals with 5 others at
     delays past the log's end (`ValueError: operands could not be broadcast`)."""
     from conftest import run_cli
 
@@ -373,9 +373,89 @@ def test_a_log_cut_short_with_a_barometer_replays(tmp_path, lines, n_lines):
 
 
 def test_the_barometer_delay_of_fewer_intervals_than_delays_is_not_estimated():
-    from gpsg_viz.calibration.baro_grade import MAX_DELAY_S, estimate_baro_delay
+    from gpsg_viz.calibration.grade.barometer import MAX_DELAY_S, estimate_baro_delay
 
     for n in range(0, int(MAX_DELAY_S) + 3):
         t = np.arange(n, dtype=np.float64)
         found = estimate_baro_delay(t, 20.0 + t, np.zeros(n), 0.1 * t, 64.0)
         assert np.isnan(found.delay_s) and found.pairs <= max(n - 1, 0)
+
+
+# ---- the gyroscope ------------------------------------------------------------------------------
+
+GYRO_HEADER = (
+    b"# Gyro,utcTimeMillis,elapsedRealtimeNanos,GyroXRadPerSec,GyroYRadPerSec,GyroZRadPerSec"
+)
+UNCAL_GYRO_HEADER = (
+    b"# UncalGyro,utcTimeMillis,elapsedRealtimeNanos,UncalGyroXRadPerSec,UncalGyroYRadPerSec,"
+    b"UncalGyroZRadPerSec,DriftXRadPerSec,DriftYRadPerSec,DriftZRadPerSec"
+)
+GYRO_DRIFT = (0.002, -0.001, 0.0005)
+
+
+def gyro_rate(elapsed_ns: int) -> tuple[float, float, float]:
+    """The rates the rows below carry at a time: a slow wave per axis, rad/s."""
+    t = elapsed_ns / 1e9
+    return (round(0.01 * np.sin(t), 6), round(-0.02 * np.cos(t), 6), round(0.001 * t % 0.1, 6))
+
+
+def with_gyro_rows(
+    data: bytes, kinds: tuple[str, ...] = ("Gyro", "UncalGyro"), every: int = 1
+) -> bytes:
+    """The sample with a Gyro and/or UncalGyro row beside each UncalAccel row (its times;
+    each `every`-th only), and their header lines after UncalAccel's."""
+    out = []
+    accel_rows = 0
+    for line in data.split(b"\n"):
+        out.append(line)
+        if line.startswith(b"# UncalAccel,"):
+            out += [GYRO_HEADER] * ("Gyro" in kinds) + [UNCAL_GYRO_HEADER] * ("UncalGyro" in kinds)
+        elif line.startswith(b"UncalAccel,"):
+            accel_rows += 1
+            if (accel_rows - 1) % every:
+                continue
+            _, utc, elapsed = line.split(b",")[:3]
+            rate = gyro_rate(int(elapsed))
+            stamp = b"%s,%s" % (utc, elapsed)
+            if "Gyro" in kinds:
+                out.append(b"Gyro,%s,%.6f,%.6f,%.6f" % (stamp, *rate))
+            if "UncalGyro" in kinds:
+                uncal = [r + d for r, d in zip(rate, GYRO_DRIFT, strict=True)]
+                out.append(b"UncalGyro,%s,%.6f,%.6f,%.6f,%g,%g,%g" % (stamp, *uncal, *GYRO_DRIFT))
+    return b"\n".join(out)
+
+
+def test_gyro_rows_are_the_gyroscope_on_the_fixes_clock(tmp_path, log):
+    both = read_gnsslogger(write(tmp_path, with_gyro_rows(SAMPLE.read_bytes())))
+    for name in ("time_s", "counts", "epoch"):  # the accelerometer as without them
+        np.testing.assert_array_equal(getattr(both.accel, name), getattr(log.accel, name))
+    np.testing.assert_array_equal(both.fixes.speed_kmh, log.fixes.speed_kmh)
+    assert both.gyro.source == "Gyro (calibrated)" and both.gyro.accel_sign == 1.0
+    # UncalAccel's times (the sample's malformed UncalAccel rows have theirs too)
+    assert np.isin(np.round(both.accel.time_s, 6), np.round(both.gyro.time_s, 6)).all()
+    assert len(both.gyro) == len(both.accel) + 3
+    elapsed = np.round((both.gyro.time_s - both.gyro.time_s[0]) * 1e9) + 4999500000000
+    expected = np.array([gyro_rate(int(e)) for e in elapsed])
+    np.testing.assert_allclose(both.gyro.rate_rad_s, expected, atol=2e-6)
+    ignored = both.metadata["rows_ignored"].split(", ")
+    assert "UncalGyro 854" in ignored and not any(r.startswith("Gyro ") for r in ignored)
+    assert "Gyro: utc_ms='utcTimeMillis'" in both.metadata["columns"]
+    assert both.metadata["gyroscope"].startswith("Gyro (calibrated): 854 readings, 50 Hz")
+    uncal = read_gnsslogger(write(tmp_path, with_gyro_rows(SAMPLE.read_bytes(), ("UncalGyro",))))
+    assert uncal.gyro.source == "UncalGyro minus drift"
+    np.testing.assert_allclose(uncal.gyro.rate_rad_s, both.gyro.rate_rad_s, atol=1e-9)
+    assert log.gyro is None  # the sample itself has none
+
+
+def test_bad_gyro_rows_have_diagnostics_with_line_numbers(tmp_path):
+    lines = with_gyro_rows(SAMPLE.read_bytes(), ("Gyro",)).split(b"\n")
+    rows = [i for i, line in enumerate(lines) if line.startswith(b"Gyro,")]
+    lines[rows[3]] = lines[rows[3]].rsplit(b",", 2)[0] + b",x,0.1"
+    lines[rows[4]] = lines[rows[4]].rsplit(b",", 1)[0] + b",1e300"
+    log = read_gnsslogger(write(tmp_path, b"\n".join(lines)))
+    found = {d.line: d.reason for d in log.diagnostics if d.reason.startswith("Gyro")}
+    assert found == {
+        rows[3] + 1: "Gyro value is not a number ('GyroYRadPerSec': 'x')",
+        rows[4] + 1: "Gyro value is out of range ('GyroZRadPerSec': '1e300')",
+    }
+    assert len(log.gyro) == len(rows) - 2

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pynmea2
@@ -192,3 +193,29 @@ def test_info_on_a_bad_date_is_the_drive_and_a_skipped_line(tmp_path, fix, date)
     if skipped:
         reason = info["first_skipped"][0]["reason"]
         assert reason.startswith("fix time is not within 12 h of the log's other fixes (2035")
+
+
+def test_info_reports_the_gyroscope_and_the_attitude(tmp_path):
+    """Their rate and source where the log has them, null and `none` where not (native)."""
+    from conftest import ROOT
+
+    excerpt = ROOT / "tests" / "data" / "iphone_trip2_excerpt.csv"
+    summary = json.loads(run_cli("info", excerpt, "--json").stdout)
+    gyro = summary["gyroscope"]
+    assert gyro["samples"] == summary["samples"] and gyro["rate_hz"] == summary["accel_rate_hz"]
+    assert gyro["source"] == "'gyroX(rad/s)', 'gyroY(rad/s)', 'gyroZ(rad/s)'"
+    assert gyro["accel_sign"] == -1.0 and gyro["span_s"][1] > 14
+    assert summary["attitude"]["samples"] == gyro["samples"]
+    assert "Core Motion" in summary["attitude"]["source"]
+    text = run_cli("info", excerpt).stdout
+    line = rf"^gyroscope +{gyro['samples']} samples, {gyro['rate_hz']} Hz, from 'gyroX\("
+    assert re.search(line, text, re.MULTILINE), text
+    export = tmp_path / "export.zip"
+    assert run_cli("simulate", export, "--device", "stopgo", "--duration", "20",
+                   "--format", "sensorlogger").exit_code == 0  # fmt: skip
+    summary = json.loads(run_cli("info", export, "--json").stdout)
+    assert summary["format"] == "sensorlogger" and summary["gyroscope"]["rate_hz"] == 25.0
+    assert summary["gyroscope"]["source"] == "Gyroscope.csv (calibrated)"
+    native = json.loads(run_cli("info", SAMPLE, "--json").stdout)
+    assert native["gyroscope"] is None and native["attitude"] is None
+    assert re.search(r"^gyroscope +none$", run_cli("info", SAMPLE).stdout, re.MULTILINE)

@@ -570,3 +570,67 @@ def test_gps_noise_at_rest_only_adds_jitter_where_the_car_stands() -> None:
     np.testing.assert_array_equal(jittery.gps_east_m[moving], still.gps_east_m[moving])
     np.testing.assert_array_equal(jittery.gps_speed_mps, still.gps_speed_mps)
     np.testing.assert_array_equal(jittery.accel_counts, still.accel_counts)
+
+
+# ---- the phone's gyroscope ----------------------------------------------------------------------
+
+
+def test_the_car_pitch_rate_integrates_to_the_road_grade() -> None:
+    """On the rolling highway the pitch rate (nose up: negative about left) integrated over
+    the drive is the change of the road's pitch under the car; no yaw, no roll."""
+    from gpsg_viz.simulate.devices import device_class
+    from gpsg_viz.simulate.drive import car_rotation_rate, sample_times_s
+
+    params = device_class("highway", seed=2, duration_s=300.0).params()
+    t = sample_times_s(params)
+    rate = car_rotation_rate(t, params)
+    assert np.all(rate[:, [0, 2]] == 0.0)
+    pitch = -np.concatenate([[0.0], np.cumsum(np.diff(t) * (rate[1:, 1] + rate[:-1, 1]) / 2)])
+    grade = road_grade_rad(true_motion(t, params)[2], params)
+    assert np.ptp(grade) > np.radians(2)  # the road climbs and falls
+    assert np.abs(pitch - (grade - grade[0])).max() < np.radians(0.05)
+
+
+def test_the_gyroscope_is_the_car_rate_through_the_mount_plus_its_own_noise() -> None:
+    from gpsg_viz.simulate.devices import device_class
+    from gpsg_viz.simulate.drive import (
+        GYRO_BIAS_SIGMA_RAD_S,
+        GYRO_NOISE_SIGMA_RAD_S,
+        car_rotation_rate,
+        sample_times_s,
+        simulate_gyro,
+    )
+
+    params = device_class("dash", seed=4, duration_s=200.0).params()
+    gyro = simulate_gyro(params)
+    t = sample_times_s(params)
+    assert gyro.shape == (len(t), 3) and len(t) == len(simulate_drive(params).accel_tick_ms)
+    exact = simulate_gyro(params, bias_sigma_rad_s=0.0, noise_sigma_rad_s=0.0)
+    np.testing.assert_allclose(exact, params.mount.apply(t, car_rotation_rate(t, params)))
+    error = gyro - exact
+    bias = error.mean(axis=0)
+    assert np.all(np.abs(bias) < 4 * GYRO_BIAS_SIGMA_RAD_S) and np.any(bias != 0)
+    np.testing.assert_allclose(error.std(axis=0), GYRO_NOISE_SIGMA_RAD_S, rtol=0.05)
+    np.testing.assert_array_equal(simulate_gyro(params), gyro)  # seeded
+    other = dataclasses.replace(params, seed=5)
+    assert not np.allclose(simulate_gyro(other), gyro)
+
+
+def test_the_phone_csv_carries_the_gyroscope_beside_unchanged_columns(tmp_path: Path) -> None:
+    """The gyro columns follow the others; those are what they were before the gyroscope
+    (the drive's values, written as before: the gyro has a random stream of its own)."""
+    from gpsg_viz.logs import read_log
+    from gpsg_viz.simulate.devices import device_class
+    from gpsg_viz.simulate.drive import simulate_gyro
+    from gpsg_viz.simulate.phone_writer import HEADER
+
+    cls = device_class("stopgo", seed=6, duration_s=30.0)
+    path = tmp_path / "phone.csv"
+    drive = cls.write(path)
+    assert HEADER[-3:] == tuple(f"gyroRotation{a}(rad/s)" for a in "XYZ")
+    log = read_log(path)
+    np.testing.assert_allclose(log.gyro.rate_rad_s, simulate_gyro(cls.params()), atol=5e-7)
+    np.testing.assert_allclose(log.accel.counts, -np.asarray(drive.accel_counts), atol=1e-3)
+    last = path.read_text().splitlines()[-1].split(",")  # the last sample, at the last fix
+    assert float(last[5]) == pytest.approx(drive.gps_speed_mps[-1], abs=1e-3)
+    assert float(last[7]) == pytest.approx(-drive.accel_counts[-1, 0] / 64, abs=1e-5)

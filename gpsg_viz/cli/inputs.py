@@ -68,7 +68,12 @@ def sha256_in_background(path: Path, limit_bytes: int | None = None) -> Callable
     """Start hashing `path` (its first `limit_bytes`, when given) on a thread (hashlib runs
     without the GIL, so it overlaps the read); the returned function waits for the hex
     digest. A daemon thread: an error or an interrupt elsewhere does not wait for it. Only
-    a regular file: the reader refuses anything else, and a pipe must not be opened twice."""
+    a regular file: the reader refuses anything else, and a pipe must not be opened twice.
+    A folder (a Sensor Logger export) is hashed file by file when the result is asked for."""
+    if path.is_dir():
+        from gpsg_viz.logs.sensorlogger import export_sha256
+
+        return lambda: export_sha256(path)
     if not path.is_file():
         return lambda: file_sha256(path, limit_bytes)
     found: dict[str, object] = {}

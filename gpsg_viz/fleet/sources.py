@@ -3,7 +3,8 @@
 A source is a string: a local path as found, or a URL (`file://` ones are read in
 place). Files named outright, or matched by a glob, are always taken, so a broken
 one shows as an error row; inside a folder only files whose first bytes one of the
-readers recognises are logs (a folder holds READMEs, exports, recordings too).
+readers recognises are logs (a folder holds READMEs, exports, recordings too), and a
+folder holding a Sensor Logger export is one log (not searched further).
 
 Nothing but a regular file is ever opened: opening a FIFO for reading waits for a
 writer that may never come (a run would hang on it), and a device may never end. In a
@@ -26,10 +27,12 @@ from typing import BinaryIO
 
 from gpsg_viz.errors import GpsgError
 from gpsg_viz.logs import FORMATS, SNIFF_BYTES
+from gpsg_viz.logs.sensorlogger import export_sha256, is_export
 
 GLOB_CHARS = frozenset("*?[")
 HASH_READ_BYTES = 8 << 20  # few large reads: the hash is then bound by the disk alone
 SPECIALS_NAMED = 5  # entries that are no regular file named in a folder's note, at most
+PASSED_NAMED = 5  # files of no known format named in a folder's note, at most (run.json: all)
 # A file modified this close to when its entry was written may have been modified again
 # within the same tick of its file system's clock (2 s on FAT, 1 s on some network file
 # systems), keeping its size and time: such an identity is not trusted, and the log is hashed
@@ -40,10 +43,12 @@ REMOTE_TAGS = ("ETag", "etag", "md5Hash", "crc32c")  # what fsspec's stores say 
 
 @dataclass(frozen=True)
 class Found:
-    """The logs found, sorted and each once, and what was passed over (one note a place)."""
+    """The logs found, sorted and each once, and what was passed over (one note a place;
+    `passed_over` every file of a folder that no reader recognised, sorted)."""
 
     sources: tuple[str, ...]
     notes: tuple[str, ...]
+    passed_over: tuple[str, ...] = ()
 
 
 def is_local(source: str) -> bool:
@@ -69,44 +74,70 @@ def find_logs(inputs: Sequence[str], exclude: Path | None = None) -> Found:
     """Every log the inputs name; `exclude` (the run's own output folder) is never searched."""
     sources: set[str] = set()
     notes: list[str] = []
+    passed: set[str] = set()
     for text in inputs:
         if is_local(text):
-            found, note = _local(text, exclude)
+            found, note, passed_here = _local(text, exclude)
         else:
-            found, note = _remote(text)
+            found, note, passed_here = _remote(text)
         sources.update(found)
+        passed.update(passed_here)
         if note:
             notes.append(note)
-    return Found(tuple(sorted(sources)), tuple(notes))
+    return Found(tuple(sorted(sources)), tuple(notes), tuple(sorted(passed - sources)))
+
+
+def missing_inputs(inputs: Sequence[str]) -> list[str]:
+    """The local inputs named outright (no glob) that are not there: refused before any work,
+    as a typo would otherwise be found only once a worker tried to read it."""
+    return [
+        text
+        for text in inputs
+        if is_local(text)
+        and not (_has_glob(text) and not local_path(text).exists())
+        and not os.path.lexists(local_path(text))
+    ]
+
+
+def _passed_note(text: str, passed: list[str]) -> str:
+    """The note naming the files of a folder no reader recognised (the first few)."""
+    named = ", ".join(passed[:PASSED_NAMED])
+    more = f" and {len(passed) - PASSED_NAMED} more" if len(passed) > PASSED_NAMED else ""
+    what = "1 file" if len(passed) == 1 else f"{len(passed)} files"
+    return f"{text}: {what} of no known log format passed over: {named}{more}"
 
 
 def _has_glob(text: str) -> bool:
     return any(c in GLOB_CHARS for c in text)
 
 
-def _local(text: str, exclude: Path | None) -> tuple[list[str], str | None]:
+def _local(text: str, exclude: Path | None) -> tuple[list[str], str | None, list[str]]:
     path = local_path(text)
     if _has_glob(text) and not path.exists():
         matches = sorted(glob.glob(str(path), recursive=True))
         if not matches:
-            return [], f"{text}: matched nothing"
+            return [], f"{text}: matched nothing", []
         found: list[str] = []
+        passed: list[str] = []
         specials: list[tuple[str, str]] = []
         for match in matches:
             if os.path.isdir(match):
-                logs, _, passed_specials = _folder(Path(match), exclude)
+                logs, passed_here, passed_specials = _folder(Path(match), exclude)
                 found += logs
+                passed += passed_here
                 specials += passed_specials
             else:
                 found.append(match)
-        return found, _specials_note(text, specials)
+        notes = (_passed_note(text, passed) if passed else None, _specials_note(text, specials))
+        return found, "; ".join(n for n in notes if n) or None, passed
     if path.is_dir():
         found, passed, specials = _folder(path, exclude)
-        note = f"{text}: {passed} files of no known log format passed over" if passed else None
+        note = _passed_note(text, passed) if passed else None
         if not found:
             note = f"{text}: no log of a known format in this folder"
-        return found, "; ".join(n for n in (note, _specials_note(text, specials)) if n) or None
-    return [text], None  # a file, or a name that is not there: its row says what is wrong
+        notes = (note, _specials_note(text, specials))
+        return found, "; ".join(n for n in notes if n) or None, passed
+    return [text], None, []  # a file, or a name that is not there: its row says what is wrong
 
 
 def special_kind(mode: int) -> str | None:
@@ -131,13 +162,17 @@ def _specials_note(text: str, specials: list[tuple[str, str]]) -> str | None:
     return f"{text}: {what} no regular file passed over, never opened: {named}{more}"
 
 
-def _folder(folder: Path, exclude: Path | None) -> tuple[list[str], int, list[tuple[str, str]]]:
-    """Logs under `folder` (recursively; hidden entries and `exclude` left out), how many
-    other files were passed over, and the FIFOs, sockets and devices among them (each with
-    its kind: never opened)."""
+def _folder(
+    folder: Path, exclude: Path | None
+) -> tuple[list[str], list[str], list[tuple[str, str]]]:
+    """Logs under `folder` (recursively; hidden entries and `exclude` left out), the other
+    files, passed over, and the FIFOs, sockets and devices among them (each with its kind:
+    never opened)."""
+    if is_export(folder):
+        return [str(folder)], [], []
     excluded = exclude.resolve() if exclude is not None else None
     found: list[str] = []
-    passed = 0
+    passed: list[str] = []
     specials: list[tuple[str, str]] = []
     for root, folders, files in os.walk(folder):
         folders[:] = sorted(
@@ -145,6 +180,9 @@ def _folder(folder: Path, exclude: Path | None) -> tuple[list[str], int, list[tu
             for f in folders
             if not f.startswith(".") and (excluded is None or Path(root, f).resolve() != excluded)
         )
+        exports = [f for f in folders if is_export(Path(root, f))]
+        found += [os.path.join(root, f) for f in exports]
+        folders[:] = [f for f in folders if f not in exports]
         for name in sorted(files):
             if name.startswith("."):
                 continue
@@ -158,7 +196,7 @@ def _folder(folder: Path, exclude: Path | None) -> tuple[list[str], int, list[tu
             elif _local_head_is_log(path):
                 found.append(path)
             else:
-                passed += 1
+                passed.append(path)
     return found, passed, specials
 
 
@@ -191,20 +229,26 @@ def _check_regular(mode: int, path: Path | str) -> None:
         raise GpsgError(f"is not a regular file (a {kind}): not read", path)
 
 
-def _remote(text: str) -> tuple[list[str], str | None]:
+def _remote(text: str) -> tuple[list[str], str | None, list[str]]:
     import fsspec
 
     try:
         fs, root = fsspec.core.url_to_fs(text)
         if _has_glob(root):
             found = [fs.unstrip_protocol(p) for p in sorted(fs.glob(root))]
-            return found, None if found else f"{text}: matched nothing"
+            return found, None if found else f"{text}: matched nothing", []
         if fs.isdir(root):
-            found = [fs.unstrip_protocol(p) for p in sorted(fs.find(root)) if _remote_is_log(fs, p)]
-            return found, None if found else f"{text}: no log of a known format here"
+            found, passed = [], []
+            for path in sorted(fs.find(root)):
+                if Path(path).name.startswith("."):
+                    continue
+                (found if _remote_is_log(fs, path) else passed).append(fs.unstrip_protocol(path))
+            if not found:
+                return found, f"{text}: no log of a known format here", passed
+            return found, _passed_note(text, passed) if passed else None, passed
     except (OSError, ValueError, ImportError) as exc:
-        return [text], f"{text}: cannot list ({exc}); tried as one file"
-    return [text], None
+        return [text], f"{text}: cannot list ({exc}); tried as one file", []
+    return [text], None, []
 
 
 def _remote_is_log(fs, path: str) -> bool:
@@ -251,7 +295,10 @@ def _reason(exc: BaseException) -> str:
 
 
 def file_sha256(path: Path) -> str:
-    """The file's SHA-256 (a GpsgError when it cannot be read)."""
+    """The file's SHA-256 (a GpsgError when it cannot be read); a Sensor Logger export
+    folder's, file by file."""
+    if os.path.isdir(path):
+        return export_sha256(Path(path))
     digest = hashlib.sha256()
     try:
         with open_regular(path) as handle:

@@ -7,9 +7,17 @@ from pathlib import Path
 from typing import NamedTuple
 
 from gpsg_viz.errors import LogFormatError
-from gpsg_viz.logs import gnsslogger, native
+from gpsg_viz.logs import gnsslogger, native, sensorlogger
 from gpsg_viz.logs.csv import reader as csv_export
-from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log, parse_axis
+from gpsg_viz.logs.model import (
+    AccelSamples,
+    Attitude,
+    Diagnostic,
+    Fixes,
+    Gyroscope,
+    Log,
+    parse_axis,
+)
 from gpsg_viz.logs.options import ReaderOptions, reader_keywords
 
 SNIFF_BYTES = 64 * 1024
@@ -32,13 +40,19 @@ FORMATS: dict[str, Format] = {
     ),
     native.FORMAT_NAME: Format(native.sniff, native.read_native, native.OPTIONS, progress=True),
     csv_export.FORMAT_NAME: Format(csv_export.sniff, csv_export.read_csv, csv_export.OPTIONS),
+    # a .zip by its head; a folder that is an export is read without a sniff (read_log)
+    sensorlogger.FORMAT_NAME: Format(
+        sensorlogger.sniff, sensorlogger.read_sensorlogger, sensorlogger.OPTIONS
+    ),
 }
 
 __all__ = [
     "FORMATS",
     "AccelSamples",
+    "Attitude",
     "Diagnostic",
     "Fixes",
+    "Gyroscope",
     "Log",
     "ReaderOptions",
     "parse_axis",
@@ -59,15 +73,18 @@ def read_log(
     is a UsageError naming it, whatever the format. (A plain dict in the form of
     `ReaderOptions.to_dict()` is still taken, for this release only.)
     `progress(bytes_done, bytes_total)` is called by readers that report progress
-    (the native reader, after every block); the others ignore it.
+    (the native reader, after every block); the others ignore it. A folder is a log
+    when it holds a Sensor Logger export.
     """
     if options is None:
         options = ReaderOptions()
     elif not isinstance(options, ReaderOptions):
         options = ReaderOptions.from_dict(options)
     path = Path(path)
-    head = _head(path)
-    if format is not None:
+    head = b"" if _export_folder(path, format) else _head(path)
+    if not head:
+        name = sensorlogger.FORMAT_NAME
+    elif format is not None:
         if format not in FORMATS:
             known = ", ".join(sorted(FORMATS))
             raise LogFormatError(f"unknown format {format!r} (known: {known})", path)
@@ -76,13 +93,31 @@ def read_log(
         found = next((name for name, spec in FORMATS.items() if spec.sniff(head)), None)
         if found is None:
             known = ", ".join(sorted(FORMATS))
-            raise LogFormatError(f"not a log of any known format ({known})", path)
+            hint = ""
+            if sensorlogger.looks_like_one_file(head):
+                hint = (
+                    ": it is one file of a Sensor Logger export; give the export's folder or .zip"
+                )
+            raise LogFormatError(f"not a log of any known format ({known}){hint}", path)
         name = found
     spec = FORMATS[name]
     keywords = reader_keywords(options, name, spec.options, path)
     if progress is not None and spec.progress:
         keywords["progress"] = progress
     return spec.read(path, **keywords)
+
+
+def _export_folder(path: Path, format: str | None) -> bool:
+    """Whether `path` is a folder to read as a Sensor Logger export (the format named, or
+    none named and the folder holds one)."""
+    if format not in (None, sensorlogger.FORMAT_NAME) or not path.is_dir():
+        return False
+    if format is None and not sensorlogger.is_export(path):
+        raise LogFormatError(
+            "is a directory, not a log file (nor a Sensor Logger export: no CSV of one in it)",
+            path,
+        )
+    return True
 
 
 def _head(path: Path) -> bytes:

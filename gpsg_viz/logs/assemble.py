@@ -22,14 +22,17 @@ samples: the time origin is the first fix, samples are sorted by time, and a
 sample at time t belongs to epoch k when t_(k-1) < t <= t_k (METHOD.md section 9):
 at or before the first fix -> epoch 0, after the last -> len(fixes). The native
 reader places its samples by file order and moves them with `EpochMap` when a
-gap was filled.
+gap was filled. A gyroscope and an attitude (`VectorReadings`) are placed on the same
+timeline (`place_vectors`): readings more than MAX_OUTSIDE_S outside the fixes dropped,
+sorted by time, one reading a time.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from array import array
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +40,7 @@ import numpy as np
 from gpsg_viz.errors import LogFormatError
 from gpsg_viz.logs.barometer import BaroReadings, place_barometer
 from gpsg_viz.logs.gaps import GapReport, fill_gaps_placed
-from gpsg_viz.logs.model import AccelSamples, Diagnostic, Fixes, Log
+from gpsg_viz.logs.model import AccelSamples, Attitude, Diagnostic, Fixes, Gyroscope, Log
 from gpsg_viz.logs.timeline import far_from_main, far_reason
 from gpsg_viz.units import EARTH_RADIUS_M, KMH_PER_MS
 
@@ -106,6 +109,31 @@ class FixColumns:
             line=np.asarray(self.line, dtype=np.int64),
             alt_m=np.asarray(self.alt_m, dtype=np.float64),
         )
+
+
+@dataclass
+class VectorReadings:
+    """Readings of a vector sensor as read: time (the reader's units), `width` values, line.
+
+    The gyroscope (3 rates, rad/s) and the attitude (a quaternion w, x, y, z) of the
+    text readers; `source` says what they were read from (info shows it), `what` names
+    them in the diagnostics ("gyroscope").
+    """
+
+    source: str
+    what: str
+    width: int = 3
+    time: array = field(default_factory=lambda: array("d"))
+    values: array = field(default_factory=lambda: array("d"))
+    line: array = field(default_factory=lambda: array("q"))
+
+    def add(self, time: float, values: list[float], line: int) -> None:
+        self.time.append(time)
+        self.values.extend(values)
+        self.line.append(line)
+
+    def __len__(self) -> int:
+        return len(self.line)
 
 
 @dataclass(frozen=True)
@@ -356,6 +384,9 @@ def build_log(
     fill: bool = True,
     sample_line: np.ndarray | None = None,
     barometer: BaroReadings | None = None,
+    gyro: VectorReadings | None = None,
+    attitude: VectorReadings | None = None,
+    accel_sign: float | None = None,
 ) -> Log:
     """The `Log` of a text reader: the rules on its fixes (`assemble_fixes`), its samples placed.
 
@@ -366,8 +397,10 @@ def build_log(
     already in sensor counts; `sample_line` (n,) their line numbers, for the
     diagnostics of samples more than MAX_OUTSIDE_S outside the fixes, which are
     dropped. `barometer` readings, where the log has them, are placed on the
-    same timeline (barometer.py). Raises LogFormatError when no fix or no
-    sample is left.
+    same timeline (barometer.py), and so are the `gyro` and `attitude` readings
+    (`place_vectors`); `accel_sign` is the accelerometer's sign convention where the
+    format knows it (Gyroscope.accel_sign), else it is taken from the attitude where
+    there is one. Raises LogFormatError when no fix or no sample is left.
     """
     if not len(fixes):
         raise LogFormatError("no GPS fix in the log: GPS is required", path)
@@ -432,6 +465,22 @@ def build_log(
         diagnostics,
         metadata,
     )
+    span = (t0, assembled.last_time, time_scale)
+    placed_attitude = place_vectors(attitude, span, diagnostics, metadata)
+    orientation = None
+    if placed_attitude is not None:
+        time_s, quaternion, source = placed_attitude
+        quaternion = quaternion / np.linalg.norm(quaternion, axis=1, keepdims=True)
+        orientation = Attitude(time_s, quaternion, source)
+        found = accel_sign_of(orientation, sample_time, counts)
+        if found is not None:
+            if accel_sign is not None and found != accel_sign:
+                metadata["accel_sign"] = (
+                    f"{found:+g} by the attitude's up (the format says {accel_sign:+g})"
+                )
+            accel_sign = found
+    placed_gyro = place_vectors(gyro, span, diagnostics, metadata)
+    rates = None if placed_gyro is None else Gyroscope(*placed_gyro, accel_sign)
     diagnostics.sort(key=lambda d: d.line)
     return Log(
         path=str(path),
@@ -444,7 +493,79 @@ def build_log(
         diagnostics=tuple(diagnostics),
         lines_read=lines_read,
         barometer=baro,
+        gyro=rates,
+        attitude=orientation,
     )
+
+
+def place_vectors(
+    readings: VectorReadings | None,
+    span: tuple[float, float, float],
+    diagnostics: list[Diagnostic],
+    metadata: dict[str, str],
+) -> tuple[np.ndarray, np.ndarray, str] | None:
+    """The readings as (seconds since the first fix, values (n, width), source), or None.
+
+    `span` is (first fix, last fix, time_scale) in the reader's units. A reading more
+    than MAX_OUTSIDE_S outside the fixes has a corrupt time: dropped, with a diagnostic
+    where its line has none yet (a CSV row's sample says it already). Sorted by time; a
+    reading at the time of one before it is dropped (a repeated row), so the times
+    increase strictly. Adds the `gyroscope` or `attitude` metadata entry.
+    """
+    if readings is None or not len(readings):
+        return None
+    first, last, time_scale = span
+    time = np.frombuffer(readings.time, dtype=np.float64)
+    values = np.frombuffer(readings.values, dtype=np.float64).reshape(-1, readings.width)
+    line = np.frombuffer(readings.line, dtype=np.int64)
+    margin = MAX_OUTSIDE_S / time_scale
+    far = ~((time >= first - margin) & (time <= last + margin))
+    if far.any():
+        known = {d.line for d in diagnostics}
+        for i in np.flatnonzero(far).tolist():
+            if int(line[i]) not in known:
+                reason = f"{readings.what} reading far outside the fixes: not used"
+                diagnostics.append(Diagnostic(int(line[i]), reason))
+        time, values = time[~far], values[~far]
+    order = np.argsort(time, kind="stable")
+    time, values = time[order], values[order]
+    keep = np.ones(time.size, dtype=bool)
+    keep[1:] = np.diff(time) > 0
+    repeated = int(np.count_nonzero(~keep))
+    time, values = time[keep], values[keep]
+    if not time.size:
+        return None
+    time_s = to_seconds(time - first, time_scale)
+    described = f"{readings.source}: {time_s.size} readings"
+    if time_s.size > 1:
+        described += f", {1.0 / float(np.median(np.diff(time_s))):.4g} Hz"
+    if repeated:
+        described += f" ({repeated} at the time of the one before: dropped)"
+    metadata[readings.what] = described
+    return time_s, values, readings.source
+
+
+ACCEL_SIGN_MIN_AGREEMENT = 0.9  # mean cosine of the readings with the attitude's up
+
+
+def accel_sign_of(
+    attitude: Attitude, sample_time_s: np.ndarray, counts: np.ndarray
+) -> float | None:
+    """+1 where the accelerometer reads along the attitude's up (the specific force), -1
+    where it reads against it (iOS), None where they do not agree that well: the mean
+    cosine of each sample with the up of the attitude reading at or just after it."""
+    norm = np.linalg.norm(counts, axis=1)
+    usable = norm > 0
+    if not usable.any() or not len(attitude):
+        return None
+    at = np.clip(np.searchsorted(attitude.time_s, sample_time_s[usable]), 0, len(attitude) - 1)
+    up = attitude.up()[at]
+    cosine = float(np.mean(np.einsum("ij,ij->i", up, counts[usable]) / norm[usable]))
+    if cosine >= ACCEL_SIGN_MIN_AGREEMENT:
+        return 1.0
+    if cosine <= -ACCEL_SIGN_MIN_AGREEMENT:
+        return -1.0
+    return None
 
 
 def _drop_far_samples(

@@ -22,10 +22,16 @@ the new ones (`LatitudeDegrees`, `SpeedMps`, `BearingDegrees`,
   the pressure column `Pressure`, `PressureHpa`, `pressure_hPa`, `PressureKpa`,
   ...: unit from the name, else guessed by magnitude; Android's is hPa) give
   the barometer, on the clock the fixes use (barometer.py).
+- `Gyro` rows (`GyroXRadPerSec`..., rad/s: Android's calibrated gyroscope) give the
+  gyroscope, on the fixes' clock; without them, `UncalGyro` rows minus their drift
+  columns (`DriftXRadPerSec`...), Android's own bias estimate. Which one is in the
+  metadata and `info`. Android's accelerometer reads the specific force
+  (Gyroscope.accel_sign +1).
 - `NMEA,<sentence>,<timestamp>` rows (the sentence has commas of its own) are
   split at the first and the last comma only, counted, and not parsed.
-  Every other row type (Raw, Status, Gyro, Mag, OrientationDeg, ...) is
-  counted and ignored.
+  Every other row type (Raw, Status, Mag, OrientationDeg, ...) is counted and
+  ignored: OrientationDeg's angles are Android's own convention, not read as an
+  attitude.
 
 Bad rows of the types used become Diagnostics with their line numbers.
 """
@@ -42,9 +48,9 @@ from pathlib import Path
 import numpy as np
 
 from gpsg_viz.errors import ConfigError, LogFormatError
-from gpsg_viz.logs.assemble import FixColumns, build_log
+from gpsg_viz.logs.assemble import FixColumns, VectorReadings, build_log
 from gpsg_viz.logs.barometer import PRESSURE, BaroReadings
-from gpsg_viz.logs.model import Diagnostic, Log
+from gpsg_viz.logs.model import MAX_GYRO_RAD_S, Diagnostic, Log
 from gpsg_viz.logs.options import PROVIDERS
 from gpsg_viz.logs.text import MAX_ACCEL, check_counts_per_g, iter_lines, parse_optional
 from gpsg_viz.logs.timeline import far_from_main
@@ -88,12 +94,27 @@ _PRESSURE_UNITS = {
     "pressure": None,
 }
 _PRESSURE_COLUMNS = {**_SENSOR_TIME, "pressure": tuple(_PRESSURE_UNITS)}
-_WANTED = {"Fix": _FIX_COLUMNS, **_ACCEL_COLUMNS, "Pressure": _PRESSURE_COLUMNS}
+_GYRO_COLUMNS = {
+    "Gyro": {**_SENSOR_TIME, **{f"g{a}": (f"gyro{a}radpersec", f"gyro{a}") for a in "xyz"}},
+    "UncalGyro": {
+        **_SENSOR_TIME,
+        **{f"g{a}": (f"uncalgyro{a}radpersec", f"uncalgyro{a}") for a in "xyz"},
+        **{f"d{a}": (f"drift{a}radpersec", f"drift{a}") for a in "xyz"},
+    },
+}
+_WANTED = {
+    "Fix": _FIX_COLUMNS,
+    **_ACCEL_COLUMNS,
+    "Pressure": _PRESSURE_COLUMNS,
+    **_GYRO_COLUMNS,
+}
 _REQUIRED = {
     "Fix": ("provider", "lat", "lon", "speed"),
     "UncalAccel": ("ax", "ay", "az"),
     "Accel": ("ax", "ay", "az"),
     "Pressure": ("pressure",),
+    "Gyro": ("gx", "gy", "gz"),
+    "UncalGyro": ("gx", "gy", "gz"),
 }
 _HEADER_RE = re.compile(r"^#\s*([A-Za-z][A-Za-z0-9]*)\s*,(.*)$")
 _TYPE_RE = re.compile(r"[A-Za-z][A-Za-z0-9]*")
@@ -195,6 +216,7 @@ class _State:
         self.fix_line: list[int] = []
         self.samples = {"UncalAccel": _Samples(), "Accel": _Samples()}
         self.pressure = _Samples()  # one value a row, hPa or as its column says
+        self.gyro = {"Gyro": _Samples(), "UncalGyro": _Samples()}  # rad/s, drift taken off
 
     def line(self, line_no: int, raw: bytes | None) -> None:
         self.lines = line_no
@@ -224,8 +246,10 @@ class _State:
             reason = self._sample(row_type, rest, line_no)
         elif row_type == "Pressure":
             reason = self._pressure(rest, line_no)
+        elif row_type in self.gyro:
+            reason = self._gyro(row_type, rest, line_no)
         else:
-            return  # Raw, Status, Gyro, ...: counted, not used
+            return  # Raw, Status, Mag, ...: counted, not used
         if reason is not None:
             self.diagnostics.append(Diagnostic(line_no, reason))
 
@@ -331,6 +355,37 @@ class _State:
         self.pressure.line.append(line_no)
         return None
 
+    def _gyro(self, row_type: str, rest: str, line_no: int) -> str | None:
+        layout, fields, reason = self._fields(row_type, rest)
+        if layout is None:
+            return reason
+        times, reason = self._times(row_type, layout, fields)
+        if reason is not None:
+            return reason
+        values = []
+        for a in "xyz":
+            text = fields[layout.index[f"g{a}"]].strip()
+            value, _ = parse_optional(text)
+            if value is None:
+                return f"{row_type} value is not a number ({layout.name(f'g{a}')!r}: {text!r})"
+            if f"d{a}" in layout.index:
+                drift_text = fields[layout.index[f"d{a}"]].strip()
+                drift, bad = parse_optional(drift_text)
+                if bad:
+                    name = layout.name(f"d{a}")
+                    return f"{row_type} drift is not a number ({name!r}: {drift_text!r})"
+                value -= drift or 0.0
+            if not abs(value) <= MAX_GYRO_RAD_S:
+                name = layout.name(f"g{a}")
+                return f"{row_type} value is out of range ({name!r}: {text!r})"
+            values.append(value)
+        rows = self.gyro[row_type]
+        rows.utc_ms.append(times[0])
+        rows.elapsed_ns.append(times[1])
+        rows.values.extend(values)
+        rows.line.append(line_no)
+        return None
+
     def _sample(self, row_type: str, rest: str, line_no: int) -> str | None:
         layout, fields, reason = self._fields(row_type, rest)
         if layout is None:
@@ -399,6 +454,7 @@ class _State:
         values = np.frombuffer(samples.values, dtype=np.float64).reshape(-1, 3)[sample_ok]
         self._describe(kind, fix_utc, time_base)
         barometer = self._barometer(time_base)
+        gyro = self._gyroscope(time_base)
         return build_log(
             path=path,
             format_name=FORMAT_NAME,
@@ -412,7 +468,34 @@ class _State:
             lines_read=self.lines,
             time_scale=scale,
             barometer=barometer,
+            gyro=gyro,
+            accel_sign=1.0,  # Android's accelerometer reads the specific force
         )
+
+    def _gyro_kind(self) -> str | None:
+        """The gyroscope rows read: Gyro (calibrated) before UncalGyro; None without."""
+        return next((kind for kind in ("Gyro", "UncalGyro") if len(self.gyro[kind])), None)
+
+    def _gyroscope(self, time_base: str) -> VectorReadings | None:
+        """The gyroscope rows on the fixes' clock (a row without that clock: a Diagnostic)."""
+        kind = self._gyro_kind()
+        if kind is None:
+            return None
+        rows = self.gyro[kind]
+        layout = self.layouts[kind]
+        source = "Gyro (calibrated)"
+        if kind == "UncalGyro":
+            drift = all(f"d{a}" in layout.index for a in "xyz")
+            source = "UncalGyro minus drift" if drift else "UncalGyro (no drift)"
+        readings = VectorReadings(source, "gyroscope")
+        clock = rows.elapsed_ns if time_base == "elapsed" else rows.utc_ms
+        values = np.frombuffer(rows.values, dtype=np.float64).reshape(-1, 3).tolist()
+        for t, value, line in zip(clock, values, rows.line, strict=True):
+            if math.isnan(t):
+                self.diagnostics.append(Diagnostic(line, f"{kind} row has no {time_base} time"))
+            else:
+                readings.add(t, value, line)
+        return readings
 
     def _barometer(self, time_base: str) -> BaroReadings | None:
         """The Pressure rows on the fixes' clock (a row without that clock is a Diagnostic)."""
@@ -477,6 +560,9 @@ class _State:
         read = [("Fix", self.layouts["Fix"]), (kind, layout)]
         if len(self.pressure):
             read.append(("Pressure", self.layouts["Pressure"]))
+        gyro = self._gyro_kind()
+        if gyro is not None:
+            read.append((gyro, self.layouts[gyro]))
         md["columns"] = "; ".join(
             f"{row_type}: "
             + ", ".join(f"{role}={lay.name(role)!r}" for role in lay.index if role != "provider")
@@ -484,6 +570,7 @@ class _State:
         )
         md["row_types"] = ", ".join(f"{t} {n}" for t, n in self.row_types.most_common())
         used = ("Fix", kind, "Pressure") if len(self.pressure) else ("Fix", kind)
+        used += (gyro,) if gyro is not None else ()
         ignored = {t: n for t, n in self.row_types.items() if t not in used}
         if ignored:
             md["rows_ignored"] = ", ".join(f"{t} {n}" for t, n in sorted(ignored.items()))

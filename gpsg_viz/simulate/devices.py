@@ -9,7 +9,8 @@ random stream of the seed (a mount's tilt, a slip's angle): same class and seed,
 log. Rows apply in order, so a later row overrides an earlier one.
 
 The thesis class writes the native log; the others a phone's CSV export
-(phone_writer.py), their axes in g as iOS reports them.
+(phone_writer.py), their axes in g as iOS reports them. Any class also writes as a
+Sensor Logger export (`write(..., log_format=SENSORLOGGER)`: sensorlogger_writer.py).
 """
 
 from __future__ import annotations
@@ -26,8 +27,10 @@ import numpy as np
 from gpsg_viz.simulate.drive import DriveParams, Matrix3, Mount, SimulatedDrive, simulate_drive
 from gpsg_viz.simulate.native_writer import write_native_log, write_truth_csv
 from gpsg_viz.simulate.phone_writer import write_phone_csv
+from gpsg_viz.simulate.sensorlogger_writer import write_sensorlogger
 
 NATIVE, PHONE_CSV = "native", "phone CSV"
+SENSORLOGGER = "sensorlogger"  # a Sensor Logger export, whatever the class writes itself
 LINE_CHARS = 76  # `name: summary` fits one line of --help (80 columns, indented)
 
 
@@ -141,12 +144,21 @@ class DeviceClass:
         return DriveParams(seed=self.seed, **self.values())  # type: ignore[arg-type]
 
     def write(
-        self, path: str | os.PathLike[str], truth: str | os.PathLike[str] | None = None
+        self,
+        path: str | os.PathLike[str],
+        truth: str | os.PathLike[str] | None = None,
+        log_format: str | None = None,
     ) -> SimulatedDrive:
-        """Write the class's log to `path` (and the true speed per epoch to `truth`)."""
+        """Write the class's log to `path` (and the true speed per epoch to `truth`);
+        `log_format` SENSORLOGGER writes it as a Sensor Logger export (a folder, or a .zip
+        where `path` ends in .zip) instead of the class's own format."""
         params = self.params()
         drive = simulate_drive(params)
-        if self.writes == NATIVE:
+        if log_format == SENSORLOGGER:
+            write_sensorlogger(path, drive, params)
+        elif log_format is not None:
+            raise ValueError(f"log_format must be None or {SENSORLOGGER!r}, not {log_format!r}")
+        elif self.writes == NATIVE:
             write_native_log(path, drive, params, metadata={"device_class": self.name})
         else:
             write_phone_csv(path, drive, params)
@@ -299,6 +311,7 @@ __all__ = [
     "NATIVE",
     "PHONE_CSV",
     "PHONE_FIELDS",
+    "SENSORLOGGER",
     "DeviceClass",
     "Draw",
     "describe",

@@ -21,6 +21,12 @@ reaction holding it (normal force plus braking friction) points straight up,
 and the forward axis, tilted nose-up by theta, sees +g sin(theta) of it. On a
 downhill slope the reading is negative; on the flat z reads +1 g.
 
+A phone's gyroscope (`simulate_gyro`) sees the car turn: the road runs straight, so only
+its pitch changes, at d(pitch)/dt = d(pitch)/ds * speed, about the car's left axis (nose
+up is negative about left, right-handed), turned into the sensor's axes by the mount, plus
+a constant bias and white noise drawn from a stream of their own: the other values of a
+seed are the same with or without it.
+
 Other devices (devices.py) reuse the same motion: another drive cycle (`DRIVE_CYCLES`,
 entered anywhere with `cycle_start_s`), a sensor turned in the car (`Mount`, which may
 slip once), readings kept as floats (a phone's, `integer_counts=False`) and a GPS whose
@@ -701,3 +707,52 @@ def simulate_drive(params: DriveParams) -> SimulatedDrive:
         accel_tick_ms=tick,
         samples_per_epoch=hz,
     )
+
+
+GYRO_BIAS_SIGMA_RAD_S = 0.004  # a phone gyroscope's residual bias per axis, ~0.2 deg/s
+GYRO_NOISE_SIGMA_RAD_S = 0.003  # white noise per sample (sensor and engine vibration)
+_GYRO_STREAM = 3  # SeedSequence child of the seed: simulate_drive's streams are 0, 1, 2
+_PITCH_STEP_M = 0.01  # the road pitch's derivative is taken over this much road
+
+
+def sample_times_s(params: DriveParams) -> np.ndarray:
+    """The accelerometer samples' times, as simulate_drive computes them (exactly)."""
+    hz = int(params.accel_hz)
+    i = np.arange(params.n_epochs * hz, dtype=np.int64)
+    return (i // hz - 1).astype(np.float64) + ((i % hz) + 1) / hz
+
+
+def car_rotation_rate(t_s: np.ndarray, params: DriveParams) -> np.ndarray:
+    """The car's true rotation rate (n, 3), rad/s, in its (forward, left, up) axes.
+
+    The road is straight (no yaw, no roll): the pitch rate is d(pitch)/ds * speed; a car
+    pitching nose up turns negatively about its left axis.
+    """
+    _, speed, distance = true_motion(t_s, params)
+    ahead = road_grade_rad(distance + _PITCH_STEP_M, params)
+    behind = road_grade_rad(distance - _PITCH_STEP_M, params)
+    pitch_rate = (ahead - behind) / (2 * _PITCH_STEP_M) * speed
+    rate = np.zeros((np.size(t_s), 3))
+    rate[:, 1] = -pitch_rate
+    return rate
+
+
+def simulate_gyro(
+    params: DriveParams,
+    *,
+    bias_sigma_rad_s: float = GYRO_BIAS_SIGMA_RAD_S,
+    noise_sigma_rad_s: float = GYRO_NOISE_SIGMA_RAD_S,
+) -> np.ndarray:
+    """The phone's gyroscope at every accelerometer sample (n, 3), rad/s, sensor axes.
+
+    The car's rotation rate (`car_rotation_rate`) turned by the mount of the moment, plus
+    a bias per axis and white noise, both from the seed's own gyroscope stream. A mount
+    that slips turns the axes at once: the slip itself is not in the rates.
+    """
+    t = sample_times_s(params)
+    rate = car_rotation_rate(t, params)
+    if params.mount is not None:
+        rate = params.mount.apply(t, rate)
+    rng = np.random.default_rng(np.random.SeedSequence(params.seed).spawn(_GYRO_STREAM + 1)[-1])
+    bias = rng.normal(0.0, bias_sigma_rad_s, 3)
+    return rate + bias + rng.standard_normal(rate.shape) * noise_sigma_rad_s

@@ -4,7 +4,9 @@ The layout is an iPhone logging app's (SensorLog's column names): one row per
 accelerometer sample, the wall clock with its UTC offset, the last GPS fix repeated
 on every row until the next one (sample-and-hold), accelerometer axes in g as iOS
 reports them (minus the specific force: a phone lying face up reads z = -1 g). GPS
-speed in m/s, latitude, longitude, course, altitude. There is no barometer column,
+speed in m/s, latitude, longitude, course, altitude. The gyroscope follows
+(`gyroRotationX(rad/s)`..., SensorLog's raw rates: drive.simulate_gyro, bias included),
+right-handed about the same axes as on every phone. There is no barometer column,
 so the replay has no barometric grade: the device classes emulate phones without one.
 
 A fix starts on the row at its own time (the epoch's last sample, as in the native
@@ -18,7 +20,7 @@ import os
 
 import numpy as np
 
-from gpsg_viz.simulate.drive import DriveParams, SimulatedDrive
+from gpsg_viz.simulate.drive import DriveParams, SimulatedDrive, simulate_gyro
 from gpsg_viz.simulate.native_writer import _atomic_open
 
 HEADER = (
@@ -32,6 +34,9 @@ HEADER = (
     "accelerometerAccelerationX(G)",
     "accelerometerAccelerationY(G)",
     "accelerometerAccelerationZ(G)",
+    "gyroRotationX(rad/s)",
+    "gyroRotationY(rad/s)",
+    "gyroRotationZ(rad/s)",
 )
 _NO_FIX = "," * 5  # the six GPS cells, empty
 _ROWS_PER_BLOCK = 1 << 16
@@ -66,13 +71,15 @@ def write_phone_csv(
     """Write `drive` as a phone's CSV export: a header row, then one row per sample.
 
     The drive's counts become g (counts / counts_per_g, negated as iOS reports them),
-    written to 1e-5 g; the reader takes them back to counts with its counts_per_g.
+    written to 1e-5 g; the reader takes them back to counts with its counts_per_g. The
+    gyroscope (`simulate_gyro` of the same params) is written to 1e-6 rad/s.
     """
     hz = drive.samples_per_epoch
     n_samples = len(drive.accel_tick_ms)
     if n_samples != len(drive.epoch_time_s) * hz:
         raise ValueError("drive must carry samples_per_epoch samples for every epoch")
     fixes = _fix_cells(drive, params)
+    gyro = simulate_gyro(params)
     with _atomic_open(path) as f:
         f.write((",".join(HEADER) + "\n").encode("utf-8"))
         for lo in range(0, n_samples, _ROWS_PER_BLOCK):
@@ -81,11 +88,13 @@ def write_phone_csv(
             fix = (row + 1) // hz - 1  # the last fix at or before the sample; -1: none yet
             accel_g = -np.asarray(drive.accel_counts[lo:hi], dtype=np.float64) / params.counts_per_g
             lines = [
-                f"{clock},{fixes[k] if k >= 0 else _NO_FIX},{x:.5f},{y:.5f},{z:.5f}\n"
-                for clock, k, (x, y, z) in zip(
+                f"{clock},{fixes[k] if k >= 0 else _NO_FIX},{x:.5f},{y:.5f},{z:.5f},"
+                f"{gx:.6f},{gy:.6f},{gz:.6f}\n"
+                for clock, k, (x, y, z), (gx, gy, gz) in zip(
                     _clock(drive.accel_tick_ms[lo:hi], params),
                     fix.tolist(),
                     accel_g.tolist(),
+                    gyro[lo:hi].tolist(),
                     strict=True,
                 )
             ]

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from gpsg_viz.errors import GpsgError
-from gpsg_viz.simulate.devices import DEVICE_CLASSES, NATIVE, device_class
+from gpsg_viz.simulate.devices import DEVICE_CLASSES, NATIVE, SENSORLOGGER, device_class
 
 from ..output import session
 
@@ -43,7 +43,8 @@ def simulate(
         Path,
         typer.Argument(
             metavar="OUT",
-            help="Where to write the synthetic log (native format, or the device class's).",
+            help="Where to write the synthetic log (native format, or the device class's; "
+            "with --format sensorlogger a folder, or a .zip).",
         ),
     ],
     seed: Annotated[int, typer.Option("--seed", help="Random seed; same seed, same log.")] = 2009,
@@ -83,6 +84,15 @@ def simulate(
             "Default: the thesis replica, native.",
         ),
     ] = None,
+    log_format: Annotated[
+        str | None,
+        typer.Option(
+            "--format",
+            metavar="FORMAT",
+            help="sensorlogger: write the drive as a Sensor Logger export with its gyroscope "
+            "and orientation (a folder, or a .zip where OUT ends in .zip) instead.",
+        ),
+    ] = None,
 ) -> None:
     """Write a seeded synthetic drive like the thesis's (stand, accelerate, cruise, brake, twice).
 
@@ -93,10 +103,14 @@ def simulate(
       gpsg-viz simulate hilly.log --grade hills --duration 600
 
       gpsg-viz simulate dash.csv --device dash --seed 3 --truth dash_truth.csv
+
+      gpsg-viz simulate highway.zip --device highway --format sensorlogger
     """
     from gpsg_viz.simulate import DriveParams, simulate_drive
     from gpsg_viz.simulate.native_writer import write_native_log, write_truth_csv
 
+    if log_format not in (None, SENSORLOGGER):
+        raise _usage_error(f"--format: unknown format {log_format!r}; known: {SENSORLOGGER}")
     cls = None
     if device is not None:
         if device not in DEVICE_CLASSES:
@@ -108,6 +122,7 @@ def simulate(
             raise _usage_error(f"{', '.join(clash)}: set by --device {device}; leave {them} out")
         cls = device_class(device, seed, duration if _given(ctx, "duration") else None)
     kind = "native format" if cls is None or cls.writes == NATIVE else cls.writes
+    kind = "Sensor Logger export" if log_format == SENSORLOGGER else kind
     if out.suffix.lower() in (".rrd", ".rbl"):  # a text log would be written under that name
         raise typer.BadParameter(
             f"{out} would hold a text log ({kind}), not a Rerun recording: name it "
@@ -119,7 +134,7 @@ def simulate(
         if cls is not None:
             _check_folders(out, truth)
             params = cls.params()
-            cls.write(out, truth)
+            cls.write(out, truth, log_format)
             run.say(
                 f"wrote {out} (device {cls.name}: {kind}, {params.duration_s:g} s, "
                 f"accelerometer {params.accel_hz} Hz, seed {seed})"
@@ -135,7 +150,12 @@ def simulate(
             raise typer.BadParameter(str(exc), param_hint="--grade") from None
         drive = simulate_drive(params)
         _check_folders(out, truth)
-        write_native_log(out, drive, params)
+        if log_format == SENSORLOGGER:
+            from gpsg_viz.simulate.sensorlogger_writer import write_sensorlogger
+
+            write_sensorlogger(out, drive, params)
+        else:
+            write_native_log(out, drive, params)
         if truth is not None:
             write_truth_csv(truth, drive)
         run.say(f"wrote {out} ({duration:g} s, accelerometer {accel_hz} Hz, seed {seed})")

@@ -79,6 +79,18 @@ _BARO_NAMES = {
         "barohpa:hPa barombar:hPa baropa:Pa"
     ),
 }
+# gyroscope: a rate about each sensor axis, the phone's own bias estimate taken off
+# (SensorLog's motionRotationRate, from Core Motion's device motion) before a raw one
+_GYRO_RATES = _words(
+    "motionrotationrate{a} rotationrate{a} gyro{a} gyrorotation{a} gyroscope{a} gyr{a} "
+    "gyrorate{a} angularvelocity{a}"
+)
+# the phone's attitude as (yaw, pitch, roll) in Core Motion's order (model.py)
+_ATTITUDE_NAMES = (
+    ("motionyaw", "motionpitch", "motionroll"),
+    ("yaw", "pitch", "roll"),
+    ("attitudeyaw", "attitudepitch", "attituderoll"),
+)
 _TIME_SUFFIX_UNITS = {
     **dict.fromkeys(("s", "sec", "secs", "seconds"), "s"),
     **dict.fromkeys(("ms", "millis", "milliseconds"), "ms"),
@@ -144,6 +156,24 @@ def auto_columns(keys: list[str]) -> dict[str, int]:
         if i is not None:
             found[role] = i
     return found
+
+
+def gyro_columns(keys: list[str]) -> list[int] | None:
+    """The x, y, z gyroscope columns (the first set of _GYRO_RATES the header has whole)."""
+    for template in _GYRO_RATES:
+        axes = [_find(keys, [template.format(a=a)]) for a in AXES]
+        if all(i is not None for i in axes):
+            return axes  # type: ignore[return-value]
+    return None
+
+
+def attitude_columns(keys: list[str]) -> list[int] | None:
+    """The yaw, pitch, roll columns (the first set of _ATTITUDE_NAMES the header has whole)."""
+    for names in _ATTITUDE_NAMES:
+        found = [_find(keys, [name]) for name in names]
+        if all(i is not None for i in found):
+            return found  # type: ignore[return-value]
+    return None
 
 
 def resolve_columns(

@@ -36,6 +36,14 @@ the `columns` option (role -> header name, for any of ROLES).
   pressure is named with `columns`. The held value is read on every used row;
   barometer.py collapses the repeats and converts. A barometer cell that is no
   number costs only that value (a Diagnostic), not the row.
+- gyroscope and attitude, where the export has them (found by name only, not
+  `columns`): a rate about each axis (`motionRotationRateX(rad/s)`, the phone's
+  bias estimate taken off, before `gyroX(rad/s)`, `gyroRotationX(rad/s)`; rad/s
+  unless the suffix says deg/s) read on every used row with the cells filled, and
+  the attitude's yaw, pitch and roll (`motionYaw(rad)`..., `Yaw(rads)`...) in Core
+  Motion's convention, the iOS apps' that write them (model.Attitude). A cell that
+  is no number, or a rate beyond MAX_GYRO_RAD_S, costs that reading only (a
+  Diagnostic), as the barometer's.
 
 A row is used whole or not at all; a bad row is skipped with a Diagnostic
 (line number, reason). Rows with the accelerometer cells all empty carry GPS
@@ -55,13 +63,15 @@ from pathlib import Path
 import numpy as np
 
 from gpsg_viz.errors import ConfigError, LogFormatError
-from gpsg_viz.logs.assemble import FixColumns, build_log
+from gpsg_viz.logs.assemble import FixColumns, VectorReadings, build_log
 from gpsg_viz.logs.barometer import PRESSURE, RELATIVE_ALTITUDE, BaroReadings
 from gpsg_viz.logs.csv.clock import EPOCH, TimeParser
 from gpsg_viz.logs.csv.columns import (
     AXES,
+    attitude_columns,
     auto_columns,
     baro_unit_of_name,
+    gyro_columns,
     normalize,
     resolve_columns,
     role_order,
@@ -70,11 +80,20 @@ from gpsg_viz.logs.csv.columns import (
 )
 from gpsg_viz.logs.csv.unit_names import (
     ACCEL_ALIASES,
+    ANGLE_ALIASES,
+    RATE_ALIASES,
+    factor_to_radians,
     height_unit_name,
     pressure_unit_name,
     speed_unit_name,
 )
-from gpsg_viz.logs.model import Diagnostic, Log
+from gpsg_viz.logs.model import (
+    MAX_ANGLE_RAD,
+    MAX_GYRO_RAD_S,
+    Diagnostic,
+    Log,
+    quaternion_of_yaw_pitch_roll,
+)
 from gpsg_viz.logs.options import ROLES
 from gpsg_viz.logs.text import (
     MAX_ACCEL,
@@ -228,6 +247,8 @@ def read_csv(
         found, kind = resolve_columns(header, mapping, path)
         reader = _Rows(header, found, delimiter, speed_unit, time_format, diagnostics)
         reader.baro, reader.baro_idx = _barometer(header, found, mapping)
+        reader.gyro = _Vector.of(header, gyro_columns(keys_of(header)), "gyroscope")
+        reader.attitude = _Vector.of(header, attitude_columns(keys_of(header)), "attitude")
         for line_no, raw in lines:
             reader.row(line_no, raw)
     return reader.finish(path, header_line, line_no, kind, accel_unit, counts_per_g, mapping)
@@ -256,6 +277,65 @@ def _barometer(
     factor = M_PER_FT if unit == "ft" else 1.0
     readings = BaroReadings(RELATIVE_ALTITUDE, name, unit=unit, factor=factor, how=how)
     return readings, found[role]
+
+
+def keys_of(header: list[str]) -> list[str]:
+    return [normalize(name)[0] for name in header]
+
+
+class _Vector:
+    """Three columns read together on every row that has them: the gyroscope's x, y, z
+    rates or the attitude's yaw, pitch, roll, in rad/s or rad (`factor` from the unit)."""
+
+    def __init__(self, header: list[str], index: list[int], what: str):
+        self.index = index
+        self.names = [header[i].strip().strip("\ufeff").strip() for i in index]
+        self.what = what
+        table, self.limit = (
+            (RATE_ALIASES, MAX_GYRO_RAD_S)
+            if what == "gyroscope"
+            else (ANGLE_ALIASES, MAX_ANGLE_RAD)
+        )
+        self.factor, self.how = factor_to_radians(normalize(header[index[0]])[1], table)
+        self.readings = VectorReadings(", ".join(repr(n) for n in self.names), what)
+
+    @classmethod
+    def of(cls, header: list[str], index: list[int] | None, what: str) -> _Vector | None:
+        return None if index is None else cls(header, index, what)
+
+    def take(self, fields: list[str], time: float, line: int) -> str | None:
+        """Read the row's three cells, if it has them; the reason when they cannot be used."""
+        texts = [fields[i].strip() for i in self.index]
+        if not any(texts):
+            return None
+        values = []
+        for name, text in zip(self.names, texts, strict=True):
+            value, bad = parse_optional(text)
+            if bad or value is None:
+                kind = "not a number" if bad else "missing"
+                return f"{self.what} value is {kind} ({name!r}: {text!r}): not used"
+            if not abs(value * self.factor) <= self.limit:
+                return f"{self.what} value is out of range ({name!r}: {text!r}): not used"
+            values.append(value * self.factor)
+        self.readings.add(time, values, line)
+        return None
+
+    def described(self) -> str:
+        unit = "rad/s" if self.what == "gyroscope" else "rad"
+        return f"{', '.join(repr(n) for n in self.names)} ({unit}: {self.how})"
+
+    def placed(self) -> VectorReadings:
+        """The readings for build_log: the attitude's angles turned into quaternions."""
+        if self.what == "gyroscope":
+            return self.readings
+        angles = np.frombuffer(self.readings.values, dtype=np.float64).reshape(-1, 3)
+        quaternion = quaternion_of_yaw_pitch_roll(angles[:, 0], angles[:, 1], angles[:, 2])
+        out = VectorReadings(
+            f"{self.readings.source}, as yaw, pitch, roll (Core Motion's order)", "attitude", 4
+        )
+        out.time, out.line = self.readings.time, self.readings.line
+        out.values.frombytes(np.ascontiguousarray(quaternion).tobytes())
+        return out
 
 
 class _Rows:
@@ -307,6 +387,8 @@ class _Rows:
         self.blank_since_fix = False
         self.baro: BaroReadings | None = None  # set by read_csv (_barometer)
         self.baro_idx = -1
+        self.gyro: _Vector | None = None  # set by read_csv, as the barometer
+        self.attitude: _Vector | None = None
 
     def row(self, line_no: int, raw: bytes | None) -> None:
         if raw is None:
@@ -392,7 +474,12 @@ class _Rows:
             self.held = gps_text
             self.blank_since_fix = False
         self.rows_used += 1
-        return None if self.baro is None else self._baro(self.baro, fields, time, line_no)
+        reason = None if self.baro is None else self._baro(self.baro, fields, time, line_no)
+        for vector in (self.gyro, self.attitude):
+            if vector is not None:
+                bad = vector.take(fields, time, line_no)
+                reason = reason or bad
+        return reason
 
     def _baro(self, baro: BaroReadings, fields: list[str], time: float, line: int) -> str | None:
         """Take the row's barometer value, if it has one; the reason when it is no number."""
@@ -449,6 +536,9 @@ class _Rows:
         )
         if mapping:
             metadata["columns_mapped"] = ", ".join(sorted(mapping))
+        for vector in (self.gyro, self.attitude):
+            if vector is not None:
+                metadata[f"{vector.what}_columns"] = vector.described()
         metadata["accel_columns"] = kind
         metadata["accel_unit"] = f"{unit} ({source})"
         metadata["speed_unit"] = f"{self.speed_unit} ({self.speed_unit_source})"
@@ -482,6 +572,8 @@ class _Rows:
             lines_read=lines_read,
             time_scale=self.time.scale,
             barometer=self.baro,
+            gyro=None if self.gyro is None else self.gyro.placed(),
+            attitude=None if self.attitude is None else self.attitude.placed(),
         )
 
     def _within_g(self, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

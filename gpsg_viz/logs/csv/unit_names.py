@@ -68,3 +68,24 @@ def pressure_unit_name(unit: str) -> str | None:
 def height_unit_name(unit: str) -> str | None:
     """'m' or 'ft' for a unit as written (`meters`, `feet`, ...); else None."""
     return HEIGHT_ALIASES.get(unit.strip().lower().replace(" ", ""))
+
+
+# angular rates and angles -> their factor to rad/s and rad (the gyroscope and attitude
+# columns; iOS and Android write radians)
+RATE_ALIASES = {u: 1.0 for u in ("rad/s", "rads", "rad/sec", "radps", "radianspersecond")} | {
+    u: 0.017453292519943295 for u in ("deg/s", "°/s", "dps", "degrees/s", "degps", "deg/sec")
+}
+ANGLE_ALIASES = {u: 1.0 for u in ("rad", "rads", "radian", "radians")} | {
+    u: 0.017453292519943295 for u in ("deg", "°", "degree", "degrees")
+}
+
+
+def factor_to_radians(unit: str | None, table: dict[str, float]) -> tuple[float, str]:
+    """(factor to rad/s or rad, how the unit was found) of a header's unit suffix: radians
+    unless the suffix says degrees (phones log radians)."""
+    if unit is None:
+        return 1.0, "assumed radians"
+    factor = table.get(unit.strip().lower().replace(" ", ""))
+    if factor is None:
+        return 1.0, f"unit {unit!r} not known: assumed radians"
+    return factor, "header"

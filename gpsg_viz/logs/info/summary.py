@@ -1,4 +1,5 @@
-"""What `gpsg-viz info` says about a log: format, extent, rates, gaps, barometer, skipped lines."""
+"""What `gpsg-viz info` says about a log: format, extent, rates, gaps, barometer, gyroscope,
+skipped lines."""
 
 from __future__ import annotations
 
@@ -74,6 +75,38 @@ def _barometer(log: Log) -> dict | None:
     }
 
 
+def _gyroscope(log: Log) -> dict | None:
+    """Samples, rate, source and time span of the log's gyroscope; None without one."""
+    gyro = log.gyro
+    if gyro is None or not len(gyro):
+        return None
+    return {
+        "samples": len(gyro),
+        "rate_hz": _rate_hz(gyro.time_s),
+        "source": gyro.source,
+        "span_s": [round(float(gyro.time_s[0]), 3), round(float(gyro.time_s[-1]), 3)],
+        "accel_sign": gyro.accel_sign,
+    }
+
+
+def _attitude(log: Log) -> dict | None:
+    """Samples, rate and source of the phone's own attitude; None without one."""
+    attitude = log.attitude
+    if attitude is None or not len(attitude):
+        return None
+    return {
+        "samples": len(attitude),
+        "rate_hz": _rate_hz(attitude.time_s),
+        "source": attitude.source,
+    }
+
+
+def _sensor_line(sensor: dict | None) -> str:
+    if sensor is None:
+        return "none"
+    return f"{sensor['samples']} samples, {sensor['rate_hz']} Hz, from {sensor['source']}"
+
+
 def _barometer_line(baro: dict | None) -> str:
     if baro is None:
         return "none"
@@ -138,6 +171,8 @@ def log_summary(log: Log, first_diagnostics: int = 5) -> dict:
         },
         "gps_gaps": gaps,
         "barometer": _barometer(log),
+        "gyroscope": _gyroscope(log),
+        "attitude": _attitude(log),
         "lines_read": log.lines_read,
         "lines_skipped": len(log.diagnostics),
         "skipped_by_reason": dict(reasons.most_common()),
@@ -182,6 +217,8 @@ def summary_lines(summary: dict) -> list[str]:
         ("extent", _extent_line(summary["extent"])),
         ("altitude", _altitude_line(summary["altitude"])),
         ("barometer", _barometer_line(summary["barometer"])),
+        ("gyroscope", _sensor_line(summary["gyroscope"])),
+        ("attitude", _sensor_line(summary["attitude"])),
         ("standstill", _standstill_line(summary["standstill_at_start"])),
         ("lines", f"{summary['lines_read']} read, {summary['lines_skipped']} skipped"),
     ]
