@@ -15,7 +15,7 @@ ALL_METHODS = (*DEFAULT_METHODS, "kf", "hold")
 # road grade: auto = the barometer where the log has one, else GPS altitude on device
 # logs with GGA (it helps on the simulated hills) but not on phone logs (it hurts on
 # the iPhone drives: benchmarks/real_scores.py); baro; gps (altitude); off
-GRADE_MODES = ("auto", "baro", "gps", "off")
+GRADE_MODES = ("auto", "baro", "gyro", "gps", "off")
 
 __all__ = [  # the method layer's names a configuration is made of, re-exported here
     "ALL_METHODS",
@@ -85,7 +85,7 @@ class ReplayConfig:
     gps_lag_s: float | None = 0.0  # None: estimate it from the log (`--gps-lag auto`)
     outages: tuple[Outage, ...] = ()
     predict: bool = True
-    grade: str = "auto"  # road grade: auto, baro, gps or off (GRADE_MODES; True/False too)
+    grade: str = "auto"  # road grade: auto, baro, gyro, gps or off (GRADE_MODES; True/False too)
     forward_axis: str | None = None  # None: the log's own metadata
     predictor: PredictorParams = field(default_factory=PredictorParams)
     stationary_max_kmh: float = 0.5  # GPS speed at or below this counts as standing

@@ -1,4 +1,4 @@
-"""The barometer's grade (gpsg_viz.calibration.baro_grade) and how the filter takes it: the
+"""The barometer's grade (gpsg_viz.calibration.grade.barometer) and how the filter takes it: the
 window from the height's noise, the delay and the cabin's pressure found on a drive with
 GPS, and the filter settled behind by that delay."""
 
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from gpsg_viz.calibration.baro_grade import (
+from gpsg_viz.calibration.grade.barometer import (
     BaroGrade,
     BaroGradeParams,
     estimate_baro_delay,

@@ -1,4 +1,4 @@
-"""Road grade from GPS altitude (gpsg_viz.calibration.grade) on drives with known grade."""
+"""Road grade from GPS altitude (gpsg_viz.calibration.grade.altitude) on drives with known grade."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gpsg_viz.calibration.grade import (
+from gpsg_viz.calibration.grade.altitude import (
     GradeEstimate,
     cumulative_distance_m,
     estimate_grade,

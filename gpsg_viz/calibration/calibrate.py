@@ -16,7 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from gpsg_viz.calibration.bias import BiasEstimate, least_squares_bias, stationary_bias
-from gpsg_viz.calibration.grade import GradeEstimate, estimate_grade, grade_correction_counts
+from gpsg_viz.calibration.grade.altitude import (
+    GradeEstimate,
+    estimate_grade,
+    grade_correction_counts,
+)
 from gpsg_viz.calibration.lag import (
     LAG_STEP_S,
     IntegralGrid,
@@ -215,8 +219,8 @@ class BiasCalibration:
 
 @dataclass(frozen=True)
 class GradeCalibration:
-    """Road grade: its source (`mode`: auto, baro, gps, off) and, from GPS altitude, the
-    estimate and the counts it takes off the forward axis."""
+    """Road grade: its source (`mode`: auto, baro, gyro, gps, off) and, from GPS altitude,
+    the estimate and the counts it takes off the forward axis."""
 
     mode: str = "auto"
     max_sigma: float = MAX_GRADE_SIGMA
@@ -226,16 +230,18 @@ class GradeCalibration:
         """The grade source used: `auto` is the barometer where the log has one, else GPS
         altitude on logs of the native format (where it helps: the simulated hills) and
         none on phone logs (their GPS altitude wanders by metres: it made things worse on
-        the iPhone drives, benchmarks/real_scores.py). A source the log lacks is none."""
+        the iPhone drives, benchmarks/real_scores.py). The gyroscope (grade/gyro.py) only
+        when asked for (`gyro`): on sample_trip without its barometer kf's worst outage
+        went from 111 to 143 km/h with it. A source the log lacks is none."""
         has_baro = log.barometer is not None and len(log.barometer) > 0
+        has_gyro = log.gyro is not None and len(log.gyro) > 1
         alt = log.fixes.alt_m
         has_alt = alt is not None and bool(np.isfinite(alt).any())
         mode = self.mode
         if mode == "auto":
             mode = "baro" if has_baro else "gps" if log.format == "native" else "off"
-        if (mode == "baro" and not has_baro) or (mode == "gps" and not has_alt):
-            return "off"
-        return mode
+        lacking = {"baro": not has_baro, "gyro": not has_gyro, "gps": not has_alt}
+        return "off" if lacking.get(mode, False) else mode
 
     def fit(
         self, log: Log, gps_kmh: np.ndarray, outage: np.ndarray, lag_s: float

@@ -22,8 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpsg_viz.calibration.baro_grade import BaroDelay
 from gpsg_viz.calibration.bias import BiasEstimate
+from gpsg_viz.calibration.grade.barometer import BaroDelay
+from gpsg_viz.calibration.grade.gyro import GyroPitch
 from gpsg_viz.calibration.hold_growth import HoldGrowth
 from gpsg_viz.calibration.lag import LagEstimate
 from gpsg_viz.calibration.orientation import ForwardAxis
@@ -56,13 +57,14 @@ class Calibration:
     # None where the axis is given or nothing asks for it
     rotation: ForwardAxis | None = None
     rotation_bias: BiasEstimate | None = None
-    baro_delay: BaroDelay | None = None  # the barometer's delay and cabin (baro_grade.py)
+    baro_delay: BaroDelay | None = None  # the barometer's delay and cabin (grade/barometer.py)
     baro_noise_m: float = math.nan
     # the standstill detector's threshold from the vibration of the stops and the motion
     # seen before (counts, NaN: off; None: the prior's) and why
     standstill_threshold: Threshold | None = None
     bias_walk: float = math.nan  # the wander of the reading beyond GPS (bias.py's bias_walk)
     hold: HoldGrowth | None = None  # how far the speed moves in t s here (None: no history)
+    gyro: GyroPitch | None = None  # the gyroscope's pitch (grade/gyro.py; None: not used)
 
     @property
     def forward_correlation(self) -> float:

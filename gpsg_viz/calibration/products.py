@@ -16,6 +16,7 @@ AXIS = "axis"  # the forward axis the method steps along, and how well it is kno
 BAROMETER = "barometer"  # the barometric height per epoch, its delay, cabin and noise
 STANDSTILL = "standstill"  # per epoch: the vibration says the car stands
 HOLD = "hold"  # how far the speed moves in t seconds on this drive (hold_growth.py)
+GYRO = "gyro"  # the gyroscope's pitch, the grade's change per epoch (grade/gyro.py)
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,7 @@ class AxisFit:
 
 @dataclass(frozen=True)
 class Barometer:
-    """The barometer as calibrated (baro_grade.py): the height per epoch, how late it is
+    """The barometer as calibrated (grade/barometer.py): the height per epoch, how late it is
     reported, the height it reads per v^2 / 2g (the cabin's pressure), its noise; NaN:
     not known."""
 

@@ -52,9 +52,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
-from gpsg_viz.calibration.baro_grade import BaroGrade, BaroGradeParams, window_for_noise
+from gpsg_viz.calibration.grade.barometer import BaroGrade, BaroGradeParams, window_for_noise
 from gpsg_viz.calibration.hold_growth import HoldGrowth
-from gpsg_viz.calibration.products import AXIS, BAROMETER, HOLD, STANDSTILL, Barometer
+from gpsg_viz.calibration.products import AXIS, BAROMETER, GYRO, HOLD, STANDSTILL, Barometer
 from gpsg_viz.method.base import (
     RESET_MARKER,
     Event,
@@ -126,9 +126,18 @@ class KalmanParams:
       switch is an event (kind "held") with both numbers.
     - `barometer_grade`: where the inputs carry a barometric height (a phone's
       barometer, `--grade baro` or `auto`), the filter takes the road grade from
-      it against its own distance (baro_grade.py, over a window as short as the
+      it against its own distance (grade/barometer.py, over a window as short as the
       barometer's noise allows, inputs.baro_noise_m) and removes g sin(grade) from
       the forward reading, in outages too.
+    - `gyro_grade`: where the inputs carry the gyroscope's pitch (`--grade gyro`:
+      grade/gyro.py), through an outage the bias moves each epoch by the change of
+      gravity's share of the forward reading the pitch rate gives (with GPS, the GPS
+      speed keeps the bias, as without a gyroscope: the learnt walk stays); the gyro's
+      bias sigma enters the speed variance as the error it integrates to (g sigma t^2 / 2
+      after t s, in `KalmanState.leak_ms`). On trip2 without its barometer, kf went
+      from 12.02 / 34.87 km/h (no grade) to 4.87 / 12.53 (with the barometer 5.21 /
+      14.26); on sample_trip from 14.38 / 110.86 to 14.92 / 143.28 (barometer 3.78 /
+      14.08): the raw gyroscope's bias there wanders between stops.
     - `baro_delay_s`: how late the barometer reports the height; < 0: the
       calibration's estimate (inputs.baro_delay_s, 0 where none). With a delay of d
       epochs the filter's state is settled d epochs behind, each epoch filtered once
@@ -180,6 +189,7 @@ class KalmanParams:
     learn_bias_walk: bool = True
     hold_when_unsure: bool = True
     barometer_grade: bool = True
+    gyro_grade: bool = True
     baro_delay_s: float = -1.0
     baro_cabin: bool = True
     min_forward_correlation: float = 0.5
@@ -298,6 +308,9 @@ class KalmanState:
     # the speed error a heading off by its 1-sigma has added since the last speed measured
     # (m/s): sin(sigma) times the lateral reading integrated, its sign kept
     leak_ms: float = 0.0
+    # the bias error the gyroscope's bias sigma has added since then (counts): it integrates
+    # into leak_ms (g sigma t^2 / 2 after t s)
+    drift_counts: float = 0.0
 
     @property
     def speed_var(self) -> float:
@@ -338,6 +351,11 @@ class _Steps:
         leak = math.sin(math.radians(sigma_deg)) if math.isfinite(sigma_deg) else 0.0
         self.lateral = lateral if lateral is not None and leak > 0.0 else None
         self.leak_per_count_s = leak * self.c  # m/s per count-second of lateral reading
+        # the gyroscope's pitch: the bias moves with gravity's share of the forward reading
+        gyro = inputs.own.get(GYRO) if p.gyro_grade else None
+        self.gyro_counts_per_s = None if gyro is None else gyro.rate_counts_per_s
+        # what its bias's sigma adds each second to the bias's error, counts/s
+        self.gyro_drift = 0.0 if gyro is None else gyro.bias_sigma_rad_s * self.counts_per_g
         self.accel = lists.accel_counts
         stops = inputs.own.get(STANDSTILL)
         self.standstill = stops.mask if p.zero_speed_updates and stops is not None else None
@@ -394,12 +412,20 @@ class _Steps:
         if grade:  # gravity along the road
             a_k = a_k - grade / math.sqrt(1.0 + grade * grade) * self.counts_per_g
         dt = time_s[k] - time_s[k - 1]
+        v, b = state.x
+        drift_counts = state.drift_counts
+        # without GPS, the pitch turns gravity's share of the reading: the bias follows it
+        if self.gyro_counts_per_s is not None and not math.isfinite(self.gps_kmh[k]):
+            b += float(self.gyro_counts_per_s[k]) * dt
+            drift_counts += self.gyro_drift * dt
         v, b, p00, p01, p11 = predict(
-            *state.x, *state.cov, a_k, self.c * dt, self.accel_var, self.walk_var * dt
+            v, b, *state.cov, a_k, self.c * dt, self.accel_var, self.walk_var * dt
         )
         leak_ms = state.leak_ms
-        if self.lateral is not None and math.isfinite(a_k):
-            leak_ms += self.leak_per_count_s * float(self.lateral[k]) * dt
+        if math.isfinite(a_k):
+            leak_ms += self.c * drift_counts * dt
+            if self.lateral is not None:
+                leak_ms += self.leak_per_count_s * float(self.lateral[k]) * dt
         gated_run = state.gated_run
         gps_k = self.gps_kmh[k] / KMH_PER_MS
         if math.isfinite(gps_k):
@@ -415,11 +441,11 @@ class _Steps:
             if kind == "gated":  # rejected: the speed stays the prediction
                 gated_run += 1
             elif kind == "gate_override":  # too long a disagreement, like a VD reset
-                gated_run, leak_ms = 0, 0.0
+                gated_run, leak_ms, drift_counts = 0, 0.0, 0.0
                 v, p00, p01 = restart(gps_k, r)
                 self.innovation[k] = y * KMH_PER_MS
             else:
-                gated_run, leak_ms = 0, 0.0
+                gated_run, leak_ms, drift_counts = 0, 0.0, 0.0
                 v, b, p00, p01, p11 = update_speed(v, b, p00, p01, p11, gps_k, r)
                 self.innovation[k] = y * KMH_PER_MS
             if kind is not None and events is not None:
@@ -439,7 +465,7 @@ class _Steps:
             var_v = p00 + leak_ms * leak_ms
             standing = bool(self.standstill[k]) and self.stop_believed(gps_k, v, var_v, a_k)
             if standing:
-                leak_ms = 0.0
+                leak_ms = drift_counts = 0.0
                 before_kmh = v * KMH_PER_MS
                 v, b, p00, p01, p11 = zero_speed_update(
                     v, b, p00, p01, p11, a_k, self.r_stop, self.r_bias
@@ -454,7 +480,7 @@ class _Steps:
         if v < 0.0:  # a car does not reverse here: never report a negative speed
             v = 0.0
         state.x, state.cov, state.gated_run, state.epoch = (v, b), (p00, p01, p11), gated_run, k
-        state.leak_ms = leak_ms
+        state.leak_ms, state.drift_counts = leak_ms, drift_counts
 
 
 class KalmanSpeed(SpeedMethod):
@@ -463,7 +489,7 @@ class KalmanSpeed(SpeedMethod):
     kind = "kf"
     description = "Kalman filter"
     # its own forward axis (calibrate.py, RotationCalibration: why), the barometer, the stops
-    calibrations = (AXIS, BAROMETER, STANDSTILL, HOLD)
+    calibrations = (AXIS, BAROMETER, STANDSTILL, HOLD, GYRO)
     params_type = KalmanParams
     event_kinds = declare_kinds(GATED, GATE_OVERRIDE, STOP, HELD)
     series: ClassVar[Mapping[str, Series]] = {

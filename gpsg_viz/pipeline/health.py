@@ -63,6 +63,11 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
             "no vertical reference (no barometer, and no GPS altitude used): a grade is "
             "learnt as bias; the filter holds where it is less sure than holding GPS"
         )
+    gyro = last.gyro if grade == "gyro" else None
+    if grade == "gyro" and gyro is None:
+        warnings.append("gyroscope: no lateral axis to take its pitch about: no grade used")
+    elif gyro is not None and not gyro.trusted:
+        warnings.append(f"gyroscope: not used: {gyro.reason}")
     if log.duration_s < SHORT_LOG_S:
         warnings.append(
             f"a short log ({log.duration_s:.0f} s): every calibration has little history"
@@ -73,6 +78,19 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
         "forward_correlation": None if math.isnan(correlation) else round(correlation, 4),
         "standstill": None if threshold is None else threshold.reason,
         "grade": grade,
+        "gyro": None if gyro is None else _gyro(gyro),
         "warnings": warnings,
         "suggested": suggested,
+    }
+
+
+def _gyro(gyro) -> dict:
+    """What `--grade gyro` found of the gyroscope (calibration/grade/gyro.py)."""
+    return {
+        "bias_deg_s": round(math.degrees(gyro.bias_rad_s), 4),
+        "bias_sigma_deg_s": round(math.degrees(gyro.bias_sigma_rad_s), 4),
+        "bias_how": gyro.how,
+        "slope": None if math.isnan(gyro.slope) else round(gyro.slope, 3),
+        "trusted": gyro.trusted,
+        "reason": gyro.reason,
     }

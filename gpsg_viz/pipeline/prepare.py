@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from gpsg_viz.calibration import products as products_of
-from gpsg_viz.calibration.baro_grade import estimate_baro_delay, height_noise_m
 from gpsg_viz.calibration.bias import NO_BIAS_SIGMA_COUNTS, BiasEstimate, bias_walk
 from gpsg_viz.calibration.calibrate import (
     BiasCalibration,
@@ -29,12 +28,14 @@ from gpsg_viz.calibration.calibrate import (
     baro_per_epoch,
     forward_pass,
 )
-from gpsg_viz.calibration.grade import GradeEstimate
+from gpsg_viz.calibration.grade.altitude import GradeEstimate
+from gpsg_viz.calibration.grade.barometer import estimate_baro_delay, height_noise_m
+from gpsg_viz.calibration.grade.gyro import GyroPitch, epoch_rates, fit_gyro_pitch, pitch_axis
 from gpsg_viz.calibration.hold_growth import hold_growth
 from gpsg_viz.calibration.lag import IntegralGrid, LagEstimate
 from gpsg_viz.calibration.online import EPS_S, Calibration, refit_index, refresh_times_s
 from gpsg_viz.calibration.orientation import ForwardAxis, parse_forward
-from gpsg_viz.calibration.products import AXIS, BAROMETER, HOLD, STANDSTILL
+from gpsg_viz.calibration.products import AXIS, BAROMETER, GYRO, HOLD, STANDSTILL
 from gpsg_viz.calibration.samples import outage_mask, shift_gps
 from gpsg_viz.calibration.standstill import Standstill, StandstillDetector
 from gpsg_viz.config import ReplayConfig
@@ -57,7 +58,7 @@ class Prepared:
     forward: ForwardAxis | None  # the estimate, for `--forward auto`
     grade: GradeEstimate | None  # road grade, when the log has altitude and it is wanted
     standstill: Standstill | None = None
-    grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
+    grade_mode: str = "off"  # the grade source used: "baro", "gyro", "gps" or "off"
     calibrated_at_s: float | None = None  # when the calibration was refitted (None: prior)
     grade_counts: np.ndarray | None = None  # per epoch, taken off the forward axis
     rotation: ForwardAxis | None = None  # the rotation fit's axis, for the methods that ask
@@ -95,6 +96,7 @@ class LogPass:
     sample_count: np.ndarray  # per epoch, the samples the spread is of
     refits_s: np.ndarray  # the refit times (online.py)
     baro_height_m: np.ndarray | None  # barometric height per epoch (None: grade not from it)
+    gyro_rates: np.ndarray | None = None  # (n, 3) mean gyro rate per epoch, rad/s (None: unused)
 
     @classmethod
     def of(cls, log: Log, config: ReplayConfig) -> LogPass:
@@ -102,10 +104,17 @@ class LogPass:
         grid, spread = forward_pass(log, given if config.gps_lag_s is None else None)
         time_s = log.fixes.time_s
         refits_s = refresh_times_s(float(time_s[0]), float(time_s[-1]))
-        used = GradeCalibration(config.grade).source(log) == "baro"
-        height = baro_per_epoch(log) if used else None
+        source = GradeCalibration(config.grade).source(log)
+        height = baro_per_epoch(log) if source == "baro" else None
+        rates = epoch_rates(log.gyro, time_s) if source == "gyro" and log.gyro else None
         return cls(
-            spread.mean_counts(), grid, spread.spread_counts(), spread.count, refits_s, height
+            spread.mean_counts(),
+            grid,
+            spread.spread_counts(),
+            spread.count,
+            refits_s,
+            height,
+            rates,
         )
 
     def standstill(self, log: Log, calibration: Calibration) -> Standstill:
@@ -214,6 +223,9 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
         log.counts_per_g,
     )
     interval_s = float(np.median(np.diff(time_s))) if time_s.size > 1 else 1.0
+    gyro = None
+    if passed.gyro_rates is not None:
+        gyro = _gyro_pitch(log, passed, own_axis, rotation, gps_history, end_epoch)
     return Calibration(
         refit_s,
         vector,
@@ -228,6 +240,33 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
         standstill,
         walk,
         hold_growth(time_s, gps_history, interval_s),
+        gyro,
+    )
+
+
+def _gyro_pitch(
+    log: Log,
+    passed: LogPass,
+    axis: np.ndarray,
+    rotation: ForwardAxis | None,
+    gps_history: np.ndarray,
+    end_epoch: int,
+) -> GyroPitch | None:
+    """The gyroscope's pitch about the lateral axis of `axis` and the reading's mean (the
+    rotation fit's, else the history's mean reading); None where they give no axis."""
+    reading = rotation.gravity if rotation is not None else np.full(3, np.nan)
+    if not np.all(np.isfinite(reading)):
+        reading = np.nanmean(passed.mean_counts[: max(end_epoch, 1)], axis=0)
+    lateral = pitch_axis(axis, reading)
+    if lateral is None:
+        return None
+    return fit_gyro_pitch(
+        passed.gyro_rates @ lateral,
+        passed.mean_counts @ axis,
+        gps_history,
+        log.fixes.time_s,
+        log.counts_per_g,
+        log.gyro.source if log.gyro is not None else "",
     )
 
 
@@ -240,6 +279,8 @@ def build_inputs(
     gps = shift_gps(time_s, _reported_gps(log), calibration.gps_lag_s)
     accel = passed.mean_counts @ calibration.forward_vector
     grade_mode, grade = _grade(log, config, gps, outage, calibration.gps_lag_s)
+    if grade_mode == "gyro" and not (calibration.gyro is not None and calibration.gyro.trusted):
+        grade_mode = "off"  # no history to check it on yet, or one that refutes it
     grade_counts = None
     if grade is not None:
         end_epoch = int(np.searchsorted(time_s, calibration.time_s - EPS_S))
@@ -257,17 +298,21 @@ def build_inputs(
         log.counts_per_g,
         bias_sigma_counts=bias.sigma_counts,
     )
+    ungraded = grade_mode in ("off", "gyro")
     products: dict[str, Any] = {
         STANDSTILL: products_of.Standstill(standstill.mask, standstill.sure),
         AXIS: replace(
             _own_axis(passed, calibration, inputs, grade_counts),
             # the grade's wander is what a grade source takes out: learnt where there is none
-            walk_counts_per_sqrt_s=calibration.bias_walk if grade_mode == "off" else math.nan,
-            graded=grade_mode != "off",
+            # (the gyroscope carries the grade through outages alone: with GPS it wanders)
+            walk_counts_per_sqrt_s=calibration.bias_walk if ungraded else math.nan,
+            graded=not ungraded,
         ),
     }
     if calibration.hold is not None:
         products[HOLD] = calibration.hold
+    if grade_mode == "gyro" and calibration.gyro is not None:
+        products[GYRO] = calibration.gyro
     if grade_mode == "baro" and passed.baro_height_m is not None:
         delay = calibration.baro_delay
         products[BAROMETER] = products_of.Barometer(

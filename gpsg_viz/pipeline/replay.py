@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from gpsg_viz.calibration.bias import BiasEstimate
-from gpsg_viz.calibration.grade import GradeEstimate
+from gpsg_viz.calibration.grade.altitude import GradeEstimate
 from gpsg_viz.calibration.lag import LagEstimate
 from gpsg_viz.calibration.orientation import ForwardAxis
 from gpsg_viz.calibration.samples import shift_gps
@@ -68,7 +68,7 @@ class Replay:
     methods: dict[str, MethodResult]
     warnings: tuple[str, ...] = field(default=())
     standstill: Standstill | None = None  # which epochs stand, from the vibration
-    grade_mode: str = "off"  # the grade source used: "baro", "gps" or "off"
+    grade_mode: str = "off"  # the grade source used: "baro", "gyro", "gps" or "off"
     reference: AlignedReference | None = None  # the reference speed on the log's epochs
     gps_reference: ReferenceScore | None = None  # GPS itself, as reported, against it
     calibrated_at_s: float | None = None  # when the calibration was refitted (None: prior)

@@ -1,0 +1,196 @@
+"""The road's grade carried through outages by the gyroscope (`--grade gyro`).
+
+Without a vertical reference the filter learns g sin(grade) as bias before an outage and
+keeps it through, however the road changes. A gyroscope measures the car's pitch rate:
+about the car's lateral axis l = f x r (f the forward axis as the accelerometer reads it,
+r the direction of its mean reading), a nose-up turn is positive whichever way the sensor
+reports gravity (iOS and Android flip f and r together). Gravity's share of the forward
+reading, counts_per_g sin(pitch), then changes at counts_per_g cos(pitch) d(pitch)/dt:
+through an outage the filter moves its bias by that much each epoch (kalman.py; with GPS,
+the GPS speed keeps the bias). The sensor's pitch, not the road's: a nose that dives under
+braking tilts the accelerometer as well.
+
+What is learnt from the history alone (before the refit in force), as every calibration:
+- the gyro's bias about l: the mean rate of the latest stop GPS saw (the car does not
+  pitch there), its sigma the spread between stops (one stop: a phone's typical drift),
+  else from the fit below;
+- a check of the sign and scale: the counts GPS does not explain (forward counts less
+  dv/dt) against counts_per_g times the integrated pitch, a linear trend beside (the
+  gyro's bias), by least squares. A slope far from 1, known well, says the gyroscope does
+  not measure this accelerometer's pitch (other axes, another device): it is not used,
+  and the reason says so. A history too flat to tell is trusted on the geometry.
+
+A bias error e (rad/s) left after that costs g e t^2 / 2 of speed after t s: its sigma
+enters the filter's variance (kalman.py, as the axis's leak does).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gpsg_viz.logs.model import Gyroscope
+
+GRAVITY_MS2 = 9.80665
+KMH_PER_MS = 3.6
+STANDING_KMH = 0.5  # GPS speeds at or below this, at both ends of an epoch: standing
+MIN_STOP_EPOCHS = 5  # the bias from stops wants this many standing epochs
+MIN_FIT_EPOCHS = 30  # the history's check wants this many epochs with GPS
+MAX_SLOPE_SE = 0.25  # a slope known to better than this is a verdict, else too flat to tell
+SLOPE_RANGE = (0.6, 1.6)  # a slope in here fits the gyroscope measuring this pitch
+# where nothing measured it: a phone's calibrated gyroscope drifts 0.01-0.05 deg/s
+PRIOR_BIAS_SIGMA_RAD_S = math.radians(0.03)
+MIN_BIAS_SIGMA_RAD_S = math.radians(0.002)  # the floor of a measured one (its noise)
+
+
+@dataclass(frozen=True)
+class GyroPitch:
+    """The gyroscope's pitch as the filter takes it (products.GYRO), per epoch."""
+
+    rate_counts_per_s: np.ndarray  # how fast gravity's share of the forward reading moves
+    bias_rad_s: float  # the gyro's bias about the lateral axis, taken off
+    bias_sigma_rad_s: float
+    how: str  # where the bias came from: "stops", "history" or "prior"
+    slope: float = math.nan  # the history's check: unexplained counts per gyro count (~1)
+    slope_se: float = math.nan
+    trusted: bool = True
+    reason: str = ""
+    source: str = ""  # the log's gyroscope (Gyroscope.source)
+
+    def head(self, stop: int) -> GyroPitch:
+        return replace(self, rate_counts_per_s=self.rate_counts_per_s[:stop])
+
+
+def epoch_rates(gyro: Gyroscope, epoch_time_s: np.ndarray) -> np.ndarray:
+    """The mean rate (n, 3) over each epoch's interval (t_(k-1), t_k] (the first epoch's:
+    NaN), from the rate's running integral: the readings of that interval alone, NaN where
+    the gyroscope does not cover it."""
+    t = np.asarray(gyro.time_s, dtype=np.float64)
+    rates = np.asarray(gyro.rate_rad_s, dtype=np.float64)
+    epochs = np.asarray(epoch_time_s, dtype=np.float64)
+    out = np.full((epochs.size, 3), np.nan)
+    if t.size < 2 or epochs.size < 2:
+        return out
+    steps = np.diff(t)[:, None] * (rates[1:] + rates[:-1]) / 2.0
+    integral = np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
+    at = np.stack(
+        [np.interp(epochs, t, integral[:, i], left=np.nan, right=np.nan) for i in range(3)],
+        axis=-1,
+    )
+    dt = np.diff(epochs)[:, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out[1:] = np.where(dt > 0, np.diff(at, axis=0) / dt, np.nan)
+    return out
+
+
+def pitch_axis(forward: np.ndarray, mean_reading: np.ndarray) -> np.ndarray | None:
+    """l = f x r, unit, in the sensor frame: a positive rate about it turns the nose up
+    (None: the two are parallel or unknown)."""
+    lateral = np.cross(np.asarray(forward, np.float64), np.asarray(mean_reading, np.float64))
+    norm = float(np.linalg.norm(lateral))
+    if not (math.isfinite(norm) and norm > 1e-6):
+        return None
+    return lateral / norm
+
+
+def fit_gyro_pitch(
+    pitch_rad_s: np.ndarray,
+    forward_counts: np.ndarray,
+    gps_kmh: np.ndarray,
+    time_s: np.ndarray,
+    counts_per_g: float,
+    source: str = "",
+) -> GyroPitch:
+    """The pitch product from per-epoch pitch rates (rad/s, about `pitch_axis`), the epochs'
+    mean forward counts and the GPS speed the history saw (NaN: unseen)."""
+    pitch = np.asarray(pitch_rad_s, dtype=np.float64)
+    gps_ms = np.asarray(gps_kmh, dtype=np.float64) / KMH_PER_MS
+    dt = np.r_[np.nan, np.diff(np.asarray(time_s, dtype=np.float64))]
+    both = np.isfinite(gps_ms) & np.isfinite(np.r_[np.nan, gps_ms[:-1]]) & np.isfinite(pitch)
+    standing = both & (gps_ms * KMH_PER_MS <= STANDING_KMH)
+    standing &= np.r_[False, gps_ms[:-1] * KMH_PER_MS <= STANDING_KMH]
+    check = _history_check(pitch, forward_counts, gps_ms, dt, both, counts_per_g)
+    slope, slope_se, trend_bias, trend_se = check
+    stops = _stop_means(pitch, standing)
+    if stops:
+        bias = stops[-1]  # the latest: a raw gyroscope's bias wanders with its temperature
+        sigma = float(np.std(stops, ddof=1)) if len(stops) > 1 else PRIOR_BIAS_SIGMA_RAD_S
+        how = "stops"
+    elif math.isfinite(trend_bias):
+        bias, sigma, how = trend_bias, trend_se, "history"
+    else:
+        bias, sigma, how = 0.0, PRIOR_BIAS_SIGMA_RAD_S, "prior"
+    sigma = max(sigma, MIN_BIAS_SIGMA_RAD_S)
+    trusted, reason = True, ""
+    if math.isfinite(slope_se) and slope_se <= MAX_SLOPE_SE:
+        if not SLOPE_RANGE[0] <= slope <= SLOPE_RANGE[1]:
+            trusted = False
+            reason = (
+                f"the history's counts follow the gyroscope's pitch at {slope:+.2f} "
+                f"(+-{slope_se:.2f}), not 1: it does not measure this accelerometer's pitch"
+            )
+    elif math.isfinite(slope_se):
+        reason = f"a history too flat to check the gyroscope (slope sigma {slope_se:.2f})"
+    else:
+        reason = "too little history to check the gyroscope"
+    rate = np.where(np.isfinite(pitch), (pitch - bias) * counts_per_g, 0.0)
+    if not trusted:
+        rate = np.zeros_like(rate)
+    return GyroPitch(rate, bias, sigma, how, slope, slope_se, trusted, reason, source)
+
+
+def _stop_means(pitch: np.ndarray, standing: np.ndarray) -> list[float]:
+    """The mean rate of each stop of MIN_STOP_EPOCHS standing epochs or more, in order:
+    their spread is how far the bias wanders from one stop to the next, which the noise
+    within a stop does not say (sample_trip: 0.3 deg/s between stops, 0.003 within)."""
+    means = []
+    edges = np.flatnonzero(np.diff(np.r_[0, standing.astype(np.int8), 0]))
+    for first, end in zip(edges[::2], edges[1::2], strict=True):
+        if end - first >= MIN_STOP_EPOCHS:
+            means.append(float(np.mean(pitch[first:end])))
+    return means
+
+
+def _history_check(
+    pitch: np.ndarray,
+    forward_counts: np.ndarray,
+    gps_ms: np.ndarray,
+    dt: np.ndarray,
+    both: np.ndarray,
+    counts_per_g: float,
+) -> tuple[float, float, float, float]:
+    """(slope, its sigma, the gyro bias the trend gives, its sigma) of the unexplained
+    counts against counts_per_g times the integrated pitch; NaNs where too little."""
+    nan4 = (math.nan,) * 4
+    if both.sum() < MIN_FIT_EPOCHS:
+        return nan4
+    counts_per_ms2 = counts_per_g / GRAVITY_MS2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dv = np.r_[np.nan, np.diff(gps_ms)] / dt
+    unexplained = np.asarray(forward_counts, np.float64) - dv * counts_per_ms2
+    angle = np.cumsum(np.where(np.isfinite(pitch) & np.isfinite(dt), pitch * dt, 0.0))
+    elapsed = np.cumsum(np.where(np.isfinite(dt), dt, 0.0))
+    use = both & np.isfinite(unexplained)
+    if use.sum() < MIN_FIT_EPOCHS:
+        return nan4
+    y = unexplained[use]
+    x = np.column_stack([np.ones(y.size), elapsed[use], counts_per_g * angle[use]])
+    x_mean = x[:, 1:].mean(axis=0)
+    x[:, 1:] -= x_mean  # centred: the columns' scales stay apart
+    coef, *_ = np.linalg.lstsq(x, y, rcond=None)
+    residual = y - x @ coef
+    dof = max(y.size - 3, 1)
+    noise = float(residual @ residual) / dof
+    try:
+        cov = np.linalg.inv(x.T @ x) * noise
+    except np.linalg.LinAlgError:
+        return nan4
+    slope, trend = float(coef[2]), float(coef[1])
+    slope_se = math.sqrt(max(cov[2, 2], 0.0))
+    if not (math.isfinite(slope) and slope_se > 0):
+        return nan4
+    # e = b0 - counts_per_g slope bias t + counts_per_g slope angle: the trend is the bias
+    scale = counts_per_g * (slope if abs(slope) > 0.1 else 1.0)
+    return slope, slope_se, -trend / scale, math.sqrt(max(cov[1, 1], 0.0)) / abs(scale)

@@ -1,0 +1,128 @@
+"""The grade from the gyroscope (calibration/grade/gyro.py) and how the filter carries it
+through an outage: hand-computed rates, the pitch axis's sign on both ways of reporting
+gravity, the bias from stops and its wander, the history's check, and the filter's bias
+moving with the pitch (and its variance with the gyro's bias sigma) without GPS only."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gpsg_viz.calibration.grade.gyro import (
+    MIN_STOP_EPOCHS,
+    PRIOR_BIAS_SIGMA_RAD_S,
+    GyroPitch,
+    epoch_rates,
+    fit_gyro_pitch,
+    pitch_axis,
+)
+from gpsg_viz.calibration.products import AXIS, GYRO, AxisFit
+from gpsg_viz.logs.model import Gyroscope
+from gpsg_viz.method.inputs import EpochInputs
+from gpsg_viz.method.kalman import KalmanParams, KalmanSpeed
+
+CPG = 64.0
+G = 9.80665
+
+
+def test_epoch_rates_are_each_intervals_mean_rate():
+    """Readings every 0.1 s of a rate that is 1 rad/s on (0, 1] and 3 on (1, 2]: epochs at
+    0, 1, 2 s read NaN (no interval), 1 and 3 (the trapezoid across the step at 1 s shares
+    one reading's tenth between the two: 1.1 and 2.9)."""
+    t = np.round(np.arange(0.0, 2.0001, 0.1), 10)
+    rate = np.where(t <= 1.0 + 1e-9, 1.0, 3.0)
+    gyro = Gyroscope(t, np.column_stack([rate, np.zeros_like(t), -rate]), "test")
+    found = epoch_rates(gyro, np.array([0.0, 1.0, 2.0]))
+    assert np.isnan(found[0]).all()
+    np.testing.assert_allclose(found[1], [1.0, 0.0, -1.0])
+    np.testing.assert_allclose(found[2], [3.0 - 0.1, 0.0, -(3.0 - 0.1)])
+    beyond = epoch_rates(gyro, np.array([1.0, 2.5]))  # the gyroscope ended at 2 s
+    assert np.isnan(beyond[1]).all()
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_positive_rate_about_the_pitch_axis_turns_the_nose_up(sign):
+    """Forward +x, gravity read along +z (Android; iOS reads both negated): a small turn
+    about the axis takes the forward direction toward the reading's (up for specific force:
+    the nose up), whichever sign the accelerometer reports in."""
+    forward, reading = sign * np.array([1.0, 0.0, 0.0]), sign * np.array([0.0, 0.0, 1.0])
+    axis = pitch_axis(forward, reading)
+    assert axis is not None
+    turn = 0.01  # rad about `axis` (Rodrigues, first order: v + turn * axis x v)
+    nose = np.array([1.0, 0.0, 0.0]) + turn * np.cross(axis, [1.0, 0.0, 0.0])
+    assert nose[2] == pytest.approx(turn)  # up: +z in the car's frame either way
+    assert pitch_axis(forward, forward) is None
+
+
+def _history(n: int, seed: int = 0, gyro_scale: float = 1.0, bias_rad_s: float = 0.004):
+    """A drive: standing 8 epochs, moving over a road whose pitch swings +-3 degrees, with
+    a gyroscope (bias `bias_rad_s`) that measures `gyro_scale` times the pitch rate."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(float(n))
+    speed_kmh = np.r_[np.zeros(8), np.full(n - 8, 50.0)]
+    pitch = np.radians(3.0) * np.sin(2 * np.pi * t / 40.0) * (speed_kmh > 0)
+    rate = np.r_[0.0, np.diff(pitch)] * gyro_scale + bias_rad_s + rng.normal(0, 1e-4, n)
+    dv_ms2 = np.r_[0.0, np.diff(speed_kmh)] / 3.6  # what GPS explains: the start
+    forward = 2.0 + CPG * (np.sin(pitch) + dv_ms2 / G) + rng.normal(0, 0.2, n)  # bias 2
+    return t, speed_kmh, rate, forward
+
+
+def test_the_bias_is_the_stops_and_the_history_confirms_the_gyroscope():
+    t, speed, rate, forward = _history(200)
+    found = fit_gyro_pitch(rate, forward, speed, t, CPG, "test")
+    assert found.how == "stops" and found.trusted
+    assert found.bias_rad_s == pytest.approx(0.004, abs=1e-4)
+    assert found.bias_sigma_rad_s == PRIOR_BIAS_SIGMA_RAD_S  # one stop: its wander unknown
+    assert found.slope == pytest.approx(1.0, abs=0.1)
+    np.testing.assert_allclose(found.rate_counts_per_s[1:], (rate[1:] - found.bias_rad_s) * CPG)
+
+
+def test_a_gyroscope_that_turns_the_other_way_is_not_used_and_says_why():
+    t, speed, rate, forward = _history(200, gyro_scale=-1.0)
+    found = fit_gyro_pitch(rate, forward, speed, t, CPG)
+    assert not found.trusted
+    assert found.slope == pytest.approx(-1.0, abs=0.15)
+    assert "not 1" in found.reason
+    assert not found.rate_counts_per_s.any()
+
+
+def test_stops_that_disagree_give_the_bias_of_the_latest_and_their_spread():
+    n = 50
+    speed = np.full(n, 40.0)
+    rate = np.zeros(n)
+    for start, bias in ((0, 0.001), (15, 0.003), (30, 0.008)):
+        speed[start : start + MIN_STOP_EPOCHS + 1] = 0.0
+        rate[start : start + MIN_STOP_EPOCHS + 1] = bias
+    found = fit_gyro_pitch(rate, np.zeros(n), speed, np.arange(float(n)), CPG)
+    assert found.how == "stops"
+    assert found.bias_rad_s == pytest.approx(0.008)
+    assert found.bias_sigma_rad_s == pytest.approx(np.std([0.001, 0.003, 0.008], ddof=1))
+
+
+def _filter_inputs(n: int, gps_until: int, rate_counts_per_s: float, sigma_rad_s: float):
+    gps = np.r_[np.full(gps_until, 36.0), np.full(n - gps_until, np.nan)]
+    pitch = GyroPitch(np.full(n, rate_counts_per_s), 0.0, sigma_rad_s, "stops")
+    own = {AXIS: AxisFit(np.zeros(n), 0.0, 0.1), GYRO: pitch}
+    return EpochInputs(np.arange(float(n)), np.zeros(n), gps, np.isnan(gps), 0, 0.0, CPG, own=own)
+
+
+def test_without_gps_the_bias_follows_the_pitch_and_its_sigma_grows_the_variance():
+    """0.5 counts/s of pitch: with GPS the bias stays the GPS's; without it, it moves by
+    0.5 counts a second, and a gyro bias sigma s adds (g s t^2 / 2)^2 to var(v) after t s."""
+    n, seen, sigma = 30, 10, 1e-3
+    params = KalmanParams(hold_when_unsure=False, zero_speed_updates=False)
+    run = KalmanSpeed(KalmanSpeed.spec(params)).run
+    carried = run(_filter_inputs(n, seen, 0.5, sigma))
+    still = run(_filter_inputs(n, seen, 0.0, 0.0))
+    bias, plain = carried.extras["bias_counts"], still.extras["bias_counts"]
+    np.testing.assert_allclose(bias[:seen], plain[:seen])  # GPS keeps it
+    np.testing.assert_allclose(np.diff(bias[seen - 1 :]), 0.5)  # each second without GPS
+    t = n - seen
+    drift_ms = G * sigma * t * (t + 1) / 2.0 / 1.0  # the sum of g s k over k = 1..t seconds
+    extra = carried.extras["speed_var_kmh2"][-1] - still.extras["speed_var_kmh2"][-1]
+    assert extra == pytest.approx((drift_ms * 3.6) ** 2, rel=0.02)
+    off = KalmanSpeed(KalmanSpeed.spec(KalmanParams(gyro_grade=False))).run
+    unused = off(_filter_inputs(n, seen, 0.5, sigma))
+    assert not math.isclose(unused.extras["bias_counts"][-1], bias[-1])
