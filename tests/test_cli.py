@@ -13,6 +13,7 @@ import pytest
 import typer
 from conftest import SAMPLE, run_cli
 
+from gpsg_viz.logs import FORMATS
 from gpsg_viz.logs.native.sentences import gacc_sentence
 
 DATA = Path(__file__).parent / "data"
@@ -287,11 +288,47 @@ def test_outputs_that_collide_are_refused_before_any_work(tmp_path):
     assert done.exit_code == 2 and "--save: '-' is not a file" in done.output
 
 
-def test_json_is_a_synonym_of_metrics_json(tmp_path):
+def test_json_alone_prints_the_metrics_and_json_path_still_writes_them(tmp_path):
+    # --json is the document on standard output, as in compare and info; the file is
+    # --metrics-json's. The old `--json PATH` still writes PATH, with one line saying so.
     out = tmp_path / "m.json"
-    done = run_cli("replay", SAMPLE, "--json", out, "-q")
-    assert done.exit_code == 0, done.output
+    printed = run_cli("replay", SAMPLE, "--outage", "74", "--json", "--metrics-json", out)
+    assert printed.exit_code == 0, printed.output
+    assert json.loads(printed.stdout) == json.loads(out.read_text())  # the document alone
+    assert json.loads(printed.stdout)["epochs"] == 126
+    out.unlink()
+    old = run_cli("replay", SAMPLE, "--json", out)
+    assert old.exit_code == 0, old.output
     assert json.loads(out.read_text())["epochs"] == 126
+    assert old.stderr.splitlines()[0] == (
+        "gpsg-viz: warning: --json PATH is deprecated: write --metrics-json PATH "
+        "(--json alone prints the metrics)"
+    )
+    assert old.stdout.split()[0] == "method"  # the tables, as without --json
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["LOG", "--json"], ["LOG", "--json"]),
+        (["--json", "LOG"], ["--json", "LOG"]),  # a log after it: the flag
+        (["LOG", "--json", "m.json"], ["LOG", "--metrics-json", "m.json"]),
+        (["--json", "m.json", "LOG"], ["--metrics-json", "m.json", "LOG"]),
+        (["LOG", "--json", "metrics.txt"], ["LOG", "--metrics-json", "metrics.txt"]),  # 2nd arg
+        (["LOG", "--json=m"], ["LOG", "--metrics-json=m"]),
+        (["--save", "a.json", "--json", "LOG"], ["--save", "a.json", "--json", "LOG"]),
+        (["LOG", "--json", "--", "x.json"], ["LOG", "--json", "--", "x.json"]),
+    ],
+)
+def test_the_old_json_path_is_told_from_the_flag(args, expected):
+    from gpsg_viz.cli import app
+
+    command = typer.main.get_command(app).commands["replay"]
+    ctx = command.make_context("replay", [str(SAMPLE)])
+    named = [str(SAMPLE) if a == "LOG" else a for a in args]
+    rewritten, deprecated = command.old_json_path(ctx, named)
+    assert rewritten == [str(SAMPLE) if a == "LOG" else a for a in expected]
+    assert deprecated == (rewritten != named)
 
 
 def test_simulate_refuses_a_recording_name(tmp_path):
@@ -334,3 +371,182 @@ def test_a_default_sweep_that_fits_no_log_is_refused_before_any_work(tmp_path):
     assert result.stderr.strip().splitlines() == [
         f"gpsg-viz: error: {short}: no 30 s outage fits in the log after --start (39 s long)"
     ]
+
+
+# ---- the conventions every command keeps ------------------------------------------------------
+
+COMMANDS = ("replay", "compare", "info", "simulate", "fleet", "report")
+CSV_LOG = DATA / "iphone_trip2_excerpt.csv"
+
+
+@pytest.mark.parametrize(
+    ("args", "option"),
+    [
+        (["replay", SAMPLE, "--no-such"], "--no-such"),
+        (["replay", SAMPLE, "--format", "nmea"], "'--format'"),
+        (["replay", SAMPLE, "--outage-every", "0", "--outage-length", "30"], "'--outage-every'"),
+        (["replay"], "'LOG'"),
+        (["compare", SAMPLE, "--outage-every", "0"], "'--outage-every'"),
+        (["compare", SAMPLE, "--method", "xx"], "--method"),
+        (["info", CSV_LOG, "--columns", "speed=nosuch"], "'--columns'"),
+        (["info", SAMPLE, "--format", "nmea"], "'--format'"),
+        (["simulate", "out.log", "--seed", "x"], "'--seed'"),
+        (["fleet", SAMPLE], "'--out'"),
+        (["fleet", SAMPLE, "--out", "o", "--outage-every", "0"], "'--outage-every'"),
+        (["report", "o", "--stills-limit", "0"], "'--stills-limit'"),
+        (["nosuch"], "'nosuch'"),
+    ],
+)
+def test_a_usage_error_is_three_lines_naming_the_option_and_help_exit_2(args, option):
+    result = run_cli(*args)
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    command = " ".join(["gpsg-viz", *args[:1]]) if args[0] in COMMANDS else "gpsg-viz"
+    assert len(lines) == 3, result.stderr
+    assert lines[0].startswith(f"Usage: {command} [OPTIONS] ")
+    assert lines[1] == f"Try '{command} --help' for help."
+    assert lines[2].startswith("Error: ") and option in lines[2], lines[2]
+    assert result.stdout == ""
+
+
+@pytest.mark.parametrize("command", ["", *COMMANDS])
+def test_h_is_help_on_every_command(command):
+    args = [command] if command else []
+    short, long = run_cli(*args, "-h"), run_cli(*args, "--help")
+    assert short.exit_code == long.exit_code == 0
+    assert short.stdout == long.stdout and "-h, --help" in short.stdout
+
+
+def _help_80(command: str) -> str:
+    from typer.testing import CliRunner
+
+    from gpsg_viz.cli import app
+
+    result = CliRunner().invoke(app, [command, "--help"], env={"COLUMNS": "80"})
+    assert result.exit_code == 0, result.output
+    return result.stdout
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_reads_at_80_columns_with_usage_arguments_without_braces(command):
+    text = _help_80(command)
+    lines = text.splitlines()
+    usage = lines[0]
+    assert usage.startswith(f"Usage: gpsg-viz {command} [OPTIONS] ") and "{" not in usage
+    assert all(len(line) <= 80 for line in lines), [line for line in lines if len(line) > 80]
+    assert "╭" not in text and "│" not in text  # no boxes
+    for number, line in enumerate(lines):
+        if line.endswith(" \\"):  # a broken example goes on, indented, on the next line
+            indent = len(line) - len(line.lstrip())
+            following = lines[number + 1]
+            assert len(following) - len(following.lstrip()) > indent, (line, following)
+    assert not re.search(r"--[a-z]+-\n", text)  # no option broken at its hyphen
+
+
+def _option_entries(text: str) -> dict[str, str]:
+    """The Options section of a help text: each option's name -> its entry, flattened."""
+    section = text[text.index("\nOptions:\n") :]
+    entries: dict[str, str] = {}
+    current = ""
+    for line in section.splitlines()[2:]:
+        head = re.match(r"  (-[-\w]+(?:, --[-\w]+)?)", line)
+        if head:
+            current = head.group(1).split(", ")[-1]
+            entries[current] = line
+        elif current:
+            entries[current] += " " + line.strip()
+    return entries
+
+
+@pytest.mark.parametrize("command", ["replay", "compare", "info", "fleet", "report"])
+def test_every_option_shows_its_default_in_help(command):
+    # a flag is off unless given; every option that takes a value says what it is without it
+    # (simulate's --truth and --device do not yet: simulate.py is not of this change)
+    from gpsg_viz.cli import app
+
+    params = typer.main.get_command(app).commands[command].params
+    entries = _option_entries(_help_80(command))
+    valued = [
+        p.opts[-1] for p in params
+        if p.param_type_name == "option" and not p.hidden and not p.is_flag and not p.required
+    ]  # fmt: skip
+    assert {"--method", "--workers"} & set(valued) or command in ("info", "report")
+    missing = [name for name in valued if "[default: " not in entries[name]]
+    assert missing == [], missing
+    if "--method" in entries:
+        methods = "vd:1 vd:5 vd:9 ad" + (" kf hold" if command != "replay" else "")
+        assert f"[default: {methods}]" in entries["--method"]
+    if "--workers" in entries:
+        assert "[default: one a core" in entries["--workers"]
+
+
+@pytest.mark.parametrize("command", ["replay", "compare", "fleet"])
+def test_outage_every_zero_is_refused_as_its_help_says(command):
+    entry = _option_entries(_help_80(command))["--outage-every"]
+    assert "x>0.0" in entry and "x>=0" not in entry
+    args = [SAMPLE, "--outage-every", "0", "--outage-length", "30"]
+    result = run_cli(command, *args, *(["--out", "o"] if command == "fleet" else []))
+    assert result.exit_code == 2 and "0.0 is not in the range x>0.0" in result.stderr
+
+
+def test_shell_completion_completes_commands_options_and_values(monkeypatch):
+    from typer.testing import CliRunner
+
+    from gpsg_viz.cli import app
+
+    def complete(words: str) -> list[str]:
+        env = {
+            "_GPSG_VIZ_COMPLETE": "complete_bash",
+            "COMP_WORDS": words,
+            "COMP_CWORD": str(len(words.split(" ")) - 1),
+        }
+        result = CliRunner().invoke(app, [], env=env)
+        assert result.exit_code == 0, result.output
+        return result.stdout.split()
+
+    assert complete("gpsg-viz rep") == ["replay", "report"]
+    assert "--metrics-json" in complete("gpsg-viz replay x --me")
+    assert complete("gpsg-viz replay x --format ") == list(FORMATS)
+    assert complete("gpsg-viz compare x --method vd") == ["vd:1", "vd:5", "vd:9"]
+    # the script for the shell named, not detected (read as the command is built)
+    monkeypatch.setenv("_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION", "1")
+    script = CliRunner().invoke(app, ["--show-completion", "bash"])
+    assert script.exit_code == 0 and "_GPSG_VIZ_COMPLETE=complete_bash" in script.stdout
+
+
+# ---- warnings for options that contradict the input --------------------------------------------
+
+
+def test_a_unit_against_the_headers_is_a_warning_and_the_same_unit_none():
+    said = run_cli("info", CSV_LOG, "--speed-unit", "kmh", "--accel-unit", "m/s^2")
+    assert said.exit_code == 0, said.output
+    warnings = [line for line in said.stderr.splitlines() if ": warning: " in line]
+    assert warnings == [
+        f"{CSV_LOG}: warning: --speed-unit km/h, but the header 'Speed(m/s)' says m/s: "
+        "speeds are read as km/h",
+        f"{CSV_LOG}: warning: --accel-unit m/s^2, but the header 'accelX(g)' says g: "
+        "accelerations are read as m/s^2",
+    ]
+    agreeing = run_cli("info", CSV_LOG, "--speed-unit", "m/s", "--accel-unit", "g")
+    assert agreeing.exit_code == 0 and "warning: --" not in agreeing.stderr
+
+
+def test_an_outputs_extension_and_a_bias_of_a_g_are_warnings(tmp_path):
+    save, metrics = tmp_path / "out.txt", tmp_path / "m.txt"
+    args = ("--outage", "74", "--bias", "64", "--save", save, "--metrics-json", metrics)
+    done = run_cli("replay", SAMPLE, *args)
+    assert done.exit_code == 0, done.output
+    warnings = [line for line in done.stderr.splitlines() if "warning: " in line]
+    assert warnings == [
+        f"gpsg-viz: warning: --save {save} is written as a Rerun recording (.rrd), whatever "
+        "its name says",
+        f"gpsg-viz: warning: --metrics-json {metrics} is written as JSON (.json), whatever its "
+        "name says",
+        f"{SAMPLE}: warning: --bias 64 is 1 g at this log's 64 counts per g; a static bias is a "
+        "small part of a g",
+    ]
+    assert save.read_bytes()[:4] == b"RRF2" and json.loads(metrics.read_text())["epochs"] == 126
+
+
+def test_a_run_without_contradictions_warns_of_none(sample_replay):
+    assert "warning: --" not in sample_replay["output"].stderr

@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 import cloudpickle
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from conftest import ROOT, run_cli
@@ -78,7 +79,7 @@ def bad(tmp_path_factory) -> dict[str, Path]:
     empty, broken = folder / "empty.log", folder / "broken.log"
     empty.write_bytes(b"")
     broken.write_bytes(b"$GPRMC,this is no fix\n$PGACC,1,2\n")
-    return {"empty": empty, "broken": broken, "missing": folder / "missing.log"}
+    return {"empty": empty, "broken": broken}  # a missing one is refused: see below
 
 
 @pytest.fixture(scope="module")
@@ -170,7 +171,6 @@ def test_bad_and_empty_logs_are_error_rows(serial, bad):
     errors = {r["log"]: r for r in _csv_rows(serial) if r["status"] == "error"}
     assert set(errors) == {str(p) for p in bad.values()}
     assert errors[str(bad["empty"])]["message"] == f"{bad['empty']}: the file is empty"
-    assert errors[str(bad["missing"])]["message"] == f"{bad['missing']}: no such file"
     assert errors[str(bad["broken"])]["message"].startswith(f"{bad['broken']}: ")
     assert all("\n" not in r["message"] and r["method"] == "" for r in errors.values())
 
@@ -373,9 +373,10 @@ def _documents(folder: Path) -> list[Path]:
 
 @pytest.mark.parametrize("workers", ["0", "2"])
 def test_ctrl_c_keeps_every_finished_log_and_the_same_command_resumes(workers, tmp_path):
+    logs = 6  # enough that the first is kept before the last is done (0.2-0.5 s each)
     folder = tmp_path / "many"
-    for seed in range(8):
-        _simulate(folder / f"d{seed}.log", seed, 300.0)
+    for seed in range(logs):
+        _simulate(folder / f"d{seed}.log", seed, 200.0)
     out = tmp_path / "out"
     command = [sys.executable, "-m", "gpsg_viz", "fleet", str(folder), "--out", str(out)]
     command += ["--outage-every", "15", "--outage-length", "10", "--worst", "0"]
@@ -392,7 +393,7 @@ def test_ctrl_c_keeps_every_finished_log_and_the_same_command_resumes(workers, t
     (line,) = stderr.strip().splitlines()[-1:]
     assert line.startswith("gpsg-viz: interrupted; ") and "Traceback" not in stderr
     kept = _documents(out / "logs")
-    assert 1 <= len(kept) < 8
+    assert 1 <= len(kept) < logs
     assert all(json.loads(p.read_text())["tool"]["version"] == __version__ for p in kept)
     assert not [p for p in (out / "logs").iterdir() if p.suffix == ".tmp"]
     assert not (out / "fleet.csv").exists()
@@ -400,7 +401,7 @@ def test_ctrl_c_keeps_every_finished_log_and_the_same_command_resumes(workers, t
     done = subprocess.run(command, capture_output=True, text=True, timeout=180, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     run = json.loads((out / "run.json").read_text())
-    assert run["tasks"]["reused"] == len(kept) and run["tasks"]["scored"] == 8 - len(kept)
+    assert run["tasks"]["reused"] == len(kept) and run["tasks"]["scored"] == logs - len(kept)
 
 
 # ---- what a careful operator found -------------------------------------------------------------
@@ -815,3 +816,152 @@ def test_no_outage_options_run_compares_default_sweep(drives, tmp_path):
     compared = run_cli("compare", drives / "a.log", "--method", "vd:9", "--method", "hold")
     windows = int(re.search(r"outage sweep: (\d+) windows", compared.stdout).group(1))
     assert windows >= 3 and all(r["outages"] == windows for r in rows)
+
+
+# ---- what a run says: files passed over, progress, a missing input, the last line ----------
+
+
+def test_a_missing_input_is_refused_before_any_work(drives, tmp_path):
+    out = tmp_path / "o"
+    missing = drives / "no-such.log"
+    result = run_cli("fleet", drives / "a.log", missing, "--out", out, *QUICK, "--workers", "2")
+    assert result.exit_code == 1
+    assert result.stderr.strip().splitlines() == [
+        f"gpsg-viz: error: {missing}: no such file or folder"
+    ]
+    assert not out.exists()  # not even the output folder: nothing started, no cluster either
+
+
+def test_a_run_names_what_it_passed_over_counts_logs_and_ends_naming_the_report(tmp_path):
+    folder = tmp_path / "d"
+    _simulate(folder / "a.log", 1, 60.0)
+    for name in ("notes.txt", "sub/export.csv"):
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_text("no log here\n")
+    out = tmp_path / "o"
+    two_lengths = (*QUICK[:2], "--outage-length", "20,30", *QUICK[4:])
+    result = run_cli("fleet", folder, "--out", out, *two_lengths, "--workers", "0")
+    assert result.exit_code == 0, result.output
+    passed = [str(folder / "notes.txt"), str(folder / "sub" / "export.csv")]
+    assert (
+        f"{folder}: 2 files of no known log format passed over: {passed[0]}, {passed[1]}"
+    ) in result.stderr.splitlines()
+    assert json.loads((out / "run.json").read_text())["passed_over"] == passed
+    html = (out / "report.html").read_text()
+    assert all(f"<code>{p}</code>" in html for p in passed)
+    # one log under two configurations: 1 log, 2 (log, configuration) pairs
+    progress = [line for line in result.stderr.splitlines() if line.startswith("fleet: ")]
+    assert progress[0].startswith("fleet: 1/1 logs, 2/2 log-configurations, "), progress
+    assert result.stdout.strip().splitlines()[-1].endswith(f", {out / 'report.html'}")
+
+
+def test_progress_counts_a_log_once_it_is_done_under_every_configuration():
+    import io
+
+    from gpsg_viz.fleet.progress import Progress
+    from gpsg_viz.fleet.results import TaskResult
+
+    stream = io.StringIO()
+    progress = Progress(["a", "a", "b", "b", "c", "c"], stream=stream)
+    done = [("a", "ok"), ("b", "error"), ("a", "ok")]
+    for source, status in done:
+        progress.add(TaskResult(f"{source}-k", source, "k", __version__, status, windows=3))
+    assert progress.line().startswith("fleet: 1/3 logs (1 not scored), 3/6 log-configurations, ")
+    single = Progress(["a", "b"], stream=io.StringIO())
+    single.add(TaskResult("a-k", "a", "k", __version__, windows=2))
+    assert single.line().startswith("fleet: 1/2 logs, 2 windows, ")  # one configuration
+
+
+# ---- the report: legends off the data, configurations by length, signs and ranks explained ----
+
+
+def _figures(monkeypatch) -> list:
+    """The report's charts as matplotlib figures, drawn (instead of as SVG)."""
+    from gpsg_viz.fleet.report import charts
+
+    drawn: list = []
+
+    def keep(figure) -> str:
+        figure.canvas.draw()
+        drawn.append(figure)
+        return ""
+
+    monkeypatch.setattr(charts, "_svg", keep)
+    return drawn
+
+
+def _report_data():
+    import numpy as np
+
+    from gpsg_viz.fleet.report.data import LogScore, Outages, ReportData, Worst
+
+    configurations, scores, rows = [], [], []
+    for length in (10.0, 30.0):
+        key = f"every60s-len{length:g}s-0123abcd"
+        outages = Outages(key, 60.0, length)
+        for index, method in enumerate(("kf", "vd9", "hold")):
+            # errors up to the axes' top, where a legend inside them would sit on the data
+            ends = [float(e) for e in np.linspace(1.0, 40.0 + 10 * index, 12)]
+            outages.end_abs_kmh[method] = ends
+            growth = np.linspace(0.1, 1.0, 12)[:, None] * np.arange(1, int(length) + 1)
+            outages.by_s_kmh[method] = (growth * (1 + index)).astype(np.float32)
+        configurations.append(outages)
+        for log in ("a.log", "b.log"):
+            scores.append(LogScore(log, key, "kf", 5.0 + length / 10, 9.0))
+            rows += [
+                {"log": log, "configuration": key, "method": m, "status": "ok", "outages": 6,
+                 "end_abs_kmh_mean": 9.0, "end_abs_kmh_worst": 20.0}
+                for m in ("kf", "hold")
+            ]  # fmt: skip
+    pick = {"method": "kf", "rank": 1, "end_abs_kmh": 30.0, "hold_end_abs_kmh": 9.0,
+            "excess_kmh": 21.0}  # fmt: skip
+    worst = [Worst("a.rrd", "a.log", configurations[1].key, 60.0, (pick,), {"kf": 30.0}, True)]
+    return ReportData({}, rows, configurations, scores, worst, [])
+
+
+def test_the_reports_legends_stand_off_the_axes(monkeypatch):
+    from gpsg_viz.fleet.report import charts
+
+    drawn = _figures(monkeypatch)
+    data = _report_data()
+    charts.distribution(data.configurations[0])
+    charts.error_in_time(data.configurations)
+    charts.hard_logs(data.logs, charts.labels(data.configurations))
+    assert len(drawn) == 3
+    for figure in drawn:
+        legends = [*figure.legends, *(a.get_legend() for a in figure.axes if a.get_legend())]
+        assert legends, figure
+        for legend in legends:
+            box = legend.get_window_extent()
+            for axes in figure.axes:
+                assert not box.overlaps(axes.get_window_extent()), (legend, axes)
+
+
+def test_the_error_against_time_shows_each_panels_whole_curves(monkeypatch):
+    from gpsg_viz.fleet.report import charts
+
+    drawn = _figures(monkeypatch)
+    data = _report_data()
+    charts.error_in_time(data.configurations)
+    (figure,) = drawn
+    for axes, outages in zip(figure.axes, data.configurations, strict=True):
+        top = max(float(np.nanpercentile(v, 90, axis=0).max()) for v in outages.by_s_kmh.values())
+        assert axes.get_ylim()[1] >= top  # no curve cut off at another panel's scale
+        seconds = axes.get_lines()[0].get_xdata()
+        assert list(seconds) == list(range(1, int(outages.length_s) + 1))  # every second
+
+
+def test_the_report_names_configurations_by_length_and_explains_signs_and_ranks():
+    from gpsg_viz.fleet.report import build_page
+
+    data = _report_data()
+    html = build_page(data)
+    assert "every60s-len10s-0123abcd" in html  # beside its name in the headings, as fleet.csv
+    scatter = html[html.index("Which logs are hard") :]
+    legend = scatter[: scatter.index("</svg>")]
+    assert ">10 s outages<" in legend and ">30 s outages<" in legend
+    assert "every60s-len" not in scatter  # the table and the cards name them by length too
+    assert "<td>10 s outages</td>" in scatter and "30 s outages<br>" in scatter
+    assert "<i>best - hold</i>: below 0 the best method beat hold" in html
+    assert "<i>rank</i> the outage's place among that method's worst" in html
+    assert "<i>excess</i> is the method's |error| at the outage's end minus hold's" in html

@@ -106,9 +106,8 @@ def test_a_full_disk_under_the_export_leaves_every_earlier_output(tmp_path, earl
 
     monkeypatch.setattr(command, "write_table", _no_space)
     export = tmp_path / "e.csv"
-    done = run_cli(
-        "replay", SAMPLE, "--save", earlier["rrd"], "--json", earlier["json"], "--export", export
-    )
+    outputs = ("--save", earlier["rrd"], "--metrics-json", earlier["json"], "--export", export)
+    done = run_cli("replay", SAMPLE, *outputs)
     assert done.exit_code == 1
     assert done.stderr.strip().splitlines() == [
         f"gpsg-viz: error: no space left on device writing {export}"

@@ -174,7 +174,7 @@ def test_a_bad_sweep_window_is_one_usage_error(args, message, tmp_path):
     out = tmp_path / "out.rrd"
     result = run_cli("replay", SAMPLE, *args, "--save", out)
     assert result.exit_code == 2, result.output
-    errors = _flat(result.stderr).split("Error ", 1)[1]
+    errors = _flat(result.stderr).split("Error: ", 1)[1]
     assert re.fullmatch(rf"Invalid value for '?--sweep-window'?: {re.escape(message)}", errors)
     assert "Traceback" not in result.output and not result.stdout
     assert not list(tmp_path.iterdir())  # refused before anything was written

@@ -14,6 +14,7 @@ import typer
 from gpsg_viz import __version__
 
 from .commands import compare, fleet, info, replay, report, simulate
+from .conventions import CONTEXT_SETTINGS, Command, Group, ReplayCommand
 from .output import Session
 
 app = typer.Typer(
@@ -21,8 +22,11 @@ app = typer.Typer(
     help="Replay GPS + G-sensor car-navigation logs through the thesis speed-correction "
     "method and save every intermediate as a Rerun recording (.rrd).",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion, --show-completion (docs/reference/options.md)
     pretty_exceptions_enable=False,
+    cls=Group,
+    context_settings=CONTEXT_SETTINGS,  # -h as --help, on every command
+    rich_markup_mode=None,  # plain help and errors (conventions.py)
 )
 
 
@@ -48,12 +52,21 @@ def _global(
     ctx.obj = Session(debug=debug)  # one per invocation: nothing carries over to the next
 
 
-app.command()(replay.replay)
-app.command()(compare.compare)
-app.command()(info.info)
-app.command()(simulate.simulate)
-app.command()(fleet.fleet)
-app.command()(report.report)
+# the command list of `gpsg-viz --help`, one line each at 80 columns
+app.command(cls=ReplayCommand)(replay.replay)
+app.command(cls=Command, short_help="Score every method on each LOG; no recording.")(
+    compare.compare
+)
+app.command(cls=Command, short_help="Describe LOG: format, rates, GPS gaps, warnings.")(info.info)
+app.command(cls=Command, short_help="Write a seeded synthetic drive like the thesis's.")(
+    simulate.simulate
+)
+app.command(cls=Command, short_help="Score every method on many logs on Dask, resumably.")(
+    fleet.fleet
+)
+app.command(cls=Command, short_help="Rebuild a fleet folder's report.html (no replay).")(
+    report.report
+)
 
 
 def main() -> None:

@@ -9,19 +9,22 @@ option names are an interface: users' scripts use them.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import inspect
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from typer import _click  # typer's own copy of click: its types are not click's
 
 from gpsg_viz.calibration.orientation import parse_forward
 from gpsg_viz.config import (
+    DEFAULT_METHODS,
     GRADE_MODES,
     PredictorParams,
     ReplayConfig,
@@ -30,10 +33,26 @@ from gpsg_viz.config import (
 )
 from gpsg_viz.errors import UsageError
 from gpsg_viz.logs import FORMATS
+from gpsg_viz.logs.csv.unit_names import ACCEL_UNITS, SPEED_UNITS
 from gpsg_viz.logs.options import ReaderOptions
 from gpsg_viz.sinks import Sinks, connect_url
 
 from .output import bad_parameter
+
+
+def completing(*choices: str) -> Callable[[str], list[str]]:
+    """A shell completion of an option's value: the choices that start as typed."""
+
+    def complete(incomplete: str) -> list[str]:
+        return [choice for choice in choices if choice.startswith(incomplete)]
+
+    return complete
+
+
+def methods_shown(methods: tuple[str, ...]) -> str:
+    """A command's default methods as its --help shows them."""
+    return " ".join(methods)
+
 
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 # the outage options compare's group and the fleet's share, declared once for both
@@ -41,6 +60,8 @@ OutageOption = Annotated[
     list[str] | None,
     typer.Option(
         "--outage",
+        metavar="START[:END]",
+        show_default="none",
         help="Withhold GPS from START[:END] seconds (no END = to the end); repeatable.",
     ),
 ]
@@ -48,7 +69,9 @@ OutageEveryOption = Annotated[
     float | None,
     typer.Option(
         "--outage-every",
-        min=0.0,
+        metavar="SECONDS",
+        click_type=_click.types.FloatRange(0.0, min_open=True),  # 0 is no sweep: refused
+        show_default="none",
         help="Sweep: an outage every this many seconds, each replayed alone and scored "
         "(with --outage-length).",
     ),
@@ -63,6 +86,9 @@ class MethodOptions:
         list[str] | None,
         typer.Option(
             "--method",
+            metavar="NAME",
+            show_default=methods_shown(DEFAULT_METHODS),  # compare's and fleet's: their own
+            autocompletion=completing("vd:1", "vd:5", "vd:9", "ad", "kf", "hold"),
             help="Correction method, repeatable: vd:T (velocity difference, T km/h), ad "
             "(acceleration difference on VD T=9), kf (Kalman filter; its parameters as "
             "kf:NAME=VALUE,... with NAME a KalmanParams field, e.g. kf:gate_sigma=4) or hold "
@@ -71,12 +97,16 @@ class MethodOptions:
         ),
     ] = None
     start: Annotated[
-        float, typer.Option("--start", help="Seconds from the log start where the method begins.")
+        float,
+        typer.Option(
+            "--start", metavar="SECONDS", help="Seconds from the log start where the method begins."
+        ),
     ] = 7.0
     bias: Annotated[
         str,
         typer.Option(
             "--bias",
+            metavar="COUNTS|auto",
             help="Static bias in counts, or 'auto': the mean over the stationary window at the "
             "start, else the least-squares bias against the GPS speed changes before the first "
             "outage.",
@@ -86,6 +116,7 @@ class MethodOptions:
         str,
         typer.Option(
             "--gps-lag",
+            metavar="SECONDS|auto",
             help="Seconds GPS speed lags the accelerometer, or 'auto' to estimate it "
             "(0 = the thesis's own processing).",
         ),
@@ -94,9 +125,10 @@ class MethodOptions:
         str | None,
         typer.Option(
             "--forward",
+            metavar="AXIS",
+            show_default="the log's (native), auto (CSV, GnssLogger)",
             help="Forward axis: +x, -y, ..., a vector '0.1,-1,0', or 'auto' to estimate it from "
-            "the GPS speed changes; default: the log's (native), auto for phone logs (CSV, "
-            "GnssLogger).",
+            "the GPS speed changes.",
         ),
     ] = None
     no_predict: Annotated[
@@ -106,8 +138,11 @@ class MethodOptions:
         str,
         typer.Option(
             "--grade",
+            metavar="MODE",
+            autocompletion=completing(*GRADE_MODES),
             help="Road grade taken off the forward axis: auto (the barometer where the log has "
-            "one, else GPS altitude on native logs), baro, gps (altitude) or off.",
+            "one, else GPS altitude on native logs), baro, gyro (the gyroscope's pitch through "
+            "outages, kf), gps (altitude) or off.",
         ),
     ] = "auto"
     no_grade: Annotated[
@@ -123,7 +158,13 @@ class OutageOptions:
     outage_every: OutageEveryOption = None
     outage_length: Annotated[
         float | None,
-        typer.Option("--outage-length", min=0.0, help="Sweep: each outage's length, s."),
+        typer.Option(
+            "--outage-length",
+            metavar="SECONDS",
+            click_type=_click.types.FloatRange(0.0, min_open=True),
+            show_default="none",
+            help="Sweep: each outage's length, s.",
+        ),
     ] = None
 
     def sweep(self) -> tuple[float, float] | None:
@@ -153,6 +194,8 @@ class FleetOutageOptions:
         str | None,
         typer.Option(
             "--outage-length",
+            metavar="SECONDS[,...]",
+            show_default="none",
             help="Sweep: each outage's length, s; a comma-separated list (10,30,60) makes one "
             "configuration per length.",
         ),
@@ -186,6 +229,8 @@ class ScoringOptions:
         Path | None,
         typer.Option(
             "--reference",
+            metavar="FILE",
+            show_default="none",
             help="A reference speed to score every method and GPS against, over the drive and "
             "in outages: the simulate --truth CSV, an OBD-II log of PID 010D "
             "(epoch_ms;010D;km/h rows), or a time,speed CSV naming its unit; its clock offset "
@@ -197,6 +242,7 @@ class ScoringOptions:
         typer.Option(
             "--reference-columns",
             metavar="ROLE=NAME,...",
+            show_default="found by name",
             help="--reference CSV: its time and speed columns by header name (any case), "
             "and the speed unit where the header names none, e.g. time=Seconds or "
             "speed=vel,unit=km/h.",
@@ -223,19 +269,24 @@ class PredictorOptions:
 
     ls_min_points: Annotated[
         int,
-        typer.Option("--ls-min-points", min=3, help="LS turn detector: points before a turn."),
+        typer.Option(
+            "--ls-min-points", metavar="N", min=3, help="LS turn detector: points before a turn."
+        ),
     ] = PredictorParams.min_points
     ls_min_departure: Annotated[
         float,
         typer.Option(
             "--ls-min-departure",
+            metavar="KMH",
             min=0.0,
             help="LS turn detector: km/h a new point must leave the fitted line.",
         ),
     ] = PredictorParams.min_departure_kmh
     ref_half_window: Annotated[
         int,
-        typer.Option("--ref-half-window", min=0, help="Reference choice: compare a\\[p-w..p+w]."),
+        typer.Option(
+            "--ref-half-window", metavar="N", min=0, help="Reference choice: compare a[p-w..p+w]."
+        ),
     ] = PredictorParams.ref_half_window
 
     def params(self) -> PredictorParams:
@@ -247,7 +298,13 @@ class RecordingOptions:
     """Where `replay`'s recording goes: a file, a viewer spawned or running, standard output."""
 
     save: Annotated[
-        Path | None, typer.Option("--save", help="Write the Rerun recording here (.rrd).")
+        Path | None,
+        typer.Option(
+            "--save",
+            metavar="OUT.rrd",
+            show_default="none",
+            help="Write the Rerun recording here (.rrd).",
+        ),
     ] = None
     spawn: Annotated[
         bool, typer.Option("--spawn", help="Open a Rerun viewer and stream the recording to it.")
@@ -257,6 +314,7 @@ class RecordingOptions:
         typer.Option(
             "--connect",
             metavar="ADDR",
+            show_default="none",
             help="Stream the recording to a viewer running at HOST:PORT (or its rerun+http "
             "URL); with --save, both.",
         ),
@@ -283,28 +341,36 @@ class ReplayFileOptions:
 
     metrics_json: Annotated[
         Path | None,
-        typer.Option("--metrics-json", help="Write the metrics as JSON here (or --json)."),
+        typer.Option(
+            "--metrics-json",
+            metavar="PATH",
+            show_default="none",
+            help="Write the metrics document (JSON) to this file.",
+        ),
     ] = None
     export: Annotated[
         Path | None,
         typer.Option(
             "--export",
-            metavar="OUT.csv|OUT.parquet",
+            metavar="OUT.csv|OUT.parquet|OUT.mcap",
+            show_default="none",
             help="Write one row per epoch (GPS, every method's speed and flags, the filter's "
-            "state, the calibrations) as CSV or Parquet, by the extension.",
+            "state, the calibrations) as CSV, Parquet or MCAP (Foxglove, PlotJuggler), by "
+            "the extension.",
         ),
     ] = None
-    json_path: Annotated[  # compare's name for it; hidden, so --help's columns stay as they are
-        Path | None, typer.Option("--json", hidden=True, help="Same as --metrics-json.")
-    ] = None
+    as_json: Annotated[  # as compare's and info's: the document on standard output
+        bool,
+        typer.Option(
+            "--json",
+            help="Print the metrics document to standard output instead of the tables (as "
+            "compare and info do); `--json PATH` is the old spelling of --metrics-json PATH.",
+        ),
+    ] = False
 
     def metrics_path(self) -> Path | None:
-        """Where the metrics go, by either name; two different places is a usage error."""
-        if self.json_path is None:
-            return self.metrics_json
-        if self.metrics_json is not None and self.metrics_json != self.json_path:
-            raise typer.BadParameter("give --metrics-json or --json, not both", param_hint="--json")
-        return self.json_path
+        """The file the metrics are written to (--metrics-json), or None."""
+        return self.metrics_json
 
 
 @dataclass(frozen=True)
@@ -313,29 +379,62 @@ class InputOptions:
 
     log_format: Annotated[
         str | None,
-        typer.Option("--format", help=f"Force the input format ({', '.join(FORMATS)})."),
+        typer.Option(
+            "--format",
+            metavar="FORMAT",
+            show_default="by content",
+            autocompletion=completing(*FORMATS),
+            help=f"Force the input format ({', '.join(FORMATS)}).",
+        ),
     ] = None
     columns: Annotated[
         str | None,
         typer.Option(
             "--columns",
+            metavar="ROLE=NAME,...",
+            show_default="found by name",
             help="CSV: map roles to header names, e.g. 'speed=GPS Speed,ax=AccX'. Roles: time, "
             "ax, ay, az, speed, course, lat, lon, alt, rel_alt, pressure.",
         ),
     ] = None
     speed_unit: Annotated[
         str | None,
-        typer.Option("--speed-unit", help="CSV: GPS speed unit (m/s, km/h, knots, mph)."),
+        typer.Option(
+            "--speed-unit",
+            metavar="UNIT",
+            show_default="the header's, else m/s",
+            autocompletion=completing(*SPEED_UNITS),
+            help="CSV: GPS speed unit (m/s, km/h, knots, mph).",
+        ),
     ] = None
     accel_unit: Annotated[
-        str | None, typer.Option("--accel-unit", help="CSV: accelerometer unit (g, m/s^2).")
+        str | None,
+        typer.Option(
+            "--accel-unit",
+            metavar="UNIT",
+            show_default="the header's, else by size",
+            autocompletion=completing(*ACCEL_UNITS),
+            help="CSV: accelerometer unit (g, m/s^2).",
+        ),
     ] = None
     provider: Annotated[
-        str | None, typer.Option("--provider", help="GnssLogger: fix provider (GPS, FLP, NLP).")
+        str | None,
+        typer.Option(
+            "--provider",
+            metavar="NAME",
+            show_default="GPS",
+            autocompletion=completing("GPS", "FLP", "NLP"),
+            help="GnssLogger: fix provider (GPS, FLP, NLP).",
+        ),
     ] = None
 
     def reader_options(self) -> ReaderOptions:
-        """The reader's options, checked; a bad value is a usage error (exit 2)."""
+        """The reader's options, checked; a bad value (or --format) is a usage error (exit 2)."""
+        if self.log_format is not None and self.log_format not in FORMATS:
+            known = ", ".join(sorted(FORMATS))
+            raise typer.BadParameter(
+                f"unknown format {self.log_format!r} (known: {known})", param_hint="'--format'"
+            )
         try:
             return ReaderOptions.from_cli(
                 columns=self.columns,
@@ -402,9 +501,27 @@ def build_config(
     )
 
 
-def with_option_groups(command: Callable[..., Any]) -> Callable[..., Any]:
+def _shown(annotation: Any, default: str) -> Any:
+    """An option's annotation with `default` as the default its --help shows."""
+    kind, *extras = typing.get_args(annotation)
+    extras = [copy.copy(extra) for extra in extras]
+    for extra in extras:
+        if isinstance(extra, typer.models.OptionInfo):
+            extra.show_default = default
+    return Annotated[(kind, *extras)]  # type: ignore[valid-type]
+
+
+def with_option_groups(
+    command: Callable[..., Any] | None = None, *, defaults: Mapping[str, str] | None = None
+) -> Any:
     """`command` as typer should see it: each parameter typed as an option group becomes that
-    group's options, at its place; the command is called with the group built from them."""
+    group's options, at its place; the command is called with the group built from them.
+
+    `defaults` (field name -> words) are the defaults this command's --help shows for group
+    options whose default depends on the command (compare runs more methods than replay)."""
+    if command is None:
+        return functools.partial(with_option_groups, defaults=defaults)
+    shown = dict(defaults or {})
     hints = typing.get_type_hints(command, include_extras=True)
     parameters: list[inspect.Parameter] = []
     groups: dict[str, type] = {}
@@ -416,15 +533,17 @@ def with_option_groups(command: Callable[..., Any]) -> Callable[..., Any]:
         groups[parameter.name] = kind
         options = typing.get_type_hints(kind, include_extras=True)
         for item in dataclasses.fields(kind):
+            annotation = options[item.name]
+            if item.name in shown:
+                annotation = _shown(annotation, shown.pop(item.name))
             parameters.append(
                 inspect.Parameter(
-                    item.name,
-                    parameter.KEYWORD_ONLY,
-                    default=item.default,
-                    annotation=options[item.name],
+                    item.name, parameter.KEYWORD_ONLY, default=item.default, annotation=annotation
                 )
             )
     names = [p.name for p in parameters]
+    if shown:
+        raise TypeError(f"{command.__name__}: defaults for options it lacks: {sorted(shown)}")
     if len(set(names)) != len(names):
         raise TypeError(f"{command.__name__}: an option is declared twice: {sorted(names)}")
 

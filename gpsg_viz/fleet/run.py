@@ -28,7 +28,7 @@ from .merge import all_rows, write_tables
 from .plan import Configuration, Plan, Task, make_plan
 from .progress import Progress
 from .results import ERROR, OK, TaskResult, write_result
-from .sources import Found, find_logs
+from .sources import Found, find_logs, missing_inputs
 from .task import run_task
 from .worst import Recorded, WorstOutage, record_outage, worst_outages
 
@@ -53,6 +53,7 @@ class FleetOutcome:
     rows: list[dict]
     worst: list[WorstOutage]
     notes: list[str] = field(default_factory=list)
+    report: Path | None = None  # report.html, once written
 
     @property
     def scored_logs(self) -> int:
@@ -89,6 +90,10 @@ class FleetRun:
 
     def run(self) -> FleetOutcome:
         started = time.monotonic()
+        missing = missing_inputs(self.spec.inputs)
+        if missing:  # before any work (a cluster started, a folder made): a typo, most likely
+            more = f" (and {len(missing) - 1} more inputs)" if len(missing) > 1 else ""
+            raise GpsgError(f"no such file or folder{more}", redact(missing[0]))
         self._make_out()
         lock_notes: list[str] = []
         with locked_out(self.spec.out_dir, lock_notes):
@@ -132,7 +137,7 @@ class FleetRun:
         from .report import write_report
 
         try:
-            write_report(self.spec.out_dir, stills=self.spec.stills, say=self.say)
+            outcome.report = write_report(self.spec.out_dir, stills=self.spec.stills, say=self.say)
         except GpsgError as exc:
             outcome.notes.append(f"no report.html: {exc}")
 
@@ -161,7 +166,7 @@ class FleetRun:
         results: list[TaskResult] = []
         if not plan.tasks:  # all reused: no cluster is started for nothing
             return results
-        progress = Progress(len(plan.tasks), enabled=self.show_progress)
+        progress = Progress((task.source for task in plan.tasks), enabled=self.show_progress)
         self.submitted += len(plan.tasks)
         # the workers see DIR: each task writes its files, and its document stays there
         write_to = str(self.logs_dir.resolve()) if self.engine.local_files else None
@@ -229,6 +234,7 @@ class FleetRun:
             "engine": self.engine.describe(),
             "inputs": list(self.spec.inputs),
             "logs": len(outcome.found.sources),
+            "passed_over": list(outcome.found.passed_over),  # in the folders: of no known format
             "configurations": {c.key: _described(c) for c in self.spec.configurations},
             "tasks": {
                 "submitted": self.submitted,

@@ -12,12 +12,14 @@ from gpsg_viz.config import ALL_METHODS
 from gpsg_viz.pipeline.orchestrate import plan_log, run_log
 
 from .. import inputs
+from ..contradictions import bias_warning, unit_warnings
 from ..options import (
     InputOptions,
     MethodOptions,
     OutageOptions,
     ScoringOptions,
     build_config,
+    methods_shown,
     with_option_groups,
 )
 from ..output import session
@@ -39,7 +41,16 @@ def default_sweep_line() -> str:
     )
 
 
-@with_option_groups
+def sweep_defaults() -> dict[str, str]:
+    """The outage options' defaults as compare's and the fleet's --help show them."""
+    every_s, length_s = DEFAULT_SWEEP
+    return {
+        "outage_every": f"{every_s:g}, unless --outage",
+        "outage_length": f"{length_s:g}, unless --outage",
+    }
+
+
+@with_option_groups(defaults={"method": methods_shown(ALL_METHODS), **sweep_defaults()})
 def compare(
     ctx: typer.Context,
     logs: Annotated[list[Path], typer.Argument(metavar="LOG...", help="Logs to replay.")],
@@ -87,6 +98,9 @@ def compare(
         planned = []
         for path in logs:
             log, sha256 = inputs.read_hashed(run, path, source.log_format, options)
+            for line in (*unit_warnings(log, options), bias_warning(log, config.bias_counts)):
+                if line:
+                    run.note(line)
             planned.append((path, log, sha256, plan_log(log, config, swept), list(run.notes)))
             run.notes.clear()
         if default:

@@ -19,10 +19,11 @@ from ..options import (
     PredictorOptions,
     Quiet,
     build_config,
+    methods_shown,
     with_option_groups,
 )
 from ..output import Session, session
-from .compare import DEFAULT_SWEEP, default_sweep_line
+from .compare import DEFAULT_SWEEP, default_sweep_line, sweep_defaults
 
 ERRORS_SHOWN = 5  # logs not scored listed on stderr; fleet.csv has them all
 
@@ -33,16 +34,29 @@ class SchedulerTlsOptions:
 
     tls_ca: Annotated[
         Path | None,
-        typer.Option("--tls-ca", help="tls:// scheduler: the cluster's CA certificate (PEM)."),
+        typer.Option(
+            "--tls-ca",
+            metavar="PEM",
+            show_default="none",
+            help="tls:// scheduler: the cluster's CA certificate (PEM).",
+        ),
     ] = None
     tls_cert: Annotated[
         Path | None,
-        typer.Option("--tls-cert", help="tls:// scheduler: this client's certificate (PEM)."),
+        typer.Option(
+            "--tls-cert",
+            metavar="PEM",
+            show_default="none",
+            help="tls:// scheduler: this client's certificate (PEM).",
+        ),
     ] = None
     tls_key: Annotated[
         Path | None,
         typer.Option(
-            "--tls-key", help="tls:// scheduler: the certificate's key (PEM), unless in --tls-cert."
+            "--tls-key",
+            metavar="PEM",
+            show_default="in --tls-cert",
+            help="tls:// scheduler: the certificate's key (PEM), unless in --tls-cert.",
         ),
     ] = None
 
@@ -52,7 +66,7 @@ class SchedulerTlsOptions:
         return TlsFiles(self.tls_ca, self.tls_cert, self.tls_key)
 
 
-@with_option_groups
+@with_option_groups(defaults={"method": methods_shown(ALL_METHODS), **sweep_defaults()})
 def fleet(
     ctx: typer.Context,
     inputs: Annotated[
@@ -65,7 +79,10 @@ def fleet(
     ],
     *,
     out: Annotated[
-        Path, typer.Option("--out", help="Folder for the table, per-log JSON and recordings.")
+        Path,
+        typer.Option(
+            "--out", metavar="DIR", help="Folder for the table, per-log JSON and recordings."
+        ),
     ],
     methods: MethodOptions,
     outages: FleetOutageOptions,
@@ -75,21 +92,30 @@ def fleet(
         int | None,
         typer.Option(
             "--workers",
+            metavar="N",
             min=0,
-            help="Local Dask worker processes, one thread each (default: one a core); 0 runs "
-            "every log in this process.",
+            show_default="one a core",
+            help="Local Dask worker processes, one thread each; 0 runs every log in this process.",
         ),
     ] = None,
     scheduler: Annotated[
         str | None,
         typer.Option(
-            "--scheduler", help="Use the Dask cluster of this scheduler (tcp://HOST:8786)."
+            "--scheduler",
+            metavar="ADDR",
+            show_default="none",
+            help="Use the Dask cluster of this scheduler (tcp://HOST:8786).",
         ),
     ] = None,
     tls: SchedulerTlsOptions,
     worst: Annotated[
         int,
-        typer.Option("--worst", min=0, help="Record each method's N worst outages (against hold)."),
+        typer.Option(
+            "--worst",
+            metavar="N",
+            min=0,
+            help="Record each method's N worst outages (against hold).",
+        ),
     ] = 5,
     stills: Annotated[
         bool,
@@ -119,8 +145,8 @@ def fleet(
 
       gpsg-viz fleet drives/ --out fleet --outage-every 60 --outage-length 10,30,60
 
-      gpsg-viz fleet 'drives/**/*.log' --out fleet --outage-every 60 --outage-length 30 \\
-        --scheduler tcp://127.0.0.1:8786
+      gpsg-viz fleet 'drives/**/*.log' --out fleet --outage-every 60 \\
+          --outage-length 30 --scheduler tcp://127.0.0.1:8786
     """
     from gpsg_viz.fleet.engine import make_engine
     from gpsg_viz.fleet.plan import configurations
@@ -204,9 +230,10 @@ def _report(run: Session, outcome, out: Path) -> None:
             typer.echo(text_table(header, body))
         typer.echo("")
     reused = len(outcome.plan.reused)
+    report = f", {outcome.report}" if outcome.report is not None else ""
     typer.echo(
         f"{outcome.scored_logs} of {len(outcome.found.sources)} logs scored"
         + (f" ({reused} results reused)" if reused else "")
         + f"; wrote {out / 'fleet.parquet'}, {out / 'fleet.csv'}, {out / 'logs'}/, "
-        f"{len(outcome.worst)} recordings in {out / 'worst'}/"
+        f"{len(outcome.worst)} recordings in {out / 'worst'}/{report}"
     )

@@ -10,6 +10,7 @@ import typer
 from gpsg_viz import json_text
 from gpsg_viz.logs import read_log
 
+from ..contradictions import unit_warnings
 from ..options import InputOptions, with_option_groups
 from ..output import session
 
@@ -35,8 +36,11 @@ def info(
     from gpsg_viz.pipeline.health import calibration_health
 
     options = source.reader_options()
-    with session(ctx).user_errors():  # the printing too: a full or closed stdout is one line
+    run = session(ctx)
+    with run.user_errors():  # the printing too: a full or closed stdout is one line
         read = read_log(log, source.log_format, options=options)
+        for line in unit_warnings(read, options):
+            run.note(line)
         summary = log_summary(read)
         health = calibration_health(read)
         summary["suggested_options"] = health.pop("suggested")

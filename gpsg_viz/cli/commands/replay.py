@@ -24,6 +24,7 @@ from gpsg_viz.redact import MASK, redact
 from gpsg_viz.sinks import Sinks
 
 from .. import inputs
+from ..contradictions import bias_warning, suffix_warning, unit_warnings
 from ..options import (
     InputOptions,
     MethodOptions,
@@ -64,6 +65,7 @@ class ReplayOutputs:
     sinks: Sinks
     metrics_json: Path | None = None
     export: Path | None = None
+    print_json: bool = False  # --json: the metrics document on standard output, no tables
 
     def files(self) -> tuple[Path, ...]:
         """The files this replay writes (recording, metrics, export), each checked before the
@@ -85,6 +87,7 @@ def replay(
         typer.Option(
             "--sweep-window",
             metavar="N",
+            show_default="none",
             help="With a sweep: replay and record its window N (counted from 1, as the "
             "metrics' sweep.windows_s lists them) with GPS withheld, the same as --outage "
             "START:END for it; the sweep is scored whole as ever.",
@@ -117,7 +120,7 @@ def replay(
     run = session(ctx)
     run.quiet = quiet
     metrics_json = files.metrics_path()
-    outputs = ReplayOutputs(recording.sinks(), metrics_json, files.export)
+    outputs = ReplayOutputs(recording.sinks(), metrics_json, files.export, files.as_json)
     _check_targets(outputs)
     _check_not_inputs(outputs, (("LOG", log), ("--reference", scoring.reference)))
     options = source.reader_options()
@@ -135,6 +138,12 @@ def replay(
         scoring.reference_columns,
     )
     with run.user_errors():
+        for line in (
+            suffix_warning("--save", outputs.sinks.save, (".rrd",), "a Rerun recording"),
+            suffix_warning("--metrics-json", metrics_json, (".json",), "JSON"),
+        ):
+            if line:
+                run.note(line)
         _run(run, job, outputs)
 
 
@@ -172,6 +181,12 @@ def _window_plan(plan: LogPlan, number: int) -> LogPlan:
 def _check_targets(outputs: ReplayOutputs) -> None:
     """Outputs that cannot both be written are a usage error, before any work (exit 2)."""
     save, metrics_json, export = outputs.sinks.save, outputs.metrics_json, outputs.export
+    if outputs.print_json and outputs.sinks.stdout:
+        raise typer.BadParameter(
+            "standard output carries the recording (--stdout): write the metrics with "
+            "--metrics-json PATH",
+            param_hint="--json",
+        )
     for option, target in (("--save", save), ("--metrics-json", metrics_json)):
         if target is not None and str(target) == "-":
             if outputs.sinks.stdout:
@@ -179,7 +194,7 @@ def _check_targets(outputs: ReplayOutputs) -> None:
             elif option == "--save":
                 why = "use --stdout to stream the recording for `rerun -`"
             else:
-                why = "standard output would mix with the tables"
+                why = "--json prints the metrics to standard output"
             raise typer.BadParameter(f"'-' is not a file: give a path ({why})", param_hint=option)
     if export is not None:
         try:
@@ -292,10 +307,14 @@ def _run(run: Session, job: ReplayJob, outputs: ReplayOutputs) -> None:
     # read, whose workers already keep both CPUs busy
     meanwhile = _import_recorder if sinks.any else None
     log, sha256 = inputs.read_hashed(run, job.path, job.log_format, job.reader, meanwhile)
+    for line in (*unit_warnings(log, job.reader), bias_warning(log, job.config.bias_counts)):
+        if line:
+            run.note(line)
     plan = plan_log(log, job.config, job.sweep)
     if job.sweep_window is not None:
         plan = _window_plan(plan, job.sweep_window)
     staged = Outputs()  # every output written to its temporary file, then all renamed
+    document: dict | None = None  # the metrics, for --metrics-json and --json
     try:
         recorded = None if sinks.save is None else staged.stage(sinks.save)
         with _recording(job, plan, sinks, sha256, recorded) as recording:
@@ -308,10 +327,11 @@ def _run(run: Session, job: ReplayJob, outputs: ReplayOutputs) -> None:
             runtime.check_interrupted()
             if recording is not None:
                 recording.record_replay(result, sweep_result)
-        if metrics_json is not None:
+        if metrics_json is not None or outputs.print_json:
             document = metrics_document(
                 result, str(job.path), sha256, log.format, sweep_result, job.sweep_window
             )
+        if metrics_json is not None:
             temporary = staged.stage(metrics_json)
             with no_space_named(metrics_json):
                 temporary.write_text(json_text.dumps(document) + "\n")
@@ -325,7 +345,10 @@ def _run(run: Session, job: ReplayJob, outputs: ReplayOutputs) -> None:
         run.written.extend(staged.committed)
         staged.discard()
     run.flush_notes()
-    if not run.quiet:
+    if document is not None and outputs.print_json:  # the document instead of the tables
+        typer.echo(json_text.dumps(document))
+        run.say(f"{len(log.fixes)} epochs; {calibration_summary(result)}; {sinks.described()}")
+    elif not run.quiet:
         aside = sinks.stdout  # standard output holds the recording: the tables go to stderr
         typer.echo(text_table(*summary_rows(result)), err=aside)
         if sweep_result is not None and job.sweep is not None:

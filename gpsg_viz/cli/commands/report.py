@@ -23,7 +23,9 @@ def report(
     ] = False,
     stills_limit: Annotated[
         float,
-        typer.Option("--stills-limit", min=1.0, help="Seconds allowed for all the stills."),
+        typer.Option(
+            "--stills-limit", metavar="SECONDS", min=1.0, help="Seconds allowed for all the stills."
+        ),
     ] = 120.0,
 ) -> None:
     """Write DIR/report.html from DIR/fleet.parquet, DIR/logs and DIR/worst; nothing is replayed.

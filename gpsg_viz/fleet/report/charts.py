@@ -3,7 +3,8 @@
 Text stays text (svg.fonttype none: the browser's own font, no glyph outlines) and ids
 are salted, so the same data gives the same bytes. Each chart's size does not grow
 with the number of outages (distributions are summarised) except the hard-logs
-scatter, one dot a log.
+scatter, one dot a log. Legends stand outside the axes, where no data can be under them;
+configurations are named by their outages' length (`label`), as the page names them.
 """
 
 from __future__ import annotations
@@ -55,6 +56,20 @@ def _figure(width: float, height: float):
     return Figure(figsize=(width, height), layout="constrained")
 
 
+def label(outages: Outages) -> str:
+    """A configuration as a reader names it: by its outages' length."""
+    return f"{outages.length_s:g} s outages" if outages.length_s else "the --outage windows"
+
+
+def labels(configurations: Sequence[Outages]) -> dict[str, str]:
+    """Each configuration's key -> its label, the key added where two share a label."""
+    named = [label(c) for c in configurations]
+    return {
+        c.key: name if named.count(name) == 1 else f"{name} ({c.key})"
+        for c, name in zip(configurations, named, strict=True)
+    }
+
+
 def methods_of(outages: Outages) -> list[str]:
     """Methods in a stable order, hold last (it is drawn beside each of the others)."""
     return sorted(outages.end_abs_kmh, key=lambda m: (m == BASELINE, m))
@@ -92,7 +107,12 @@ def distribution(outages: Outages) -> str:
         axes.set_ylim(bottom=0)
         if hold:
             axes.plot([], [], "s", color=HOLD_COLOUR, label="hold, same outages")
-            axes.legend(loc="upper right", fontsize=8, frameon=False)
+        axes.plot([], [], ls="none", label="mean", **MEAN_MARKER)
+        axes.plot([], [], "x", color="#444", markersize=4, label="worst")
+        # above the axes, in a row: nothing drawn there for it to cover
+        axes.legend(
+            loc="lower right", bbox_to_anchor=(1.0, 1.0), ncols=3, fontsize=8, frameon=False
+        )
         return _svg(figure)
 
 
@@ -106,7 +126,9 @@ def error_in_time(configurations: Sequence[Outages]) -> str:
     shown = [c for c in configurations if c.by_s_kmh or any(c.at_kmh.values())]
     with matplotlib.rc_context(STYLE):
         figure = _figure(max(4.5, 3.4 * len(shown)), 3.0)
-        panels = figure.subplots(1, max(1, len(shown)), sharey=True, squeeze=False)[0]
+        # each panel its own scale: a shared one, fixed by the first panel's limits, cut
+        # the longer outages' curves off at the shorter ones' top
+        panels = figure.subplots(1, max(1, len(shown)), squeeze=False)[0]
         for axes, outages in zip(panels, shown, strict=False):
             methods = methods_of(outages)
             for method in methods:
@@ -122,8 +144,7 @@ def error_in_time(configurations: Sequence[Outages]) -> str:
                     markevery=marked if len(seconds) > len(MARKED_S) else None,
                 )  # fmt: skip
                 axes.plot(seconds, p90, "--", color=tint, lw=1.0, alpha=0.8)
-            length = f"{outages.length_s:g} s outages" if outages.length_s else outages.key
-            axes.set_title(length, fontsize=9)
+            axes.set_title(label(outages), fontsize=9)
             axes.set_xlabel("time into the outage, s")
             axes.set_xlim(left=0)
             axes.set_ylim(bottom=0)
@@ -168,10 +189,12 @@ def _mark(text: str) -> float:
         return float("nan")
 
 
-def hard_logs(scores: Sequence[LogScore]) -> str:
-    """Per log, its best method's mean end error against hold's: above the line hold won."""
+def hard_logs(scores: Sequence[LogScore], names: dict[str, str] | None = None) -> str:
+    """Per log, its best method's mean end error against hold's: above the line hold won.
+    `names`: each configuration's label (`labels`), for the legend."""
     import matplotlib
 
+    names = names or {}
     with matplotlib.rc_context(STYLE):
         figure = _figure(4.6, 3.4)
         axes = figure.add_subplot()
@@ -184,7 +207,7 @@ def hard_logs(scores: Sequence[LogScore]) -> str:
                 s=10,
                 alpha=0.7,
                 color=COLOURS[index % len(COLOURS)],
-                label=key,
+                label=names.get(key, key),
                 linewidths=0,
                 rasterized=len(scores) > 5000,  # past that, one image beats many circles
             )
@@ -194,8 +217,8 @@ def hard_logs(scores: Sequence[LogScore]) -> str:
         axes.set_ylim(0, top)
         axes.set_xlabel("hold: mean |error| at the end, km/h")
         axes.set_ylabel("best method: mean |error| at the end, km/h")
-        if configurations:
-            axes.legend(fontsize=7, frameon=False, loc="upper left")
+        if configurations:  # beside the axes, where no dot can be under it
+            figure.legend(loc="outside right upper", fontsize=7, frameon=False, markerscale=2)
         return _svg(figure)
 
 

@@ -3,7 +3,9 @@
 Everything is inline (styles, SVG charts, stills as data: URIs, a dozen lines of script
 that make the tables sortable), so the file opens the same from a file manager, an
 e-mail attachment or a machine with no network. The only links are relative ones to
-the recordings under worst/.
+the recordings under worst/. Configurations are named by their outages' length (the
+key, which fleet.csv names them by, stands beside it in the run's summary and headings);
+every signed number and rank says what its sign or order means.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from . import charts
 from .data import LogScore, ReportData, Worst
 
 HARDEST_LISTED = 20  # logs in the hard-logs table (the scatter has them all)
+PASSED_OVER_LISTED = 20  # files passed over in the folders, named on the page (run.json: all)
 
 CSS = """
 body{font:14px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;color:#222;
@@ -37,6 +40,7 @@ dl.meta dt{color:#666}dl.meta dd{margin:0}
 figcaption,.note{color:#666;font-size:.9em}
 .cases{display:grid;grid-template-columns:repeat(auto-fill,minmax(360px,1fr));gap:1em}
 .case{border:1px solid #ddd;border-radius:6px;padding:.6em .8em}
+.case>b,.case>a{overflow-wrap:anywhere}
 .case img{width:100%;border:1px solid #ccc}
 .case table{font-size:.9em}
 .bad{color:#a40000}code{font-size:.92em}
@@ -86,12 +90,13 @@ def _header(data: ReportData) -> str:
     failed = sorted({r["log"] for r in data.rows if r["status"] != "ok"} - _scored(data))
     configurations = run.get("configurations") or {}
     methods = sorted({m for c in configurations.values() for m in c["config"].get("methods", [])})
+    names = charts.labels(data.configurations)
     sweeps = [
-        f"{k}: every {c['sweep']['every_s']:g} s, {c['sweep']['length_s']:g} s long"
+        f"{c['sweep']['length_s']:g} s outages every {c['sweep']['every_s']:g} s ({k})"
         if c.get("sweep")
-        else f"{k}: the --outage windows"
+        else f"the --outage windows ({k})"
         for k, c in configurations.items()
-    ] or [c.key for c in data.configurations]
+    ] or [f"{names[c.key]} ({c.key})" for c in data.configurations]
     engine_text = engine.get("engine", "?")
     if engine.get("workers") is not None:
         engine_text += f", {engine['workers']} workers"
@@ -101,7 +106,7 @@ def _header(data: ReportData) -> str:
         ("tool", f"gpsg-viz {tool.get('version', '?')}"),
         ("engine", engine_text),
         ("logs", f"{len(logs)} found, {len(_scored(data))} scored, {len(failed)} not scored"),
-        ("outages", " + ".join(f"{c.count} ({c.key})" for c in data.configurations) or "0"),
+        ("outages", ", ".join(f"{names[c.key]}: {c.count}" for c in data.configurations) or "0"),
         ("configurations", "<br>".join(escape(s) for s in sweeps)),
         ("methods", escape(", ".join(methods)) or "-"),
         ("inputs", escape(", ".join(run.get("inputs") or [])) or "-"),
@@ -110,7 +115,24 @@ def _header(data: ReportData) -> str:
         f"<dt>{k}</dt><dd>{v if k in ('configurations', 'methods', 'inputs') else escape(v)}</dd>"
         for k, v in items
     )
-    return f'<h1>Fleet report</h1><dl class="meta">{meta}</dl>' + _failures(data)
+    return (
+        f'<h1>Fleet report</h1><dl class="meta">{meta}</dl>'
+        + _failures(data)
+        + _passed_over(run.get("passed_over") or [])
+    )
+
+
+def _passed_over(files: list[str]) -> str:
+    """The files in the input folders that no reader recognised, named (the first few)."""
+    if not files:
+        return ""
+    shown = "".join(f"<li><code>{escape(f)}</code></li>" for f in files[:PASSED_OVER_LISTED])
+    more = len(files) - PASSED_OVER_LISTED
+    tail = f"<li>and {more} more (run.json lists them all)</li>" if more > 0 else ""
+    return (
+        f"<h3>Passed over: {len(files)} file{'s' if len(files) > 1 else ''} of no known log "
+        f"format in the input folders</h3><ul>{shown}{tail}</ul>"
+    )
 
 
 def _scored(data: ReportData) -> set[str]:
@@ -149,7 +171,15 @@ def _methods(data: ReportData) -> str:
             "method on the same outages.</figcaption></figure><div>"
         )
         classes = ["hold" if row[0] == BASELINE else "" for row in body]
-        parts.append(_table(header, body, classes) + "</div></div>")
+        parts.append(
+            _table(header, body, classes)
+            + "<p class='note'>km/h, over every log's outages: <i>end</i> the |error| at the "
+            "outage's end (mean, worst), <i>err@30s</i> the mean |error| 30 s in, <i>RMSE</i> "
+            "over the outage; <i>drift@30s m</i> how far dead reckoning on the method's speed "
+            "is off the withheld fixes 30 s in, in metres; <i>hold end mean</i> hold's on the "
+            "same logs; <i>beats hold</i> on how many of them the method's mean end error was "
+            "below hold's.</p></div></div>"
+        )
     if any(c.at_kmh or c.by_s_kmh for c in data.configurations):
         parts.append("<h3>Error against time into the outage</h3><figure>")
         parts.append(charts.error_in_time(data.configurations))
@@ -187,29 +217,32 @@ def _marks_table(data: ReportData) -> str:
     return _table(header, body, classes)
 
 
-def _hard_logs(scores: list[LogScore]) -> str:
+def _hard_logs(scores: list[LogScore], names: dict[str, str]) -> str:
     if not scores:
         return ""
     hardest = sorted(scores, key=lambda s: (-s.best_kmh, s.log, s.configuration))
     body = [
-        [s.log, s.configuration, s.best_method, _fmt(s.best_kmh), _fmt(s.hold_kmh),
-         _fmt(s.best_kmh - s.hold_kmh)]
+        [s.log, names.get(s.configuration, s.configuration), s.best_method, _fmt(s.best_kmh),
+         _fmt(s.hold_kmh), _fmt(s.best_kmh - s.hold_kmh)]
         for s in hardest[:HARDEST_LISTED]
     ]  # fmt: skip
     beaten = sum(s.best_kmh >= s.hold_kmh for s in scores)
+    header = ["log", "outages", "best", "best km/h", "hold km/h", "best - hold"]
     return (
         "<h2>Which logs are hard</h2><div class='charts'><figure>"
-        + charts.hard_logs(scores)
-        + f"<figcaption>One dot per log and configuration; above the dotted line hold did "
-        f"better than every method ({beaten} of {len(scores)}).</figcaption></figure><div>"
+        + charts.hard_logs(scores, names)
+        + f"<figcaption>One dot per log and configuration: its best method's mean |error| at "
+        f"the outages' end against hold's. Above the dotted line hold did better than every "
+        f"method ({beaten} of {len(scores)}).</figcaption></figure><div>"
         f"<p class='note'>The {min(len(scores), HARDEST_LISTED)} with the largest error left "
-        "by their best method:</p>"
-        + _table(["log", "configuration", "best", "best km/h", "hold km/h", "best - hold"], body)
+        "by their best method (mean |error| at the outages' end, km/h). <i>best - hold</i>: "
+        "below 0 the best method beat hold by that much, above 0 hold did better.</p>"
+        + _table(header, body)
         + "</div></div>"
     )
 
 
-def _case(worst: Worst, still: bytes | None) -> str:
+def _case(worst: Worst, still: bytes | None, names: dict[str, str]) -> str:
     link = "worst/" + quote(worst.file)
     rows = [
         [p["method"], str(p.get("rank", "")), _fmt(p.get("end_abs_kmh")),
@@ -232,7 +265,7 @@ def _case(worst: Worst, still: bytes | None) -> str:
     )
     return (
         f'<div class="case"><b>{escape(worst.log)}</b><br>outage from {worst.start_s:g} s, '
-        f"<code>{escape(worst.configuration)}</code><br>recording: {recording}"
+        f"{escape(names.get(worst.configuration, worst.configuration))}<br>recording: {recording}"
         + _table(["worst for", "rank", "end km/h", "hold km/h", "excess"], rows)
         + picture
         + "</div>"
@@ -243,10 +276,14 @@ def build_page(data: ReportData, stills: dict[str, bytes] | None = None) -> str:
     """The whole page; `stills` maps a worst recording's file name to a JPEG of its speed
     view (a plain chart of the window's errors stands in for any missing)."""
     stills = stills or {}
-    cases = "".join(_case(w, stills.get(w.file)) for w in data.worst)
+    names = charts.labels(data.configurations)
+    cases = "".join(_case(w, stills.get(w.file), names) for w in data.worst)
     worst = (
         "<h2>Worst cases</h2><p class='note'>Each method's worst outages relative to hold in "
-        "the same window; open a recording in the Rerun viewer "
+        "the same window: <i>excess</i> is the method's |error| at the outage's end minus "
+        "hold's there (km/h; above 0 the method did worse than hold), and <i>rank</i> the "
+        "outage's place among that method's worst over the fleet, by excess (1 = its worst, "
+        "2 the next). Open a recording in the Rerun viewer "
         "(<code>rerun worst/FILE.rrd</code>).</p>"
         f'<div class="cases">{cases}</div>'
         if data.worst
@@ -258,7 +295,7 @@ def build_page(data: ReportData, stills: dict[str, bytes] | None = None) -> str:
         f"<title>gpsg-viz fleet report</title><style>{CSS}</style></head><body>"
         + _header(data)
         + _methods(data)
-        + _hard_logs(data.logs)
+        + _hard_logs(data.logs, names)
         + worst
         + f"<script>{SCRIPT}</script></body></html>\n"
     )
