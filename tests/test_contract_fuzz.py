@@ -84,7 +84,7 @@ from test_gnsslogger import with_gyro_rows
 DATA = ROOT / "tests" / "data"
 EXPORT_ZIP = "export.zip"  # export_source's key of the export's .zip
 EARLIER_OUT = b"an earlier recording, not to be touched\n"
-FUZZ_DEFAULT_EXAMPLES = 80
+FUZZ_DEFAULT_EXAMPLES = 40  # about a minute on a loaded 2-core machine: CI budget
 FUZZ_EXAMPLES = int(os.environ.get("GPSG_FUZZ_EXAMPLES") or FUZZ_DEFAULT_EXAMPLES)
 SOURCES = ("thesis", "sim125", "csv", "gnsslogger", "csv_pressure", "phone")
 FLEET_EXAMPLES = max(4, FUZZ_EXAMPLES // 4)  # each a folder of up to three logs
@@ -545,11 +545,16 @@ def test_the_barometer_sources_have_the_barometer_they_stand_for(fuzz_sources, t
     assert "(in hPa, header)" in log.metadata["barometer"]
 
 
+REAL_PROCESSES = 8  # of the fault kinds, in real processes: each costs an interpreter's start
+
+
 def _seeded_cases(fuzz_sources: dict[str, bytes]) -> list[tuple[str, str, bytes]]:
-    """One mutated input per fault kind, sources in turn, seeded: (source, kind, bytes)."""
+    """One mutated input per fault kind of a seeded sample of REAL_PROCESSES (the in-process
+    tests take every kind), sources in turn: (source, kind, bytes)."""
     rng = random.Random(2009)
     cases = []
-    for number, kind in enumerate(KINDS):
+    kinds = sorted(rng.sample(KINDS, min(REAL_PROCESSES, len(KINDS))), key=KINDS.index)
+    for number, kind in enumerate(kinds):
         source = SOURCES[number % len(SOURCES)]
         data = fuzz_sources[source]
         lines = data.splitlines(keepends=True)
