@@ -143,7 +143,7 @@ def _sample_lines(data: bytes) -> tuple[list[int], list[list[int]]]:
 def test_the_block_pass_takes_every_plain_sample_line(clean_log):
     # not merely the same result as the per-line path: the lines are the block pass's
     size = clean_log.rfind(b"\n") + 1
-    _, _, rows, counts, tick, with_tick, sealed = fast.prepare(clean_log, size)
+    _, _, rows, counts, tick, with_tick, sealed, _ = fast.prepare(clean_log, size)
     expected_rows, values = _sample_lines(clean_log[:size])
     np.testing.assert_array_equal(rows, expected_rows)
     np.testing.assert_array_equal(counts, [v[:3] for v in values])
@@ -167,7 +167,7 @@ def test_the_block_pass_reads_lines_with_and_without_ticks(ticks):
         for i, tick in enumerate(ticks)
     ]
     data = b"\n".join(lines) + b"\n"
-    _, _, rows, counts, tick, with_tick, _ = fast.prepare(data, len(data))
+    _, _, rows, counts, tick, with_tick, _, _ = fast.prepare(data, len(data))
     np.testing.assert_array_equal(rows, np.arange(len(ticks)))
     np.testing.assert_array_equal(with_tick, ticks)
     np.testing.assert_array_equal(tick, [8 * i if t else 0 for i, t in enumerate(ticks)])
@@ -182,7 +182,7 @@ def test_lines_pyarrow_refuses_go_alone_to_the_per_line_path(tmp_path):
     lines[2500] = nmea("PGACC, 7,0,64,\t99")  # blanks around a number: both take them
     lines.append(nmea("GPRMC,080000.00,A,2447.0000,N,12100.0000,E,1.0,90.0,010309,,,A"))
     data = b"\n".join(lines) + b"\n"
-    _, _, rows, counts, _, with_tick, _ = fast.prepare(data, len(data))
+    _, _, rows, counts, _, with_tick, _, _ = fast.prepare(data, len(data))
     left = set(range(3000)) - set(rows.tolist())
     # the halving leaves each refused line to the per-line path with at most a few neighbours
     assert {1234, 2000} <= left and len(left) <= 2 * fast.CSV_ALONE

@@ -1,11 +1,12 @@
 """Reader for the native log format (recordings/README.md): NMEA RMC fixes and `$PGACC` samples.
 
-The reader in four parts, one job each:
+The reader in five parts, one job each:
 
 - spec.py: what each line is (pynmea2 and the GACC sentence of sentences.py): the
   format's specification, and the whole reader with `read_native(path, fast=False)`;
 - fast.py: the block pass, which parses the plain `$PGACC` lines of a block at once
   and is tested to give what spec.py gives;
+- fast_rmc.py: the block pass's plain RMC lines, parsed at once as pynmea2 parses them;
 - pipeline.py: the file in blocks, the worker threads, the samples to the spill;
 - fixes.py: RMC and GGA sentences to `Fixes`.
 

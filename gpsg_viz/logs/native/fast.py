@@ -1,11 +1,12 @@
-"""The block pass of the native reader: a block's plain `$PGACC` lines parsed at once.
+"""The block pass of the native reader: a block's plain `$PGACC` and RMC lines parsed at once.
 
 Day-long 125 Hz logs have ~11 M `$PGACC` lines. Per block of whole lines, numpy
 finds the line ends and verifies the checksums, and pyarrow's CSV reader takes
 the integer fields of every plain `$PGACC` line (`$PGACC,` + 3 or 4 integers +
-a correct `*hh`) at once. It returns exactly what the per-line parser (spec.py)
-would for those lines, and leaves every other line to it: the tests read each
-log both ways and compare. Runs on any thread: numpy and pyarrow release the GIL.
+a correct `*hh`) at once; fast_rmc.py takes the plain RMC lines. It returns
+exactly what the per-line parser (spec.py) would for those lines, and leaves
+every other line to it: the tests read each log both ways and compare. Runs on
+any thread: numpy and pyarrow release the GIL.
 """
 
 from __future__ import annotations
@@ -13,6 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pa_csv
+
+from gpsg_viz.logs.native import fast_rmc
+from gpsg_viz.logs.native.fixes import ParsedFixes
 
 FAST_MAX_LINE = 80  # longest `$PGACC` line text (without line end) the block path takes
 _PREFIX = b"$PGACC,"
@@ -26,50 +30,42 @@ _LOW7 = np.uint64((1 << 56) - 1)
 _PREFIX_WORD = np.uint64(int.from_bytes(_PREFIX, "little"))
 
 
-# (line starts, line ends, rows of the parsed lines, their counts (m, 3), ticks (m,),
-#  whether each had a tick (m,), and whether each line of the block is "sealed")
-Prepared = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+# (line starts, line ends, rows of the parsed `$PGACC` lines, their counts (m, 3), ticks (m,),
+#  whether each had a tick (m,), whether each line of the block is "sealed", its RMC fixes)
+Prepared = tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, ParsedFixes
+]
 
 
 def prepare(data: bytes, n_bytes: int) -> Prepared:
-    """A block's line starts and ends, and its plain `$PGACC` lines parsed (any thread)."""
+    """A block's line starts and ends, and its plain `$PGACC` and RMC lines parsed (any thread)."""
     buf = np.frombuffer(data, dtype=np.uint8, count=n_bytes)
     newline = np.flatnonzero(buf == _NL)
     starts = np.empty_like(newline)
     starts[:1] = 0
     starts[1:] = newline[:-1] + 1
-    return (starts, newline, *_fast_pgacc(data, buf, starts, newline))
-
-
-def _fast_pgacc(
-    data: bytes, buf: np.ndarray, starts: np.ndarray, newline: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The `$PGACC` lines of a block that need no per-line parse, parsed at once.
-
-    A line qualifies when it is `$PGACC,` + three or four fields + `*hh` with the
-    right checksum, then `\\n` or `\\r\\n`, and pyarrow's CSV reader takes each
-    field as an int64 the way Python's int() would (a second `*` would sit in a
-    field, whose number pyarrow then refuses). Returns the rows of those lines in
-    the block, their counts (m, 3) float64, ticks (m,) int64 and whether each had
-    a tick (m,) bool; and for every line of the block whether it is a sentence
-    `$...*hh` whose checksum is verified here ("sealed").
-
-    numpy checks the line's fixed parts through 8-byte words and its checksum in
-    one `reduceat` over the block; the fields are pyarrow's. All the lines go to
-    pyarrow as one batch with as many fields as the first has; only when it
-    refuses them are the commas of every line counted, and the lines read in a
-    batch per count (`_csv_fields`). Counting them first cost ~10% of the pass.
-    """
-    none = np.zeros(0, dtype=np.int64)
     if buf.size < _FAST_MIN_LINE + 1:
-        return none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool), np.zeros(starts.size, bool)
+        none = np.zeros(0, dtype=np.int64)
+        no_samples = none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool)
+        return (starts, newline, *no_samples, np.zeros(starts.size, bool), ParsedFixes.empty())
     words = _words(buf)
-    last_word = words.size - 1
     end = newline - ((newline > starts) & (buf[np.maximum(newline - 1, 0)] == _CR))
+    heads = words[np.minimum(starts, words.size - 1)] & _LOW7  # each line's first 7 bytes
+    sealed = _sealed(buf, words, starts, newline, end)
+    samples = _fast_pgacc(data, buf, starts, newline, end, heads, sealed)
+    return (starts, newline, *samples, sealed, fast_rmc.parse(buf, starts, end, heads, sealed))
+
+
+def _sealed(
+    buf: np.ndarray, words: np.ndarray, starts: np.ndarray, newline: np.ndarray, end: np.ndarray
+) -> np.ndarray:
+    """For every line of a block, whether it is a sentence `$...*hh` whose checksum is right.
+
+    pynmea2 then need not check it again (see spec._parse_sentence). numpy reads
+    the `*hh` through 8-byte words and the checksum in one `reduceat` over the block.
+    """
     length = end - starts  # text without "\\r\\n"
-    ok = (length >= _FAST_MIN_LINE) & (length <= FAST_MAX_LINE)
-    ok &= (words[np.minimum(starts, last_word)] & _LOW7) == _PREFIX_WORD
-    tail = words[np.clip(end - 8, 0, last_word)] >> np.uint64(40)  # "*", then 2 hex digits
+    tail = words[np.clip(end - 8, 0, words.size - 1)] >> np.uint64(40)  # "*", 2 hex digits
     hex_hi = _HEX_VALUE[((tail >> np.uint64(8)) & np.uint64(0xFF)).astype(np.uint8)]
     hex_lo = _HEX_VALUE[(tail >> np.uint64(16)).astype(np.uint8)]
     # checksum: XOR of the bytes between "$" and "*". One reduceat over whole lines, line
@@ -78,16 +74,43 @@ def _fast_pgacc(
     xor ^= (tail ^ (tail >> np.uint64(8)) ^ (tail >> np.uint64(16))).astype(np.uint8)
     xor ^= (end < newline).view(np.uint8) * np.uint8(_CR)
     xor ^= np.uint8(_DOLLAR ^ _NL)
-    # any sentence "$...*hh" whose checksum is right: pynmea2 need not check it again
-    # (see spec._parse_sentence)
     sealed = (tail & np.uint64(0xFF)) == _STAR
     sealed &= ((hex_hi | hex_lo) < 16) & (xor == ((hex_hi << np.uint8(4)) | hex_lo))
     sealed &= (length >= 5) & (buf[starts] == _DOLLAR)
+    return sealed
+
+
+def _fast_pgacc(
+    data: bytes,
+    buf: np.ndarray,
+    starts: np.ndarray,
+    newline: np.ndarray,
+    end: np.ndarray,
+    heads: np.ndarray,
+    sealed: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The `$PGACC` lines of a block that need no per-line parse, parsed at once.
+
+    A line qualifies when it is `$PGACC,` + three or four fields + `*hh` with the
+    right checksum ("sealed"), then `\\n` or `\\r\\n`, and pyarrow's CSV reader
+    takes each field as an int64 the way Python's int() would (a second `*` would
+    sit in a field, whose number pyarrow then refuses). Returns the rows of those
+    lines in the block, their counts (m, 3) float64, ticks (m,) int64 and whether
+    each had a tick (m,) bool.
+
+    All the lines go to pyarrow as one batch with as many fields as the first
+    has; only when it refuses them are the commas of every line counted, and the
+    lines read in a batch per count (`_csv_fields`). Counting them first cost
+    ~10% of the pass.
+    """
+    none = np.zeros(0, dtype=np.int64)
+    length = end - starts
+    ok = (length >= _FAST_MIN_LINE) & (length <= FAST_MAX_LINE) & (heads == _PREFIX_WORD)
     ok &= sealed
     ok &= ~_lines_with(data, buf, newline, _HEX_X)  # pyarrow reads "0x1f" as 31; int() refuses it
     rows = np.flatnonzero(ok)
     if not rows.size:
-        return none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool), sealed
+        return none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool)
 
     # the lines as CSV rows "$PGACC,x,y,z[,tick],hh": their checksum's "*" made a comma
     text = buf.copy()
@@ -98,7 +121,7 @@ def _fast_pgacc(
     if n_fields in _CSV_OPTIONS:
         whole = _csv_table(view, starts, newline, rows, n_fields)
         if whole is not None:
-            return (rows, *_csv_columns(whole, n_fields), np.full(rows.size, n_fields == 4), sealed)
+            return rows, *_csv_columns(whole, n_fields), np.full(rows.size, n_fields == 4)
     # commas per line (uint8 wraps, but only on lines far longer than any taken)
     commas = np.add.reduceat((buf == _COMMA).view(np.uint8), starts, dtype=np.uint8)
     parts = []
@@ -108,8 +131,8 @@ def _fast_pgacc(
             these, counts, tick = _csv_fields(view, starts, newline, these, n_fields)
             parts.append((these, counts, tick, np.full(these.size, n_fields == 4)))
     if not parts:
-        return none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool), sealed
-    return (*in_row_order(parts), sealed)  # both kinds in one block: in file order again
+        return none, np.zeros((0, 3)), none, np.zeros(0, dtype=bool)
+    return in_row_order(parts)  # both kinds in one block: in file order again
 
 
 def in_row_order(

@@ -98,7 +98,7 @@ class ReadState:
         sample = parse_line(raw, self.line_no, self.fixes, self.metadata, self.diagnostics)
         if sample is not None:
             self._pending.append(sample)
-            self._pending_epoch.append(len(self.fixes.utc))
+            self._pending_epoch.append(len(self.fixes))
             if len(self._pending) >= _PENDING_FLUSH:
                 self._flush_pending()
 
@@ -145,31 +145,41 @@ class ReadState:
         self.spill.close()
 
     def block(self, data: bytes, prepared: Prepared) -> None:
-        """Every line of a block of whole lines, in order, its `$PGACC` lines already parsed."""
+        """Every line of a block of whole lines, in order, its plain `$PGACC` and RMC lines
+        already parsed."""
         self._flush_pending()
-        starts, newline, fast, counts, tick, has_tick, sealed = prepared
+        starts, newline, fast, counts, tick, has_tick, sealed, rmc = prepared
 
         first_line = self.line_no + 1
-        fixes_before = len(self.fixes.utc)
+        fixes_before = len(self.fixes)
         fix_rows: list[int] = []
         slow_rows: list[int] = []
         slow_samples: list[Sample] = []
         slow = np.ones(newline.size, dtype=bool)
         slow[fast] = False
+        slow[rmc.rows] = False
         slow &= newline > starts  # a bare "\\n" is an empty line: counted, nothing to read
         slow_at = np.flatnonzero(slow)
+        # the block pass's fixes go in before each line of the per-line path that follows
+        # them: that line may be an RMC, or a GGA that gives the last fix its altitude
+        rmc_before = np.searchsorted(rmc.rows, slow_at)
+        rmc_added = 0
         # the counts_per_g in force at each row: it changes only at a metadata line
         per_g_text = self.metadata.get("counts_per_g")
         per_g_rows: list[int] = []
         per_g_texts = [per_g_text]
-        for row, begin, stop, checked in zip(
+        for row, begin, stop, checked, rmc_upto in zip(
             slow_at.tolist(),
             starts[slow_at].tolist(),
             newline[slow_at].tolist(),
             sealed[slow_at].tolist(),
+            rmc_before.tolist(),
             strict=True,
         ):
-            n_fixes = len(self.fixes.utc)
+            if rmc_upto > rmc_added:
+                self.fixes.add_parsed(rmc, rmc_added, rmc_upto, first_line)
+                rmc_added = rmc_upto
+            n_fixes = len(self.fixes)
             sample = parse_line(
                 data[begin : stop + 1],
                 first_line + row,
@@ -181,12 +191,13 @@ class ReadState:
             if sample is not None:
                 slow_rows.append(row)
                 slow_samples.append(sample)
-            elif len(self.fixes.utc) > n_fixes:
+            elif len(self.fixes) > n_fixes:
                 fix_rows.append(row)
             elif self.metadata.get("counts_per_g") is not per_g_text:
                 per_g_text = self.metadata.get("counts_per_g")
                 per_g_rows.append(row)
                 per_g_texts.append(per_g_text)
+        self.fixes.add_parsed(rmc, rmc_added, rmc.rows.size, first_line)
         self.line_no += newline.size
         fast, counts, tick, has_tick = self._in_range(
             first_line, fast, counts, tick, has_tick, per_g_rows, per_g_texts
@@ -198,6 +209,8 @@ class ReadState:
             slow_part = (np.array(slow_rows, dtype=fast.dtype), *sample_arrays(slow_samples))
             rows, counts, tick, has_tick = in_row_order([fast_part, slow_part])
         fix_at = np.array(fix_rows, dtype=np.int64)
+        if rmc.rows.size:  # the rows of every fix of the block, in order
+            fix_at = np.sort(np.concatenate((fix_at, rmc.rows)))
         self._to_spill(_spill_block, self.spill, counts, tick, has_tick, rows, fix_at, fixes_before)
 
     def _in_range(
