@@ -91,8 +91,11 @@ def faulty(clean: bytes, crlf: bool = False, cut_last: bool = True) -> bytes:
 
 
 @pytest.mark.parametrize("crlf", [False, True], ids=["lf", "crlf"])
-@pytest.mark.parametrize("block_bytes", [native.BLOCK_BYTES, 4096, 97])
-@pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.parametrize(
+    ("block_bytes", "workers"),
+    # a block a line (97 bytes) is slow (numpy's per-call cost, each line): on two threads
+    [(native.BLOCK_BYTES, 1), (native.BLOCK_BYTES, 2), (4096, 1), (4096, 2), (97, 2)],
+)
 def test_block_reader_equals_the_per_line_reader(
     tmp_path, monkeypatch, clean_log, crlf, block_bytes, workers
 ):
