@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime
 import math
 from collections.abc import Sequence
 
@@ -420,6 +421,37 @@ def markdown_table(
         if note:
             notes.append(note)
     return "\n\n".join(tables + notes) + "\n"
+
+
+UNIX_CLOCK_S = 1e8  # an offset past this (1973) is a Unix clock's, not seconds of a run
+ALIGNED_HOW = {
+    "given": "given",
+    "log_start": "from the log's start time",
+    "log_start_zone": "from the log's start time, a time zone off",
+    "search": "found by search",
+}
+
+
+def reference_summary(replay: Replay) -> str | None:
+    """How the reference was aligned and how GPS compares with it, in one line (None: no
+    reference): `reference trip2.txt (obd): offset +12.00 s (found by search, r = 0.98);
+    GPS against it 1.23 km/h RMSE over 130 epochs`."""
+    reference = replay.reference
+    if reference is None:
+        return None
+    name = reference.path.replace("\\", "/").rsplit("/", 1)[-1] or "reference"
+    how = ALIGNED_HOW.get(reference.how, reference.how)
+    r = f", r = {reference.correlation:.2f}" if math.isfinite(reference.correlation) else ""
+    gps = replay.gps_reference.drive if replay.gps_reference is not None else None
+    against = "GPS never meets it"
+    if gps is not None and gps.epochs:
+        against = f"GPS against it {gps.rmse_kmh:.2f} km/h RMSE over {gps.epochs} epochs"
+    kind = f" ({reference.kind})" if reference.kind else ""
+    offset = f"offset {reference.offset_s:+.2f} s"
+    if abs(reference.offset_s) > UNIX_CLOCK_S:  # a clock of Unix seconds: its date says more
+        at = datetime.datetime.fromtimestamp(reference.offset_s, datetime.UTC)
+        offset = f"the log's start at {at.isoformat(timespec='milliseconds')} on its clock"
+    return f"reference {name}{kind}: {offset} ({how}{r}); {against}"
 
 
 def calibration_summary(replay: Replay) -> str:

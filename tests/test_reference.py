@@ -648,3 +648,33 @@ def test_a_bad_reference_file_is_one_line_and_exit_1(tmp_path):
     assert result.exit_code == 1
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and str(bad) in lines[0] and "Traceback" not in result.output
+
+
+def test_the_alignment_is_said_by_replay_and_compare_and_in_the_run_tab(tmp_path):
+    """The offset, how it was found, the correlation and GPS against the reference: once
+    only in --json; now a line of replay's and of compare's output and a row of /header."""
+    import rrd
+    from conftest import run_cli
+
+    from gpsg_viz.simulate import DriveParams, simulate_drive
+    from gpsg_viz.simulate.native_writer import write_native_log
+
+    params = DriveParams(seed=11, duration_s=150.0, gps_lag_s=0.0, start_utc="2018-04-08T08:31:00")
+    log_path, can_path = tmp_path / "drive.log", tmp_path / "can.csv"
+    write_native_log(log_path, simulate_drive(params), params)
+    _can_export(can_path, params, clock_error_s=7.3, zone_s=7200.0, lead_s=15.0)
+    out = tmp_path / "out.rrd"
+    replayed = run_cli("replay", log_path, "--reference", can_path, "--save", out)
+    assert replayed.exit_code == 0, replayed.stderr
+    (line,) = [x for x in replayed.stderr.splitlines() if x.startswith("reference can.csv")]
+    # 08:31:00 UTC is 10:31:00 on a clock 2 h east of UTC, and 7.3 s fast
+    assert "(plain): the log's start at 2018-04-08T10:31:07.3" in line
+    # the native log has no start time: the whole overlap was searched
+    assert float(line.split("(found by search, r = ")[1].split(")")[0]) >= 0.99
+    rmse = float(line.split("GPS against it ")[1].split(" km/h")[0])
+    assert 0.0 < rmse < 1.0
+    header = rrd.texts(out, "/header", "TextDocument:text", static=True)[0]
+    assert line.split("reference ", 1)[1] in header
+    compared = run_cli("compare", log_path, "--reference", can_path, "--outage", "60:90")
+    assert compared.exit_code == 0, compared.stderr
+    assert line in compared.stdout.splitlines()

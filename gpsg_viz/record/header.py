@@ -17,7 +17,13 @@ from gpsg_viz.logs.model import Log
 from gpsg_viz.pipeline.replay import Replay
 from gpsg_viz.pipeline.sweep import SweepResult
 from gpsg_viz.redact import redact
-from gpsg_viz.replay_report import bias_json, forward_json, grade_json, lag_json
+from gpsg_viz.replay_report import (
+    bias_json,
+    forward_json,
+    grade_json,
+    lag_json,
+    reference_summary,
+)
 
 # what the rows of the metrics table mean, in the order the table has them
 METRIC_NOTES = (
@@ -196,6 +202,7 @@ def header_markdown(
         ("GPS lag", lag_text),
         ("forward axis", forward_text),
         ("road grade", grade_text),
+        *([("reference", aligned)] if (aligned := reference_summary(replay)) else []),
         ("standstill", _standstill(replay)),
         ("prediction", "on" if config.predict else "off (--no-predict)"),
         ("reader options", json.dumps(run.reader_options, sort_keys=True) or "{}"),

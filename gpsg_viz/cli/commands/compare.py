@@ -78,6 +78,7 @@ def compare(
         metrics_document,
         ranking,
         ranking_line,
+        reference_summary,
         summary_rows,
         sweep_rows,
         text_table,
@@ -122,6 +123,8 @@ def compare(
                 documents.append(document)
                 continue
             typer.echo(f"== {path} ({len(log.fixes)} epochs, GPS lag {result.gps_lag_s:.2f} s)")
+            if (aligned := reference_summary(result)) is not None:
+                typer.echo(aligned)
             typer.echo(text_table(*summary_rows(result)))
             if sweep_result is not None:
                 typer.echo(f"outage sweep: {len(sweep_result.windows)} windows")

@@ -294,6 +294,7 @@ def _run(run: Session, job: ReplayJob, outputs: ReplayOutputs) -> None:
     from gpsg_viz.replay_report import (
         calibration_summary,
         metrics_document,
+        reference_summary,
         summary_rows,
         sweep_rows,
         text_table,
@@ -348,6 +349,8 @@ def _run(run: Session, job: ReplayJob, outputs: ReplayOutputs) -> None:
     if document is not None and outputs.print_json:  # the document instead of the tables
         typer.echo(json_text.dumps(document))
         run.say(f"{len(log.fixes)} epochs; {calibration_summary(result)}; {sinks.described()}")
+        if (aligned := reference_summary(result)) is not None:
+            run.say(aligned)
     elif not run.quiet:
         aside = sinks.stdout  # standard output holds the recording: the tables go to stderr
         typer.echo(text_table(*summary_rows(result)), err=aside)
@@ -365,3 +368,5 @@ def _run(run: Session, job: ReplayJob, outputs: ReplayOutputs) -> None:
                     err=aside,
                 )
         run.say(f"{len(log.fixes)} epochs; {calibration_summary(result)}; {sinks.described()}")
+        if (aligned := reference_summary(result)) is not None:
+            run.say(aligned)
