@@ -4,18 +4,22 @@
     python benchmarks/bench_sweep.py --hours 1 6 --repeat 2
 
 Per size it writes the log with ``gpsg-viz simulate LOG --duration H*3600 --accel-hz 125``,
-then times, as whole processes, in turn (``--repeat`` pairs; the best of each is kept):
+then times, as whole processes, in turn (``--repeat`` rounds; the best of each is kept):
 
 - plain: ``gpsg-viz replay LOG --method ... --metrics-json OUT`` (every method, no outage,
-  no recording: compare without outage options now sweeps by default);
+  no recording);
 - sweep: the same with ``--outage-every 10 --outage-length 30`` (8,640 windows a day);
+- compare: ``gpsg-viz compare LOG --method ... --json`` with the same sweep (its ranking
+  besides the documents);
 - replay: ``gpsg-viz replay LOG --method ... --save OUT.rrd``, the main job, its
   recording included.
 
 It prints the wall and CPU seconds of each and the ratio sweep / plain, the sweep's
-target (at most 3): the same command and output, with and without the sweep. The
-ratio to the recorded replay is printed beside it. The machine's load at the end is
-printed below the table.
+target (at most 2, CPU too): the same command and output, with and without the sweep.
+The ratios of compare to plain and of the sweep to the recorded replay are printed
+beside it. The machine's load before and after is printed below the table: on a shared
+machine the CPU seconds of one command move between runs too, so compare ratios measured
+in one run, never figures of two.
 """
 
 from __future__ import annotations
@@ -57,6 +61,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args()
     methods = [part for name in METHODS for part in ("--method", name)]
+    sweep_options = ["--outage-every", f"{args.every:g}", "--outage-length", f"{args.length:g}"]
+    load_before = os.getloadavg()[0]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for hours in args.hours:
@@ -76,42 +82,43 @@ def main() -> None:
                 cwd=ROOT,
                 stdout=subprocess.DEVNULL,
             )
-            # compare without outage options sweeps by default: the plain run is the
-            # replay with its metrics document and no recording, the same work compare
-            # did before the sweep (read, calibrate, every method once, the document)
-            metrics = Path(tmp) / "plain.json"
+            # the plain run: the replay with its metrics document and no recording (read,
+            # calibrate, every method once, the document); the sweep: the same command
+            metrics = Path(tmp) / "metrics.json"
             plain_cmd = gpsg("replay", str(log), *methods, "--metrics-json", str(metrics))
-            sweep_cmd = [
-                *gpsg("compare", str(log), *methods, "--json"),
-                "--outage-every",
-                f"{args.every:g}",
-                "--outage-length",
-                f"{args.length:g}",
-            ]
+            sweep_cmd = [*plain_cmd, *sweep_options]
+            compare_cmd = gpsg("compare", str(log), *methods, "--json", *sweep_options)
             recording = Path(tmp) / "replay.rrd"
             replay_cmd = gpsg("replay", str(log), *methods, "--save", str(recording))
-            plain, swept, replayed = [], [], []
+            plain, swept, compared, replayed = [], [], [], []
             for _ in range(args.repeat):
                 plain.append(timed(plain_cmd))
                 swept.append(timed(sweep_cmd))
+                compared.append(timed(compare_cmd))
                 replayed.append(timed(replay_cmd))
-            p, s, r = min(plain), min(swept), min(replayed)
+            best = [_best(times) for times in (plain, swept, compared, replayed)]
             windows = int((hours * 3600 - args.length) // args.every)
-            rows.append((hours, windows, p, s, r))
+            rows.append((hours, windows, *best))
             log.unlink()
             recording.unlink(missing_ok=True)
     print(
         "| log | windows (about) | plain wall / CPU s | sweep wall / CPU s | sweep / plain "
-        "| replay --save wall s | sweep / replay --save |"
+        "| compare --json / plain | replay --save wall s | sweep / replay --save |"
     )
-    print("|---|---|---|---|---|---|---|")
-    for hours, windows, p, s, r in rows:
+    print("|---|---|---|---|---|---|---|---|")
+    for hours, windows, p, s, c, r in rows:
         print(
             f"| {hours:g} h, {ACCEL_HZ} Hz | {windows} | {p[0]:.1f} / {p[1]:.1f} | "
             f"{s[0]:.1f} / {s[1]:.1f} | {s[0] / p[0]:.2f} (CPU {s[1] / p[1]:.2f}) | "
-            f"{r[0]:.1f} | {s[0] / r[0]:.2f} |"
+            f"{c[0] / p[0]:.2f} (CPU {c[1] / p[1]:.2f}) | {r[0]:.1f} | {s[0] / r[0]:.2f} |"
         )
-    print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
+    print(f"\nload average before: {load_before:.2f}, at the end: {os.getloadavg()[0]:.2f}")
+
+
+def _best(times: list[tuple[float, float]]) -> tuple[float, float]:
+    """The least wall and the least CPU seconds of the rounds (each its own minimum: on a
+    shared machine the two need not come from the same round)."""
+    return min(wall for wall, _ in times), min(cpu for _, cpu in times)
 
 
 if __name__ == "__main__":

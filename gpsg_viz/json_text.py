@@ -19,8 +19,33 @@ INDENT = "  "
 
 def dumps(value: Any, default: Callable[[Any], Any] | None = None) -> str:
     """`value` as JSON text (NaN as `NaN`, as the json module writes it)."""
-    one_line = json.JSONEncoder(separators=(", ", ": "), default=default).encode
-    return _text(value, "", one_line)
+    return _text(value, "", _one_line(default))
+
+
+def _one_line(default: Callable[[Any], Any] | None) -> Callable[[Any], str]:
+    """The json module's one-line text of a value, its C encoder made once: `encode` makes
+    one per call, and a long sweep's document has one call per window and method."""
+    encoder = json.JSONEncoder(separators=(", ", ": "), default=default)
+    make = getattr(json.encoder, "c_make_encoder", None)
+    if make is None:  # (no C accelerator: the module's own way)
+        return encoder.encode
+    # encode's own arguments for these settings: circular check, ASCII, no indent, NaN allowed
+    chunks = make(
+        {},
+        encoder.default,
+        json.encoder.encode_basestring_ascii,
+        None,
+        encoder.key_separator,
+        encoder.item_separator,
+        False,
+        False,
+        True,
+    )
+
+    def one_line(value: Any) -> str:
+        return "".join(chunks(value, 0))
+
+    return one_line
 
 
 def _text(value: Any, pad: str, one_line: Callable[[Any], str]) -> str:
@@ -29,7 +54,7 @@ def _text(value: Any, pad: str, one_line: Callable[[Any], str]) -> str:
         members = [f"{_key(k, one_line)}: {_text(v, inner, one_line)}" for k, v in value.items()]
         return _block("{", members, inner, pad, "}")
     if isinstance(value, (list, tuple)) and value:
-        if all(_is_scalar(item) for item in value):
+        if _scalars(value):
             return one_line(value)
         if all(_is_scalar(item) or _is_record(item) for item in value):
             return _block("[", [one_line(item) for item in value], inner, pad, "]")
@@ -48,17 +73,22 @@ def _key(key: Any, one_line: Callable[[Any], str]) -> str:
 
 
 _CONTAINERS = (dict, list, tuple)
+_PLAIN = frozenset((float, int, str, bool, type(None)))  # no container, by their type alone
 
 
 def _is_scalar(value: Any) -> bool:
     return not isinstance(value, _CONTAINERS)
 
 
+def _scalars(values: Any) -> bool:
+    """Whether no member is a container (their types compared at once where they are plain)."""
+    return _PLAIN.issuperset(map(type, values)) or all(map(_is_scalar, values))
+
+
 def _is_record(value: Any) -> bool:
     """A container of scalars and of containers of scalars: one line reads well."""
     for member in value.values() if isinstance(value, dict) else value:
-        if isinstance(member, _CONTAINERS):
-            for inner in member.values() if isinstance(member, dict) else member:
-                if isinstance(inner, _CONTAINERS):
-                    return False
+        inner = member.values() if isinstance(member, dict) else member
+        if isinstance(member, _CONTAINERS) and not _scalars(inner):
+            return False
     return True

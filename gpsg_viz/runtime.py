@@ -72,6 +72,45 @@ RERUN_LOG_DEFAULT = "off"
 
 WAIT_SLICE_S = 0.1  # a bounded wait looks for a signal this often
 
+# `python -m cProfile -m gpsg_viz ...` writes nothing: the command ends with os._exit,
+# before cProfile's own exit code runs. With this set to a path, the entry point profiles
+# the whole command (imports included) and writes the stats there (pstats' format) just
+# before it exits, whatever the exit code: `GPSG_VIZ_PROFILE=out.prof gpsg-viz compare ...`.
+PROFILE_ENV = "GPSG_VIZ_PROFILE"
+
+
+class _Profile:
+    """The command's profiler, where PROFILE_ENV asked for one, and where it is written."""
+
+    profiler = None  # a cProfile.Profile while the command runs
+    path = ""
+
+
+def _start_profile() -> None:
+    """Profile the rest of the process where PROFILE_ENV names a file."""
+    path = os.environ.get(PROFILE_ENV, "")
+    if not path or _Profile.profiler is not None:
+        return
+    import cProfile
+
+    _Profile.path = path
+    _Profile.profiler = cProfile.Profile()
+    _Profile.profiler.enable()
+
+
+def _write_profile() -> None:
+    """Stop the profiler and write its stats, once; a path that cannot be written is one
+    line on stderr, and the command's own exit code stands."""
+    profiler, _Profile.profiler = _Profile.profiler, None
+    if profiler is None:
+        return
+    profiler.disable()
+    try:
+        profiler.dump_stats(_Profile.path)
+    except OSError as exc:
+        with contextlib.suppress(Exception):
+            sys.stderr.write(f"gpsg-viz: cannot write the profile {_Profile.path}: {exc}\n")
+
 
 class _Interruption:
     """The one record of a SIGINT or SIGTERM: whether it came and whether it was told."""
@@ -299,6 +338,7 @@ def run(load_main: Callable[[], Callable[[], object]]) -> NoReturn:
     """
     try:
         set_up()
+        _start_profile()
         main = load_main()
         check_interrupted()
         main()
@@ -339,6 +379,7 @@ def _exit_failed(exc: BaseException) -> NoReturn:
         sys.stderr.write(line + "\n")
         sys.stderr.flush()
     quiet_stdout()  # what could not be written must not be tried again
+    _write_profile()
     os._exit(1)
 
 
@@ -348,6 +389,7 @@ def _exit_broken_pipe() -> NoReturn:
     quiet_stdout()
     with contextlib.suppress(Exception):
         sys.stderr.flush()
+    _write_profile()
     os._exit(BROKEN_PIPE_EXIT)
 
 
@@ -365,6 +407,7 @@ def _exit_interrupted() -> NoReturn:
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
             stream.flush()
+    _write_profile()
     os._exit(INTERRUPTED_EXIT)
 
 
@@ -393,4 +436,5 @@ def _exit_at_once(code: object) -> NoReturn:
         quiet_stdout()
     with contextlib.suppress(Exception):
         sys.stderr.flush()
+    _write_profile()
     os._exit(code or 0)

@@ -10,6 +10,7 @@ import pytest
 from gpsg_viz.config import PredictorParams, parse_method
 from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import (
+    GrowingTurns,
     Reference,
     ls_turn_epochs,
     ls_turns,
@@ -245,6 +246,24 @@ def test_the_turns_alone_are_those_of_the_trace(seed):
             assert expected == tuple(
                 t for t in ls_turns(time_s, v, 3, PredictorParams()).turns if t < stop
             )
+
+
+def test_turns_found_on_from_a_stop_are_those_found_at_once():
+    # a sweep's refits: the same speeds (or not) each a little further than the one before
+    rng = np.random.default_rng(11)
+    v = np.cumsum(rng.normal(0.0, 2.0, 600))
+    v[rng.integers(0, 600, 15)] = NAN
+    time_s = np.cumsum(rng.uniform(0.5, 1.5, 600))
+    other = v.copy()
+    other[100] += 50.0  # a refit that integrates differently before the last stop
+    growing, params = GrowingTurns(), PredictorParams()
+    for speed, stop in [(v, 50), (v, 50), (v, 180), (v, 420), (other, 500), (v, 600), (v, 90)]:
+        expected = ls_turn_epochs(time_s, speed, 3, params, stop)
+        assert growing.turns(time_s, speed, 3, params, stop) == expected, stop
+    assert ls_turn_epochs(time_s, other, 3, params, 500) != ls_turn_epochs(
+        time_s, v, 3, params, 500
+    )
+    assert growing.turns(time_s, v, 4, params, 600) == ls_turn_epochs(time_s, v, 4, params, 600)
 
 
 # --- a full VD9 run with a plan (METHOD 7b, 9) -----------------------------------------------

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gpsg_viz.method.predict import nearest_reference
-from gpsg_viz.method.reference_epochs import GrowingReferences, WindowReferences
+from gpsg_viz.method import reference_epochs
+from gpsg_viz.method.predict import PredictorParams, nearest_reference, plan_predictions
+from gpsg_viz.method.reference_epochs import GrowingReferences, SweepReferences, WindowReferences
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -67,3 +68,75 @@ def test_a_window_asks_the_ad_search_only_for_points_the_ad_rule_alone_found():
     assert WindowReferences(later, GrowingReferences(accel, fires, 1), 3).nearest([9], [True]) == [
         (1, 0.0)
     ]
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("half_window", [1, 4])  # 3 terms, and 9: numpy's pairwise sum
+@pytest.mark.parametrize("stretch", [1, 7, 1000])  # a stretch per bound, a few, one for all
+@pytest.mark.parametrize("first_chunk", [1, 32])  # bands wider than the guess's, or within it
+@pytest.mark.parametrize("growth", [2, 8])  # wide bands searched again from more candidates
+def test_many_queries_at_once_find_what_the_scan_finds(
+    monkeypatch, seed, half_window, stretch, first_chunk, growth
+):
+    monkeypatch.setattr(reference_epochs, "STRETCH_CANDIDATES", stretch)
+    monkeypatch.setattr(reference_epochs, "BAND_GROWTH", growth)
+    rng = np.random.default_rng(100 + seed)
+    n = 500
+    accel = rng.normal(0.0, 3.0, n)
+    if seed % 2 == 0:  # quantised: ties common
+        accel = np.round(accel)
+    accel[rng.choice(n, 12, replace=False)] = np.nan
+    candidates = rng.random(n) < 0.6
+    search = GrowingReferences(accel, candidates, half_window, 37, first_chunk)
+    search.admit(40)  # bounds from there on, asked in no order, points anywhere
+    found_some = 0
+    for _ in range(3):
+        low = search.bound
+        bounds = rng.integers(low, n, 60)
+        points = np.clip(bounds + rng.integers(-5, 30, 60), 0, n - 1)
+        points[:3] = (0, n - 1, int(bounds[3]))  # the log's ends, a point on its bound
+        index, distance = search.nearest_many(points, bounds)
+        for p, b, i, d in zip(points, bounds, index, distance, strict=True):
+            expected = nearest_reference(accel, int(p), np.flatnonzero(candidates[:b]), half_window)
+            assert (None if i < 0 else (int(i), float(d))) == expected, (p, b)
+            found_some += i >= 0
+    assert found_some > 100
+
+
+def test_the_sweep_plans_every_window_as_the_scan_does():
+    # plan_predictions on each window of two refits, with the sweep's search (its refit's
+    # windows answered at once) and with the scan over the whole history
+    rng = np.random.default_rng(7)
+    n, start = 400, 5
+    accel = np.round(rng.normal(0.0, 2.0, n) * 2) / 2
+    gps = rng.uniform(0.0, 90.0, n)
+    gps[rng.choice(n, 30, replace=False)] = np.nan
+    known = np.isfinite(gps)
+    known[: start + 1] = False
+    fires = rng.random(n) < 0.15
+    fires[:60] = False  # the AD rule fires with GPS only from 60: earlier windows ask all
+    turns = tuple(sorted(rng.choice(np.arange(start - 2, n), 50, replace=False).tolist()))
+    params = PredictorParams()
+    searches = SweepReferences(accel, known, params.ref_half_window)
+    scanned = []
+    scan = searches.scan
+    searches.scan = lambda *args: scanned.append(args) or scan(*args)
+    refits = [[(first, first + 24) for first in range(20, 200, 9)]]
+    refits.append([(first, first + 24) for first in range(205, n - 25, 9)])
+    planned = 0
+    for windows in refits:
+        searches.refit(windows, turns, start)
+        for first, last in windows:
+            outage = np.zeros(n, dtype=bool)
+            outage[first : last + 1] = True
+            seen = np.where(outage, np.nan, gps)
+            inside = tuple(p for p in turns if first <= p <= last)
+            for rule in (None, fires):
+                search = searches.window("ad" if rule is not None else None, rule, first)
+                args = (accel, seen, outage, start, inside, rule, params)
+                expected = plan_predictions(*args)
+                assert plan_predictions(*args, search, (first, last)) == expected, first
+                planned += len(expected)
+    assert planned > 100
+    # the scan only for the AD rule's own points before it fired with GPS: the rest answered
+    assert 0 < len(scanned) < planned / 10

@@ -110,3 +110,27 @@ def test_process_wide_calls_live_in_the_runtime_module_only():
         if pattern.search(path.read_text())
     )
     assert found == [str(Path("gpsg_viz") / "runtime.py")]
+
+
+def test_the_profile_variable_writes_the_commands_profile_before_it_exits(tmp_path):
+    import pstats
+
+    profile = tmp_path / "info.prof"
+    env = {**os.environ, runtime.PROFILE_ENV: str(profile)}
+    ok = subprocess.run(
+        [sys.executable, "-m", "gpsg_viz", "info", str(SAMPLE)], env=env, capture_output=True
+    )
+    assert ok.returncode == 0, ok.stderr
+    functions = {name for _, _, name in pstats.Stats(str(profile)).stats}
+    assert {"_load_main", "read_log"} <= functions  # the CLI imported and run
+    # a failed command keeps its exit code and still writes its profile
+    failed = tmp_path / "failed.prof"
+    env[runtime.PROFILE_ENV] = str(failed)
+    missing = subprocess.run(
+        [sys.executable, "-m", "gpsg_viz", "info", str(tmp_path / "none.log")],
+        env=env,
+        capture_output=True,
+    )
+    assert missing.returncode == 1, missing.stderr
+    assert missing.stderr.decode().strip().count("\n") == 0  # still its one line
+    assert "read_log" in {name for _, _, name in pstats.Stats(str(failed)).stats}

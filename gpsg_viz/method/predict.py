@@ -22,7 +22,7 @@ where the AD rule fired too. virtual_sog[p] = v_mode[p] - (v_mode[r] - v_gps[r])
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -83,6 +83,60 @@ def ls_turn_epochs(
     return _grow(time_s, speed_kmh, start, params, stop, None)
 
 
+class GrowingTurns:
+    """`ls_turn_epochs` that goes on from where it stopped: a sweep's refits integrate the
+    same speeds (the same bias, the same start) more often than not, each a little further
+    than the one before, and the growing set's state at the last stop is all the epochs
+    after it need. Speeds that differ before that stop start it again."""
+
+    def __init__(self) -> None:
+        self._state: _GrowState | None = None
+        self._seen: tuple[np.ndarray, np.ndarray, int, PredictorParams] | None = None
+
+    def turns(
+        self,
+        time_s: np.ndarray,
+        speed_kmh: np.ndarray,
+        start: int,
+        params: PredictorParams,
+        stop: int,
+    ) -> tuple[int, ...]:
+        """`ls_turn_epochs(time_s, speed_kmh, start, params, stop)`."""
+        seen, state = self._seen, self._state
+        if state is not None and seen is not None:
+            done = state.k
+            same = (
+                start == seen[2]
+                and params == seen[3]
+                and stop >= done
+                and np.array_equal(time_s[:done], seen[0][:done])
+                and np.array_equal(speed_kmh[:done], seen[1][:done], equal_nan=True)
+            )
+            if not same:
+                state = None
+        if state is None:
+            state = _GrowState(start, start)
+        turns = _grow(time_s, speed_kmh, start, params, stop, None, state)
+        self._state, self._seen = state, (time_s, speed_kmh, start, params)
+        return turns
+
+
+@dataclass
+class _GrowState:
+    """The growing set after the epochs before `k`: its first epoch, the sums of x (from
+    that epoch's time) and y, the line fitted to it, and the turns so far."""
+
+    k: int
+    first: int
+    count: float = 0.0
+    sx: float = 0.0
+    sy: float = 0.0
+    sxx: float = 0.0
+    sxy: float = 0.0
+    fit: tuple[float, float] | None = None
+    turns: list[int] = field(default_factory=list)
+
+
 def _grow(
     time_s: np.ndarray,
     speed_kmh: np.ndarray,
@@ -90,17 +144,19 @@ def _grow(
     params: PredictorParams,
     stop: int | None,
     trace: tuple[list, list, list, list] | None,
+    state: _GrowState | None = None,
 ) -> tuple[int, ...]:
-    """The turns of `ls_turns`, writing its per-epoch lists into `trace` where given."""
+    """The turns of `ls_turns`, writing its per-epoch lists into `trace` where given; from
+    `state` on where one is given (left at `stop` for the next call)."""
     n = time_s.size
     end = n if stop is None else min(stop, n)
     times, speeds = time_s[:end].tolist(), speed_kmh[:end].tolist()  # floats: a Python loop
-    turns: list[int] = []
-    first = start
+    state = _GrowState(start, start) if state is None else state
+    turns, first = state.turns, state.first
     # count, sum x, sum y, sum xx, sum xy with x relative to the set's start
-    count = sx = sy = sxx = sxy = 0.0
-    fit: tuple[float, float] | None = None  # (slope, intercept) of the set before k
-    for k in range(start, end):
+    count, sx, sy, sxx, sxy = state.count, state.sx, state.sy, state.sxx, state.sxy
+    fit = state.fit  # (slope, intercept) of the set before k
+    for k in range(state.k, end):
         y = speeds[k]
         if not math.isfinite(y):
             continue
@@ -129,6 +185,8 @@ def _grow(
             first = k
             count, sx, sy, sxx, sxy = 1.0, 0.0, y, 0.0, 0.0
             fit = None
+    state.k, state.first, state.fit = max(state.k, end), first, fit
+    state.count, state.sx, state.sy, state.sxx, state.sxy = count, sx, sy, sxx, sxy
     return tuple(turns)
 
 

@@ -26,8 +26,8 @@ from gpsg_viz.config import Outage, ReplayConfig
 from gpsg_viz.logs.model import Log
 from gpsg_viz.method.base import PlanContext, Run
 from gpsg_viz.method.inputs import EpochInputs
-from gpsg_viz.method.predict import ls_turn_epochs
-from gpsg_viz.method.reference_epochs import GrowingReferences, WindowReferences
+from gpsg_viz.method.predict import GrowingTurns
+from gpsg_viz.method.reference_epochs import SweepReferences, WindowAnswers
 from gpsg_viz.method.registry import SENSOR, make_method
 from gpsg_viz.pipeline.prepare import LogPass, Prepared, build_inputs, calibrate, check_config
 from gpsg_viz.pipeline.replay import FixTrack, replay
@@ -41,7 +41,7 @@ from gpsg_viz.scoring.outages import (
     windows_marks,
 )
 from gpsg_viz.scoring.windows import Track as WindowTrack
-from gpsg_viz.scoring.windows import Window, score_windows
+from gpsg_viz.scoring.windows import Window, WindowScorer
 
 SENSOR_METHOD = make_method(SENSOR)
 
@@ -123,8 +123,9 @@ def sweep(
         if accel is None or not np.array_equal(accel, prepared.inputs.accel_counts, equal_nan=True):
             memo, accel = {}, prepared.inputs.accel_counts
         until = max(last for _, _, last in group) + 1
-        branches = Branches(log, config, prepared, reference, until, memo)
         group = sorted(group, key=lambda w: w[1])
+        spans = [(first, last) for _, first, last in group]
+        branches = Branches(log, config, prepared, reference, until, memo, spans)
         marks = windows_marks(
             log.fixes.time_s,
             [w[1] for w in group],
@@ -198,8 +199,10 @@ class Branches:
         reference: AlignedReference | None,
         until: int,
         memo: dict,
+        spans: list[tuple[int, int]],
     ):
         self.log, self.config = log, config
+        self.spans = spans  # (first, last epoch) of every window, in time order
         self.grade_counts = prepared.grade_counts
         self.inputs = inputs = prepared.inputs
         self.reference = reference
@@ -231,12 +234,14 @@ class Branches:
         SENSOR_METHOD.advance(sensor_run, shared, {}, until)  # until: the last window's end + 1
         speed = np.array(sensor_run.speed_kmh, dtype=np.float64)
         sensor_for_ls = np.where(np.arange(speed.size) >= inputs.start, speed, np.nan)
-        self.ls_turns = ls_turn_epochs(
+        # found on from the refit before's where the integration is the same up to there
+        growing = memo.setdefault(GrowingTurns, GrowingTurns())
+        self.ls_turns = growing.turns(
             shared.time_s, sensor_for_ls, inputs.start, config.predictor, until
         )
         self.memo = memo  # the plans' (by window) and the AD fires (on these accelerations)
         self.pending: list[tuple[int, Window, dict]] = []  # stepped windows, to score
-        self.searches: _Searches | None = None
+        self.searches: SweepReferences | None = None
         self.scratch = [_scratch(run) for run in self.runs]  # lists a window writes over
         self.level = 0  # the scratch lists equal the pass's below this epoch
         finite = np.isfinite(self.track.lat_deg) & np.isfinite(self.track.lon_deg)
@@ -307,39 +312,48 @@ class Branches:
         windows = [window for _, window, _ in self.pending]
         track = self.track
         table = WindowTrack(self.inputs.time_s, track.lat_deg, track.lon_deg, track.course_deg)
-        out: dict[str, tuple] = {}
-        for name in self.pending[0][2]:
-            predicted = [speeds[name][0] for _, _, speeds in self.pending]
-            bare = [speeds[name][1] for _, _, speeds in self.pending]
-            with_prediction = score_windows(table, self.inputs.gps_kmh, windows, predicted)
-            same = all(p is b for p, b in zip(predicted, bare, strict=True))
-            without = (
-                with_prediction
-                if same
-                else score_windows(table, self.inputs.gps_kmh, windows, bare)
-            )
-            against = None
-            if self.reference is not None:
-                against = score_windows(
-                    table, self.reference.speed_kmh, windows, predicted, reckon=False
-                )
-            out[name] = (with_prediction, without, against)
+        # what the windows alone decide, once for every method
+        against_gps = WindowScorer(table, self.inputs.gps_kmh, windows)
+        against_reference = None
+        if self.reference is not None:
+            against_reference = WindowScorer(table, self.reference.speed_kmh, windows, reckon=False)
+        names = list(self.pending[0][2])
+        predicted = {name: [speeds[name][0] for _, _, speeds in self.pending] for name in names}
+        bare = {name: [speeds[name][1] for _, _, speeds in self.pending] for name in names}
+        # without prediction, only the methods whose plan changed a window's speed
+        differ = [
+            name
+            for name in names
+            if not all(p is b for p, b in zip(predicted[name], bare[name], strict=True))
+        ]
+        scored = against_gps.score_many(
+            [predicted[name] for name in names] + [bare[name] for name in differ]
+        )
+        with_prediction = dict(zip(names, scored[: len(names)], strict=True))
+        without = with_prediction | dict(zip(differ, scored[len(names) :], strict=True))
+        against = dict.fromkeys(names)
+        if against_reference is not None:
+            scores = against_reference.score_many([predicted[name] for name in names])
+            against = dict(zip(names, scores, strict=True))
+        out = {name: (with_prediction[name], without[name], against[name]) for name in names}
         self.pending = []
         return _Scored(keys, out)
 
-    def _references(self, key, fires: np.ndarray | None, first: int) -> WindowReferences:
+    def _references(self, key, fires: np.ndarray | None, first: int) -> WindowAnswers:
         """The reference search of the window from `first`: the epochs with GPS before it.
 
         The search's index depends on the accelerations and the epochs with GPS alone, so
-        the refits that leave both alike share it (in the memo), and its answers with it."""
+        the refits that leave both alike share it (in the memo); each refit has the points
+        of all its windows answered at once."""
         if self.searches is None:
             known = np.isfinite(self.inputs.gps_seen_kmh)
             known[: self.inputs.start + 1] = False
-            shared = self.memo.get(_Searches)
+            shared = self.memo.get(SweepReferences)
             if shared is None or not np.array_equal(shared.known, known):
-                shared = self.memo[_Searches] = _Searches(
+                shared = self.memo[SweepReferences] = SweepReferences(
                     self.inputs.accel_counts, known, self.config.predictor.ref_half_window
                 )
+            shared.refit(self.spans, self.ls_turns, self.inputs.start)
             self.searches = shared
         return self.searches.window(key, fires, first)
 
@@ -384,27 +398,6 @@ class Branches:
             scratch.extras,
         )
         return np.concatenate((before, method.through_outage(branch, inputs, plan, first, last)))
-
-
-class _Searches:
-    """The reference searches over one log's accelerations and epochs with GPS: every
-    candidate, and per AD rule those where it fired."""
-
-    def __init__(self, accel_counts: np.ndarray, known: np.ndarray, half_window: int):
-        self.accel, self.known, self.w = accel_counts, known, half_window
-        self.general = GrowingReferences(accel_counts, known, half_window)
-        self.ad: dict[object, GrowingReferences] = {}  # by the AD rule's key
-
-    def window(self, key, fires: np.ndarray | None, first: int) -> WindowReferences:
-        """The search of the window from `first`; with an AD rule's `fires` (`key`: the
-        rule's, the same for every window of these accelerations), also among its fires."""
-        ad = None
-        if fires is not None:
-            found = self.ad.get(key)
-            if found is None:
-                found = self.ad[key] = GrowingReferences(self.accel, self.known & fires, self.w)
-            ad = found
-        return WindowReferences(self.general, ad, first)
 
 
 class _Withheld:

@@ -102,6 +102,11 @@ class ScoreColumns(Sequence[OutageScore]):
             values[f.name] = joined if order is None else joined[order]
         return cls(marks_s=marks, **values)
 
+    def rows(self, lo: int, hi: int) -> ScoreColumns:
+        """Rows lo..hi - 1 (views of the same arrays), on the same marks."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        return ScoreColumns(**{k: v if k == "marks_s" else v[lo:hi] for k, v in values.items()})
+
     def __len__(self) -> int:
         return int(self.start_epoch.size)
 

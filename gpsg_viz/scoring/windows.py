@@ -5,11 +5,15 @@ numpy's per-call overhead than in arithmetic. Windows of one length are stacked 
 rows and scored together, with the same operations per row as the single-window
 functions (so the same floats: tests/test_one_pass_sweep.py compares them exactly). A
 row the stacked form cannot reproduce exactly (a missing speed or GPS inside the
-window, a fix missing just before it) goes through the single-window functions.
+window, a fix missing just before it) goes through the single-window functions. What
+the windows alone decide (their rows, marks and the GPS track they reckon against) is
+made once for every method of a refit (`WindowScorer`), and the methods' speeds are
+stacked together: seven methods cost the numpy calls of one.
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -52,36 +56,92 @@ def score_windows(
 ) -> ScoreColumns:
     """One score per window, in their order; `speeds[i]` is (lo, the speed over lo..last)
     of window i."""
-    parts: list[ScoreColumns] = []
-    rows_of: list[list[int]] = []  # the windows of each part
-    alone: list[int] = []
-    by_length: dict[int, list[int]] = {}
-    for i, window in enumerate(windows):
-        fast = window.fix == window.first - 1 or not reckon or window.fix < 0 or window.course < 0
-        if fast:
-            by_length.setdefault(window.last - window.first + 1, []).append(i)
-        else:
-            alone.append(i)
-    for length, rows in by_length.items():
-        firsts = np.array([windows[i].first for i in rows])
-        index = firsts[:, None] + np.arange(length)[None, :]
-        speed = np.stack([speeds[i][1][windows[i].first - speeds[i][0] :] for i in rows])
-        truth = truth_kmh[index]
-        finite = np.isfinite(speed).all(axis=1) & np.isfinite(truth).all(axis=1)
-        if not finite.all():
-            alone.extend(rows[k] for k in np.flatnonzero(~finite).tolist())
-            keep = np.flatnonzero(finite)
-            rows = [rows[k] for k in keep.tolist()]
-            index, speed, truth = index[keep], speed[keep], truth[keep]
-        if rows:
-            parts.append(_stacked(track, windows, rows, index, speed, truth, reckon))
-            rows_of.append(rows)
-    if alone:
-        one = [_one(track, truth_kmh, windows[i], *speeds[i], reckon) for i in alone]
-        parts.append(ScoreColumns.from_scores(one))
-        rows_of.append(alone)
-    order = np.argsort(np.concatenate(rows_of), kind="stable") if rows_of else None
-    return ScoreColumns.joined(parts, order)
+    return WindowScorer(track, truth_kmh, windows, reckon).score(speeds)
+
+
+class WindowScorer:
+    """`score_windows` of many methods' speeds over the same windows: what the windows
+    and the truth alone decide (the rows stacked by length, the marks' offsets, the GPS
+    track each window reckons against) is found once, not once per method."""
+
+    def __init__(
+        self, track: Track, truth_kmh: np.ndarray, windows: list[Window], reckon: bool = True
+    ):
+        self.track, self.truth_kmh, self.windows, self.reckon = track, truth_kmh, windows, reckon
+        self.alone: list[int] = []  # windows the single-window functions score
+        by_length: dict[int, list[int]] = {}
+        for i, window in enumerate(windows):
+            fast = (
+                window.fix == window.first - 1 or not reckon or window.fix < 0 or window.course < 0
+            )
+            if fast:
+                by_length.setdefault(window.last - window.first + 1, []).append(i)
+            else:
+                self.alone.append(i)
+        self.stacks: list[_Stack] = []
+        for length, rows in by_length.items():
+            firsts = np.array([windows[i].first for i in rows])
+            index = firsts[:, None] + np.arange(length)[None, :]
+            truth = truth_kmh[index]
+            finite = np.isfinite(truth).all(axis=1)
+            if not finite.all():
+                self.alone.extend(rows[k] for k in np.flatnonzero(~finite).tolist())
+                keep = np.flatnonzero(finite)
+                rows = [rows[k] for k in keep.tolist()]
+                index, truth = index[keep], truth[keep]
+            if rows:
+                self.stacks.append(_Stack(track, windows, rows, index, truth, reckon))
+
+    def score(self, speeds: list[tuple[int, np.ndarray]]) -> ScoreColumns:
+        """One score per window, in their order, of one method's `speeds` (as
+        `score_windows`)."""
+        return self.score_many([speeds])[0]
+
+    def score_many(self, many: list[list[tuple[int, np.ndarray]]]) -> list[ScoreColumns]:
+        """`score` of each of several methods' speeds, their stacked rows scored together:
+        the same operations row by row, so the same floats."""
+        windows = self.windows
+        parts: list[list[ScoreColumns]] = [[] for _ in many]
+        rows_of: list[list[list[int]]] = [[] for _ in many]  # the windows of each part
+        alone = [list(self.alone) for _ in many]
+        for stack in self.stacks:
+            rows = stack.rows
+            speed = np.stack(
+                [speeds[i][1][windows[i].first - speeds[i][0] :] for speeds in many for i in rows]
+            ).reshape(len(many), len(rows), -1)
+            finite = np.isfinite(speed).all(axis=2)
+            whole = np.flatnonzero(finite.all(axis=1))
+            if whole.size:
+                scored = stack.tiled(whole.size).scores(speed[whole].reshape(-1, speed.shape[2]))
+                for j, m in enumerate(whole.tolist()):
+                    parts[m].append(scored.rows(j * len(rows), (j + 1) * len(rows)))
+                    rows_of[m].append(rows)
+            for m in np.flatnonzero(~finite.all(axis=1)).tolist():
+                # those rows alone, the others stacked on their own
+                alone[m].extend(rows[k] for k in np.flatnonzero(~finite[m]).tolist())
+                keep = np.flatnonzero(finite[m])
+                if keep.size:
+                    kept = [rows[k] for k in keep.tolist()]
+                    part = _Stack(
+                        self.track, windows, kept, stack.index[keep], stack.truth[keep], self.reckon
+                    )
+                    parts[m].append(part.scores(speed[m, keep]))
+                    rows_of[m].append(kept)
+        out = []
+        for speeds, found, rows, lone in zip(many, parts, rows_of, alone, strict=True):
+            if lone:
+                one = [
+                    _one(self.track, self.truth_kmh, windows[i], *speeds[i], self.reckon)
+                    for i in lone
+                ]
+                found.append(ScoreColumns.from_scores(one))
+                rows.append(lone)
+            order = np.argsort(np.concatenate(rows), kind="stable") if rows else None
+            if len(found) == 1 and np.array_equal(order, np.arange(order.size)):
+                out.append(found[0])  # (one stack of the windows in their order)
+            else:
+                out.append(ScoreColumns.joined(found, order))
+        return out
 
 
 def _one(track: Track, truth_kmh, window: Window, lo: int, speed, reckon: bool) -> OutageScore:
@@ -116,76 +176,105 @@ def _renumbered(score: OutageScore, first: int, last: int) -> OutageScore:
     return replace(score, start_epoch=first, end_epoch=last)
 
 
-def _stacked(track: Track, windows, rows, index, speed, truth, reckon) -> ScoreColumns:
-    """Windows of one length (their epochs `index`, a row each), every speed and truth
-    finite, the fix just before each."""
-    firsts, length = index[:, 0], index.shape[1]
-    error = speed - truth
-    # as outage_error: every epoch is scored here, so each row is the same 1-D reduction
-    rmse = np.sqrt(np.mean(error**2, axis=1))
-    abs_error = np.abs(error)
-    max_abs = np.max(abs_error, axis=1)
-    lasts = np.array([windows[i].last for i in rows])
-    time = track.time_s
-    start_s = time[firsts]
-    # the epoch offset of every second into each window (-1: none), from its marks
-    width = max((max(windows[i].marks, default=0) for i in rows), default=0)
-    offsets = np.full((len(rows), width), -1, dtype=np.int64)
-    for r, i in enumerate(rows):
-        found = windows[i].marks
-        if found:
-            offsets[r, np.fromiter(found, np.int64, len(found)) - 1] = list(found.values())
-    has = offsets >= 0
-    taken = np.maximum(offsets, 0)
-    by_s = np.where(has, np.take_along_axis(abs_error, taken, axis=1), np.nan)
-    seconds = np.zeros(len(rows), dtype=np.int64)  # each row's last second with an epoch
-    if width:
-        seconds = np.where(has.any(axis=1), width - np.argmax(has[:, ::-1], axis=1), 0)
-    marks = tuple(t for t in MARKS_S if 1 <= t <= width and has[:, t - 1].any())
-    columns = [t - 1 for t in marks]
-    speed_at = by_s[:, columns]
-    drift_at = np.full((len(rows), len(marks)), np.nan)
-    has_drift = np.zeros(len(rows), dtype=bool)
-    drift_m = np.full(len(rows), np.nan)
-    if reckon:
-        has_drift = np.array([windows[i].fix >= 0 and windows[i].course >= 0 for i in rows])
-        position = _reckon_stacked(track, windows, rows, speed, index)
-        finite = np.isfinite(position)
-        # per row the last finite drift (NaN: none), as the single window's reckoning
-        last_known = np.where(finite.any(axis=1), length - 1 - np.argmax(finite[:, ::-1], 1), -1)
-        drift_last = np.where(last_known >= 0, position[np.arange(len(rows)), last_known], np.nan)
-        drift_m = np.where(has_drift, drift_last, np.nan)
-        at = np.take_along_axis(position, taken[:, columns], axis=1)
-        drift_at = np.where(has[:, columns] & has_drift[:, None], at, np.nan)
-    return ScoreColumns(
-        firsts.astype(np.int64),
-        lasts.astype(np.int64),
-        start_s,
-        time[lasts] - start_s,
-        rmse,
-        max_abs,
-        abs_error[:, -1],
-        marks,
-        speed_at,
-        has_drift,
-        drift_m,
-        drift_at,
-        seconds.astype(np.int64),
-        by_s,
-    )
+class _Stack:
+    """Windows of one length (their epochs `index`, a row each), every truth finite, the
+    fix just before each: what their scores read besides the speed."""
 
+    def __init__(self, track: Track, windows, rows, index, truth, reckon: bool):
+        self.rows, self.index, self.truth, self.reckon = rows, index, truth, reckon
+        self._tiled: dict[int, _Stack] = {}
+        self.firsts = firsts = index[:, 0]
+        self.lasts = lasts = np.array([windows[i].last for i in rows])
+        time = track.time_s
+        self.start_s = time[firsts]
+        self.duration_s = time[lasts] - self.start_s
+        # the epoch offset of every second into each window (-1: none), from its marks
+        width = max((max(windows[i].marks, default=0) for i in rows), default=0)
+        offsets = np.full((len(rows), width), -1, dtype=np.int64)
+        for r, i in enumerate(rows):
+            found = windows[i].marks
+            if found:
+                offsets[r, np.fromiter(found, np.int64, len(found)) - 1] = list(found.values())
+        self.has = has = offsets >= 0
+        self.taken = np.maximum(offsets, 0)
+        seconds = np.zeros(len(rows), dtype=np.int64)  # each row's last second with an epoch
+        if width:
+            seconds = np.where(has.any(axis=1), width - np.argmax(has[:, ::-1], axis=1), 0)
+        self.seconds = seconds.astype(np.int64)
+        self.marks = tuple(t for t in MARKS_S if 1 <= t <= width and has[:, t - 1].any())
+        self.columns = [t - 1 for t in self.marks]
+        if reckon:  # `reckon_one`'s track, from the fix just before each row
+            self.has_drift = np.array(
+                [windows[i].fix >= 0 and windows[i].course >= 0 for i in rows]
+            )
+            self.dt_s = time[index] - time[index - 1]
+            courses = np.array([max(windows[i].course, 0) for i in rows])
+            heading = np.radians(track.course_deg[courses])[:, None]
+            self.sin, self.cos = np.sin(heading), np.cos(heading)
+            fix = index[:, :1] - 1
+            lat0, lon0 = track.lat_deg[fix], track.lon_deg[fix]
+            self.gps_east, self.gps_north = local_east_north_m(
+                track.lat_deg[index], track.lon_deg[index], lat0, lon0
+            )
 
-def _reckon_stacked(track: Track, windows, rows, speed, index) -> np.ndarray:
-    """`reckon_one`'s error for each row that starts from the fix just before it."""
-    time = track.time_s
-    dt_s = time[index] - time[index - 1]
-    step_m = np.nan_to_num(speed / KMH_PER_MS * dt_s)
-    travelled_m = np.cumsum(step_m, axis=1)
-    courses = np.array([max(windows[i].course, 0) for i in rows])
-    heading = np.radians(track.course_deg[courses])[:, None]
-    east = travelled_m * np.sin(heading)
-    north = travelled_m * np.cos(heading)
-    fix = index[:, :1] - 1
-    lat0, lon0 = track.lat_deg[fix], track.lon_deg[fix]
-    gps_east, gps_north = local_east_north_m(track.lat_deg[index], track.lon_deg[index], lat0, lon0)
-    return np.hypot(east - gps_east, north - gps_north)
+    def tiled(self, times: int) -> _Stack:
+        """The same rows `times` over, one after the other (several methods' speeds)."""
+        if times == 1:
+            return self
+        found = self._tiled.get(times)
+        if found is None:
+            found = copy.copy(self)
+            for name, value in vars(self).items():
+                if isinstance(value, np.ndarray):
+                    setattr(found, name, np.concatenate([value] * times))
+            found.rows = self.rows * times
+            found._tiled = {}
+            self._tiled[times] = found
+        return found
+
+    def scores(self, speed: np.ndarray) -> ScoreColumns:
+        """The rows' scores with this speed (every value finite)."""
+        length, rows = self.index.shape[1], len(self.rows)
+        error = speed - self.truth
+        # as outage_error: every epoch is scored here, so each row is the same 1-D reduction
+        rmse = np.sqrt(np.mean(error**2, axis=1))
+        abs_error = np.abs(error)
+        max_abs = np.max(abs_error, axis=1)
+        has, taken, columns = self.has, self.taken, self.columns
+        by_s = np.where(has, np.take_along_axis(abs_error, taken, axis=1), np.nan)
+        speed_at = by_s[:, columns]
+        drift_at = np.full((rows, len(self.marks)), np.nan)
+        has_drift = np.zeros(rows, dtype=bool)
+        drift_m = np.full(rows, np.nan)
+        if self.reckon:
+            has_drift = self.has_drift
+            step_m = np.nan_to_num(speed / KMH_PER_MS * self.dt_s)
+            travelled_m = np.cumsum(step_m, axis=1)
+            east = travelled_m * self.sin
+            north = travelled_m * self.cos
+            position = np.hypot(east - self.gps_east, north - self.gps_north)
+            finite = np.isfinite(position)
+            # per row the last finite drift (NaN: none), as the single window's reckoning
+            last_known = np.where(
+                finite.any(axis=1), length - 1 - np.argmax(finite[:, ::-1], 1), -1
+            )
+            drift_last = np.where(last_known >= 0, position[np.arange(rows), last_known], np.nan)
+            drift_m = np.where(has_drift, drift_last, np.nan)
+            at = np.take_along_axis(position, taken[:, columns], axis=1)
+            drift_at = np.where(has[:, columns] & has_drift[:, None], at, np.nan)
+        return ScoreColumns(
+            self.firsts.astype(np.int64),
+            self.lasts.astype(np.int64),
+            self.start_s,
+            self.duration_s,
+            rmse,
+            max_abs,
+            abs_error[:, -1],
+            self.marks,
+            speed_at,
+            has_drift,
+            drift_m,
+            drift_at,
+            self.seconds,
+            by_s,
+        )
