@@ -202,7 +202,11 @@ def header_markdown(
         ("GPS lag", lag_text),
         ("forward axis", forward_text),
         ("road grade", grade_text),
-        *([("reference", aligned)] if (aligned := reference_summary(replay)) else []),
+        *(
+            [("reference", aligned.removeprefix("reference "))]
+            if (aligned := reference_summary(replay))
+            else []
+        ),
         ("standstill", _standstill(replay)),
         ("prediction", "on" if config.predict else "off (--no-predict)"),
         ("reader options", json.dumps(run.reader_options, sort_keys=True) or "{}"),
