@@ -84,10 +84,10 @@ from test_gnsslogger import with_gyro_rows
 DATA = ROOT / "tests" / "data"
 EXPORT_ZIP = "export.zip"  # export_source's key of the export's .zip
 EARLIER_OUT = b"an earlier recording, not to be touched\n"
-FUZZ_DEFAULT_EXAMPLES = 40  # about a minute on a loaded 2-core machine: CI budget
+FUZZ_DEFAULT_EXAMPLES = 30  # the suite's budget on a 2-core machine (GPSG_FUZZ_EXAMPLES for more)
 FUZZ_EXAMPLES = int(os.environ.get("GPSG_FUZZ_EXAMPLES") or FUZZ_DEFAULT_EXAMPLES)
 SOURCES = ("thesis", "sim125", "csv", "gnsslogger", "csv_pressure", "phone")
-FLEET_EXAMPLES = max(4, FUZZ_EXAMPLES // 4)  # each a folder of up to three logs
+FLEET_EXAMPLES = max(4, FUZZ_EXAMPLES // 6)  # each a folder of up to three logs
 SENSORLOGGER_EXAMPLES = max(4, FUZZ_EXAMPLES // 8)  # each an export of six files
 
 

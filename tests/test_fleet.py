@@ -343,8 +343,10 @@ def _forbidden(item):
 
 
 def test_a_second_run_executes_no_task(drives, tmp_path):
+    changed = tmp_path / "changed"  # a copy: one of its logs is changed below
+    shutil.copytree(drives, changed)
     out = tmp_path / "out"
-    spec = _spec([drives], out)
+    spec = dataclasses.replace(_spec([changed], out), worst=0)  # the worst: tested elsewhere
     with SerialEngine() as engine:
         FleetRun(spec, engine, show_progress=False).run()
     first = (out / "fleet.csv").read_bytes()
@@ -354,11 +356,6 @@ def test_a_second_run_executes_no_task(drives, tmp_path):
     assert again.submitted == 0 and all(r.reused for r in outcome.results)
     assert (out / "fleet.csv").read_bytes() == first
     # a log whose bytes changed is scored again, the others are not
-    changed = tmp_path / "changed"
-    shutil.copytree(drives, changed)
-    spec = _spec([changed], tmp_path / "out2")
-    with SerialEngine() as engine:
-        FleetRun(spec, engine, show_progress=False).run()
     with (changed / "b.log").open("ab") as handle:
         handle.write(b"\n")
     with SerialEngine() as engine:
