@@ -126,3 +126,27 @@ def test_without_gps_the_bias_follows_the_pitch_and_its_sigma_grows_the_variance
     off = KalmanSpeed(KalmanSpeed.spec(KalmanParams(gyro_grade=False))).run
     unused = off(_filter_inputs(n, seen, 0.5, sigma))
     assert not math.isclose(unused.extras["bias_counts"][-1], bias[-1])
+
+
+def test_info_says_what_grade_gyro_would_find_and_why_it_would_not_use_a_wrong_one(tmp_path):
+    """The simulated highway phone (grades of +-5 %, a gyroscope): the history confirms the
+    gyroscope (slope near 1); the same log with its rates negated is refused, in a warning."""
+    import dataclasses
+
+    from gpsg_viz.logs import read_log
+    from gpsg_viz.pipeline.health import calibration_health
+    from gpsg_viz.simulate.devices import device_class
+
+    path = tmp_path / "highway.csv"
+    device_class("highway", 1).write(path)
+    log = read_log(path)
+    assert log.gyro is not None
+    found = calibration_health(log)
+    assert found["grade"] == "off" and found["gyro"]["trusted"]
+    assert 0.7 <= found["gyro"]["slope"] <= 1.3
+    assert not [w for w in found["warnings"] if w.startswith("gyroscope")]
+    turned = dataclasses.replace(log.gyro, rate_rad_s=-log.gyro.rate_rad_s)
+    refused = calibration_health(dataclasses.replace(log, gyro=turned))
+    assert not refused["gyro"]["trusted"]
+    (line,) = [w for w in refused["warnings"] if w.startswith("gyroscope")]
+    assert "--grade gyro would not use it" in line and "not 1" in line

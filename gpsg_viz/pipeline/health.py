@@ -10,6 +10,7 @@ to learn much from. Each is what the replay itself will meet; none is a guess.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from gpsg_viz.config import ReplayConfig
@@ -27,7 +28,8 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
     `--grade auto` are defaults; `--start 0` on a drive that stands only before 7 s took
     kf on trip2 from 5.21 / 14.26 to 6.99 / 26.18 km/h; `--grade gps` on a hilly phone
     drive without a barometer from 14.75 to 18.96 (benchmarks/real_scores.py)."""
-    from gpsg_viz.pipeline.prepare import LogPass, calibrate
+    from gpsg_viz.config import parse_method
+    from gpsg_viz.pipeline.prepare import LogPass, calibrate, wants_own_axis
 
     config = config or ReplayConfig(gps_lag_s=None)
     warnings: list[str] = []
@@ -63,11 +65,16 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
             "no vertical reference (no barometer, and no GPS altitude used): a grade is "
             "learnt as bias; the filter holds where it is less sure than holding GPS"
         )
-    gyro = last.gyro if grade == "gyro" else None
-    if grade == "gyro" and gyro is None:
-        warnings.append("gyroscope: no lateral axis to take its pitch about: no grade used")
-    elif gyro is not None and not gyro.trusted:
-        warnings.append(f"gyroscope: not used: {gyro.reason}")
+    gyro = None
+    if log.gyro is not None and len(log.gyro) > 1:  # what `--grade gyro` would find of it
+        if grade != "gyro" or not wants_own_axis(config):  # the filter's, on its own axis
+            asked = dataclasses.replace(config, grade="gyro", methods=(parse_method("kf"),))
+            last = calibrate(log, asked, LogPass.of(log, asked), len(passed.refits_s))
+        gyro = last.gyro
+        if gyro is None:
+            warnings.append("gyroscope: no lateral axis to take its pitch about")
+        elif not gyro.trusted:
+            warnings.append(f"gyroscope: --grade gyro would not use it: {gyro.reason}")
     if log.duration_s < SHORT_LOG_S:
         warnings.append(
             f"a short log ({log.duration_s:.0f} s): every calibration has little history"
@@ -85,7 +92,8 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
 
 
 def _gyro(gyro) -> dict:
-    """What `--grade gyro` found of the gyroscope (calibration/grade/gyro.py)."""
+    """What `--grade gyro` finds of the gyroscope at the log's end (calibration/grade/
+    gyro.py): its bias about the lateral axis, and the history's check of it."""
     return {
         "bias_deg_s": round(math.degrees(gyro.bias_rad_s), 4),
         "bias_sigma_deg_s": round(math.degrees(gyro.bias_sigma_rad_s), 4),

@@ -162,7 +162,8 @@ def _grade(
     return mode, grading.fit(log, gps, outage, lag_s) if mode == "gps" else None
 
 
-def _wants_own_axis(config: ReplayConfig) -> bool:
+def wants_own_axis(config: ReplayConfig) -> bool:
+    """Whether a method of `config` steps along its own axis (the rotation fit is made)."""
     return any(AXIS in make_method(m).calibrations for m in config.all_methods)
 
 
@@ -198,7 +199,7 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
 
     bias = bias_along(vector)
     rotation = rotation_bias = None
-    if forward is not None and _wants_own_axis(config):
+    if forward is not None and wants_own_axis(config):
         rotation = RotationCalibration().fit(log, end_s, lag_s)
         if np.all(np.isfinite(rotation.vector)):
             rotation_bias = bias_along(rotation.vector)
