@@ -22,9 +22,9 @@ from gpsg_viz.calibration.products import AXIS, GYRO, AxisFit
 from gpsg_viz.logs.model import Gyroscope
 from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.kalman import KalmanParams, KalmanSpeed
+from gpsg_viz.units import GRAVITY_MS2 as G
 
 CPG = 64.0
-G = 9.80665
 
 
 def test_epoch_rates_are_each_intervals_mean_rate():
@@ -120,9 +120,9 @@ def test_without_gps_the_bias_follows_the_pitch_and_its_sigma_grows_the_variance
     np.testing.assert_allclose(bias[:seen], plain[:seen])  # GPS keeps it
     np.testing.assert_allclose(np.diff(bias[seen - 1 :]), 0.5)  # each second without GPS
     t = n - seen
-    drift_ms = G * sigma * t * (t + 1) / 2.0 / 1.0  # the sum of g s k over k = 1..t seconds
+    drift_ms = G * sigma * t * (t + 1) / 2.0  # the sum of g s k over k = 1..t seconds
     extra = carried.extras["speed_var_kmh2"][-1] - still.extras["speed_var_kmh2"][-1]
-    assert extra == pytest.approx((drift_ms * 3.6) ** 2, rel=0.02)
+    assert extra == pytest.approx((drift_ms * 3.6) ** 2, rel=1e-9)
     off = KalmanSpeed(KalmanSpeed.spec(KalmanParams(gyro_grade=False))).run
     unused = off(_filter_inputs(n, seen, 0.5, sigma))
     assert not math.isclose(unused.extras["bias_counts"][-1], bias[-1])

@@ -32,9 +32,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gpsg_viz.logs.model import Gyroscope
+from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
-GRAVITY_MS2 = 9.80665
-KMH_PER_MS = 3.6
 STANDING_KMH = 0.5  # GPS speeds at or below this, at both ends of an epoch: standing
 MIN_STOP_EPOCHS = 5  # the bias from stops wants this many standing epochs
 MIN_FIT_EPOCHS = 30  # the history's check wants this many epochs with GPS
