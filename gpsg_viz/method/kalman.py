@@ -135,9 +135,9 @@ class KalmanParams:
       speed keeps the bias, as without a gyroscope: the learnt walk stays); the gyro's
       bias sigma enters the speed variance as the error it integrates to (g sigma t^2 / 2
       after t s, in `KalmanState.leak_ms`). On trip2 without its barometer, kf went
-      from 12.02 / 34.87 km/h (no grade) to 4.87 / 12.53 (with the barometer 5.21 /
-      14.26); on sample_trip from 14.38 / 110.86 to 14.92 / 143.28 (barometer 3.78 /
-      14.08): the raw gyroscope's bias there wanders between stops.
+      from 12.02 / 34.87 km/h (no grade) to 4.80 / 12.53 (with the barometer 5.21 /
+      14.26); on sample_trip from 14.38 / 110.86 to 14.84 / 142.32 (barometer 3.78 /
+      14.08): the raw gyroscope's bias there strays in motion from its stops'.
     - `baro_delay_s`: how late the barometer reports the height; < 0: the
       calibration's estimate (inputs.baro_delay_s, 0 where none). With a delay of d
       epochs the filter's state is settled d epochs behind, each epoch filtered once
@@ -314,7 +314,8 @@ class KalmanState:
 
     @property
     def speed_var(self) -> float:
-        """var(v), (m/s)^2: the filter's own and the axis's leak."""
+        """var(v), (m/s)^2: the filter's own, and the leak of the axis and of the
+        gyroscope's bias."""
         return self.cov[0] + self.leak_ms * self.leak_ms
 
     def __deepcopy__(self, memo: dict) -> KalmanState:
