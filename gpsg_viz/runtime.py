@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import logging
 import os
 import select
 import signal
@@ -325,9 +326,23 @@ def dask_setup(_worker: object) -> None:
     what it does (keeps what finished, stops the workers at once), and without this each
     worker printed a traceback of its event loop. The entry point's switch interval, which
     the reader's threads are timed with. OPENBLAS_NUM_THREADS is in the environment the
-    worker starts with (fleet/engine.py), before numpy loads."""
+    worker starts with (fleet/engine.py), before numpy loads. On a LocalCluster's worker
+    (its scheduler on 127.0.0.1), the heartbeat's traceback at the cluster's close dropped."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     sys.setswitchinterval(SWITCH_INTERVAL_S)
+    scheduler = str(getattr(getattr(_worker, "scheduler", None), "address", ""))
+    if "//127.0.0.1:" in scheduler:  # a LocalCluster's worker, whose stderr is the command's
+        logging.getLogger("distributed.worker").addFilter(_drop_heartbeat_at_close)
+
+
+HEARTBEAT_LOST = "Failed to communicate with scheduler during heartbeat"
+
+
+def _drop_heartbeat_at_close(record: logging.LogRecord) -> bool:
+    """False for the traceback a LocalCluster's worker logs when its heartbeat meets the
+    scheduler just closed: the cluster's close races its workers' heartbeats, and the
+    command's last lines are its own (a scheduler lost mid-run fails the run there)."""
+    return not record.getMessage().startswith(HEARTBEAT_LOST)
 
 
 def run(load_main: Callable[[], Callable[[], object]]) -> NoReturn:

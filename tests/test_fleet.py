@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import os
 import random
 import re
@@ -697,6 +698,10 @@ def _worker_state() -> dict:
         "profile": dask.config.get("distributed.worker.profile.enabled"),
         "tick": dask.config.get("distributed.admin.tick.interval"),
         "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
+        "heartbeat_at_close_dropped": any(
+            getattr(f, "__name__", "") == "_drop_heartbeat_at_close"
+            for f in logging.getLogger("distributed.worker").filters
+        ),
     }
 
 
@@ -712,6 +717,7 @@ def test_the_local_clusters_workers_are_set_up_as_the_command_and_quiet(local_en
         "profile": False,
         "tick": "1s",
         "blas_threads": "1",
+        "heartbeat_at_close_dropped": True,
     }
     assert found == [expected, expected]
 

@@ -134,3 +134,15 @@ def test_the_profile_variable_writes_the_commands_profile_before_it_exits(tmp_pa
     assert missing.returncode == 1, missing.stderr
     assert missing.stderr.decode().strip().count("\n") == 0  # still its one line
     assert "read_log" in {name for _, _, name in pstats.Stats(str(failed)).stats}
+
+
+def test_a_local_workers_heartbeat_at_the_clusters_close_is_dropped_and_nothing_else():
+    """The traceback a worker logs when its last heartbeat meets the scheduler just closed
+    (a race of every LocalCluster's close) once stood under the fleet's last line."""
+    import logging
+
+    def record(message: str) -> logging.LogRecord:
+        return logging.LogRecord("distributed.worker", logging.ERROR, "", 0, message, (), None)
+
+    assert not runtime._drop_heartbeat_at_close(record(runtime.HEARTBEAT_LOST + "."))
+    assert runtime._drop_heartbeat_at_close(record("Compute Failed"))
