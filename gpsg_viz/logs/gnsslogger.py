@@ -356,6 +356,28 @@ class _State:
         return None
 
     def _gyro(self, row_type: str, rest: str, line_no: int) -> str | None:
+        """A Gyro or UncalGyro row (rad/s; UncalGyro's drift taken off)."""
+        rows = self.gyro[row_type]
+        return self._axes(row_type, rest, line_no, ("g", "d", "drift"), MAX_GYRO_RAD_S, rows)
+
+    def _sample(self, row_type: str, rest: str, line_no: int) -> str | None:
+        """An accelerometer row (m/s^2; an uncalibrated one's bias taken off)."""
+        rows = self.samples[row_type]
+        return self._axes(row_type, rest, line_no, ("a", "b", "bias"), MAX_ACCEL, rows)
+
+    def _axes(
+        self,
+        row_type: str,
+        rest: str,
+        line_no: int,
+        columns: tuple[str, str, str],
+        limit: float,
+        rows: _Samples,
+    ) -> str | None:
+        """A row of x, y, z values (the layout's `value` + axis columns), less its offset
+        columns where the row has them (`offset` + axis, called `word` in a reason), each
+        within +-`limit`, appended to `rows`; else the reason it is skipped."""
+        value_key, offset_key, word = columns
         layout, fields, reason = self._fields(row_type, rest)
         if layout is None:
             return reason
@@ -364,57 +386,26 @@ class _State:
             return reason
         values = []
         for a in "xyz":
-            text = fields[layout.index[f"g{a}"]].strip()
+            text = fields[layout.index[f"{value_key}{a}"]].strip()
             value, _ = parse_optional(text)
             if value is None:
-                return f"{row_type} value is not a number ({layout.name(f'g{a}')!r}: {text!r})"
-            if f"d{a}" in layout.index:
-                drift_text = fields[layout.index[f"d{a}"]].strip()
-                drift, bad = parse_optional(drift_text)
+                name = layout.name(f"{value_key}{a}")
+                return f"{row_type} value is not a number ({name!r}: {text!r})"
+            if f"{offset_key}{a}" in layout.index:
+                offset_text = fields[layout.index[f"{offset_key}{a}"]].strip()
+                offset, bad = parse_optional(offset_text)
                 if bad:
-                    name = layout.name(f"d{a}")
-                    return f"{row_type} drift is not a number ({name!r}: {drift_text!r})"
-                value -= drift or 0.0
-            if not abs(value) <= MAX_GYRO_RAD_S:
-                name = layout.name(f"g{a}")
+                    name = layout.name(f"{offset_key}{a}")
+                    return f"{row_type} {word} is not a number ({name!r}: {offset_text!r})"
+                value -= offset or 0.0
+            if not abs(value) <= limit:
+                name = layout.name(f"{value_key}{a}")
                 return f"{row_type} value is out of range ({name!r}: {text!r})"
             values.append(value)
-        rows = self.gyro[row_type]
         rows.utc_ms.append(times[0])
         rows.elapsed_ns.append(times[1])
         rows.values.extend(values)
         rows.line.append(line_no)
-        return None
-
-    def _sample(self, row_type: str, rest: str, line_no: int) -> str | None:
-        layout, fields, reason = self._fields(row_type, rest)
-        if layout is None:
-            return reason
-        times, reason = self._times(row_type, layout, fields)
-        if reason is not None:
-            return reason
-        values = []
-        for a in "xyz":
-            text = fields[layout.index[f"a{a}"]].strip()
-            value, _ = parse_optional(text)
-            if value is None:
-                return f"{row_type} value is not a number ({layout.name(f'a{a}')!r}: {text!r})"
-            if f"b{a}" in layout.index:
-                bias_text = fields[layout.index[f"b{a}"]].strip()
-                bias, bad = parse_optional(bias_text)
-                if bad:
-                    name = layout.name(f"b{a}")
-                    return f"{row_type} bias is not a number ({name!r}: {bias_text!r})"
-                value -= bias or 0.0
-            if not abs(value) <= MAX_ACCEL:
-                name = layout.name(f"a{a}")
-                return f"{row_type} value is out of range ({name!r}: {text!r})"
-            values.append(value)
-        samples = self.samples[row_type]
-        samples.utc_ms.append(times[0])
-        samples.elapsed_ns.append(times[1])
-        samples.values.extend(values)
-        samples.line.append(line_no)
         return None
 
     def finish(self, path: Path, counts_per_g: float, accel: str, time_base: str) -> Log:
