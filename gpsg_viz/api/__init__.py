@@ -12,7 +12,6 @@ A value that cannot be used is a GpsgError of one line, as on the command line.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import os
 import warnings
@@ -21,11 +20,11 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from gpsg_viz.config import ALL_METHODS, DEFAULT_METHODS, Outage
+from gpsg_viz.config import ALL_METHODS, DEFAULT_METHODS
 from gpsg_viz.errors import GpsgError, UsageError
 from gpsg_viz.logs.model import Log
 from gpsg_viz.logs.options import ReaderOptions
-from gpsg_viz.pipeline.orchestrate import LogPlan, plan_log, run_log
+from gpsg_viz.pipeline.orchestrate import LogPlan, plan_log, run_log, window_plan
 
 from .options import outages_of, reference_speed, replay_config, sweep_of
 from .result import RANKING_COLUMNS, Result, frame, ranking_rows
@@ -106,16 +105,14 @@ def _log_of(log: Log | str | os.PathLike[str]) -> Log:
 
 
 def _window_plan(plan: LogPlan, number: int) -> LogPlan:
-    """The plan with GPS withheld in the sweep's window `number` (from 1) alone, as
-    `--sweep-window` replays it."""
-    windows = plan.windows or ()
-    if number > len(windows):
+    """The plan with GPS withheld in the sweep's window `number` (from 1) alone."""
+    planned = window_plan(plan, number)
+    if planned is None:
         raise UsageError(
-            f"sweep_window: this log has {len(windows)} sweep windows, not {number}",
+            f"sweep_window: this log has {len(plan.windows or ())} sweep windows, not {number}",
             "sweep_window",
         )
-    config = dataclasses.replace(plan.config, outages=(Outage(*windows[number - 1]),))
-    return dataclasses.replace(plan, config=config)
+    return planned
 
 
 def _plan(

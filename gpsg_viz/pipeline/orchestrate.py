@@ -67,6 +67,21 @@ def plan_log(log: Log, config: ReplayConfig, sweep: tuple[float, float] | None) 
     return LogPlan(log, config, tuple(found))
 
 
+def window_plan(plan: LogPlan, number: int) -> LogPlan | None:
+    """The plan with GPS withheld in the sweep's window `number` (from 1) alone, as the
+    sweep replays it (`--sweep-window`, the API's `sweep_window`); None where the log has
+    fewer windows."""
+    import dataclasses
+
+    from gpsg_viz.config import Outage
+
+    windows = plan.windows or ()
+    if number > len(windows):
+        return None
+    config = dataclasses.replace(plan.config, outages=(Outage(*windows[number - 1]),))
+    return dataclasses.replace(plan, config=config)
+
+
 def run_log(plan: LogPlan, reference: ReferenceSpeed | None = None) -> LogResult:
     """The replay of the planned log and, with windows, the sweep over them, from one pass
     over its samples; both scored against `reference` too where one is given (aligned here

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import os
 import sys
 from collections.abc import Iterator
@@ -15,11 +14,11 @@ import typer
 
 from gpsg_viz import json_text, runtime
 from gpsg_viz.atomic import Outputs, check_output, no_space_named
-from gpsg_viz.config import DEFAULT_METHODS, Outage, ReplayConfig, format_outage
+from gpsg_viz.config import DEFAULT_METHODS, ReplayConfig, format_outage
 from gpsg_viz.errors import UsageError
 from gpsg_viz.export import export_format, write_table
 from gpsg_viz.logs.options import ReaderOptions
-from gpsg_viz.pipeline.orchestrate import LogPlan, plan_log, run_log
+from gpsg_viz.pipeline.orchestrate import LogPlan, plan_log, run_log, window_plan
 from gpsg_viz.redact import MASK, redact
 from gpsg_viz.sinks import Sinks
 
@@ -166,16 +165,15 @@ def _check_sweep_window(
 
 
 def _window_plan(plan: LogPlan, number: int) -> LogPlan:
-    """The plan with GPS withheld in the sweep's window `number` (from 1) alone, as the sweep
-    replays it (the sweep itself is planned whole)."""
-    windows = plan.windows or ()
-    if number > len(windows):
+    """The plan with GPS withheld in the sweep's window `number` (from 1) alone (the sweep
+    itself is planned whole)."""
+    planned = window_plan(plan, number)
+    if planned is None:
         raise UsageError(
-            f"this log has {len(windows)} sweep windows, not {number}",
+            f"this log has {len(plan.windows or ())} sweep windows, not {number}",
             "--sweep-window",
         )
-    config = dataclasses.replace(plan.config, outages=(Outage(*windows[number - 1]),))
-    return dataclasses.replace(plan, config=config)
+    return planned
 
 
 def _check_targets(outputs: ReplayOutputs) -> None:
