@@ -16,6 +16,7 @@ from gpsg_viz.calibration.grade.gyro import (
     GyroPitch,
     epoch_rates,
     fit_gyro_pitch,
+    newey_west,
     pitch_axis,
 )
 from gpsg_viz.calibration.products import AXIS, GYRO, AxisFit
@@ -88,6 +89,56 @@ def test_a_gyroscope_that_turns_the_other_way_is_not_used_and_says_why():
     assert not found.rate_counts_per_s.any()
 
 
+def test_newey_west_is_the_hand_computed_covariance():
+    """A mean (x = 1) of residuals +1, -1, +1, -1 with one lag: the scores' sum of squares
+    4, plus weight 1/2 times twice the lag-1 products' sum (-3): 1; times (x'x)^-1 = 1/4
+    on both sides and n / (n - k) = 4/3: 1/12. The white-noise formula would say 1/3."""
+    cov = newey_west(np.ones((4, 1)), np.array([1.0, -1.0, 1.0, -1.0]), lags=1)
+    assert cov[0, 0] == pytest.approx(1.0 / 12.0)
+    white = newey_west(np.ones((4, 1)), np.array([1.0, -1.0, 1.0, -1.0]), lags=0)
+    assert white[0, 0] == pytest.approx(4.0 / 16.0 * 4.0 / 3.0)
+
+
+def _flat_road(n: int, noise_rad_s: float, seed: int = 1):
+    """Moving at a steady 60 km/h on a flat road: the gyroscope reads its bias and noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(float(n))
+    speed = np.full(n, 60.0) + rng.normal(0.0, 0.3, n)
+    rate = 0.002 + rng.normal(0.0, noise_rad_s, n)
+    forward = 1.5 + CPG * np.r_[0.0, np.diff(speed)] / 3.6 / G + rng.normal(0.0, 0.3, n)
+    return t, speed, rate, forward
+
+
+def test_on_a_flat_road_the_gyroscopes_noise_is_no_verdict_and_no_gain():
+    """The integrated rate noise (0.6 mrad/s an epoch, a phone's at 25 Hz) wanders about
+    its line by more than the counts do, and the counts do not follow it: the slope would
+    read 0 and refute a sound gyroscope. Its spread is the walk's own (D T / 15), so the
+    check says too flat, the gyroscope stays trusted, and its walk (its angle random walk
+    at least) is more than the reading's own, so `auto` would leave it off."""
+    from gpsg_viz.calibration.bias import bias_walk
+
+    t, speed, rate, forward = _flat_road(600, 6e-4)
+    found = fit_gyro_pitch(rate, forward, speed, t, CPG)
+    assert found.trusted and not found.verified
+    assert found.slope_se == math.inf and "too flat" in found.reason
+    assert found.walk_counts_per_sqrt_s >= 6e-4 * CPG * 0.8  # the walk's rate, about
+    raw = bias_walk(forward, speed, t, 0, CPG)
+    assert not found.takes_out_wander(raw)
+
+
+def test_on_a_hilly_road_the_gyroscope_takes_out_the_wander():
+    """The +-3 degree swings of `_history`: the reading's own wander is the grade's, the
+    gyroscope's leaves only its noise: it is verified (slope near 1, known) and pays."""
+    from gpsg_viz.calibration.bias import bias_walk
+
+    t, speed, rate, forward = _history(400)
+    found = fit_gyro_pitch(rate, forward, speed, t, CPG)
+    assert found.verified
+    raw = bias_walk(forward, speed, t, 8, CPG)
+    assert found.walk_counts_per_sqrt_s < raw / 2
+    assert found.takes_out_wander(raw)
+
+
 def test_stops_that_disagree_give_the_bias_of_the_latest_and_their_spread():
     n = 50
     speed = np.full(n, 40.0)
@@ -101,27 +152,36 @@ def test_stops_that_disagree_give_the_bias_of_the_latest_and_their_spread():
     assert found.bias_sigma_rad_s == pytest.approx(np.std([0.001, 0.003, 0.008], ddof=1))
 
 
-def _filter_inputs(n: int, gps_until: int, rate_counts_per_s: float, sigma_rad_s: float):
+def _filter_inputs(
+    n: int, gps_until: int, rate_counts_per_s: float, sigma_rad_s: float, accel=None
+) -> EpochInputs:
     gps = np.r_[np.full(gps_until, 36.0), np.full(n - gps_until, np.nan)]
+    gps[3:6] += (1.0, -2.0, 1.5)  # speed changes for the bias to be learnt from
     pitch = GyroPitch(np.full(n, rate_counts_per_s), 0.0, sigma_rad_s, "stops")
     own = {AXIS: AxisFit(np.zeros(n), 0.0, 0.1), GYRO: pitch}
-    return EpochInputs(np.arange(float(n)), np.zeros(n), gps, np.isnan(gps), 0, 0.0, CPG, own=own)
+    accel = np.zeros(n) if accel is None else accel
+    return EpochInputs(np.arange(float(n)), accel, gps, np.isnan(gps), 0, 0.0, CPG, own=own)
 
 
-def test_without_gps_the_bias_follows_the_pitch_and_its_sigma_grows_the_variance():
-    """0.5 counts/s of pitch: with GPS the bias stays the GPS's; without it, it moves by
-    0.5 counts a second, and a gyro bias sigma s adds (g s t^2 / 2)^2 to var(v) after t s."""
+def test_the_pitch_moves_the_bias_as_a_control_input_and_its_sigma_grows_the_variance():
+    """0.5 counts/s of pitch, with GPS and without: the filter equals the same filter
+    without a pitch on the reading less the pitch's integral U(t) = 0.5 t, with its bias
+    shifted by U (the system is linear, the gains the same); without GPS the bias moves
+    by 0.5 counts a second, and a gyro bias sigma s adds (g s t^2 / 2)^2 to var(v)."""
     n, seen, sigma = 30, 10, 1e-3
     params = KalmanParams(hold_when_unsure=False, zero_speed_updates=False)
     run = KalmanSpeed(KalmanSpeed.spec(params)).run
-    carried = run(_filter_inputs(n, seen, 0.5, sigma))
-    still = run(_filter_inputs(n, seen, 0.0, 0.0))
-    bias, plain = carried.extras["bias_counts"], still.extras["bias_counts"]
-    np.testing.assert_allclose(bias[:seen], plain[:seen])  # GPS keeps it
+    carried = run(_filter_inputs(n, seen, 0.5, 0.0))
+    integral = 0.5 * np.arange(float(n))
+    shifted = run(_filter_inputs(n, seen, 0.0, 0.0, accel=-integral))
+    np.testing.assert_allclose(carried.speed_kmh, shifted.speed_kmh, atol=1e-9)
+    bias = carried.extras["bias_counts"]
+    np.testing.assert_allclose(bias, shifted.extras["bias_counts"] + integral, atol=1e-9)
     np.testing.assert_allclose(np.diff(bias[seen - 1 :]), 0.5)  # each second without GPS
+    drifting = run(_filter_inputs(n, seen, 0.5, sigma))
     t = n - seen
     drift_ms = G * sigma * t * (t + 1) / 2.0  # the sum of g s k over k = 1..t seconds
-    extra = carried.extras["speed_var_kmh2"][-1] - still.extras["speed_var_kmh2"][-1]
+    extra = drifting.extras["speed_var_kmh2"][-1] - carried.extras["speed_var_kmh2"][-1]
     assert extra == pytest.approx((drift_ms * 3.6) ** 2, rel=1e-9)
     off = KalmanSpeed(KalmanSpeed.spec(KalmanParams(gyro_grade=False))).run
     unused = off(_filter_inputs(n, seen, 0.5, sigma))
@@ -130,7 +190,8 @@ def test_without_gps_the_bias_follows_the_pitch_and_its_sigma_grows_the_variance
 
 def test_info_says_what_grade_gyro_would_find_and_why_it_would_not_use_a_wrong_one(tmp_path):
     """The simulated highway phone (grades of +-5 %, a gyroscope): the history confirms the
-    gyroscope (slope near 1); the same log with its rates negated is refused, in a warning."""
+    gyroscope (slope near 1) and `auto` takes it; the same log with its rates negated is
+    refused, in a warning, and the grade is then off."""
     import dataclasses
 
     from gpsg_viz.logs import read_log
@@ -142,11 +203,11 @@ def test_info_says_what_grade_gyro_would_find_and_why_it_would_not_use_a_wrong_o
     log = read_log(path)
     assert log.gyro is not None
     found = calibration_health(log)
-    assert found["grade"] == "off" and found["gyro"]["trusted"]
+    assert found["grade"] == "gyro" and found["gyro"]["trusted"]
     assert 0.7 <= found["gyro"]["slope"] <= 1.3
     assert not [w for w in found["warnings"] if w.startswith("gyroscope")]
     turned = dataclasses.replace(log.gyro, rate_rad_s=-log.gyro.rate_rad_s)
     refused = calibration_health(dataclasses.replace(log, gyro=turned))
-    assert not refused["gyro"]["trusted"]
+    assert not refused["gyro"]["trusted"] and refused["grade"] == "off"
     (line,) = [w for w in refused["warnings"] if w.startswith("gyroscope")]
     assert "--grade gyro would not use it" in line and "not 1" in line

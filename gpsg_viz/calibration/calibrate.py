@@ -227,19 +227,20 @@ class GradeCalibration:
     backfill_max_m: float = BACKFILL_MAX_M
 
     def source(self, log: Log) -> str:
-        """The grade source used: `auto` is the barometer where the log has one, else GPS
+        """The grade source used: `auto` is the barometer where the log has one, else the
+        gyroscope (grade/gyro.py; each refit keeps it only where the history says it
+        takes out more of the bias's wander than it adds, prepare.build_inputs), else GPS
         altitude on logs of the native format (where it helps: the simulated hills) and
         none on phone logs (their GPS altitude wanders by metres: it made things worse on
-        the iPhone drives, benchmarks/real_scores.py). The gyroscope (grade/gyro.py) only
-        when asked for (`gyro`): on sample_trip without its barometer kf's worst outage
-        went from 111 to 143 km/h with it. A source the log lacks is none."""
+        the iPhone drives, benchmarks/real_scores.py). A source the log lacks is none."""
         has_baro = log.barometer is not None and len(log.barometer) > 0
         has_gyro = log.gyro is not None and len(log.gyro) > 1
         alt = log.fixes.alt_m
         has_alt = alt is not None and bool(np.isfinite(alt).any())
         mode = self.mode
         if mode == "auto":
-            mode = "baro" if has_baro else "gps" if log.format == "native" else "off"
+            mode = "baro" if has_baro else "gyro" if has_gyro else "off"
+            mode = "gps" if mode == "off" and log.format == "native" else mode
         lacking = {"baro": not has_baro, "gyro": not has_gyro, "gps": not has_alt}
         return "off" if lacking.get(mode, False) else mode
 

@@ -141,8 +141,8 @@ class MethodOptions:
             metavar="MODE",
             autocompletion=completing(*GRADE_MODES),
             help="Road grade taken off the forward axis: auto (the barometer where the log has "
-            "one, else GPS altitude on native logs), baro, gyro (the gyroscope's pitch through "
-            "outages, kf), gps (altitude) or off.",
+            "one, else the gyroscope where the history says it pays, else GPS altitude on "
+            "native logs), baro, gyro (the gyroscope's pitch, kf), gps (altitude) or off.",
         ),
     ] = "auto"
     no_grade: Annotated[

@@ -129,15 +129,19 @@ class KalmanParams:
       it against its own distance (grade/barometer.py, over a window as short as the
       barometer's noise allows, inputs.baro_noise_m) and removes g sin(grade) from
       the forward reading, in outages too.
-    - `gyro_grade`: where the inputs carry the gyroscope's pitch (`--grade gyro`:
-      grade/gyro.py), through an outage the bias moves each epoch by the change of
-      gravity's share of the forward reading the pitch rate gives (with GPS, the GPS
-      speed keeps the bias, as without a gyroscope: the learnt walk stays); the gyro's
-      bias sigma enters the speed variance as the error it integrates to (g sigma t^2 / 2
-      after t s, in `KalmanState.leak_ms`). On trip2 without its barometer, kf went
-      from 12.02 / 34.87 km/h (no grade) to 4.80 / 12.53 (with the barometer 5.21 /
-      14.26); on sample_trip from 14.38 / 110.86 to 14.84 / 142.32 (barometer 3.78 /
-      14.08): the raw gyroscope's bias there strays in motion from its stops'.
+    - `gyro_grade`: where the inputs carry the gyroscope's pitch (`--grade gyro`, or
+      `auto` where it pays: grade/gyro.py), each epoch the bias moves by the change of
+      gravity's share of the forward reading the pitch rate gives: a control input, with
+      GPS and through outages, so that the bias walk is only what the gyroscope leaves
+      (its angle random walk at least, the inputs' AxisFit.walk_counts_per_sqrt_s). The
+      gyro's bias sigma enters the speed variance as the error it integrates to (g sigma
+      t^2 / 2 after t s, in `KalmanState.leak_ms`). A gyroscope whose history's slope is
+      near 1, known well (`GyroPitch.verified`), vouches for an axis whose correlation
+      is under `min_forward_correlation`: on a hilly road the grade's swings, not the
+      axis, hold r down. On trip2 without its barometer, kf went from 12.02 / 34.87
+      km/h (no grade) to 4.90 / 12.53 (with the barometer 5.21 / 14.26); on sample_trip
+      from 14.38 / 110.86 to 11.86 / 90.47 (barometer 3.78 / 14.08): the raw
+      gyroscope's bias there strays in motion from its stops'.
     - `baro_delay_s`: how late the barometer reports the height; < 0: the
       calibration's estimate (inputs.baro_delay_s, 0 where none). With a delay of d
       epochs the filter's state is settled d epochs behind, each epoch filtered once
@@ -346,14 +350,15 @@ class _Steps:
         axis = inputs.own.get(AXIS)
         correlation = math.nan if axis is None else axis.correlation
         sigma_deg = math.nan if axis is None else axis.sigma_deg
-        trusted = not correlation < p.min_forward_correlation
+        gyro = inputs.own.get(GYRO) if p.gyro_grade else None
+        vouched = gyro is not None and gyro.verified  # the gyroscope's check of the axis
+        trusted = not correlation < p.min_forward_correlation or vouched
         self.trusted = trusted and not sigma_deg > p.max_forward_sigma_deg
         lateral = None if axis is None else axis.lateral_counts
         leak = math.sin(math.radians(sigma_deg)) if math.isfinite(sigma_deg) else 0.0
         self.lateral = lateral if lateral is not None and leak > 0.0 else None
         self.leak_per_count_s = leak * self.c  # m/s per count-second of lateral reading
         # the gyroscope's pitch: the bias moves with gravity's share of the forward reading
-        gyro = inputs.own.get(GYRO) if p.gyro_grade else None
         self.gyro_counts_per_s = None if gyro is None else gyro.rate_counts_per_s
         # what its bias's sigma adds each second to the bias's error, counts/s
         self.gyro_drift = 0.0 if gyro is None else gyro.bias_sigma_rad_s * self.counts_per_g
@@ -415,8 +420,8 @@ class _Steps:
         dt = time_s[k] - time_s[k - 1]
         v, b = state.x
         drift_counts = state.drift_counts
-        # without GPS, the pitch turns gravity's share of the reading: the bias follows it
-        if self.gyro_counts_per_s is not None and not math.isfinite(self.gps_kmh[k]):
+        # the pitch turns gravity's share of the reading: the bias follows it
+        if self.gyro_counts_per_s is not None:
             b += float(self.gyro_counts_per_s[k]) * dt
             drift_counts += self.gyro_drift * dt
         v, b, p00, p01, p11 = predict(

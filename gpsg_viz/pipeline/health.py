@@ -28,8 +28,9 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
     `--grade auto` are defaults; `--start 0` on a drive that stands only before 7 s took
     kf on trip2 from 5.21 / 14.26 to 6.99 / 26.18 km/h; `--grade gps` on a hilly phone
     drive without a barometer from 14.75 to 18.96 (benchmarks/real_scores.py)."""
+    from gpsg_viz.calibration.calibrate import GradeCalibration
     from gpsg_viz.config import parse_method
-    from gpsg_viz.pipeline.prepare import LogPass, calibrate, wants_own_axis
+    from gpsg_viz.pipeline.prepare import LogPass, calibrate, grade_in_force, wants_own_axis
 
     config = config or ReplayConfig(gps_lag_s=None)
     warnings: list[str] = []
@@ -47,9 +48,18 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
                 "why": "the bias cannot be estimated on this log: give it where it is known",
             }
         )
+    source = GradeCalibration(config.grade).source(log)
+    gyro, filtered = None, last  # the filter's calibration, on its own axis
+    if log.gyro is not None and len(log.gyro) > 1:  # what `--grade gyro` would find of it
+        if source != "gyro" or not wants_own_axis(config):
+            asked = dataclasses.replace(config, grade="gyro", methods=(parse_method("kf"),))
+            filtered = calibrate(log, asked, LogPass.of(log, asked), len(passed.refits_s))
+        gyro = filtered.gyro
+    grade = grade_in_force(source, config, filtered)
+    vouched = grade == "gyro" and gyro is not None and gyro.verified
     forward = last.rotation or last.forward
     correlation = math.nan if forward is None else float(forward.correlation)
-    if forward is not None and not correlation >= WEAK_AXIS_R:
+    if forward is not None and not correlation >= WEAK_AXIS_R and not vouched:
         warnings.append(
             f"forward axis: it explains the GPS speed changes poorly (r {correlation:.2f} < "
             f"{WEAK_AXIS_R:g}): the filter holds the last GPS speed through outages"
@@ -57,24 +67,15 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
     threshold = last.standstill_threshold
     if threshold is not None and not math.isfinite(threshold.counts):
         warnings.append(f"standstill: detector {threshold.reason}")
-    from gpsg_viz.calibration.calibrate import GradeCalibration
-
-    grade = GradeCalibration(config.grade).source(log)
     if grade == "off":
         warnings.append(
             "no vertical reference (no barometer, and no GPS altitude used): a grade is "
             "learnt as bias; the filter holds where it is less sure than holding GPS"
         )
-    gyro = None
-    if log.gyro is not None and len(log.gyro) > 1:  # what `--grade gyro` would find of it
-        if grade != "gyro" or not wants_own_axis(config):  # the filter's, on its own axis
-            asked = dataclasses.replace(config, grade="gyro", methods=(parse_method("kf"),))
-            last = calibrate(log, asked, LogPass.of(log, asked), len(passed.refits_s))
-        gyro = last.gyro
-        if gyro is None:
-            warnings.append("gyroscope: no lateral axis to take its pitch about")
-        elif not gyro.trusted:
-            warnings.append(f"gyroscope: --grade gyro would not use it: {gyro.reason}")
+    if log.gyro is not None and len(log.gyro) > 1 and gyro is None:
+        warnings.append("gyroscope: no lateral axis to take its pitch about")
+    elif gyro is not None and not gyro.trusted:
+        warnings.append(f"gyroscope: --grade gyro would not use it: {gyro.reason}")
     if log.duration_s < SHORT_LOG_S:
         warnings.append(
             f"a short log ({log.duration_s:.0f} s): every calibration has little history"
@@ -85,20 +86,31 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
         "forward_correlation": None if math.isnan(correlation) else round(correlation, 4),
         "standstill": None if threshold is None else threshold.reason,
         "grade": grade,
-        "gyro": None if gyro is None else _gyro(gyro),
+        "gyro": None if gyro is None else _gyro(gyro, grade == "gyro", filtered.bias_walk),
         "warnings": warnings,
         "suggested": suggested,
     }
 
 
-def _gyro(gyro) -> dict:
+def _gyro(gyro, used: bool, raw_walk: float) -> dict:
     """What `--grade gyro` finds of the gyroscope at the log's end (calibration/grade/
-    gyro.py): its bias about the lateral axis, and the history's check of it."""
+    gyro.py): its bias about the lateral axis, the history's check of it, whether the
+    replay's grade is it (`used`) and the bias's wander with it and without."""
+    reason = gyro.reason
+    if gyro.trusted and not used and not gyro.takes_out_wander(raw_walk):
+        reason = "the road the history saw is too flat for it to pay: `auto` leaves it off"
+
+    def walk(value: float) -> float | None:
+        return None if math.isnan(value) else round(value, 4)
+
     return {
         "bias_deg_s": round(math.degrees(gyro.bias_rad_s), 4),
         "bias_sigma_deg_s": round(math.degrees(gyro.bias_sigma_rad_s), 4),
         "bias_how": gyro.how,
         "slope": None if math.isnan(gyro.slope) else round(gyro.slope, 3),
         "trusted": gyro.trusted,
-        "reason": gyro.reason,
+        "used": used,
+        "walk_counts_per_sqrt_s": walk(gyro.walk_counts_per_sqrt_s),
+        "walk_without_counts_per_sqrt_s": walk(raw_walk),
+        "reason": reason,
     }

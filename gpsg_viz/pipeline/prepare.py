@@ -226,7 +226,7 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
     interval_s = float(np.median(np.diff(time_s))) if time_s.size > 1 else 1.0
     gyro = None
     if passed.gyro_rates is not None:
-        gyro = _gyro_pitch(log, passed, own_axis, rotation, gps_history, end_epoch)
+        gyro = _gyro_pitch(log, passed, own_axis, rotation, gps_history, end_epoch, start)
     return Calibration(
         refit_s,
         vector,
@@ -252,6 +252,7 @@ def _gyro_pitch(
     rotation: ForwardAxis | None,
     gps_history: np.ndarray,
     end_epoch: int,
+    start: int,
 ) -> GyroPitch | None:
     """The gyroscope's pitch about the lateral axis of `axis` and the reading's mean (the
     rotation fit's, else the history's mean reading); None where they give no axis."""
@@ -268,7 +269,22 @@ def _gyro_pitch(
         log.fixes.time_s,
         log.counts_per_g,
         log.gyro.source if log.gyro is not None else "",
+        start,
     )
+
+
+def grade_in_force(mode: str, config: ReplayConfig, calibration: Calibration) -> str:
+    """The grade source a refit uses, of the log's (`mode`, GradeCalibration.source): the
+    gyroscope only once a history checked it (`trusted`) and, under `auto`, where that
+    history says it takes out more of the bias's wander than it adds."""
+    if mode != "gyro":
+        return mode
+    gyro = calibration.gyro
+    if gyro is None or not gyro.trusted:
+        return "off"  # no history to check it on yet, or one that refutes it
+    if config.grade == "auto" and not gyro.takes_out_wander(calibration.bias_walk):
+        return "off"  # the road the history saw is too flat for it to pay
+    return mode
 
 
 def build_inputs(
@@ -280,8 +296,8 @@ def build_inputs(
     gps = shift_gps(time_s, _reported_gps(log), calibration.gps_lag_s)
     accel = passed.mean_counts @ calibration.forward_vector
     grade_mode, grade = _grade(log, config, gps, outage, calibration.gps_lag_s)
-    if grade_mode == "gyro" and not (calibration.gyro is not None and calibration.gyro.trusted):
-        grade_mode = "off"  # no history to check it on yet, or one that refutes it
+    grade_mode = grade_in_force(grade_mode, config, calibration)
+    gyro, walk = calibration.gyro, calibration.bias_walk
     grade_counts = None
     if grade is not None:
         end_epoch = int(np.searchsorted(time_s, calibration.time_s - EPS_S))
@@ -300,20 +316,22 @@ def build_inputs(
         bias_sigma_counts=bias.sigma_counts,
     )
     ungraded = grade_mode in ("off", "gyro")
+    if grade_mode == "gyro":
+        walk = gyro.walk_counts_per_sqrt_s  # what the gyroscope leaves of the wander
     products: dict[str, Any] = {
         STANDSTILL: products_of.Standstill(standstill.mask, standstill.sure),
         AXIS: replace(
             _own_axis(passed, calibration, inputs, grade_counts),
             # the grade's wander is what a grade source takes out: learnt where there is none
-            # (the gyroscope carries the grade through outages alone: with GPS it wanders)
-            walk_counts_per_sqrt_s=calibration.bias_walk if ungraded else math.nan,
+            # (the gyroscope carries the grade's change: what is left of the wander)
+            walk_counts_per_sqrt_s=walk if ungraded else math.nan,
             graded=not ungraded,
         ),
     }
     if calibration.hold is not None:
         products[HOLD] = calibration.hold
-    if grade_mode == "gyro" and calibration.gyro is not None:
-        products[GYRO] = calibration.gyro
+    if grade_mode == "gyro":
+        products[GYRO] = gyro
     if grade_mode == "baro" and passed.baro_height_m is not None:
         delay = calibration.baro_delay
         products[BAROMETER] = products_of.Barometer(

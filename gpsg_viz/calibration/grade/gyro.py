@@ -6,9 +6,9 @@ about the car's lateral axis l = f x r (f the forward axis as the accelerometer 
 r the direction of its mean reading), a nose-up turn is positive whichever way the sensor
 reports gravity (iOS and Android flip f and r together). Gravity's share of the forward
 reading, counts_per_g sin(pitch), then changes at counts_per_g cos(pitch) d(pitch)/dt:
-through an outage the filter moves its bias by that much each epoch (kalman.py; with GPS,
-the GPS speed keeps the bias). The sensor's pitch, not the road's: a nose that dives under
-braking tilts the accelerometer as well.
+the filter moves its bias by that much each epoch (kalman.py), GPS correcting what is
+left. The sensor's pitch, not the road's: a nose that dives under braking tilts the
+accelerometer as well.
 
 What is learnt from the history alone (before the refit in force), as every calibration:
 - the gyro's bias about l: the mean rate of the latest stop GPS saw (the car does not
@@ -16,9 +16,16 @@ What is learnt from the history alone (before the refit in force), as every cali
   else from the fit below;
 - a check of the sign and scale: the counts GPS does not explain (forward counts less
   dv/dt) against counts_per_g times the integrated pitch, a linear trend beside (the
-  gyro's bias), by least squares. A slope far from 1, known well, says the gyroscope does
+  gyro's bias), by least squares, with a covariance for residuals correlated in time
+  (they difference GPS speeds). A slope far from 1, known well, says the gyroscope does
   not measure this accelerometer's pitch (other axes, another device): it is not used,
-  and the reason says so. A history too flat to tell is trusted on the geometry.
+  and the reason says so. A history too flat to tell is trusted on the geometry; so is
+  one whose integrated pitch is mostly the rate's own noise (a flat road), which the
+  counts cannot follow. A slope near 1, known well, is `verified`;
+- the wander the bias must still follow once the gyroscope carries the grade (bias.py's
+  bias_walk of the reading less the grade it gives, its angle random walk at least):
+  where it is no less than the reading's own, the gyroscope does not pay (`auto` leaves
+  it off, prepare.grade_in_force).
 
 A bias error e (rad/s) left after that costs g e t^2 / 2 of speed after t s: its sigma
 enters the filter's variance (kalman.py, as the axis's leak does).
@@ -31,6 +38,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from gpsg_viz.calibration.bias import bias_walk
 from gpsg_viz.logs.model import Gyroscope
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
@@ -39,6 +47,7 @@ MIN_STOP_EPOCHS = 5  # the bias from stops wants this many standing epochs
 MIN_FIT_EPOCHS = 30  # the history's check wants this many epochs with GPS
 MAX_SLOPE_SE = 0.25  # a slope known to better than this is a verdict, else too flat to tell
 SLOPE_RANGE = (0.6, 1.6)  # a slope in here fits the gyroscope measuring this pitch
+MIN_RELIABILITY = 0.75  # at least this share of the pitch's spread the car's, for a verdict
 # where nothing measured it: a phone's calibrated gyroscope drifts 0.01-0.05 deg/s
 PRIOR_BIAS_SIGMA_RAD_S = math.radians(0.03)
 MIN_BIAS_SIGMA_RAD_S = math.radians(0.002)  # the floor of a measured one (its noise)
@@ -57,6 +66,24 @@ class GyroPitch:
     trusted: bool = True
     reason: str = ""
     source: str = ""  # the log's gyroscope (Gyroscope.source)
+    # how fast the forward reading's wander beyond the GPS speed's changes and the
+    # gyroscope's grade goes on (counts/sqrt(s)): what the filter's bias must still follow
+    walk_counts_per_sqrt_s: float = math.nan
+
+    @property
+    def verified(self) -> bool:
+        """The history's forward counts follow this gyroscope's pitch at a slope near 1,
+        known well: the forward axis reads gravity as the pitch about f x r says it must,
+        which an axis turned off the car's would not (it vouches for the axis where the
+        grade swamps the speed's changes: the device matrix's highway class, r 0.2)."""
+        return self.trusted and self.slope_se <= MAX_SLOPE_SE
+
+    def takes_out_wander(self, raw_walk_counts_per_sqrt_s: float) -> bool:
+        """Whether carrying the grade leaves the bias less to follow than the reading's own
+        wander (bias.py's bias_walk): on a flat road the gyroscope only adds its noise and
+        its bias's error (the device matrix's stopgo class, kf 0.45 -> 0.84 km/h with it),
+        on a hilly one it takes out the grade's change. Too little history: no."""
+        return self.trusted and self.walk_counts_per_sqrt_s < raw_walk_counts_per_sqrt_s
 
     def head(self, stop: int) -> GyroPitch:
         return replace(self, rate_counts_per_s=self.rate_counts_per_s[:stop])
@@ -101,9 +128,11 @@ def fit_gyro_pitch(
     time_s: np.ndarray,
     counts_per_g: float,
     source: str = "",
+    start: int = 0,
 ) -> GyroPitch:
     """The pitch product from per-epoch pitch rates (rad/s, about `pitch_axis`), the epochs'
-    mean forward counts and the GPS speed the history saw (NaN: unseen)."""
+    mean forward counts and the GPS speed the history saw (NaN: unseen), from epoch
+    `start` (the method's first)."""
     pitch = np.asarray(pitch_rad_s, dtype=np.float64)
     gps_ms = np.asarray(gps_kmh, dtype=np.float64) / KMH_PER_MS
     dt = np.r_[np.nan, np.diff(np.asarray(time_s, dtype=np.float64))]
@@ -130,6 +159,8 @@ def fit_gyro_pitch(
                 f"the history's counts follow the gyroscope's pitch at {slope:+.2f} "
                 f"(+-{slope_se:.2f}), not 1: it does not measure this accelerometer's pitch"
             )
+    elif slope_se == math.inf:
+        reason = "a road too flat to check the gyroscope on: its own noise is most of its pitch"
     elif math.isfinite(slope_se):
         reason = f"a history too flat to check the gyroscope (slope sigma {slope_se:.2f})"
     else:
@@ -137,7 +168,35 @@ def fit_gyro_pitch(
     rate = np.where(np.isfinite(pitch), (pitch - bias) * counts_per_g, 0.0)
     if not trusted:
         rate = np.zeros_like(rate)
-    return GyroPitch(rate, bias, sigma, how, slope, slope_se, trusted, reason, source)
+    # the wander the filter's bias must still follow once the gyroscope carries the grade
+    grade_counts = np.cumsum(np.where(np.isfinite(dt), rate * dt, 0.0))
+    walk = bias_walk(
+        np.asarray(forward_counts, np.float64) - grade_counts,
+        np.asarray(gps_kmh, dtype=np.float64),
+        np.asarray(time_s, dtype=np.float64),
+        start,
+        counts_per_g,
+    )
+    # the rate's own noise, integrated, walks the grade it carries (its angle random walk):
+    # a floor where the history's wander is too noisy to show it
+    arw = _rate_noise_rad_s(pitch[start:]) * counts_per_g * math.sqrt(_typical(dt[start:]))
+    if trusted and math.isfinite(arw):
+        walk = max(walk, arw) if math.isfinite(walk) else arw
+    return GyroPitch(rate, bias, sigma, how, slope, slope_se, trusted, reason, source, walk)
+
+
+def _rate_noise_rad_s(pitch: np.ndarray) -> float:
+    """The per-epoch rate's white noise, rad/s, from its epoch-to-epoch changes (the
+    road's pitch changes slowly beside it), robustly: the median absolute change."""
+    change = np.diff(pitch[np.isfinite(pitch)])
+    if change.size < MIN_FIT_EPOCHS:
+        return math.nan
+    return 1.4826 * float(np.median(np.abs(change - np.median(change)))) / math.sqrt(2.0)
+
+
+def _typical(dt: np.ndarray) -> float:
+    ok = dt[np.isfinite(dt) & (dt > 0)]
+    return float(np.median(ok)) if ok.size else math.nan
 
 
 def _stop_means(pitch: np.ndarray, standing: np.ndarray) -> list[float]:
@@ -162,9 +221,9 @@ def _history_check(
 ) -> tuple[float, float, float, float]:
     """(slope, its sigma, the gyro bias the trend gives, its sigma) of the unexplained
     counts against counts_per_g times the integrated pitch; NaNs where too little."""
-    nan4 = (math.nan,) * 4
+    nans = (math.nan,) * 4
     if both.sum() < MIN_FIT_EPOCHS:
-        return nan4
+        return nans
     counts_per_ms2 = counts_per_g / GRAVITY_MS2
     with np.errstate(invalid="ignore", divide="ignore"):
         dv = np.r_[np.nan, np.diff(gps_ms)] / dt
@@ -173,23 +232,64 @@ def _history_check(
     elapsed = np.cumsum(np.where(np.isfinite(dt), dt, 0.0))
     use = both & np.isfinite(unexplained)
     if use.sum() < MIN_FIT_EPOCHS:
-        return nan4
+        return nans
     y = unexplained[use]
     x = np.column_stack([np.ones(y.size), elapsed[use], counts_per_g * angle[use]])
     x_mean = x[:, 1:].mean(axis=0)
     x[:, 1:] -= x_mean  # centred: the columns' scales stay apart
     coef, *_ = np.linalg.lstsq(x, y, rcond=None)
     residual = y - x @ coef
-    dof = max(y.size - 3, 1)
-    noise = float(residual @ residual) / dof
     try:
-        cov = np.linalg.inv(x.T @ x) * noise
+        cov = newey_west(x, residual)
     except np.linalg.LinAlgError:
-        return nan4
+        return nans
     slope, trend = float(coef[2]), float(coef[1])
     slope_se = math.sqrt(max(cov[2, 2], 0.0))
     if not (math.isfinite(slope) and slope_se > 0):
-        return nan4
+        return nans
+    reliable = _reliability(x, pitch[use], dt[use], counts_per_g)
+    if reliable < MIN_RELIABILITY:
+        slope_se = math.inf  # the slope says nothing of the gyroscope: too flat to tell
+    else:  # the regressor's own noise pulls the slope toward 0 by this much
+        slope, slope_se = slope / reliable, slope_se / reliable
     # e = b0 - counts_per_g slope bias t + counts_per_g slope angle: the trend is the bias
     scale = counts_per_g * (slope if abs(slope) > 0.1 else 1.0)
-    return slope, slope_se, -trend / scale, math.sqrt(max(cov[1, 1], 0.0)) / abs(scale)
+    trend_se = math.sqrt(max(cov[1, 1], 0.0)) / abs(scale)
+    return slope, slope_se, -trend / scale, trend_se
+
+
+
+def _reliability(x: np.ndarray, pitch: np.ndarray, dt: np.ndarray, counts_per_g: float) -> float:
+    """The share of the integrated pitch's spread (x's last column, beyond its line in time)
+    that is the car's pitch, not the gyroscope's angle random walk: a walk of D per second
+    spreads by D T / 15 about its line over T s. On a flat road the walk is all there is,
+    and the counts do not follow it: the slope reads 0 (stopgo: +0.02 +- 0.13)."""
+    line, *_ = np.linalg.lstsq(x[:, :2], x[:, 2], rcond=None)
+    spread = float(np.var(x[:, 2] - x[:, :2] @ line))
+    noise = _rate_noise_rad_s(pitch)
+    typical = _typical(dt)
+    span = float(x[-1, 1] - x[0, 1])
+    if not (spread > 0 and math.isfinite(noise) and math.isfinite(typical)):
+        return 0.0
+    walk_var = (noise * counts_per_g) ** 2 * typical * span / 15.0
+    return max(1.0 - walk_var / spread, 0.0)
+
+
+def newey_west(x: np.ndarray, residual: np.ndarray, lags: int | None = None) -> np.ndarray:
+    """The least-squares coefficients' covariance with residuals correlated in time
+    (Newey and West 1987, Bartlett weights; `lags` None: 4 (n/100)^(2/9), their rule).
+
+    The unexplained counts difference GPS speeds, so their noise is anti-correlated from
+    one epoch to the next: the white-noise formula read the simulated highway phone's
+    gyro bias as known to 0.024 deg/s where it was 0.002 off."""
+    n = residual.size
+    if lags is None:
+        lags = math.ceil(4.0 * (n / 100.0) ** (2.0 / 9.0))
+    scores = x * residual[:, None]
+    meat = scores.T @ scores
+    for lag in range(1, min(lags, n - 1) + 1):
+        weight = 1.0 - lag / (lags + 1.0)
+        cross = scores[lag:].T @ scores[:-lag]
+        meat += weight * (cross + cross.T)
+    bread = np.linalg.inv(x.T @ x)
+    return bread @ meat @ bread * (n / max(n - x.shape[1], 1))
