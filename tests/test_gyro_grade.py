@@ -14,9 +14,9 @@ from gpsg_viz.calibration.grade.gyro import (
     MIN_STOP_EPOCHS,
     PRIOR_BIAS_SIGMA_RAD_S,
     GyroPitch,
+    differenced_covariance,
     epoch_rates,
     fit_gyro_pitch,
-    newey_west,
     pitch_axis,
 )
 from gpsg_viz.calibration.products import AXIS, GYRO, AxisFit
@@ -89,14 +89,18 @@ def test_a_gyroscope_that_turns_the_other_way_is_not_used_and_says_why():
     assert not found.rate_counts_per_s.any()
 
 
-def test_newey_west_is_the_hand_computed_covariance():
-    """A mean (x = 1) of residuals +1, -1, +1, -1 with one lag: the scores' sum of squares
-    4, plus weight 1/2 times twice the lag-1 products' sum (-3): 1; times (x'x)^-1 = 1/4
-    on both sides and n / (n - k) = 4/3: 1/12. The white-noise formula would say 1/3."""
-    cov = newey_west(np.ones((4, 1)), np.array([1.0, -1.0, 1.0, -1.0]), lags=1)
+def test_differenced_covariance_is_the_hand_computed_one():
+    """A mean (x = 1) of residuals +1, -1, +1, -1: autocovariances 1 and -3/4, the second
+    held to -1/2 (differenced noise's most); x'x 4, the lag-1 products 2 x 3: 4 - 3 = 1;
+    times (x'x)^-1 = 1/4 on both sides and n / (n - k) = 4/3: 1/12 (white noise: 1/3).
+    A walk of 1 per second alone over two 1 s epochs: S = (2, 1), 4 + 1 = 5, times 1/4
+    and 2: 5/2 (the mean of W(1), W(2): variance (1 + 2 + 2 + 2) / 4 = 7/4, times 2 - 1/2
+    of the degrees of freedom's correction: 5/2 is its sandwich)."""
+    alternating = np.array([1.0, -1.0, 1.0, -1.0])
+    cov = differenced_covariance(np.ones((4, 1)), alternating)
     assert cov[0, 0] == pytest.approx(1.0 / 12.0)
-    white = newey_west(np.ones((4, 1)), np.array([1.0, -1.0, 1.0, -1.0]), lags=0)
-    assert white[0, 0] == pytest.approx(4.0 / 16.0 * 4.0 / 3.0)
+    walk = differenced_covariance(np.ones((2, 1)), np.zeros(2), 1.0, np.ones(2))
+    assert walk[0, 0] == pytest.approx(5.0 / 2.0)
 
 
 def _flat_road(n: int, noise_rad_s: float, seed: int = 1):
@@ -197,6 +201,7 @@ def test_info_says_what_grade_gyro_would_find_and_why_it_would_not_use_a_wrong_o
     from gpsg_viz.logs import read_log
     from gpsg_viz.pipeline.health import calibration_health
     from gpsg_viz.simulate.devices import device_class
+    from gpsg_viz.simulate.drive import car_rotation_rate, sample_times_s, simulate_gyro
 
     path = tmp_path / "highway.csv"
     device_class("highway", 1).write(path)
@@ -205,6 +210,18 @@ def test_info_says_what_grade_gyro_would_find_and_why_it_would_not_use_a_wrong_o
     found = calibration_health(log)
     assert found["grade"] == "gyro" and found["gyro"]["trusted"]
     assert 0.7 <= found["gyro"]["slope"] <= 1.3
+    # the pitch bias the simulator drew (about l = f x r = +x for the flat, y-forward phone),
+    # learnt in motion (the drive never stops); the fitted axis is 1-2 degrees off, so the
+    # roll axis's bias (0.24 deg/s) leaks in by sin of that
+    params = device_class("highway", 1).params()
+    times = sample_times_s(params)
+    drawn = simulate_gyro(params, noise_sigma_rad_s=0.0) - params.mount.apply(
+        times, car_rotation_rate(times, params)
+    )
+    true_deg_s = math.degrees(float(np.mean(drawn[:, 0])))
+    error = abs(found["gyro"]["bias_deg_s"] - true_deg_s)
+    assert found["gyro"]["bias_how"] == "history" and error < 0.015
+    assert found["gyro"]["bias_sigma_deg_s"] < 0.005
     assert not [w for w in found["warnings"] if w.startswith("gyroscope")]
     turned = dataclasses.replace(log.gyro, rate_rad_s=-log.gyro.rate_rad_s)
     refused = calibration_health(dataclasses.replace(log, gyro=turned))

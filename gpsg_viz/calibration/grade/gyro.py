@@ -228,7 +228,8 @@ def _history_check(
     with np.errstate(invalid="ignore", divide="ignore"):
         dv = np.r_[np.nan, np.diff(gps_ms)] / dt
     unexplained = np.asarray(forward_counts, np.float64) - dv * counts_per_ms2
-    angle = np.cumsum(np.where(np.isfinite(pitch) & np.isfinite(dt), pitch * dt, 0.0))
+    turned = np.where(np.isfinite(pitch) & np.isfinite(dt), pitch * dt, 0.0)
+    angle = np.cumsum(turned) - turned / 2.0  # the epoch's mean: its counts are a mean too
     elapsed = np.cumsum(np.where(np.isfinite(dt), dt, 0.0))
     use = both & np.isfinite(unexplained)
     if use.sum() < MIN_FIT_EPOCHS:
@@ -239,22 +240,29 @@ def _history_check(
     x[:, 1:] -= x_mean  # centred: the columns' scales stay apart
     coef, *_ = np.linalg.lstsq(x, y, rcond=None)
     residual = y - x @ coef
+    steps = np.where(np.isfinite(dt[use]), dt[use], 0.0)
+    arw = _rate_noise_rad_s(pitch[use]) * counts_per_g
+    walk_var = arw * arw * _typical(dt[use]) if math.isfinite(arw) else 0.0
     try:
-        cov = newey_west(x, residual)
+        cov = differenced_covariance(x, residual, walk_var, steps)
     except np.linalg.LinAlgError:
         return nans
     slope, trend = float(coef[2]), float(coef[1])
     slope_se = math.sqrt(max(cov[2, 2], 0.0))
     if not (math.isfinite(slope) and slope_se > 0):
         return nans
+    # e = b0 - counts_per_g slope bias t + counts_per_g slope angle: the trend is the bias
+    # (the slope as fitted: the angle's own noise pulls it and the trend's share alike).
+    # The angle grows by the bias each second, so trend and slope are known together far
+    # better than apart: the bias's sigma from both and their covariance (first order)
+    scale = counts_per_g * (slope if abs(slope) > 0.1 else 1.0)
+    gradient = np.array([-1.0 / scale, trend / (scale * slope) if abs(slope) > 0.1 else 0.0])
+    trend_se = math.sqrt(max(float(gradient @ cov[1:, 1:] @ gradient), 0.0))
     reliable = _reliability(x, pitch[use], dt[use], counts_per_g)
     if reliable < MIN_RELIABILITY:
         slope_se = math.inf  # the slope says nothing of the gyroscope: too flat to tell
     else:  # the regressor's own noise pulls the slope toward 0 by this much
         slope, slope_se = slope / reliable, slope_se / reliable
-    # e = b0 - counts_per_g slope bias t + counts_per_g slope angle: the trend is the bias
-    scale = counts_per_g * (slope if abs(slope) > 0.1 else 1.0)
-    trend_se = math.sqrt(max(cov[1, 1], 0.0)) / abs(scale)
     return slope, slope_se, -trend / scale, trend_se
 
 
@@ -275,21 +283,30 @@ def _reliability(x: np.ndarray, pitch: np.ndarray, dt: np.ndarray, counts_per_g:
     return max(1.0 - walk_var / spread, 0.0)
 
 
-def newey_west(x: np.ndarray, residual: np.ndarray, lags: int | None = None) -> np.ndarray:
-    """The least-squares coefficients' covariance with residuals correlated in time
-    (Newey and West 1987, Bartlett weights; `lags` None: 4 (n/100)^(2/9), their rule).
+def differenced_covariance(
+    x: np.ndarray,
+    residual: np.ndarray,
+    walk_var_per_s: float = 0.0,
+    dt: np.ndarray | None = None,
+) -> np.ndarray:
+    """The least-squares coefficients' covariance where the residuals are white noise (the
+    accelerometer's) plus differenced white noise (GPS speeds differenced: a lag-1
+    autocovariance of at most half the variance, negative) plus a random walk of
+    `walk_var_per_s` (the integrated gyroscope's noise: what `x`'s regressor misses).
 
-    The unexplained counts difference GPS speeds, so their noise is anti-correlated from
-    one epoch to the next: the white-noise formula read the simulated highway phone's
-    gyro bias as known to 0.024 deg/s where it was 0.002 off."""
-    n = residual.size
-    if lags is None:
-        lags = math.ceil(4.0 * (n / 100.0) ** (2.0 / 9.0))
-    scores = x * residual[:, None]
-    meat = scores.T @ scores
-    for lag in range(1, min(lags, n - 1) + 1):
-        weight = 1.0 - lag / (lags + 1.0)
-        cross = scores[lag:].T @ scores[:-lag]
-        meat += weight * (cross + cross.T)
+    The first two from the residuals' own autocovariances at lags 0 and 1; the walk's,
+    whose covariance is walk_var min(t_i, t_j), as the sum over epochs k of dt_k S_k S_k'
+    with S_k the sum of x's rows from k on. The sum of differenced noise over a span
+    telescopes, which white-noise, Newey-West and block formulas do not see: they read
+    the simulated highway phone's gyro bias as known to 0.013-0.024 deg/s where it was
+    0.0003 off."""
+    n, k = x.shape
+    lag0 = float(residual @ residual) / n
+    lag1 = float(residual[1:] @ residual[:-1]) / n
+    lag1 = min(max(lag1, -lag0 / 2.0), lag0 / 2.0)  # a covariance (tridiagonal, positive)
+    meat = lag0 * (x.T @ x) + lag1 * (x[1:].T @ x[:-1] + x[:-1].T @ x[1:])
+    if walk_var_per_s > 0 and dt is not None:
+        tails = np.cumsum(x[::-1], axis=0)[::-1]
+        meat = meat + walk_var_per_s * (tails * dt[:, None]).T @ tails
     bread = np.linalg.inv(x.T @ x)
-    return bread @ meat @ bread * (n / max(n - x.shape[1], 1))
+    return bread @ meat @ bread * (n / max(n - k, 1))
