@@ -1017,6 +1017,9 @@ def test_an_option_a_format_does_not_take_is_a_usage_error(format_name, option):
         ({"columns": "speed=a,speed=b"}, "--columns"),
         ({"columns": ",ax=x"}, "--columns"),
         ({"columns": ""}, "--columns"),
+        ({"columns": "gx=a,gy=b,gz=c"}, None),  # the gyroscope's three: valid without the file
+        ({"columns": "gx=a"}, "--columns"),  # some of the gyroscope's three, not all
+        ({"columns": "gy=b,gz=c,speed=v"}, "--columns"),
         ({"speed_unit": "furlongs"}, "--speed-unit"),
         ({"speed_unit": ""}, "--speed-unit"),
         ({"accel_unit": "N"}, "--accel-unit"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import datetime as dt
 import random
+import re
 from pathlib import Path
 
 import numpy as np
@@ -542,3 +543,46 @@ def test_a_bad_gyroscope_cell_costs_that_reading_not_the_row(tmp_path):
     header = "time,ax,ay,az,speed,gyro_x,gyro_y,gyro_z"
     empty = read_csv(write(tmp_path, csv_text(header, [f"{t},0,0,1,{t},,," for t in range(4)])))
     assert empty.gyro is None and empty.diagnostics == ()  # empty cells: no gyroscope at all
+
+
+def test_columns_name_the_gyroscope_all_three_or_none(tmp_path):
+    """gx, gy, gz name the gyroscope's columns (the x one's unit for all three, as found by
+    name); one or two of them are refused; a header the file lacks is refused as for ax."""
+    from gpsg_viz.errors import UsageError
+    from gpsg_viz.logs import ReaderOptions, read_log
+
+    header = "time,ax,ay,az,speed,GyrA (deg/s),GyrB,GyrC,gyro_x,gyro_y,gyro_z"
+    rows = ["0,0,0,1,5,90,0.5,-1,7,7,7", "1,0,0,1,5,-180,0,2,7,7,7", "2,0,0,1,5,45,-0.25,0,7,7,7"]
+    path = write(tmp_path, csv_text(header, rows))
+    assert read_csv(path).gyro.source == "'gyro_x', 'gyro_y', 'gyro_z'"  # none named: by name
+    mapping = {"gx": "GyrA", "gy": "GyrB", "gz": "GyrC"}
+    log = read_csv(path, columns=mapping)
+    by_hand = [  # deg/s * pi / 180
+        [1.5707963267948966, 0.008726646259971648, -0.017453292519943295],
+        [-3.141592653589793, 0.0, 0.03490658503988659],
+        [0.7853981633974483, -0.004363323129985824, 0.0],
+    ]
+    np.testing.assert_allclose(log.gyro.rate_rad_s, by_hand, rtol=1e-14)
+    np.testing.assert_array_equal(log.gyro.time_s, [0.0, 1.0, 2.0])
+    assert log.metadata["gyroscope_columns"] == "'GyrA (deg/s)', 'GyrB', 'GyrC' (rad/s: header)"
+    assert log.metadata["columns"].endswith("gx='GyrA (deg/s)', gy='GyrB', gz='GyrC'")
+    assert log.metadata["columns_mapped"] == "gx, gy, gz"
+    # no unit in the x header: rad/s, as for the columns found by name
+    bare = write(tmp_path, csv_text("t,ax,ay,az,v,GyrA,GyrB,GyrC", ["0,0,0,1,5,0.5,-1,2"]), "b.csv")
+    log = read_log(bare, options={"columns": {**mapping, "time": "t", "speed": "v"}})
+    np.testing.assert_array_equal(log.gyro.rate_rad_s, [[0.5, -1.0, 2.0]])
+    assert log.metadata["gyroscope_columns"].endswith("(rad/s: assumed radians)")
+    # one or two of three: refused, in one line
+    message = "the gyroscope needs all three of gx, gy, gz (given only gx)"
+    with pytest.raises(ConfigError, match=re.escape(f"columns: {message}")):
+        read_csv(path, columns={"gx": "GyrA"})
+    with pytest.raises(UsageError) as err:
+        read_log(path, options=ReaderOptions.from_cli(columns="gx=GyrA,gz=GyrC"))
+    assert err.value.option == "--columns"
+    assert str(err.value) == f"--columns: {message.replace('only gx', 'only gx, gz')}"
+    # a header the file lacks: as for any role
+    with pytest.raises(UsageError, match="'Nope' for 'gz' is not in the header") as err:
+        read_log(path, options=ReaderOptions.from_cli(columns="gx=GyrA,gy=GyrB,gz=Nope"))
+    assert err.value.option == "--columns" and err.value.path == str(path)
+    with pytest.raises(ConfigError, match="'Nope' for 'gz' is not in the header"):
+        read_csv(path, columns={**mapping, "gz": "Nope"})

@@ -394,7 +394,8 @@ class InputOptions:
             metavar="ROLE=NAME,...",
             show_default="found by name",
             help="CSV: map roles to header names, e.g. 'speed=GPS Speed,ax=AccX'. Roles: time, "
-            "ax, ay, az, speed, course, lat, lon, alt, rel_alt, pressure.",
+            "ax, ay, az, speed, course, lat, lon, alt, rel_alt, pressure, and gx, gy, gz (the "
+            "gyroscope's rates about the axes of ax, ay, az: all three or none).",
         ),
     ] = None
     speed_unit: Annotated[

@@ -16,8 +16,14 @@ from pathlib import Path
 from gpsg_viz.errors import ConfigError, UsageError
 from gpsg_viz.logs.csv.unit_names import ACCEL_UNITS, SPEED_UNITS, accel_unit_name, speed_unit_name
 
-# what each column of a CSV export may hold (`--columns ROLE=HEADER`)
-ROLES = ("time", "ax", "ay", "az", "speed", "course", "lat", "lon", "alt", "rel_alt", "pressure")
+# the gyroscope's rates about the sensor's x, y, z (the axes of ax, ay, az): all three or none
+GYRO_ROLES = ("gx", "gy", "gz")
+# what each column of a CSV export may hold (`--columns ROLE=HEADER`); append only: the
+# names and their order are an interface (the metadata lists the columns in this order)
+ROLES = (
+    *("time", "ax", "ay", "az", "speed", "course", "lat", "lon", "alt", "rel_alt", "pressure"),
+    *GYRO_ROLES,
+)
 # GnssLogger fix providers as users name them -> the names a log may give them
 PROVIDERS = {"gps": ("gps",), "flp": ("flp", "fused"), "nlp": ("nlp", "network")}
 PROVIDERS["fused"], PROVIDERS["network"] = PROVIDERS["flp"], PROVIDERS["nlp"]
@@ -42,7 +48,8 @@ class RefutedOptionError(UsageError, ConfigError):
 class ReaderOptions:
     """The options of the readers; None = not given (taken from the file or guessed).
 
-    `columns`: (role, header name) pairs, roles of ROLES; `speed_unit`: m/s, km/h,
+    `columns`: (role, header name) pairs, roles of ROLES (gx, gy, gz all three or
+    none: partial_gyro_roles); `speed_unit`: m/s, km/h,
     knots or mph; `accel_unit`: g or m/s^2 (both as SPEED_UNITS / ACCEL_UNITS
     name them once checked); `provider`: a GnssLogger fix provider (GPS, FLP, NLP).
     Raises UsageError on any value that cannot be right.
@@ -174,7 +181,19 @@ def _checked_columns(columns: object) -> tuple[tuple[str, str], ...]:
         out.append((role, name.strip()))
     if not out:
         raise UsageError("--columns: no ROLE=HEADER given", option="--columns")
+    partial = partial_gyro_roles(dict(out))
+    if partial:
+        raise UsageError(f"--columns: {partial}", option="--columns")
     return tuple(out)
+
+
+def partial_gyro_roles(columns: Mapping[str, object]) -> str | None:
+    """Why the gyroscope roles of `columns` cannot be used (some of gx, gy, gz but not all
+    three), or None."""
+    given = [role for role in GYRO_ROLES if role in columns]
+    if not given or len(given) == len(GYRO_ROLES):
+        return None
+    return f"the gyroscope needs all three of gx, gy, gz (given only {', '.join(given)})"
 
 
 def _text(value: object, name: str) -> str:

@@ -36,10 +36,11 @@ the `columns` option (role -> header name, for any of ROLES).
   pressure is named with `columns`. The held value is read on every used row;
   barometer.py collapses the repeats and converts. A barometer cell that is no
   number costs only that value (a Diagnostic), not the row.
-- gyroscope and attitude, where the export has them (found by name only, not
-  `columns`): a rate about each axis (`motionRotationRateX(rad/s)`, the phone's
-  bias estimate taken off, before `gyroX(rad/s)`, `gyroRotationX(rad/s)`; rad/s
-  unless the suffix says deg/s) read on every used row with the cells filled, and
+- gyroscope and attitude, where the export has them: a rate about each axis
+  (`motionRotationRateX(rad/s)`, the phone's bias estimate taken off, before
+  `gyroX(rad/s)`, `gyroRotationX(rad/s)`; or the columns named with `columns`
+  roles gx, gy, gz, all three or none; rad/s unless the x column's suffix says
+  deg/s) read on every used row with the cells filled, and
   the attitude's yaw, pitch and roll (`motionYaw(rad)`..., `Yaw(rads)`...) in Core
   Motion's convention, the iOS apps' that write them (model.Attitude). A cell that
   is no number, or a rate beyond MAX_GYRO_RAD_S, costs that reading only (a
@@ -94,7 +95,7 @@ from gpsg_viz.logs.model import (
     Log,
     quaternion_of_yaw_pitch_roll,
 )
-from gpsg_viz.logs.options import ROLES
+from gpsg_viz.logs.options import GYRO_ROLES, ROLES, partial_gyro_roles
 from gpsg_viz.logs.text import (
     MAX_ACCEL,
     MAX_ACCEL_G,
@@ -166,6 +167,9 @@ def _check_options(
     unknown = sorted(set(columns) - set(ROLES))
     if unknown:
         raise ConfigError(f"unknown column role(s) {unknown}; roles are {', '.join(ROLES)}")
+    partial = partial_gyro_roles(columns)
+    if partial:
+        raise ConfigError(f"columns: {partial}")
     for role, name in columns.items():
         if not isinstance(name, str) or not name.strip():
             raise ConfigError(f"column for {role!r} must be a header name, not {name!r}")
@@ -247,7 +251,7 @@ def read_csv(
         found, kind = resolve_columns(header, mapping, path)
         reader = _Rows(header, found, delimiter, speed_unit, time_format, diagnostics)
         reader.baro, reader.baro_idx = _barometer(header, found, mapping)
-        reader.gyro = _Vector.of(header, gyro_columns(keys_of(header)), "gyroscope")
+        reader.gyro = _Vector.of(header, _gyro_index(header, found), "gyroscope")
         reader.attitude = _Vector.of(header, attitude_columns(keys_of(header)), "attitude")
         for line_no, raw in lines:
             reader.row(line_no, raw)
@@ -277,6 +281,14 @@ def _barometer(
     factor = M_PER_FT if unit == "ft" else 1.0
     readings = BaroReadings(RELATIVE_ALTITUDE, name, unit=unit, factor=factor, how=how)
     return readings, found[role]
+
+
+def _gyro_index(header: list[str], found: dict[str, int]) -> list[int] | None:
+    """The gyroscope's x, y, z columns: those named gx, gy, gz with `columns` (only named
+    ones are in `found`, all three: _check_options), else found by name."""
+    if all(role in found for role in GYRO_ROLES):
+        return [found[role] for role in GYRO_ROLES]
+    return gyro_columns(keys_of(header))
 
 
 def keys_of(header: list[str]) -> list[str]:
