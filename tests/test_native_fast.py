@@ -114,7 +114,7 @@ def test_block_reader_equals_the_per_line_reader(
     assert reasons[305] == "$PGACC needs three integer counts"
     assert reasons[309] == "not an NMEA sentence or comment"
     assert reasons[312].endswith("bytes is too long")
-    assert reasons[314].startswith("unparsable sentence")
+    assert reasons[314] == "unparsable sentence (a '*' in PGACC field x_counts: '1*2')"
     assert {306, 307, 308, 310, 311, 313, 315}.isdisjoint(reasons)
     assert sum("NUL" in r for r in reasons.values()) == 1
     assert log.accel.tick_ms is None  # line 306 has none

@@ -134,11 +134,15 @@ LEFT = [
     (_rmc(time="080022.00", date=""), None),
     (_rmc(time="080023.00", date="1309"), None),  # strptime reads 1 March 2009
     (_rmc(time="080024.00").replace(b"*", b"0*"), "bad checksum"),
-    (nmea("GPRMC,080025.00,A*1,2447.0000,N,12100.0000,E,1.0,90.0,010309,,,A"), "unparsable"),
+    (
+        nmea("GPRMC,080025.00,A*1,2447.0000,N,12100.0000,E,1.0,90.0,010309,,,A"),
+        "unparsable sentence (a '*' in GPRMC field status: 'A*1')",  # words, not pynmea2's tuple
+    ),
     (nmea("GPRMC,080026.00,A,2447.0000,N,12100.0000,E,1.0,90.0,010309"), None),  # 9 fields
     (nmea("GPRMC,080027.00,A,2447.0000,N,12100.0000,E,1.0,90.0,010309,,,A,V,"), None),
     (nmea("GLRMC,080028.00,A,2447.0000,N,12100.0000,E,1.0,90.0,010309,,,A"), None),
     (_rmc(time="080029.00", lat="2447.0000000000001"), None),  # 17 digits: past 2**53
+    (_rmc(time="080030.00")[:-1], "unparsable sentence (could not parse data)"),  # "*h"
 ]
 
 

@@ -78,7 +78,7 @@ def parse_line(
     except pynmea2.SentenceTypeError:
         return None  # a well-formed sentence we do not use (GSV, GSA, ...)
     except (pynmea2.ParseError, ValueError) as exc:
-        diagnostics.append(Diagnostic(line_no, f"unparsable sentence ({exc.args[0]})"))
+        diagnostics.append(Diagnostic(line_no, _unparsable_reason(exc, text)))
         return None
     if isinstance(msg, sentences.GACC):
         sample, reason = _sample(msg, metadata.get("counts_per_g"))
@@ -122,6 +122,36 @@ def _checksum_reason(exc: pynmea2.ChecksumError, text: str) -> str:
     if sep:
         return f"bad checksum (the line says {given.strip()}, its content gives {computed.strip()})"
     return f"bad checksum ({message})"
+
+
+def _unparsable_reason(exc: ValueError, text: str) -> str:
+    """The reason in words: pynmea2's ParseError carries a (message, line) tuple.
+
+    A `*` inside the data (a corrupt byte, or two sentences run together) is the
+    usual cause: the reason names the field it is in and that field's text.
+    """
+    first = exc.args[0] if exc.args else ""
+    message = str(first[0] if isinstance(first, tuple) and first else first)
+    body, star, _ = text.rpartition("*")
+    head, *data = body.split(",")
+    if star and "*" not in head:
+        for index, value in enumerate(data):
+            if "*" in value:
+                shown = value if len(value) <= 24 else value[:21] + "..."  # a line is 4 KB
+                return f"unparsable sentence (a '*' in {_field_name(head, index)}: {shown!r})"
+    return f"unparsable sentence ({message})"
+
+
+def _field_name(head: str, index: int) -> str:
+    """`GPRMC field status`: data field `index` (0-based, after the head) of a sentence."""
+    tag = head.lstrip("$")
+    if tag == "PGACC":
+        fields = sentences.GACC.fields[1:]  # pynmea2's first field is the subtype "C"
+    else:
+        cls = pynmea2.TalkerSentence.sentence_types.get(tag[2:]) if len(tag) == 5 else None
+        fields = getattr(cls, "fields", ())
+    name = fields[index][1] if index < len(fields) else str(index + 1)
+    return f"{tag} field {name}"
 
 
 @functools.lru_cache(maxsize=64)  # one value a log, asked for every sample
