@@ -586,3 +586,24 @@ def test_columns_name_the_gyroscope_all_three_or_none(tmp_path):
     assert err.value.option == "--columns" and err.value.path == str(path)
     with pytest.raises(ConfigError, match="'Nope' for 'gz' is not in the header"):
         read_csv(path, columns={**mapping, "gz": "Nope"})
+
+
+def test_a_header_the_file_lacks_names_the_closest_few_not_all_30():
+    """A phone export has 30 columns: the error line names its size and the few nearest."""
+    from gpsg_viz.errors import UsageError
+    from gpsg_viz.logs import ReaderOptions, read_log
+
+    def message(gz: str) -> str:
+        options = ReaderOptions.from_cli(columns=f"gx=gyroX,gy=gyroY,gz={gz}")
+        with pytest.raises(UsageError) as err:
+            read_log(EXCERPT, options=options)
+        return str(err.value)
+
+    closest = "'gyroZ(rad/s)', 'gyroY(rad/s)', 'gyroX(rad/s)'"  # compared as looked up: no unit
+    assert message("gyro_w").endswith(
+        f"column 'gyro_w' for 'gz' is not in the header (30 columns; closest: {closest})"
+    )
+    assert message("Nope").endswith(
+        "column 'Nope' for 'gz' is not in the header (30 columns; none close to it)"
+    )
+    assert "calMagZ" not in message("gyro_w")  # not the whole header

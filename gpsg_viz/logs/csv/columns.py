@@ -7,6 +7,7 @@ trailing unit in brackets removed (` AccelX (m/s^2)` -> `accelx`, unit
 
 from __future__ import annotations
 
+import difflib
 import re
 from pathlib import Path
 
@@ -203,7 +204,8 @@ def resolve_columns(
             found[role] = keys.index(normalize(want)[0])
         else:
             raise RefutedOptionError(
-                f"column {name!r} for {role!r} is not in the header ({', '.join(stripped)})",
+                f"column {name!r} for {role!r} is not in the header "
+                f"({_closest_headers(want, stripped, keys)})",
                 option="--columns",
                 path=path,
             )
@@ -217,6 +219,21 @@ def resolve_columns(
             path,
         )
     return found, kind
+
+
+def _closest_headers(want: str, stripped: list[str], keys: list[str], n: int = 3) -> str:
+    """`30 columns; closest: 'gyroZ(rad/s)'`: the header's size and the few names nearest
+    `want`, compared as the lookup compares them (normalized: no case, separators or unit).
+    A phone export has some 30 columns: all of them made the error line hard to read."""
+    by_key: dict[str, str] = {}
+    for key, name in zip(keys, stripped, strict=True):
+        if key:
+            by_key.setdefault(key, name)
+    close = difflib.get_close_matches(normalize(want)[0], list(by_key), n=n)
+    size = f"{len(stripped)} column{'s' if len(stripped) != 1 else ''}"
+    if not close:
+        return f"{size}; none close to it"
+    return f"{size}; closest: {', '.join(repr(by_key[key]) for key in close)}"
 
 
 def role_order(item: tuple[str, int]) -> int:
