@@ -65,6 +65,20 @@ def test_simulate_reproduces_the_shipped_sample(tmp_path):
     assert out.read_bytes() == SAMPLE.read_bytes()
 
 
+@pytest.mark.parametrize("flag", ["-q", "--quiet"])
+def test_simulate_quiet_prints_nothing_but_errors(tmp_path, flag):
+    # as replay's and fleet's: no `wrote` line, the same log; an error is still its one line
+    out = tmp_path / "drive.log"
+    done = run_cli("simulate", out, flag)
+    assert done.exit_code == 0 and done.stderr == "" and done.stdout == ""
+    assert out.read_bytes() == SAMPLE.read_bytes()
+    device = run_cli("simulate", tmp_path / "dash.csv", "--device", "dash", flag)
+    assert device.exit_code == 0 and device.stderr == "" and (tmp_path / "dash.csv").exists()
+    refused = run_cli("simulate", tmp_path / "missing" / "drive.log", flag)
+    assert refused.exit_code == 1
+    assert refused.stderr.startswith("gpsg-viz: error: ") and "does not exist" in refused.stderr
+
+
 @pytest.mark.parametrize(
     "args, needle",
     [

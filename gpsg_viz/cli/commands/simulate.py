@@ -11,6 +11,7 @@ import typer
 from gpsg_viz.errors import GpsgError
 from gpsg_viz.simulate.devices import DEVICE_CLASSES, NATIVE, SENSORLOGGER, device_class
 
+from ..options import Quiet
 from ..output import session
 
 USAGE_EXIT = 2  # click's exit status for a usage error
@@ -93,6 +94,7 @@ def simulate(
             "and orientation (a folder, or a .zip where OUT ends in .zip) instead.",
         ),
     ] = None,
+    quiet: Quiet = False,
 ) -> None:
     """Write a seeded synthetic drive like the thesis's (stand, accelerate, cruise, brake, twice).
 
@@ -130,6 +132,7 @@ def simulate(
             param_hint="OUT",
         )
     run = session(ctx)
+    run.quiet = quiet
     with run.user_errors():
         if cls is not None:
             _check_folders(out, truth)
