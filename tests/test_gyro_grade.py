@@ -228,3 +228,21 @@ def test_info_says_what_grade_gyro_would_find_and_why_it_would_not_use_a_wrong_o
     assert not refused["gyro"]["trusted"] and refused["grade"] == "off"
     (line,) = [w for w in refused["warnings"] if w.startswith("gyroscope")]
     assert "--grade gyro would not use it" in line and "not 1" in line
+
+
+def test_info_says_why_auto_leaves_a_sound_gyroscope_off_on_a_flat_road(tmp_path):
+    """The simulated stop-and-go phone on a flat road: the gyroscope is trusted (the check
+    gives no verdict there) but would leave the bias more wander than the reading's own,
+    so `auto` grades nothing, and `info` says so with both figures."""
+    from gpsg_viz.logs import read_log
+    from gpsg_viz.pipeline.health import calibration_health
+    from gpsg_viz.simulate.devices import device_class
+
+    path = tmp_path / "stopgo.csv"
+    device_class("stopgo", 1).write(path)
+    found = calibration_health(read_log(path))
+    gyro = found["gyro"]
+    assert found["grade"] == "off" and gyro["trusted"] and not gyro["used"]
+    assert gyro["walk_counts_per_sqrt_s"] > gyro["walk_without_counts_per_sqrt_s"]
+    assert "`auto` leaves it off" in gyro["reason"]
+    assert not [w for w in found["warnings"] if w.startswith("gyroscope")]

@@ -97,8 +97,14 @@ def _gyro(gyro, used: bool, raw_walk: float) -> dict:
     gyro.py): its bias about the lateral axis, the history's check of it, whether the
     replay's grade is it (`used`) and the bias's wander with it and without."""
     reason = gyro.reason
-    if gyro.trusted and not used and not gyro.takes_out_wander(raw_walk):
-        reason = "the road the history saw is too flat for it to pay: `auto` leaves it off"
+    if gyro.trusted and not used and not math.isfinite(raw_walk):
+        reason = "too little history to measure the bias's wander: `auto` leaves it off"
+    elif gyro.trusted and not used and not gyro.takes_out_wander(raw_walk):
+        reason = (
+            f"the bias's wander over the history is {raw_walk:.3f} counts/sqrt(s) without it "
+            f"and would be {gyro.walk_counts_per_sqrt_s:.3f} with it (a road too flat, or too "
+            "little of it, for it to pay): `auto` leaves it off"
+        )
 
     def walk(value: float) -> float | None:
         return None if math.isnan(value) else round(value, 4)
