@@ -12,9 +12,10 @@ from gpsg_viz.method.registry import SENSOR, make_method, parse_method
 
 DEFAULT_METHODS = ("vd:1", "vd:5", "vd:9", "ad")
 ALL_METHODS = (*DEFAULT_METHODS, "kf", "hold")
-# road grade: auto = the barometer where the log has one, else GPS altitude on device
-# logs with GGA (it helps on the simulated hills) but not on phone logs (it hurts on
-# the iPhone drives: benchmarks/real_scores.py); baro; gps (altitude); off
+# road grade: auto = the barometer where the log has one, else the gyroscope where the
+# history says it pays (prepare.grade_in_force), else GPS altitude on device logs with
+# GGA (it helps on the simulated hills) but not on phone logs (it hurts on the iPhone
+# drives: benchmarks/real_scores.py); baro; gyro; gps (altitude); off
 GRADE_MODES = ("auto", "baro", "gyro", "gps", "off")
 
 __all__ = [  # the method layer's names a configuration is made of, re-exported here

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from gpsg_viz import __version__
-from gpsg_viz.calibration.products import BAROMETER
+from gpsg_viz.calibration.products import BAROMETER, GYRO
 from gpsg_viz.pipeline.replay import MethodResult, Replay
 from gpsg_viz.pipeline.sweep import SweepResult
 from gpsg_viz.scoring.columns import ScoreColumns, summarise
@@ -202,7 +202,21 @@ def standstill_json(replay: Replay) -> dict | None:
 
 def grade_json(replay: Replay) -> dict:
     """Whether road grade was compensated, from what, and its range over the log; for the
-    barometer, its delay, cabin coefficient and noise as calibrated (NaN: not known)."""
+    barometer, its delay, cabin coefficient and noise as calibrated (NaN: not known); for
+    the gyroscope, its bias about the lateral axis, how it was found and the history's
+    check (the Kalman filter's grade: the thesis's methods take none from either)."""
+    if replay.grade_mode == "gyro":
+        gyro = replay.products.get(GYRO)
+        return {
+            "compensated": True,
+            "source": "gyro",
+            "bias_deg_s": _number(math.nan if gyro is None else math.degrees(gyro.bias_rad_s)),
+            "bias_sigma_deg_s": _number(
+                math.nan if gyro is None else math.degrees(gyro.bias_sigma_rad_s)
+            ),
+            "bias_how": None if gyro is None else gyro.how,
+            "slope": _number(math.nan if gyro is None else gyro.slope),
+        }
     if replay.grade_mode == "baro":
         baro = replay.products.get(BAROMETER)
         return {

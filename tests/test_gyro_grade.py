@@ -246,3 +246,27 @@ def test_info_says_why_auto_leaves_a_sound_gyroscope_off_on_a_flat_road(tmp_path
     assert gyro["walk_counts_per_sqrt_s"] > gyro["walk_without_counts_per_sqrt_s"]
     assert "`auto` leaves it off" in gyro["reason"]
     assert not [w for w in found["warnings"] if w.startswith("gyroscope")]
+
+
+def test_the_metrics_and_the_run_tab_say_the_grade_is_the_gyroscopes(tmp_path):
+    """On the simulated highway phone `auto` grades with the gyroscope: the metrics' grade
+    says so, with the bias the filter took off, and the Run tab's row names it."""
+    from gpsg_viz.config import Outage, ReplayConfig, parse_method
+    from gpsg_viz.logs import read_log
+    from gpsg_viz.pipeline.replay import replay
+    from gpsg_viz.replay_report import grade_json
+    from gpsg_viz.simulate.devices import device_class
+
+    path = tmp_path / "highway.csv"
+    device_class("highway", 1).write(path)
+    config = ReplayConfig(
+        methods=(parse_method("kf"),), gps_lag_s=None, outages=(Outage(300.0, 330.0),)
+    )
+    done = replay(read_log(path), config)
+    assert done.grade_mode == "gyro"
+    grade = grade_json(done)
+    assert grade["compensated"] and grade["source"] == "gyro"
+    gyro = done.products[GYRO]
+    assert grade["bias_deg_s"] == pytest.approx(math.degrees(gyro.bias_rad_s), abs=1e-4)
+    assert grade["bias_how"] == gyro.how == "history"
+    assert 0.0 < grade["bias_sigma_deg_s"] < 0.01

@@ -188,6 +188,13 @@ def header_markdown(
     grade_text = f"{replay.grade_mode}; asked: {config.grade}"
     if grade.get("min_percent") is not None:
         grade_text += f"; {grade['min_percent']:.1f} to {grade['max_percent']:.1f} %"
+    if grade.get("source") == "gyro" and grade.get("bias_deg_s") is not None:
+        sigma = grade.get("bias_sigma_deg_s")
+        spread = f" +- {sigma:.3f}" if sigma is not None else ""
+        grade_text = (
+            f"gyro, the filter's; asked: {config.grade}; its bias {grade['bias_deg_s']:+.3f}"
+            f"{spread} deg/s ({grade['bias_how']})"
+        )
     duration = float(inputs.time_s[-1]) if inputs.n else 0.0
     rows = [
         ("tool", f"gpsg-viz {__version__}"),
