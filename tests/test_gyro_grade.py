@@ -270,3 +270,30 @@ def test_the_metrics_and_the_run_tab_say_the_grade_is_the_gyroscopes(tmp_path):
     assert grade["bias_deg_s"] == pytest.approx(math.degrees(gyro.bias_rad_s), abs=1e-4)
     assert grade["bias_how"] == gyro.how == "history"
     assert 0.0 < grade["bias_sigma_deg_s"] < 0.01
+
+
+def test_a_verified_gyroscope_vouches_for_an_axis_the_grade_hides():
+    """An axis whose correlation (0.2) is under the filter's 0.5: alone, the filter does
+    not integrate it (the speed stays through the outage); with a gyroscope the history
+    verified (slope 1.0 +- 0.05) it does, and with one the check could not verify (slope
+    sigma inf: a flat road) it does not."""
+    n, seen = 30, 10
+    accel = np.r_[np.zeros(seen), np.full(n - seen, 5.0)]  # 5 counts forward in the outage
+    gps = np.r_[np.full(seen, 36.0), np.full(n - seen, np.nan)]
+    params = KalmanParams(hold_when_unsure=False, zero_speed_updates=False)
+    run = KalmanSpeed(KalmanSpeed.spec(params)).run
+
+    def end_speed(gyro: GyroPitch | None) -> float:
+        own = {AXIS: AxisFit(accel, 0.0, 0.1, correlation=0.2, sigma_deg=1.0)}
+        if gyro is not None:
+            own[GYRO] = gyro
+        inputs = EpochInputs(np.arange(float(n)), accel, gps, np.isnan(gps), 0, 0.0, CPG, own=own)
+        return float(run(inputs).speed_kmh[-1])
+
+    still = np.zeros(n)
+    verified = GyroPitch(still, 0.0, 1e-4, "stops", slope=1.0, slope_se=0.05)
+    flat = GyroPitch(still, 0.0, 1e-4, "stops", slope=math.nan, slope_se=math.inf)
+    assert verified.verified and not flat.verified
+    assert end_speed(None) == pytest.approx(36.0, abs=0.5)
+    assert end_speed(flat) == pytest.approx(36.0, abs=0.5)
+    assert end_speed(verified) > 36.0 + 20.0  # 5 counts = 0.77 m/s^2 for ~20 s: +50 km/h
