@@ -70,12 +70,14 @@ def _history(n: int, seed: int = 0, gyro_scale: float = 1.0, bias_rad_s: float =
     return t, speed_kmh, rate, forward
 
 
-def test_the_bias_is_the_stops_and_the_history_confirms_the_gyroscope():
+def test_the_history_confirms_the_gyroscope_and_gives_its_bias_in_motion():
+    """Swings of +-3 degrees after one stop: the slope is known near 1, so the bias comes
+    from the motion (outages are in motion), known better than one stop could say."""
     t, speed, rate, forward = _history(200)
     found = fit_gyro_pitch(rate, forward, speed, t, CPG, "test")
-    assert found.how == "stops" and found.trusted
-    assert found.bias_rad_s == pytest.approx(0.004, abs=1e-4)
-    assert found.bias_sigma_rad_s == PRIOR_BIAS_SIGMA_RAD_S  # one stop: its wander unknown
+    assert found.how == "history" and found.trusted and found.verified
+    assert found.bias_rad_s == pytest.approx(0.004, abs=3.0 * found.bias_sigma_rad_s)
+    assert found.bias_sigma_rad_s < 1e-4 < PRIOR_BIAS_SIGMA_RAD_S
     assert found.slope == pytest.approx(1.0, abs=0.1)
     np.testing.assert_allclose(found.rate_counts_per_s[1:], (rate[1:] - found.bias_rad_s) * CPG)
 

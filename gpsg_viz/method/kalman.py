@@ -140,8 +140,8 @@ class KalmanParams:
       is under `min_forward_correlation`: on a hilly road the grade's swings, not the
       axis, hold r down. On trip2 without its barometer, kf went from 12.02 / 34.87
       km/h (no grade) to 4.90 / 12.53 (with the barometer 5.21 / 14.26); on sample_trip
-      from 14.38 / 110.86 to 11.86 / 90.47 (barometer 3.78 / 14.08): the raw
-      gyroscope's bias there strays in motion from its stops'.
+      from 14.38 / 110.86 to 11.48 / 62.51 (barometer 3.78 / 14.08): its raw
+      gyroscope's slope against the counts is 0.7, and what it leaves wanders.
     - `baro_delay_s`: how late the barometer reports the height; < 0: the
       calibration's estimate (inputs.baro_delay_s, 0 where none). With a delay of d
       epochs the filter's state is settled d epochs behind, each epoch filtered once

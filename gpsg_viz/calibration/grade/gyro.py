@@ -11,9 +11,11 @@ left. The sensor's pitch, not the road's: a nose that dives under braking tilts 
 accelerometer as well.
 
 What is learnt from the history alone (before the refit in force), as every calibration:
-- the gyro's bias about l: the mean rate of the latest stop GPS saw (the car does not
-  pitch there), its sigma the spread between stops (one stop: a phone's typical drift),
-  else from the fit below;
+- the gyro's bias about l: from the fit below where its slope is known and fits (the
+  bias in motion, where outages are: a raw gyroscope's differs from its bias standing,
+  sample_trip -0.87 deg/s against -0.76), else the mean rate of the latest stop GPS saw
+  (the car does not pitch there), its sigma the spread between stops (one stop: a
+  phone's typical drift), else a prior;
 - a check of the sign and scale: the counts GPS does not explain (forward counts less
   dv/dt) against counts_per_g times the integrated pitch, a linear trend beside (the
   gyro's bias), by least squares, with a covariance for residuals correlated in time
@@ -142,12 +144,16 @@ def fit_gyro_pitch(
     check = _history_check(pitch, forward_counts, gps_ms, dt, both, counts_per_g)
     slope, slope_se, trend_bias, trend_se = check
     stops = _stop_means(pitch, standing)
-    if stops:
+    # the trend's bias means something only where the slope is known and fits: the counts
+    # follow the pitch (on a flat road both read 0, and so would the bias)
+    checked = slope_se <= MAX_SLOPE_SE and SLOPE_RANGE[0] <= slope <= SLOPE_RANGE[1]
+    in_motion = checked and math.isfinite(trend_bias) and trend_se < PRIOR_BIAS_SIGMA_RAD_S
+    if in_motion:  # outages are in motion, and a raw gyroscope's bias moving is not its
+        bias, sigma, how = trend_bias, trend_se, "history"  # bias standing (sample_trip)
+    elif stops:
         bias = stops[-1]  # the latest: a raw gyroscope's bias wanders with its temperature
         sigma = float(np.std(stops, ddof=1)) if len(stops) > 1 else PRIOR_BIAS_SIGMA_RAD_S
         how = "stops"
-    elif math.isfinite(trend_bias):
-        bias, sigma, how = trend_bias, trend_se, "history"
     else:
         bias, sigma, how = 0.0, PRIOR_BIAS_SIGMA_RAD_S, "prior"
     sigma = max(sigma, MIN_BIAS_SIGMA_RAD_S)
