@@ -11,11 +11,19 @@ import numpy as np
 import pytest
 
 from gpsg_viz.calibration.bias import bias_walk
-from gpsg_viz.calibration.hold_growth import LAGS_S, HoldGrowth, hold_growth
-from gpsg_viz.calibration.products import AXIS, HOLD, STANDSTILL, AxisFit, Standstill
+from gpsg_viz.calibration.hold_growth import LAGS_S, HoldGrowth, hold_growth, reckoning_growth
+from gpsg_viz.calibration.products import (
+    AXIS,
+    HOLD,
+    RECKONING,
+    STANDSTILL,
+    AxisFit,
+    Standstill,
+)
 from gpsg_viz.calibration.standstill import StandstillDetector
 from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.kalman import KalmanParams, KalmanSpeed
+from gpsg_viz.units import GRAVITY_MS2
 
 UNIT_CPG = 9.81  # 1 count = 1 m/s^2
 
@@ -197,6 +205,41 @@ def test_the_filter_holds_gps_where_holding_errs_less_than_it_would():
     sure = run(inputs, KalmanParams(hold_when_unsure=False))
     assert abs(sure.speed_kmh[-1] - 72.0) > 50.0  # the count integrated for 30 s
     assert not [e for e in sure.events if e.kind == "held"]
+
+
+def test_the_reckoning_growth_is_what_integrating_from_the_window_before_errs():
+    """A steady 72 km/h read with a bias that drifts beta counts a second: the bias of the
+    30 s before t is the drift's at t - 15 s (the epoch's reading counts for the second
+    before it: t - 14.5), so carrying the speed L s on errs c beta (L^2 / 2 + L W / 2),
+    the same from every t; an exact reading, nothing."""
+    time_s = np.arange(601.0)
+    gps_kmh = np.full(time_s.size, 72.0)
+    beta, cpg = 0.01, 64.0
+    growth = reckoning_growth(time_s, gps_kmh, beta * time_s, cpg, 1.0)
+    c = GRAVITY_MS2 / cpg
+    for lag, rms in zip(growth.lags_s, growth.rms_kmh, strict=True):
+        assert rms == pytest.approx(c * beta * (lag * lag / 2 + lag * 30.0 / 2) * 3.6)
+    exact = reckoning_growth(time_s, gps_kmh, np.full(time_s.size, 0.4), cpg, 1.0)
+    assert exact.lags_s == LAGS_S and max(exact.rms_kmh) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_drive_on_which_integrating_erred_less_than_holding_is_integrated():
+    """The outage of the test above, where the filter's own sigma passes holding's: with
+    the history saying integrating erred less than holding at every lag (0.2 against 0.5
+    km/h), the filter integrates on, and holds where the history says it erred more."""
+    n = 40
+    outage = [False] * 10 + [True] * 30
+    growth = HoldGrowth(LAGS_S, (0.5,) * len(LAGS_S))
+    axis = AxisFit(np.full(n, 0.3), 0.0, 1.0, walk_counts_per_sqrt_s=0.5)
+    accel = [0.3] * 10 + [1.3] * 30
+    gps = [72.0] * 10 + [math.nan] * 30
+    for reckoning, holds in ((0.2, False), (0.8, True)):
+        measured = HoldGrowth(LAGS_S, (reckoning,) * len(LAGS_S))
+        own = {HOLD: growth, AXIS: axis, RECKONING: measured}
+        trace = run(inputs_with(accel, gps, [False] * n, outage, own))
+        held = [e for e in trace.events if e.kind == "held"]
+        assert bool(held) == holds
+        assert (abs(trace.speed_kmh[-1] - 72.0) > 50.0) == (not holds)
 
 
 def test_the_bias_from_a_short_history_of_a_drive_that_starts_moving():

@@ -16,6 +16,7 @@ AXIS = "axis"  # the forward axis the method steps along, and how well it is kno
 BAROMETER = "barometer"  # the barometric height per epoch, its delay, cabin and noise
 STANDSTILL = "standstill"  # per epoch: the vibration says the car stands
 HOLD = "hold"  # how far the speed moves in t seconds on this drive (hold_growth.py)
+RECKONING = "reckoning"  # what integrating the reading errs in t seconds (hold_growth.py)
 GYRO = "gyro"  # the gyroscope's pitch, the grade's change per epoch (grade/gyro.py)
 
 

@@ -54,7 +54,15 @@ from typing import Any, ClassVar
 
 from gpsg_viz.calibration.grade.barometer import BaroGrade, BaroGradeParams, window_for_noise
 from gpsg_viz.calibration.hold_growth import HoldGrowth
-from gpsg_viz.calibration.products import AXIS, BAROMETER, GYRO, HOLD, STANDSTILL, Barometer
+from gpsg_viz.calibration.products import (
+    AXIS,
+    BAROMETER,
+    GYRO,
+    HOLD,
+    RECKONING,
+    STANDSTILL,
+    Barometer,
+)
 from gpsg_viz.method.base import (
     RESET_MARKER,
     Event,
@@ -123,7 +131,13 @@ class KalmanParams:
       the error holding the last GPS speed would make after as long (the log's own
       history: hold_growth.py), it reports that speed instead, as `hold` would (its
       state goes on: a stop, read from the vibration, gives it back the lead). The
-      switch is an event (kind "held") with both numbers.
+      switch is an event (kind "held") with both numbers. Not where the history
+      measured integrating the reading (from the bias of the half minute before, the
+      inputs' RECKONING: hold_growth.py) to err less than holding after as long: the
+      filter's sigma stands on a noise model set for the thesis board, that measure on
+      this drive (the device matrix's highway phone: kf 5.45 -> 4.21 km/h mean, hold
+      5.48; every other class and both shared drives as they were). Not given with the
+      barometer, whose grade the filter takes as it goes.
     - `barometer_grade`: where the inputs carry a barometric height (a phone's
       barometer, `--grade baro` or `auto`), the filter takes the road grade from
       it against its own distance (grade/barometer.py, over a window as short as the
@@ -382,6 +396,7 @@ class _Steps:
             walk = max(walk, learnt) if math.isfinite(learnt) else walk
         self.walk_var = walk**2
         self.innovation: dict[int, float] = {}
+        self.reckoning = inputs.own.get(RECKONING)
 
     def accel_at(self, state: KalmanState, k: int) -> float:
         """The forward counts the filter integrates at epoch k: none (NaN) from an axis too
@@ -495,7 +510,7 @@ class KalmanSpeed(SpeedMethod):
     kind = "kf"
     description = "Kalman filter"
     # its own forward axis (calibrate.py, RotationCalibration: why), the barometer, the stops
-    calibrations = (AXIS, BAROMETER, STANDSTILL, HOLD, GYRO)
+    calibrations = (AXIS, BAROMETER, STANDSTILL, HOLD, GYRO, RECKONING)
     params_type = KalmanParams
     event_kinds = declare_kinds(GATED, GATE_OVERRIDE, STOP, HELD)
     series: ClassVar[Mapping[str, Series]] = {
@@ -632,7 +647,9 @@ class KalmanSpeed(SpeedMethod):
         hold_kmh = hold.at(held_s)
         sigma_kmh = math.sqrt(max(out.speed_var, 0.0)) * KMH_PER_MS
         run.extras["hold_sigma_kmh"][k] = hold_kmh
-        if not sigma_kmh > hold_kmh:
+        reckoning = steps.reckoning
+        measured_kmh = reckoning.at(held_s) if reckoning is not None else math.nan
+        if not sigma_kmh > hold_kmh or measured_kmh < hold_kmh:
             state.holding = False
             return
         speed = out.last_gps_kmh

@@ -31,11 +31,11 @@ from gpsg_viz.calibration.calibrate import (
 from gpsg_viz.calibration.grade.altitude import GradeEstimate
 from gpsg_viz.calibration.grade.barometer import estimate_baro_delay, height_noise_m
 from gpsg_viz.calibration.grade.gyro import GyroPitch, epoch_rates, fit_gyro_pitch, pitch_axis
-from gpsg_viz.calibration.hold_growth import hold_growth
+from gpsg_viz.calibration.hold_growth import HoldGrowth, hold_growth, reckoning_growth
 from gpsg_viz.calibration.lag import IntegralGrid, LagEstimate
 from gpsg_viz.calibration.online import EPS_S, Calibration, refit_index, refresh_times_s
 from gpsg_viz.calibration.orientation import ForwardAxis, parse_forward
-from gpsg_viz.calibration.products import AXIS, BAROMETER, GYRO, HOLD, STANDSTILL
+from gpsg_viz.calibration.products import AXIS, BAROMETER, GYRO, HOLD, RECKONING, STANDSTILL
 from gpsg_viz.calibration.samples import outage_mask, shift_gps
 from gpsg_viz.calibration.standstill import Standstill, StandstillDetector
 from gpsg_viz.config import ReplayConfig
@@ -273,6 +273,20 @@ def _gyro_pitch(
     )
 
 
+def _reckoning(
+    log: Log, calibration: Calibration, axis: products_of.AxisFit, gps: np.ndarray, gyro
+) -> HoldGrowth:
+    """What integrating the filter's reading errs on the history (hold_growth.py)."""
+    time_s = log.fixes.time_s
+    seen = np.where(time_s < calibration.time_s - EPS_S, gps, np.nan)
+    accel = axis.accel_counts
+    if gyro is not None:  # the grade the gyroscope carries, taken off as the filter does
+        dt = np.r_[0.0, np.diff(time_s)]
+        accel = accel - np.cumsum(gyro.rate_counts_per_s * dt)
+    interval_s = float(np.median(np.diff(time_s))) if time_s.size > 1 else 1.0
+    return reckoning_growth(time_s, seen, accel, log.counts_per_g, interval_s)
+
+
 def grade_in_force(mode: str, config: ReplayConfig, calibration: Calibration) -> str:
     """The grade source a refit uses, of the log's (`mode`, GradeCalibration.source): the
     gyroscope only once a history checked it (`trusted`) and, under `auto`, where that
@@ -330,6 +344,8 @@ def build_inputs(
     }
     if calibration.hold is not None:
         products[HOLD] = calibration.hold
+        if grade_mode != "baro":  # (the barometer's grade is the filter's own, as it goes)
+            products[RECKONING] = _reckoning(log, calibration, products[AXIS], gps, gyro)
     if grade_mode == "gyro":
         products[GYRO] = gyro
     if grade_mode == "baro" and passed.baro_height_m is not None:
