@@ -286,8 +286,22 @@ def reference_json(replay: Replay) -> dict | None:
     }
 
 
+# the lag is estimated jointly with the forward axis: where the axis cannot be, neither is it
+UNESTIMATED_LAG = "not estimated: the forward axis it is fitted with could not be; 0 used"
+
+
 def lag_json(replay: Replay) -> dict:
-    """How the applied lag was chosen: given, or estimated with its confidence."""
+    """How the applied lag was chosen: given, or estimated with its confidence (asked for,
+    but not estimated: the axis it is estimated with could not be)."""
+    if replay.lag is None and replay.config.gps_lag_s is None:
+        return {
+            "mode": "auto",
+            "lag_s": _number(replay.gps_lag_s),
+            "estimate_s": None,
+            "confidence": None,
+            "reliable": False,
+            "reason": UNESTIMATED_LAG,
+        }
     if replay.lag is None:
         return {"mode": "given", "lag_s": _number(replay.gps_lag_s)}
     return {
@@ -484,7 +498,7 @@ def calibration_summary(replay: Replay) -> str:
     sigma = f", sigma {bias.sigma_counts:.3f}" if math.isfinite(bias.sigma_counts) else ""
     lag = replay.lag
     if lag is None:
-        lag_how = "given"
+        lag_how = "given" if replay.config.gps_lag_s is not None else UNESTIMATED_LAG
     elif lag.reliable:
         lag_how = "estimated"
     else:

@@ -256,7 +256,7 @@ def test_the_metrics_and_the_run_tab_say_the_grade_is_the_gyroscopes(tmp_path):
     from gpsg_viz.config import Outage, ReplayConfig, parse_method
     from gpsg_viz.logs import read_log
     from gpsg_viz.pipeline.replay import replay
-    from gpsg_viz.replay_report import grade_json
+    from gpsg_viz.replay_report import UNESTIMATED_LAG, grade_json, lag_json
     from gpsg_viz.simulate.devices import device_class
 
     path = tmp_path / "highway.csv"
@@ -272,6 +272,11 @@ def test_the_metrics_and_the_run_tab_say_the_grade_is_the_gyroscopes(tmp_path):
     assert grade["bias_deg_s"] == pytest.approx(math.degrees(gyro.bias_rad_s), abs=1e-4)
     assert grade["bias_how"] == gyro.how == "history"
     assert 0.0 < grade["bias_sigma_deg_s"] < 0.01
+    # the lag, asked for, is fitted with the forward axis, which the grade hides: it says
+    # it was not estimated, not that it was given
+    lag = lag_json(done)
+    assert lag["mode"] == "auto" and not lag["reliable"] and lag["estimate_s"] is None
+    assert lag["reason"] == UNESTIMATED_LAG
 
 
 def test_a_verified_gyroscope_vouches_for_an_axis_the_grade_hides():
