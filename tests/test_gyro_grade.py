@@ -304,3 +304,35 @@ def test_a_verified_gyroscope_vouches_for_an_axis_the_grade_hides():
     assert end_speed(None) == pytest.approx(36.0, abs=0.5)
     assert end_speed(flat) == pytest.approx(36.0, abs=0.5)
     assert end_speed(verified) > 36.0 + 20.0  # 5 counts = 0.77 m/s^2 for ~20 s: +50 km/h
+
+
+def test_the_reckoning_takes_off_the_gyroscopes_grade_only_where_the_filter_carries_it(
+    tmp_path,
+):
+    """What integrating errs on the history is measured on the reading the filter takes:
+    on the flat stop-and-go phone, where `auto` leaves the gyroscope off, the plain reading
+    along the filter's axis; on the highway phone, that reading less the gyroscope's grade."""
+    from gpsg_viz.calibration.hold_growth import reckoning_growth
+    from gpsg_viz.calibration.products import RECKONING
+    from gpsg_viz.config import ReplayConfig, parse_method
+    from gpsg_viz.logs import read_log
+    from gpsg_viz.pipeline.prepare import EPS_S, LogPass, build_inputs, calibrate
+    from gpsg_viz.simulate.devices import device_class
+
+    for name, carried in (("stopgo", False), ("highway", True)):
+        path = tmp_path / f"{name}.csv"
+        device_class(name, 1).write(path)
+        log = read_log(path)
+        config = ReplayConfig(methods=(parse_method("kf"),), gps_lag_s=None)
+        passed = LogPass.of(log, config)
+        calibration = calibrate(log, config, passed, len(passed.refits_s))
+        prepared = build_inputs(log, config, passed, calibration)
+        assert (prepared.grade_mode == "gyro") == carried
+        time_s = log.fixes.time_s
+        seen = np.where(time_s < calibration.time_s - EPS_S, prepared.inputs.gps_kmh, np.nan)
+        accel = prepared.products[AXIS].accel_counts
+        if carried:
+            steps = np.r_[0.0, np.diff(time_s)]
+            accel = accel - np.cumsum(prepared.products[GYRO].rate_counts_per_s * steps)
+        expected = reckoning_growth(time_s, seen, accel, log.counts_per_g, 1.0)
+        assert prepared.products[RECKONING] == expected and expected.lags_s

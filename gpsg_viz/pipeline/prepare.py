@@ -345,7 +345,8 @@ def build_inputs(
     if calibration.hold is not None:
         products[HOLD] = calibration.hold
         if grade_mode != "baro":  # (the barometer's grade is the filter's own, as it goes)
-            products[RECKONING] = _reckoning(log, calibration, products[AXIS], gps, gyro)
+            carried = gyro if grade_mode == "gyro" else None  # the grade the filter carries
+            products[RECKONING] = _reckoning(log, calibration, products[AXIS], gps, carried)
     if grade_mode == "gyro":
         products[GYRO] = gyro
     if grade_mode == "baro" and passed.baro_height_m is not None:

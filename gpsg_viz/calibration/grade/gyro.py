@@ -272,7 +272,6 @@ def _history_check(
     return slope, slope_se, -trend / scale, trend_se
 
 
-
 def _reliability(x: np.ndarray, pitch: np.ndarray, dt: np.ndarray, counts_per_g: float) -> float:
     """The share of the integrated pitch's spread (x's last column, beyond its line in time)
     that is the car's pitch, not the gyroscope's angle random walk: a walk of D per second
