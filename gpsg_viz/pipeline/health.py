@@ -86,20 +86,25 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
         "forward_correlation": None if math.isnan(correlation) else round(correlation, 4),
         "standstill": None if threshold is None else threshold.reason,
         "grade": grade,
-        "gyro": None if gyro is None else _gyro(gyro, grade == "gyro", filtered.bias_walk),
+        "gyro": None if gyro is None else _gyro(gyro, grade, source, filtered.bias_walk),
         "warnings": warnings,
         "suggested": suggested,
     }
 
 
-def _gyro(gyro, used: bool, raw_walk: float) -> dict:
+def _gyro(gyro, grade: str, source: str, raw_walk: float) -> dict:
     """What `--grade gyro` finds of the gyroscope at the log's end (calibration/grade/
     gyro.py): its bias about the lateral axis, the history's check of it, whether the
-    replay's grade is it (`used`) and the bias's wander with it and without."""
+    replay's grade is it (`used`: `grade`, of the log's `source`) and the bias's wander
+    with it and without."""
     reason = gyro.reason
-    if gyro.trusted and not used and not math.isfinite(raw_walk):
+    used = grade == "gyro"
+    left_off = gyro.trusted and source == "gyro" and not used  # by the refit, not the log
+    if source not in ("gyro", "off") and not used:
+        reason = reason or f"the grade is the {'barometer' if source == 'baro' else source}'s"
+    elif left_off and not math.isfinite(raw_walk):
         reason = "too little history to measure the bias's wander: `auto` leaves it off"
-    elif gyro.trusted and not used and not gyro.takes_out_wander(raw_walk):
+    elif left_off and not gyro.takes_out_wander(raw_walk):
         reason = (
             f"the bias's wander over the history is {raw_walk:.3f} counts/sqrt(s) without it "
             f"and would be {gyro.walk_counts_per_sqrt_s:.3f} with it (a road too flat, or too "

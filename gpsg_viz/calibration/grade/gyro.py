@@ -192,8 +192,11 @@ def fit_gyro_pitch(
 
 
 def _rate_noise_rad_s(pitch: np.ndarray) -> float:
-    """The per-epoch rate's white noise, rad/s, from its epoch-to-epoch changes (the
-    road's pitch changes slowly beside it), robustly: the median absolute change."""
+    """The per-epoch rate's white noise, rad/s, from its epoch-to-epoch changes, robustly
+    (the median absolute change). In a car that counts the suspension's pitching too, a
+    bound rather than the sensor's noise (trip2: 7.5 mrad/s so, 0.7 standing); the
+    standing figure, taken instead, made the filter surer than the raw gyroscopes of the
+    shared drives deserve (`--grade gyro`: trip2 4.90 -> 5.61 km/h mean)."""
     change = np.diff(pitch[np.isfinite(pitch)])
     if change.size < MIN_FIT_EPOCHS:
         return math.nan
