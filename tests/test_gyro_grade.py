@@ -126,7 +126,7 @@ def test_on_a_flat_road_the_gyroscopes_noise_is_no_verdict_and_no_gain():
     t, speed, rate, forward = _flat_road(600, 6e-4)
     found = fit_gyro_pitch(rate, forward, speed, t, CPG)
     assert found.trusted and not found.verified
-    assert found.slope_se == math.inf and "too flat" in found.reason
+    assert found.slope_se == math.inf and "too little grade" in found.reason
     assert found.walk_counts_per_sqrt_s >= 6e-4 * CPG * 0.8  # the walk's rate, about
     raw = bias_walk(forward, speed, t, 0, CPG)
     assert not found.takes_out_wander(raw)

@@ -166,7 +166,10 @@ def fit_gyro_pitch(
                 f"(+-{slope_se:.2f}), not 1: it does not measure this accelerometer's pitch"
             )
     elif slope_se == math.inf:
-        reason = "a road too flat to check the gyroscope on: its own noise is most of its pitch"
+        reason = (
+            "too little grade to check the gyroscope on: the rate's noise (its suspension's "
+            "pitching with it) is most of the pitch it integrated"
+        )
     elif math.isfinite(slope_se):
         reason = f"a history too flat to check the gyroscope (slope sigma {slope_se:.2f})"
     else:
