@@ -193,3 +193,18 @@ def test_a_bad_checksum_reason_is_words_not_a_python_tuple(tmp_path):
     path.write_text("\n".join(lines) + "\n")
     (skipped,) = read_log(path).diagnostics
     assert skipped.reason == f"bad checksum (the line says {wrong}, its content gives {checksum})"
+
+
+def test_a_document_quoting_sentences_is_no_native_log(tmp_path):
+    """The recordings' README quotes `$PGACC` and `$GPRMC` lines in its prose: the fleet
+    took it for a log. Sentences and comments must be half the lines with text; a log
+    with a third of its lines garbage still is one."""
+    from gpsg_viz.logs.native import sniff
+
+    root = SAMPLE.parent
+    assert not sniff((root / "README.md").read_bytes()[:65536])
+    log = (root / "thesis_drive.log").read_bytes()
+    assert sniff(log[:65536])
+    lines = log.splitlines(keepends=True)[:90]
+    noisy = b"".join(line + (b"garbage here\n" if i % 2 else b"") for i, line in enumerate(lines))
+    assert sniff(noisy)

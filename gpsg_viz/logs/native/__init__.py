@@ -32,8 +32,17 @@ __all__ = ["BLOCK_BYTES", "FORMAT_NAME", "OPTIONS", "read_native", "sniff"]
 
 
 def sniff(head: bytes) -> bool:
-    """True when the first kilobytes look like the native format (NMEA with `$PGACC` or RMC)."""
-    return b"$PGACC" in head or (b"RMC," in head and b"$" in head) or b"gpsg-native" in head
+    """True when the first kilobytes look like the native format: NMEA with `$PGACC` or RMC,
+    or its `format` comment, on lines that are the format's (sentences and `#` comments)
+    for at least half of those with text. A document that quotes sentences (the
+    recordings' README, their example lines indented in prose) is none: the fleet took it
+    for a log ("--start 7 s is past the end")."""
+    if not (b"$PGACC" in head or (b"RMC," in head and b"$" in head) or b"gpsg-native" in head):
+        return False
+    lines = [line.strip() for line in head.splitlines()[:-1] or head.splitlines()]
+    lines = [line for line in lines if line]
+    ours = sum(1 for line in lines if line[:1] in (b"$", b"#"))
+    return 2 * ours >= len(lines)
 
 
 def read_native(
