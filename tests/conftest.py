@@ -8,6 +8,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 from typer.testing import CliRunner
 
 from gpsg_viz.cli import app
@@ -17,6 +18,16 @@ SAMPLE = ROOT / "recordings" / "thesis_drive.log"
 SHARED = ROOT.parent / "shared"
 
 os.environ.setdefault("CI", "1")  # keeps the rerun CLI from writing analytics under HOME
+
+
+def contract_settings(examples: int) -> settings:
+    """The contract fuzz suites' hypothesis settings: `examples` runs, no deadline (each is a
+    real read or replay), and the health checks such runs trip (slow, large data) off."""
+    return settings(
+        max_examples=examples,
+        deadline=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
 
 
 def run_cli(*args: str):

@@ -63,7 +63,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, SAMPLE, rerun_cli, run_cli
+from conftest import ROOT, SAMPLE, contract_settings, rerun_cli, run_cli
 from faults import (
     EXTREMES,
     KINDS,
@@ -76,7 +76,7 @@ from faults import (
     chooser_of_rng,
     with_checksum,
 )
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import event, given
 from hypothesis import strategies as st
 from rerun.chunk import RrdReader
 from test_gnsslogger import with_gyro_rows
@@ -362,11 +362,7 @@ _SUFFIX = {
 
 
 @pytest.mark.parametrize("source", SOURCES)
-@settings(
-    max_examples=FUZZ_EXAMPLES,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
+@contract_settings(FUZZ_EXAMPLES)
 @given(data=st.data())
 def test_mutated_logs_hold_the_contract(source, fuzz_sources, tmp_path_factory, data):
     kinds, content = data.draw(mutated(fuzz_sources[source]), label="faults, bytes")
@@ -394,11 +390,7 @@ def test_mutated_logs_hold_the_contract(source, fuzz_sources, tmp_path_factory, 
 
 
 @pytest.mark.parametrize("source", SOURCES)
-@settings(
-    max_examples=FUZZ_EXAMPLES,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
+@contract_settings(FUZZ_EXAMPLES)
 @given(data=st.data())
 def test_mutated_logs_read_into_sound_logs_or_our_errors(
     source, fuzz_sources, tmp_path_factory, data
@@ -452,11 +444,7 @@ def _write_export(folder: Path, files: dict[str, bytes]) -> Path:
     return export
 
 
-@settings(
-    max_examples=SENSORLOGGER_EXAMPLES,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
+@contract_settings(SENSORLOGGER_EXAMPLES)
 @given(data=st.data())
 def test_mutated_sensorlogger_exports_hold_the_contract(export_source, tmp_path_factory, data):
     kinds, files = data.draw(mutated_export(export_source), label="faults, files")
@@ -481,11 +469,7 @@ def test_mutated_sensorlogger_exports_hold_the_contract(export_source, tmp_path_
         shutil.rmtree(folder, ignore_errors=True)
 
 
-@settings(
-    max_examples=SENSORLOGGER_EXAMPLES,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
+@contract_settings(SENSORLOGGER_EXAMPLES)
 @given(data=st.data())
 def test_mutated_sensorlogger_exports_read_into_sound_logs_or_our_errors(
     export_source, tmp_path_factory, data
@@ -659,11 +643,7 @@ def check_fleet_contract(result, folder: Path, out: Path, inputs: dict[str, byte
             assert row["status"] == "ok" and row["method"], row
 
 
-@settings(
-    max_examples=FLEET_EXAMPLES,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
+@contract_settings(FLEET_EXAMPLES)
 @given(data=st.data())
 def test_a_fleet_folder_of_mutated_logs_never_crashes_the_run(fuzz_sources, tmp_path_factory, data):
     picked = data.draw(st.lists(st.sampled_from(SOURCES), min_size=1, max_size=3), label="logs")

@@ -29,8 +29,8 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import ROOT
-from hypothesis import HealthCheck, event, given, settings
+from conftest import ROOT, contract_settings
+from hypothesis import event, given
 from hypothesis import strategies as st
 from test_contract_fuzz import mutated
 
@@ -236,11 +236,7 @@ def _check_result(ref: ReferenceSpeed, path, n_lines: int) -> None:
 
 
 @pytest.mark.parametrize("source", SOURCES)
-@settings(
-    max_examples=FUZZ_EXAMPLES,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
+@contract_settings(FUZZ_EXAMPLES)
 @given(data=st.data())
 def test_mutated_reference_files_hold_the_contract(source, tmp_path_factory, data):
     kinds, content = data.draw(reference_mutated(source), label="faults, bytes")
