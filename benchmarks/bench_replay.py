@@ -94,6 +94,16 @@ rec.disconnect()
 print(json.dumps({"send_s": time.perf_counter() - t0}))
 """
 
+# The end of a script run as `python -c`: the CLI on the rest of argv, a clean exit kept.
+RUN_CLI = """
+sys.argv = ["gpsg-viz", *sys.argv[1:]]
+try:
+    cli.main()
+except SystemExit as exc:
+    if exc.code not in (0, None):
+        raise
+"""
+
 # The real CLI, its recorder given the replay: pickled for the limit (not timed).
 PREP_LIMIT = """
 import pickle, sys
@@ -108,13 +118,7 @@ def keep(self, replay, swept=None):
         pickle.dump({"replay": replay, "swept": swept, "run": self.run}, f, protocol=5)
     return record_replay(self, replay, swept)
 recording.Recording.record_replay = keep
-sys.argv = ["gpsg-viz", *sys.argv[1:]]
-try:
-    cli.main()
-except SystemExit as exc:
-    if exc.code not in (0, None):
-        raise
-"""
+""" + RUN_CLI
 
 # The limit: the log's lines into arrays in one pyarrow pass, then what the replay records,
 # through the recorder's own functions. The simulator's lines: `$PGACC,x,y,z,tick*hh`, RMC.
@@ -261,12 +265,7 @@ timed(recording.Recording, "record_samples", "record")
 timed(recording.Recording, "record_replay", "record")
 timed(rr.RecordingStream, "flush", "record")
 spent["import"] = time.perf_counter() - t_start
-sys.argv = ["gpsg-viz", *sys.argv[1:]]
-try:
-    cli.main()
-except SystemExit as exc:
-    if exc.code not in (0, None):
-        raise
+""" + RUN_CLI + """
 spent["total"] = time.perf_counter() - t_start
 print(json.dumps(spent), file=sys.stderr)
 """
