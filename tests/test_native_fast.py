@@ -297,13 +297,21 @@ _TOKENS += [b"x", b"X", b"\t", b"_"]  # forms pyarrow and int() might read diffe
 def test_random_lines_read_the_same_either_way(tmp_path_factory, lines, end, block_bytes):
     path = tmp_path_factory.mktemp("random") / "random.log"
     path.write_bytes(end.join(lines))
+    both = read_both_ways(path, block_bytes)
+    if both is not None:
+        assert_same_log(*both)
+
+
+def read_both_ways(path, block_bytes: int):
+    """(the block reader's log, the per-line reference's), or None where the reference
+    refuses the file: the block reader is then held to refuse it with the same line."""
     try:
         reference = native.read_native(path, fast=False)
     except LogFormatError as exc:
         with pytest.raises(LogFormatError, match=re.escape(exc.message)):
             native.read_native(path, block_bytes=block_bytes)
-        return
-    assert_same_log(native.read_native(path, block_bytes=block_bytes), reference)
+        return None
+    return native.read_native(path, block_bytes=block_bytes), reference
 
 
 _RMC = "GPRMC,080000.00,A,2447.0000,N,12100.0000,E,1.0,90.0,010309,,,A"

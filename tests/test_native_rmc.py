@@ -10,7 +10,6 @@ pass takes are checked too, so that a pass that took none could not pass.
 from __future__ import annotations
 
 import datetime as dt
-import re
 
 import numpy as np
 import pynmea2
@@ -18,9 +17,8 @@ import pytest
 from conftest import SAMPLE
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_native_fast import assert_same_log, nmea
+from test_native_fast import assert_same_log, nmea, read_both_ways
 
-from gpsg_viz.errors import LogFormatError
 from gpsg_viz.logs import native
 from gpsg_viz.logs.native import fast, fixes
 from gpsg_viz.logs.native.sentences import gacc_sentence
@@ -284,14 +282,9 @@ _GGA = st.builds(
 def test_random_rmc_lines_read_the_same_either_way(tmp_path_factory, lines, end, block_bytes):
     path = tmp_path_factory.mktemp("rmc") / "random.log"
     path.write_bytes(gacc_sentence(1, 2, 64).encode() + end + end.join(lines) + end)
-    try:
-        reference = native.read_native(path, fast=False)
-    except LogFormatError as exc:
-        with pytest.raises(LogFormatError, match=re.escape(exc.message)):
-            native.read_native(path, block_bytes=block_bytes)
-        return
-    log = native.read_native(path, block_bytes=block_bytes)
-    assert_same_fixes_and_bits(log, reference)
+    both = read_both_ways(path, block_bytes)
+    if both is not None:
+        assert_same_fixes_and_bits(*both)
 
 
 @settings(max_examples=30, deadline=None)
