@@ -253,10 +253,10 @@ def _history_check(
     coef, *_ = np.linalg.lstsq(x, y, rcond=None)
     residual = y - x @ coef
     steps = np.where(np.isfinite(dt[use]), dt[use], 0.0)
-    arw = _rate_noise_rad_s(pitch[use]) * counts_per_g
-    walk_var = arw * arw * _typical(dt[use]) if math.isfinite(arw) else 0.0
+    # the integrated rate's own walk, counts^2 per second (NaN: its noise unknown)
+    walk_var = (_rate_noise_rad_s(pitch[use]) * counts_per_g) ** 2 * _typical(dt[use])
     try:
-        cov = differenced_covariance(x, residual, walk_var, steps)
+        cov = differenced_covariance(x, residual, walk_var if walk_var > 0 else 0.0, steps)
     except np.linalg.LinAlgError:
         return nans
     slope, trend = float(coef[2]), float(coef[1])
@@ -270,7 +270,7 @@ def _history_check(
     scale = counts_per_g * (slope if abs(slope) > 0.1 else 1.0)
     gradient = np.array([-1.0 / scale, trend / (scale * slope) if abs(slope) > 0.1 else 0.0])
     trend_se = math.sqrt(max(float(gradient @ cov[1:, 1:] @ gradient), 0.0))
-    reliable = _reliability(x, pitch[use], dt[use], counts_per_g)
+    reliable = _reliability(x, walk_var)
     if reliable < MIN_RELIABILITY:
         slope_se = math.inf  # the slope says nothing of the gyroscope: too flat to tell
     else:  # the regressor's own noise pulls the slope toward 0 by this much
@@ -278,20 +278,18 @@ def _history_check(
     return slope, slope_se, -trend / scale, trend_se
 
 
-def _reliability(x: np.ndarray, pitch: np.ndarray, dt: np.ndarray, counts_per_g: float) -> float:
+def _reliability(x: np.ndarray, walk_var_per_s: float) -> float:
     """The share of the integrated pitch's spread (x's last column, beyond its line in time)
     that is the car's pitch, not the gyroscope's angle random walk: a walk of D per second
-    spreads by D T / 15 about its line over T s. On a flat road the walk is all there is,
-    and the counts do not follow it: the slope reads 0 (stopgo: +0.02 +- 0.13)."""
+    spreads by D T / 15 about its line over T s (NaN D: none is the car's, as far as can
+    be told). On a flat road the walk is all there is, and the counts do not follow it:
+    the slope reads 0 (stopgo: +0.02 +- 0.13)."""
     line, *_ = np.linalg.lstsq(x[:, :2], x[:, 2], rcond=None)
     spread = float(np.var(x[:, 2] - x[:, :2] @ line))
-    noise = _rate_noise_rad_s(pitch)
-    typical = _typical(dt)
     span = float(x[-1, 1] - x[0, 1])
-    if not (spread > 0 and math.isfinite(noise) and math.isfinite(typical)):
+    if not (spread > 0 and math.isfinite(walk_var_per_s)):
         return 0.0
-    walk_var = (noise * counts_per_g) ** 2 * typical * span / 15.0
-    return max(1.0 - walk_var / spread, 0.0)
+    return max(1.0 - walk_var_per_s * span / 15.0 / spread, 0.0)
 
 
 def differenced_covariance(
