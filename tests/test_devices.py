@@ -23,7 +23,7 @@ from gpsg_viz.simulate.phone_writer import HEADER
 
 GRAVITY_COUNTS = 64.0
 SHORT_S = {"thesis": 60.0, "dash": 40.0, "highway": 60.0, "segment": None, "stopgo": 40.0}
-SHORT_S |= {"accel1hz": 60.0, "slip": 40.0}  # segment keeps its own 60 s
+SHORT_S |= {"accel1hz": 60.0, "slip": 40.0, "winding": 60.0}  # segment keeps its own 60 s
 
 
 def _write(

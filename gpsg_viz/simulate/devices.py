@@ -82,6 +82,11 @@ def _slip_mount(rng: np.random.Generator, so_far: dict[str, object]) -> Mount:
     return Mount(FLAT_Y_FORWARD, slip_s=half_s, slipped=turned(FLAT_Y_FORWARD, ("up", angle)))
 
 
+def _askew_mount(rng: np.random.Generator, _: dict[str, object]) -> Mount:
+    angle = rng.uniform(5.0, 20.0) * rng.choice((-1.0, 1.0))
+    return Mount(turned(FLAT_Y_FORWARD, ("up", angle)))  # lying on the console, turned
+
+
 # the rows every phone class starts from (its own rows follow, and may override them)
 PHONE_FIELDS: tuple[Field, ...] = (
     ("an iPhone's accelerometer, about 25 Hz", "accel_hz", 25),
@@ -264,8 +269,27 @@ class Slip(DeviceClass):
     )
 
 
+@dataclass(frozen=True)
+class Winding(DeviceClass):
+    name: ClassVar[str] = "winding"
+    summary: ClassVar[str] = "flat phone turned 5-20 degrees, on a winding town road: bends"
+    writes: ClassVar[str] = PHONE_CSV
+    fields: ClassVar[tuple[Field, ...]] = (
+        *PHONE_FIELDS,
+        (
+            "lying flat, turned 5-20 degrees either way about the vertical",
+            "mount",
+            Draw("+-5-20 degrees about up", _askew_mount),
+        ),
+        ("the thesis cycle in town", "cruise_speed_kmh", _CITY_CRUISE),
+        ("bends of 80-150 m radius, 30-70 degrees: 0.9-2.4 m/s^2 at 50 km/h", "bends", "winding"),
+        ("no GPS course, as the shared iPhone drives: the track's bearings", "gps_course", False),
+        ("500 s", "duration_s", 500.0),
+    )
+
+
 DEVICE_CLASSES: dict[str, type[DeviceClass]] = {
-    cls.name: cls for cls in (Thesis, Dash, Highway, Segment, StopGo, Accel1Hz, Slip)
+    cls.name: cls for cls in (Thesis, Dash, Highway, Segment, StopGo, Accel1Hz, Slip, Winding)
 }
 
 

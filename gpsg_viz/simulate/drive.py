@@ -21,9 +21,13 @@ reaction holding it (normal force plus braking friction) points straight up,
 and the forward axis, tilted nose-up by theta, sees +g sin(theta) of it. On a
 downhill slope the reading is negative; on the flat z reads +1 g.
 
-A phone's gyroscope (`simulate_gyro`) sees the car turn: the road runs straight, so only
-its pitch changes, at d(pitch)/dt = d(pitch)/ds * speed, about the car's left axis (nose
-up is negative about left, right-handed), turned into the sensor's axes by the mount, plus
+The road can wind (`DriveParams.bends`, bends.py): the car then feels v^2 k toward the
+bend's centre, yaws at v k, and its GPS reports the turning course (with the Doppler's
+noise) and the winding track. A straight road (the default) leaves every value as it was.
+
+A phone's gyroscope (`simulate_gyro`) sees the car turn: its pitch changes at
+d(pitch)/dt = d(pitch)/ds * speed, about the car's left axis (nose up is negative about
+left, right-handed), it yaws in bends, turned into the sensor's axes by the mount, plus
 a constant bias and white noise drawn from a stream of their own: the other values of a
 seed are the same with or without it.
 
@@ -45,6 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from gpsg_viz.errors import GpsgError
+from gpsg_viz.simulate.bends import BendProfile, bend_profile
 from gpsg_viz.units import EARTH_RADIUS_M, GRAVITY_MS2, KMH_PER_MS
 
 COUNTS_MIN, COUNTS_MAX = -128, 127  # MMA7455L 8-bit mode, +-2 g
@@ -453,13 +458,17 @@ class DriveParams:
     mount: Mount | None = None  # the sensor's axes in the car; None: x forward, y left, z up
     integer_counts: bool = True  # whole counts in 8 bits (the MMA7455L); False: a phone's floats
     gps_noise_at_rest: bool = False  # position and altitude jitter at rest too (a phone's GPS)
+    bends: str = "straight"  # named bend profile: see bends.py (straight: the course holds)
+    gps_course: bool = True  # the GPS reports its course (False: NaN, a log without one)
     profile: GradeProfile = field(init=False, repr=False, compare=False)
+    bend: BendProfile = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.grade, str | os.PathLike):
             raise ValueError(f"grade must be a profile name or a CSV path, got {self.grade!r}")
         object.__setattr__(self, "grade", os.fspath(self.grade))
         object.__setattr__(self, "profile", grade_profile(self.grade))
+        object.__setattr__(self, "bend", bend_profile(self.bends))
         if self.gga is not None and not isinstance(self.gga, bool):
             raise ValueError(f"gga must be True, False or None (auto), got {self.gga!r}")
         if not (math.isfinite(self.gps_alt_noise_m) and self.gps_alt_noise_m >= 0):
@@ -635,6 +644,38 @@ def _east_to_lon_deg(east_m: np.ndarray, params: DriveParams) -> np.ndarray:
     )
 
 
+def _track_lat_lon(
+    distance_m: np.ndarray, params: DriveParams, left_m: np.ndarray | float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Latitude and longitude of the winding road at distances along it, `left_m` to its
+    left (a GPS's position noise across the road); its first heading is `course_deg`."""
+    track = params.bend.track_m(distance_m)
+    heading = params.bend.heading_rad(distance_m)  # left of the first heading
+    track = track + np.asarray(left_m)[..., None] * np.stack(
+        [-np.sin(heading), np.cos(heading)], axis=-1
+    )
+    course = math.radians(params.course_deg)
+    east = track[:, 0] * math.sin(course) - track[:, 1] * math.cos(course)
+    north = track[:, 0] * math.cos(course) + track[:, 1] * math.sin(course)
+    lat = params.start_lat_deg + np.degrees(north / EARTH_RADIUS_M)
+    return lat, _east_to_lon_deg(east, params)
+
+
+def _gps_course_deg(
+    distance_m: np.ndarray, speed_ms: np.ndarray, params: DriveParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """The course a GPS reports on a winding road, as late as its speed (the road's heading
+    plus the Doppler's noise, atan(speed noise / speed)), and its position's noise across
+    the road (m; along it, simulate_drive's), from a stream of their own: a straight
+    road's values stay as they were."""
+    rng = np.random.default_rng(np.random.SeedSequence(params.seed).spawn(_COURSE_STREAM + 1)[-1])
+    heading_deg = params.course_deg - np.degrees(params.bend.heading_rad(distance_m))
+    noise_ms = params.gps_speed_noise_kmh / KMH_PER_MS
+    sigma_deg = np.degrees(np.arctan2(noise_ms, np.maximum(speed_ms, 1e-3)))
+    course = (heading_deg + rng.standard_normal(distance_m.size) * sigma_deg) % 360.0
+    return course, rng.normal(0.0, params.gps_position_noise_m, distance_m.size)
+
+
 _SAMPLE_BLOCK = 1 << 20  # samples per generation block: bounds float temporaries (~100 MB)
 
 
@@ -681,6 +722,8 @@ def simulate_drive(params: DriveParams) -> SimulatedDrive:
         block = noise  # in the car's axes (isotropic, so it may be turned with the signal)
         block[:, 0] += fx
         block[:, 2] += fz
+        if not params.bend.is_straight:  # toward the bend's centre: v^2 k on the left axis
+            block[:, 1] += v * v * params.bend.curvature_per_m(x) / GRAVITY_MS2 * cpg
         if params.mount is not None:
             block = params.mount.apply(t, block)
         if params.integer_counts:
@@ -689,17 +732,26 @@ def simulate_drive(params: DriveParams) -> SimulatedDrive:
         counts[lo:hi] = block
 
     lat = np.full(n_ep, params.start_lat_deg)
+    true_lat, true_lon = lat, _east_to_lon_deg(true_x, params)
+    gps_lat, gps_lon = lat.copy(), _east_to_lon_deg(gps_x, params)
+    course = np.full(n_ep, params.course_deg)
+    if not params.bend.is_straight:
+        true_lat, true_lon = _track_lat_lon(true_x, params)
+        course, across_m = _gps_course_deg(lag_x, lag_v, params)
+        gps_lat, gps_lon = _track_lat_lon(gps_x, params, np.where(jitters, across_m, 0.0))
+    if not params.gps_course:
+        course = np.full(n_ep, np.nan)
     return SimulatedDrive(
         epoch_time_s=epoch_t,
         true_speed_mps=true_v,
         gps_speed_mps=gps_v,
         true_east_m=true_x,
         gps_east_m=gps_x,
-        lat_deg=lat,
-        true_lon_deg=_east_to_lon_deg(true_x, params),
-        gps_lat_deg=lat.copy(),
-        gps_lon_deg=_east_to_lon_deg(gps_x, params),
-        course_deg=np.full(n_ep, params.course_deg),
+        lat_deg=true_lat,
+        true_lon_deg=true_lon,
+        gps_lat_deg=gps_lat,
+        gps_lon_deg=gps_lon,
+        course_deg=course,
         true_grade_rad=road_grade_rad(true_x, params),
         true_alt_m=true_alt,
         gps_alt_m=gps_alt,
@@ -712,6 +764,7 @@ def simulate_drive(params: DriveParams) -> SimulatedDrive:
 GYRO_BIAS_SIGMA_RAD_S = 0.004  # a phone gyroscope's residual bias per axis, ~0.2 deg/s
 GYRO_NOISE_SIGMA_RAD_S = 0.003  # white noise per sample (sensor and engine vibration)
 _GYRO_STREAM = 3  # SeedSequence child of the seed: simulate_drive's streams are 0, 1, 2
+_COURSE_STREAM = 4  # the course's noise on a winding road
 _PITCH_STEP_M = 0.01  # the road pitch's derivative is taken over this much road
 
 
@@ -725,8 +778,8 @@ def sample_times_s(params: DriveParams) -> np.ndarray:
 def car_rotation_rate(t_s: np.ndarray, params: DriveParams) -> np.ndarray:
     """The car's true rotation rate (n, 3), rad/s, in its (forward, left, up) axes.
 
-    The road is straight (no yaw, no roll): the pitch rate is d(pitch)/ds * speed; a car
-    pitching nose up turns negatively about its left axis.
+    The pitch rate is d(pitch)/ds * speed (a car pitching nose up turns negatively about
+    its left axis); on a winding road the yaw rate is speed * curvature about up; no roll.
     """
     _, speed, distance = true_motion(t_s, params)
     ahead = road_grade_rad(distance + _PITCH_STEP_M, params)
@@ -734,6 +787,8 @@ def car_rotation_rate(t_s: np.ndarray, params: DriveParams) -> np.ndarray:
     pitch_rate = (ahead - behind) / (2 * _PITCH_STEP_M) * speed
     rate = np.zeros((np.size(t_s), 3))
     rate[:, 1] = -pitch_rate
+    if not params.bend.is_straight:
+        rate[:, 2] = speed * params.bend.curvature_per_m(distance)
     return rate
 
 

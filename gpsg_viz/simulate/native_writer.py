@@ -11,6 +11,7 @@ renamed over the target).
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -127,12 +128,17 @@ def _checksummed(bodies: list[bytes]) -> list[bytes]:
     return [b"$%s*%02X\n" % (b, int(c)) for b, c in zip(bodies, checksums, strict=True)]
 
 
+def course_cell(course_deg: float) -> str:
+    """A course to 0.1 degree, or nothing where the GPS gave none (NaN)."""
+    return "" if math.isnan(course_deg) else f"{course_deg:.1f}"
+
+
 def _rmc_lines(drive: SimulatedDrive, params: DriveParams, lo: int, hi: int) -> list[bytes]:
     """`$GPRMC` sentences for epochs lo..hi-1 (time and date roll over past midnight)."""
     iso, t_cs, lat_s, lon_s, dates = _fix_fields(drive, params, lo, hi)
     knots = drive.gps_speed_mps[lo:hi] * KMH_PER_MS / KMH_PER_KNOT
     bodies = [
-        f"GPRMC,{_utc(s, cs)},A,{la},{lo_},{kn:.2f},{co:.1f},{date},,,A".encode()
+        f"GPRMC,{_utc(s, cs)},A,{la},{lo_},{kn:.2f},{course_cell(co)},{date},,,A".encode()
         for s, cs, la, lo_, kn, co, date in zip(
             iso, t_cs, lat_s, lon_s, knots, drive.course_deg[lo:hi], dates, strict=True
         )

@@ -21,7 +21,7 @@ import os
 import numpy as np
 
 from gpsg_viz.simulate.drive import DriveParams, SimulatedDrive, simulate_gyro
-from gpsg_viz.simulate.native_writer import _atomic_open
+from gpsg_viz.simulate.native_writer import _atomic_open, course_cell
 
 HEADER = (
     "loggingTime(txt)",
@@ -46,7 +46,7 @@ def _fix_cells(drive: SimulatedDrive, params: DriveParams) -> list[str]:
     """The GPS cells of each fix, from locationTimestamp to locationCourse."""
     start_unix_s = float(np.datetime64(params.start_utc, "ms").astype(np.int64)) / 1000.0
     return [
-        f"{start_unix_s + t:.3f},{lat:.8f},{lon:.8f},{alt:.3f},{v:.3f},{course:.1f}"
+        f"{start_unix_s + t:.3f},{lat:.8f},{lon:.8f},{alt:.3f},{v:.3f},{course_cell(course)}"
         for t, lat, lon, alt, v, course in zip(
             drive.epoch_time_s.tolist(),
             drive.gps_lat_deg.tolist(),

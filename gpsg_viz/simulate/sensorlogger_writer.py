@@ -41,7 +41,7 @@ from gpsg_viz.simulate.drive import (
     true_altitude_m,
     true_motion,
 )
-from gpsg_viz.simulate.native_writer import _atomic_open
+from gpsg_viz.simulate.native_writer import _atomic_open, course_cell
 from gpsg_viz.units import BARO_EXPONENT, BARO_HEIGHT_SCALE_M, GRAVITY_MS2
 
 PLATFORMS = ("android", "ios")
@@ -146,7 +146,7 @@ def _export(
             strict=True,
         )
         return [
-            f"{head},0,0.5,3,5,{v:.3f},{course:.1f},{alt:.3f},{lon:.8f},{lat:.8f}\n"
+            f"{head},0,0.5,3,5,{v:.3f},{course_cell(course)},{alt:.3f},{lon:.8f},{lat:.8f}\n"
             for head, v, course, alt, lon, lat in cells
         ]
 
@@ -244,13 +244,14 @@ def _sensor_to_world(t_s: np.ndarray, params: DriveParams) -> np.ndarray:
     mount of the moment (its rows are the sensor's axes in the car's)."""
     _, _, distance = true_motion(t_s, params)
     pitch = road_grade_rad(distance, params)
-    course = np.radians(params.course_deg)
-    ahead = np.array([np.sin(course), np.cos(course), 0.0])
-    left = np.array([-np.cos(course), np.sin(course), 0.0])
+    course = np.radians(params.course_deg) - params.bend.heading_rad(distance)  # left > 0
+    zero = np.zeros_like(course)
+    ahead = np.stack([np.sin(course), np.cos(course), zero], axis=-1)
+    left = np.stack([-np.cos(course), np.sin(course), zero], axis=-1)
     vertical = np.array([0.0, 0.0, 1.0])
     forward = np.cos(pitch)[:, None] * ahead + np.sin(pitch)[:, None] * vertical
     up = -np.sin(pitch)[:, None] * ahead + np.cos(pitch)[:, None] * vertical
-    car = np.stack([forward, np.broadcast_to(left, forward.shape), up], axis=-1)  # columns
+    car = np.stack([forward, left, up], axis=-1)  # columns
     mount = np.eye(3) if params.mount is None else np.asarray(params.mount.rotation)
     out = car @ mount.T
     if params.mount is not None and params.mount.slip_s is not None:
