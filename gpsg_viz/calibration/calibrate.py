@@ -21,6 +21,7 @@ from gpsg_viz.calibration.grade.altitude import (
     estimate_grade,
     grade_correction_counts,
 )
+from gpsg_viz.calibration.gyro_rates import RateIntegral
 from gpsg_viz.calibration.lag import (
     LAG_STEP_S,
     IntegralGrid,
@@ -35,6 +36,7 @@ from gpsg_viz.calibration.orientation import (
     lateral_ms2,
     parse_forward,
     project,
+    yaw_lateral_ms2,
 )
 from gpsg_viz.calibration.samples import SpreadSums, shift_gps
 from gpsg_viz.logs.model import Log
@@ -163,8 +165,12 @@ class RotationCalibration:
     because on a history without turns the regression's axis is off by tens of degrees.
     """
 
-    def fit(self, log: Log, end_s: float, lag_s: float) -> ForwardAxis:
-        """From the log before `end_s` only: samples, speeds and positions (the course)."""
+    def fit(
+        self, log: Log, end_s: float, lag_s: float, yaw: RateIntegral | None = None
+    ) -> ForwardAxis:
+        """From the log before `end_s` only: samples, speeds and positions (the course),
+        and the gyroscope's yaw where `yaw` is its integral (the lateral acceleration from
+        it: orientation.yaw_lateral_ms2)."""
         fixes = log.fixes
         gps_kmh = calibration_gps_kmh(log, end_s)
         seen = np.isfinite(gps_kmh)
@@ -179,6 +185,8 @@ class RotationCalibration:
         if math.isfinite(end_s):
             before = sample_time_s < end_s
             sample_time_s, sample_counts = sample_time_s[before], sample_counts[before]
+        if yaw is not None:
+            lateral = _yaw_lateral(yaw, fixes.time_s - lag_s, gps_kmh, sample_counts, lateral)
         return estimate_forward_rotation(
             fixes.time_s,
             gps_kmh,
@@ -188,6 +196,25 @@ class RotationCalibration:
             log.counts_per_g,
             gps_lag_s=lag_s,
         )
+
+
+def _yaw_lateral(
+    yaw: RateIntegral,
+    interval_end_s: np.ndarray,
+    gps_kmh: np.ndarray,
+    sample_counts: np.ndarray,
+    course_lateral_ms2: np.ndarray,
+) -> np.ndarray:
+    """The lateral acceleration from the gyroscope's rate about the history's mean reading
+    over the fix intervals ending at `interval_end_s` (the lag-shifted ones the rotation
+    fit takes the accelerometer's means over); the course's where that reading is none."""
+    finite = np.all(np.isfinite(sample_counts), axis=1)
+    reading = sample_counts[finite].mean(axis=0) if finite.any() else np.full(3, np.nan)
+    norm = float(np.linalg.norm(reading))
+    if not (math.isfinite(norm) and norm > 0):
+        return course_lateral_ms2
+    rate = yaw.mean_rates(interval_end_s)[1:] @ (reading / norm)
+    return yaw_lateral_ms2(gps_kmh, rate, course_lateral_ms2)
 
 
 @dataclass(frozen=True)

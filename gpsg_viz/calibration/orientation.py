@@ -53,6 +53,7 @@ from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 DEFAULT_MIN_CORRELATION = 0.5
 STANDING_MS = 0.5  # mean speed of an interval under which the car is taken not to turn
+MIN_TURN_SPEED_MS = 5.0  # a gyroscope's yaw meets the course's turns above this speed
 AXIS_LABEL_MAX_DEG = 10.0  # a vector within this of a sensor axis is labelled by that axis
 GRAVITY_RANGE_G = (0.75, 1.25)  # the mean reading must be about 1 g to hold gravity
 _TIME_TOL_S = 1e-9
@@ -386,6 +387,46 @@ def lateral_ms2(
     mean_ms = 0.5 * (v_ms[1:] + v_ms[:-1])
     with np.errstate(invalid="ignore", divide="ignore"):
         lateral = mean_ms * turn / np.diff(t)
+    return np.where(mean_ms < STANDING_MS, 0.0, lateral)
+
+
+def yaw_lateral_ms2(
+    speed_kmh: np.ndarray, yaw_rad_s: np.ndarray, course_lateral_ms2: np.ndarray
+) -> np.ndarray:
+    """The car's lateral acceleration over each fix interval from a gyroscope: speed times
+    yaw rate, v * (omega - bias), where GPS's course gives it only from its turn between two
+    fixes (`lateral_ms2`), noisy at low speed and where the track's bearings stand in.
+
+    `yaw_rad_s`: per fix interval, the gyroscope's mean rate about the accelerometer's mean
+    reading over it (the lag-shifted interval the accelerometer's mean is taken over), NaN
+    where unknown; `course_lateral_ms2` is lateral_ms2 of the same intervals. The rate's
+    sign about the reading depends on how the sensor reports gravity (iOS: down), and its
+    bias is the phone's: both come from GPS's turns, the rate against the course's turn
+    rate where the car moves (sign by their covariance, bias as the median difference),
+    else the bias is the median rate standing. The rotation fit needs neither sign (a
+    lateral flipped flips its rotation's second column only), but where the gyroscope
+    does not cover an interval the course's value stands in, in the same sign.
+    """
+    v_ms = np.asarray(speed_kmh, dtype=np.float64) / KMH_PER_MS
+    yaw = np.asarray(yaw_rad_s, dtype=np.float64)
+    course = np.asarray(course_lateral_ms2, dtype=np.float64)
+    mean_ms = 0.5 * (v_ms[1:] + v_ms[:-1])
+    if yaw.shape != mean_ms.shape or course.shape != mean_ms.shape:
+        raise ValueError("yaw_rad_s and course_lateral_ms2 must have one value per fix interval")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        turn = course / mean_ms
+    moving = np.isfinite(yaw) & np.isfinite(turn) & (mean_ms >= MIN_TURN_SPEED_MS)
+    sign, bias = 1.0, 0.0
+    if moving.any():
+        y, u = yaw[moving], turn[moving]
+        sign = 1.0 if float((y - y.mean()) @ (u - u.mean())) >= 0.0 else -1.0
+        bias = float(np.median(y - sign * u))
+    else:
+        standing = np.isfinite(yaw) & (mean_ms < STANDING_MS)
+        if standing.any():
+            bias = float(np.median(yaw[standing]))
+    lateral = sign * (yaw - bias) * mean_ms
+    lateral = np.where(np.isfinite(lateral), lateral, course)
     return np.where(mean_ms < STANDING_MS, 0.0, lateral)
 
 

@@ -31,6 +31,7 @@ from gpsg_viz.calibration.calibrate import (
 from gpsg_viz.calibration.grade.altitude import GradeEstimate
 from gpsg_viz.calibration.grade.barometer import estimate_baro_delay, height_noise_m
 from gpsg_viz.calibration.grade.gyro import GyroPitch, epoch_rates, fit_gyro_pitch, pitch_axis
+from gpsg_viz.calibration.gyro_rates import RateIntegral
 from gpsg_viz.calibration.hold_growth import HoldGrowth, hold_growth, reckoning_growth
 from gpsg_viz.calibration.lag import IntegralGrid, LagEstimate
 from gpsg_viz.calibration.online import EPS_S, Calibration, refit_index, refresh_times_s
@@ -86,6 +87,9 @@ def check_config(log: Log, config: ReplayConfig) -> None:
             )
 
 
+YAW_INTEGRAL_HZ = 25.0  # the gyroscope's integral kept this finely (gyro_rates.py)
+
+
 @dataclass(frozen=True)
 class LogPass:
     """What one pass over the raw samples gives every refit and every replay of a log."""
@@ -97,6 +101,8 @@ class LogPass:
     refits_s: np.ndarray  # the refit times (online.py)
     baro_height_m: np.ndarray | None  # barometric height per epoch (None: grade not from it)
     gyro_rates: np.ndarray | None = None  # (n, 3) mean gyro rate per epoch, rad/s (None: unused)
+    # the gyroscope's integral, for the yaw over any interval (the rotation fit's lateral)
+    yaw: RateIntegral | None = None
 
     @classmethod
     def of(cls, log: Log, config: ReplayConfig) -> LogPass:
@@ -107,6 +113,7 @@ class LogPass:
         source = GradeCalibration(config.grade).source(log)
         height = baro_per_epoch(log) if source == "baro" else None
         rates = epoch_rates(log.gyro, time_s) if source == "gyro" and log.gyro else None
+        yaw = None if log.gyro is None else RateIntegral.of(log.gyro, YAW_INTEGRAL_HZ)
         return cls(
             spread.mean_counts(),
             grid,
@@ -115,6 +122,7 @@ class LogPass:
             refits_s,
             height,
             rates,
+            yaw,
         )
 
     def standstill(self, log: Log, calibration: Calibration) -> Standstill:
@@ -200,7 +208,7 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
     bias = bias_along(vector)
     rotation = rotation_bias = None
     if forward is not None and wants_own_axis(config):
-        rotation = RotationCalibration().fit(log, end_s, lag_s)
+        rotation = RotationCalibration().fit(log, end_s, lag_s, passed.yaw)
         if np.all(np.isfinite(rotation.vector)):
             rotation_bias = bias_along(rotation.vector)
     baro_delay, baro_noise_m = None, math.nan

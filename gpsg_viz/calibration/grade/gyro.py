@@ -41,6 +41,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gpsg_viz.calibration.bias import bias_walk
+from gpsg_viz.calibration.gyro_rates import RateIntegral
 from gpsg_viz.logs.model import Gyroscope
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
@@ -93,24 +94,9 @@ class GyroPitch:
 
 def epoch_rates(gyro: Gyroscope, epoch_time_s: np.ndarray) -> np.ndarray:
     """The mean rate (n, 3) over each epoch's interval (t_(k-1), t_k] (the first epoch's:
-    NaN), from the rate's running integral: the readings of that interval alone, NaN where
-    the gyroscope does not cover it."""
-    t = np.asarray(gyro.time_s, dtype=np.float64)
-    rates = np.asarray(gyro.rate_rad_s, dtype=np.float64)
-    epochs = np.asarray(epoch_time_s, dtype=np.float64)
-    out = np.full((epochs.size, 3), np.nan)
-    if t.size < 2 or epochs.size < 2:
-        return out
-    steps = np.diff(t)[:, None] * (rates[1:] + rates[:-1]) / 2.0
-    integral = np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
-    at = np.stack(
-        [np.interp(epochs, t, integral[:, i], left=np.nan, right=np.nan) for i in range(3)],
-        axis=-1,
-    )
-    dt = np.diff(epochs)[:, None]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out[1:] = np.where(dt > 0, np.diff(at, axis=0) / dt, np.nan)
-    return out
+    NaN), from the rate's running integral (gyro_rates.py): the readings of that interval
+    alone, NaN where the gyroscope does not cover it."""
+    return RateIntegral.of(gyro).mean_rates(epoch_time_s)
 
 
 def pitch_axis(forward: np.ndarray, mean_reading: np.ndarray) -> np.ndarray | None:
