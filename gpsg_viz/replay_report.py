@@ -9,6 +9,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from gpsg_viz import __version__
+from gpsg_viz.calibration.orientation import LATERAL_WORDS, axis_label
 from gpsg_viz.calibration.products import BAROMETER, GYRO
 from gpsg_viz.pipeline.replay import MethodResult, Replay
 from gpsg_viz.pipeline.sweep import SweepResult
@@ -159,8 +160,6 @@ def _counts(counts: dict[int, int]) -> dict[str, int]:
 
 def forward_json(replay: Replay) -> dict:
     """The forward axis used, and for `auto` how well it explains the GPS speed changes."""
-    from gpsg_viz.calibration.orientation import axis_label
-
     block = {
         "mode": "given" if replay.forward is None else "auto",
         "label": axis_label(replay.forward_vector),
@@ -180,6 +179,7 @@ def forward_json(replay: Replay) -> dict:
             "vector": [round(float(c), 4) for c in rotation.vector] if finite else None,
             "correlation": _number(rotation.correlation),
             "angle_sigma_deg": _number(rotation.angle_sigma_deg),
+            "lateral": rotation.lateral or None,  # what gave the lateral acceleration
             "reason": rotation.reason,
         }
     return block
@@ -503,16 +503,25 @@ def calibration_summary(replay: Replay) -> str:
         lag_how = "estimated"
     else:
         lag_how = f"not estimable ({lag.reason})"
-    filter_axis = ""
-    rotation = forward_json(replay).get("filter")
-    if rotation is not None:
-        sigma_deg = replay.rotation.angle_sigma_deg
-        known = f"sigma {sigma_deg:.1f} deg" if math.isfinite(sigma_deg) else rotation["reason"]
-        filter_axis = f"; kf's {rotation['label']} (rotation fit, {known})"
+    filter_axis = filter_axis_text(replay)
+    filter_axis = f"; {filter_axis}" if filter_axis else ""
     return (
         f"forward {axis} ({how}{filter_axis}), bias {bias.counts:+.3f} counts ({bias.how}{sigma}), "
         f"GPS lag {replay.gps_lag_s:.2f} s ({lag_how}), grade: {replay.grade_mode}"
     )
+
+
+def filter_axis_text(replay: Replay) -> str:
+    """`kf's -y (rotation fit on the gyroscope's yaw, sigma 2.0 deg)`, where the filter
+    steps along its own axis ("" where not): the last line's and the Run tab's."""
+    rotation = forward_json(replay).get("filter")
+    if rotation is None:
+        return ""
+    sigma_deg = replay.rotation.angle_sigma_deg
+    known = f"sigma {sigma_deg:.1f} deg" if math.isfinite(sigma_deg) else rotation["reason"]
+    words = LATERAL_WORDS.get(rotation["lateral"])
+    lateral = f" on {words}" if words else ""
+    return f"kf's {rotation['label']} (rotation fit{lateral}, {known})"
 
 
 def prediction_note(replay: Replay) -> str | None:

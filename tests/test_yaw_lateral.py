@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_cli
 
 from gpsg_viz.calibration.calibrate import RotationCalibration
 from gpsg_viz.calibration.gyro_rates import RateIntegral
@@ -130,3 +132,24 @@ def test_on_a_winding_road_the_gyroscopes_yaw_finds_the_axis_the_track_does_not(
     assert off_deg(yaw.vector) < 1.0
     assert off_deg(track.vector) > 2.5
     assert yaw.angle_sigma_deg < track.angle_sigma_deg / 2
+
+
+def test_the_json_and_the_last_line_say_what_gave_the_lateral(tmp_path: Path) -> None:
+    """(The Run tab's forward row takes the same words: replay_report.filter_axis_text.)"""
+    path = tmp_path / "winding.csv"
+    device_class("winding", 1, 120.0).write(path)
+    metrics = tmp_path / "m.json"
+    kf = ("--outage", "90", "--method", "kf", "--metrics-json", metrics)
+    result = run_cli("replay", path, *kf)
+    assert result.exit_code == 0, result.output
+    assert json.loads(metrics.read_text())["forward"]["filter"]["lateral"] == "gyro_yaw"
+    assert "rotation fit on the gyroscope's yaw, sigma" in result.output.splitlines()[-1]
+    # without the gyroscope's columns the track's bearings give it (the log has no course)
+    rows = path.read_text().splitlines()
+    keep = [i for i, name in enumerate(rows[0].split(",")) if not name.startswith("gyro")]
+    bare = tmp_path / "bare.csv"
+    bare.write_text("".join(",".join(r.split(",")[i] for i in keep) + "\n" for r in rows))
+    result = run_cli("replay", bare, *kf)
+    assert result.exit_code == 0, result.output
+    assert json.loads(metrics.read_text())["forward"]["filter"]["lateral"] == "track"
+    assert "rotation fit on the track's bearings" in result.output.splitlines()[-1]

@@ -11,7 +11,7 @@ whatever a method uses inside an outage comes from before it began;
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from gpsg_viz.calibration.lag import (
     estimate_gps_lag_from_grid,
 )
 from gpsg_viz.calibration.orientation import (
+    LATERAL_COURSE,
+    LATERAL_TRACK,
+    LATERAL_YAW,
     ForwardAxis,
     estimate_forward_and_lag,
     estimate_forward_axis,
@@ -174,11 +177,11 @@ class RotationCalibration:
         fixes = log.fixes
         gps_kmh = calibration_gps_kmh(log, end_s)
         seen = np.isfinite(gps_kmh)
-        course, centred = fixes.course_deg, False
+        course, centred, lateral_from = fixes.course_deg, False, LATERAL_COURSE
         if not np.isfinite(np.where(seen, course, np.nan)).any():  # phones: from the track
             lat = np.where(seen, fixes.lat_deg, np.nan)
             lon = np.where(seen, fixes.lon_deg, np.nan)
-            course, centred = track_course_deg(lat, lon), True
+            course, centred, lateral_from = track_course_deg(lat, lon), True, LATERAL_TRACK
         course = np.where(seen, course, np.nan)
         lateral = lateral_ms2(fixes.time_s, gps_kmh, course, centred)
         sample_time_s, sample_counts = log.accel.time_s, log.accel.counts
@@ -187,7 +190,8 @@ class RotationCalibration:
             sample_time_s, sample_counts = sample_time_s[before], sample_counts[before]
         if yaw is not None:
             lateral = _yaw_lateral(yaw, fixes.time_s - lag_s, gps_kmh, sample_counts, lateral)
-        return estimate_forward_rotation(
+            lateral_from = LATERAL_YAW
+        axis = estimate_forward_rotation(
             fixes.time_s,
             gps_kmh,
             lateral,
@@ -196,6 +200,7 @@ class RotationCalibration:
             log.counts_per_g,
             gps_lag_s=lag_s,
         )
+        return replace(axis, lateral=lateral_from)
 
 
 def _yaw_lateral(

@@ -53,6 +53,13 @@ from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 DEFAULT_MIN_CORRELATION = 0.5
 STANDING_MS = 0.5  # mean speed of an interval under which the car is taken not to turn
+# where the rotation fit's lateral acceleration comes from (ForwardAxis.lateral)
+LATERAL_YAW, LATERAL_COURSE, LATERAL_TRACK = "gyro_yaw", "course", "track"
+LATERAL_WORDS = {
+    LATERAL_YAW: "the gyroscope's yaw",
+    LATERAL_COURSE: "the GPS course",
+    LATERAL_TRACK: "the track's bearings",
+}
 MIN_TURN_SPEED_MS = 5.0  # a gyroscope's yaw meets the course's turns above this speed
 AXIS_LABEL_MAX_DEG = 10.0  # a vector within this of a sensor axis is labelled by that axis
 GRAVITY_RANGE_G = (0.75, 1.25)  # the mean reading must be about 1 g to hold gravity
@@ -80,6 +87,8 @@ class ForwardAxis:
     reason: str | None  # why not reliable, None when reliable
     label: str  # "+x" when within AXIS_LABEL_MAX_DEG of a sensor axis, else "(0.12, -0.99, 0.05)"
     angle_sigma_deg: float = float("nan")  # 1-sigma of its heading in the plane (rotation fit)
+    # the rotation fit's lateral acceleration: LATERAL_YAW, LATERAL_COURSE or LATERAL_TRACK
+    lateral: str = ""
 
 
 def nearest_axis(vector: np.ndarray) -> tuple[str, float]:

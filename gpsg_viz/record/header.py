@@ -19,6 +19,7 @@ from gpsg_viz.pipeline.sweep import SweepResult
 from gpsg_viz.redact import redact
 from gpsg_viz.replay_report import (
     bias_json,
+    filter_axis_text,
     forward_json,
     grade_json,
     lag_json,
@@ -185,6 +186,8 @@ def header_markdown(
     forward_text = f"{forward['label']} ({forward['mode']}"
     forward_text += f", r = {fit:.2f})" if fit is not None else ")"
     forward_text += f"; asked: {config.forward_axis or 'the log' + chr(39) + 's'}"
+    if own := filter_axis_text(replay):
+        forward_text += f"; {own}"
     grade_text = f"{replay.grade_mode}; asked: {config.grade}"
     if grade.get("min_percent") is not None:
         grade_text += f"; {grade['min_percent']:.1f} to {grade['max_percent']:.1f} %"
