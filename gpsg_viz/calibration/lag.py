@@ -101,6 +101,11 @@ class IntegralGrid:
         self._values: list[np.ndarray] = []  # integral at the grid points filled so far
         self._filled = 0  # grid points filled
         self._integral: np.ndarray | None = None  # `integral()` until the next `add`
+        self.memo: _Predictions | None = None  # the lag fits' predictions on this grid
+
+    def __getstate__(self) -> dict:
+        """Without the lag fits' memo (`memo`): a copy or a pickle rebuilds it if it fits."""
+        return {**self.__dict__, "memo": None}
 
     def add(self, time_s: np.ndarray, accel_ms2: np.ndarray) -> None:
         """The next samples (finite, in time order)."""
@@ -171,18 +176,46 @@ def _correlation_curve(
     grid_t0_s: float,
     step_s: float,
     integral: np.ndarray,
+    memo: _Predictions | None = None,
 ) -> np.ndarray:
-    """Pearson correlation of the observed interval accelerations with each lag's prediction.
+    """Pearson correlation of the observed interval accelerations with each lag's prediction
+    (`_predictions`), 0 where undefined. `memo`: the predictions of an earlier call on the
+    same grid, whose intervals these begin with (a refit's history is the next one's
+    prefix): only the intervals past them are predicted."""
+    shifts = np.rint(lags_s / step_s).astype(np.int64)
+    if not np.allclose(shifts * step_s, lags_s, rtol=0.0, atol=1e-9):
+        raise ValueError("candidate lags must be whole multiples of step_s")
+    if memo is None:
+        predicted = _predictions(start_s, end_s, shifts, grid_t0_s, step_s, integral)
+    else:
+        predicted = memo.rows(start_s, end_s, shifts, grid_t0_s, step_s, integral)
+    x = observed - observed.mean()
+    xx = float(x @ x)
+    rho = np.zeros(lags_s.size)
+    for j in range(lags_s.size):
+        row = predicted[j]
+        y = row - row.mean()
+        den = np.sqrt(xx * float(y @ y))
+        if den > 0:
+            rho[j] = float(x @ y) / den
+    return np.clip(rho, -1.0, 1.0)
+
+
+def _predictions(
+    start_s: np.ndarray,
+    end_s: np.ndarray,
+    shifts: np.ndarray,
+    grid_t0_s: float,
+    step_s: float,
+    integral: np.ndarray,
+) -> np.ndarray:
+    """Per lag (a row, `shifts` grid steps) the predicted mean acceleration of each interval.
 
     `integral` is sampled at grid_t0_s + i * step_s and the lags are whole steps,
     so each shifted time is the unshifted one's grid cell moved by the lag's
     steps, with the same position inside the cell: linear interpolation by
-    index, no search. One candidate at a time, so memory stays O(fixes).
-    0 where undefined.
+    index, no search. Each value depends on its own interval and the grid alone.
     """
-    shifts = np.rint(lags_s / step_s).astype(np.int64)
-    if not np.allclose(shifts * step_s, lags_s, rtol=0.0, atol=1e-9):
-        raise ValueError("candidate lags must be whole multiples of step_s")
 
     def cell(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         position = (time_s - grid_t0_s) / step_s
@@ -196,20 +229,84 @@ def _correlation_curve(
     top = int(max(end_cell.max(), start_cell.max())) + 2 if end_cell.size else 1
     value = np.concatenate((integral[:1], integral[:top]))
     rise = np.diff(value, append=value[-1])  # to the next grid point
-    x = observed - observed.mean()
-    xx = float(x @ x)
     gap_s = end_s - start_s
-    rho = np.zeros(lags_s.size)
+    out = np.empty((shifts.size, end_s.size))
     for j, shift in enumerate(shifts.tolist()):
         e = np.maximum(end_cell - shift, 0)
         b = np.maximum(start_cell - shift, 0)
         y = value[e] + end_frac * rise[e] - value[b] - start_frac * rise[b]
         y /= gap_s
-        y -= y.mean()
-        den = np.sqrt(xx * float(y @ y))
-        if den > 0:
-            rho[j] = float(x @ y) / den
-    return np.clip(rho, -1.0, 1.0)
+        out[j] = y
+    return out
+
+
+class _Predictions:
+    """`_predictions` kept from one lag fit to the next on one grid (`IntegralGrid.memo`).
+
+    A sweep refits the lag at every refit time from the history before it, on the whole
+    log's grid: each history's fix intervals begin with the last one's, so only the new
+    intervals are predicted (the correlation's sums still run over every interval, so the
+    curve is the one a fresh fit computes). Intervals that begin otherwise (the first
+    minute's shorter lag search keeps more of the first intervals) are predicted alone,
+    the kept ones left as they are."""
+
+    def __init__(self) -> None:
+        self.key: tuple | None = None  # (integral, grid t0, step) the rows were read from
+        self.shifts = np.zeros(0, dtype=np.int64)
+        self.start_s = self.end_s = np.zeros(0)
+        self.values = np.zeros((0, 0))  # (shifts, capacity); the first `size` columns hold
+        self.size = 0
+
+    def rows(
+        self,
+        start_s: np.ndarray,
+        end_s: np.ndarray,
+        shifts: np.ndarray,
+        grid_t0_s: float,
+        step_s: float,
+        integral: np.ndarray,
+    ) -> np.ndarray:
+        """`_predictions(...)` of these intervals, from the kept rows where they begin alike."""
+        n, kept = end_s.size, self.size
+        same = (
+            self.key is not None
+            and self.key[0] is integral
+            and self.key[1:] == (grid_t0_s, step_s)
+            and shifts.size <= self.shifts.size
+            and np.array_equal(shifts, self.shifts[: shifts.size])
+        )
+        common = min(n, kept)
+        if same:
+            same = np.array_equal(start_s[:common], self.start_s[:common]) and np.array_equal(
+                end_s[:common], self.end_s[:common]
+            )
+        if not same:
+            fresh = _predictions(start_s, end_s, shifts, grid_t0_s, step_s, integral)
+            if n >= kept:  # the longest history kept: the next refit's begins with it
+                self.key, self.shifts = (integral, grid_t0_s, step_s), shifts
+                self.start_s, self.end_s, self.values, self.size = start_s, end_s, fresh, n
+            return fresh
+        if n > kept:
+            self._extend(start_s, end_s, grid_t0_s, step_s, integral)
+        return self.values[: shifts.size, :n]
+
+    def _extend(
+        self,
+        start_s: np.ndarray,
+        end_s: np.ndarray,
+        grid_t0_s: float,
+        step_s: float,
+        integral: np.ndarray,
+    ) -> None:
+        """The intervals past the kept ones predicted and kept (room grown by halves)."""
+        kept, n = self.size, end_s.size
+        new = _predictions(start_s[kept:], end_s[kept:], self.shifts, grid_t0_s, step_s, integral)
+        if n > self.values.shape[1]:
+            values = np.empty((self.shifts.size, max(n, kept + kept // 2)))
+            values[:, :kept] = self.values[:, :kept]
+            self.values = values
+        self.values[:, kept:n] = new
+        self.start_s, self.end_s, self.size = start_s, end_s, n
 
 
 def _peak(lags_s: np.ndarray, rho: np.ndarray) -> tuple[int, float]:
@@ -276,7 +373,9 @@ def estimate_gps_lag(
         t, a = t[order], a[order]
     grid = IntegralGrid(step_s)
     grid.add(t, a)
-    return estimate_gps_lag_from_grid(fix_time_s, gps_kmh, grid, max_lag_s, min_confidence)
+    return estimate_gps_lag_from_grid(
+        fix_time_s, gps_kmh, grid, max_lag_s, min_confidence, remember=False
+    )
 
 
 def estimate_gps_lag_from_grid(
@@ -285,8 +384,11 @@ def estimate_gps_lag_from_grid(
     grid: IntegralGrid,
     max_lag_s: float = 10.0,
     min_confidence: float = DEFAULT_MIN_CONFIDENCE,
+    remember: bool = True,
 ) -> LagEstimate:
-    """`estimate_gps_lag` from the samples' `IntegralGrid` (built block by block)."""
+    """`estimate_gps_lag` from the samples' `IntegralGrid` (built block by block). With
+    `remember`, the intervals' predictions stay with the grid (`_Predictions`) for the
+    next fit on it: a refit's history begins with the one before's."""
     step_s = grid.step_s
     lags = candidate_lags(max_lag_s, step_s)
     flat = np.zeros_like(lags)
@@ -327,7 +429,11 @@ def estimate_gps_lag_from_grid(
 
     # the raw integral, not the centred one: the mean of the whole grid would bring the
     # samples after the last fix into the result (the correlation removes means anyway)
-    rho = _correlation_curve(observed, start, end, lags, first_s, step_s, grid.integral())
+    if remember and grid.memo is None:
+        grid.memo = _Predictions()
+    memo = grid.memo if remember else None
+    integral = grid.integral()
+    rho = _correlation_curve(observed, start, end, lags, first_s, step_s, integral, memo)
 
     peak, lag_s = _peak(lags, rho)
     confidence = _confidence(rho, peak)
