@@ -77,6 +77,7 @@ from gpsg_viz.method.base import (
     parse_params,
 )
 from gpsg_viz.method.inputs import EpochInputs
+from gpsg_viz.method.kalman_fused import advance_fused
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 
@@ -338,13 +339,30 @@ class KalmanState:
 
     def __deepcopy__(self, memo: dict) -> KalmanState:
         """A branch's copy (sweep.py, at each window): every field is immutable but the
-        grade tracker; copy.deepcopy's generic walk cost more than the filter's step."""
-        grade = None if self.grade is None else copy.deepcopy(self.grade, memo)
-        return dataclasses.replace(self, grade=grade)
+        grade tracker; copy.deepcopy's generic walk cost more than the filter's step, and
+        dataclasses.replace (which calls __init__ by keyword) several times a shallow copy."""
+        new = self._shallow()
+        if self.grade is not None:
+            new.grade = copy.deepcopy(self.grade, memo)
+        return new
 
     def carried(self) -> KalmanState:
         """A copy to carry on past `epoch` (the grade tracker is not carried: shared)."""
-        return dataclasses.replace(self, grade=None)
+        new = self._shallow()
+        new.grade = None
+        return new
+
+    def _shallow(self) -> KalmanState:
+        """The same fields in a new state (the fields are immutable, the tracker shared)."""
+        new = object.__new__(KalmanState)
+        new.__dict__.update(self.__dict__)
+        return new
+
+
+_FLAT = (
+    True  # kalman_fused.advance_fused where it applies (False: `step` at every epoch; the tests')
+)
+_KEPT_STEPS = 4  # steppers a filter keeps, by inputs (`KalmanSpeed._steps`)
 
 
 class _Steps:
@@ -378,7 +396,9 @@ class _Steps:
         self.gyro_drift = 0.0 if gyro is None else gyro.bias_sigma_rad_s * self.counts_per_g
         self.accel = lists.accel_counts
         stops = inputs.own.get(STANDSTILL)
-        self.standstill = stops.mask if p.zero_speed_updates and stops is not None else None
+        # (a list: read at every epoch; a filter keeps its stepper, `KalmanSpeed._steps`)
+        standing = p.zero_speed_updates and stops is not None
+        self.standstill = stops.mask.tolist() if standing else None
         self.stop_max_kmh = p.standstill_max_speed_kmh
         if stops is not None and not stops.sure:  # a detector the history does not vouch for
             self.stop_max_kmh = p.standstill_doubtful_max_speed_kmh
@@ -594,11 +614,15 @@ class KalmanSpeed(SpeedMethod):
         del plan  # the filter does not use the thesis's predicted correction points
         if run.state is None:
             return
-        steps = _Steps(self.params, inputs)
+        steps = self._steps(inputs)
         hold = inputs.own.get(HOLD) if self.params.hold_when_unsure else None
         state = run.state
         tracker = state.grade
         baro = self._barometer(inputs)
+        if baro is None and tracker is None and _FLAT:
+            advance_fused(steps, run, hold, stop, self._held_memo(hold, steps.reckoning))
+            run.epoch = max(run.epoch, stop - 1)
+            return
         height = None if baro is None else baro.height_m
         grade_pct = run.extras.get("grade_percent")
         lag = self._delay_epochs(inputs)
@@ -633,6 +657,37 @@ class KalmanSpeed(SpeedMethod):
             else:
                 state.holding = False
         run.epoch = max(run.epoch, stop - 1)
+
+    def _held_memo(
+        self, hold: HoldGrowth | None, reckoning: HoldGrowth | None
+    ) -> dict[float, tuple[float, float]]:
+        """What holding and the reckoning err after t s held, by t, while the refit's
+        products last (kalman_fused): a sweep asks at every epoch of every window, the
+        same few holds again and again (both are functions of t alone)."""
+        kept = self.__dict__.get("_held")
+        if kept is None or kept[0] is not hold or kept[1] is not reckoning:
+            kept = self._held = (hold, reckoning, {})
+        return kept[2]
+
+    def _steps(self, inputs: EpochInputs) -> _Steps:
+        """The epochs' stepper on `inputs`, kept for the last few inputs stepped over (each
+        held, so that its id is its own): a sweep advances the filter on the same two, the
+        pass's and the windows', at every window, and making one reads every product.
+        A stepper only refers to the inputs' lists and arrays, which a window withholds GPS
+        from in place."""
+        kept = self.__dict__.setdefault("_kept_steps", {})
+        found = kept.get(id(inputs))
+        if found is not None and found[0] is inputs:
+            return found[1]
+        steps = _Steps(self.params, inputs)
+        if len(kept) >= _KEPT_STEPS:
+            kept.clear()
+        kept[id(inputs)] = (inputs, steps)
+        return steps
+
+    def __getstate__(self) -> dict:
+        """Without the memos (`_held_memo`, `_steps`): rebuilt where they are asked for."""
+        return {k: v for k, v in self.__dict__.items() if k not in ("_held", "_kept_steps")}
 
     @staticmethod
     def _hold_over(
