@@ -201,3 +201,25 @@ def test_a_method_sets_nothing_before_its_start(method):
     trace = method.run(inputs, plan_of(method, inputs))
     assert np.isnan(trace.speed_kmh[: inputs.start]).all()
     assert np.isfinite(trace.speed_kmh[inputs.start :]).all()
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_a_method_that_integrates_through_reads_the_lists_alone(method, seed):
+    """A method that declares it integrates through an outage (`integrates_through`) gives
+    the same speeds from a run without a state, on lists stepped past the window (a sweep
+    makes such a pass at once), and writes none of them (a sweep hands it the pass's)."""
+    if not method.integrates_through:
+        pytest.skip("it steps through an outage from its state")
+    inputs = drive(seed)
+    first, last = OUTAGE.start, OUTAGE.stop - 1
+    seen = dataclasses.replace(inputs, outage=np.zeros(N_EPOCHS, dtype=bool))
+    passed = method.start(seen)
+    method.advance(passed, seen, {}, N_EPOCHS)
+    kept = copy.deepcopy(passed)
+    for plan in (plan_of(method, inputs), {}):
+        branch = dataclasses.replace(passed, epoch=first - 1, state=None, events=[])
+        inside = method.through_outage(branch, inputs, plan, first, last)
+        expected = method.run(inputs, plan).speed_kmh[first : last + 1]
+        np.testing.assert_array_equal(inside, expected)
+        assert branch.speed_kmh == kept.speed_kmh and branch.before_kmh == kept.before_kmh
+        assert branch.extras == kept.extras

@@ -200,6 +200,11 @@ class SpeedMethod:
     example: ClassVar[str | None] = None  # the text after `kind:` of a typical use ("9")
     # the calibration products it steps over beyond the shared inputs (calibration/products.py)
     calibrations: ClassVar[tuple[str, ...]] = ()
+    # whether `through_outage` reads the run's lists before the window alone, neither its
+    # state nor a list it writes (`integrate_through`): a sweep then makes such a method's
+    # pass through a whole refit at once and hands each window a run on the pass's own
+    # lists, without a state (test_method_contract.py holds a method to it)
+    integrates_through: ClassVar[bool] = False
 
     def __init__(self, spec: MethodSpec):
         self.spec = spec

@@ -17,6 +17,7 @@ class SensorOnly(SpeedMethod):
 
     kind = "sensor"
     description = "uncorrected"
+    integrates_through = True  # (`through_outage`)
 
     def advance(
         self, run: Run, inputs: EpochInputs, plan: Mapping[int, Reference], stop: int
@@ -54,10 +55,10 @@ class HoldLastGps(SpeedMethod):
     def advance(
         self, run: Run, inputs: EpochInputs, plan: Mapping[int, Reference], stop: int
     ) -> None:
-        gps, speed = inputs.lists.gps_seen_kmh, run.speed_kmh
-        last = speed[run.epoch]
+        gps, speed, before = inputs.lists.gps_seen_kmh, run.speed_kmh, run.before_kmh
+        last, isfinite = speed[run.epoch], math.isfinite
         for k in range(run.epoch + 1, stop):
-            if math.isfinite(gps[k]):
+            if isfinite(gps[k]):
                 last = gps[k]
-            speed[k] = run.before_kmh[k] = last
+            speed[k] = before[k] = last
         run.epoch = max(run.epoch, stop - 1)

@@ -105,6 +105,10 @@ class AdParams(VdParams):
 class _AdState:
     count: int = 0  # the steady-acceleration counter after the last epoch
 
+    def __deepcopy__(self, memo: dict) -> _AdState:
+        """A sweep's branch copy at each window: the generic walk cost more than the window."""
+        return _AdState(self.count)
+
 
 class VelocityDifference(SpeedMethod):
     """VD(T): reset to GPS when |v - gps| > T km/h; a virtual SOG at predicted points."""
@@ -113,6 +117,7 @@ class VelocityDifference(SpeedMethod):
     params_type = VdParams
     example = "9"
     event_kinds = declare_kinds(CORRECTION, PREDICTION)
+    integrates_through = True  # (`through_outage`)
 
     @classmethod
     def name_of(cls, params: VdParams) -> str:
@@ -172,6 +177,61 @@ class VelocityDifference(SpeedMethod):
     def _ad_step(self, k: int, accel: list[float], state: Any) -> bool:
         return False
 
+    def advance(
+        self, run: Run, inputs: EpochInputs, plan: Mapping[int, Reference], stop: int
+    ) -> None:
+        """The base loop with `_decide` (and AD's counter) written out on local floats: a
+        sweep runs every VD threshold through every refit's pass, and a call per epoch cost
+        it more than the rule's arithmetic. A subclass with rules of its own steps the base
+        way."""
+        if type(self)._decide is not VelocityDifference._decide or type(self)._ad_step not in (
+            VelocityDifference._ad_step,
+            AccelDifference._ad_step,
+        ):
+            super().advance(run, inputs, plan, stop)
+            return
+        counting = type(self)._ad_step is AccelDifference._ad_step
+        lists = inputs.lists
+        gps, step, accel, time_s = (
+            lists.gps_seen_kmh,
+            lists.speed_step_kmh,
+            lists.accel_counts,
+            lists.time_s,
+        )
+        speed, before, events = run.speed_kmh, run.before_kmh, run.events
+        threshold, isfinite = self.params.threshold_kmh, math.isfinite
+        count = run.state.count if counting else 0
+        steady, run_length = (
+            (self.params.steady_counts, self.params.run_length) if counting else (0, 0)
+        )
+        v = speed[run.epoch]
+        for k in range(run.epoch + 1, stop):
+            b = before[k] = v + step[k]
+            fired = False
+            if counting:  # `_ad_step`
+                change = accel[k] - accel[k - 1]
+                count = count + 1 if isfinite(change) and abs(change) <= steady else 0
+                if count == run_length:
+                    count, fired = 0, True
+            g = gps[k]
+            if isfinite(g):
+                vd = abs(b - g) > threshold
+                if vd or fired:
+                    v = g
+                    events.append(_correction(k, time_s[k], vd, fired, b, g, threshold, accel))
+                else:
+                    v = b
+            elif plan and k in plan:
+                event = _prediction(k, time_s[k], plan[k], before, gps)
+                v = event.speed_after_kmh
+                events.append(event)
+            else:
+                v = b
+            speed[k] = v
+        if counting:
+            run.state.count = count
+        run.epoch = max(run.epoch, stop - 1)
+
     def _decide(
         self,
         k: int,
@@ -189,33 +249,56 @@ class VelocityDifference(SpeedMethod):
             vd = abs(before[k] - gps_k) > threshold
             if not (vd or ad):
                 return None
-            accel = lists.accel_counts
-            return Event(
-                k,
-                lists.time_s[k],
-                "correction",
-                ("VD", "AD") if vd and ad else ("VD",) if vd else ("AD",),
-                before[k],
-                gps_k,
-                gps_kmh=gps_k,
-                threshold_kmh=threshold,
-                accel_step_counts=abs(accel[k] - accel[k - 1]),
+            return _correction(
+                k, lists.time_s[k], vd, ad, before[k], gps_k, threshold, lists.accel_counts
             )
         reference = plan.get(k)
         if reference is None:
             return None
-        r = reference.reference
-        return Event(
-            k,
-            lists.time_s[k],
-            "prediction",
-            tuple(o.upper() for o in reference.origins),
-            before[k],
-            virtual_sog(before[k], before[r], gps[r]),
-            reference_epoch=r,
-            reference_distance_counts=reference.distance_counts,
-            offset_kmh=before[r] - gps[r],
-        )
+        return _prediction(k, lists.time_s[k], reference, before, gps)
+
+
+def _correction(
+    k: int,
+    time_s: float,
+    vd: bool,
+    ad: bool,
+    before_kmh: float,
+    gps_kmh: float,
+    threshold_kmh: float,
+    accel: list[float],
+) -> Event:
+    """The reset to GPS at epoch k, by the rules that fired (Event's fields in their order,
+    by position: keywords cost a pass's thousands of resets more)."""
+    return Event(
+        k,
+        time_s,
+        "correction",
+        ("VD", "AD") if vd and ad else ("VD",) if vd else ("AD",),
+        before_kmh,
+        gps_kmh,
+        gps_kmh,  # gps_kmh
+        threshold_kmh,  # threshold_kmh
+        abs(accel[k] - accel[k - 1]),  # accel_step_counts
+    )
+
+
+def _prediction(
+    k: int, time_s: float, reference: Reference, before: list[float], gps: list[float]
+) -> Event:
+    """The virtual SOG at the predicted point k, from its reference epoch."""
+    r = reference.reference
+    return Event(
+        k,
+        time_s,
+        "prediction",
+        tuple(o.upper() for o in reference.origins),
+        before[k],
+        virtual_sog(before[k], before[r], gps[r]),
+        reference_epoch=r,
+        reference_distance_counts=reference.distance_counts,
+        offset_kmh=before[r] - gps[r],
+    )
 
 
 class AccelDifference(VelocityDifference):

@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import gc
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -117,28 +119,65 @@ def sweep(
     found: list[_Scored] = []
     memo: dict = {}  # what depends on the accelerations alone, while they stay the same
     accel = None
-    for index, group in sorted(groups.items()):
-        calibration = calibrate(log, config, passed, index)
-        prepared = build_inputs(log, base, passed, calibration)
-        if accel is None or not np.array_equal(accel, prepared.inputs.accel_counts, equal_nan=True):
-            memo, accel = {}, prepared.inputs.accel_counts
-        until = max(last for _, _, last in group) + 1
-        group = sorted(group, key=lambda w: w[1])
-        spans = [(first, last) for _, first, last in group]
-        branches = Branches(log, config, prepared, reference, until, memo, spans)
-        marks = windows_marks(
-            log.fixes.time_s,
-            [w[1] for w in group],
-            [w[2] for w in group],
-            half_epoch_s,
-            windows_s=[windows[w[0]] for w in group],
-        )
-        for (i, first, last), at in zip(group, marks, strict=True):
-            alone = branches.window(i, first, last, windows[i], passed, at)
-            if alone is not None:
-                found.append(alone)
-        found.append(branches.scores())
+    with _collector_paused():
+        for index, group in sorted(groups.items()):
+            calibration = calibrate(log, config, passed, index)
+            prepared = build_inputs(log, base, passed, calibration)
+            if accel is None or not np.array_equal(
+                accel, prepared.inputs.accel_counts, equal_nan=True
+            ):
+                memo, accel = {}, prepared.inputs.accel_counts
+            one = (prepared, reference, passed, memo, half_epoch_s)
+            found += _refit_windows(log, config, one, group, windows)
     return SweepResult(tuple(windows), _joined(found, [spec.name for spec in config.all_methods]))
+
+
+def _refit_windows(
+    log: Log,
+    config: ReplayConfig,
+    refit: tuple[Prepared, AlignedReference | None, LogPass, dict, float],
+    group: list[tuple[int, int, int]],
+    windows: list[tuple[float, float]],
+) -> list[_Scored]:
+    """The scores of the windows one refit serves ((window, first, last epoch) each), from
+    one pass of every method on its inputs, branched at each window. `refit`: the
+    inputs, the reference, the samples' pass, the memo of the accelerations (`sweep`) and
+    the log's half epoch."""
+    prepared, reference, passed, memo, half_epoch_s = refit
+    until = max(last for _, _, last in group) + 1
+    group = sorted(group, key=lambda w: w[1])
+    spans = [(first, last) for _, first, last in group]
+    marks = windows_marks(
+        log.fixes.time_s,
+        [w[1] for w in group],
+        [w[2] for w in group],
+        half_epoch_s,
+        windows_s=[windows[w[0]] for w in group],
+    )
+    branches = Branches(log, config, prepared, reference, until, memo, spans)
+    found = []
+    for (i, first, last), at in zip(group, marks, strict=True):
+        alone = branches.window(i, first, last, windows[i], passed, at)
+        if alone is not None:
+            found.append(alone)
+    found.append(branches.scores())
+    return found
+
+
+@contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off while the sweep runs (on again after, where it
+    was on). Its refits and windows make many small objects (events, plans, tuples), so
+    the collector ran every few windows, and each of its runs walks the per-epoch lists
+    young enough (the pass's, the inputs': a day's 86,400 entries each): 5-10 % of the
+    sweep's time. What a sweep makes holds no cycles to wait for it."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 @dataclass(frozen=True)
@@ -188,7 +227,8 @@ class Branches:
     At a window's start each method's `Run` is copied (its state; the per-epoch lists
     are shared scratch copies, brought level with the pass up to the window's start)
     and stepped through the window with GPS withheld there, as a replay with that one
-    outage would. Windows come in time order.
+    outage would. Windows come in time order. A method that integrates through an outage
+    (`integrates_through`) makes its pass at once, and its windows read the pass's lists.
     """
 
     def __init__(
@@ -220,6 +260,15 @@ class Branches:
         self.runs = [
             method.start(view.inputs) for method, view in zip(self.methods, self.own, strict=True)
         ]
+        # a method that integrates through an outage has its pass made at once (its lists
+        # before a window are the pass's, however far it went, and it writes none); the rest
+        # step with the windows, each branched from the state at its start
+        self.stepped = [not method.integrates_through for method in self.methods]
+        for method, run, view, stepped in zip(
+            self.methods, self.runs, self.own, self.stepped, strict=True
+        ):
+            if not stepped:
+                method.advance(run, view.inputs, {}, until)
         # the plans read the whole log's arrays (what they remember outlives this refit)
         plans = _Withheld(inputs, inputs, lists=False)
         unique: list[_Withheld] = []
@@ -242,7 +291,11 @@ class Branches:
         self.memo = memo  # the plans' (by window) and the AD fires (on these accelerations)
         self.pending: list[tuple[int, Window, dict]] = []  # stepped windows, to score
         self.searches: SweepReferences | None = None
-        self.scratch = [_scratch(run) for run in self.runs]  # lists a window writes over
+        # lists a window writes over (an integrator's windows read the pass's own)
+        self.scratch = [
+            _scratch(run) if stepped else run
+            for run, stepped in zip(self.runs, self.stepped, strict=True)
+        ]
         self.level = 0  # the scratch lists equal the pass's below this epoch
         finite = np.isfinite(self.track.lat_deg) & np.isfinite(self.track.lon_deg)
         self.last_fix = _last_true(finite)
@@ -268,10 +321,14 @@ class Branches:
         counts = self.grade_counts
         if counts is not None and np.any(counts[first : last + 1] != counts[first - 1]):
             return self._alone(key, times_s, passed)
-        for method, run, view in zip(self.methods, self.runs, self.own, strict=True):
-            method.advance(run, view.inputs, {}, first)
-        for run, scratch in zip(self.runs, self.scratch, strict=True):
-            _level(scratch, run, self.level, first)
+        for method, run, view, stepped in zip(
+            self.methods, self.runs, self.own, self.stepped, strict=True
+        ):
+            if stepped:
+                method.advance(run, view.inputs, {}, first)
+        for run, scratch, stepped in zip(self.runs, self.scratch, self.stepped, strict=True):
+            if stepped:
+                _level(scratch, run, self.level, first)
         self.level = first
         span = slice(first, last + 1)
         for view in self.views:
@@ -388,10 +445,11 @@ class Branches:
         """The method's speed from the last fix before the window (`before`: the pass's
         speeds from there, where the dead reckoning starts) to its last epoch, taken
         through the window its own way (`through_outage`) from a copy of the pass's state
-        at first - 1, on the scratch lists."""
+        at first - 1, on the scratch lists (an integrator's: none, on the pass's lists,
+        `integrates_through`)."""
         branch = Run(
             first - 1,
-            copy.deepcopy(run.state),
+            None if method.integrates_through else copy.deepcopy(run.state),
             scratch.speed_kmh,
             scratch.before_kmh,
             [],
@@ -407,9 +465,16 @@ class _Withheld:
 
     def __init__(self, source: EpochInputs, inputs: EpochInputs, lists: bool = True):
         self.source, self.inputs, self.lists = source, inputs, lists
-        self.withheld = dataclasses.replace(inputs, outage=inputs.outage.copy())
-        self.gps_seen_kmh = self.withheld.gps_seen_kmh
-        self.gps_list = self.withheld.lists.gps_seen_kmh if lists else None
+        self.withheld = withheld = dataclasses.replace(inputs, outage=inputs.outage.copy())
+        self.gps_seen_kmh = withheld.gps_seen_kmh
+        self.gps_list = None
+        if lists:
+            # what the outage mask does not decide, the inputs' own (their cached values: a
+            # day's lists cost each refit's copy a conversion of every epoch)
+            shared = inputs.lists
+            self.gps_list = list(shared.gps_seen_kmh)
+            withheld.__dict__["lists"] = shared._replace(gps_seen_kmh=self.gps_list)
+            withheld.__dict__["speed_step_kmh"] = inputs.speed_step_kmh
 
     def withhold(self, span: slice) -> None:
         self.withheld.outage[span] = True
