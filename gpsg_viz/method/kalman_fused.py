@@ -13,18 +13,15 @@ paths equal, event for event and bit for bit.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any
 
 from gpsg_viz.calibration.hold_growth import HoldGrowth
 from gpsg_viz.method.base import Event, Run
 from gpsg_viz.units import KMH_PER_MS
 
-if TYPE_CHECKING:
-    from gpsg_viz.method.kalman import _Steps
-
 
 def advance_fused(
-    steps: _Steps,
+    steps: Any,  # kalman._Steps (not imported: kalman imports this module)
     run: Run,
     hold: HoldGrowth | None,
     stop: int,
