@@ -153,3 +153,19 @@ def test_the_json_and_the_last_line_say_what_gave_the_lateral(tmp_path: Path) ->
     assert result.exit_code == 0, result.output
     assert json.loads(metrics.read_text())["forward"]["filter"]["lateral"] == "track"
     assert "rotation fit on the track's bearings" in result.output.splitlines()[-1]
+
+
+def test_info_names_the_filters_axis_and_what_gave_its_lateral(tmp_path: Path) -> None:
+    path = tmp_path / "winding.csv"
+    device_class("winding", 2, 120.0).write(path)
+    result = run_cli("info", path, "--json")
+    assert result.exit_code == 0, result.output
+    axis = json.loads(result.output)["calibration"]["filter_axis"]
+    assert axis["lateral"] == "gyro_yaw" and axis["angle_sigma_deg"] < 2.0
+    text = run_cli("info", path).output
+    assert f"kf axis                     {axis['text']}" in text
+    assert "rotation fit on the gyroscope's yaw" in axis["text"]
+    # the thesis board's axis is given: the filter has none of its own to report
+    sample = Path(__file__).resolve().parents[1] / "recordings" / "thesis_drive.log"
+    given = json.loads(run_cli("info", sample, "--json").output)["calibration"]
+    assert given["filter_axis"] is None

@@ -56,6 +56,10 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
             filtered = calibrate(log, asked, LogPass.of(log, asked), len(passed.refits_s))
         gyro = filtered.gyro
     grade = grade_in_force(source, config, filtered)
+    own = filtered if filtered.rotation is not None else last
+    if own.rotation is None and last.forward is not None:  # the axis kf would fit itself
+        asked = dataclasses.replace(config, methods=(parse_method("kf"),))
+        own = calibrate(log, asked, LogPass.of(log, asked), len(passed.refits_s))
     vouched = grade == "gyro" and gyro is not None and gyro.verified
     forward = last.rotation or last.forward
     correlation = math.nan if forward is None else float(forward.correlation)
@@ -87,8 +91,29 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
         "standstill": None if threshold is None else threshold.reason,
         "grade": grade,
         "gyro": None if gyro is None else _gyro(gyro, grade, source, filtered.bias_walk),
+        "filter_axis": _filter_axis(own.rotation),
         "warnings": warnings,
         "suggested": suggested,
+    }
+
+
+def _filter_axis(rotation) -> dict | None:
+    """The Kalman filter's own axis at the log's end (the rotation fit), as the replay's
+    metrics give it, and in words (`text`); None where the axis is given."""
+    if rotation is None:
+        return None
+    from gpsg_viz.calibration.orientation import LATERAL_WORDS
+
+    finite = all(math.isfinite(c) for c in rotation.vector)
+    sigma = float(rotation.angle_sigma_deg)
+    words = LATERAL_WORDS.get(rotation.lateral)
+    known = f"sigma {sigma:.1f} deg" if math.isfinite(sigma) else rotation.reason
+    return {
+        "label": rotation.label if finite else "none",
+        "correlation": round(float(rotation.correlation), 4),
+        "angle_sigma_deg": round(sigma, 4) if math.isfinite(sigma) else None,
+        "lateral": rotation.lateral or None,
+        "text": f"{rotation.label} (rotation fit{f' on {words}' if words else ''}, {known})",
     }
 
 

@@ -49,5 +49,8 @@ def info(
             typer.echo(json_text.dumps(summary))
         else:
             lines = summary_lines(summary)
+            axis = summary["calibration"].get("filter_axis")
+            if axis is not None:
+                lines.append(f"{'kf axis':<28}{axis['text']}")
             lines += [f"warning: {line}" for line in summary["calibration"]["warnings"]]
             typer.echo("\n".join(lines))
