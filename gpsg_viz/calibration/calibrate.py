@@ -188,9 +188,11 @@ class RotationCalibration:
         if math.isfinite(end_s):
             before = sample_time_s < end_s
             sample_time_s, sample_counts = sample_time_s[before], sample_counts[before]
+        turned = None
         if yaw is not None:
-            lateral = _yaw_lateral(yaw, fixes.time_s - lag_s, gps_kmh, sample_counts, lateral)
-            lateral_from = LATERAL_YAW
+            turned = _yaw_lateral(yaw, fixes.time_s - lag_s, gps_kmh, sample_counts, lateral)
+        if turned is not None:
+            lateral, lateral_from = turned, LATERAL_YAW
         axis = estimate_forward_rotation(
             fixes.time_s,
             gps_kmh,
@@ -209,15 +211,16 @@ def _yaw_lateral(
     gps_kmh: np.ndarray,
     sample_counts: np.ndarray,
     course_lateral_ms2: np.ndarray,
-) -> np.ndarray:
+) -> np.ndarray | None:
     """The lateral acceleration from the gyroscope's rate about the history's mean reading
     over the fix intervals ending at `interval_end_s` (the lag-shifted ones the rotation
-    fit takes the accelerometer's means over); the course's where that reading is none."""
+    fit takes the accelerometer's means over); None where there is no reading to take it
+    about."""
     finite = np.all(np.isfinite(sample_counts), axis=1)
     reading = sample_counts[finite].mean(axis=0) if finite.any() else np.full(3, np.nan)
     norm = float(np.linalg.norm(reading))
     if not (math.isfinite(norm) and norm > 0):
-        return course_lateral_ms2
+        return None
     rate = yaw.mean_rates(interval_end_s)[1:] @ (reading / norm)
     return yaw_lateral_ms2(gps_kmh, rate, course_lateral_ms2)
 
