@@ -514,9 +514,9 @@ class SimulatedDrive:
     epoch_time_s: np.ndarray  # (n_epochs,) float, 0, 1, 2, ...
     true_speed_mps: np.ndarray  # (n_epochs,)
     gps_speed_mps: np.ndarray  # (n_epochs,) delayed, noisy, >= 0, exactly 0 at rest
-    true_east_m: np.ndarray  # (n_epochs,) distance east of the start
+    true_east_m: np.ndarray  # (n_epochs,) distance along the road (east, where it is straight)
     gps_east_m: np.ndarray  # (n_epochs,) delayed (and noisy while moving)
-    lat_deg: np.ndarray  # (n_epochs,) true, the road follows a parallel
+    lat_deg: np.ndarray  # (n_epochs,) true: a straight road follows a parallel
     true_lon_deg: np.ndarray  # (n_epochs,)
     gps_lat_deg: np.ndarray  # (n_epochs,)
     gps_lon_deg: np.ndarray  # (n_epochs,)
