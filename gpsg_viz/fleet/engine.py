@@ -222,14 +222,14 @@ class DaskEngine:
         )
 
     def map_unordered(self, fn, items):
+        items = list(items)
+        if not items:  # nothing to run: no cluster started for it
+            return
+        self._start()  # first: it starts the fork server before this process imports Dask
         from concurrent.futures import as_completed
 
         from distributed import KilledWorker
 
-        items = list(items)
-        if not items:  # nothing to run: no cluster started for it
-            return
-        self._start()
         futures = {self._executor.submit(fn, item): item for item in items}
         try:
             for future in as_completed(futures):
