@@ -169,3 +169,22 @@ def test_info_names_the_filters_axis_and_what_gave_its_lateral(tmp_path: Path) -
     sample = Path(__file__).resolve().parents[1] / "recordings" / "thesis_drive.log"
     given = json.loads(run_cli("info", sample, "--json").output)["calibration"]
     assert given["filter_axis"] is None
+
+
+def test_a_gyroscope_that_explains_the_accelerometer_worse_than_the_track_is_not_taken(
+    tmp_path: Path,
+) -> None:
+    """Read in deg/s as if rad/s, the yaw's lateral is 57 times the car's: the fit on it
+    misfits the accelerometer by tens of m/s^2, and the track's bearings are kept."""
+    path = tmp_path / "winding.csv"
+    device_class("winding", 1, 200.0).write(path)
+    log = read_log(path)
+    gyro = log.gyro
+    fit = RotationCalibration().fit
+    taken = fit(log, math.inf, 1.0, RateIntegral.of(gyro, 25.0))
+    track = fit(log, math.inf, 1.0)
+    assert taken.lateral == "gyro_yaw" and taken.residual_ms2 < track.residual_ms2
+    in_degrees = Gyroscope(gyro.time_s, np.degrees(gyro.rate_rad_s), gyro.source, gyro.accel_sign)
+    refused = fit(log, math.inf, 1.0, RateIntegral.of(in_degrees, 25.0))
+    assert refused.lateral == "track"
+    np.testing.assert_array_equal(refused.vector, track.vector)

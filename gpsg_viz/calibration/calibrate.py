@@ -10,6 +10,7 @@ whatever a method uses inside an outage comes from before it began;
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -173,7 +174,11 @@ class RotationCalibration:
     ) -> ForwardAxis:
         """From the log before `end_s` only: samples, speeds and positions (the course),
         and the gyroscope's yaw where `yaw` is its integral (the lateral acceleration from
-        it: orientation.yaw_lateral_ms2)."""
+        it: orientation.yaw_lateral_ms2), where the fit on it leaves the accelerometer's
+        readings no further from GPS's acceleration than the fit on the course: a
+        gyroscope read on other axes or in another unit is not taken (on trip2 and
+        sample_trip its axes permuted misfit 0.68 and 0.60 m/s^2 against the bearings'
+        0.57 and 0.48, in deg/s 25 and 23)."""
         fixes = log.fixes
         gps_kmh = calibration_gps_kmh(log, end_s)
         seen = np.isfinite(gps_kmh)
@@ -188,21 +193,27 @@ class RotationCalibration:
         if math.isfinite(end_s):
             before = sample_time_s < end_s
             sample_time_s, sample_counts = sample_time_s[before], sample_counts[before]
+        fit = functools.partial(
+            estimate_forward_rotation,
+            fixes.time_s,
+            gps_kmh,
+            sample_time_s=sample_time_s,
+            accel_counts=sample_counts,
+            counts_per_g=log.counts_per_g,
+            gps_lag_s=lag_s,
+        )
+        axis = replace(fit(lateral), lateral=lateral_from)
         turned = None
         if yaw is not None:
             turned = _yaw_lateral(yaw, fixes.time_s - lag_s, gps_kmh, sample_counts, lateral)
-        if turned is not None:
-            lateral, lateral_from = turned, LATERAL_YAW
-        axis = estimate_forward_rotation(
-            fixes.time_s,
-            gps_kmh,
-            lateral,
-            sample_time_s,
-            sample_counts,
-            log.counts_per_g,
-            gps_lag_s=lag_s,
-        )
-        return replace(axis, lateral=lateral_from)
+        if turned is None:
+            return axis
+        # the gyroscope's, unless it explains the accelerometer worse than the course: its
+        # axes are not the accelerometer's, or its unit is not what the log says
+        gyro_axis = replace(fit(turned), lateral=LATERAL_YAW)
+        if not math.isfinite(gyro_axis.residual_ms2):  # (no fit on it: NaN)
+            return axis
+        return axis if gyro_axis.residual_ms2 > axis.residual_ms2 else gyro_axis
 
 
 def _yaw_lateral(

@@ -89,6 +89,7 @@ class ForwardAxis:
     angle_sigma_deg: float = float("nan")  # 1-sigma of its heading in the plane (rotation fit)
     # the rotation fit's lateral acceleration: LATERAL_YAW, LATERAL_COURSE or LATERAL_TRACK
     lateral: str = ""
+    residual_ms2: float = float("nan")  # the rotation fit's misfit, rms per component
 
 
 def nearest_axis(vector: np.ndarray) -> tuple[str, float]:
@@ -519,4 +520,13 @@ def estimate_forward_rotation(
             f"forward acceleration explains the GPS speed changes poorly "
             f"(r = {correlation:.2f} < {min_correlation:g})"
         )
-    return ForwardAxis(vector, drive.gravity, correlation, reliable, reason, label, angle_sigma_deg)
+    return ForwardAxis(
+        vector,
+        drive.gravity,
+        correlation,
+        reliable,
+        reason,
+        label,
+        angle_sigma_deg,
+        residual_ms2=sigma_ms2,
+    )
