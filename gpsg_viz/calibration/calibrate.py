@@ -10,7 +10,6 @@ whatever a method uses inside an outage comes from before it began;
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -36,7 +35,7 @@ from gpsg_viz.calibration.orientation import (
     ForwardAxis,
     estimate_forward_and_lag,
     estimate_forward_axis,
-    estimate_forward_rotation,
+    estimate_forward_rotations,
     lateral_ms2,
     parse_forward,
     project,
@@ -193,24 +192,24 @@ class RotationCalibration:
         if math.isfinite(end_s):
             before = sample_time_s < end_s
             sample_time_s, sample_counts = sample_time_s[before], sample_counts[before]
-        fit = functools.partial(
-            estimate_forward_rotation,
-            fixes.time_s,
-            gps_kmh,
-            sample_time_s=sample_time_s,
-            accel_counts=sample_counts,
-            counts_per_g=log.counts_per_g,
-            gps_lag_s=lag_s,
-        )
-        axis = replace(fit(lateral), lateral=lateral_from)
         turned = None
         if yaw is not None:
             turned = _yaw_lateral(yaw, fixes.time_s - lag_s, gps_kmh, sample_counts, lateral)
+        fits = estimate_forward_rotations(
+            fixes.time_s,
+            gps_kmh,
+            [lateral] if turned is None else [lateral, turned],
+            sample_time_s,
+            sample_counts,
+            log.counts_per_g,
+            gps_lag_s=lag_s,
+        )
+        axis = replace(fits[0], lateral=lateral_from)
         if turned is None:
             return axis
         # the gyroscope's, unless it explains the accelerometer worse than the course: its
         # axes are not the accelerometer's, or its unit is not what the log says
-        gyro_axis = replace(fit(turned), lateral=LATERAL_YAW)
+        gyro_axis = replace(fits[1], lateral=LATERAL_YAW)
         if not math.isfinite(gyro_axis.residual_ms2):  # (no fit on it: NaN)
             return axis
         return axis if gyro_axis.residual_ms2 > axis.residual_ms2 else gyro_axis

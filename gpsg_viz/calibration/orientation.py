@@ -36,6 +36,7 @@ min_correlation.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -471,18 +472,54 @@ def estimate_forward_rotation(
     intervals are left out. The fixes must be in time order. Gravity, the plane, the lag
     and the reliability rules are estimate_forward_axis's.
     """
+    return estimate_forward_rotations(
+        fix_time_s,
+        gps_kmh,
+        [lateral],
+        sample_time_s,
+        accel_counts,
+        counts_per_g,
+        gps_lag_s,
+        min_correlation,
+    )[0]
+
+
+def estimate_forward_rotations(
+    fix_time_s: np.ndarray,
+    gps_kmh: np.ndarray,
+    laterals: Sequence[np.ndarray],
+    sample_time_s: np.ndarray,
+    accel_counts: np.ndarray,
+    counts_per_g: float,
+    gps_lag_s: float = 0.0,
+    min_correlation: float = DEFAULT_MIN_CORRELATION,
+) -> list[ForwardAxis]:
+    """`estimate_forward_rotation` on each of `laterals`, the samples prepared once (the
+    gyroscope's lateral against the course's: calibrate.RotationCalibration)."""
     if not np.isfinite(gps_lag_s):
         raise ValueError(f"gps_lag_s must be finite, got {gps_lag_s}")
     fix_t = np.asarray(fix_time_s, dtype=np.float64)
     gps = np.asarray(gps_kmh, dtype=np.float64)
-    side = np.asarray(lateral, dtype=np.float64)
-    if side.shape != (max(fix_t.size - 1, 0),):
+    sides = [np.asarray(lateral, dtype=np.float64) for lateral in laterals]
+    if any(side.shape != (max(fix_t.size - 1, 0),) for side in sides):
         raise ValueError("lateral must have one value per fix interval")
     if np.any(np.diff(fix_t[np.isfinite(fix_t)]) < 0):
         raise ValueError("the fixes must be in time order")
     drive = _prepare(fix_t, gps, sample_time_s, accel_counts, counts_per_g)
     if isinstance(drive, ForwardAxis):
-        return drive
+        return [drive] * len(sides)
+    return [_rotation(drive, fix_t, gps, side, gps_lag_s, min_correlation) for side in sides]
+
+
+def _rotation(
+    drive: _Drive,
+    fix_t: np.ndarray,
+    gps: np.ndarray,
+    side: np.ndarray,
+    gps_lag_s: float,
+    min_correlation: float,
+) -> ForwardAxis:
+    """The rotation fit on one lateral (`estimate_forward_rotation`)."""
     nan3 = np.full(3, np.nan)
 
     def unestimated(reason: str) -> ForwardAxis:
