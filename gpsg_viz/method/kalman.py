@@ -77,7 +77,7 @@ from gpsg_viz.method.base import (
     parse_params,
 )
 from gpsg_viz.method.inputs import EpochInputs
-from gpsg_viz.method.kalman_fused import advance_fused
+from gpsg_viz.method.kalman_fused import advance_fused, gate_event, held_event
 from gpsg_viz.units import GRAVITY_MS2, KMH_PER_MS
 
 
@@ -490,18 +490,7 @@ class _Steps:
                 v, b, p00, p01, p11 = update_speed(v, b, p00, p01, p11, gps_k, r)
                 self.innovation[k] = y * KMH_PER_MS
             if kind is not None and events is not None:
-                events.append(
-                    Event(
-                        k,
-                        time_s[k],
-                        kind,
-                        ("KF",),
-                        prior_kmh,
-                        v * KMH_PER_MS,
-                        gps_kmh=gps_k * KMH_PER_MS,
-                        threshold_kmh=threshold * KMH_PER_MS,
-                    )
-                )
+                events.append(gate_event(k, time_s[k], kind, prior_kmh, v, gps_k, threshold))
         if self.standstill is not None:
             var_v = p00 + leak_ms * leak_ms
             standing = bool(self.standstill[k]) and self.stop_believed(gps_k, v, var_v, a_k)
@@ -709,19 +698,10 @@ class KalmanSpeed(SpeedMethod):
             return
         speed = out.last_gps_kmh
         if not state.holding:
-            event = Event(
-                k,
-                steps.time_s[k],
-                "held",
-                ("KF",),
-                run.speed_kmh[k],
-                speed,
-                gps_kmh=speed,
-                threshold_kmh=hold_kmh,
-                sigma_kmh=sigma_kmh,
-                held_s=held_s,
+            at_s = steps.time_s[k]
+            run.events.append(
+                held_event(k, at_s, run.speed_kmh[k], speed, hold_kmh, sigma_kmh, held_s)
             )
-            run.events.append(event)
         state.holding = True
         run.speed_kmh[k] = run.before_kmh[k] = speed
 

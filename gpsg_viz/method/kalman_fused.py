@@ -104,7 +104,7 @@ def advance_fused(
                     gated_run, leak_ms, drift_counts = 0, 0.0, 0.0
                     v, p00, p01 = gps_k, r, 0.0  # restart
                     innovation_out[k] = y * KMH_PER_MS
-                events.append(_gate_event(k, time_s[k], kind, prior_kmh, v, gps_k, threshold))
+                events.append(gate_event(k, time_s[k], kind, prior_kmh, v, gps_k, threshold))
         if standstill is not None:
             stood = standstill[k] and stop_believed(gps_k, v, p00 + leak_ms * leak_ms, a_k)
             if stood:  # zero_speed_update: update_speed, then update_bias, written out
@@ -164,7 +164,7 @@ def advance_fused(
             continue
         if not holding:
             events.append(
-                _held_event(k, time_s[k], speed[k], last_gps_kmh, hold_kmh, sigma_kmh, held_s)
+                held_event(k, time_s[k], speed[k], last_gps_kmh, hold_kmh, sigma_kmh, held_s)
             )
         holding = True
         speed[k] = before[k] = last_gps_kmh
@@ -174,10 +174,10 @@ def advance_fused(
     state.last_gps_kmh, state.last_gps_s = last_gps_kmh, last_gps_s
 
 
-def _gate_event(
+def gate_event(
     k: int, time_s: float, kind: str, prior_kmh: float, v_ms: float, gps_ms: float, threshold: float
 ) -> Event:
-    """The gate's event at epoch k (`_Steps.step`'s): the speed before and after, m/s in."""
+    """The gate's event at epoch k (both paths'): the speed before and after, m/s in."""
     return Event(
         k,
         time_s,
@@ -190,7 +190,7 @@ def _gate_event(
     )
 
 
-def _held_event(
+def held_event(
     k: int,
     time_s: float,
     speed_kmh: float,
@@ -199,7 +199,7 @@ def _held_event(
     sigma_kmh: float,
     held_s: float,
 ) -> Event:
-    """The hold-over's event at epoch k (`KalmanSpeed._hold_over`'s)."""
+    """The hold-over's event at epoch k (both paths')."""
     return Event(
         k,
         time_s,
