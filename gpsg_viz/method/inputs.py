@@ -76,6 +76,17 @@ class EpochInputs:
             own={name: product.head(stop) for name, product in self.own.items()},
         )
 
+    def with_outage(self, outage: np.ndarray) -> EpochInputs:
+        """The same inputs with GPS withheld where `outage` holds. What the mask does not
+        decide (the integration steps, the lists of times, accelerations and steps) is
+        these inputs' own, computed once: a sweep makes such a copy at every refit, and a
+        day's lists cost each one a conversion of every epoch."""
+        out = replace(self, outage=outage)
+        out.__dict__["speed_step_kmh"] = self.speed_step_kmh  # (cached_property's slot)
+        lists = self.lists._replace(gps_seen_kmh=out.gps_seen_kmh.tolist())
+        out.__dict__["lists"] = lists
+        return out
+
     @cached_property
     def gps_seen_kmh(self) -> np.ndarray:
         """The GPS speed as the methods see it: NaN inside outages."""

@@ -465,16 +465,13 @@ class _Withheld:
 
     def __init__(self, source: EpochInputs, inputs: EpochInputs, lists: bool = True):
         self.source, self.inputs, self.lists = source, inputs, lists
-        self.withheld = withheld = dataclasses.replace(inputs, outage=inputs.outage.copy())
-        self.gps_seen_kmh = withheld.gps_seen_kmh
-        self.gps_list = None
-        if lists:
-            # what the outage mask does not decide, the inputs' own (their cached values: a
-            # day's lists cost each refit's copy a conversion of every epoch)
-            shared = inputs.lists
-            self.gps_list = list(shared.gps_seen_kmh)
-            withheld.__dict__["lists"] = shared._replace(gps_seen_kmh=self.gps_list)
-            withheld.__dict__["speed_step_kmh"] = inputs.speed_step_kmh
+        mask = inputs.outage.copy()
+        # (the plans read arrays alone: their copy's lists would be made for nothing)
+        self.withheld = (
+            inputs.with_outage(mask) if lists else dataclasses.replace(inputs, outage=mask)
+        )
+        self.gps_seen_kmh = self.withheld.gps_seen_kmh
+        self.gps_list = self.withheld.lists.gps_seen_kmh if lists else None
 
     def withhold(self, span: slice) -> None:
         self.withheld.outage[span] = True
