@@ -35,9 +35,10 @@ from gpsg_viz.calibration.orientation import (
     ForwardAxis,
     estimate_forward_and_lag,
     estimate_forward_axis,
-    estimate_forward_rotations,
+    fit_rotation,
     lateral_ms2,
     parse_forward,
+    prepare_rotation,
     project,
     yaw_lateral_ms2,
 )
@@ -192,47 +193,24 @@ class RotationCalibration:
         if math.isfinite(end_s):
             before = sample_time_s < end_s
             sample_time_s, sample_counts = sample_time_s[before], sample_counts[before]
-        turned = None
-        if yaw is not None:
-            turned = _yaw_lateral(yaw, fixes.time_s - lag_s, gps_kmh, sample_counts, lateral)
-        fits = estimate_forward_rotations(
-            fixes.time_s,
-            gps_kmh,
-            [lateral] if turned is None else [lateral, turned],
-            sample_time_s,
-            sample_counts,
-            log.counts_per_g,
-            gps_lag_s=lag_s,
+        samples = prepare_rotation(
+            fixes.time_s, gps_kmh, sample_time_s, sample_counts, log.counts_per_g
         )
-        axis = replace(fits[0], lateral=lateral_from)
-        if turned is None:
+        if isinstance(samples, ForwardAxis):  # nothing to fit: why
+            return replace(samples, lateral=lateral_from)
+        axis = replace(fit_rotation(samples, lateral, lag_s), lateral=lateral_from)
+        if yaw is None:
             return axis
+        # the rate about the mean reading over the lag-shifted intervals the fit takes the
+        # accelerometer's means over
+        rate = yaw.mean_rates(fixes.time_s - lag_s)[1:] @ samples.gravity
+        turned = yaw_lateral_ms2(gps_kmh, rate, lateral)
         # the gyroscope's, unless it explains the accelerometer worse than the course: its
         # axes are not the accelerometer's, or its unit is not what the log says
-        gyro_axis = replace(fits[1], lateral=LATERAL_YAW)
+        gyro_axis = replace(fit_rotation(samples, turned, lag_s), lateral=LATERAL_YAW)
         if not math.isfinite(gyro_axis.residual_ms2):  # (no fit on it: NaN)
             return axis
         return axis if gyro_axis.residual_ms2 > axis.residual_ms2 else gyro_axis
-
-
-def _yaw_lateral(
-    yaw: RateIntegral,
-    interval_end_s: np.ndarray,
-    gps_kmh: np.ndarray,
-    sample_counts: np.ndarray,
-    course_lateral_ms2: np.ndarray,
-) -> np.ndarray | None:
-    """The lateral acceleration from the gyroscope's rate about the history's mean reading
-    over the fix intervals ending at `interval_end_s` (the lag-shifted ones the rotation
-    fit takes the accelerometer's means over); None where there is no reading to take it
-    about."""
-    finite = np.all(np.isfinite(sample_counts), axis=1)
-    reading = sample_counts[finite].mean(axis=0) if finite.any() else np.full(3, np.nan)
-    norm = float(np.linalg.norm(reading))
-    if not (math.isfinite(norm) and norm > 0):
-        return None
-    rate = yaw.mean_rates(interval_end_s)[1:] @ (reading / norm)
-    return yaw_lateral_ms2(gps_kmh, rate, course_lateral_ms2)
 
 
 @dataclass(frozen=True)

@@ -36,7 +36,6 @@ min_correlation.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -472,43 +471,61 @@ def estimate_forward_rotation(
     intervals are left out. The fixes must be in time order. Gravity, the plane, the lag
     and the reliability rules are estimate_forward_axis's.
     """
-    return estimate_forward_rotations(
-        fix_time_s,
-        gps_kmh,
-        [lateral],
-        sample_time_s,
-        accel_counts,
-        counts_per_g,
-        gps_lag_s,
-        min_correlation,
-    )[0]
+    if not np.isfinite(gps_lag_s):
+        raise ValueError(f"gps_lag_s must be finite, got {gps_lag_s}")
+    if np.shape(lateral) != (max(np.size(fix_time_s) - 1, 0),):
+        raise ValueError("lateral must have one value per fix interval")
+    samples = prepare_rotation(fix_time_s, gps_kmh, sample_time_s, accel_counts, counts_per_g)
+    if isinstance(samples, ForwardAxis):
+        return samples
+    return fit_rotation(samples, lateral, gps_lag_s, min_correlation)
 
 
-def estimate_forward_rotations(
+@dataclass(frozen=True)
+class RotationSamples:
+    """The fixes and samples a rotation fit reads, checked and prepared once
+    (`prepare_rotation`): any number of laterals fit on them (`fit_rotation`; the
+    gyroscope's beside the course's, calibrate.RotationCalibration)."""
+
+    drive: _Drive
+    fix_t: np.ndarray
+    gps: np.ndarray
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """The unit direction of the mean reading (how the sensor reports gravity)."""
+        return self.drive.gravity
+
+
+def prepare_rotation(
     fix_time_s: np.ndarray,
     gps_kmh: np.ndarray,
-    laterals: Sequence[np.ndarray],
     sample_time_s: np.ndarray,
     accel_counts: np.ndarray,
     counts_per_g: float,
-    gps_lag_s: float = 0.0,
-    min_correlation: float = DEFAULT_MIN_CORRELATION,
-) -> list[ForwardAxis]:
-    """`estimate_forward_rotation` on each of `laterals`, the samples prepared once (the
-    gyroscope's lateral against the course's: calibrate.RotationCalibration)."""
-    if not np.isfinite(gps_lag_s):
-        raise ValueError(f"gps_lag_s must be finite, got {gps_lag_s}")
+) -> RotationSamples | ForwardAxis:
+    """The rotation fit's samples, or the ForwardAxis that says why none can be fitted."""
     fix_t = np.asarray(fix_time_s, dtype=np.float64)
     gps = np.asarray(gps_kmh, dtype=np.float64)
-    sides = [np.asarray(lateral, dtype=np.float64) for lateral in laterals]
-    if any(side.shape != (max(fix_t.size - 1, 0),) for side in sides):
-        raise ValueError("lateral must have one value per fix interval")
     if np.any(np.diff(fix_t[np.isfinite(fix_t)]) < 0):
         raise ValueError("the fixes must be in time order")
     drive = _prepare(fix_t, gps, sample_time_s, accel_counts, counts_per_g)
-    if isinstance(drive, ForwardAxis):
-        return [drive] * len(sides)
-    return [_rotation(drive, fix_t, gps, side, gps_lag_s, min_correlation) for side in sides]
+    return drive if isinstance(drive, ForwardAxis) else RotationSamples(drive, fix_t, gps)
+
+
+def fit_rotation(
+    samples: RotationSamples,
+    lateral: np.ndarray,
+    gps_lag_s: float = 0.0,
+    min_correlation: float = DEFAULT_MIN_CORRELATION,
+) -> ForwardAxis:
+    """`estimate_forward_rotation` on prepared samples."""
+    if not np.isfinite(gps_lag_s):
+        raise ValueError(f"gps_lag_s must be finite, got {gps_lag_s}")
+    side = np.asarray(lateral, dtype=np.float64)
+    if side.shape != (max(samples.fix_t.size - 1, 0),):
+        raise ValueError("lateral must have one value per fix interval")
+    return _rotation(samples.drive, samples.fix_t, samples.gps, side, gps_lag_s, min_correlation)
 
 
 def _rotation(
