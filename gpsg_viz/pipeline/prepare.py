@@ -113,7 +113,9 @@ class LogPass:
         source = GradeCalibration(config.grade).source(log)
         height = baro_per_epoch(log) if source == "baro" else None
         rates = epoch_rates(log.gyro, time_s) if source == "gyro" and log.gyro else None
-        yaw = None if log.gyro is None else RateIntegral.of(log.gyro, YAW_INTEGRAL_HZ)
+        yaw = None  # for the rotation fit, made only for a method on its own axis
+        if log.gyro is not None and wants_own_axis(config):
+            yaw = RateIntegral.of(log.gyro, YAW_INTEGRAL_HZ)
         return cls(
             spread.mean_counts(),
             grid,
