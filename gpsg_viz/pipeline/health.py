@@ -58,8 +58,9 @@ def calibration_health(log: Log, config: ReplayConfig | None = None) -> dict:
     grade = grade_in_force(source, config, filtered)
     own = filtered if filtered.rotation is not None else last
     if own.rotation is None and last.forward is not None:  # the axis kf would fit itself
+        # (a log without a gyroscope here: the pass over its samples is the same for kf)
         asked = dataclasses.replace(config, methods=(parse_method("kf"),))
-        own = calibrate(log, asked, LogPass.of(log, asked), len(passed.refits_s))
+        own = calibrate(log, asked, passed, len(passed.refits_s))
     vouched = grade == "gyro" and gyro is not None and gyro.verified
     forward = last.rotation or last.forward
     correlation = math.nan if forward is None else float(forward.correlation)
