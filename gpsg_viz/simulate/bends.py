@@ -32,6 +32,7 @@ class BendProfile:
     segments: tuple[tuple[float, float], ...] = ()
     _knots_m: np.ndarray = field(init=False, repr=False, compare=False)
     _heading_rad: np.ndarray = field(init=False, repr=False, compare=False)
+    _curvature: np.ndarray = field(init=False, repr=False, compare=False)  # per segment
     _track_m: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -44,6 +45,7 @@ class BendProfile:
         knots = np.r_[0.0, np.cumsum(lengths)]
         heading = np.r_[0.0, np.cumsum(lengths * curvature)]  # at each knot, left > 0
         object.__setattr__(self, "_knots_m", knots)
+        object.__setattr__(self, "_curvature", curvature)
         object.__setattr__(self, "_heading_rad", heading)
         object.__setattr__(self, "_track_m", self._period_track())
 
@@ -69,14 +71,14 @@ class BendProfile:
         if self.is_straight:
             return np.zeros(np.shape(distance_m))
         _, _, seg = self._wrap(distance_m)
-        return np.array([k for _, k in self.segments])[seg]
+        return self._curvature[seg]
 
     def heading_rad(self, distance_m: np.ndarray) -> np.ndarray:
         """How far the road has turned left of its first heading (rad) at distances."""
         if self.is_straight:
             return np.zeros(np.shape(distance_m))
         _, local, seg = self._wrap(distance_m)
-        curvature = np.array([k for _, k in self.segments])
+        curvature = self._curvature
         return self._heading_rad[seg] + curvature[seg] * (local - self._knots_m[seg])
 
     def _period_track(self) -> np.ndarray:
@@ -87,7 +89,7 @@ class BendProfile:
         if self.is_straight:
             return np.stack([s, np.zeros_like(s)], axis=-1)
         _, local, seg = self._wrap(np.minimum(s, np.nextafter(self.period_m, 0.0)))
-        curvature = np.array([k for _, k in self.segments])
+        curvature = self._curvature
         psi = self._heading_rad[seg] + curvature[seg] * (local - self._knots_m[seg])
         step = np.diff(s)[:, None]
         direction = np.stack([np.cos(psi), np.sin(psi)], axis=-1)
