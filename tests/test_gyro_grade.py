@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from gpsg_viz.calibration.grade.gyro import (
+    MIN_FIT_EPOCHS,
     MIN_STOP_EPOCHS,
     PRIOR_BIAS_SIGMA_RAD_S,
     GyroPitch,
@@ -89,6 +90,19 @@ def test_a_gyroscope_that_turns_the_other_way_is_not_used_and_says_why():
     assert found.slope == pytest.approx(-1.0, abs=0.15)
     assert "not 1" in found.reason
     assert not found.rate_counts_per_s.any()
+
+
+def test_a_gyroscope_the_history_cannot_check_yet_is_not_used():
+    """Fewer epochs with GPS than the check wants: nothing vouches for the gyroscope, so it
+    carries no grade (sample_trip's first window with `--grade gyro`: a raw gyroscope
+    trusted after 17 s turned the forward reading 11 counts and kf ended 86 km/h off)."""
+    t, speed, rate, forward = _history(MIN_FIT_EPOCHS - 1)
+    found = fit_gyro_pitch(rate, forward, speed, t, CPG)
+    assert not found.trusted and not found.verified
+    assert found.reason == "too little history to check the gyroscope"
+    assert not found.rate_counts_per_s.any()
+    t, speed, rate, forward = _history(MIN_FIT_EPOCHS + 170)  # the same road, longer
+    assert fit_gyro_pitch(rate, forward, speed, t, CPG).trusted
 
 
 def test_differenced_covariance_is_the_hand_computed_one():

@@ -153,9 +153,9 @@ class KalmanParams:
       t^2 / 2 after t s, in `KalmanState.leak_ms`). A gyroscope whose history's slope is
       near 1, known well (`GyroPitch.verified`), vouches for an axis whose correlation
       is under `min_forward_correlation`: on a hilly road the grade's swings, not the
-      axis, hold r down. On trip2 without its barometer, kf went from 12.02 / 34.87
-      km/h (no grade) to 4.90 / 12.53 (with the barometer 5.21 / 14.26); on sample_trip
-      from 14.38 / 110.86 to 11.48 / 62.51 (barometer 3.78 / 14.08): its raw
+      axis, hold r down. On trip2 without its barometer, kf went from 12.03 / 34.87
+      km/h (no grade) to 5.17 / 12.53 (with the barometer 4.71 / 13.14); on sample_trip
+      from 14.38 / 110.86 to 10.97 / 59.88 (barometer 3.07 / 14.65): its raw
       gyroscope's slope against the counts is 0.7, and what it leaves wanders.
     - `baro_delay_s`: how late the barometer reports the height; < 0: the
       calibration's estimate (inputs.baro_delay_s, 0 where none). With a delay of d

@@ -23,7 +23,9 @@ What is learnt from the history alone (before the refit in force), as every cali
   not measure this accelerometer's pitch (other axes, another device): it is not used,
   and the reason says so. A history too flat to tell is trusted on the geometry; so is
   one whose integrated pitch is mostly the rate's own noise (a flat road), which the
-  counts cannot follow. A slope near 1, known well, is `verified`;
+  counts cannot follow. One too short for the check is not used yet: nothing vouches
+  for it (sample_trip's first window, 17 s in: a raw gyroscope trusted there ended kf
+  86 km/h off, 0 without it). A slope near 1, known well, is `verified`;
 - the wander the bias must still follow once the gyroscope carries the grade (bias.py's
   bias_walk of the reading less the grade it gives, its angle random walk at least):
   where it is no less than the reading's own, the gyroscope does not pay (`auto` leaves
@@ -159,7 +161,7 @@ def fit_gyro_pitch(
     elif math.isfinite(slope_se):
         reason = f"a history too flat to check the gyroscope (slope sigma {slope_se:.2f})"
     else:
-        reason = "too little history to check the gyroscope"
+        trusted, reason = False, "too little history to check the gyroscope"
     rate = np.where(np.isfinite(pitch), (pitch - bias) * counts_per_g, 0.0)
     if not trusted:
         rate = np.zeros_like(rate)
