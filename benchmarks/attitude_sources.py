@@ -2,6 +2,7 @@
 
     python benchmarks/attitude_sources.py            # the shared iPhone drives
     python benchmarks/attitude_sources.py LOG ...    # any phone logs with a gyroscope
+    pip install -e '.[attitude]'                     # imufusion and ahrs, for their rows
 
 Without a barometer, the grade's change through an outage has to come from an attitude:
 gravity's share of the forward reading, counts_per_g * (f . up). Three sources are compared
