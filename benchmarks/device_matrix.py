@@ -34,7 +34,6 @@ sys.path.insert(0, str(ROOT))
 from gpsg_viz.fleet.merge import summaries  # noqa: E402
 from gpsg_viz.simulate.devices import (  # noqa: E402
     DEVICE_CLASSES,
-    NATIVE,
     PHONE_FIELDS,
     describe,
     device_class,
@@ -99,7 +98,7 @@ def calibration(document: dict) -> dict[str, object]:
 def score_class(name: str, seed: int, folder: Path) -> dict:
     """The class's log for `seed`, scored by the CLI: per method and what was estimated."""
     device = device_class(name, seed)
-    log = folder / f"{name}_{seed}.{'log' if device.writes == NATIVE else 'csv'}"
+    log = folder / f"{name}_{seed}{device.suffix}"
     device.write(log)
     done = subprocess.run(compare_command(log), cwd=ROOT, capture_output=True, text=True)
     log.unlink()
@@ -223,8 +222,9 @@ def markdown(result: dict[str, dict], seeds: int, tool: str) -> str:
         _prose(
             "The thesis class writes the native log. The phone classes write an "
             "iPhone-style CSV (SensorLog's column names, axes in g as iOS reports them, GPS "
-            "speed in m/s, no barometer column), and start from these rows, which their own "
-            "follow:"
+            "speed in m/s, no barometer column), but the barometer class, which writes an "
+            "iPhone's Sensor Logger export (a .zip, its Barometer.csv included); all of "
+            "them start from these rows, which their own follow:"
         ),
         "",
         *(f"- `{line}`" for line in describe(PHONE_FIELDS)),

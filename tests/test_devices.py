@@ -14,6 +14,7 @@ from gpsg_viz.simulate.devices import (
     DEVICE_CLASSES,
     LINE_CHARS,
     NATIVE,
+    SENSORLOGGER,
     DeviceClass,
     describe,
     device_class,
@@ -22,15 +23,17 @@ from gpsg_viz.simulate.drive import SimulatedDrive
 from gpsg_viz.simulate.phone_writer import HEADER
 
 GRAVITY_COUNTS = 64.0
+# each class's test length (segment keeps its own 60 s)
 SHORT_S = {"thesis": 60.0, "dash": 40.0, "highway": 60.0, "segment": None, "stopgo": 40.0}
-SHORT_S |= {"accel1hz": 60.0, "slip": 40.0, "winding": 60.0}  # segment keeps its own 60 s
+SHORT_S |= {"accel1hz": 60.0, "slip": 40.0, "winding": 60.0, "barometer": 60.0}
+FORMATS = {NATIVE: "native", SENSORLOGGER: "sensorlogger"}  # the rest: the phone CSV
 
 
 def _write(
     tmp_path: Path, name: str, seed: int = 1, duration_s: float | None = None
 ) -> tuple[DeviceClass, SimulatedDrive, Path, Path]:
     device = device_class(name, seed, duration_s)
-    log = tmp_path / f"{name}_{seed}.{'log' if device.writes == NATIVE else 'csv'}"
+    log = tmp_path / f"{name}_{seed}{device.suffix}"
     truth = tmp_path / f"{name}_{seed}_truth.csv"
     return device, device.write(log, truth), log, truth
 
@@ -59,7 +62,7 @@ def _epoch_means_and_spread(log) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def test_every_class_writes_a_log_the_tool_reads(tmp_path: Path, name: str) -> None:
     device, drive, path, truth = _write(tmp_path, name, duration_s=SHORT_S[name])
     log = read_log(path)
-    assert log.format == ("native" if device.writes == NATIVE else "csv")
+    assert log.format == FORMATS.get(device.writes, "csv")
     assert log.diagnostics == ()
     n_ep = len(drive.epoch_time_s)
     assert len(log.fixes.time_s) == n_ep and bool(np.all(log.fixes.valid))

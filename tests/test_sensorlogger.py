@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import shutil
 import zipfile
 from pathlib import Path
@@ -20,10 +21,11 @@ from conftest import run_cli
 
 from gpsg_viz.errors import LogFormatError
 from gpsg_viz.logs import read_log, sensorlogger
-from gpsg_viz.simulate import simulate_drive
+from gpsg_viz.simulate import DriveParams, simulate_drive
 from gpsg_viz.simulate.devices import SENSORLOGGER, device_class
-from gpsg_viz.simulate.drive import simulate_gyro
-from gpsg_viz.simulate.sensorlogger_writer import write_sensorlogger
+from gpsg_viz.simulate.drive import simulate_gyro, true_altitude_m
+from gpsg_viz.simulate.sensorlogger_writer import barometer_height_m, write_sensorlogger
+from gpsg_viz.units import GRAVITY_MS2
 
 COUNTS_PER_G = 64.0
 
@@ -304,3 +306,41 @@ def test_counts_follow_counts_per_g(exports):
     np.testing.assert_allclose(
         np.linalg.norm(base.accel.counts[:25], axis=1).mean(), COUNTS_PER_G, rtol=0.02
     )  # m/s^2 over GRAVITY_MS2: a phone at rest reads 1 g
+
+
+def test_the_barometers_height_is_the_altitude_the_cabin_and_the_phones_filter():
+    """By hand: the cabin adds kappa v^2 / 2g; a first-order filter of time constant tau
+    moves each second by 1 - exp(-1 / tau) of the way to the input; the noise is its own
+    stream's, so two noise levels differ by their ratio alone."""
+    params = DriveParams(seed=3, duration_s=60.0, grade="hills", barometer=True)
+    drive = simulate_drive(params)
+    altitude = true_altitude_m(drive.true_east_m, params)
+    quiet = barometer_height_m(drive, dataclasses.replace(params, baro_noise_m=0.0))
+    np.testing.assert_allclose(quiet, altitude, atol=1e-12)
+    cabin = dataclasses.replace(params, baro_noise_m=0.0, baro_cabin=0.15)
+    extra = barometer_height_m(drive, cabin) - altitude
+    np.testing.assert_allclose(
+        extra, 0.15 * drive.true_speed_mps**2 / (2 * GRAVITY_MS2), atol=1e-12
+    )
+    late = barometer_height_m(
+        drive, dataclasses.replace(params, baro_noise_m=0.0, baro_smoothing_s=2.0)
+    )
+    kept = math.exp(-1.0 / 2.0)
+    expected = [altitude[0]]
+    for value in altitude[1:]:
+        expected.append(kept * expected[-1] + (1.0 - kept) * value)
+    np.testing.assert_allclose(late, expected, atol=1e-9)
+    noise_1 = barometer_height_m(drive, dataclasses.replace(params, baro_noise_m=0.1)) - altitude
+    noise_3 = barometer_height_m(drive, dataclasses.replace(params, baro_noise_m=0.3)) - altitude
+    np.testing.assert_allclose(noise_3, 3.0 * noise_1, atol=1e-9)
+
+
+def test_the_barometer_class_writes_an_ios_export_with_its_barometer(tmp_path):
+    path = tmp_path / "barometer.zip"
+    device = device_class("barometer", 2, duration_s=60.0)
+    drive = device.write(path)
+    log = read_log(str(path))
+    assert log.format == "sensorlogger" and "ios" in log.metadata["app"]
+    assert log.barometer is not None and log.gyro is not None
+    expected = barometer_height_m(drive, device.params())
+    np.testing.assert_allclose(log.barometer.height_m, expected - expected[0], atol=1e-3)

@@ -8,9 +8,10 @@ says, row by row as pynmea2's sentence classes do, what it emulates and which
 random stream of the seed (a mount's tilt, a slip's angle): same class and seed, same
 log. Rows apply in order, so a later row overrides an earlier one.
 
-The thesis class writes the native log; the others a phone's CSV export
-(phone_writer.py), their axes in g as iOS reports them. Any class also writes as a
-Sensor Logger export (`write(..., log_format=SENSORLOGGER)`: sensorlogger_writer.py).
+The thesis class writes the native log; the barometer class a Sensor Logger export from
+an iPhone (sensorlogger_writer.py: the phone CSV has no barometer column); the others a
+phone's CSV export (phone_writer.py), their axes in g as iOS reports them. Any class also
+writes as a Sensor Logger export (`write(..., log_format=SENSORLOGGER)`).
 """
 
 from __future__ import annotations
@@ -129,7 +130,8 @@ class DeviceClass:
 
     name: ClassVar[str]
     summary: ClassVar[str]  # one line (`name: summary` in LINE_CHARS), for --help and docs
-    writes: ClassVar[str]  # NATIVE or PHONE_CSV
+    writes: ClassVar[str]  # NATIVE, PHONE_CSV or SENSORLOGGER
+    platform: ClassVar[str] = "android"  # whose Sensor Logger export it writes, as one
     fields: ClassVar[tuple[Field, ...]]
 
     def values(self) -> dict[str, object]:
@@ -145,6 +147,11 @@ class DeviceClass:
             out["duration_s"] = self.duration_s
         return out
 
+    @property
+    def suffix(self) -> str:
+        """The file name ending of the log the class writes itself."""
+        return {NATIVE: ".log", SENSORLOGGER: ".zip"}.get(self.writes, ".csv")
+
     def params(self) -> DriveParams:
         return DriveParams(seed=self.seed, **self.values())  # type: ignore[arg-type]
 
@@ -159,8 +166,8 @@ class DeviceClass:
         where `path` ends in .zip) instead of the class's own format."""
         params = self.params()
         drive = simulate_drive(params)
-        if log_format == SENSORLOGGER:
-            write_sensorlogger(path, drive, params)
+        if log_format == SENSORLOGGER or (log_format is None and self.writes == SENSORLOGGER):
+            write_sensorlogger(path, drive, params, platform=self.platform)
         elif log_format is not None:
             raise ValueError(f"log_format must be None or {SENSORLOGGER!r}, not {log_format!r}")
         elif self.writes == NATIVE:
@@ -288,8 +295,39 @@ class Winding(DeviceClass):
     )
 
 
+def _uniform(low: float, high: float) -> Callable[[np.random.Generator, dict], float]:
+    return lambda rng, _: float(rng.uniform(low, high))
+
+
+@dataclass(frozen=True)
+class Barometer(DeviceClass):
+    name: ClassVar[str] = "barometer"
+    summary: ClassVar[str] = "iPhone with a barometer (Sensor Logger), in town on rolling hills"
+    writes: ClassVar[str] = SENSORLOGGER
+    platform: ClassVar[str] = "ios"
+    fields: ClassVar[tuple[Field, ...]] = (
+        *PHONE_FIELDS,
+        ("the thesis cycle in town", "cruise_speed_kmh", _CITY_CRUISE),
+        ("grades within +-4.5 % (rolling): 700 m waves, 50 s at 50 km/h", "grade", "rolling"),
+        ("a barometer, as the shared iPhones have", "barometer", True),
+        ("its height's noise 0.05-0.2 m", "baro_noise_m", Draw("0.05-0.2 m", _uniform(0.05, 0.2))),
+        (
+            "its filter 1-4 s (a first-order lag: that late)",
+            "baro_smoothing_s",
+            Draw("1-4 s", _uniform(1.0, 4.0)),
+        ),
+        (
+            "the cabin's pressure: 0.05-0.2 v^2/2g of apparent height",
+            "baro_cabin",
+            Draw("0.05-0.2", _uniform(0.05, 0.2)),
+        ),
+        ("500 s", "duration_s", 500.0),
+    )
+
+
 DEVICE_CLASSES: dict[str, type[DeviceClass]] = {
-    cls.name: cls for cls in (Thesis, Dash, Highway, Segment, StopGo, Accel1Hz, Slip, Winding)
+    cls.name: cls
+    for cls in (Thesis, Dash, Highway, Segment, StopGo, Accel1Hz, Slip, Winding, Barometer)
 }
 
 

@@ -460,6 +460,14 @@ class DriveParams:
     gps_noise_at_rest: bool = False  # position and altitude jitter at rest too (a phone's GPS)
     bends: str = "straight"  # named bend profile: see bends.py (straight: the course holds)
     gps_course: bool = True  # the GPS reports its course (False: NaN, a log without one)
+    # a barometer (written in Sensor Logger exports, sensorlogger_writer.py): its height is
+    # the altitude plus the cabin's apparent height (`baro_cabin` * v^2 / 2g: the air the
+    # car's motion draws out of it), low-passed with `baro_smoothing_s` (the phone's own
+    # filter: a first-order lag, so a delay of about that much), plus `baro_noise_m` noise
+    barometer: bool = False
+    baro_noise_m: float = 0.1
+    baro_smoothing_s: float = 0.0
+    baro_cabin: float = 0.0
     profile: GradeProfile = field(init=False, repr=False, compare=False)
     bend: BendProfile = field(init=False, repr=False, compare=False)
 
@@ -489,6 +497,10 @@ class DriveParams:
             )
         if not (math.isfinite(self.cycle_start_s) and self.cycle_start_s >= 0):
             raise ValueError(f"cycle_start_s must be >= 0, got {self.cycle_start_s}")
+        for name in ("baro_noise_m", "baro_smoothing_s", "baro_cabin"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be >= 0, got {value}")
         if self.mount is not None and not isinstance(self.mount, Mount):
             raise ValueError(f"mount must be a Mount or None, got {self.mount!r}")
 

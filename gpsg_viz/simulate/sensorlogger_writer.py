@@ -12,8 +12,10 @@ since the recording began) and the sensor's values:
 - `Gyroscope.csv`: rad/s, right-handed about the same axes (drive.simulate_gyro);
 - `Orientation.csv`: the phone's attitude, `qz, qy, qx, qw` (sensor -> a frame with z up,
   here east-north-up) and `roll, pitch, yaw` in the platform's own signs;
-- `Barometer.csv` where asked for: `relativeAltitude` (m from its first reading) and
-  `pressure` (hPa), once a second, from the true altitude plus noise of its own stream;
+- `Barometer.csv` where asked for (or `DriveParams.barometer`): `relativeAltitude` (m from
+  its first reading) and `pressure` (hPa), once a second: the true altitude plus the
+  cabin's apparent height, through the phone's first-order filter, plus noise of its own
+  stream (`barometer_height_m`);
 - `Metadata.csv`: one row naming the platform, the sensors and their sampling periods.
 
 Every sensor is sampled at the accelerometer's times, the fixes at theirs. The values of a
@@ -27,6 +29,7 @@ import contextlib
 import os
 import zipfile
 from collections.abc import Callable
+from datetime import datetime
 from pathlib import Path
 from typing import BinaryIO
 
@@ -56,7 +59,6 @@ EXPORT_FILES = (
     "Barometer.csv",
 )
 SEA_LEVEL_HPA = 1013.25
-BARO_NOISE_M = 0.1  # relative altitude noise per reading
 _BARO_STREAM = 4  # SeedSequence child of the seed (drive.py's streams are 0 to 3)
 _ROWS_PER_BLOCK = 1 << 16
 _XYZ_HEADER = "time,seconds_elapsed,z,y,x"
@@ -81,15 +83,18 @@ def write_sensorlogger(
     """
     if platform not in PLATFORMS:
         raise ValueError(f"platform must be one of {', '.join(PLATFORMS)}, not {platform!r}")
-    files = _export(drive, params, platform, barometer)
+    files = _export(drive, params, platform, barometer or params.barometer)
     target = Path(path)
     if target.suffix.lower() == ".zip":
         with (
             _atomic_open(target) as handle,
             zipfile.ZipFile(handle, "w", zipfile.ZIP_DEFLATED) as z,
         ):
+            stamp = _zip_time(params.start_utc)  # not the clock's: same params, same bytes
             for name, (header, count, rows) in files.items():
-                with z.open(name, "w") as member:
+                member_info = zipfile.ZipInfo(name, date_time=stamp)
+                member_info.compress_type = zipfile.ZIP_DEFLATED
+                with z.open(member_info, "w") as member:
                     _write_rows(member, header, count, rows)
         return
     if target.exists() and not target.is_dir():
@@ -101,6 +106,13 @@ def write_sensorlogger(
     for stale in set(EXPORT_FILES) - set(files):
         with contextlib.suppress(FileNotFoundError):
             (target / stale).unlink()
+
+
+def _zip_time(start_utc: str) -> tuple[int, int, int, int, int, int]:
+    """A zip member's date and time: the recording's start (zip dates begin in 1980)."""
+    start = datetime.fromisoformat(start_utc).replace(tzinfo=None)
+    start = max(start, datetime(1980, 1, 1))
+    return (start.year, start.month, start.day, start.hour, start.minute, start.second)
 
 
 def _write_rows(handle: BinaryIO, header: str, count: int, rows: Rows) -> None:
@@ -218,9 +230,8 @@ def _barometer_rows(
     fix_ns: np.ndarray,
     stamped: Callable[[np.ndarray, int, int], list[str]],
 ) -> Rows:
-    """The barometer once a second (at the fixes' times): the true altitude plus noise."""
-    rng = np.random.default_rng(np.random.SeedSequence(params.seed).spawn(_BARO_STREAM + 1)[-1])
-    height = true_altitude_m(drive.true_east_m, params) + rng.normal(0.0, BARO_NOISE_M, len(fix_ns))
+    """The barometer once a second, at the fixes' times (`barometer_height_m`)."""
+    height = barometer_height_m(drive, params)
     relative = height - height[0]
     pressure = SEA_LEVEL_HPA * (1.0 - height / BARO_HEIGHT_SCALE_M) ** (1.0 / BARO_EXPONENT)
 
@@ -321,3 +332,23 @@ def _angles(rotation: np.ndarray, platform: str) -> np.ndarray:
     if platform == "android":
         pitch, yaw = -pitch, -yaw
     return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def barometer_height_m(drive: SimulatedDrive, params: DriveParams) -> np.ndarray:
+    """The barometer's height at each fix, m: the true altitude plus `baro_cabin` v^2 / 2g
+    (the cabin's pressure falls as the car's speed draws air out of it, and reads as
+    height), through a first-order filter of time constant `baro_smoothing_s` (what makes
+    a phone's barometer late), plus `baro_noise_m` white noise from the barometer's stream."""
+    apparent = true_altitude_m(drive.true_east_m, params)
+    apparent = apparent + params.baro_cabin * drive.true_speed_mps**2 / (2.0 * GRAVITY_MS2)
+    if params.baro_smoothing_s > 0:
+        step_s = np.diff(drive.epoch_time_s, prepend=drive.epoch_time_s[0])
+        keep = np.exp(-step_s / params.baro_smoothing_s)  # what the filter keeps a step
+        filtered = np.empty_like(apparent)
+        level = float(apparent[0])
+        for k, (value, kept) in enumerate(zip(apparent.tolist(), keep.tolist(), strict=True)):
+            level = kept * level + (1.0 - kept) * value
+            filtered[k] = level
+        apparent = filtered
+    rng = np.random.default_rng(np.random.SeedSequence(params.seed).spawn(_BARO_STREAM + 1)[-1])
+    return apparent + rng.normal(0.0, params.baro_noise_m, apparent.size)

@@ -124,7 +124,8 @@ def simulate(
             raise _usage_error(f"{', '.join(clash)}: set by --device {device}; leave {them} out")
         cls = device_class(device, seed, duration if _given(ctx, "duration") else None)
     kind = "native format" if cls is None or cls.writes == NATIVE else cls.writes
-    kind = "Sensor Logger export" if log_format == SENSORLOGGER else kind
+    if log_format == SENSORLOGGER or (cls is not None and cls.writes == SENSORLOGGER):
+        kind = "Sensor Logger export"
     if out.suffix.lower() in (".rrd", ".rbl"):  # a text log would be written under that name
         raise typer.BadParameter(
             f"{out} would hold a text log ({kind}), not a Rerun recording: name it "
