@@ -10,10 +10,13 @@ import numpy as np
 import pytest
 
 from gpsg_viz.calibration.grade.barometer import (
+    MAX_SPAN_INTERVALS,
     BaroGrade,
     BaroGradeParams,
+    delay_span_intervals,
     estimate_baro_delay,
     height_noise_m,
+    span_sums,
     window_for_noise,
 )
 from gpsg_viz.calibration.products import BAROMETER, STANDSTILL, Barometer, Standstill
@@ -69,10 +72,16 @@ def test_height_noise_and_the_window_it_allows() -> None:
     assert window_for_noise(math.nan) == 40.0
 
 
-def hilly_drive(delay_s: int = 3, kappa: float = 0.15, bias_counts: float = 0.5, seed: int = 0):
+def hilly_drive(
+    delay_s: int = 3,
+    kappa: float = 0.15,
+    bias_counts: float = 0.5,
+    seed: int = 0,
+    baro_noise_m: float = 0.02,
+):
     """1 Hz: stop-and-go over a road rising and falling 5 m every 400 m, the forward
     reading dv/dt + g sin(grade) + bias, the barometer the road's height `delay_s` late
-    plus kappa v^2 / 2g (the cabin's), both with a little noise."""
+    plus kappa v^2 / 2g (the cabin's), both with noise (the barometer's `baro_noise_m`)."""
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, 300.0)
     cycle = np.r_[np.linspace(0.0, 14.0, 12), np.full(20, 14.0), np.linspace(14.0, 0.0, 10)]
@@ -84,7 +93,8 @@ def hilly_drive(delay_s: int = 3, kappa: float = 0.15, bias_counts: float = 0.5,
     accel = (dv + G * grade / np.sqrt(1 + grade**2)) * CPG / G + bias_counts
     accel += rng.normal(0.0, 0.3, t.size)
     seen = height + kappa * v**2 / (2 * G)
-    baro = np.r_[np.full(delay_s, seen[0]), seen[: t.size - delay_s]] + rng.normal(0, 0.02, t.size)
+    baro = np.r_[np.full(delay_s, seen[0]), seen[: t.size - delay_s]]
+    baro = baro + rng.normal(0, baro_noise_m, t.size)
     return t, v * 3.6, accel, baro, height
 
 
@@ -100,6 +110,25 @@ def test_delay_and_cabin_found_on_a_hilly_drive() -> None:
     # the history only: NaN GPS is no interval, and too few of them say nothing
     unseen = np.where(t < 15.0, gps_kmh, np.nan)
     assert math.isnan(estimate_baro_delay(t, unseen, accel, baro, CPG).delay_s)
+
+
+def test_the_delay_fits_climb_rates_over_as_many_intervals_as_the_noise_wants() -> None:
+    # sqrt(2) noise / 0.05 m/s, rounded up, 1 to 5 intervals
+    assert delay_span_intervals(0.025) == 1  # the iPhones' altimeter: one second
+    assert delay_span_intervals(0.06) == 2  # 1.7
+    assert delay_span_intervals(0.12) == 4  # 3.4
+    assert delay_span_intervals(0.5) == MAX_SPAN_INTERVALS
+    assert delay_span_intervals(math.nan) == 1
+    # a barometer noisy at 0.15 m: its one-second climb rates are noise of 0.2 m/s, and
+    # the fit at one interval says nothing; over the span its noise allows, it finds both
+    t, gps_kmh, accel, baro, _ = hilly_drive(delay_s=2, kappa=0.1, baro_noise_m=0.15)
+    one = estimate_baro_delay(t, gps_kmh, accel, baro, CPG, span_intervals=1)
+    assert one.fit < 0.9 * estimate_baro_delay(t, gps_kmh, accel, baro, CPG).fit
+    found = estimate_baro_delay(t, gps_kmh, accel, baro, CPG)
+    assert found.delay_s == 2.0 and found.kappa == pytest.approx(0.1, abs=0.03)
+    # the same rates over one interval, summed by hand: the span's sums of each
+    assert list(span_sums(np.array([1.0, 2.0, np.nan, 4.0, 5.0]), 2)[[0, 3]]) == [3.0, 9.0]
+    assert np.isnan(span_sums(np.array([1.0, 2.0, np.nan, 4.0]), 2)[1:3]).all()
 
 
 def test_a_flat_road_says_nothing_of_the_delay() -> None:

@@ -130,6 +130,8 @@ MIN_DELAY_PAIRS = 20  # fix intervals the estimate needs
 MIN_DELAY_FIT = 0.5  # least R^2 of the barometer's climb rate on the accelerometer's
 DELAY_GAIN_RANGE = (0.5, 2.0)  # the barometer's climb over the accelerometer's: 1 in theory
 MAX_KAPPA = 0.5  # |kappa| beyond this is no cabin's: a fit that found something else
+MAX_CLIMB_NOISE_MS = 0.05  # the barometer's climb rate's noise over the delay fit's span
+MAX_SPAN_INTERVALS = 5
 
 
 @dataclass(frozen=True)
@@ -151,6 +153,7 @@ def estimate_baro_delay(
     height_m: np.ndarray,
     counts_per_g: float,
     max_delay_s: float = MAX_DELAY_S,
+    span_intervals: int | None = None,
 ) -> BaroDelay:
     """The barometer's delay behind the road's height, and its reading of the speed,
     from a drive with GPS (the module docstring says why).
@@ -161,7 +164,17 @@ def estimate_baro_delay(
     c_a, v and d(v^2 / 2g)/dt at k - d, and a constant, for every d up to
     `max_delay_s`: c_b = gain c_a + beta v + kappa d(v^2/2g)/dt + const. The delay is
     the d of the best fit; kappa that fit's. On the iPhone drives in ../shared/data the
-    best d is 3 s from 40 s of history on (R^2 0.7-0.9), kappa 0.12-0.16.
+    best d is 3-4 s (R^2 0.8-0.9), kappa 0.12-0.13.
+
+    Each rate is over `span_intervals` fix intervals (a window starting at every one;
+    None: as many as the history's height noise wants, `delay_span_intervals`). A height
+    noisy at 0.1-0.2 m, differenced over one second, is a climb rate noisy at 0.15-0.3
+    m/s, against 0.6 m/s up 4.5 % at 50 km/h: on the device matrix's barometer class the
+    one-second fit fell under MIN_DELAY_FIT on two seeds of three (R^2 0.43-0.46: no
+    delay, where the phone's filter was 1.6-2.1 s late), and found a cabin of 0.14 on the
+    third (0.10 drawn). Over the span the noise wants they fit at R^2 0.82-0.94, 2 s late,
+    kappa 0.08-0.11 (0.08-0.10 drawn); kf went 5.96 -> 3.70 km/h mean. The iPhones'
+    altimeter (0.02-0.03 m) keeps one interval.
 
     Not estimated (NaN) with fewer than MIN_DELAY_PAIRS intervals, a fit under
     MIN_DELAY_FIT (a flat road says nothing of either), a gain outside
@@ -173,13 +186,24 @@ def estimate_baro_delay(
     v_ms = np.asarray(gps_kmh, dtype=np.float64) / KMH_PER_MS
     h = np.asarray(height_m, dtype=np.float64)
     a_ms2 = np.asarray(accel_counts, dtype=np.float64) * (GRAVITY_MS2 / counts_per_g)
-    dt = np.diff(t)
+    step_s = np.diff(t)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean_ms = 0.5 * (v_ms[1:] + v_ms[:-1])
-        climb_accel = mean_ms * (a_ms2[1:] - np.diff(v_ms) / dt) / GRAVITY_MS2
-        climb_baro = np.diff(h) / dt
-        kinetic = np.diff(v_ms * v_ms) / (2.0 * GRAVITY_MS2) / dt
-    steps = dt[np.isfinite(dt) & (dt > 0)]
+        # per interval, each as a change over it (the rates' sums over a span are then
+        # their changes over the span: the heights' noise differenced once, not per step)
+        climbed_accel = mean_ms * (a_ms2[1:] * step_s - np.diff(v_ms)) / GRAVITY_MS2
+        climbed_baro = np.diff(h)
+        kinetic_m = np.diff(v_ms * v_ms) / (2.0 * GRAVITY_MS2)
+    if span_intervals is None:
+        span_intervals = delay_span_intervals(height_noise_m(h))
+    span = min(span_intervals, max(step_s.size, 1))
+    dt = span_sums(step_s, span)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        climb_accel = span_sums(climbed_accel, span) / dt
+        climb_baro = span_sums(climbed_baro, span) / dt
+        kinetic = span_sums(kinetic_m, span) / dt
+        mean_ms = span_sums(mean_ms * step_s, span) / dt
+    steps = step_s[np.isfinite(step_s) & (step_s > 0)]
     epoch_s = float(np.median(steps)) if steps.size else 1.0
     best = BaroDelay(math.nan, math.nan, math.nan, math.nan, 0)
     # a delay of d epochs pairs the last dt.size - d intervals: no more delays than
@@ -202,3 +226,26 @@ def estimate_baro_delay(
     if best.fit >= MIN_DELAY_FIT and plausible:
         return best
     return BaroDelay(math.nan, math.nan, best.fit, best.gain, best.pairs)
+
+
+def delay_span_intervals(noise_m: float) -> int:
+    """The fix intervals the delay fit's climb rates span: as few as hold the height's
+    noise, differenced over them, to MAX_CLIMB_NOISE_MS (at 1 Hz: one interval for the
+    iPhones' 0.02-0.03 m, five for 0.17 m), at most MAX_SPAN_INTERVALS; one where the
+    noise is unknown."""
+    if not math.isfinite(noise_m):
+        return 1
+    return int(
+        min(max(math.ceil(math.sqrt(2.0) * noise_m / MAX_CLIMB_NOISE_MS), 1), MAX_SPAN_INTERVALS)
+    )
+
+
+def span_sums(values: np.ndarray, span: int) -> np.ndarray:
+    """The sums of `span` consecutive values, one per window start (NaN where any is)."""
+    if values.size < span:
+        return np.empty(0)
+    finite = np.isfinite(values)
+    total = np.r_[0.0, np.cumsum(np.where(finite, values, 0.0))]
+    gaps = np.r_[0, np.cumsum(~finite)]
+    sums = total[span:] - total[:-span]
+    return np.where(gaps[span:] - gaps[:-span] == 0, sums, np.nan)
