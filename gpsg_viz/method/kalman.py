@@ -171,7 +171,11 @@ class KalmanParams:
       the second (1 sigma), the filter does not integrate the accelerometer: it holds
       its speed through outages, as `hold` does, until the vibration says the car
       stood (from a stop there is nothing to hold: it integrates from there, stops
-      included). Within it, the heading's sigma enters the filter's speed variance: the
+      included; where no axis could be fitted at all, the drive not yet moved with GPS,
+      along the axis the car pulls away on, calibration/pull_away.py: the device
+      matrix's dash class went 1.54 / 56.04 -> 0.61 / 2.22 km/h, its first windows no
+      longer held at 0 while the car drove off). Within it, the heading's sigma enters
+      the filter's speed variance: the
       lateral reading integrated since the last speed measured, times sin(sigma)
       (`KalmanState.leak_ms`; a systematic error, so summed with its sign, not as noise).
       A heading 5 degrees off leaks 9 % of a turn's lateral acceleration

@@ -37,6 +37,7 @@ from gpsg_viz.calibration.lag import IntegralGrid, LagEstimate
 from gpsg_viz.calibration.online import EPS_S, Calibration, refit_index, refresh_times_s
 from gpsg_viz.calibration.orientation import ForwardAxis, parse_forward
 from gpsg_viz.calibration.products import AXIS, BAROMETER, GYRO, HOLD, RECKONING, STANDSTILL
+from gpsg_viz.calibration.pull_away import pull_away_counts
 from gpsg_viz.calibration.samples import outage_mask, shift_gps
 from gpsg_viz.calibration.standstill import Standstill, StandstillDetector
 from gpsg_viz.config import ReplayConfig
@@ -345,7 +346,7 @@ def build_inputs(
     products: dict[str, Any] = {
         STANDSTILL: products_of.Standstill(standstill.mask, standstill.sure),
         AXIS: replace(
-            _own_axis(passed, calibration, inputs, grade_counts),
+            _own_axis(passed, calibration, inputs, grade_counts, standstill.mask, log.counts_per_g),
             # the grade's wander is what a grade source takes out: learnt where there is none
             # (the gyroscope carries the grade's change: what is left of the wander)
             walk_counts_per_sqrt_s=walk if ungraded else math.nan,
@@ -390,10 +391,12 @@ def _own_axis(
     calibration: Calibration,
     inputs: EpochInputs,
     grade_counts: np.ndarray | None,
+    standing: np.ndarray,
+    counts_per_g: float,
 ) -> products_of.AxisFit:
     """The axis a method that asks for its own steps along: the rotation fit's, where it
-    was made and found (else the shared axis, untrusted: sigma inf), or the shared one
-    where none was asked for or the axis is given."""
+    was made and found (else, untrusted, sigma inf, the axis each pull-away from a stop
+    shows: pull_away.py), or the shared one where none was asked for or the axis is given."""
     rotation = calibration.rotation
     if rotation is None:
         return products_of.AxisFit(
@@ -403,10 +406,11 @@ def _own_axis(
             calibration.forward_correlation,
         )
     fitted = calibration.rotation_bias
-    if fitted is None:  # no rotation to be had: the shared axis, untrusted (correlation 0)
+    if fitted is None:  # no rotation to be had: from a stop, the axis it pulls away along
+        pulled = pull_away_counts(passed.mean_counts, standing, inputs.time_s, counts_per_g)
         return products_of.AxisFit(
-            inputs.accel_counts,
-            inputs.bias_counts,
+            pulled,
+            0.0,  # the readings less the stop's: its bias is in the stop's mean
             inputs.bias_sigma_counts,
             float(rotation.correlation),
             math.inf,

@@ -1,0 +1,80 @@
+"""The axis a car pulls away along (calibration/pull_away.py), by hand and in the filter: an
+outage that starts before the car has moved with GPS (no axis can be fitted) is integrated
+from the stop along the direction the car accelerates, not held at 0 while it drives off."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gpsg_viz.calibration.pull_away import pull_away_counts
+from gpsg_viz.config import Outage, ReplayConfig, parse_method
+from gpsg_viz.logs import read_log
+from gpsg_viz.pipeline.replay import replay
+from gpsg_viz.simulate.devices import device_class
+from gpsg_viz.units import GRAVITY_MS2
+
+CPG = 64.0
+
+
+def _readings(forward: np.ndarray, up: np.ndarray, accel_ms2: np.ndarray, rest: np.ndarray):
+    """Epoch means: the stop's reading `rest` (gravity and bias) plus the forward
+    acceleration along `forward`, in counts."""
+    return rest + np.outer(accel_ms2 * CPG / GRAVITY_MS2, forward)
+
+
+def test_by_hand_the_vectors_length_then_the_reading_along_it():
+    up = np.array([0.0, 0.6, 0.8])  # a tilted phone
+    forward = np.array([1.0, 0.0, 0.0])  # square to up
+    lateral = np.cross(up, forward)
+    rest = 64.0 * up + np.array([0.3, 0.0, 0.0])  # gravity and a bias
+    accel = np.r_[np.zeros(4), np.full(6, 1.0)]  # stands 4 s, then 1 m/s^2
+    counts = _readings(forward, up, accel, rest)
+    counts[8] += 2.0 * lateral  # a lateral reading after the axis is known: no speed
+    time_s = np.arange(10.0)
+    standing = np.r_[np.ones(4, bool), np.zeros(6, bool)]
+    series = pull_away_counts(counts, standing, time_s, CPG, axis_speed_ms=2.5)
+    # the bias lies along forward, so the stop's mean tilts that way: the plane square to
+    # it keeps sqrt(1 - (f . u)^2) of a forward reading (a bias is a tilt to a stop's mean)
+    tilt = float(forward @ rest) / float(np.linalg.norm(rest))
+    per_ms2 = CPG / GRAVITY_MS2 * math.sqrt(1.0 - tilt * tilt)
+    assert list(series[:4]) == [0.0] * 4  # standing: no acceleration
+    # epochs 4-6: the integrated vector's length grows by 1 m/s each (1, 2, 3 m/s): at 3
+    # (epoch 6) it is past 2.5 m/s, its direction the axis; after it, the reading along it
+    np.testing.assert_allclose(series[4:10], per_ms2 * np.ones(6), atol=1e-9)
+    assert pull_away_counts(counts, standing, time_s, CPG)[8] == pytest.approx(per_ms2)
+
+
+def test_before_the_first_stop_it_says_nothing_and_each_stop_starts_afresh():
+    up = np.array([0.0, 0.0, 1.0])
+    rest = 64.0 * up
+    accel = np.r_[np.full(3, 0.5), np.zeros(3), np.full(4, -2.0)]  # braking after the stop
+    counts = _readings(np.array([0.0, 1.0, 0.0]), up, accel, rest)
+    standing = np.r_[np.zeros(3, bool), np.ones(3, bool), np.zeros(4, bool)]
+    series = pull_away_counts(counts, standing, np.arange(10.0), CPG, axis_speed_ms=3.0)
+    assert np.isnan(series[:3]).all()
+    # from the stop the reading reads backward: the vector's length grows all the same (a
+    # car reversing out: GPS reports its speed, not its sign); at 4 m/s it is the axis
+    np.testing.assert_allclose(series[6:], 2.0 * CPG / GRAVITY_MS2, atol=1e-9)
+
+
+def test_an_outage_from_before_the_first_metre_follows_the_car_driving_off(tmp_path):
+    """The dash class stands until about 19 s: a 30 s outage from 17 s had no axis to
+    integrate, and kf ended it at 0 while the car drove off at 56 km/h."""
+    path = tmp_path / "dash.csv"
+    device_class("dash", 1, duration_s=80.0).write(path)
+    log = read_log(str(path))
+    config = ReplayConfig(
+        methods=(parse_method("kf"), parse_method("hold")),
+        gps_lag_s=None,
+        outages=(Outage(17.0, 47.0),),
+    )
+    result = replay(log, config)
+    end = int(np.searchsorted(log.fixes.time_s, 46.5))
+    gps_kmh = float(log.fixes.speed_kmh[end])
+    assert gps_kmh > 40.0
+    assert abs(float(result.methods["hold"].trace.speed_kmh[end]) - gps_kmh) > 40.0
+    assert abs(float(result.methods["kf"].trace.speed_kmh[end]) - gps_kmh) < 5.0
+    assert not math.isnan(float(result.methods["kf"].trace.speed_kmh[end]))
