@@ -1,6 +1,7 @@
 """The axis a car pulls away along (calibration/pull_away.py), by hand and in the filter: an
 outage that starts before the car has moved with GPS (no axis can be fitted) is integrated
-from the stop along the direction the car accelerates, not held at 0 while it drives off."""
+from the stop along the direction the car accelerates, not held at 0 while it drives off;
+a pull-away turned from the fitted axis (the phone moved in its holder) is followed."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from gpsg_viz.calibration.pull_away import pull_away_counts
+from gpsg_viz.calibration.pull_away import follow_moved_mount, pull_away_counts, pull_aways
 from gpsg_viz.config import Outage, ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
 from gpsg_viz.pipeline.replay import replay
@@ -35,7 +36,7 @@ def test_by_hand_the_vectors_length_then_the_reading_along_it():
     counts[8] += 2.0 * lateral  # a lateral reading after the axis is known: no speed
     time_s = np.arange(10.0)
     standing = np.r_[np.ones(4, bool), np.zeros(6, bool)]
-    series = pull_away_counts(counts, standing, time_s, CPG, axis_speed_ms=2.5)
+    series = pull_away_counts(pull_aways(counts, standing, time_s, CPG, 2.5), standing, CPG)
     # the bias lies along forward, so the stop's mean tilts that way: the plane square to
     # it keeps sqrt(1 - (f . u)^2) of a forward reading (a bias is a tilt to a stop's mean)
     tilt = float(forward @ rest) / float(np.linalg.norm(rest))
@@ -44,7 +45,9 @@ def test_by_hand_the_vectors_length_then_the_reading_along_it():
     # epochs 4-6: the integrated vector's length grows by 1 m/s each (1, 2, 3 m/s): at 3
     # (epoch 6) it is past 2.5 m/s, its direction the axis; after it, the reading along it
     np.testing.assert_allclose(series[4:10], per_ms2 * np.ones(6), atol=1e-9)
-    assert pull_away_counts(counts, standing, time_s, CPG)[8] == pytest.approx(per_ms2)
+    assert pull_away_counts(pull_aways(counts, standing, time_s, CPG), standing, CPG)[8] == (
+        pytest.approx(per_ms2)
+    )
 
 
 def test_before_the_first_stop_it_says_nothing_and_each_stop_starts_afresh():
@@ -53,7 +56,7 @@ def test_before_the_first_stop_it_says_nothing_and_each_stop_starts_afresh():
     accel = np.r_[np.full(3, 0.5), np.zeros(3), np.full(4, -2.0)]  # braking after the stop
     counts = _readings(np.array([0.0, 1.0, 0.0]), up, accel, rest)
     standing = np.r_[np.zeros(3, bool), np.ones(3, bool), np.zeros(4, bool)]
-    series = pull_away_counts(counts, standing, np.arange(10.0), CPG, axis_speed_ms=3.0)
+    series = pull_away_counts(pull_aways(counts, standing, np.arange(10.0), CPG), standing, CPG)
     assert np.isnan(series[:3]).all()
     # from the stop the reading reads backward: the vector's length grows all the same (a
     # car reversing out: GPS reports its speed, not its sign); at 4 m/s it is the axis
@@ -78,3 +81,59 @@ def test_an_outage_from_before_the_first_metre_follows_the_car_driving_off(tmp_p
     assert abs(float(result.methods["hold"].trace.speed_kmh[end]) - gps_kmh) > 40.0
     assert abs(float(result.methods["kf"].trace.speed_kmh[end]) - gps_kmh) < 5.0
     assert not math.isnan(float(result.methods["kf"].trace.speed_kmh[end]))
+
+
+def _slipped(turn_deg: float):
+    """A flat phone fitted on x: it stands 3 s, then the car pulls away along x turned by
+    `turn_deg` about up at 1.1 m/s^2 for 8 s."""
+    up = np.array([0.0, 0.0, 1.0])
+    turn = math.radians(turn_deg)
+    forward = np.array([math.cos(turn), math.sin(turn), 0.0])
+    rest = 64.0 * up + np.array([0.4, 0.0, 0.0])
+    accel = np.r_[np.zeros(3), np.full(8, 1.1)]
+    counts = _readings(forward, up, accel, rest)
+    standing = np.r_[np.ones(3, bool), np.zeros(8, bool)]
+    return counts, standing, np.arange(11.0), np.array([1.0, 0.0, 0.0])
+
+
+def test_a_pull_away_turned_from_the_fit_is_followed_from_where_its_axis_is_known():
+    counts, standing, time_s, fitted = _slipped(30.0)
+    along_fit = counts @ fitted
+    pulls = pull_aways(counts, standing, time_s, CPG)
+    series, moves = follow_moved_mount(along_fit, fitted, pulls, standing, time_s, CPG)
+    assert len(moves) == 1 and moves[0].angle_deg == pytest.approx(30.0, abs=0.1)
+    per_ms2 = CPG / GRAVITY_MS2  # counts per m/s^2
+    level = along_fit[:3].mean()  # what the fit read standing: the bias the filter learnt
+    fixed = 5  # 1.1, 2.2, 3.3 m/s after epochs 3, 4, 5: the axis known at 5 (AXIS_SPEED_MS 3)
+    np.testing.assert_allclose(series[:fixed], along_fit[:fixed])  # not known before it
+    assert moves[0].time_s == time_s[fixed]
+    # from the stop to the epoch it is known, the integral makes up the 3.3 m/s the car made
+    assert float(np.sum(series[3 : fixed + 1] - level)) == pytest.approx(3.3 * per_ms2, rel=1e-3)
+    np.testing.assert_allclose(series[fixed + 1 :], level + 1.1 * per_ms2, rtol=1e-3)
+    # where the fit read only cos 30 of it
+    cos30 = math.cos(math.radians(30.0))
+    np.testing.assert_allclose(along_fit[fixed + 1 :] - level, 1.1 * per_ms2 * cos30, rtol=1e-9)
+
+
+def test_a_pull_away_along_the_fit_leaves_it_as_it_was():
+    counts, standing, time_s, fitted = _slipped(4.0)
+    along_fit = counts @ fitted
+    pulls = pull_aways(counts, standing, time_s, CPG)
+    series, moves = follow_moved_mount(along_fit, fitted, pulls, standing, time_s, CPG)
+    assert moves == ()
+    np.testing.assert_array_equal(series, along_fit)
+
+
+def test_after_the_phone_turns_in_its_holder_kf_follows_the_next_pull_away(tmp_path):
+    """The slip class turns its phone 20-40 degrees at 250 s; the refit in force at 267 s
+    learnt the axis before: a 30 s outage from there, the car pulling away at 269 s, ended
+    12.7 km/h off along that axis."""
+    path = tmp_path / "slip.csv"
+    device_class("slip", 1).write(path)
+    log = read_log(str(path))
+    config = ReplayConfig(
+        methods=(parse_method("kf"),), gps_lag_s=None, outages=(Outage(267.0, 297.0),)
+    )
+    kf = replay(log, config).methods["kf"]
+    end = int(np.searchsorted(log.fixes.time_s, 296.5))
+    assert abs(float(kf.trace.speed_kmh[end]) - float(log.fixes.speed_kmh[end])) < 3.0

@@ -37,6 +37,8 @@ class AxisFit:
     # mean counts per epoch along the horizontal axis square to it (None: not known): a
     # heading off by d reads sin(d) of it as forward, the leak of `sigma_deg`
     lateral_counts: np.ndarray | None = None
+    # the pull-aways whose axis the readings follow instead (pull_away.py's MountMove)
+    moves: tuple = ()
 
     def head(self, stop: int) -> AxisFit:
         lateral = None if self.lateral_counts is None else self.lateral_counts[:stop]

@@ -37,7 +37,7 @@ from gpsg_viz.calibration.lag import IntegralGrid, LagEstimate
 from gpsg_viz.calibration.online import EPS_S, Calibration, refit_index, refresh_times_s
 from gpsg_viz.calibration.orientation import ForwardAxis, parse_forward
 from gpsg_viz.calibration.products import AXIS, BAROMETER, GYRO, HOLD, RECKONING, STANDSTILL
-from gpsg_viz.calibration.pull_away import pull_away_counts
+from gpsg_viz.calibration.pull_away import follow_moved_mount, pull_away_counts, pull_aways
 from gpsg_viz.calibration.samples import outage_mask, shift_gps
 from gpsg_viz.calibration.standstill import Standstill, StandstillDetector
 from gpsg_viz.config import ReplayConfig
@@ -395,8 +395,10 @@ def _own_axis(
     counts_per_g: float,
 ) -> products_of.AxisFit:
     """The axis a method that asks for its own steps along: the rotation fit's, where it
-    was made and found (else, untrusted, sigma inf, the axis each pull-away from a stop
-    shows: pull_away.py), or the shared one where none was asked for or the axis is given."""
+    was made and found (after a pull-away turned more than 10 degrees from it, that
+    pull-away's: the phone moved, or the fit is that far off), else, untrusted, sigma inf,
+    the axis each pull-away from a stop shows (pull_away.py); or the shared one where none
+    was asked for or the axis is given."""
     rotation = calibration.rotation
     if rotation is None:
         return products_of.AxisFit(
@@ -407,7 +409,8 @@ def _own_axis(
         )
     fitted = calibration.rotation_bias
     if fitted is None:  # no rotation to be had: from a stop, the axis it pulls away along
-        pulled = pull_away_counts(passed.mean_counts, standing, inputs.time_s, counts_per_g)
+        pulls = pull_aways(passed.mean_counts, standing, inputs.time_s, counts_per_g)
+        pulled = pull_away_counts(pulls, standing, counts_per_g)
         return products_of.AxisFit(
             pulled,
             0.0,  # the readings less the stop's: its bias is in the stop's mean
@@ -418,6 +421,10 @@ def _own_axis(
     rotated = passed.mean_counts @ rotation.vector
     if grade_counts is not None:
         rotated = rotated - grade_counts
+    pulls = pull_aways(passed.mean_counts, standing, inputs.time_s, counts_per_g)
+    rotated, moves = follow_moved_mount(
+        rotated, rotation.vector, pulls, standing, inputs.time_s, counts_per_g
+    )
     return products_of.AxisFit(
         rotated,
         fitted.counts,
@@ -425,6 +432,7 @@ def _own_axis(
         float(rotation.correlation),
         float(rotation.angle_sigma_deg),
         lateral_counts=_lateral_counts(passed.mean_counts, rotation.vector, rotation.gravity),
+        moves=moves,
     )
 
 
