@@ -5,21 +5,33 @@ Python: a long sweep's document was a sizeable share of `compare --json`
 (benchmarks/bench_sweep.py), and its window pairs took four lines each. Here objects are indented,
 a list of numbers or strings is one line, and a list of records (objects or lists whose
 members hold scalars, or lists or objects of scalars) is one record per line, each
-written by the json module's C encoder. The text parses to the same value.
+written by the json module's C encoder. The text parses to the same value. A list of
+records may come already written (`Lines`), one line each, and is laid out the same.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 INDENT = "  "
 
 
+@dataclass(frozen=True)
+class Lines:
+    """A list of records already written, each its one-line text: `dumps` lays them out as
+    it would the records themselves (a long sweep's are written from columns at once)."""
+
+    lines: list[str]
+
+
 def dumps(value: Any, default: Callable[[Any], Any] | None = None) -> str:
     """`value` as JSON text (NaN as `NaN`, as the json module writes it)."""
-    return _text(value, "", _one_line(default))
+    out: list[str] = []
+    _write(value, "", _one_line(default), out)
+    return "".join(out)
 
 
 def _one_line(default: Callable[[Any], Any] | None) -> Callable[[Any], str]:
@@ -48,23 +60,37 @@ def _one_line(default: Callable[[Any], Any] | None) -> Callable[[Any], str]:
     return one_line
 
 
-def _text(value: Any, pad: str, one_line: Callable[[Any], str]) -> str:
+def _write(value: Any, pad: str, one_line: Callable[[Any], str], out: list[str]) -> None:
+    """Append the text of `value` (its first line at `pad`'s depth) to `out`: the pieces are
+    joined once, at the end, where a text per block copied a long sweep's tens of MB once
+    for every block around its outages."""
     inner = pad + INDENT
-    if isinstance(value, dict) and value:
-        members = [f"{_key(k, one_line)}: {_text(v, inner, one_line)}" for k, v in value.items()]
-        return _block("{", members, inner, pad, "}")
-    if isinstance(value, (list, tuple)) and value:
+    if isinstance(value, Lines):
+        out.append(_block("[", value.lines, inner, pad, "]") if value.lines else "[]")
+    elif isinstance(value, dict) and value:
+        out.append("{")
+        for i, (k, v) in enumerate(value.items()):
+            out.append(("\n" if i == 0 else ",\n") + inner + _key(k, one_line) + ": ")
+            _write(v, inner, one_line, out)
+        out.append("\n" + pad + "}")
+    elif isinstance(value, (list, tuple)) and value:
         if _scalars(value):
-            return one_line(value)
-        if all(_is_scalar(item) or _is_record(item) for item in value):
-            return _block("[", [one_line(item) for item in value], inner, pad, "]")
-        return _block("[", [_text(item, inner, one_line) for item in value], inner, pad, "]")
-    return one_line(value)
+            out.append(one_line(value))
+        elif all(_is_scalar(item) or _is_record(item) for item in value):
+            out.append(_block("[", [one_line(item) for item in value], inner, pad, "]"))
+        else:
+            out.append("[")
+            for i, item in enumerate(value):
+                out.append(("\n" if i == 0 else ",\n") + inner)
+                _write(item, inner, one_line, out)
+            out.append("\n" + pad + "]")
+    else:
+        out.append(one_line(value))
 
 
 def _block(opening: str, members: list[str], inner: str, pad: str, closing: str) -> str:
     """Members one a line, indented by `inner`, the closing bracket back at `pad`."""
-    return opening + "\n" + inner + (",\n" + inner).join(members) + "\n" + pad + closing
+    return "".join((opening, "\n", inner, (",\n" + inner).join(members), "\n", pad, closing))
 
 
 def _key(key: Any, one_line: Callable[[Any], str]) -> str:

@@ -17,6 +17,7 @@ from gpsg_viz.scoring.columns import ScoreColumns, summarise
 from gpsg_viz.scoring.metrics import OutageError
 from gpsg_viz.scoring.outages import OutageScore, ScoreSummary
 from gpsg_viz.scoring.paired import CONFIDENCE, PairedDifference, paired_differences, tied
+from gpsg_viz.scoring.record_text import SCORE_KEYS, score_lines
 
 
 def _number(value: float) -> float | None:
@@ -57,21 +58,6 @@ def _marks(values: dict[int, float]) -> dict[str, float | None]:
     return {_mark_name(mark): _number(value) for mark, value in sorted(values.items())}
 
 
-_SCORE_KEYS = (  # an outage's record, in this order
-    "start_s",
-    "duration_s",
-    "start_epoch",
-    "end_epoch",
-    "rmse_kmh",
-    "max_abs_kmh",
-    "end_abs_kmh",
-    "speed_error_at_kmh",
-    "drift_m",
-    "drift_at_m",
-    "speed_error_by_s_kmh",
-)
-
-
 def score_records(scores: Sequence[OutageScore]) -> list[dict]:
     """Each outage of one method: where it was and how far the method went wrong. Made
     by column (a sweep writes one per window and method), each value as `_number` has it."""
@@ -90,7 +76,7 @@ def score_records(scores: Sequence[OutageScore]) -> list[dict]:
         _mark_rows(c.marks_s, c.drift_at_m),
         _second_rows(c.seconds, c.speed_error_by_s_kmh),
     )
-    return [dict(zip(_SCORE_KEYS, row, strict=True)) for row in zip(*values, strict=True)]
+    return [dict(zip(SCORE_KEYS, row, strict=True)) for row in zip(*values, strict=True)]
 
 
 def _second_rows(seconds: np.ndarray, values: np.ndarray) -> list[list[float | None]]:
@@ -120,6 +106,11 @@ def _numbers(values: np.ndarray) -> list[float | None]:
         value = float(flat[i])
         out[i] = round(value, 4) if math.isfinite(value) else None
     return out
+
+
+def _pairs(numbers: list[float | None]) -> list[list[float | None]]:
+    """The numbers two by two (a sweep's windows, start and end)."""
+    return [numbers[i : i + 2] for i in range(0, len(numbers), 2)]
 
 
 def _mark_rows(marks: tuple[int, ...], values: np.ndarray) -> list[dict[str, float]]:
@@ -326,11 +317,13 @@ def metrics_document(
     log_format: str,
     swept: SweepResult | None = None,
     recorded_window: int | None = None,
+    as_text: bool = False,
 ) -> dict:
     """The `--metrics-json` document (keys are an interface: scripts read them).
 
     `recorded_window`: the sweep's window (from 1) the replay withheld GPS in
-    (`--sweep-window`), as `sweep.recorded_window`.
+    (`--sweep-window`), as `sweep.recorded_window`. `as_text`: the document is for
+    `json_text.dumps` alone, and the sweep's outages come already written (`sweep_json`).
     """
     document = {
         "tool": {"name": "gpsg-viz", "version": __version__},
@@ -361,7 +354,7 @@ def metrics_document(
         },
     }
     if swept is not None:
-        document["sweep"] = sweep_json(swept)
+        document["sweep"] = sweep_json(swept, as_text)
         if recorded_window is not None:
             document["sweep"]["recorded_window"] = recorded_window
     return document
@@ -541,15 +534,19 @@ def prediction_note(replay: Replay) -> str | None:
     )
 
 
-def sweep_json(result: SweepResult) -> dict:
-    """The `sweep` block of the metrics: windows, and per method the summary and each outage."""
+def sweep_json(result: SweepResult, as_text: bool = False) -> dict:
+    """The `sweep` block of the metrics: windows, and per method the summary and each outage.
+
+    `as_text`: each method's outages as their lines of JSON (`record_text.score_lines`, the
+    same text), for `json_text.dumps` alone: a day's sweep has some 60,000 of them."""
+    records = score_lines if as_text else score_records
     return {
-        "windows_s": [[_number(s), _number(e)] for s, e in result.windows],
+        "windows_s": _pairs(_numbers(np.asarray(result.windows, dtype=np.float64))),
         "methods": {
             name: {
                 "summary": summary_json(method.summary),
                 "summary_no_prediction": summary_json(method.summary_no_prediction),
-                "outages": score_records(method.scores),
+                "outages": records(method.scores),
             }
             for name, method in result.methods.items()
         },

@@ -8,7 +8,7 @@ import math
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gpsg_viz.json_text import dumps
+from gpsg_viz.json_text import Lines, dumps
 
 scalars = st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text()
 values = st.recursive(
@@ -65,3 +65,11 @@ def test_a_default_turns_what_json_cannot_write():
             return "1.2"
 
     assert json.loads(dumps({"v": Version()}, default=str)) == {"v": "1.2"}
+
+
+def test_lines_written_already_are_laid_out_as_their_records():
+    records = [{"start_s": 17.0, "at": {"10s": 1.5}}, {"start_s": 27.0, "at": {}}]
+    lines = Lines([json.dumps(r, separators=(", ", ": ")) for r in records])
+    nested = {"sweep": {"methods": {"vd9": {"outages": records, "empty": []}}}}
+    written = {"sweep": {"methods": {"vd9": {"outages": lines, "empty": Lines([])}}}}
+    assert dumps(written) == dumps(nested)

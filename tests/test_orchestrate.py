@@ -27,10 +27,11 @@ def sample_log():
     return read_log(SAMPLE)
 
 
-def _document(replayed, swept) -> str:
+def _document(replayed, swept, as_text: bool = False) -> str:
     from gpsg_viz.replay_report import metrics_document
 
-    return json_text.dumps(metrics_document(replayed, "x", "0" * 64, "native", swept))
+    document = metrics_document(replayed, "x", "0" * 64, "native", swept, as_text=as_text)
+    return json_text.dumps(document)
 
 
 def test_a_run_is_the_stages_called_by_hand(sample_log):
@@ -54,6 +55,8 @@ def test_a_run_is_the_stages_called_by_hand(sample_log):
     assert outcome.windows == tuple(windows) and len(windows) >= 2
     assert outcome.sweep is not None and outcome.replay.reference is not None
     assert _document(outcome.replay, outcome.sweep) == _document(by_hand, swept)
+    # the CLI's document, its sweep's outages written from their columns: the same text
+    assert _document(by_hand, swept, as_text=True) == _document(by_hand, swept)
     assert outcome.warnings == tuple(by_hand.warnings)
     for name, scored in swept.methods.items():  # the sweep scored against the reference too
         assert scored.reference_summary is not None

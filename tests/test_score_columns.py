@@ -9,9 +9,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gpsg_viz.replay_report import _marks, _number, _numbers, score_records
+from gpsg_viz import json_text
+from gpsg_viz.replay_report import _marks, _number, _numbers, _pairs, score_records
 from gpsg_viz.scoring.columns import ScoreColumns, summarise
 from gpsg_viz.scoring.outages import OutageScore
+from gpsg_viz.scoring.record_text import integer_cells, number_cells, score_lines
 
 NAN = math.nan
 values = st.floats(0.0, 1e4, allow_nan=False)
@@ -144,3 +146,64 @@ any_float = st.floats(allow_nan=True, allow_infinity=True)
 def test_numbers_are_pythons_own_rounding(listed):
     expected = [repr(round(v, 4)) if math.isfinite(v) else "None" for v in listed]
     assert [repr(v) for v in _numbers(np.array(listed, dtype=np.float64))] == expected
+
+
+def _texts(cells) -> list[str]:
+    """The kept bytes of each cell (cells flattened to rows)."""
+    chars = cells.chars.reshape(-1, cells.chars.shape[-1])
+    keep = cells.keep.reshape(-1, cells.keep.shape[-1])
+    return [bytes(row[kept]).decode("ascii") for row, kept in zip(chars, keep, strict=True)]
+
+
+one_line = json_text._one_line(None)
+signed = st.floats(-1e13, 1e13, allow_nan=False) | st.sampled_from([0.0, -0.0, 1e-5, -4e-5])
+
+
+@given(st.lists(any_float | delicate | values | signed, max_size=40))
+def test_numbers_are_written_as_the_json_module_writes_their_rounding(listed):
+    array = np.array(listed, dtype=np.float64)
+    assert _texts(number_cells(array)) == [one_line(v) for v in _numbers(array)]
+    square = np.resize(array, (len(listed) // 2, 2)) if len(listed) >= 2 else array[:0, None]
+    by_row = _texts(number_cells(square))  # any shape: row after row
+    assert by_row == [one_line(v) for v in _numbers(square)]
+
+
+@given(st.lists(st.integers(-(2**62), 2**62), max_size=30))
+def test_integers_are_written_as_the_json_module_writes_them(listed):
+    assert _texts(integer_cells(np.array(listed, dtype=np.int64))) == [str(v) for v in listed]
+
+
+@given(st.lists(scores, max_size=12))
+def test_lines_are_the_json_text_of_each_record(listed):
+    columns = ScoreColumns.from_scores(listed)
+    assert score_lines(columns).lines == [one_line(r) for r in score_records(columns)]
+
+
+def test_lines_of_scores_with_every_kind_of_gap():
+    """No drift, a NaN drift, marks missing, an empty error by second, values to round."""
+    listed = [
+        OutageScore(0, 5, 1.00005, 4.0, NAN, -0.0, 1e-5, {}, None, {}, ()),
+        OutageScore(3, 40, 17.0, 30.0, 1.25, 2.5, 0.3, {30: 0.125}, NAN, {10: 3.5}, (None, 1.0)),
+        OutageScore(
+            9,
+            99,
+            -2.5,
+            1e12,
+            123456.78915,
+            5e-5,
+            9.99995,
+            {10: 1.0, 30: 2.0},
+            75.8772,
+            {10: 49.1735, 30: 75.8772},
+            (0.3876, None, 8.32745, 2.0),
+        ),
+    ]
+    columns = ScoreColumns.from_scores(listed)
+    assert score_lines(columns).lines == [one_line(r) for r in score_records(listed)]
+    assert score_lines(columns[:0]).lines == []
+
+
+@given(st.lists(st.tuples(any_float | delicate | values, any_float | delicate | values)))
+def test_window_pairs_are_each_bound_rounded(windows):
+    written = _pairs(_numbers(np.array(windows, dtype=np.float64)))
+    assert repr(written) == repr([[_number(s), _number(e)] for s, e in windows])

@@ -115,7 +115,9 @@ def compare(
             run.flush_notes()
             ranked = ranking(result, sweep_result)
             if as_json:
-                document = metrics_document(result, str(path), sha256, log.format, sweep_result)
+                document = metrics_document(
+                    result, str(path), sha256, log.format, sweep_result, as_text=True
+                )
                 if default:
                     every_s, length_s = DEFAULT_SWEEP
                     document["sweep"]["default"] = {"every_s": every_s, "length_s": length_s}

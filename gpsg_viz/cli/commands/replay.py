@@ -328,7 +328,13 @@ def _run(run: Session, job: ReplayJob, outputs: ReplayOutputs) -> None:
                 recording.record_replay(result, sweep_result)
         if metrics_json is not None or outputs.print_json:
             document = metrics_document(
-                result, str(job.path), sha256, log.format, sweep_result, job.sweep_window
+                result,
+                str(job.path),
+                sha256,
+                log.format,
+                sweep_result,
+                job.sweep_window,
+                as_text=True,  # written by json_text alone, below
             )
         if metrics_json is not None:
             temporary = staged.stage(metrics_json)
