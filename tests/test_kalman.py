@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gpsg_viz.calibration.bias import stationary_bias
-from gpsg_viz.calibration.products import AXIS, STANDSTILL, AxisFit, Standstill
+from gpsg_viz.calibration.products import AXIS, HOLD, STANDSTILL, AxisFit, Standstill
 from gpsg_viz.calibration.samples import outage_mask, shift_gps
 from gpsg_viz.config import SENSOR, Outage, parse_method
 from gpsg_viz.method.inputs import EpochInputs
@@ -308,3 +308,28 @@ def test_an_axis_known_too_poorly_is_held_until_a_stop_then_integrated():
     sure_axis = dataclasses.replace(axis, sigma_deg=1.0)
     sure = run(dataclasses.replace(doubtful, own={**own, AXIS: sure_axis}), exact)
     np.testing.assert_allclose(sure.speed_kmh[6:8], [18.0, 0.0], atol=1e-6)
+
+
+def test_holding_with_gps_a_real_braking_is_not_gated_as_a_glitch():
+    """An axis the filter cannot trust (r 0: it has nothing to integrate) while GPS is seen:
+    the speed may move between fixes as the drive's speeds do (holding's error over an
+    epoch, the HOLD product), not only by the accelerometer's noise. Braking at 2.5 m/s^2
+    was gated as a glitch three epochs in a row and then overridden, the filter stepping
+    behind GPS (a replay whose outage came before any axis could be fitted: the shared
+    iPhone drives, 21-28 gate events after an outage at 20 s)."""
+    n = 40
+    speed_kmh = np.r_[np.full(15, 50.0), 50.0 - 9.0 * np.arange(1, 6), np.full(n - 20, 5.0)]
+    inputs = make_inputs(np.zeros(n), speed_kmh)
+    from gpsg_viz.calibration.hold_growth import HoldGrowth
+
+    own = {
+        AXIS: AxisFit(np.zeros(n), 0.0, 0.1, 0.0, sigma_deg=math.inf),
+        HOLD: HoldGrowth((1.0, 2.0), (9.0, 17.0)),  # the drive's speeds move 9 km/h a second
+    }
+    inputs = dataclasses.replace(inputs, own=own)
+    trace = make_method(KF).run(inputs)
+    assert [e.kind for e in trace.events if e.kind.startswith("gate")] == []
+    np.testing.assert_allclose(trace.speed_kmh[15:20], speed_kmh[15:20], atol=3.0)
+    # with nothing measured of the drive, a car's braking (1.5 m/s^2 a second) is allowed
+    bare = dataclasses.replace(inputs, own={AXIS: own[AXIS]})
+    assert not [e for e in make_method(KF).run(bare).events if e.kind == "gate_override"]

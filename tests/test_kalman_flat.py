@@ -62,6 +62,8 @@ def _inputs(seed: int, products: str) -> EpochInputs:
     if "hold" in products:
         own[HOLD] = HoldGrowth(LAGS_S, tuple(0.4 * lag**0.7 for lag in LAGS_S))
         own[RECKONING] = HoldGrowth(LAGS_S, tuple(0.5 * lag**0.6 for lag in LAGS_S))
+    if "untrusted" in products:  # a rotation fit that explains nothing: held until a stop
+        own[AXIS] = AxisFit(accel, 0.7, 0.3, 0.0, sigma_deg=math.inf)
     if "axis" in products:
         lateral = rng.normal(0.0, 3.0, n)
         own[AXIS] = AxisFit(accel, 0.7, 0.3, 0.8, sigma_deg=3.0, lateral_counts=lateral)
@@ -88,7 +90,15 @@ def _traces(inputs: EpochInputs, params: KalmanParams, cut: int) -> list:
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 @pytest.mark.parametrize(
-    "products", ["", "stops", "stops doubtful hold", "stops hold axis", "stops hold axis gyro"]
+    "products",
+    [
+        "",
+        "stops",
+        "stops doubtful hold",
+        "stops hold untrusted",
+        "stops hold axis",
+        "stops hold axis gyro",
+    ],
 )
 def test_the_fused_loop_equals_the_stepwise_path(seed, products):
     inputs = _inputs(seed, products)

@@ -367,6 +367,8 @@ _FLAT = (
     True  # kalman_fused.advance_fused where it applies (False: `step` at every epoch; the tests')
 )
 _KEPT_STEPS = 4  # steppers a filter keeps, by inputs (`KalmanSpeed._steps`)
+# how fast the speed may change where nothing says (no input, no history): a car's braking
+UNKNOWN_ACCEL_MS2 = 1.5
 
 
 class _Steps:
@@ -419,6 +421,15 @@ class _Steps:
             # 1.31 km/h mean, 24 -> 43 worst)
             walk = max(walk, learnt) if math.isfinite(learnt) else walk
         self.walk_var = walk**2
+        # without an input the speed moves as the drive's speeds do (holding's error over
+        # an epoch, the history's), not by the accelerometer's noise: else a filter that
+        # holds with GPS (an axis it cannot trust) gated a real braking as a glitch
+        hold = inputs.own.get(HOLD)
+        interval_s = inputs.typical_interval_s
+        moved_ms = hold.at(interval_s) / KMH_PER_MS if hold is not None else math.nan
+        if not moved_ms > 0:
+            moved_ms = UNKNOWN_ACCEL_MS2 * interval_s
+        self.unknown_var_per_s = moved_ms * moved_ms / interval_s
         self.innovation: dict[int, float] = {}
         self.reckoning = inputs.own.get(RECKONING)
 
@@ -466,6 +477,8 @@ class _Steps:
         v, b, p00, p01, p11 = predict(
             v, b, *state.cov, a_k, self.c * dt, self.accel_var, self.walk_var * dt
         )
+        if not math.isfinite(a_k):
+            p00 += self.unknown_var_per_s * dt
         leak_ms = state.leak_ms
         if math.isfinite(a_k):
             leak_ms += self.c * drift_counts * dt

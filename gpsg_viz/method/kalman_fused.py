@@ -40,6 +40,7 @@ def advance_fused(
         steps.r,
     )
     gyro, gyro_drift = steps.gyro_counts_per_s, steps.gyro_drift
+    unknown_var = steps.unknown_var_per_s
     lateral, leak_per_count_s = steps.lateral, steps.leak_per_count_s
     standstill, stop_believed = steps.standstill, steps.stop_believed
     r_stop, r_bias = steps.r_stop, steps.r_bias
@@ -70,6 +71,8 @@ def advance_fused(
             p00, p01 = p00 + 2.0 * f * p01 + f * f * p11, p01 + f * p11
         p00 += c_dt**2 * accel_var
         p11 += walk_var * dt
+        if not moving:
+            p00 += unknown_var * dt
         if moving:
             leak_ms += c * drift_counts * dt
             if lateral is not None:
