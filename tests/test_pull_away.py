@@ -137,3 +137,22 @@ def test_after_the_phone_turns_in_its_holder_kf_follows_the_next_pull_away(tmp_p
     kf = replay(log, config).methods["kf"]
     end = int(np.searchsorted(log.fixes.time_s, 296.5))
     assert abs(float(kf.trace.speed_kmh[end]) - float(log.fixes.speed_kmh[end])) < 3.0
+
+
+def test_a_standing_cars_gps_speed_is_a_stop_to_pull_away_from(tmp_path):
+    """An accelerometer read once a second has no vibration to say the car stands: the
+    history's GPS speed of 0 is the stop, and from it the filter integrates the pull-away
+    (the accel1hz class's first windows ended 43-58 km/h off, held at 0)."""
+    path = tmp_path / "accel1hz.csv"
+    device_class("accel1hz", 1, duration_s=80.0).write(path)
+    log = read_log(str(path))
+    config = ReplayConfig(
+        methods=(parse_method("kf"), parse_method("hold")),
+        gps_lag_s=None,
+        outages=(Outage(17.0, 47.0),),
+    )
+    result = replay(log, config)
+    end = int(np.searchsorted(log.fixes.time_s, 46.5))
+    gps_kmh = float(log.fixes.speed_kmh[end])
+    assert abs(float(result.methods["hold"].trace.speed_kmh[end]) - gps_kmh) > 40.0
+    assert abs(float(result.methods["kf"].trace.speed_kmh[end]) - gps_kmh) < 10.0

@@ -63,6 +63,7 @@ from gpsg_viz.calibration.products import (
     STANDSTILL,
     Barometer,
 )
+from gpsg_viz.calibration.standstill import STANDING_MAX_KMH
 from gpsg_viz.method.base import (
     RESET_MARKER,
     Event,
@@ -521,8 +522,10 @@ class _Steps:
                     events.append(Event(k, time_s[k], "standstill", ("KF",), before_kmh, 0.0))
             state.standing = standing
             state.restarted = state.restarted or standing
-        if math.isfinite(gps_k):
-            state.restarted = False
+        if math.isfinite(gps_k):  # a standing car's GPS speed is a stop too: from there the
+            # filter integrates whatever its axis (an accelerometer read once a second has
+            # no vibration to say so)
+            state.restarted = gps_k * KMH_PER_MS <= STANDING_MAX_KMH
             state.last_gps_kmh, state.last_gps_s = gps_k * KMH_PER_MS, time_s[k]
         if v < 0.0:  # a car does not reverse here: never report a negative speed
             v = 0.0

@@ -16,6 +16,7 @@ import math
 from typing import Any
 
 from gpsg_viz.calibration.hold_growth import HoldGrowth
+from gpsg_viz.calibration.standstill import STANDING_MAX_KMH
 from gpsg_viz.method.base import Event, Run
 from gpsg_viz.units import KMH_PER_MS
 
@@ -141,7 +142,7 @@ def advance_fused(
             standing = stood
             restarted = restarted or stood
         if seen:
-            restarted = False
+            restarted = gps_k * KMH_PER_MS <= STANDING_MAX_KMH  # (a standing car's: a stop)
             last_gps_kmh, last_gps_s = gps_k * KMH_PER_MS, time_s[k]
         if v < 0.0:
             v = 0.0

@@ -39,7 +39,7 @@ from gpsg_viz.calibration.orientation import ForwardAxis, parse_forward
 from gpsg_viz.calibration.products import AXIS, BAROMETER, GYRO, HOLD, RECKONING, STANDSTILL
 from gpsg_viz.calibration.pull_away import follow_moved_mount, pull_away_counts, pull_aways
 from gpsg_viz.calibration.samples import outage_mask, shift_gps
-from gpsg_viz.calibration.standstill import Standstill, StandstillDetector
+from gpsg_viz.calibration.standstill import STANDING_MAX_KMH, Standstill, StandstillDetector
 from gpsg_viz.config import ReplayConfig
 from gpsg_viz.errors import ConfigError
 from gpsg_viz.logs.model import Log
@@ -346,7 +346,14 @@ def build_inputs(
     products: dict[str, Any] = {
         STANDSTILL: products_of.Standstill(standstill.mask, standstill.sure),
         AXIS: replace(
-            _own_axis(passed, calibration, inputs, grade_counts, standstill.mask, log.counts_per_g),
+            _own_axis(
+                passed,
+                calibration,
+                inputs,
+                grade_counts,
+                _stops_for_pull_aways(standstill.mask, gps, time_s < calibration.time_s - EPS_S),
+                log.counts_per_g,
+            ),
             # the grade's wander is what a grade source takes out: learnt where there is none
             # (the gyroscope carries the grade's change: what is left of the wander)
             walk_counts_per_sqrt_s=walk if ungraded else math.nan,
@@ -384,6 +391,17 @@ def build_inputs(
         calibration.rotation,
         products,
     )
+
+
+def _stops_for_pull_aways(
+    vibration: np.ndarray, gps_kmh: np.ndarray, seen: np.ndarray
+) -> np.ndarray:
+    """The stops a pull-away starts from: the vibration's, and where the history's GPS
+    speed says the car stood (both ends of the interval; an accelerometer read once a
+    second has no vibration to tell)."""
+    with np.errstate(invalid="ignore"):
+        still = seen & (gps_kmh <= STANDING_MAX_KMH)
+    return np.asarray(vibration, dtype=bool) | (still & np.r_[False, still[:-1]])
 
 
 def _own_axis(
