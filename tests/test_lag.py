@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from functools import cache
 from pathlib import Path
 
@@ -9,9 +10,14 @@ import numpy as np
 import pytest
 
 from gpsg_viz.calibration import lag as lag_module
+from gpsg_viz.calibration.calibrate import LagCalibration
 from gpsg_viz.calibration.lag import LagEstimate, estimate_gps_lag
+from gpsg_viz.calibration.online import refit_index
+from gpsg_viz.config import ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
+from gpsg_viz.pipeline.prepare import LogPass, calibrate
 from gpsg_viz.simulate import DriveParams, SimulatedDrive, simulate_drive
+from gpsg_viz.simulate.devices import device_class
 
 G = 9.81
 SEEDS = range(5)
@@ -181,3 +187,25 @@ def test_integral_grid_refuses_samples_out_of_time_order() -> None:
         grid.add(np.array([0.5, 2.0]), np.zeros(2))
     with pytest.raises(ValueError, match="time order"):
         lag_module.IntegralGrid(0.1).add(np.array([0.0, 2.0, 1.0]), np.zeros(3))
+
+
+def test_a_refit_whose_history_blurs_the_lag_keeps_the_last_one_found_clearly(tmp_path):
+    """The thesis class (GPS 2 s late), seed 3: 17 s of history find the lag clearly; the
+    cruise after it leaves no clear peak from 18 s to 35 s, where 0 was used (a braking
+    in an outage from 37 s, on such a refit, ended 24.5 km/h off)."""
+    path = tmp_path / "thesis.log"
+    device_class("thesis", 3, duration_s=60.0).write(path)
+    log = read_log(str(path))
+    config = ReplayConfig(methods=(parse_method("kf"),), gps_lag_s=None)
+    passed = LogPass.of(log, config)
+    first = calibrate(log, config, passed, refit_index(passed.refits_s, 17.0))
+    assert first.lag.reliable and math.isnan(first.lag.kept_from_s)
+    assert first.gps_lag_s == pytest.approx(2.0, abs=0.3)
+    blurred = calibrate(log, config, passed, refit_index(passed.refits_s, 30.0))
+    assert blurred.lag.kept_from_s == pytest.approx(17.0)
+    assert blurred.gps_lag_s == first.gps_lag_s
+    # that refit's own history, fitted alone, finds nothing clear
+    assert not LagCalibration().fit(log, passed.grid, 30.0 - 1e-6).reliable
+    # a refit that finds it again has its own
+    again = calibrate(log, config, passed, refit_index(passed.refits_s, 45.0))
+    assert again.lag.reliable and math.isnan(again.lag.kept_from_s)

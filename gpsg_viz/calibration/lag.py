@@ -66,6 +66,10 @@ class LagEstimate:
     reason: str | None  # why not reliable, None when reliable
     lags_s: np.ndarray  # candidate lags searched, s
     correlation: np.ndarray  # Pearson correlation at each candidate (0 where undefined)
+    # where this refit's history showed no clear lag, the latest earlier refit's that did
+    # (its time, s; NaN: this refit's own): the lag does not change, and what a shorter
+    # history found clearly a longer one still holds
+    kept_from_s: float = math.nan
 
 
 def candidate_lags(max_lag_s: float, step_s: float) -> np.ndarray:

@@ -104,6 +104,8 @@ class LogPass:
     gyro_rates: np.ndarray | None = None  # (n, 3) mean gyro rate per epoch, rad/s (None: unused)
     # the gyroscope's integral, for the yaw over any interval (the rotation fit's lateral)
     yaw: RateIntegral | None = None
+    # the lag each refit found on the grid, by refit index (`lag_at`)
+    lags: dict[int, LagEstimate] = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
     def of(cls, log: Log, config: ReplayConfig) -> LogPass:
@@ -127,6 +129,27 @@ class LogPass:
             rates,
             yaw,
         )
+
+    def lag_at(self, log: Log, index: int) -> LagEstimate:
+        """The lag refit `index` (1-based) finds on the grid from the log before it; where
+        that history shows no clear lag, the latest earlier refit's that did (`kept_from_s`
+        its time): the lag does not change, and the thesis class's cruise after its first
+        pull-away blurred a lag found clearly at 17 s (2.17 s, confidence 0.89) to no peak
+        from 20 s to 37 s, where 0 was used and a braking in an outage from 37 s ended
+        24.5 km/h off."""
+        found = self.lags.get(index)
+        if found is None:
+            end_s = float(self.refits_s[index - 1]) - EPS_S
+            found = LagCalibration().fit(log, self.grid, end_s)
+            if not found.reliable and index > 1:
+                earlier = self.lag_at(log, index - 1)
+                if earlier.reliable:
+                    kept_s = earlier.kept_from_s
+                    if not math.isfinite(kept_s):
+                        kept_s = float(self.refits_s[index - 2])
+                    found = replace(earlier, kept_from_s=kept_s)
+            self.lags[index] = found
+        return found
 
     def standstill(self, log: Log, calibration: Calibration) -> Standstill:
         """The standing epochs on the refit's threshold."""
@@ -189,7 +212,7 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
     start = start_epoch(log, config)
     vector, forward, lag = ForwardCalibration(config.forward_axis, config.gps_lag_s).fit(log, end_s)
     if passed.grid is not None:
-        lag = LagCalibration().fit(log, passed.grid, end_s)
+        lag = passed.lag_at(log, index)
     lag_s = lag.lag_s if lag is not None else float(config.gps_lag_s or 0.0)
     end_epoch = int(np.searchsorted(time_s, end_s))  # the first fix unseen
     gps = np.full(time_s.size, np.nan)  # nothing from the refit on is read: not shifted
