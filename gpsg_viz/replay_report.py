@@ -10,7 +10,7 @@ import numpy as np
 
 from gpsg_viz import __version__
 from gpsg_viz.calibration.orientation import LATERAL_WORDS, axis_label
-from gpsg_viz.calibration.products import BAROMETER, GYRO
+from gpsg_viz.calibration.products import AXIS, BAROMETER, GYRO
 from gpsg_viz.pipeline.replay import MethodResult, Replay
 from gpsg_viz.pipeline.sweep import SweepResult
 from gpsg_viz.scoring.columns import ScoreColumns, summarise
@@ -172,8 +172,20 @@ def forward_json(replay: Replay) -> dict:
             "angle_sigma_deg": _number(rotation.angle_sigma_deg),
             "lateral": rotation.lateral or None,  # what gave the lateral acceleration
             "reason": rotation.reason,
+            # from a stop without a fit, the filter integrates along each pull-away
+            "pull_away": not finite,
+            "mount_moves": [  # pull-aways turned from the fit, followed (pull_away.py)
+                {"time_s": _number(move.time_s), "angle_deg": _number(move.angle_deg)}
+                for move in _mount_moves(replay)
+            ],
         }
     return block
+
+
+def _mount_moves(replay: Replay) -> tuple:
+    """The pull-aways the filter followed instead of its fitted axis (AxisFit.moves)."""
+    axis = replay.products.get(AXIS)
+    return getattr(axis, "moves", ()) if axis is not None else ()
 
 
 def standstill_json(replay: Replay) -> dict | None:
@@ -302,6 +314,8 @@ def lag_json(replay: Replay) -> dict:
         "confidence": _number(replay.lag.confidence),
         "reliable": replay.lag.reliable,
         "reason": replay.lag.reason,
+        # where this refit's history showed no clear lag: the earlier refit's it kept
+        "kept_from_s": _number(replay.lag.kept_from_s),
     }
 
 
@@ -492,6 +506,8 @@ def calibration_summary(replay: Replay) -> str:
     lag = replay.lag
     if lag is None:
         lag_how = "given" if replay.config.gps_lag_s is not None else UNESTIMATED_LAG
+    elif lag.reliable and math.isfinite(lag.kept_from_s):
+        lag_how = f"estimated at the refit of {lag.kept_from_s:.0f} s: none clear since"
     elif lag.reliable:
         lag_how = "estimated"
     else:
@@ -514,7 +530,15 @@ def filter_axis_text(replay: Replay) -> str:
     known = f"sigma {sigma_deg:.1f} deg" if math.isfinite(sigma_deg) else rotation["reason"]
     words = LATERAL_WORDS.get(rotation["lateral"])
     lateral = f" on {words}" if words else ""
-    return f"kf's {rotation['label']} (rotation fit{lateral}, {known})"
+    text = f"kf's {rotation['label']} (rotation fit{lateral}, {known})"
+    if rotation["pull_away"]:
+        text += ", from a stop the axis it pulls away on"
+    moves = rotation["mount_moves"]
+    if moves:
+        turns = ", ".join(f"{m['time_s']:.0f} s ({m['angle_deg']:.0f} deg)" for m in moves[:3])
+        more = f" and {len(moves) - 3} more" if len(moves) > 3 else ""
+        text += f", pull-aways turned from it followed: at {turns}{more}"
+    return text
 
 
 def prediction_note(replay: Replay) -> str | None:

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import math
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_cli
 
 from gpsg_viz.calibration import lag as lag_module
 from gpsg_viz.calibration.calibrate import LagCalibration
@@ -209,3 +211,11 @@ def test_a_refit_whose_history_blurs_the_lag_keeps_the_last_one_found_clearly(tm
     # a refit that finds it again has its own
     again = calibrate(log, config, passed, refit_index(passed.refits_s, 45.0))
     assert again.lag.reliable and math.isnan(again.lag.kept_from_s)
+    # and the replay says where its lag came from
+    metrics = tmp_path / "m.json"
+    result = run_cli(
+        "replay", path, "--outage", "30:50", "--method", "kf", "--metrics-json", metrics
+    )
+    assert result.exit_code == 0, result.stderr
+    assert json.loads(metrics.read_text())["gps_lag"]["kept_from_s"] == pytest.approx(17.0)
+    assert "(estimated at the refit of 17 s: none clear since)" in result.stdout + result.stderr

@@ -5,10 +5,12 @@ a pull-away turned from the fitted axis (the phone moved in its holder) is follo
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
+from conftest import run_cli
 
 from gpsg_viz.calibration.pull_away import follow_moved_mount, pull_away_counts, pull_aways
 from gpsg_viz.config import Outage, ReplayConfig, parse_method
@@ -156,3 +158,26 @@ def test_a_standing_cars_gps_speed_is_a_stop_to_pull_away_from(tmp_path):
     gps_kmh = float(log.fixes.speed_kmh[end])
     assert abs(float(result.methods["hold"].trace.speed_kmh[end]) - gps_kmh) > 40.0
     assert abs(float(result.methods["kf"].trace.speed_kmh[end]) - gps_kmh) < 10.0
+
+
+def test_the_metrics_and_the_last_line_say_which_pull_aways_were_followed(tmp_path):
+    path = tmp_path / "slip.csv"
+    device_class("slip", 1).write(path)
+    metrics = tmp_path / "m.json"
+    result = run_cli(
+        "replay", path, "--outage", "267:297", "--method", "kf", "--metrics-json", metrics
+    )
+    assert result.exit_code == 0, result.stderr
+    axis = json.loads(metrics.read_text())["forward"]["filter"]
+    assert axis["pull_away"] is False
+    first = axis["mount_moves"][0]
+    assert 250.0 < first["time_s"] < 300.0 and 20.0 <= first["angle_deg"] <= 40.0
+    assert "pull-aways turned from it followed: at 271 s" in result.stdout + result.stderr
+    # no fit at all: the filter says it integrates along the pull-away
+    dash = tmp_path / "dash.csv"
+    device_class("dash", 1, duration_s=60.0).write(dash)
+    early = run_cli(
+        "replay", dash, "--outage", "17:47", "--method", "kf", "--metrics-json", metrics
+    )
+    assert json.loads(metrics.read_text())["forward"]["filter"]["pull_away"] is True
+    assert "from a stop the axis it pulls away on" in early.stdout + early.stderr

@@ -181,6 +181,8 @@ def header_markdown(
         lag_text += f", confidence {lag['confidence']:.2f}"
     if lag.get("reason"):
         lag_text += f", {lag['reason']}"
+    if lag.get("kept_from_s") is not None:
+        lag_text += f", kept from the refit at {lag['kept_from_s']:.0f} s: none clear since"
     lag_text += f"); asked: {_requested(config.gps_lag_s)}"
     fit = forward.get("correlation")
     forward_text = f"{forward['label']} ({forward['mode']}"
