@@ -6,11 +6,11 @@ samples in each epoch's interval."""
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import script_module
 
 from gpsg_viz.logs import read_log
 from gpsg_viz.simulate.devices import device_class
@@ -19,10 +19,7 @@ SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "attitude_sourc
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("attitude_sources", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return script_module(SCRIPT)
 
 
 def test_epoch_means_are_each_intervals_samples(tmp_path):

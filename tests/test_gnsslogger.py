@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
 import random
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import script_module
 from faults import damage
 
 from gpsg_viz.errors import ConfigError, LogFormatError
@@ -19,11 +19,7 @@ DATA = Path(__file__).resolve().parent / "data"
 SAMPLE = DATA / "gnsslogger_sample.txt"
 CSV_EXCERPT = DATA / "iphone_trip2_excerpt.csv"
 # the generator of the sample: its motion profile and constants are what the tests check
-_SPEC = importlib.util.spec_from_file_location(
-    "make_gnsslogger_sample", DATA / "make_gnsslogger_sample.py"
-)
-spec = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(spec)
+spec = script_module(DATA / "make_gnsslogger_sample.py")
 
 NATIVE = (
     "# format: gpsg-native/1\n"

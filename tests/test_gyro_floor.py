@@ -6,10 +6,10 @@ works on a realistic drive, and the floor the note quotes is what it measures.""
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
+from conftest import script_module
 
 from gpsg_viz.simulate.drive import GYRO_NOISE_SIGMA_RAD_S
 
@@ -17,10 +17,7 @@ SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "gyro_floor.py"
 
 
 def _floor():
-    spec = importlib.util.spec_from_file_location("gyro_floor", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return script_module(SCRIPT)
 
 
 def test_given_the_truths_the_gyroscope_beats_holding_and_none_does_not():

@@ -65,11 +65,11 @@ def test_before_the_first_stop_it_says_nothing_and_each_stop_starts_afresh():
     np.testing.assert_allclose(series[6:], 2.0 * CPG / GRAVITY_MS2, atol=1e-9)
 
 
-def test_an_outage_from_before_the_first_metre_follows_the_car_driving_off(tmp_path):
-    """The dash class stands until about 19 s: a 30 s outage from 17 s had no axis to
-    integrate, and kf ended it at 0 while the car drove off at 56 km/h."""
-    path = tmp_path / "dash.csv"
-    device_class("dash", 1, duration_s=80.0).write(path)
+def _first_window_errors(tmp_path, name: str) -> tuple[float, float, float]:
+    """(kf's error, hold's, the GPS speed) at the end of a 30 s outage from 17 s on the
+    class's seed 1, km/h: the car stands until about 19 s, then drives off."""
+    path = tmp_path / f"{name}.csv"
+    device_class(name, 1, duration_s=80.0).write(path)
     log = read_log(str(path))
     config = ReplayConfig(
         methods=(parse_method("kf"), parse_method("hold")),
@@ -79,10 +79,16 @@ def test_an_outage_from_before_the_first_metre_follows_the_car_driving_off(tmp_p
     result = replay(log, config)
     end = int(np.searchsorted(log.fixes.time_s, 46.5))
     gps_kmh = float(log.fixes.speed_kmh[end])
-    assert gps_kmh > 40.0
-    assert abs(float(result.methods["hold"].trace.speed_kmh[end]) - gps_kmh) > 40.0
-    assert abs(float(result.methods["kf"].trace.speed_kmh[end]) - gps_kmh) < 5.0
-    assert not math.isnan(float(result.methods["kf"].trace.speed_kmh[end]))
+    kf_kmh, hold_kmh = (float(result.methods[m].trace.speed_kmh[end]) for m in ("kf", "hold"))
+    return abs(kf_kmh - gps_kmh), abs(hold_kmh - gps_kmh), gps_kmh
+
+
+def test_an_outage_from_before_the_first_metre_follows_the_car_driving_off(tmp_path):
+    """The dash class: a 30 s outage from 17 s had no axis to integrate, and kf ended it
+    at 0 while the car drove off at 56 km/h."""
+    kf_error, hold_error, gps_kmh = _first_window_errors(tmp_path, "dash")
+    assert gps_kmh > 40.0 and hold_error > 40.0
+    assert kf_error < 5.0
 
 
 def _slipped(turn_deg: float):
@@ -145,19 +151,9 @@ def test_a_standing_cars_gps_speed_is_a_stop_to_pull_away_from(tmp_path):
     """An accelerometer read once a second has no vibration to say the car stands: the
     history's GPS speed of 0 is the stop, and from it the filter integrates the pull-away
     (the accel1hz class's first windows ended 43-58 km/h off, held at 0)."""
-    path = tmp_path / "accel1hz.csv"
-    device_class("accel1hz", 1, duration_s=80.0).write(path)
-    log = read_log(str(path))
-    config = ReplayConfig(
-        methods=(parse_method("kf"), parse_method("hold")),
-        gps_lag_s=None,
-        outages=(Outage(17.0, 47.0),),
-    )
-    result = replay(log, config)
-    end = int(np.searchsorted(log.fixes.time_s, 46.5))
-    gps_kmh = float(log.fixes.speed_kmh[end])
-    assert abs(float(result.methods["hold"].trace.speed_kmh[end]) - gps_kmh) > 40.0
-    assert abs(float(result.methods["kf"].trace.speed_kmh[end]) - gps_kmh) < 10.0
+    kf_error, hold_error, _ = _first_window_errors(tmp_path, "accel1hz")
+    assert hold_error > 40.0
+    assert kf_error < 10.0
 
 
 def test_the_metrics_and_the_last_line_say_which_pull_aways_were_followed(tmp_path):
