@@ -155,7 +155,7 @@ class KalmanParams:
       near 1, known well (`GyroPitch.verified`), vouches for an axis whose correlation
       is under `min_forward_correlation`: on a hilly road the grade's swings, not the
       axis, hold r down. On trip2 without its barometer, kf went from 12.03 / 34.87
-      km/h (no grade) to 5.17 / 12.53 (with the barometer 4.71 / 13.14); on sample_trip
+      km/h (no grade) to 5.16 / 12.49 (with the barometer 4.70 / 13.14); on sample_trip
       from 14.38 / 110.86 to 10.97 / 59.88 (barometer 3.07 / 14.65): its raw
       gyroscope's slope against the counts is 0.7, and what it leaves wanders.
     - `baro_delay_s`: how late the barometer reports the height; < 0: the

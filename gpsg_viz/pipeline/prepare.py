@@ -135,8 +135,8 @@ class LogPass:
         that history shows no clear lag, the latest earlier refit's that did (`kept_from_s`
         its time): the lag does not change, and the thesis class's cruise after its first
         pull-away blurred a lag found clearly at 17 s (2.17 s, confidence 0.89) to no peak
-        from 20 s to 37 s, where 0 was used and a braking in an outage from 37 s ended
-        24.5 km/h off."""
+        on most refits from 18 s to 37 s, where 0 was used and a braking in an outage from
+        37 s ended 24.5 km/h off."""
         found = self.lags.get(index)
         if found is None:
             end_s = float(self.refits_s[index - 1]) - EPS_S
