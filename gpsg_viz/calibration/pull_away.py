@@ -171,15 +171,19 @@ def follow_moved_mount(
     stands = np.asarray(standing, dtype=bool)
     counts_per_ms2 = counts_per_g / GRAVITY_MS2
     moves = []
-    for p in known[np.nan_to_num(angle_deg, nan=0.0) > max_angle_deg]:
+    for i in np.flatnonzero(np.nan_to_num(angle_deg, nan=0.0) > max_angle_deg):
+        p = known[i]
         first, fixed, stop = int(pulls.first[p]), int(pulls.fixed[p]), int(pulls.stop[p])
         standing_before = stands[:first][::-1]
         run = int(np.argmin(standing_before)) if not standing_before.all() else first
-        level = float(np.nanmean(series[first - run : first]))
+        at_rest = series[first - run : first]
         steps = pulls.step_s[first : fixed + 1]
+        if not (np.isfinite(at_rest).any() and steps[-1] > 0):
+            continue  # nothing read at the stop, or no time to make the speed up in
+        level = float(np.nanmean(at_rest))
         integrated = float(np.nansum((series[first : fixed + 1] - level) * steps))
         owed = pulls.length_ms[fixed] * counts_per_ms2 - integrated
         series[fixed] += owed / steps[-1]
         series[fixed + 1 : stop] = level + pulls.horizontal_counts[fixed + 1 : stop] @ pulls.axis[p]
-        moves.append(MountMove(float(time_s[fixed]), float(angle_deg[p == known][0])))
+        moves.append(MountMove(float(time_s[fixed]), float(angle_deg[i])))
     return series, tuple(moves)
