@@ -23,7 +23,9 @@ from gpsg_viz.config import Outage, ReplayConfig, parse_method
 from gpsg_viz.logs import AccelSamples, read_log
 from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.kalman import KalmanSpeed
+from gpsg_viz.pipeline.prepare import LogPass, calibrate
 from gpsg_viz.pipeline.replay import replay
+from gpsg_viz.simulate.devices import device_class
 
 IPHONE = SHARED / "data" / "ikhyd_iphone_car" / "trip2_with_obd.csv"
 
@@ -146,6 +148,34 @@ def test_spread_sums_equal_the_per_epoch_standard_deviation():
         own = counts[epoch == k]
         assert spread[k] == pytest.approx(np.sqrt(own.var(axis=0).sum()))
     assert math.isnan(spread[3]) and sums.count.tolist() == [10, 20, 10, 0, 20]
+
+
+def test_one_sample_a_fix_spreads_over_the_fixes_before():
+    """An accelerometer read once a fix: the spread of each epoch's and the 2 before's
+    samples, by hand (the first epochs' windows are short, and say so in their count)."""
+    counts = np.array([[0.0, 0, 64], [0.0, 0, 64], [3.0, 0, 64], [3.0, 0, 64], [0.0, 4, 64]])
+    sums = SpreadSums(5)
+    sums.add(counts, np.arange(5))
+    spread, count = sums.trailing(3)
+    assert count.tolist() == [1, 2, 3, 3, 3]
+    assert math.isnan(spread[0]) and spread[1] == 0.0  # two alike
+    assert spread[2] == pytest.approx(np.sqrt(counts[:3].var(axis=0).sum()))
+    assert spread[4] == pytest.approx(np.sqrt(counts[2:5].var(axis=0).sum()))
+
+
+def test_a_once_a_fix_accelerometer_has_a_stop_detector(tmp_path):
+    """The accel1hz class: one sample an epoch had no spread, and the detector was off, so
+    stops inside outages went unseen; over five fixes a standing car's readings stay put."""
+    path = tmp_path / "accel1hz.csv"
+    device_class("accel1hz", 1, duration_s=200.0).write(path)
+    log = read_log(str(path))
+    config = ReplayConfig(methods=(parse_method("kf"),), gps_lag_s=None)
+    passed = LogPass.of(log, config)
+    calibration = calibrate(log, config, passed, len(passed.refits_s))
+    stops = passed.standstill(log, calibration)
+    assert stops.on
+    gps_standing = log.fixes.speed_kmh < 0.5
+    assert stops.mask[gps_standing].mean() > 0.5 and stops.mask[~gps_standing].mean() < 0.05
 
 
 def test_standstill_is_little_vibration():

@@ -69,6 +69,26 @@ class SpreadSums:
             spread = np.sqrt(np.clip(variance, 0.0, None).sum(axis=1))
         return np.where(self.count >= 2, spread, np.nan)
 
+    def trailing(self, epochs: int) -> tuple[np.ndarray, np.ndarray]:
+        """(spread, samples) of the samples of each epoch and the `epochs - 1` before it:
+        an accelerometer read once a fix has no spread within an epoch, and its readings
+        from one second to the next are the vibration (a standing car's steady, a moving
+        one's not). Causal: each window ends at its epoch."""
+
+        def summed(values: np.ndarray) -> np.ndarray:
+            total = np.cumsum(values, axis=0)
+            out = total.copy()
+            out[epochs:] -= total[:-epochs]
+            return out
+
+        n = summed(self.count).astype(np.float64)
+        total, square = summed(self.sum), summed(self.square)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            variance = square / n[:, None] - (total / n[:, None]) ** 2
+            spread = np.sqrt(np.clip(variance, 0.0, None).sum(axis=1))
+        count = n.astype(np.int64)
+        return np.where(count >= 2, spread, np.nan), count
+
 
 def means_of(sums: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """Per-epoch mean from `epoch_sums`; NaN for an epoch with no sample."""

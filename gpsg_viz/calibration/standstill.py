@@ -6,8 +6,9 @@ drives in ../shared/data (1 count = 1/64 g, spread = sqrt of the summed per-axis
 variance of an epoch's samples): standing 0.4-1.0 counts (95th percentile 0.66
 and 0.96), moving 2.6 counts and more (1st percentile). The simulator's noise
 model gives 1.0 standing and 1.8 moving. The threshold, 0.02 g = 1.28 counts,
-lies between both. It needs a few samples per epoch: a 1 Hz accelerometer (the
-thesis's own log) tells nothing, and no epoch is called standing there.
+lies between both. It needs a few samples per epoch: an accelerometer read about
+once a fix (the thesis's own 1 Hz log) is given the spread of each epoch's and the 4
+before's samples instead (prepare.LogPass, samples.SpreadSums.trailing).
 
 The threshold is checked against the log's own history: at each refit, against the
 vibration of the epochs GPS saw moving (10 km/h and more) and standing (at most

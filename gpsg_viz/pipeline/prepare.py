@@ -89,6 +89,8 @@ def check_config(log: Log, config: ReplayConfig) -> None:
 
 
 YAW_INTEGRAL_HZ = 25.0  # the gyroscope's integral kept this finely (gyro_rates.py)
+# an accelerometer read about once a fix: its vibration from the readings of this many
+SPARSE_SPREAD_EPOCHS = 5
 
 
 @dataclass(frozen=True)
@@ -119,11 +121,14 @@ class LogPass:
         yaw = None  # for the rotation fit, made only for a method on its own axis
         if log.gyro is not None and wants_own_axis(config):
             yaw = RateIntegral.of(log.gyro, YAW_INTEGRAL_HZ)
+        spread_counts, sample_count = spread.spread_counts(), spread.count
+        if np.median(spread.count) < 2:  # one sample a fix: the vibration over a few fixes
+            spread_counts, sample_count = spread.trailing(SPARSE_SPREAD_EPOCHS)
         return cls(
             spread.mean_counts(),
             grid,
-            spread.spread_counts(),
-            spread.count,
+            spread_counts,
+            sample_count,
             refits_s,
             height,
             rates,
