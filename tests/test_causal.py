@@ -247,3 +247,17 @@ def test_the_filter_takes_the_rotation_axis_the_thesis_methods_the_regression_on
     np.testing.assert_array_equal(early.methods["kf"].trace.speed_kmh, kf.run(own).speed_kmh)
     assert not np.allclose(early.inputs.accel_counts, own.accel_counts)
     assert early.inputs_of("vd9") is early.inputs  # the thesis's methods: the shared inputs
+
+
+def test_a_once_a_fix_spread_the_history_does_not_vouch_for_is_not_used():
+    """The shipped thesis drive (1 Hz, whole counts): its readings over five fixes put the
+    motion's quietest under the prior, so the history does not vouch for them, and the
+    detector stays off, as it was (kf's sweep of the drive: 2.76 km/h mean; with them,
+    2.87)."""
+    log = read_log(str(SAMPLE))
+    config = ReplayConfig(methods=(parse_method("kf"),), gps_lag_s=None)
+    passed = LogPass.of(log, config)
+    assert passed.spread_epochs == 5
+    calibration = calibrate(log, config, passed, len(passed.refits_s))
+    stops = passed.standstill(log, calibration)
+    assert not stops.on and stops.reason.startswith("off: one sample a fix")

@@ -39,7 +39,12 @@ from gpsg_viz.calibration.orientation import ForwardAxis, parse_forward
 from gpsg_viz.calibration.products import AXIS, BAROMETER, GYRO, HOLD, RECKONING, STANDSTILL
 from gpsg_viz.calibration.pull_away import follow_moved_mount, pull_away_counts, pull_aways
 from gpsg_viz.calibration.samples import outage_mask, shift_gps
-from gpsg_viz.calibration.standstill import STANDING_MAX_KMH, Standstill, StandstillDetector
+from gpsg_viz.calibration.standstill import (
+    STANDING_MAX_KMH,
+    Standstill,
+    StandstillDetector,
+    Threshold,
+)
 from gpsg_viz.config import ReplayConfig
 from gpsg_viz.errors import ConfigError
 from gpsg_viz.logs.model import Log
@@ -106,6 +111,9 @@ class LogPass:
     gyro_rates: np.ndarray | None = None  # (n, 3) mean gyro rate per epoch, rad/s (None: unused)
     # the gyroscope's integral, for the yaw over any interval (the rotation fit's lateral)
     yaw: RateIntegral | None = None
+    # the fixes each epoch's spread is over: 1, its own samples; more for an accelerometer
+    # read about once a fix (SPARSE_SPREAD_EPOCHS: samples.SpreadSums.trailing)
+    spread_epochs: int = 1
     # the lag each refit found on the grid, by refit index (`lag_at`)
     lags: dict[int, LagEstimate] = field(default_factory=dict, repr=False, compare=False)
 
@@ -121,9 +129,10 @@ class LogPass:
         yaw = None  # for the rotation fit, made only for a method on its own axis
         if log.gyro is not None and wants_own_axis(config):
             yaw = RateIntegral.of(log.gyro, YAW_INTEGRAL_HZ)
-        spread_counts, sample_count = spread.spread_counts(), spread.count
+        spread_counts, sample_count, spread_epochs = spread.spread_counts(), spread.count, 1
         if np.median(spread.count) < 2:  # one sample a fix: the vibration over a few fixes
-            spread_counts, sample_count = spread.trailing(SPARSE_SPREAD_EPOCHS)
+            spread_epochs = SPARSE_SPREAD_EPOCHS
+            spread_counts, sample_count = spread.trailing(spread_epochs)
         return cls(
             spread.mean_counts(),
             grid,
@@ -133,6 +142,7 @@ class LogPass:
             height,
             rates,
             yaw,
+            spread_epochs,
         )
 
     def lag_at(self, log: Log, index: int) -> LagEstimate:
@@ -254,6 +264,12 @@ def calibrate(log: Log, config: ReplayConfig, passed: LogPass, index: int) -> Ca
     standstill = StandstillDetector().threshold(
         passed.spread_counts, passed.sample_count, gps_history, log.counts_per_g
     )
+    if passed.spread_epochs > 1 and not standstill.sure:  # a weaker cue: only where vouched
+        standstill = Threshold(
+            math.nan,
+            f"off: one sample a fix, and the history does not vouch for the readings' spread "
+            f"over {passed.spread_epochs} fixes ({standstill.reason})",
+        )
     own_axis = rotation.vector if rotation_bias is not None else vector
     walk = bias_walk(
         passed.mean_counts @ own_axis - history_grade,
