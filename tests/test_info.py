@@ -80,7 +80,7 @@ def test_info_tells_what_auto_will_do_on_the_sample():
     assert summary["start_time"] is None
     assert summary["suggested_options"] == []  # only non-defaults with reason to help here
     warnings = summary["calibration"]["warnings"]
-    assert any("fewer than 4 samples per epoch" in line for line in warnings)  # 1 Hz
+    assert any("off: one sample a fix" in line for line in warnings)  # 1 Hz, not vouched
     assert any("no vertical reference" in line for line in warnings)
 
 

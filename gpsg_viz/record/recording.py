@@ -284,20 +284,19 @@ def record_speed_method(w: _Writer, method: SpeedMethod, replay: Replay) -> None
 
 def record_standstill(w: _Writer, replay: Replay) -> None:
     """Where the vibration says the car stands: the per-epoch spread against its threshold,
-    and 1 at the standing epochs (logs with a few samples per epoch only)."""
+    and 1 at the standing epochs (where a spread is known: a few samples an epoch, or over
+    a few fixes for an accelerometer read once a fix; the threshold where the detector is on)."""
     standstill = replay.standstill
     if standstill is None or not np.isfinite(standstill.spread_counts).any():
         return
     rows = np.flatnonzero(np.isfinite(standstill.spread_counts))
-    w.line(
-        paths.CALIBRATION_VIBRATION,
-        ["vibration (sample spread), counts", "standstill threshold, counts"],
-        [styles.SLOPE, styles.THRESHOLD],
-        1.5,
-    )
-    band = np.column_stack(
-        [standstill.spread_counts[rows], np.full(rows.size, standstill.threshold_counts)]
-    )
+    names = ["vibration (sample spread), counts", "standstill threshold, counts"]
+    colors = [styles.SLOPE, styles.THRESHOLD]
+    columns = [standstill.spread_counts[rows], np.full(rows.size, standstill.threshold_counts)]
+    if not np.isfinite(standstill.threshold_counts):  # the detector off: its spread alone
+        names, colors, columns = names[:1], colors[:1], columns[:1]
+    w.line(paths.CALIBRATION_VIBRATION, names, colors, 1.5)
+    band = np.column_stack(columns)
     w.rec.send_columns(
         paths.CALIBRATION_VIBRATION, indexes=w._indexes(rows), columns=_rows_of(band)
     )
