@@ -108,7 +108,7 @@ def test_a_pull_away_turned_from_the_fit_is_followed_from_where_its_axis_is_know
     counts, standing, time_s, fitted = _slipped(30.0)
     along_fit = counts @ fitted
     pulls = pull_aways(counts, standing, time_s, CPG)
-    series, moves = follow_moved_mount(along_fit, fitted, pulls, standing, time_s, CPG)
+    series, moves = follow_moved_mount(along_fit, fitted, pulls, time_s, CPG)
     assert len(moves) == 1 and moves[0].angle_deg == pytest.approx(30.0, abs=0.1)
     per_ms2 = CPG / GRAVITY_MS2  # counts per m/s^2
     level = along_fit[:3].mean()  # what the fit read standing: the bias the filter learnt
@@ -127,7 +127,7 @@ def test_a_pull_away_along_the_fit_leaves_it_as_it_was():
     counts, standing, time_s, fitted = _slipped(4.0)
     along_fit = counts @ fitted
     pulls = pull_aways(counts, standing, time_s, CPG)
-    series, moves = follow_moved_mount(along_fit, fitted, pulls, standing, time_s, CPG)
+    series, moves = follow_moved_mount(along_fit, fitted, pulls, time_s, CPG)
     assert moves == ()
     np.testing.assert_array_equal(series, along_fit)
 

@@ -41,13 +41,15 @@ MAX_MOUNT_TURN_DEG = 10.0
 @dataclass(frozen=True)
 class PullAways:
     """Every pull-away of a log: pull-away p runs over epochs [first[p], stop[p]), from the
-    stop before it, whose mean reading is rest[p]; its axis is known from epoch fixed[p]
-    on (-1, axis NaN: the car never went fast enough). Per epoch: the pull-away it is in
-    (`of_epoch`, -1: standing, or before the first stop), the reading less the stop's,
-    square to it (counts; 0 outside), and the integrated vector's length (m/s)."""
+    stop before it, epochs [rest_first[p], first[p]), whose mean reading is rest[p]; its
+    axis is known from epoch fixed[p] on (-1, axis NaN: the car never went fast enough).
+    Per epoch: the pull-away it is in (`of_epoch`, -1: standing, or before the first stop),
+    the reading less the stop's, square to it (counts; 0 outside), and the integrated
+    vector's length (m/s)."""
 
     first: np.ndarray
     stop: np.ndarray
+    rest_first: np.ndarray
     rest_counts: np.ndarray  # (p, 3)
     fixed: np.ndarray
     axis: np.ndarray  # (p, 3)
@@ -81,6 +83,7 @@ def pull_aways(
         norm = np.linalg.norm(rest, axis=1)
     keep = (ends < follow) & (number >= MIN_STOP_EPOCHS) & (norm > 0) & np.isfinite(norm)
     first, stop, rest, norm = ends[keep], follow[keep], rest[keep], norm[keep]
+    rest_first = starts[keep]
     up = rest / norm[:, None] if first.size else np.empty((0, 3))
     epochs = np.arange(n)
     of_epoch = np.searchsorted(first, epochs, side="right") - 1
@@ -106,7 +109,9 @@ def pull_aways(
         pulls, at = np.unique(of_epoch[clear], return_index=True)
         fixed[pulls] = clear[at]
         axis[pulls] = velocity[clear[at]] / length[clear[at], None]
-    return PullAways(first, stop, rest, fixed, axis, of_epoch, horizontal, length, step_s)
+    return PullAways(
+        first, stop, rest_first, rest, fixed, axis, of_epoch, horizontal, length, step_s
+    )
 
 
 def pull_away_counts(pulls: PullAways, standing: np.ndarray, counts_per_g: float) -> np.ndarray:
@@ -144,7 +149,6 @@ def follow_moved_mount(
     axis_counts: np.ndarray,
     axis: np.ndarray,
     pulls: PullAways,
-    standing: np.ndarray,
     time_s: np.ndarray,
     counts_per_g: float,
     max_angle_deg: float = MAX_MOUNT_TURN_DEG,
@@ -168,15 +172,12 @@ def follow_moved_mount(
     with np.errstate(invalid="ignore", divide="ignore"):
         cos = np.sum(pulls.axis[known] * fitted, axis=1) / norm
     angle_deg = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-    stands = np.asarray(standing, dtype=bool)
     counts_per_ms2 = counts_per_g / GRAVITY_MS2
     moves = []
     for i in np.flatnonzero(np.nan_to_num(angle_deg, nan=0.0) > max_angle_deg):
         p = known[i]
         first, fixed, stop = int(pulls.first[p]), int(pulls.fixed[p]), int(pulls.stop[p])
-        standing_before = stands[:first][::-1]
-        run = int(np.argmin(standing_before)) if not standing_before.all() else first
-        at_rest = series[first - run : first]
+        at_rest = series[int(pulls.rest_first[p]) : first]
         steps = pulls.step_s[first : fixed + 1]
         if not (np.isfinite(at_rest).any() and steps[-1] > 0):
             continue  # nothing read at the stop, or no time to make the speed up in

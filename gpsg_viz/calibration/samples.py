@@ -63,11 +63,7 @@ class SpreadSums:
 
     def spread_counts(self) -> np.ndarray:
         """sqrt of the summed per-axis variance in each epoch; NaN with fewer than 2 samples."""
-        with np.errstate(invalid="ignore", divide="ignore"):
-            n = self.count[:, None].astype(np.float64)
-            variance = self.square / n - (self.sum / n) ** 2
-            spread = np.sqrt(np.clip(variance, 0.0, None).sum(axis=1))
-        return np.where(self.count >= 2, spread, np.nan)
+        return _spread(self.sum, self.square, self.count)
 
     def trailing(self, epochs: int) -> tuple[np.ndarray, np.ndarray]:
         """(spread, samples) of the samples of each epoch and the `epochs - 1` before it:
@@ -81,13 +77,18 @@ class SpreadSums:
             out[epochs:] -= total[:-epochs]
             return out
 
-        n = summed(self.count).astype(np.float64)
-        total, square = summed(self.sum), summed(self.square)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            variance = square / n[:, None] - (total / n[:, None]) ** 2
-            spread = np.sqrt(np.clip(variance, 0.0, None).sum(axis=1))
-        count = n.astype(np.int64)
-        return np.where(count >= 2, spread, np.nan), count
+        count = summed(self.count)
+        return _spread(summed(self.sum), summed(self.square), count), count
+
+
+def _spread(total: np.ndarray, square: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """sqrt of the summed per-axis variance of samples given their sums, their squares'
+    sums and their number; NaN with fewer than 2."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = count[:, None].astype(np.float64)
+        variance = square / n - (total / n) ** 2
+        spread = np.sqrt(np.clip(variance, 0.0, None).sum(axis=1))
+    return np.where(count >= 2, spread, np.nan)
 
 
 def means_of(sums: np.ndarray, counts: np.ndarray) -> np.ndarray:

@@ -469,9 +469,9 @@ def _own_axis(
             inputs.bias_sigma_counts,
             calibration.forward_correlation,
         )
+    pulls = pull_aways(passed.mean_counts, standing, inputs.time_s, counts_per_g)
     fitted = calibration.rotation_bias
     if fitted is None:  # no rotation to be had: from a stop, the axis it pulls away along
-        pulls = pull_aways(passed.mean_counts, standing, inputs.time_s, counts_per_g)
         pulled = pull_away_counts(pulls, standing, counts_per_g)
         return products_of.AxisFit(
             pulled,
@@ -483,10 +483,8 @@ def _own_axis(
     rotated = passed.mean_counts @ rotation.vector
     if grade_counts is not None:
         rotated = rotated - grade_counts
-    pulls = pull_aways(passed.mean_counts, standing, inputs.time_s, counts_per_g)
-    rotated, moves = follow_moved_mount(
-        rotated, rotation.vector, pulls, standing, inputs.time_s, counts_per_g
-    )
+    time_s = inputs.time_s
+    rotated, moves = follow_moved_mount(rotated, rotation.vector, pulls, time_s, counts_per_g)
     return products_of.AxisFit(
         rotated,
         fitted.counts,
