@@ -8,14 +8,17 @@ then times, as whole processes, in turn (``--repeat`` rounds; the best of each i
 
 - plain: ``gpsg-viz replay LOG --method ... --metrics-json OUT`` (every method, no outage,
   no recording);
-- sweep: the same with ``--outage-every 10 --outage-length 30`` (8,640 windows a day);
+- sweep: the same with ``--outage-every 10 --outage-length 30`` (8,640 windows a day),
+  its refits shared between the CPUs (``--jobs`` left at its default);
+- sweep --jobs 1: the same in one process (the work itself, CPU against CPU);
 - compare: ``gpsg-viz compare LOG --method ... --json`` with the same sweep (its ranking
   besides the documents);
 - replay: ``gpsg-viz replay LOG --method ... --save OUT.rrd``, the main job, its
   recording included.
 
 It prints the wall and CPU seconds of each and the ratio sweep / plain, the sweep's
-target (at most 2, CPU too): the same command and output, with and without the sweep.
+target (at most 2): the same command and output, with and without the sweep; and the
+same for the sweep in one process, whose CPU ratio is the work's own.
 The ratios of compare to plain and of the sweep to the recorded replay are printed
 beside it. The machine's load before and after is printed below the table: on a shared
 machine the CPU seconds of one command move between runs too, so compare ratios measured
@@ -87,29 +90,33 @@ def main() -> None:
             metrics = Path(tmp) / "metrics.json"
             plain_cmd = gpsg("replay", str(log), *methods, "--metrics-json", str(metrics))
             sweep_cmd = [*plain_cmd, *sweep_options]
+            alone_cmd = [*sweep_cmd, "--jobs", "1"]
             compare_cmd = gpsg("compare", str(log), *methods, "--json", *sweep_options)
             recording = Path(tmp) / "replay.rrd"
             replay_cmd = gpsg("replay", str(log), *methods, "--save", str(recording))
-            plain, swept, compared, replayed = [], [], [], []
+            plain, swept, alone, compared, replayed = [], [], [], [], []
             for _ in range(args.repeat):
                 plain.append(timed(plain_cmd))
                 swept.append(timed(sweep_cmd))
+                alone.append(timed(alone_cmd))
                 compared.append(timed(compare_cmd))
                 replayed.append(timed(replay_cmd))
-            best = [_best(times) for times in (plain, swept, compared, replayed)]
+            best = [_best(times) for times in (plain, swept, alone, compared, replayed)]
             windows = int((hours * 3600 - args.length) // args.every)
             rows.append((hours, windows, *best))
             log.unlink()
             recording.unlink(missing_ok=True)
     print(
         "| log | windows (about) | plain wall / CPU s | sweep wall / CPU s | sweep / plain "
-        "| compare --json / plain | replay --save wall s | sweep / replay --save |"
+        "| --jobs 1 wall / CPU s | --jobs 1 / plain | compare --json / plain "
+        "| replay --save wall s | sweep / replay --save |"
     )
-    print("|---|---|---|---|---|---|---|---|")
-    for hours, windows, p, s, c, r in rows:
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for hours, windows, p, s, a, c, r in rows:
         print(
             f"| {hours:g} h, {ACCEL_HZ} Hz | {windows} | {p[0]:.1f} / {p[1]:.1f} | "
             f"{s[0]:.1f} / {s[1]:.1f} | {s[0] / p[0]:.2f} (CPU {s[1] / p[1]:.2f}) | "
+            f"{a[0]:.1f} / {a[1]:.1f} | {a[0] / p[0]:.2f} (CPU {a[1] / p[1]:.2f}) | "
             f"{c[0] / p[0]:.2f} (CPU {c[1] / p[1]:.2f}) | {r[0]:.1f} | {s[0] / r[0]:.2f} |"
         )
     print(f"\nload average before: {load_before:.2f}, at the end: {os.getloadavg()[0]:.2f}")

@@ -26,7 +26,7 @@ from gpsg_viz.logs.model import Log
 from gpsg_viz.logs.options import ReaderOptions
 from gpsg_viz.pipeline.orchestrate import LogPlan, plan_log, run_log, window_plan
 
-from .options import outages_of, reference_speed, replay_config, sweep_of
+from .options import outages_of, processes_of, reference_speed, replay_config, sweep_of
 from .result import RANKING_COLUMNS, Result, frame, ranking_rows
 
 if TYPE_CHECKING:
@@ -169,7 +169,8 @@ def replay(
             `forward=None` (the log's axis; `"+x"`, `"auto"`, ...), `predict=True`
             (False: `--no-predict`), `grade="auto"` (`"baro"`, `"gps"`, `"off"`),
             `ls_min_points=4`, `ls_min_departure=3.0` (km/h), `ref_half_window=1`,
-            `reference=None` (a reference speed file) and `reference_columns=None`.
+            `reference=None` (a reference speed file), `reference_columns=None` and
+            `jobs=1` (a sweep's processes, as `--jobs`, forked from this one).
 
     Returns:
         The replay, with its per-epoch table, scores and recording.
@@ -178,10 +179,11 @@ def replay(
         GpsgError: An option that cannot be used, or one the log contradicts (an outage
             after its end, a sweep no outage of which fits).
     """
+    processes = processes_of(options)
     log = _log_of(log)
     plan = _plan(log, methods, outages, sweep, sweep_window, DEFAULT_METHODS, options)
     reference = reference_speed(options)
-    outcome = run_log(plan, reference)
+    outcome = run_log(plan, reference, processes)
     for warning in outcome.warnings:
         warnings.warn(f"{log.path}: {warning}", stacklevel=2)
     sha256, reader_options = _read.get(id(log)) or (_file_sha256(log), {})
@@ -245,6 +247,7 @@ def compare(
 
     from gpsg_viz.replay_report import ranking
 
+    processes = processes_of(options)
     outages = outages_of(outages)
     if sweep is None and not outages:
         sweep = COMPARE_SWEEP
@@ -262,7 +265,7 @@ def compare(
     reference = reference_speed(options)
     frames = []
     for plan in planned:
-        outcome = run_log(plan, reference)
+        outcome = run_log(plan, reference, processes)
         for warning in outcome.warnings:
             warnings.warn(f"{plan.log.path}: {warning}", stacklevel=2)
         entries = ranking(outcome.replay, outcome.sweep)

@@ -170,6 +170,17 @@ class _Options:
     ref_half_window: int = PredictorParams.ref_half_window
     reference: str | os.PathLike[str] | None = None
     reference_columns: str | None = None
+    # a sweep's processes (--jobs); here 1 unless asked: a notebook's process may hold
+    # threads of its own, whose locks a fork would copy
+    jobs: int = 1
+
+
+def processes_of(options: Mapping[str, Any]) -> int:
+    """`jobs`, the processes a sweep's refits are shared between (sweep.SweepSplit)."""
+    jobs = options.get("jobs", _Options.jobs)
+    if isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral) or jobs < 1:
+        raise UsageError(f"jobs: must be a whole number, 1 or more, got {jobs!r}", "jobs")
+    return int(jobs)
 
 
 def reference_speed(options: Mapping[str, Any]) -> ReferenceSpeed | None:

@@ -35,6 +35,7 @@ from gpsg_viz.errors import UsageError
 from gpsg_viz.logs import FORMATS
 from gpsg_viz.logs.csv.unit_names import ACCEL_UNITS, SPEED_UNITS
 from gpsg_viz.logs.options import ReaderOptions
+from gpsg_viz.pipeline.forked import usable_cpus
 from gpsg_viz.sinks import Sinks, connect_url
 
 from .output import bad_parameter
@@ -166,6 +167,21 @@ class OutageOptions:
             help="Sweep: each outage's length, s.",
         ),
     ] = None
+    jobs: Annotated[
+        int | None,
+        typer.Option(
+            "--jobs",
+            metavar="N",
+            click_type=_click.types.IntRange(1),
+            show_default="one a CPU",
+            help="Sweep: how many processes share its refits (forked from this one, on "
+            "Linux; 1: this process alone). The scores are the same whatever N.",
+        ),
+    ] = None
+
+    def processes(self) -> int:
+        """--jobs, or one process a CPU this one may use."""
+        return self.jobs if self.jobs is not None else usable_cpus()
 
     def sweep(self) -> tuple[float, float] | None:
         """(every, length) of the sweep, or None without one; a usage error if half-given."""

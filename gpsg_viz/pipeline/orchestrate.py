@@ -82,21 +82,29 @@ def window_plan(plan: LogPlan, number: int) -> LogPlan | None:
     return dataclasses.replace(plan, config=config)
 
 
-def run_log(plan: LogPlan, reference: ReferenceSpeed | None = None) -> LogResult:
+def run_log(
+    plan: LogPlan, reference: ReferenceSpeed | None = None, processes: int = 1
+) -> LogResult:
     """The replay of the planned log and, with windows, the sweep over them, from one pass
     over its samples; both scored against `reference` too where one is given (aligned here
-    once: a sweep replays the log once per window)."""
+    once: a sweep replays the log once per window). `processes`: how many the sweep's
+    refits are shared between (sweep.SweepSplit), the later ones working while this one
+    replays."""
     from gpsg_viz.pipeline.prepare import LogPass
     from gpsg_viz.pipeline.replay import replay
-    from gpsg_viz.pipeline.sweep import sweep
+    from gpsg_viz.pipeline.sweep import SweepSplit, replay_cost
 
     log, config = plan.log, plan.config
     aligned = None if reference is None else _aligned(log, reference)
     passed = LogPass.of(log, config)  # the samples read once for both
-    replayed = replay(log, config, aligned, passed)
-    swept = None
-    if plan.windows is not None:
-        swept = sweep(log, config, list(plan.windows), aligned, passed)
+    if plan.windows is None:
+        replayed = replay(log, config, aligned, passed)
+        return LogResult(replayed, None, None, tuple(replayed.warnings))
+    windows = list(plan.windows)
+    ahead = replay_cost(log)
+    with SweepSplit(log, config, windows, aligned, passed, processes, ahead) as split:
+        replayed = replay(log, config, aligned, passed)
+        swept = split.result()
     return LogResult(replayed, swept, plan.windows, tuple(replayed.warnings))
 
 

@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import gc
+import itertools
 import math
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -31,6 +33,7 @@ from gpsg_viz.method.inputs import EpochInputs
 from gpsg_viz.method.predict import GrowingTurns
 from gpsg_viz.method.reference_epochs import SweepReferences, WindowAnswers
 from gpsg_viz.method.registry import SENSOR, make_method
+from gpsg_viz.pipeline.forked import Forked, can_fork
 from gpsg_viz.pipeline.prepare import LogPass, Prepared, build_inputs, calibrate, check_config
 from gpsg_viz.pipeline.replay import FixTrack, replay
 from gpsg_viz.scoring.against_reference import AlignedReference
@@ -105,31 +108,148 @@ def sweep(
     windows: list[tuple[float, float]],
     reference: AlignedReference | None = None,
     passed: LogPass | None = None,
+    processes: int = 1,
 ) -> SweepResult:
     """Every method scored in every window (the config's own outages are replaced), in one
     pass per refit: each window's scores equal those of `replay` with that one outage.
-    `passed`: the log's pass over its samples, where the caller's replay made it."""
-    check_config(log, config)
-    passed = LogPass.of(log, config) if passed is None else passed
-    base = dataclasses.replace(config, outages=())
-    half_epoch_s = log_half_epoch_s(log.fixes.time_s)
-    groups: dict[int, list[tuple[int, int, int]]] = {}  # refit -> (window, first, last epoch)
-    for i, first, last in _window_epochs(log.fixes.time_s, windows):
-        groups.setdefault(refit_index(passed.refits_s, windows[i][0]), []).append((i, first, last))
-    found: list[_Scored] = []
-    memo: dict = {}  # what depends on the accelerations alone, while they stay the same
-    accel = None
-    with _collector_paused():
-        for index, group in sorted(groups.items()):
-            calibration = calibrate(log, config, passed, index)
-            prepared = build_inputs(log, base, passed, calibration)
-            if accel is None or not np.array_equal(
-                accel, prepared.inputs.accel_counts, equal_nan=True
-            ):
-                memo, accel = {}, prepared.inputs.accel_counts
-            one = (prepared, reference, passed, memo, half_epoch_s)
-            found += _refit_windows(log, config, one, group, windows)
-    return SweepResult(tuple(windows), _joined(found, [spec.name for spec in config.all_methods]))
+    `passed`: the log's pass over its samples, where the caller's replay made it;
+    `processes`: how many to share the refits between (forked.py; 1: this one alone)."""
+    with SweepSplit(log, config, windows, reference, passed, processes) as split:
+        return split.result()
+
+
+class SweepSplit:
+    """A sweep whose refits are shared between this process and `processes - 1` forked
+    children, started at construction: so the caller may run something first (`ahead`,
+    in epochs of a refit's pass: `replay_cost`) while they work, and this process takes
+    that much less. The refits go to each in time order, cut where the estimated costs
+    (`refit_cost`) balance; the windows' scores are the same however they are cut."""
+
+    def __init__(
+        self,
+        log: Log,
+        config: ReplayConfig,
+        windows: list[tuple[float, float]],
+        reference: AlignedReference | None = None,
+        passed: LogPass | None = None,
+        processes: int = 1,
+        ahead: float = 0.0,
+    ):
+        check_config(log, config)
+        self.log, self.config, self.windows, self.reference = log, config, windows, reference
+        self.passed = passed = LogPass.of(log, config) if passed is None else passed
+        groups: dict[int, list[tuple[int, int, int]]] = {}  # refit -> (window, first, last)
+        for i, first, last in _window_epochs(log.fixes.time_s, windows):
+            at = refit_index(passed.refits_s, windows[i][0])
+            groups.setdefault(at, []).append((i, first, last))
+        ordered = sorted(groups.items())
+        costs = [refit_cost(group) for _, group in ordered]
+        # no more processes than shares worth a fork (a short log's sweep stays here)
+        processes = min(processes, max(1, int((sum(costs) + ahead) // MIN_SHARE_EPOCHS)))
+        if processes > 1 and not can_fork():
+            processes = 1
+        chunks = split_refits(costs, processes, ahead)
+        parts = [ordered[lo:hi] for lo, hi in chunks]
+        self.own = parts[0] if parts else []
+        self.children: list[Forked[list[_Scored]]] = []
+        try:
+            for part in parts[1:]:
+                self.children.append(Forked(functools.partial(self._scored, part)))
+        except BaseException:
+            self.close()
+            raise
+
+    def result(self) -> SweepResult:
+        """Every window's scores: this process's refits, then each child's."""
+        found = self._scored(self.own)
+        for child in self.children:
+            found += child.result()
+        names = [spec.name for spec in self.config.all_methods]
+        return SweepResult(tuple(self.windows), _joined(found, names))
+
+    def _scored(self, groups: list[tuple[int, list[tuple[int, int, int]]]]) -> list[_Scored]:
+        """The scores of the windows of these refits (in time order), refit by refit."""
+        log, config, passed = self.log, self.config, self.passed
+        base = dataclasses.replace(config, outages=())
+        half_epoch_s = log_half_epoch_s(log.fixes.time_s)
+        found: list[_Scored] = []
+        memo: dict = {}  # what depends on the accelerations alone, while they stay the same
+        accel = None
+        with _collector_paused():
+            for index, group in groups:
+                calibration = calibrate(log, config, passed, index)
+                prepared = build_inputs(log, base, passed, calibration)
+                if accel is None or not np.array_equal(
+                    accel, prepared.inputs.accel_counts, equal_nan=True
+                ):
+                    memo, accel = {}, prepared.inputs.accel_counts
+                one = (prepared, self.reference, passed, memo, half_epoch_s)
+                found += _refit_windows(log, config, one, group, self.windows)
+        return found
+
+    def close(self) -> None:
+        """Children still running are ended (the caller left before `result`)."""
+        for child in self.children:
+            child.close()
+
+    def __enter__(self) -> SweepSplit:
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        self.close()
+
+
+# A window (its branches, plans and scores, every method) costs about what this many
+# epochs of a refit's pass do, and a replay's epoch this many: fitted to the refits of a
+# day's sweeps (six methods; 30 s outages every 10 s: 7.7 us a pass epoch, 0.40 ms a
+# window; every 60 s: 5.1 us, 0.91 ms; the replay 7.5 us an epoch), for cutting the refits
+# where the processes' shares balance (a refit's pass, from the log's start, is most of it)
+WINDOW_COST_EPOCHS = 100.0
+REPLAY_COST_EPOCHS = 1.2
+# the least share a forked child is given (about 0.1-0.2 s of work): a fork, its pages
+# copied as they are written and its result sent back cost a few hundredths of that
+MIN_SHARE_EPOCHS = 20_000.0
+
+
+def refit_cost(group: list[tuple[int, int, int]]) -> float:
+    """A refit's estimated cost, in epochs of its pass: the pass up to its last window's
+    end, and its windows."""
+    until = max(last for _, _, last in group) + 1
+    return until + WINDOW_COST_EPOCHS * len(group)
+
+
+def replay_cost(log: Log) -> float:
+    """A replay's estimated cost in the units of `refit_cost`."""
+    return REPLAY_COST_EPOCHS * log.fixes.time_s.size
+
+
+def split_refits(costs: list[float], processes: int, ahead: float = 0.0) -> list[tuple[int, int]]:
+    """Contiguous (lo, hi) slices of the refits (in time order), the first for this process
+    (which also has `ahead` to do: it may take none), the others one a child each: the cut
+    whose largest share, `ahead` included, is least (fewer slices where more would not
+    lessen it). Refits are few (a day's sweep: 36), so every cut is tried."""
+    n = len(costs)
+    if n == 0:
+        return []
+    prefix = np.concatenate(([0.0], np.cumsum(costs, dtype=np.float64)))
+    parts = max(1, min(processes, n + 1))
+    # largest[j][i]: the least largest share of refits :i cut into j + 1 slices (the first
+    # this process's); cut[j][i] where the last of them begins
+    largest = np.full((parts, n + 1), math.inf)
+    cut = np.zeros((parts, n + 1), dtype=np.int64)
+    largest[0] = ahead + prefix
+    for j in range(1, parts):
+        for i in range(1, n + 1):
+            starts = np.arange(i)  # the last slice is starts..i - 1, never empty
+            shares = np.maximum(largest[j - 1][starts], prefix[i] - prefix[starts])
+            best = int(np.argmin(shares))
+            largest[j][i], cut[j][i] = shares[best], starts[best]
+    used = int(np.argmin(largest[:, n]))  # the fewest slices at the least largest share
+    bounds = [n]
+    for j in range(used, 0, -1):
+        bounds.append(int(cut[j][bounds[-1]]))
+    bounds.append(0)
+    return list(itertools.pairwise(reversed(bounds)))
 
 
 def _refit_windows(

@@ -109,7 +109,7 @@ def compare(
         reference = inputs.read_reference(run, scoring.reference, scoring.reference_columns)
         for path, log, sha256, plan, notes in planned:
             run.notes.extend(notes)
-            outcome = run_log(plan, reference)
+            outcome = run_log(plan, reference, outages.processes())
             run.note_warnings(log.path, outcome.warnings)
             result, sweep_result = outcome.replay, outcome.sweep
             run.flush_notes()

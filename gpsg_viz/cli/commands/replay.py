@@ -55,6 +55,7 @@ class ReplayJob:
     sweep_window: int | None = None
     reference: Path | None = None
     reference_columns: str | None = None  # --reference-columns: its columns by header name
+    processes: int = 1  # --jobs: the sweep's
 
 
 @dataclass(frozen=True)
@@ -135,6 +136,7 @@ def replay(
         sweep_window,
         scoring.reference,
         scoring.reference_columns,
+        outages.processes(),
     )
     with run.user_errors():
         for line in (
@@ -320,7 +322,7 @@ def _run(run: Session, job: ReplayJob, outputs: ReplayOutputs) -> None:
             if recording is not None:
                 recording.record_samples()  # Rerun writes them while the method runs
             reference = inputs.read_reference(run, job.reference, job.reference_columns)
-            outcome = run_log(plan, reference)
+            outcome = run_log(plan, reference, job.processes)
             run.note_warnings(log.path, outcome.warnings)
             result, sweep_result = outcome.replay, outcome.sweep
             runtime.check_interrupted()
