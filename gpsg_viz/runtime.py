@@ -305,6 +305,33 @@ def _ignore_signals() -> None:
         signal.signal(signum, signal.SIG_IGN)
 
 
+FORKED_SIGNALS = {signal.SIGINT, signal.SIGTERM}  # blocked over a fork for a share of work
+PR_SET_PDEATHSIG = 1  # Linux prctl: the signal a child gets when its parent ends
+
+
+def forked_child_set_up(parent: int) -> None:
+    """A child forked for a share of the work (pipeline/forked.py), before it starts: SIGINT
+    and SIGTERM ignored (Ctrl-C reaches the whole process group; the parent, told too, ends
+    it: `Forked.close`), then unblocked (the parent blocks them over the fork), and SIGKILL
+    when the parent (pid `parent`) ends without a word."""
+    _ignore_signals()
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, FORKED_SIGNALS)
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent ended before the prctl (the child re-parented)
+        os._exit(0)
+
+
+def forked_child_exit() -> NoReturn:
+    """Out of a forked child at once: no flush of the streams it inherited (another of the
+    parent's threads may have held their locks at the fork), no atexit of the parent's."""
+    os._exit(0)
+
+
 def set_up() -> None:
     """The process-wide settings, before the CLI (numpy, typer) is imported: the entry
     point's alone (and a benchmark's that times the command's parts)."""

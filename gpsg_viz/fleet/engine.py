@@ -347,10 +347,9 @@ def _start_forkserver(environ: dict[str, str | None]) -> None:
 
 def default_workers() -> int:
     """One worker a core this process may use."""
-    try:
-        return len(os.sched_getaffinity(0)) or 1
-    except AttributeError:
-        return os.cpu_count() or 1
+    from gpsg_viz.pipeline.forked import usable_cpus
+
+    return usable_cpus()
 
 
 def _worker_version() -> str:

@@ -8,14 +8,14 @@ its refits to forked children and does the rest itself (sweep.py); the fleet's o
 parallelism is its Dask workers, which fork nothing (their tasks sweep in-process).
 
 Only where `fork` is the platform's own (Linux): elsewhere a sweep stays in its process.
-A child ignores Ctrl-C (the parent, told too, ends it), dies with its parent, writes
-nothing to the terminal, and ends with `os._exit`, running nothing the parent set up
-for its own exit; whatever goes wrong in it, the parent runs the call itself (`result`).
+A child ignores Ctrl-C and SIGTERM (the parent, told too, ends it), dies with its
+parent, writes nothing to the terminal, and ends at once, running nothing the parent set
+up for its own exit (runtime.py: `forked_child_set_up`, `forked_child_exit`); whatever
+goes wrong in it, the parent runs the call itself (`result`).
 """
 
 from __future__ import annotations
 
-import ctypes
 import math
 import multiprocessing
 import os
@@ -25,8 +25,9 @@ import time
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
+from gpsg_viz import runtime
+
 T = TypeVar("T")
-PR_SET_PDEATHSIG = 1  # Linux prctl: the signal a child gets when its parent ends
 
 
 def can_fork() -> bool:
@@ -54,9 +55,9 @@ class Forked(Generic[T]):
         self.elapsed_s = math.nan  # the call's time in the child
         context = multiprocessing.get_context("fork")
         self._receive, send = context.Pipe(duplex=False)
-        # a Ctrl-C between the fork and the child's own handler would end the child with a
-        # traceback: blocked over the fork, it reaches the parent once unblocked
-        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        # a Ctrl-C (or SIGTERM) between the fork and the child's own handling would reach
+        # the child: blocked over the fork, it reaches the parent once unblocked
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, runtime.FORKED_SIGNALS)
         try:
             args = (call, send, os.getpid())
             self._process = context.Process(target=_child, args=args, daemon=True)
@@ -95,9 +96,7 @@ class Forked(Generic[T]):
 
 def _child(call: Callable[[], object], send, parent: int) -> None:
     """In the child: the call's value, or why there is none, sent back; then out at once."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-    _die_with_parent(parent)
+    runtime.forked_child_set_up(parent)
     started = time.perf_counter()
     try:
         outcome = ("ok", call(), time.perf_counter() - started)
@@ -108,16 +107,4 @@ def _child(call: Callable[[], object], send, parent: int) -> None:
     except BaseException:  # the parent reads an EOF and runs the call itself
         pass
     finally:
-        os._exit(0)  # no flush of inherited streams, no atexit of the parent's
-
-
-def _die_with_parent(parent: int) -> None:
-    """SIGKILL to this child when its parent (pid `parent`) ends, killed or gone without
-    `close`."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):
-        pass
-    if os.getppid() != parent:  # the parent ended before the prctl (the child re-parented)
-        os._exit(0)
+        runtime.forked_child_exit()
