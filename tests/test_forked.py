@@ -24,7 +24,7 @@ from gpsg_viz.config import ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
 from gpsg_viz.pipeline import sweep as sweep_module
 from gpsg_viz.pipeline.forked import Forked, can_fork
-from gpsg_viz.pipeline.orchestrate import plan_log, run_log
+from gpsg_viz.pipeline.orchestrate import plan_log
 from gpsg_viz.pipeline.sweep import SweepSplit, split_refits
 from gpsg_viz.simulate import DriveParams, simulate_drive
 from gpsg_viz.simulate.native_writer import write_native_log
@@ -107,38 +107,44 @@ def test_the_refits_are_cut_where_the_largest_share_is_least():
 
 @pytest.fixture(scope="module")
 def drive(tmp_path_factory) -> Path:
-    params = DriveParams(seed=7, duration_s=600.0, accel_hz=10, grade="hills")
+    params = DriveParams(seed=7, duration_s=400.0, accel_hz=5, grade="hills")
     path = tmp_path_factory.mktemp("forked") / "drive.log"
     write_native_log(path, simulate_drive(params), params)
     return path
 
 
-def _columns(result) -> dict:
-    out = {}
-    for name, method in result.sweep.methods.items():
+def _split(drive: Path, processes: int) -> tuple[SweepSplit, dict]:
+    log = read_log(drive)
+    methods = tuple(parse_method(m) for m in ("vd:9", "ad", "kf", "hold"))
+    config = ReplayConfig(methods=methods, gps_lag_s=None)
+    windows = list(plan_log(log, config, (5.0, 30.0)).windows)
+    with SweepSplit(log, config, windows, processes=processes) as split:
+        result = split.result()
+    columns = {}
+    for name, method in result.methods.items():
         for part in ("scores", "scores_no_prediction"):
-            columns = getattr(method, part)
-            for key, value in vars(columns).items():
-                out[(name, part, key)] = value
-    return out
+            for key, value in vars(getattr(method, part)).items():
+                columns[(name, part, key)] = value
+    return split, columns
+
+
+@pytest.fixture(scope="module")
+def one_process(drive) -> dict:
+    return _split(drive, 1)[1]
 
 
 @forking
 @pytest.mark.parametrize("processes", [2, 3])
-def test_a_sweep_on_several_processes_scores_every_window_as_on_one(drive, processes, monkeypatch):
+def test_a_sweep_on_several_processes_scores_every_window_as_on_one(
+    drive, one_process, processes, monkeypatch
+):
     # a short log: every share worth a fork here (a day's sweep has them by the thousand)
     monkeypatch.setattr(sweep_module, "MIN_SHARE_EPOCHS", 1.0)
-    log = read_log(drive)
-    methods = tuple(parse_method(m) for m in ("vd:9", "ad", "kf", "hold"))
-    config = ReplayConfig(methods=methods, gps_lag_s=None)
-    plan = plan_log(log, config, (10.0, 30.0))
-    one = _columns(run_log(plan, None, 1))
-    split = SweepSplit(log, config, list(plan.windows), processes=processes)
-    assert len(split.children) == processes - 1  # the refits were shared
-    shared = _columns(run_log(plan, None, processes))
-    split.close()
-    assert one.keys() == shared.keys()
-    for key, value in one.items():
+    split, shared = _split(drive, processes)
+    assert len(split.children) == processes - 1  # the refits were shared...
+    assert all(child.failure is None for child in split.children)  # ...and scored there
+    assert one_process.keys() == shared.keys()
+    for key, value in one_process.items():
         if isinstance(value, np.ndarray):
             assert np.array_equal(value, shared[key], equal_nan=True), key
         else:
@@ -178,11 +184,11 @@ def _children(pid: int) -> list[int]:
 @forking
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs /proc")
 def test_ctrl_c_in_a_shared_sweep_ends_the_command_and_its_children(tmp_path):
-    params = DriveParams(seed=3, duration_s=1800.0, accel_hz=25)
+    params = DriveParams(seed=3, duration_s=3600.0, accel_hz=5)
     log = tmp_path / "long.log"
     write_native_log(log, simulate_drive(params), params)
     command = [sys.executable, "-m", "gpsg_viz", "replay", str(log), "--method", "kf"]
-    command += ["--outage-every", "5", "--outage-length", "30", "--jobs", "2"]
+    command += ["--outage-every", "2", "--outage-length", "30", "--jobs", "2"]
     command += ["--metrics-json", str(tmp_path / "m.json"), "-q"]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 60
@@ -210,14 +216,16 @@ def _zombie(pid: int) -> bool:
         return True
 
 
-def test_the_api_takes_jobs_and_refuses_a_bad_one(drive):
+def test_the_api_takes_jobs_and_refuses_a_bad_one(drive, monkeypatch):
     import gpsg_viz
     from gpsg_viz.errors import UsageError
+
+    monkeypatch.setattr(sweep_module, "MIN_SHARE_EPOCHS", 1.0)  # forked even here
 
     with pytest.raises(UsageError, match="jobs: must be a whole number, 1 or more"):
         gpsg_viz.replay(drive, methods=["kf"], sweep=(10, 30), jobs=0)
     with pytest.raises(UsageError, match="jobs"):
         gpsg_viz.compare(drive, methods=["kf"], jobs=1.5)
-    one = gpsg_viz.replay(drive, methods=["kf"], sweep=(60, 30)).metrics()
-    two = gpsg_viz.replay(drive, methods=["kf"], sweep=(60, 30), jobs=2).metrics()
-    assert one["sweep"] == two["sweep"]
+    one = gpsg_viz.replay(drive, methods=["kf", "vd:9"], sweep=(20, 30)).metrics()
+    two = gpsg_viz.replay(drive, methods=["kf", "vd:9"], sweep=(20, 30), jobs=2).metrics()
+    assert one["sweep"] == two["sweep"] and one["methods"] == two["methods"]

@@ -206,9 +206,10 @@ class SweepSplit:
 # where the processes' shares balance (a refit's pass, from the log's start, is most of it)
 WINDOW_COST_EPOCHS = 100.0
 REPLAY_COST_EPOCHS = 1.2
-# the least share a forked child is given (about 0.1-0.2 s of work): a fork, its pages
-# copied as they are written and its result sent back cost a few hundredths of that
-MIN_SHARE_EPOCHS = 20_000.0
+# the least share a forked child is given (about 0.3 s of work): a fork, the pages either
+# process writes then copied, and the result sent back cost some hundredths of a second
+# (an hour's 50 Hz sweep of 0.5 s on two processes was 0.1 s sooner at best)
+MIN_SHARE_EPOCHS = 50_000.0
 
 
 def refit_cost(group: list[tuple[int, int, int]]) -> float:
