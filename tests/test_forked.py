@@ -2,7 +2,7 @@
 
 `Forked` runs a call in a forked child and gives its value back; where the child fails
 or dies the call runs in the parent instead, and a child still running when the caller
-leaves is killed. `split_refits` cuts the refits where the largest share is least. A
+leaves is killed. `split_slices` cuts the refits (in pieces) where the largest share is least. A
 sweep on 2 or 3 processes gives every window the scores it gets on one, and a Ctrl-C
 during a shared sweep ends the command and its children.
 """
@@ -25,7 +25,7 @@ from gpsg_viz.logs import read_log
 from gpsg_viz.pipeline import sweep as sweep_module
 from gpsg_viz.pipeline.forked import Forked, can_fork
 from gpsg_viz.pipeline.orchestrate import plan_log
-from gpsg_viz.pipeline.sweep import SweepSplit, split_refits
+from gpsg_viz.pipeline.sweep import SweepSplit, additive_costs, split_slices
 from gpsg_viz.simulate import DriveParams, simulate_drive
 from gpsg_viz.simulate.native_writer import write_native_log
 
@@ -81,6 +81,10 @@ def _largest(costs, cuts, ahead):
     return max(shares)
 
 
+def split_refits(costs, processes, ahead=0.0):
+    return split_slices(additive_costs(costs), processes, ahead)
+
+
 def test_the_refits_are_cut_where_the_largest_share_is_least():
     assert split_refits([1, 1, 1, 1], 2) == [(0, 2), (2, 4)]
     # this process replays first (ahead 2): it takes one refit, the child three
@@ -105,6 +109,20 @@ def test_the_refits_are_cut_where_the_largest_share_is_least():
         assert _largest(costs, cuts, ahead) == pytest.approx(best)
 
 
+def test_a_share_that_ends_inside_a_refit_passes_it_to_its_last_window():
+    # refit 5: windows ending at epochs 9, 19, 29 (3 pieces); refit 6: one window to 39
+    pieces = [(5, [(0, 5, 9)]), (5, [(1, 15, 19)]), (5, [(2, 25, 29)]), (6, [(3, 35, 39)])]
+    costs = sweep_module._slice_costs(pieces)
+    w = sweep_module.WINDOW_COST_EPOCHS
+    assert costs[0, 1] == 10 + w  # the first window: a pass to epoch 10
+    assert costs[0, 3] == 30 + 3 * w  # the whole refit: one pass, to 30
+    assert costs[1, 3] == 30 + 2 * w  # its later pieces: still a pass from the start
+    assert costs[2, 4] == 30 + 40 + 2 * w  # past the refit's end: its pass, then the next's
+    assert costs[0, 4] == 30 + 40 + 4 * w and costs[2, 2] == 0
+    merged = sweep_module._merged(pieces[1:])
+    assert merged == [(5, [(1, 15, 19), (2, 25, 29)]), (6, [(3, 35, 39)])]
+
+
 @pytest.fixture(scope="module")
 def drive(tmp_path_factory) -> Path:
     params = DriveParams(seed=7, duration_s=400.0, accel_hz=5, grade="hills")
@@ -120,12 +138,16 @@ def _split(drive: Path, processes: int) -> tuple[SweepSplit, dict]:
     windows = list(plan_log(log, config, (5.0, 30.0)).windows)
     with SweepSplit(log, config, windows, processes=processes) as split:
         result = split.result()
+    return split, _columns_of(result)
+
+
+def _columns_of(result) -> dict:
     columns = {}
     for name, method in result.methods.items():
         for part in ("scores", "scores_no_prediction"):
             for key, value in vars(getattr(method, part)).items():
                 columns[(name, part, key)] = value
-    return split, columns
+    return columns
 
 
 @pytest.fixture(scope="module")
@@ -149,6 +171,28 @@ def test_a_sweep_on_several_processes_scores_every_window_as_on_one(
             assert np.array_equal(value, shared[key], equal_nan=True), key
         else:
             assert value == shared[key], key
+
+
+def test_a_refit_swept_in_two_pieces_scores_its_windows_as_whole(drive, one_process):
+    log = read_log(drive)
+    methods = tuple(parse_method(m) for m in ("vd:9", "ad", "kf", "hold"))
+    config = ReplayConfig(methods=methods, gps_lag_s=None)
+    windows = list(plan_log(log, config, (5.0, 30.0)).windows)
+    split = SweepSplit(log, config, windows)
+    refits = split.own
+    index, group = max(refits, key=lambda refit: len(refit[1]))  # a refit of many windows
+    half = len(group) // 2
+    at = refits.index((index, group))
+    first = [*refits[:at], (index, group[:half])]
+    second = [(index, group[half:]), *refits[at + 1 :]]
+    found = split._scored(first) + split._scored(second)
+    result = sweep_module.SweepResult(
+        tuple(windows), sweep_module._joined(found, [m.name for m in config.all_methods])
+    )
+    pieces = _columns_of(result)
+    for key, value in one_process.items():
+        if isinstance(value, np.ndarray):
+            assert np.array_equal(value, pieces[key], equal_nan=True), key
 
 
 @forking

@@ -123,7 +123,9 @@ class SweepSplit:
     children, started at construction: so the caller may run something first (`ahead`,
     in epochs of a refit's pass: `replay_cost`) while they work, and this process takes
     that much less. The refits go to each in time order, cut where the estimated costs
-    (`refit_cost`) balance; the windows' scores are the same however they are cut."""
+    (`refit_cost`) balance, inside a refit too (its windows in `PIECES`, each share that
+    has some of them passing the refit to its last); the windows' scores are the same
+    however they are cut."""
 
     def __init__(
         self,
@@ -143,13 +145,17 @@ class SweepSplit:
             at = refit_index(passed.refits_s, windows[i][0])
             groups.setdefault(at, []).append((i, first, last))
         ordered = sorted(groups.items())
-        costs = [refit_cost(group) for _, group in ordered]
         # no more processes than shares worth a fork (a short log's sweep stays here)
-        processes = min(processes, max(1, int((sum(costs) + ahead) // MIN_SHARE_EPOCHS)))
+        total = sum(refit_cost(group) for _, group in ordered) + ahead
+        processes = min(processes, max(1, int(total // MIN_SHARE_EPOCHS)))
         if processes > 1 and not can_fork():
             processes = 1
-        chunks = split_refits(costs, processes, ahead)
-        parts = [ordered[lo:hi] for lo, hi in chunks]
+        # each refit's windows in pieces, so that a share may end inside a refit (a day's
+        # last refit is a fifth of its sweep); the pieces of one refit a share takes
+        # together are one pass again
+        pieces = _pieces(ordered, PIECES if processes > 1 else 1)
+        cuts = split_slices(_slice_costs(pieces), processes, ahead)
+        parts = [_merged(pieces[lo:hi]) for lo, hi in cuts]
         self.own = parts[0] if parts else []
         self.children: list[Forked[list[_Scored]]] = []
         try:
@@ -224,33 +230,83 @@ def replay_cost(log: Log) -> float:
     return REPLAY_COST_EPOCHS * log.fixes.time_s.size
 
 
-def split_refits(costs: list[float], processes: int, ahead: float = 0.0) -> list[tuple[int, int]]:
-    """Contiguous (lo, hi) slices of the refits (in time order), the first for this process
-    (which also has `ahead` to do: it may take none), the others one a child each: the cut
-    whose largest share, `ahead` included, is least (fewer slices where more would not
-    lessen it). Refits are few (a day's sweep: 36), so every cut is tried."""
-    n = len(costs)
-    if n == 0:
+def split_slices(costs: np.ndarray, processes: int, ahead: float = 0.0) -> list[tuple[int, int]]:
+    """Contiguous (lo, hi) slices of n items in order, the first for this process (which also
+    has `ahead` to do: it may take none), the others one a child each: the cut whose largest
+    share, `ahead` included, is least (fewer slices where more would not lessen it).
+    `costs[lo, hi]`: a slice's cost ((n + 1) x (n + 1)); items are few (a day's sweep: 36
+    refits in a few pieces each), so every cut is tried."""
+    n = costs.shape[0] - 1
+    if n <= 0:
         return []
-    prefix = np.concatenate(([0.0], np.cumsum(costs, dtype=np.float64)))
     parts = max(1, min(processes, n + 1))
-    # largest[j][i]: the least largest share of refits :i cut into j + 1 slices (the first
+    # largest[j][i]: the least largest share of items :i cut into j + 1 slices (the first
     # this process's); cut[j][i] where the last of them begins
     largest = np.full((parts, n + 1), math.inf)
     cut = np.zeros((parts, n + 1), dtype=np.int64)
-    largest[0] = ahead + prefix
+    largest[0] = ahead + costs[0]
     for j in range(1, parts):
         for i in range(1, n + 1):
-            starts = np.arange(i)  # the last slice is starts..i - 1, never empty
-            shares = np.maximum(largest[j - 1][starts], prefix[i] - prefix[starts])
+            shares = np.maximum(largest[j - 1][:i], costs[:i, i])  # the last slice never empty
             best = int(np.argmin(shares))
-            largest[j][i], cut[j][i] = shares[best], starts[best]
+            largest[j][i], cut[j][i] = shares[best], best
     used = int(np.argmin(largest[:, n]))  # the fewest slices at the least largest share
     bounds = [n]
     for j in range(used, 0, -1):
         bounds.append(int(cut[j][bounds[-1]]))
     bounds.append(0)
     return list(itertools.pairwise(reversed(bounds)))
+
+
+def additive_costs(costs: Sequence[float]) -> np.ndarray:
+    """`split_slices`' costs of items whose slice costs their sum."""
+    prefix = np.concatenate(([0.0], np.cumsum(costs, dtype=np.float64)))
+    return np.maximum(prefix[None, :] - prefix[:, None], 0.0)
+
+
+PIECES = 4  # a refit's windows are cut in at most this many pieces for the split
+_Piece = tuple[int, list[tuple[int, int, int]]]  # a refit's index and some of its windows
+
+
+def _pieces(ordered: list[_Piece], count: int) -> list[_Piece]:
+    """Each refit's windows (in time order) in `count` pieces at most, of like numbers."""
+    out = []
+    for index, group in ordered:
+        step = -(-len(group) // min(count, len(group)))  # ceil
+        out += [(index, group[at : at + step]) for at in range(0, len(group), step)]
+    return out
+
+
+def _slice_costs(pieces: list[_Piece]) -> np.ndarray:
+    """`split_slices`' costs of slices of pieces (`refit_cost` of each refit's part): the
+    windows', and a pass per refit touched, to the end of the last piece it takes (a
+    refit a slice goes past is passed to its last window)."""
+    n = len(pieces)
+    index = np.array([i for i, _ in pieces], dtype=np.int64)
+    windows = np.array([len(group) for _, group in pieces], dtype=np.float64)
+    until = np.array([max(last for _, _, last in group) + 1 for _, group in pieces], np.float64)
+    ordinal = np.concatenate(([0], np.cumsum(index[1:] != index[:-1])))  # each piece's refit
+    full = np.zeros(int(ordinal[-1]) + 1 if n else 0)
+    full[ordinal] = until  # (the last piece of a refit is written last: its whole pass)
+    passes = np.concatenate(([0.0], np.cumsum(full)))  # refits before one: their passes
+    window_prefix = np.concatenate(([0.0], np.cumsum(windows)))
+    lo, hi = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+    last = np.clip(hi - 1, 0, max(0, n - 1))
+    first = np.clip(lo, 0, max(0, n - 1))
+    cost = WINDOW_COST_EPOCHS * (window_prefix[hi] - window_prefix[lo])
+    cost = cost + passes[ordinal[last]] - passes[ordinal[first]] + until[last]
+    return np.where(hi > lo, cost, 0.0)
+
+
+def _merged(pieces: list[_Piece]) -> list[_Piece]:
+    """Consecutive pieces of one refit as one."""
+    out: list[_Piece] = []
+    for index, group in pieces:
+        if out and out[-1][0] == index:
+            out[-1] = (index, out[-1][1] + group)
+        else:
+            out.append((index, list(group)))
+    return out
 
 
 def _refit_windows(
