@@ -196,6 +196,21 @@ def test_a_refit_swept_in_two_pieces_scores_its_windows_as_whole(drive, one_proc
 
 
 @forking
+def test_a_share_that_cannot_be_forked_is_swept_here(drive, one_process, monkeypatch):
+    monkeypatch.setattr(sweep_module, "MIN_SHARE_EPOCHS", 1.0)
+
+    def no_fork(_call):
+        raise OSError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(sweep_module, "Forked", no_fork)
+    split, columns = _split(drive, 3)
+    assert split.children == []
+    for key, value in one_process.items():
+        if isinstance(value, np.ndarray):
+            assert np.array_equal(value, columns[key], equal_nan=True), key
+
+
+@forking
 def test_a_short_sweep_forks_nothing(drive):
     log = read_log(drive)
     config = ReplayConfig(methods=(parse_method("kf"),), gps_lag_s=None)

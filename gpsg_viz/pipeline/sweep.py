@@ -160,7 +160,10 @@ class SweepSplit:
         self.children: list[Forked[list[_Scored]]] = []
         try:
             for part in parts[1:]:
-                self.children.append(Forked(functools.partial(self._scored, part)))
+                try:
+                    self.children.append(Forked(functools.partial(self._scored, part)))
+                except OSError:  # no fork now (out of processes or memory): done here
+                    self.own = self.own + part  # (later in time: the order holds)
         except BaseException:
             self.close()
             raise
