@@ -22,10 +22,12 @@ import pytest
 
 from gpsg_viz.config import ReplayConfig, parse_method
 from gpsg_viz.logs import read_log
+from gpsg_viz.pipeline import shares
 from gpsg_viz.pipeline import sweep as sweep_module
 from gpsg_viz.pipeline.forked import Forked, can_fork
 from gpsg_viz.pipeline.orchestrate import plan_log
-from gpsg_viz.pipeline.sweep import SweepSplit, additive_costs, split_slices
+from gpsg_viz.pipeline.shares import additive_costs, split_slices
+from gpsg_viz.pipeline.sweep import SweepSplit
 from gpsg_viz.simulate import DriveParams, simulate_drive
 from gpsg_viz.simulate.native_writer import write_native_log
 
@@ -112,14 +114,14 @@ def test_the_refits_are_cut_where_the_largest_share_is_least():
 def test_a_share_that_ends_inside_a_refit_passes_it_to_its_last_window():
     # refit 5: windows ending at epochs 9, 19, 29 (3 pieces); refit 6: one window to 39
     pieces = [(5, [(0, 5, 9)]), (5, [(1, 15, 19)]), (5, [(2, 25, 29)]), (6, [(3, 35, 39)])]
-    costs = sweep_module._slice_costs(pieces)
-    w = sweep_module.WINDOW_COST_EPOCHS
+    costs = shares.slice_costs(pieces)
+    w = shares.WINDOW_COST_EPOCHS
     assert costs[0, 1] == 10 + w  # the first window: a pass to epoch 10
     assert costs[0, 3] == 30 + 3 * w  # the whole refit: one pass, to 30
     assert costs[1, 3] == 30 + 2 * w  # its later pieces: still a pass from the start
     assert costs[2, 4] == 30 + 40 + 2 * w  # past the refit's end: its pass, then the next's
     assert costs[0, 4] == 30 + 40 + 4 * w and costs[2, 2] == 0
-    merged = sweep_module._merged(pieces[1:])
+    merged = shares.merged(pieces[1:])
     assert merged == [(5, [(1, 15, 19), (2, 25, 29)]), (6, [(3, 35, 39)])]
 
 
@@ -161,7 +163,7 @@ def test_a_sweep_on_several_processes_scores_every_window_as_on_one(
     drive, one_process, processes, monkeypatch
 ):
     # a short log: every share worth a fork here (a day's sweep has them by the thousand)
-    monkeypatch.setattr(sweep_module, "MIN_SHARE_EPOCHS", 1.0)
+    monkeypatch.setattr(shares, "MIN_SHARE_EPOCHS", 1.0)
     split, shared = _split(drive, processes)
     assert len(split.children) == processes - 1  # the refits were shared...
     assert all(child.failure is None for child in split.children)  # ...and scored there
@@ -197,7 +199,7 @@ def test_a_refit_swept_in_two_pieces_scores_its_windows_as_whole(drive, one_proc
 
 @forking
 def test_a_share_that_cannot_be_forked_is_swept_here(drive, one_process, monkeypatch):
-    monkeypatch.setattr(sweep_module, "MIN_SHARE_EPOCHS", 1.0)
+    monkeypatch.setattr(shares, "MIN_SHARE_EPOCHS", 1.0)
 
     def no_fork(_call):
         raise OSError(11, "Resource temporarily unavailable")
@@ -279,7 +281,7 @@ def test_the_api_takes_jobs_and_refuses_a_bad_one(drive, monkeypatch):
     import gpsg_viz
     from gpsg_viz.errors import UsageError
 
-    monkeypatch.setattr(sweep_module, "MIN_SHARE_EPOCHS", 1.0)  # forked even here
+    monkeypatch.setattr(shares, "MIN_SHARE_EPOCHS", 1.0)  # forked even here
 
     with pytest.raises(UsageError, match="jobs: must be a whole number, 1 or more"):
         gpsg_viz.replay(drive, methods=["kf"], sweep=(10, 30), jobs=0)

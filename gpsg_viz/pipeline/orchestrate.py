@@ -92,7 +92,8 @@ def run_log(
     replays."""
     from gpsg_viz.pipeline.prepare import LogPass
     from gpsg_viz.pipeline.replay import replay
-    from gpsg_viz.pipeline.sweep import SweepSplit, replay_cost
+    from gpsg_viz.pipeline.shares import replay_cost
+    from gpsg_viz.pipeline.sweep import SweepSplit
 
     log, config = plan.log, plan.config
     aligned = None if reference is None else _aligned(log, reference)
