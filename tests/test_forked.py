@@ -212,6 +212,15 @@ def test_a_share_that_cannot_be_forked_is_swept_here(drive, one_process, monkeyp
             assert np.array_equal(value, columns[key], equal_nan=True), key
 
 
+def test_a_sweep_of_no_window_scores_none(drive):
+    log = read_log(drive)
+    config = ReplayConfig(methods=(parse_method("kf"),), gps_lag_s=None)
+    with SweepSplit(log, config, [], processes=2) as split:
+        result = split.result()
+    assert result.windows == () and len(result.methods["kf"].scores) == 0
+    assert split_slices(shares.slice_costs([]), 2) == []
+
+
 @forking
 def test_a_short_sweep_forks_nothing(drive):
     log = read_log(drive)

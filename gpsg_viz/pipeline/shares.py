@@ -95,17 +95,19 @@ def slice_costs(pieces: list[_Piece]) -> np.ndarray:
     windows', and a pass per refit touched, to the end of the last piece it takes (a
     refit a slice goes past is passed to its last window)."""
     n = len(pieces)
+    if n == 0:
+        return np.zeros((1, 1))
     index = np.array([i for i, _ in pieces], dtype=np.int64)
     windows = np.array([len(group) for _, group in pieces], dtype=np.float64)
     until = np.array([max(last for _, _, last in group) + 1 for _, group in pieces], np.float64)
     ordinal = np.concatenate(([0], np.cumsum(index[1:] != index[:-1])))  # each piece's refit
-    full = np.zeros(int(ordinal[-1]) + 1 if n else 0)
+    full = np.zeros(int(ordinal[-1]) + 1)
     full[ordinal] = until  # (the last piece of a refit is written last: its whole pass)
     passes = np.concatenate(([0.0], np.cumsum(full)))  # refits before one: their passes
     window_prefix = np.concatenate(([0.0], np.cumsum(windows)))
     lo, hi = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
-    last = np.clip(hi - 1, 0, max(0, n - 1))
-    first = np.clip(lo, 0, max(0, n - 1))
+    last = np.clip(hi - 1, 0, n - 1)
+    first = np.clip(lo, 0, n - 1)
     cost = WINDOW_COST_EPOCHS * (window_prefix[hi] - window_prefix[lo])
     cost = cost + passes[ordinal[last]] - passes[ordinal[first]] + until[last]
     return np.where(hi > lo, cost, 0.0)
