@@ -31,15 +31,8 @@ REPLAY_COST_EPOCHS = 1.2
 MIN_SHARE_EPOCHS = 50_000.0
 
 
-def refit_cost(group: list[tuple[int, int, int]]) -> float:
-    """A refit's estimated cost, in epochs of its pass: the pass up to its last window's
-    end, and its windows."""
-    until = max(last for _, _, last in group) + 1
-    return until + WINDOW_COST_EPOCHS * len(group)
-
-
 def replay_cost(log: Log) -> float:
-    """A replay's estimated cost in the units of `refit_cost`."""
+    """A replay's estimated cost in the units of `slice_costs`: epochs of a refit's pass."""
     return REPLAY_COST_EPOCHS * log.fixes.time_s.size
 
 
@@ -91,9 +84,9 @@ def in_pieces(ordered: list[_Piece], count: int) -> list[_Piece]:
 
 
 def slice_costs(pieces: list[_Piece]) -> np.ndarray:
-    """`split_slices`' costs of slices of pieces (`refit_cost` of each refit's part): the
-    windows', and a pass per refit touched, to the end of the last piece it takes (a
-    refit a slice goes past is passed to its last window)."""
+    """`split_slices`' costs of slices of pieces, in epochs of a refit's pass: the windows'
+    (WINDOW_COST_EPOCHS each), and a pass per refit touched, from the log's start to the end
+    of the last piece it takes (a refit a slice goes past is passed to its last window)."""
     n = len(pieces)
     if n == 0:
         return np.zeros((1, 1))

@@ -143,17 +143,17 @@ class SweepSplit:
         for i, first, last in _window_epochs(log.fixes.time_s, windows):
             at = refit_index(passed.refits_s, windows[i][0])
             groups.setdefault(at, []).append((i, first, last))
-        ordered = sorted(groups.items())
-        # no more processes than shares worth a fork (a short log's sweep stays here)
-        total = sum(shares.refit_cost(group) for _, group in ordered) + ahead
-        processes = min(processes, max(1, int(total // shares.MIN_SHARE_EPOCHS)))
-        if processes > 1 and not can_fork():
-            processes = 1
         # each refit's windows in pieces, so that a share may end inside a refit (a day's
         # last refit is a fifth of its sweep); the pieces of one refit a share takes
         # together are one pass again
-        pieces = shares.in_pieces(ordered, shares.PIECES if processes > 1 else 1)
-        cuts = shares.split_slices(shares.slice_costs(pieces), processes, ahead)
+        pieces = shares.in_pieces(sorted(groups.items()), shares.PIECES)
+        costs = shares.slice_costs(pieces)
+        # no more processes than shares worth a fork (a short log's sweep stays here)
+        total = float(costs[0, -1]) + ahead
+        processes = min(processes, max(1, int(total // shares.MIN_SHARE_EPOCHS)))
+        if processes > 1 and not can_fork():
+            processes = 1
+        cuts = shares.split_slices(costs, processes, ahead)
         parts = [shares.merged(pieces[lo:hi]) for lo, hi in cuts]
         self.own = parts[0] if parts else []
         self.children: list[Forked[list[_Scored]]] = []
