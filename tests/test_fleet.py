@@ -369,6 +369,22 @@ def _documents(folder: Path) -> list[Path]:
     return [p for p in folder.glob("*.json") if not p.name.endswith(".meta.json")]
 
 
+def test_after_a_ctrl_c_even_the_loggers_dask_gives_a_level_of_their_own_are_silent():
+    from gpsg_viz.fleet import engine
+
+    names = ("tornado", "tornado.application", "distributed.client", "asyncio")
+    kept = {name: logging.getLogger(name).level for name in names}
+    try:
+        logging.getLogger("tornado.application").setLevel(logging.ERROR)  # Dask's own config
+        logging.getLogger("distributed.client").setLevel(logging.WARNING)
+        engine._silence_dask_logs()
+        for name in names:
+            assert not logging.getLogger(name).isEnabledFor(logging.CRITICAL), name
+    finally:
+        for name, level in kept.items():
+            logging.getLogger(name).setLevel(level)
+
+
 @pytest.mark.parametrize("workers", ["0", "2"])
 def test_ctrl_c_keeps_every_finished_log_and_the_same_command_resumes(workers, tmp_path):
     logs = 6  # enough that the first is kept before the last is done (0.2-0.5 s each)

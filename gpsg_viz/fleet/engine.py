@@ -380,8 +380,14 @@ def check_versions(client, where: str) -> None:
 
 def _silence_dask_logs() -> None:
     """After a Ctrl-C: Dask and tornado log each cancelled future's traceback at ERROR,
-    which would stand between the user and the one "interrupted" line."""
-    for name in (*QUIET_LOGGERS, "asyncio"):
+    which would stand between the user and the one "interrupted" line. Dask's logging
+    configuration gives some of their loggers' children a level of their own, which the
+    parent's does not reach (`tornado.application: error`, whose handler printed the
+    InvalidStateError of a result Dask set on a future just cancelled): those too."""
+    names = (*QUIET_LOGGERS, "asyncio")
+    children = tuple(f"{name}." for name in names)
+    known = [name for name in logging.root.manager.loggerDict if name.startswith(children)]
+    for name in (*names, *known):
         logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
